@@ -1,0 +1,34 @@
+//! # ctp-autodiff
+//!
+//! Exact sparse first and second derivatives for nonlinear programs whose
+//! objective and constraints are sums of small *terms*.
+//!
+//! A term is written **once**, as a Rust function generic over the scalar type
+//! (any [`Scalar`], i.e. `f64` or a `num-dual` dual number), and declares at
+//! build time which decision variables it reads. From it the framework derives
+//!
+//! * the values (with `f64`),
+//! * the dense Jacobian block of the term's rows with respect to its own
+//!   variables (forward mode with [`num_dual::DualSVec64`]),
+//! * the dense Hessian of the weighted sum of its rows (forward-over-forward
+//!   with [`num_dual::Dual2SVec64`]) over its own variables only,
+//!
+//! and scatters these into sparsity patterns that are fixed once, when the
+//! problem is built ([`ProblemBuilder::build`]). The result, [`Problem`],
+//! implements the [`Nlp`] interface that every solver backend consumes.
+//! No finite differences are used anywhere; the [`check`] module compares the
+//! exact derivatives against central differences for tests.
+//!
+//! Evaluation allocates nothing: dual numbers of static size live on the stack
+//! and the term writes its rows through an [`Out`] sink.
+
+pub mod check;
+mod nlp;
+mod problem;
+mod term;
+
+pub use nlp::{Nlp, Sparsity};
+pub use problem::{BuildError, Problem, ProblemBuilder, RowSpec, VarSpec};
+pub use term::{Kernel, Out, Scalar, Term, TermBlock};
+
+pub use num_dual;

@@ -1,0 +1,468 @@
+//! Assembling terms into a sparse [`Nlp`].
+
+use crate::nlp::{Nlp, Sparsity};
+use crate::term::{Kernel, Term, TermBlock};
+use std::collections::HashMap;
+use thiserror::Error;
+
+/// Problems found while building.
+#[derive(Debug, Error, PartialEq)]
+pub enum BuildError {
+    /// A term names a variable that does not exist.
+    #[error("term `{term}` reads variable {var}, but the problem has only {n} variables")]
+    UnknownVariable {
+        /// Term label.
+        term: String,
+        /// Offending index.
+        var: usize,
+        /// Number of variables.
+        n: usize,
+    },
+    /// A term names the same variable twice.
+    #[error("term `{term}` reads variable {var} ({name}) twice")]
+    DuplicateVariable {
+        /// Term label.
+        term: String,
+        /// Offending index.
+        var: usize,
+        /// Its name.
+        name: String,
+    },
+    /// The row specs do not match the term's outputs.
+    #[error("term `{term}` has {outputs} rows but {given} row specs were given")]
+    RowCount {
+        /// Term label.
+        term: String,
+        /// Term outputs.
+        outputs: usize,
+        /// Specs given.
+        given: usize,
+    },
+    /// A bound pair is inverted or NaN.
+    #[error("{what} `{name}` has bounds [{lo}, {hi}]")]
+    BadBounds {
+        /// "variable" or "row".
+        what: &'static str,
+        /// Name.
+        name: String,
+        /// Lower.
+        lo: f64,
+        /// Upper.
+        hi: f64,
+    },
+    /// An objective term with more than one output.
+    #[error("objective term `{term}` must have exactly one row, has {outputs}")]
+    ObjectiveRows {
+        /// Term label.
+        term: String,
+        /// Outputs.
+        outputs: usize,
+    },
+}
+
+/// A decision variable: name, bounds, start value.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VarSpec {
+    /// Name, e.g. `UCAV1.P[3].x`.
+    pub name: String,
+    /// Lower bound (may be `-inf`).
+    pub lo: f64,
+    /// Upper bound (may be `inf`).
+    pub hi: f64,
+    /// Initial value.
+    pub start: f64,
+}
+
+/// A constraint row: name and bounds (`lo == hi` for an equality).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RowSpec {
+    /// Name, e.g. `UCAV2.n_h[17]`.
+    pub name: String,
+    /// Lower bound.
+    pub lo: f64,
+    /// Upper bound.
+    pub hi: f64,
+}
+
+impl RowSpec {
+    /// `lo <= row <= hi`.
+    pub fn range(name: impl Into<String>, lo: f64, hi: f64) -> Self {
+        Self { name: name.into(), lo, hi }
+    }
+    /// `row == v`.
+    pub fn eq(name: impl Into<String>, v: f64) -> Self {
+        Self::range(name, v, v)
+    }
+    /// `row >= lo`.
+    pub fn ge(name: impl Into<String>, lo: f64) -> Self {
+        Self::range(name, lo, f64::INFINITY)
+    }
+    /// `row <= hi`.
+    pub fn le(name: impl Into<String>, hi: f64) -> Self {
+        Self::range(name, f64::NEG_INFINITY, hi)
+    }
+}
+
+struct ConBlock {
+    kernel: Box<dyn Kernel>,
+    label: String,
+    row0: usize,
+    jac0: usize,
+    hess_map: Vec<usize>,
+}
+
+struct ObjBlock {
+    kernel: Box<dyn Kernel>,
+    label: String,
+    hess_map: Vec<usize>,
+}
+
+/// Collects variables, objective terms and constraint terms.
+#[derive(Default)]
+pub struct ProblemBuilder {
+    vars: Vec<VarSpec>,
+    rows: Vec<RowSpec>,
+    obj: Vec<(Box<dyn Kernel>, String)>,
+    cons: Vec<(Box<dyn Kernel>, String, usize)>,
+    errors: Vec<BuildError>,
+}
+
+fn check_bounds(what: &'static str, name: &str, lo: f64, hi: f64) -> Result<(), BuildError> {
+    if lo.is_nan() || hi.is_nan() || lo > hi || lo == f64::INFINITY || hi == f64::NEG_INFINITY {
+        Err(BuildError::BadBounds { what, name: name.to_string(), lo, hi })
+    } else {
+        Ok(())
+    }
+}
+
+impl ProblemBuilder {
+    /// An empty problem.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Add a variable; returns its index.
+    pub fn add_var(&mut self, spec: VarSpec) -> usize {
+        if let Err(e) = check_bounds("variable", &spec.name, spec.lo, spec.hi) {
+            self.errors.push(e);
+        }
+        self.vars.push(spec);
+        self.vars.len() - 1
+    }
+
+    /// Number of variables so far.
+    pub fn num_vars(&self) -> usize {
+        self.vars.len()
+    }
+
+    /// Number of constraint rows so far.
+    pub fn num_rows(&self) -> usize {
+        self.rows.len()
+    }
+
+    fn check_vars(&mut self, label: &str, vars: &[usize]) -> bool {
+        let n = self.vars.len();
+        for (a, &v) in vars.iter().enumerate() {
+            if v >= n {
+                self.errors.push(BuildError::UnknownVariable { term: label.into(), var: v, n });
+                return false;
+            }
+            if vars[..a].contains(&v) {
+                self.errors.push(BuildError::DuplicateVariable {
+                    term: label.into(),
+                    var: v,
+                    name: self.vars[v].name.clone(),
+                });
+                return false;
+            }
+        }
+        true
+    }
+
+    /// Add a one-row objective term reading `vars`.
+    pub fn add_objective<T: Term<N>, const N: usize>(
+        &mut self,
+        label: impl Into<String>,
+        term: T,
+        vars: [usize; N],
+    ) {
+        let label = label.into();
+        if term.outputs() != 1 {
+            self.errors.push(BuildError::ObjectiveRows { term: label, outputs: term.outputs() });
+            return;
+        }
+        if self.check_vars(&label, &vars) {
+            self.obj.push((Box::new(TermBlock::new(term, vars)), label));
+        }
+    }
+
+    /// Add a constraint term reading `vars`, one [`RowSpec`] per output.
+    /// Returns the index of its first row.
+    pub fn add_constraint<T: Term<N>, const N: usize>(
+        &mut self,
+        label: impl Into<String>,
+        term: T,
+        vars: [usize; N],
+        rows: Vec<RowSpec>,
+    ) -> usize {
+        let label = label.into();
+        let row0 = self.rows.len();
+        if term.outputs() != rows.len() {
+            self.errors.push(BuildError::RowCount {
+                term: label,
+                outputs: term.outputs(),
+                given: rows.len(),
+            });
+            return row0;
+        }
+        for r in &rows {
+            if let Err(e) = check_bounds("row", &r.name, r.lo, r.hi) {
+                self.errors.push(e);
+            }
+        }
+        if self.check_vars(&label, &vars) {
+            self.rows.extend(rows);
+            self.cons.push((Box::new(TermBlock::new(term, vars)), label, row0));
+        }
+        row0
+    }
+
+    /// Fix the sparsity patterns and produce the [`Problem`].
+    pub fn build(self) -> Result<Problem, BuildError> {
+        if let Some(e) = self.errors.into_iter().next() {
+            return Err(e);
+        }
+        let n = self.vars.len();
+        // Hessian pattern: union of every block's lower triangle.
+        let mut hpos: HashMap<(usize, usize), usize> = HashMap::new();
+        let mut hess = Sparsity::default();
+        let mut map_block = |vars: &[usize], hess: &mut Sparsity| -> Vec<usize> {
+            let mut map = Vec::with_capacity(vars.len() * (vars.len() + 1) / 2);
+            for a in 0..vars.len() {
+                for b in 0..=a {
+                    let (r, c) = if vars[a] >= vars[b] { (vars[a], vars[b]) } else { (vars[b], vars[a]) };
+                    let next = hess.rows.len();
+                    let k = *hpos.entry((r, c)).or_insert(next);
+                    if k == next {
+                        hess.rows.push(r);
+                        hess.cols.push(c);
+                    }
+                    map.push(k);
+                }
+            }
+            map
+        };
+        let obj: Vec<ObjBlock> = self
+            .obj
+            .into_iter()
+            .map(|(kernel, label)| {
+                let hess_map = map_block(kernel.vars(), &mut hess);
+                ObjBlock { kernel, label, hess_map }
+            })
+            .collect();
+        let mut jac = Sparsity::default();
+        let cons: Vec<ConBlock> = self
+            .cons
+            .into_iter()
+            .map(|(kernel, label, row0)| {
+                let jac0 = jac.rows.len();
+                for i in 0..kernel.outputs() {
+                    for &v in kernel.vars() {
+                        jac.rows.push(row0 + i);
+                        jac.cols.push(v);
+                    }
+                }
+                let hess_map = map_block(kernel.vars(), &mut hess);
+                ConBlock { kernel, label, row0, jac0, hess_map }
+            })
+            .collect();
+        let max_vars = obj
+            .iter()
+            .map(|b| b.kernel.vars().len())
+            .chain(cons.iter().map(|b| b.kernel.vars().len()))
+            .max()
+            .unwrap_or(0);
+        let max_out = cons.iter().map(|b| b.kernel.outputs()).max().unwrap_or(1).max(1);
+        let x_l = self.vars.iter().map(|v| v.lo).collect();
+        let x_u = self.vars.iter().map(|v| v.hi).collect();
+        let x0 = self.vars.iter().map(|v| v.start).collect();
+        let g_l = self.rows.iter().map(|r| r.lo).collect();
+        let g_u = self.rows.iter().map(|r| r.hi).collect();
+        Ok(Problem {
+            n,
+            vars: self.vars,
+            rows: self.rows,
+            x_l,
+            x_u,
+            x0,
+            g_l,
+            g_u,
+            obj,
+            cons,
+            jac,
+            hess,
+            max_vars,
+            max_out,
+        })
+    }
+}
+
+/// An assembled problem: terms bound to variables, with fixed sparsity.
+pub struct Problem {
+    n: usize,
+    vars: Vec<VarSpec>,
+    rows: Vec<RowSpec>,
+    x_l: Vec<f64>,
+    x_u: Vec<f64>,
+    x0: Vec<f64>,
+    g_l: Vec<f64>,
+    g_u: Vec<f64>,
+    obj: Vec<ObjBlock>,
+    cons: Vec<ConBlock>,
+    jac: Sparsity,
+    hess: Sparsity,
+    max_vars: usize,
+    max_out: usize,
+}
+
+/// Per-call scratch on the stack when small, else on the heap once.
+const STACK: usize = 4096;
+
+fn with_scratch<R>(len: usize, f: impl FnOnce(&mut [f64]) -> R) -> R {
+    if len <= STACK {
+        let mut buf = [0.0f64; STACK];
+        f(&mut buf[..len])
+    } else {
+        let mut buf = vec![0.0; len];
+        f(&mut buf)
+    }
+}
+
+impl Problem {
+    /// Variable specs.
+    pub fn var_specs(&self) -> &[VarSpec] {
+        &self.vars
+    }
+    /// Row specs.
+    pub fn row_specs(&self) -> &[RowSpec] {
+        &self.rows
+    }
+    /// Replace the starting point (warm start).
+    pub fn set_initial_point(&mut self, x0: &[f64]) {
+        self.x0.copy_from_slice(x0);
+    }
+    /// Number of objective terms and constraint terms.
+    pub fn num_terms(&self) -> (usize, usize) {
+        (self.obj.len(), self.cons.len())
+    }
+    /// Labels of the terms (objective first).
+    pub fn term_labels(&self) -> impl Iterator<Item = &str> {
+        self.obj.iter().map(|b| b.label.as_str()).chain(self.cons.iter().map(|b| b.label.as_str()))
+    }
+    /// Value of each objective term at `x`, by label.
+    pub fn objective_terms(&self, x: &[f64]) -> Vec<(String, f64)> {
+        self.obj
+            .iter()
+            .map(|b| {
+                let mut v = [0.0];
+                b.kernel.value(x, &mut v);
+                (b.label.clone(), v[0])
+            })
+            .collect()
+    }
+}
+
+impl Nlp for Problem {
+    fn num_vars(&self) -> usize {
+        self.n
+    }
+    fn num_cons(&self) -> usize {
+        self.rows.len()
+    }
+    fn var_bounds(&self) -> (&[f64], &[f64]) {
+        (&self.x_l, &self.x_u)
+    }
+    fn con_bounds(&self) -> (&[f64], &[f64]) {
+        (&self.g_l, &self.g_u)
+    }
+    fn initial_point(&self) -> &[f64] {
+        &self.x0
+    }
+    fn objective(&self, x: &[f64]) -> f64 {
+        let mut f = 0.0;
+        for b in &self.obj {
+            let mut v = [0.0];
+            b.kernel.value(x, &mut v);
+            f += v[0];
+        }
+        f
+    }
+    fn gradient(&self, x: &[f64], grad: &mut [f64]) {
+        grad.fill(0.0);
+        with_scratch(self.max_vars, |jac| {
+            for b in &self.obj {
+                let nv = b.kernel.vars().len();
+                let mut v = [0.0];
+                b.kernel.jacobian(x, &mut v, &mut jac[..nv]);
+                for (k, &i) in b.kernel.vars().iter().enumerate() {
+                    grad[i] += jac[k];
+                }
+            }
+        })
+    }
+    fn constraints(&self, x: &[f64], g: &mut [f64]) {
+        for b in &self.cons {
+            let m = b.kernel.outputs();
+            b.kernel.value(x, &mut g[b.row0..b.row0 + m]);
+        }
+    }
+    fn jacobian_structure(&self) -> &Sparsity {
+        &self.jac
+    }
+    fn jacobian_values(&self, x: &[f64], vals: &mut [f64]) {
+        with_scratch(self.max_out, |out| {
+            for b in &self.cons {
+                let m = b.kernel.outputs();
+                let len = m * b.kernel.vars().len();
+                b.kernel.jacobian(x, &mut out[..m], &mut vals[b.jac0..b.jac0 + len]);
+            }
+        })
+    }
+    fn hessian_structure(&self) -> &Sparsity {
+        &self.hess
+    }
+    fn hessian_values(&self, x: &[f64], sigma: f64, lambda: &[f64], vals: &mut [f64]) {
+        vals.fill(0.0);
+        let tri = self.max_vars * (self.max_vars + 1) / 2;
+        with_scratch(tri, |h| {
+            if sigma != 0.0 {
+                for b in &self.obj {
+                    let len = b.hess_map.len();
+                    h[..len].fill(0.0);
+                    b.kernel.hessian_add(x, &[sigma], &mut h[..len]);
+                    for (k, &p) in b.hess_map.iter().enumerate() {
+                        vals[p] += h[k];
+                    }
+                }
+            }
+            for b in &self.cons {
+                let w = &lambda[b.row0..b.row0 + b.kernel.outputs()];
+                if w.iter().all(|&l| l == 0.0) {
+                    continue;
+                }
+                let len = b.hess_map.len();
+                h[..len].fill(0.0);
+                b.kernel.hessian_add(x, w, &mut h[..len]);
+                for (k, &p) in b.hess_map.iter().enumerate() {
+                    vals[p] += h[k];
+                }
+            }
+        })
+    }
+    fn var_name(&self, i: usize) -> String {
+        self.vars[i].name.clone()
+    }
+    fn con_name(&self, i: usize) -> String {
+        self.rows[i].name.clone()
+    }
+}

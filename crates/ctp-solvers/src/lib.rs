@@ -1,0 +1,23 @@
+//! # ctp-solvers
+//!
+//! Solver backends for the NLPs built by `ctp-model` (or any [`Nlp`]):
+//!
+//! * [`sqp`] — the built-in SQP (default): exact Hessian with inertia
+//!   correction or damped BFGS, sparse convex QP subproblems by clarabel,
+//!   line search on an exact-penalty merit function, elastic mode.
+//! * `ipopt` — Ipopt 3.11 through FFI (cargo feature `ipopt`).
+//! * [`alm`] — augmented Lagrangian outer loop over a bound-constrained
+//!   inner solver.
+//!
+//! All share one [`Solver`] trait, one [`Settings`] type and one [`Outcome`]
+//! type, and are selected by name with [`backend`].
+
+pub mod api;
+pub use api::*;
+pub use ctp_autodiff::{Nlp, Sparsity};
+
+pub mod alm;
+#[cfg(feature = "ipopt")]
+pub mod ipopt;
+pub mod sqp;
+pub mod suite;

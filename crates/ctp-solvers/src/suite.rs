@@ -1,0 +1,1 @@
+//! Shared problem suite (being written).

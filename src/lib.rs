@@ -1,0 +1,1 @@
+pub use ctp_autodiff as autodiff;
