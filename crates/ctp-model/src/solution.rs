@@ -1,0 +1,1 @@
+//! Interchange solution files (being written).
