@@ -87,7 +87,11 @@ pub struct RowSpec {
 impl RowSpec {
     /// `lo <= row <= hi`.
     pub fn range(name: impl Into<String>, lo: f64, hi: f64) -> Self {
-        Self { name: name.into(), lo, hi }
+        Self {
+            name: name.into(),
+            lo,
+            hi,
+        }
     }
     /// `row == v`.
     pub fn eq(name: impl Into<String>, v: f64) -> Self {
@@ -129,7 +133,12 @@ pub struct ProblemBuilder {
 
 fn check_bounds(what: &'static str, name: &str, lo: f64, hi: f64) -> Result<(), BuildError> {
     if lo.is_nan() || hi.is_nan() || lo > hi || lo == f64::INFINITY || hi == f64::NEG_INFINITY {
-        Err(BuildError::BadBounds { what, name: name.to_string(), lo, hi })
+        Err(BuildError::BadBounds {
+            what,
+            name: name.to_string(),
+            lo,
+            hi,
+        })
     } else {
         Ok(())
     }
@@ -164,7 +173,11 @@ impl ProblemBuilder {
         let n = self.vars.len();
         for (a, &v) in vars.iter().enumerate() {
             if v >= n {
-                self.errors.push(BuildError::UnknownVariable { term: label.into(), var: v, n });
+                self.errors.push(BuildError::UnknownVariable {
+                    term: label.into(),
+                    var: v,
+                    n,
+                });
                 return false;
             }
             if vars[..a].contains(&v) {
@@ -188,7 +201,10 @@ impl ProblemBuilder {
     ) {
         let label = label.into();
         if term.outputs() != 1 {
-            self.errors.push(BuildError::ObjectiveRows { term: label, outputs: term.outputs() });
+            self.errors.push(BuildError::ObjectiveRows {
+                term: label,
+                outputs: term.outputs(),
+            });
             return;
         }
         if self.check_vars(&label, &vars) {
@@ -222,7 +238,8 @@ impl ProblemBuilder {
         }
         if self.check_vars(&label, &vars) {
             self.rows.extend(rows);
-            self.cons.push((Box::new(TermBlock::new(term, vars)), label, row0));
+            self.cons
+                .push((Box::new(TermBlock::new(term, vars)), label, row0));
         }
         row0
     }
@@ -240,7 +257,11 @@ impl ProblemBuilder {
             let mut map = Vec::with_capacity(vars.len() * (vars.len() + 1) / 2);
             for a in 0..vars.len() {
                 for b in 0..=a {
-                    let (r, c) = if vars[a] >= vars[b] { (vars[a], vars[b]) } else { (vars[b], vars[a]) };
+                    let (r, c) = if vars[a] >= vars[b] {
+                        (vars[a], vars[b])
+                    } else {
+                        (vars[b], vars[a])
+                    };
                     let next = hess.rows.len();
                     let k = *hpos.entry((r, c)).or_insert(next);
                     if k == next {
@@ -257,7 +278,11 @@ impl ProblemBuilder {
             .into_iter()
             .map(|(kernel, label)| {
                 let hess_map = map_block(kernel.vars(), &mut hess);
-                ObjBlock { kernel, label, hess_map }
+                ObjBlock {
+                    kernel,
+                    label,
+                    hess_map,
+                }
             })
             .collect();
         let mut jac = Sparsity::default();
@@ -273,7 +298,13 @@ impl ProblemBuilder {
                     }
                 }
                 let hess_map = map_block(kernel.vars(), &mut hess);
-                ConBlock { kernel, label, row0, jac0, hess_map }
+                ConBlock {
+                    kernel,
+                    label,
+                    row0,
+                    jac0,
+                    hess_map,
+                }
             })
             .collect();
         let max_vars = obj
@@ -282,7 +313,12 @@ impl ProblemBuilder {
             .chain(cons.iter().map(|b| b.kernel.vars().len()))
             .max()
             .unwrap_or(0);
-        let max_out = cons.iter().map(|b| b.kernel.outputs()).max().unwrap_or(1).max(1);
+        let max_out = cons
+            .iter()
+            .map(|b| b.kernel.outputs())
+            .max()
+            .unwrap_or(1)
+            .max(1);
         let x_l = self.vars.iter().map(|v| v.lo).collect();
         let x_u = self.vars.iter().map(|v| v.hi).collect();
         let x0 = self.vars.iter().map(|v| v.start).collect();
@@ -357,7 +393,10 @@ impl Problem {
     }
     /// Labels of the terms (objective first).
     pub fn term_labels(&self) -> impl Iterator<Item = &str> {
-        self.obj.iter().map(|b| b.label.as_str()).chain(self.cons.iter().map(|b| b.label.as_str()))
+        self.obj
+            .iter()
+            .map(|b| b.label.as_str())
+            .chain(self.cons.iter().map(|b| b.label.as_str()))
     }
     /// Value of each objective term at `x`, by label.
     pub fn objective_terms(&self, x: &[f64]) -> Vec<(String, f64)> {
@@ -424,7 +463,8 @@ impl Nlp for Problem {
             for b in &self.cons {
                 let m = b.kernel.outputs();
                 let len = m * b.kernel.vars().len();
-                b.kernel.jacobian(x, &mut out[..m], &mut vals[b.jac0..b.jac0 + len]);
+                b.kernel
+                    .jacobian(x, &mut out[..m], &mut vals[b.jac0..b.jac0 + len]);
             }
         })
     }

@@ -7,7 +7,13 @@ use num_dual::{Derivative, Dual2SVec64, DualNum, DualSVec64};
 /// Write terms as `fn eval<S: Scalar>(..)` and use the arithmetic of
 /// [`num_dual::DualNum`] (`sqrt`, `atan2`, `exp`, `powi`, ...) and mixed
 /// arithmetic with `f64` constants (`x * 2.0`, `x + 1.0`).
-pub trait Scalar: DualNum<Primitive = f64> + Copy {}
+pub trait Scalar: DualNum<Primitive = f64> + Copy {
+    /// The real part (the value without derivatives), e.g. to pick a
+    /// B-spline span or a branch.
+    fn real(&self) -> f64 {
+        self.re()
+    }
+}
 impl<T: DualNum<Primitive = f64> + Copy> Scalar for T {}
 
 /// Where a term writes its rows. `out.set(i, v)` sets row `i` (0-based, local

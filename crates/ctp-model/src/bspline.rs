@@ -1,0 +1,325 @@
+//! Clamped uniform cubic B-splines (the flat outputs, eq 19 and MODEL.md).
+//!
+//! Knots `[0,0,0,0, 1/(m-3), ..., (m-4)/(m-3), 1,1,1,1]` for `m` control
+//! points. Everything is generic over the scalar so that the spline can be
+//! evaluated — and differentiated — at a virtual time `tau` that is itself a
+//! dual number (collision terms at common true times).
+
+use ctp_autodiff::Scalar;
+
+/// Spline degree (only cubic is implemented).
+pub const DEGREE: usize = 3;
+
+/// A clamped uniform cubic knot layout with `m` control points.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Knots {
+    m: usize,
+    knots: Vec<f64>,
+}
+
+impl Knots {
+    /// Knot vector for `m >= 4` control points.
+    ///
+    /// # Panics
+    /// If `m < 4` (scenario validation rejects that earlier).
+    pub fn new(m: usize) -> Self {
+        assert!(
+            m > DEGREE,
+            "a cubic B-spline needs at least 4 control points, got {m}"
+        );
+        let spans = m - DEGREE;
+        let mut knots = vec![0.0; DEGREE + 1];
+        for j in 1..spans {
+            knots.push(j as f64 / spans as f64);
+        }
+        knots.extend([1.0; DEGREE + 1]);
+        debug_assert_eq!(knots.len(), m + DEGREE + 1);
+        Self { m, knots }
+    }
+
+    /// Number of control points.
+    pub fn num_control_points(&self) -> usize {
+        self.m
+    }
+
+    /// Number of non-empty knot spans (`m - 3`).
+    pub fn num_spans(&self) -> usize {
+        self.m - DEGREE
+    }
+
+    /// The knot vector.
+    pub fn as_slice(&self) -> &[f64] {
+        &self.knots
+    }
+
+    /// Index of the first of the four control points that are nonzero on
+    /// the span containing `tau` (clamped to `[0, 1]`; `tau = 1` belongs to
+    /// the last span). This equals the span number `0..m-3`.
+    pub fn span(&self, tau: f64) -> usize {
+        let s = self.num_spans();
+        if tau.is_nan() || tau <= 0.0 {
+            return 0;
+        }
+        ((tau * s as f64).floor() as usize).min(s - 1)
+    }
+
+    /// Values and first and second derivatives (w.r.t. `tau`) of the four
+    /// basis functions `N_{k..k+3}` that live on span `k`, evaluated at `tau`
+    /// with the polynomial of span `k` (outside the span this extrapolates the
+    /// same cubic piece smoothly). Piegl & Tiller, algorithm A2.3.
+    pub fn basis<S: Scalar>(&self, k: usize, tau: S) -> [[S; 4]; 3] {
+        const P: usize = DEGREE;
+        let i = k + P; // knot-span index: U[i] <= tau < U[i+1]
+        let u = &self.knots;
+        let zero = S::from(0.0);
+        let mut ndu = [[zero; P + 1]; P + 1];
+        let mut left = [zero; P + 1];
+        let mut right = [zero; P + 1];
+        ndu[0][0] = S::from(1.0);
+        for j in 1..=P {
+            left[j] = tau - u[i + 1 - j];
+            right[j] = S::from(u[i + j]) - tau;
+            let mut saved = zero;
+            for r in 0..j {
+                // knot difference: a constant, computed exactly
+                ndu[j][r] = S::from(u[i + r + 1] - u[i + 1 + r - j]);
+                let temp = ndu[r][j - 1] / ndu[j][r];
+                ndu[r][j] = saved + right[r + 1] * temp;
+                saved = left[j - r] * temp;
+            }
+            ndu[j][j] = saved;
+        }
+        let mut ders = [[zero; P + 1]; 3];
+        for j in 0..=P {
+            ders[0][j] = ndu[j][P];
+        }
+        let mut a = [[zero; P + 1]; 2];
+        for r in 0..=P as isize {
+            let (mut s1, mut s2) = (0usize, 1usize);
+            a[0][0] = S::from(1.0);
+            for kk in 1..=2isize {
+                let mut d = zero;
+                let rk = r - kk;
+                let pk = P as isize - kk;
+                if r >= kk {
+                    a[s2][0] = a[s1][0] / ndu[(pk + 1) as usize][rk as usize];
+                    d = a[s2][0] * ndu[rk as usize][pk as usize];
+                }
+                let j1 = if rk >= -1 { 1 } else { -rk };
+                let j2 = if r - 1 <= pk { kk - 1 } else { P as isize - r };
+                for j in j1..=j2 {
+                    let (ju, rkj) = (j as usize, (rk + j) as usize);
+                    a[s2][ju] = (a[s1][ju] - a[s1][ju - 1]) / ndu[(pk + 1) as usize][rkj];
+                    d += a[s2][ju] * ndu[rkj][pk as usize];
+                }
+                if r <= pk {
+                    let ku = kk as usize;
+                    a[s2][ku] = -a[s1][ku - 1] / ndu[(pk + 1) as usize][r as usize];
+                    d += a[s2][ku] * ndu[r as usize][pk as usize];
+                }
+                ders[kk as usize][r as usize] = d;
+                std::mem::swap(&mut s1, &mut s2);
+            }
+        }
+        let mut f = P as f64;
+        for (kk, row) in ders.iter_mut().enumerate().skip(1) {
+            for v in row.iter_mut() {
+                *v *= f;
+            }
+            f *= (P - kk) as f64;
+        }
+        ders
+    }
+
+    /// Basis at a fixed `tau`, in plain numbers: what a collocation term
+    /// stores at build time.
+    pub fn basis_at(&self, tau: f64) -> BasisAt {
+        let k = self.span(tau);
+        BasisAt {
+            first: k,
+            n: self.basis(k, tau.clamp(0.0, 1.0)),
+        }
+    }
+}
+
+/// The four nonzero basis functions (and derivatives) at a fixed `tau`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BasisAt {
+    /// Index of the first of the four control points.
+    pub first: usize,
+    /// `n[d][i]`: d-th derivative of basis `first + i`.
+    pub n: [[f64; 4]; 3],
+}
+
+/// Position, first and second `tau`-derivatives of a spline point.
+#[derive(Clone, Copy, Debug)]
+pub struct SplinePoint<S> {
+    /// rho(tau).
+    pub p: [S; 3],
+    /// rho'(tau).
+    pub d1: [S; 3],
+    /// rho''(tau).
+    pub d2: [S; 3],
+}
+
+/// Combine four control points `cps[i] = P_{first+i}` with basis values.
+pub fn combine<S: Scalar, B: Copy>(cps: &[[S; 3]; 4], n: &[[B; 4]; 3]) -> SplinePoint<S>
+where
+    S: std::ops::Mul<B, Output = S>,
+{
+    let zero = S::from(0.0);
+    let mut out = SplinePoint {
+        p: [zero; 3],
+        d1: [zero; 3],
+        d2: [zero; 3],
+    };
+    for (i, cp) in cps.iter().enumerate() {
+        for c in 0..3 {
+            out.p[c] += cp[c] * n[0][i];
+            out.d1[c] += cp[c] * n[1][i];
+            out.d2[c] += cp[c] * n[2][i];
+        }
+    }
+    out
+}
+
+/// A whole spline with plain control points (for checking, plotting and
+/// sampling solutions).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Spline {
+    /// Knot layout.
+    pub knots: Knots,
+    /// Control points in metres.
+    pub control_points: Vec<[f64; 3]>,
+}
+
+impl Spline {
+    /// A spline from control points (at least 4).
+    pub fn new(control_points: Vec<[f64; 3]>) -> Self {
+        Self {
+            knots: Knots::new(control_points.len()),
+            control_points,
+        }
+    }
+
+    /// Evaluate at `tau in [0, 1]` (clamped).
+    pub fn eval(&self, tau: f64) -> SplinePoint<f64> {
+        let b = self.knots.basis_at(tau);
+        let cps: [[f64; 3]; 4] = std::array::from_fn(|i| self.control_points[b.first + i]);
+        combine(&cps, &b.n)
+    }
+
+    /// Control points of the cubic that interpolates the straight line from
+    /// `a` to `b` with uniform speed in tau: Greville abscissae make a
+    /// B-spline reproduce linear functions exactly.
+    pub fn straight_line(a: [f64; 3], b: [f64; 3], m: usize) -> Self {
+        let knots = Knots::new(m);
+        let u = knots.as_slice();
+        let cps = (0..m)
+            .map(|i| {
+                let g = (u[i + 1] + u[i + 2] + u[i + 3]) / 3.0;
+                std::array::from_fn(|c| a[c] + g * (b[c] - a[c]))
+            })
+            .collect();
+        Self {
+            knots,
+            control_points: cps,
+        }
+    }
+
+    /// Least-squares fit of `m` control points to positions sampled at
+    /// `taus` (used to write collocation results in the interchange format).
+    pub fn fit(taus: &[f64], points: &[[f64; 3]], m: usize) -> Self {
+        let knots = Knots::new(m);
+        let mut a = nalgebra::DMatrix::<f64>::zeros(taus.len(), m);
+        for (r, &t) in taus.iter().enumerate() {
+            let b = knots.basis_at(t);
+            for i in 0..4 {
+                a[(r, b.first + i)] = b.n[0][i];
+            }
+        }
+        let ata = a.transpose() * &a;
+        let chol = nalgebra::Cholesky::new(ata).expect("fit: at least m distinct samples needed");
+        let mut cps = vec![[0.0; 3]; m];
+        for c in 0..3 {
+            let rhs = a.transpose()
+                * nalgebra::DVector::from_iterator(taus.len(), points.iter().map(|p| p[c]));
+            let sol = chol.solve(&rhs);
+            for i in 0..m {
+                cps[i][c] = sol[i];
+            }
+        }
+        Self {
+            knots,
+            control_points: cps,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use num_dual::{first_derivative, Dual64};
+
+    #[test]
+    fn partition_of_unity_and_derivatives() {
+        let k = Knots::new(20);
+        for i in 0..=200 {
+            let t = i as f64 / 200.0;
+            let b = k.basis_at(t);
+            let s: f64 = b.n[0].iter().sum();
+            assert!((s - 1.0).abs() < 1e-14, "sum {s} at {t}");
+            assert!(b.n[1].iter().sum::<f64>().abs() < 1e-10);
+            assert!(b.n[2].iter().sum::<f64>().abs() < 1e-8);
+        }
+    }
+
+    #[test]
+    fn basis_derivatives_match_dual_tau() {
+        let k = Knots::new(9);
+        for &t in &[0.0, 0.03, 0.2, 0.5, 0.77, 0.99, 1.0] {
+            let span = k.span(t);
+            for i in 0..4 {
+                let (_, d) = first_derivative(|x: Dual64| k.basis(span, x)[0][i], t);
+                let exact = k.basis(span, t)[1][i];
+                assert!((d - exact).abs() < 1e-10, "N' at {t}: {d} vs {exact}");
+                let (_, d2) = first_derivative(|x: Dual64| k.basis(span, x)[1][i], t);
+                assert!((d2 - k.basis(span, t)[2][i]).abs() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn clamped_ends_and_straight_line() {
+        let s = Spline::straight_line([0.0, 0.0, 1000.0], [3000.0, 4000.0, 2000.0], 12);
+        let p0 = s.eval(0.0);
+        let p1 = s.eval(1.0);
+        assert_eq!(p0.p, [0.0, 0.0, 1000.0]);
+        for c in 0..3 {
+            assert!((p1.p[c] - [3000.0, 4000.0, 2000.0][c]).abs() < 1e-9);
+        }
+        for i in 0..=50 {
+            let t = i as f64 / 50.0;
+            let q = s.eval(t);
+            assert!((q.p[0] - 3000.0 * t).abs() < 1e-8);
+            assert!((q.d1[1] - 4000.0).abs() < 1e-8, "uniform speed");
+            assert!(q.d2[2].abs() < 1e-7);
+        }
+    }
+
+    #[test]
+    fn fit_reproduces_a_spline() {
+        let cps: Vec<[f64; 3]> = (0..10)
+            .map(|i| [i as f64 * 100.0, (i * i) as f64, (i as f64).sin()])
+            .collect();
+        let s = Spline::new(cps.clone());
+        let taus: Vec<f64> = (0..=80).map(|i| i as f64 / 80.0).collect();
+        let pts: Vec<[f64; 3]> = taus.iter().map(|&t| s.eval(t).p).collect();
+        let f = Spline::fit(&taus, &pts, 10);
+        for (a, b) in f.control_points.iter().zip(&cps) {
+            for c in 0..3 {
+                assert!((a[c] - b[c]).abs() < 1e-8);
+            }
+        }
+    }
+}
