@@ -1,1 +1,1128 @@
-//! Scenario files (being written).
+//! Scenario files: the mission data of `MODEL.md` ("Scenario data").
+//!
+//! The types mirror the JSON schema of `scenarios/*.json` key by key
+//! (documented in `scenarios/README.md`). Every struct denies unknown keys,
+//! and every key is required except `description` and `paper`.
+//! Values are stored exactly as in the file (keys ending in `_deg` are
+//! degrees); the `*_rad` helpers and [`Scenario::aar_center`] /
+//! [`Scenario::gamma`] give SI values.
+//!
+//! [`Scenario::load`] and [`Scenario::from_json_str`] parse and then run
+//! [`Scenario::validate`]; a scenario built in code should be validated
+//! before use (the helpers assume a valid scenario).
+
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// Degrees to radians.
+pub fn deg2rad(deg: f64) -> f64 {
+    deg.to_radians()
+}
+
+/// Radians to degrees.
+pub fn rad2deg(rad: f64) -> f64 {
+    rad.to_degrees()
+}
+
+/// Both ends of a `[min, max]` pair in degrees to radians.
+pub fn deg2rad_pair(pair: [f64; 2]) -> [f64; 2] {
+    [deg2rad(pair[0]), deg2rad(pair[1])]
+}
+
+/// The only sample order accepted in `weapon.samples_order`.
+pub const SAMPLES_ORDER: [&str; 6] = ["x", "y", "h", "v", "gamma", "psi"];
+
+/// The only B-spline degree implemented (cubic).
+pub const SUPPORTED_DEGREE: usize = 3;
+
+/// Errors from reading or validating a scenario. Every validation message
+/// starts with the field path (e.g. `vehicles[1].target`) and names the value.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("cannot read scenario file {}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// JSON syntax error, or a key/type mismatch with the schema (unknown
+    /// key, missing key, wrong type). `origin` is the file path or `<string>`.
+    #[error("{origin}: line {line}, column {column}: {message}")]
+    Json {
+        origin: String,
+        line: usize,
+        column: usize,
+        message: String,
+    },
+    /// Serialisation failed (only possible for non-finite numbers).
+    #[error("cannot write scenario: {0}")]
+    Serialize(String),
+    /// A number that must be finite is NaN or infinite.
+    #[error("{path}: {value} is not finite")]
+    NotFinite { path: String, value: f64 },
+    /// A `[min, max]` pair with min > max.
+    #[error("{path}: min {min} > max {max}")]
+    MinAboveMax { path: String, min: f64, max: f64 },
+    /// A value that must be > 0.
+    #[error("{path}: {value} must be positive")]
+    NotPositive { path: String, value: f64 },
+    /// A value that must be >= 0.
+    #[error("{path}: {value} must not be negative")]
+    Negative { path: String, value: f64 },
+    /// A value outside an allowed interval.
+    #[error("{path}: {value} is outside {what} [{min}, {max}]")]
+    OutOfRange {
+        path: String,
+        value: f64,
+        what: String,
+        min: f64,
+        max: f64,
+    },
+    /// A reference to a name that does not exist.
+    #[error("{path}: {value:?} is not a {kind} (known: {known})")]
+    UnknownName {
+        path: String,
+        value: String,
+        kind: &'static str,
+        known: String,
+    },
+    /// A name used twice in one list.
+    #[error("{path}: duplicate name {name:?} (first at {first})")]
+    DuplicateName {
+        path: String,
+        name: String,
+        first: String,
+    },
+    /// Any other rule; the message names the value and the rule.
+    #[error("{path}: {message}")]
+    Invalid { path: String, message: String },
+}
+
+impl ScenarioError {
+    /// The field path the error is about (`None` for I/O, JSON and
+    /// serialisation errors, which carry a file/line instead).
+    pub fn field_path(&self) -> Option<&str> {
+        match self {
+            ScenarioError::Io { .. } | ScenarioError::Json { .. } | ScenarioError::Serialize(_) => {
+                None
+            }
+            ScenarioError::NotFinite { path, .. }
+            | ScenarioError::MinAboveMax { path, .. }
+            | ScenarioError::NotPositive { path, .. }
+            | ScenarioError::Negative { path, .. }
+            | ScenarioError::OutOfRange { path, .. }
+            | ScenarioError::UnknownName { path, .. }
+            | ScenarioError::DuplicateName { path, .. }
+            | ScenarioError::Invalid { path, .. } => Some(path),
+        }
+    }
+}
+
+/// Mission area (horizontal box), metres.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Area {
+    /// `[x_min, x_max]`, m (east).
+    pub x: [f64; 2],
+    /// `[y_min, y_max]`, m (north).
+    pub y: [f64; 2],
+}
+
+/// Table 1 path limits, each `[min, max]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Limits {
+    /// Altitude, m.
+    pub h: [f64; 2],
+    /// Speed, m/s (`v[0]` is the v_min of Gamma, eq 10).
+    pub v: [f64; 2],
+    /// Flight-path angle, degrees.
+    pub gamma_deg: [f64; 2],
+    /// Bank angle, degrees.
+    pub mu_deg: [f64; 2],
+    /// Tangential load factor, g.
+    pub n_x: [f64; 2],
+    /// Normal load factor, g.
+    pub n_h: [f64; 2],
+}
+
+impl Limits {
+    /// `gamma_deg` in radians.
+    pub fn gamma_rad(&self) -> [f64; 2] {
+        deg2rad_pair(self.gamma_deg)
+    }
+    /// `mu_deg` in radians.
+    pub fn mu_rad(&self) -> [f64; 2] {
+        deg2rad_pair(self.mu_deg)
+    }
+}
+
+/// Objective weights w_t, w_r, w_d (eq 23).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Weights {
+    pub time: f64,
+    pub radar: f64,
+    pub damage: f64,
+}
+
+/// Threat: hemisphere |p - center| < radius is forbidden (eq 4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Threat {
+    pub name: String,
+    /// `[x, y, h]`, m.
+    pub center: [f64; 3],
+    /// m.
+    pub radius: f64,
+}
+
+/// No-fly zone: infinite vertical cylinder (eq 5).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoFlyZone {
+    pub name: String,
+    /// `[x, y]`, m.
+    pub center: [f64; 2],
+    /// m.
+    pub radius: f64,
+}
+
+/// Radar: P_d = 1 / (1 + (c2 R^4 / rcs)^c1), R slant range in m.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Radar {
+    pub name: String,
+    /// `[x, y, h]`, m.
+    pub position: [f64; 3],
+    pub c1: f64,
+    /// 1/m^4 times m^2 (so that c2 R^4 / rcs is dimensionless).
+    pub c2: f64,
+    /// Radar cross-section, m^2.
+    pub rcs: f64,
+}
+
+/// Terminal tolerances on the release state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TerminalTolerance {
+    /// m/s.
+    pub speed: f64,
+    /// degrees.
+    pub gamma_deg: f64,
+    /// degrees.
+    pub heading_deg: f64,
+}
+
+impl TerminalTolerance {
+    pub fn gamma_rad(&self) -> f64 {
+        deg2rad(self.gamma_deg)
+    }
+    pub fn heading_rad(&self) -> f64 {
+        deg2rad(self.heading_deg)
+    }
+}
+
+/// Standard deviations of the release-state errors.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReleaseSigma {
+    /// m.
+    pub x: f64,
+    /// m.
+    pub y: f64,
+    /// m.
+    pub h: f64,
+    /// m/s.
+    pub v: f64,
+    /// degrees.
+    pub gamma_deg: f64,
+    /// degrees.
+    pub psi_deg: f64,
+}
+
+impl ReleaseSigma {
+    /// Sigmas in SI, in the sample order (x, y, h, v, gamma, psi): m, m, m,
+    /// m/s, rad, rad.
+    pub fn as_si_array(&self) -> [f64; 6] {
+        [
+            self.x,
+            self.y,
+            self.h,
+            self.v,
+            deg2rad(self.gamma_deg),
+            deg2rad(self.psi_deg),
+        ]
+    }
+}
+
+/// Weapon and release model (section 2.1, eq 12).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Weapon {
+    /// v_r, m/s.
+    pub release_speed: f64,
+    /// gamma_r, degrees.
+    pub release_gamma_deg: f64,
+    /// h_r, m.
+    pub release_altitude: f64,
+    /// `[dx, dy, dh]`, m.
+    pub aar_half_widths: [f64; 3],
+    pub terminal_tolerance: TerminalTolerance,
+    /// L, m.
+    pub lethal_radius: f64,
+    pub release_sigma: ReleaseSigma,
+    /// Must be exactly `["x","y","h","v","gamma","psi"]`.
+    pub samples_order: Vec<String>,
+    /// Standard-normal samples xi_s, each of length 6 (checked by validate).
+    pub samples: Vec<Vec<f64>>,
+}
+
+impl Weapon {
+    /// gamma_r in radians.
+    pub fn release_gamma_rad(&self) -> f64 {
+        deg2rad(self.release_gamma_deg)
+    }
+}
+
+/// Target.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Target {
+    pub name: String,
+    /// `[x, y, h]`, m.
+    pub position: [f64; 3],
+}
+
+/// Discretisation of the B-spline flat outputs and the collocation grid.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Discretization {
+    /// B-spline degree; must be 3.
+    pub degree: usize,
+    /// m, number of control points per vehicle (>= degree + 1).
+    pub control_points: usize,
+    /// N_c, number of collocation intervals (>= 1).
+    pub collocation_intervals: usize,
+    /// Coarse-to-fine grids (numbers of intervals), strictly increasing,
+    /// each >= 1, ending with `collocation_intervals`.
+    pub multiresolution: Vec<usize>,
+}
+
+impl Discretization {
+    /// The clamped uniform knot vector of MODEL.md:
+    /// `[0; degree+1], 1/(m-degree), ..., (m-degree-1)/(m-degree), [1; degree+1]`,
+    /// length m + degree + 1. Requires m >= degree + 1.
+    pub fn uniform_clamped_knots(&self) -> Vec<f64> {
+        let p = self.degree;
+        let m = self.control_points;
+        let spans = m - p;
+        let mut k = Vec::with_capacity(m + p + 1);
+        k.extend(std::iter::repeat_n(0.0, p + 1));
+        for i in 1..spans {
+            k.push(i as f64 / spans as f64);
+        }
+        k.extend(std::iter::repeat_n(1.0, p + 1));
+        k
+    }
+}
+
+/// Initial controls (Phi_0).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialControls {
+    /// degrees.
+    pub mu_deg: f64,
+    pub n_x: f64,
+    pub n_h: f64,
+}
+
+impl InitialControls {
+    pub fn mu_rad(&self) -> f64 {
+        deg2rad(self.mu_deg)
+    }
+}
+
+/// One UCAV.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Vehicle {
+    pub name: String,
+    /// IP `[x, y, h]`, m.
+    pub initial_position: [f64; 3],
+    /// m/s.
+    pub initial_speed: f64,
+    /// degrees.
+    pub initial_gamma_deg: f64,
+    /// degrees, from +x towards +y.
+    pub initial_heading_deg: f64,
+    pub initial_controls: InitialControls,
+    /// Name of a target in `targets`.
+    pub target: String,
+    /// psi_a, degrees, from +x towards +y.
+    pub attack_heading_deg: f64,
+}
+
+impl Vehicle {
+    pub fn initial_gamma_rad(&self) -> f64 {
+        deg2rad(self.initial_gamma_deg)
+    }
+    pub fn initial_heading_rad(&self) -> f64 {
+        deg2rad(self.initial_heading_deg)
+    }
+    pub fn attack_heading_rad(&self) -> f64 {
+        deg2rad(self.attack_heading_deg)
+    }
+}
+
+/// Arrival-time coordination (eq 8). In JSON: `{"kind": "simultaneous"}`
+/// or `{"kind": "sequence", "order": [...], "interval_s": 30, "tight": true}`;
+/// any other key (or a sequence key on `simultaneous`) is an error.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "RawTiming", into = "RawTiming")]
+pub enum Timing {
+    /// T_j = T_1 for all j.
+    Simultaneous,
+    /// For consecutive vehicles of `order`: T_next - T_prev = interval_s
+    /// (`tight`) or >= interval_s.
+    Sequence {
+        order: Vec<String>,
+        interval_s: f64,
+        tight: bool,
+    },
+}
+
+/// The JSON shape of [`Timing`] (serde's internally tagged enums do not
+/// reject unknown keys on unit variants, so the check is done by hand).
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTiming {
+    kind: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    order: Option<Vec<String>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    interval_s: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    tight: Option<bool>,
+}
+
+impl TryFrom<RawTiming> for Timing {
+    type Error = String;
+    fn try_from(r: RawTiming) -> Result<Timing, String> {
+        match r.kind.as_str() {
+            "simultaneous" => {
+                let extra: Vec<&str> = [
+                    ("order", r.order.is_some()),
+                    ("interval_s", r.interval_s.is_some()),
+                    ("tight", r.tight.is_some()),
+                ]
+                .iter()
+                .filter(|(_, present)| *present)
+                .map(|(k, _)| *k)
+                .collect();
+                if extra.is_empty() {
+                    Ok(Timing::Simultaneous)
+                } else {
+                    Err(format!(
+                        "timing: unknown field `{}` for kind \"simultaneous\" (it takes no other key)",
+                        extra.join("`, `")
+                    ))
+                }
+            }
+            "sequence" => {
+                let missing =
+                    |k: &str| format!("timing: missing field `{k}` for kind \"sequence\"");
+                Ok(Timing::Sequence {
+                    order: r.order.ok_or_else(|| missing("order"))?,
+                    interval_s: r.interval_s.ok_or_else(|| missing("interval_s"))?,
+                    tight: r.tight.ok_or_else(|| missing("tight"))?,
+                })
+            }
+            other => Err(format!(
+                "timing.kind: {other:?} is not a timing kind (known: simultaneous, sequence)"
+            )),
+        }
+    }
+}
+
+impl From<Timing> for RawTiming {
+    fn from(t: Timing) -> RawTiming {
+        match t {
+            Timing::Simultaneous => RawTiming {
+                kind: "simultaneous".into(),
+                order: None,
+                interval_s: None,
+                tight: None,
+            },
+            Timing::Sequence {
+                order,
+                interval_s,
+                tight,
+            } => RawTiming {
+                kind: "sequence".into(),
+                order: Some(order),
+                interval_s: Some(interval_s),
+                tight: Some(tight),
+            },
+        }
+    }
+}
+
+/// The paper's reported figures (for side-by-side tables only). Free-form:
+/// the known keys are typed, any other key is kept in `extra`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct PaperFigures {
+    /// Gamma_j per vehicle, s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gamma_s: Option<Vec<f64>>,
+    /// Mean detection probability per vehicle.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_detection: Option<Vec<f64>>,
+    /// Damage probability per vehicle.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damage: Option<Vec<f64>>,
+    /// Any other key, kept as is.
+    #[serde(flatten)]
+    pub extra: serde_json::Map<String, serde_json::Value>,
+}
+
+/// A scenario file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub name: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// Free text describing the units (informative only).
+    pub units: String,
+    /// g, m/s^2.
+    pub gravity: f64,
+    pub area: Area,
+    pub limits: Limits,
+    pub weights: Weights,
+    /// Minimum pairwise separation, m (eq 7).
+    pub safety_radius: f64,
+    pub threats: Vec<Threat>,
+    pub no_fly_zones: Vec<NoFlyZone>,
+    pub radars: Vec<Radar>,
+    pub weapon: Weapon,
+    pub targets: Vec<Target>,
+    pub discretization: Discretization,
+    pub vehicles: Vec<Vehicle>,
+    pub timing: Timing,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub paper: Option<PaperFigures>,
+}
+
+/// serde_json's message without its trailing " at line L column C".
+pub(crate) fn json_message(e: &serde_json::Error) -> String {
+    let full = e.to_string();
+    let suffix = format!(" at line {} column {}", e.line(), e.column());
+    full.strip_suffix(&suffix).unwrap_or(&full).to_string()
+}
+
+fn json_error(origin: &str, e: &serde_json::Error) -> ScenarioError {
+    ScenarioError::Json {
+        origin: origin.to_string(),
+        line: e.line(),
+        column: e.column(),
+        message: json_message(e),
+    }
+}
+
+impl Scenario {
+    /// Parse and validate.
+    pub fn from_json_str(s: &str) -> Result<Scenario, ScenarioError> {
+        Self::parse_with_origin(s, "<string>")
+    }
+
+    /// Parse without validating (for tools that want to report every
+    /// problem via [`Scenario::validation_errors`]).
+    pub fn from_json_str_unvalidated(s: &str) -> Result<Scenario, ScenarioError> {
+        serde_json::from_str(s).map_err(|e| json_error("<string>", &e))
+    }
+
+    fn parse_with_origin(s: &str, origin: &str) -> Result<Scenario, ScenarioError> {
+        let sc: Scenario = serde_json::from_str(s).map_err(|e| json_error(origin, &e))?;
+        sc.validate()?;
+        Ok(sc)
+    }
+
+    /// Read, parse and validate a scenario file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse_with_origin(&text, &path.display().to_string())
+    }
+
+    /// Pretty JSON in the file schema; `from_json_str(to_json_string())`
+    /// gives back an equal scenario. Fails only on non-finite numbers.
+    pub fn to_json_string(&self) -> Result<String, ScenarioError> {
+        if let Some(e) = self
+            .validation_errors()
+            .into_iter()
+            .find(|e| matches!(e, ScenarioError::NotFinite { .. }))
+        {
+            return Err(ScenarioError::Serialize(e.to_string()));
+        }
+        serde_json::to_string_pretty(self).map_err(|e| ScenarioError::Serialize(e.to_string()))
+    }
+
+    /// Check every rule of `scenarios/README.md`; returns the first error.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        match self.validation_errors().into_iter().next() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// Every rule violation, in a fixed order (empty if valid).
+    pub fn validation_errors(&self) -> Vec<ScenarioError> {
+        let mut v = Validator::default();
+        v.run(self);
+        v.errors
+    }
+
+    /// Index of the vehicle with this name.
+    pub fn vehicle_index(&self, name: &str) -> Option<usize> {
+        self.vehicles.iter().position(|v| v.name == name)
+    }
+
+    /// Index of the target with this name.
+    pub fn target_index(&self, name: &str) -> Option<usize> {
+        self.targets.iter().position(|t| t.name == name)
+    }
+
+    /// The target of vehicle `j`. Panics if `j` is out of range or the
+    /// target is unknown (cannot happen in a validated scenario).
+    pub fn target_of(&self, j: usize) -> &Target {
+        let name = &self.vehicles[j].target;
+        self.targets
+            .iter()
+            .find(|t| &t.name == name)
+            .unwrap_or_else(|| panic!("vehicles[{j}].target {name:?} is not a target"))
+    }
+
+    /// Bomb fall time t_fall from the release state onto a target at height
+    /// `target_h` (MODEL.md): (v_r sin g_r + sqrt(v_r^2 sin^2 g_r + 2 g (h_r - h_T))) / g, s.
+    pub fn fall_time(&self, target_h: f64) -> f64 {
+        let w = &self.weapon;
+        let g = self.gravity;
+        let vs = w.release_speed * w.release_gamma_rad().sin();
+        (vs + (vs * vs + 2.0 * g * (w.release_altitude - target_h)).sqrt()) / g
+    }
+
+    /// Horizontal bomb range R_b = v_r cos(gamma_r) t_fall, m.
+    pub fn release_range(&self, target_h: f64) -> f64 {
+        let w = &self.weapon;
+        w.release_speed * w.release_gamma_rad().cos() * self.fall_time(target_h)
+    }
+
+    /// AAR centre (x_a, y_a, h_a) of vehicle `j`, m:
+    /// (x_T - R_b cos psi_a, y_T - R_b sin psi_a, h_r). Panics like
+    /// [`Scenario::target_of`].
+    pub fn aar_center(&self, vehicle_index: usize) -> [f64; 3] {
+        let t = self.target_of(vehicle_index).position;
+        let psi = self.vehicles[vehicle_index].attack_heading_rad();
+        let rb = self.release_range(t[2]);
+        [
+            t[0] - rb * psi.cos(),
+            t[1] - rb * psi.sin(),
+            self.weapon.release_altitude,
+        ]
+    }
+
+    /// Gamma_j = |IP_j - AAR centre_j| / v_min (eq 10), s.
+    pub fn gamma(&self, vehicle_index: usize) -> f64 {
+        let c = self.aar_center(vehicle_index);
+        let p = self.vehicles[vehicle_index].initial_position;
+        let d = ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2)).sqrt();
+        d / self.limits.v[0]
+    }
+
+    /// Vehicle indices in arrival order: the `sequence` order, or file order
+    /// for `simultaneous`. Panics on unknown names (validate first).
+    pub fn arrival_order(&self) -> Vec<usize> {
+        match &self.timing {
+            Timing::Simultaneous => (0..self.vehicles.len()).collect(),
+            Timing::Sequence { order, .. } => order
+                .iter()
+                .map(|n| {
+                    self.vehicle_index(n)
+                        .unwrap_or_else(|| panic!("timing.order: {n:?} is not a vehicle"))
+                })
+                .collect(),
+        }
+    }
+}
+
+#[derive(Default)]
+struct Validator {
+    errors: Vec<ScenarioError>,
+}
+
+impl Validator {
+    fn push(&mut self, e: ScenarioError) {
+        self.errors.push(e);
+    }
+
+    fn invalid(&mut self, path: impl Into<String>, message: impl Into<String>) {
+        self.push(ScenarioError::Invalid {
+            path: path.into(),
+            message: message.into(),
+        });
+    }
+
+    /// Returns true if finite.
+    fn finite(&mut self, path: &str, value: f64) -> bool {
+        if value.is_finite() {
+            true
+        } else {
+            self.push(ScenarioError::NotFinite {
+                path: path.to_string(),
+                value,
+            });
+            false
+        }
+    }
+
+    fn finite_all(&mut self, path: &str, values: &[f64]) -> bool {
+        let mut ok = true;
+        for (i, &x) in values.iter().enumerate() {
+            ok &= self.finite(&format!("{path}[{i}]"), x);
+        }
+        ok
+    }
+
+    fn positive(&mut self, path: &str, value: f64) {
+        if self.finite(path, value) && value <= 0.0 {
+            self.push(ScenarioError::NotPositive {
+                path: path.to_string(),
+                value,
+            });
+        }
+    }
+
+    fn non_negative(&mut self, path: &str, value: f64) {
+        if self.finite(path, value) && value < 0.0 {
+            self.push(ScenarioError::Negative {
+                path: path.to_string(),
+                value,
+            });
+        }
+    }
+
+    /// `[min, max]` with min <= max (or min < max if `strict`). Returns true
+    /// if the pair is usable.
+    fn pair(&mut self, path: &str, p: [f64; 2], strict: bool) -> bool {
+        if !self.finite_all(path, &p) {
+            return false;
+        }
+        if p[0] > p[1] {
+            self.push(ScenarioError::MinAboveMax {
+                path: path.to_string(),
+                min: p[0],
+                max: p[1],
+            });
+            return false;
+        }
+        if strict && p[0] == p[1] {
+            self.invalid(
+                path,
+                format!("min {} == max {}: the interval is empty", p[0], p[1]),
+            );
+            return false;
+        }
+        true
+    }
+
+    fn within(&mut self, path: &str, value: f64, what: &str, range: [f64; 2], ok: bool) {
+        if ok && value.is_finite() && (value < range[0] || value > range[1]) {
+            self.push(ScenarioError::OutOfRange {
+                path: path.to_string(),
+                value,
+                what: what.to_string(),
+                min: range[0],
+                max: range[1],
+            });
+        }
+    }
+
+    fn names<'a>(&mut self, list: &str, names: impl Iterator<Item = &'a str>) {
+        let mut seen: HashMap<&str, usize> = HashMap::new();
+        for (i, n) in names.enumerate() {
+            let path = format!("{list}[{i}].name");
+            if n.trim().is_empty() {
+                self.invalid(path, format!("{n:?} is empty"));
+                continue;
+            }
+            if let Some(&first) = seen.get(n) {
+                self.push(ScenarioError::DuplicateName {
+                    path,
+                    name: n.to_string(),
+                    first: format!("{list}[{first}].name"),
+                });
+            } else {
+                seen.insert(n, i);
+            }
+        }
+    }
+
+    fn run(&mut self, s: &Scenario) {
+        // Scalars and pairs.
+        if s.name.trim().is_empty() {
+            self.invalid("name", format!("{:?} is empty", s.name));
+        }
+        self.positive("gravity", s.gravity);
+        let area_x = self.pair("area.x", s.area.x, true);
+        let area_y = self.pair("area.y", s.area.y, true);
+        let l = &s.limits;
+        let lh = self.pair("limits.h", l.h, false);
+        let lv = self.pair("limits.v", l.v, false);
+        if lv && l.v[0] <= 0.0 {
+            self.push(ScenarioError::NotPositive {
+                path: "limits.v[0]".into(),
+                value: l.v[0],
+            });
+        }
+        let lg = self.pair("limits.gamma_deg", l.gamma_deg, false);
+        if lg {
+            for (i, &x) in l.gamma_deg.iter().enumerate() {
+                self.within(
+                    &format!("limits.gamma_deg[{i}]"),
+                    x,
+                    "the flight-path angle range",
+                    [-90.0, 90.0],
+                    true,
+                );
+            }
+        }
+        let lmu = self.pair("limits.mu_deg", l.mu_deg, false);
+        if lmu {
+            for (i, &x) in l.mu_deg.iter().enumerate() {
+                if x.abs() >= 90.0 {
+                    self.invalid(
+                        format!("limits.mu_deg[{i}]"),
+                        format!("{x} must lie strictly between -90 and 90 (the smooth bank-limit form needs |mu| < 90 deg)"),
+                    );
+                }
+            }
+        }
+        let lnx = self.pair("limits.n_x", l.n_x, false);
+        let lnh = self.pair("limits.n_h", l.n_h, false);
+        self.non_negative("weights.time", s.weights.time);
+        self.non_negative("weights.radar", s.weights.radar);
+        self.non_negative("weights.damage", s.weights.damage);
+        self.positive("safety_radius", s.safety_radius);
+
+        // Obstacles and radars.
+        self.names("threats", s.threats.iter().map(|t| t.name.as_str()));
+        for (i, t) in s.threats.iter().enumerate() {
+            self.finite_all(&format!("threats[{i}].center"), &t.center);
+            self.positive(&format!("threats[{i}].radius"), t.radius);
+        }
+        self.names(
+            "no_fly_zones",
+            s.no_fly_zones.iter().map(|z| z.name.as_str()),
+        );
+        for (i, z) in s.no_fly_zones.iter().enumerate() {
+            self.finite_all(&format!("no_fly_zones[{i}].center"), &z.center);
+            self.positive(&format!("no_fly_zones[{i}].radius"), z.radius);
+        }
+        self.names("radars", s.radars.iter().map(|r| r.name.as_str()));
+        for (i, r) in s.radars.iter().enumerate() {
+            self.finite_all(&format!("radars[{i}].position"), &r.position);
+            self.positive(&format!("radars[{i}].c1"), r.c1);
+            self.positive(&format!("radars[{i}].c2"), r.c2);
+            self.positive(&format!("radars[{i}].rcs"), r.rcs);
+        }
+
+        // Weapon.
+        let w = &s.weapon;
+        self.positive("weapon.release_speed", w.release_speed);
+        self.within("weapon.release_speed", w.release_speed, "limits.v", l.v, lv);
+        if self.finite("weapon.release_gamma_deg", w.release_gamma_deg) {
+            self.within(
+                "weapon.release_gamma_deg",
+                w.release_gamma_deg,
+                "limits.gamma_deg",
+                l.gamma_deg,
+                lg,
+            );
+        }
+        if self.finite("weapon.release_altitude", w.release_altitude) {
+            self.within(
+                "weapon.release_altitude",
+                w.release_altitude,
+                "limits.h",
+                l.h,
+                lh,
+            );
+        }
+        for (i, &x) in w.aar_half_widths.iter().enumerate() {
+            self.non_negative(&format!("weapon.aar_half_widths[{i}]"), x);
+        }
+        let tt = &w.terminal_tolerance;
+        self.non_negative("weapon.terminal_tolerance.speed", tt.speed);
+        self.non_negative("weapon.terminal_tolerance.gamma_deg", tt.gamma_deg);
+        self.non_negative("weapon.terminal_tolerance.heading_deg", tt.heading_deg);
+        self.positive("weapon.lethal_radius", w.lethal_radius);
+        let rs = &w.release_sigma;
+        for (k, x) in [
+            ("x", rs.x),
+            ("y", rs.y),
+            ("h", rs.h),
+            ("v", rs.v),
+            ("gamma_deg", rs.gamma_deg),
+            ("psi_deg", rs.psi_deg),
+        ] {
+            self.non_negative(&format!("weapon.release_sigma.{k}"), x);
+        }
+        if w.samples_order.iter().map(String::as_str).ne(SAMPLES_ORDER) {
+            self.invalid(
+                "weapon.samples_order",
+                format!("{:?} must be exactly {:?}", w.samples_order, SAMPLES_ORDER),
+            );
+        }
+        if w.samples.is_empty() {
+            self.invalid("weapon.samples", "no samples (J_dest needs at least one)");
+        }
+        for (i, row) in w.samples.iter().enumerate() {
+            if row.len() != 6 {
+                self.invalid(
+                    format!("weapon.samples[{i}]"),
+                    format!(
+                        "has {} entries, expected 6 (x, y, h, v, gamma, psi)",
+                        row.len()
+                    ),
+                );
+            }
+            self.finite_all(&format!("weapon.samples[{i}]"), row);
+        }
+
+        // Targets.
+        self.names("targets", s.targets.iter().map(|t| t.name.as_str()));
+        for (i, t) in s.targets.iter().enumerate() {
+            let path = format!("targets[{i}].position");
+            if self.finite_all(&path, &t.position)
+                && w.release_altitude.is_finite()
+                && w.release_altitude <= t.position[2]
+            {
+                self.invalid(
+                    format!("{path}[2]"),
+                    format!(
+                        "target height {} is not below weapon.release_altitude {} (the fall time needs h_r > h_T)",
+                        t.position[2], w.release_altitude
+                    ),
+                );
+            }
+        }
+
+        // Discretisation.
+        let d = &s.discretization;
+        if d.degree != SUPPORTED_DEGREE {
+            self.invalid(
+                "discretization.degree",
+                format!(
+                    "{} is not supported: only cubic B-splines (degree 3) are implemented",
+                    d.degree
+                ),
+            );
+        }
+        if d.control_points < d.degree + 1 {
+            self.invalid(
+                "discretization.control_points",
+                format!(
+                    "{} is fewer than degree + 1 = {} needed by a degree-{} B-spline",
+                    d.control_points,
+                    d.degree + 1,
+                    d.degree
+                ),
+            );
+        }
+        if d.collocation_intervals < 1 {
+            self.invalid(
+                "discretization.collocation_intervals",
+                format!("{} must be at least 1", d.collocation_intervals),
+            );
+        }
+        if d.multiresolution.is_empty() {
+            self.invalid(
+                "discretization.multiresolution",
+                "is empty (give at least [collocation_intervals])",
+            );
+        }
+        for (i, &n) in d.multiresolution.iter().enumerate() {
+            let path = format!("discretization.multiresolution[{i}]");
+            if n == 0 {
+                self.invalid(path, "0 intervals (each entry must be at least 1)");
+            } else if i > 0 && n <= d.multiresolution[i - 1] {
+                self.invalid(
+                    path,
+                    format!(
+                        "{n} is not greater than the previous entry {} (entries must increase strictly)",
+                        d.multiresolution[i - 1]
+                    ),
+                );
+            }
+        }
+        if let Some(&last) = d.multiresolution.last() {
+            if last != d.collocation_intervals {
+                self.invalid(
+                    format!(
+                        "discretization.multiresolution[{}]",
+                        d.multiresolution.len() - 1
+                    ),
+                    format!(
+                        "last entry {last} must equal discretization.collocation_intervals {}",
+                        d.collocation_intervals
+                    ),
+                );
+            }
+        }
+
+        // Vehicles.
+        if s.vehicles.is_empty() {
+            self.invalid("vehicles", "no vehicles");
+        }
+        self.names("vehicles", s.vehicles.iter().map(|v| v.name.as_str()));
+        let target_names: Vec<&str> = s.targets.iter().map(|t| t.name.as_str()).collect();
+        for (j, v) in s.vehicles.iter().enumerate() {
+            let p = format!("vehicles[{j}]");
+            let pos_path = format!("{p}.initial_position");
+            let pos_ok = self.finite_all(&pos_path, &v.initial_position);
+            if pos_ok {
+                let ip = v.initial_position;
+                self.within(&format!("{pos_path}[0]"), ip[0], "area.x", s.area.x, area_x);
+                self.within(&format!("{pos_path}[1]"), ip[1], "area.y", s.area.y, area_y);
+                self.within(&format!("{pos_path}[2]"), ip[2], "limits.h", l.h, lh);
+                for t in &s.threats {
+                    let dist = ((ip[0] - t.center[0]).powi(2)
+                        + (ip[1] - t.center[1]).powi(2)
+                        + (ip[2] - t.center[2]).powi(2))
+                    .sqrt();
+                    if dist < t.radius {
+                        self.invalid(
+                            pos_path.clone(),
+                            format!(
+                                "{:?} is inside threat {:?} (distance {dist} < radius {})",
+                                ip, t.name, t.radius
+                            ),
+                        );
+                    }
+                }
+                for z in &s.no_fly_zones {
+                    let dist =
+                        ((ip[0] - z.center[0]).powi(2) + (ip[1] - z.center[1]).powi(2)).sqrt();
+                    if dist < z.radius {
+                        self.invalid(
+                            pos_path.clone(),
+                            format!(
+                                "{:?} is inside no-fly zone {:?} (horizontal distance {dist} < radius {})",
+                                ip, z.name, z.radius
+                            ),
+                        );
+                    }
+                }
+            }
+            let sp = format!("{p}.initial_speed");
+            self.positive(&sp, v.initial_speed);
+            self.within(&sp, v.initial_speed, "limits.v", l.v, lv);
+            let gp = format!("{p}.initial_gamma_deg");
+            if self.finite(&gp, v.initial_gamma_deg) {
+                self.within(
+                    &gp,
+                    v.initial_gamma_deg,
+                    "limits.gamma_deg",
+                    l.gamma_deg,
+                    lg,
+                );
+            }
+            self.finite(&format!("{p}.initial_heading_deg"), v.initial_heading_deg);
+            let c = &v.initial_controls;
+            let mp = format!("{p}.initial_controls.mu_deg");
+            if self.finite(&mp, c.mu_deg) {
+                self.within(&mp, c.mu_deg, "limits.mu_deg", l.mu_deg, lmu);
+            }
+            let xp = format!("{p}.initial_controls.n_x");
+            if self.finite(&xp, c.n_x) {
+                self.within(&xp, c.n_x, "limits.n_x", l.n_x, lnx);
+            }
+            let hp = format!("{p}.initial_controls.n_h");
+            if self.finite(&hp, c.n_h) {
+                self.within(&hp, c.n_h, "limits.n_h", l.n_h, lnh);
+            }
+            if !target_names.contains(&v.target.as_str()) {
+                self.push(ScenarioError::UnknownName {
+                    path: format!("{p}.target"),
+                    value: v.target.clone(),
+                    kind: "target",
+                    known: target_names.join(", "),
+                });
+            }
+            self.finite(&format!("{p}.attack_heading_deg"), v.attack_heading_deg);
+        }
+
+        // Timing.
+        if let Timing::Sequence {
+            order, interval_s, ..
+        } = &s.timing
+        {
+            self.non_negative("timing.interval_s", *interval_s);
+            let vehicle_names: Vec<&str> = s.vehicles.iter().map(|v| v.name.as_str()).collect();
+            let mut seen: HashMap<&str, usize> = HashMap::new();
+            for (i, n) in order.iter().enumerate() {
+                let path = format!("timing.order[{i}]");
+                if !vehicle_names.contains(&n.as_str()) {
+                    self.push(ScenarioError::UnknownName {
+                        path,
+                        value: n.clone(),
+                        kind: "vehicle",
+                        known: vehicle_names.join(", "),
+                    });
+                } else if let Some(&first) = seen.get(n.as_str()) {
+                    self.push(ScenarioError::DuplicateName {
+                        path,
+                        name: n.clone(),
+                        first: format!("timing.order[{first}]"),
+                    });
+                } else {
+                    seen.insert(n, i);
+                }
+            }
+            let missing: Vec<&str> = vehicle_names
+                .iter()
+                .copied()
+                .filter(|n| !order.iter().any(|o| o == n))
+                .collect();
+            if !missing.is_empty() {
+                self.invalid(
+                    "timing.order",
+                    format!(
+                        "{:?} does not name every vehicle exactly once (missing: {})",
+                        order,
+                        missing.join(", ")
+                    ),
+                );
+            }
+        }
+
+        // Paper figures (optional, informative): numbers must be finite.
+        if let Some(paper) = &s.paper {
+            for (k, list) in [
+                ("gamma_s", &paper.gamma_s),
+                ("mean_detection", &paper.mean_detection),
+                ("damage", &paper.damage),
+            ] {
+                if let Some(list) = list {
+                    self.finite_all(&format!("paper.{k}"), list);
+                }
+            }
+        }
+    }
+}
