@@ -1,15 +1,1397 @@
-//! Placeholder: being written (see issue 3).
-use crate::api::*;
-use ctp_autodiff::Nlp;
+//! The built-in SQP backend.
+//!
+//! A line-search SQP method in the Sl1QP tradition (Fletcher):
+//!
+//! * **Hessian**: exact Hessian of the Lagrangian, made positive definite by
+//!   adding `delta * I` until a dense Cholesky factorization succeeds (Ipopt's
+//!   inertia-correction schedule), or a Powell-damped BFGS approximation
+//!   ([`HessianMode::DampedBfgs`]).
+//! * **Subproblem**: the convex QP
+//!   `min 1/2 d'Hd + g'd + nu * sum(t)` subject to the linearized rows relaxed
+//!   by nonnegative elastic slacks `t` and the hard bounds
+//!   `x_l <= x + d <= x_u`, solved by clarabel. The QP is *always* elastic: it
+//!   is then feasible and bounded at every iterate (the iterates stay inside
+//!   the bounds, so `d = 0` with large slacks is feasible), no separate
+//!   infeasibility detection or second solve is needed for inconsistent
+//!   linearizations, and its optimal value is the l1-penalty model, so the
+//!   step is a descent direction of the merit function by construction. When
+//!   the linearization is consistent and `nu` exceeds the multipliers the
+//!   slacks are zero and the step is the ordinary SQP step.
+//! * **Globalization**: backtracking (Armijo) line search on the l1 exact
+//!   penalty `f + nu * ||viol(g)||_1`, with one second-order correction when
+//!   the full step is rejected (against the Maratos effect).
+//! * **Penalty**: steering rule (Byrd, Nocedal, Waltz): when the QP leaves
+//!   slacks nonzero, a QP with a very large penalty measures the best
+//!   achievable linearized decrease of the violation, and `nu` is raised by
+//!   factors of 10 until the step achieves a fair share of it (all of it when
+//!   the linearization is consistent); also `nu >= 1.1 ||lambda_QP||_inf`.
+//!   `nu` never decreases.
+//! * **Row screening**: only rows that are equalities, violated, carry a
+//!   multiplier, or lie within `||J_i||_1 * r` of a bound (`r` = three times
+//!   the last step) enter the QP. After the QP, every omitted row is checked
+//!   against the linearization at the step; violated ones are added and the
+//!   QP re-solved, so the reduced QP has the solution of the full QP. The
+//!   convergence test always uses all rows.
+//! * **Infeasibility**: when the best achievable linearized decrease of the
+//!   violation is (relatively) zero at three consecutive iterates with
+//!   violation above tolerance, the point is a stationary point of the
+//!   violation: [`Status::LocallyInfeasible`].
+//!
+//! Backend-specific options (`Settings::options`): `screening` (`true`/
+//! `false`, default `true`), `second_order_correction` (default `true`),
+//! `penalty_init` (float, default 1), `penalty_max` (default 1e10). Unknown
+//! keys are ignored (options may be meant for another backend).
 
-/// Backend.
+use crate::api::*;
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use ctp_autodiff::Nlp;
+use std::time::Instant;
+
+/// The built-in SQP backend (name `sqp`).
 pub struct Sqp;
 
 impl Solver for Sqp {
     fn name(&self) -> &'static str {
         "sqp"
     }
-    fn solve(&self, _: &dyn Nlp, _: &Settings, _: Option<&WarmStart>) -> Result<Outcome, SolverError> {
-        Err(SolverError::Unavailable("sqp: not implemented yet".into()))
+
+    fn solve(
+        &self,
+        nlp: &dyn Nlp,
+        settings: &Settings,
+        warm: Option<&WarmStart>,
+    ) -> Result<Outcome, SolverError> {
+        settings.validate()?;
+        let opts = Options::parse(settings)?;
+        check_problem(nlp)?;
+        if settings.warm_start {
+            if let Some(w) = warm {
+                if w.lambda.len() != nlp.num_cons() || w.z.len() != nlp.num_vars() {
+                    return Err(SolverError::InvalidProblem(format!(
+                        "warm start has {} constraint and {} bound multipliers, the problem has {} rows and {} variables",
+                        w.lambda.len(),
+                        w.z.len(),
+                        nlp.num_cons(),
+                        nlp.num_vars()
+                    )));
+                }
+            }
+        }
+        let warm = if settings.warm_start { warm } else { None };
+        SqpRun::new(nlp, settings, opts, warm).run()
+    }
+}
+
+/// Backend-specific options.
+#[derive(Clone, Debug)]
+struct Options {
+    screening: bool,
+    soc: bool,
+    penalty_init: f64,
+    penalty_max: f64,
+}
+
+fn parse_bool(name: &'static str, v: &str) -> Result<bool, SolverError> {
+    match v.trim().to_ascii_lowercase().as_str() {
+        "true" | "yes" | "1" | "on" => Ok(true),
+        "false" | "no" | "0" | "off" => Ok(false),
+        _ => Err(SolverError::InvalidSetting {
+            name,
+            reason: format!("expected true/false, got `{v}`"),
+        }),
+    }
+}
+
+fn parse_pos(name: &'static str, v: &str) -> Result<f64, SolverError> {
+    match v.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        _ => Err(SolverError::InvalidSetting {
+            name,
+            reason: format!("expected a positive finite number, got `{v}`"),
+        }),
+    }
+}
+
+impl Options {
+    fn parse(s: &Settings) -> Result<Self, SolverError> {
+        let mut o = Options {
+            screening: true,
+            soc: true,
+            penalty_init: 1.0,
+            penalty_max: 1e10,
+        };
+        for (k, v) in &s.options {
+            match k.as_str() {
+                "screening" => o.screening = parse_bool("screening", v)?,
+                "second_order_correction" => o.soc = parse_bool("second_order_correction", v)?,
+                "penalty_init" => o.penalty_init = parse_pos("penalty_init", v)?,
+                "penalty_max" => o.penalty_max = parse_pos("penalty_max", v)?,
+                _ => {}
+            }
+        }
+        if o.penalty_max < o.penalty_init {
+            return Err(SolverError::InvalidSetting {
+                name: "penalty_max",
+                reason: format!("must be >= penalty_init ({})", o.penalty_init),
+            });
+        }
+        Ok(o)
+    }
+}
+
+fn check_problem(nlp: &dyn Nlp) -> Result<(), SolverError> {
+    let n = nlp.num_vars();
+    let m = nlp.num_cons();
+    let (xl, xu) = nlp.var_bounds();
+    let (gl, gu) = nlp.con_bounds();
+    if xl.len() != n || xu.len() != n || nlp.initial_point().len() != n {
+        return Err(SolverError::InvalidProblem(
+            "variable bounds / initial point do not match num_vars".into(),
+        ));
+    }
+    if gl.len() != m || gu.len() != m {
+        return Err(SolverError::InvalidProblem(
+            "row bounds do not match num_cons".into(),
+        ));
+    }
+    for i in 0..n {
+        if xl[i].is_nan()
+            || xu[i].is_nan()
+            || xl[i] > xu[i]
+            || xl[i] == f64::INFINITY
+            || xu[i] == f64::NEG_INFINITY
+        {
+            return Err(SolverError::InvalidProblem(format!(
+                "variable {} has bounds [{}, {}]",
+                nlp.var_name(i),
+                xl[i],
+                xu[i]
+            )));
+        }
+    }
+    for i in 0..m {
+        if gl[i].is_nan()
+            || gu[i].is_nan()
+            || gl[i] > gu[i]
+            || gl[i] == f64::INFINITY
+            || gu[i] == f64::NEG_INFINITY
+        {
+            return Err(SolverError::InvalidProblem(format!(
+                "row {} has bounds [{}, {}]",
+                nlp.con_name(i),
+                gl[i],
+                gu[i]
+            )));
+        }
+    }
+    let js = nlp.jacobian_structure();
+    if js.rows.len() != js.cols.len()
+        || js.rows.iter().any(|&r| r >= m)
+        || js.cols.iter().any(|&c| c >= n)
+    {
+        return Err(SolverError::InvalidProblem(
+            "Jacobian structure out of range".into(),
+        ));
+    }
+    let hs = nlp.hessian_structure();
+    if hs.rows.len() != hs.cols.len()
+        || hs.rows.iter().any(|&r| r >= n)
+        || hs.cols.iter().any(|&c| c >= n)
+    {
+        return Err(SolverError::InvalidProblem(
+            "Hessian structure out of range".into(),
+        ));
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------
+// Evaluations with counting and timing.
+
+struct Evaluator<'a> {
+    nlp: &'a dyn Nlp,
+    stats: EvalStats,
+}
+
+impl<'a> Evaluator<'a> {
+    fn timed<R>(&mut self, f: impl FnOnce(&dyn Nlp) -> R) -> R {
+        let t = Instant::now();
+        let r = f(self.nlp);
+        self.stats.eval_time_s += t.elapsed().as_secs_f64();
+        r
+    }
+    fn objective(&mut self, x: &[f64]) -> f64 {
+        self.stats.objective += 1;
+        self.timed(|p| p.objective(x))
+    }
+    fn gradient(&mut self, x: &[f64], out: &mut [f64]) {
+        self.stats.gradient += 1;
+        self.timed(|p| p.gradient(x, out))
+    }
+    fn constraints(&mut self, x: &[f64], out: &mut [f64]) {
+        self.stats.constraints += 1;
+        if out.is_empty() {
+            return;
+        }
+        self.timed(|p| p.constraints(x, out))
+    }
+    fn jacobian(&mut self, x: &[f64], out: &mut [f64]) {
+        self.stats.jacobian += 1;
+        if out.is_empty() {
+            return;
+        }
+        self.timed(|p| p.jacobian_values(x, out))
+    }
+    fn hessian(&mut self, x: &[f64], lambda: &[f64], out: &mut [f64]) {
+        self.stats.hessian += 1;
+        self.timed(|p| p.hessian_values(x, 1.0, lambda, out))
+    }
+}
+
+fn all_finite(v: &[f64]) -> bool {
+    v.iter().all(|a| a.is_finite())
+}
+
+fn norm_inf(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |a, &b| a.max(b.abs()))
+}
+
+// ---------------------------------------------------------------------------
+// Row-wise access to the COO Jacobian.
+
+struct Csr {
+    ptr: Vec<usize>,
+    col: Vec<usize>,
+    /// Index of each entry in the COO value array.
+    src: Vec<usize>,
+}
+
+impl Csr {
+    fn new(m: usize, rows: &[usize], cols: &[usize]) -> Self {
+        let mut count = vec![0usize; m + 1];
+        for &r in rows {
+            count[r + 1] += 1;
+        }
+        for i in 0..m {
+            count[i + 1] += count[i];
+        }
+        let ptr = count.clone();
+        let mut next = count;
+        let mut col = vec![0; rows.len()];
+        let mut src = vec![0; rows.len()];
+        for (k, &r) in rows.iter().enumerate() {
+            let p = next[r];
+            col[p] = cols[k];
+            src[p] = k;
+            next[r] += 1;
+        }
+        Csr { ptr, col, src }
+    }
+    fn row_dot(&self, i: usize, vals: &[f64], d: &[f64]) -> f64 {
+        let mut s = 0.0;
+        for p in self.ptr[i]..self.ptr[i + 1] {
+            s += vals[self.src[p]] * d[self.col[p]];
+        }
+        s
+    }
+    fn row_norm1(&self, i: usize, vals: &[f64]) -> f64 {
+        (self.ptr[i]..self.ptr[i + 1])
+            .map(|p| vals[self.src[p]].abs())
+            .sum()
+    }
+}
+
+/// `out = J' lambda` (dense).
+fn jt_mul(rows: &[usize], cols: &[usize], vals: &[f64], lambda: &[f64], out: &mut [f64]) {
+    out.fill(0.0);
+    for k in 0..vals.len() {
+        out[cols[k]] += vals[k] * lambda[rows[k]];
+    }
+}
+
+/// Violation of one row value against its bounds.
+#[inline]
+fn row_viol(v: f64, lo: f64, hi: f64) -> f64 {
+    if v.is_nan() {
+        return f64::INFINITY;
+    }
+    (lo - v).max(0.0) + (v - hi).max(0.0)
+}
+
+// ---------------------------------------------------------------------------
+// Dense symmetric positive-definiteness test (Cholesky).
+
+/// Cholesky of the dense symmetric `a + delta I` (row-major, `n x n`). Success
+/// needs every pivot above `min_pivot`.
+fn cholesky_ok(a: &[f64], n: usize, delta: f64, min_pivot: f64, work: &mut Vec<f64>) -> bool {
+    work.clear();
+    work.extend_from_slice(a);
+    for i in 0..n {
+        work[i * n + i] += delta;
+    }
+    for j in 0..n {
+        let mut djj = work[j * n + j];
+        for k in 0..j {
+            djj -= work[j * n + k] * work[j * n + k];
+        }
+        if !(djj > min_pivot) {
+            return false;
+        }
+        let ljj = djj.sqrt();
+        work[j * n + j] = ljj;
+        for i in j + 1..n {
+            let mut s = work[i * n + j];
+            for k in 0..j {
+                s -= work[i * n + k] * work[j * n + k];
+            }
+            work[i * n + j] = s / ljj;
+        }
+    }
+    true
+}
+
+// ---------------------------------------------------------------------------
+// The QP subproblem.
+
+struct QpData<'a> {
+    n: usize,
+    /// Dense positive definite Hessian (row-major).
+    h: &'a [f64],
+    grad: &'a [f64],
+    /// Constraint constants per row (all rows; only selected ones are read).
+    c: &'a [f64],
+    jac: &'a [f64],
+    csr: &'a Csr,
+    gl: &'a [f64],
+    gu: &'a [f64],
+    x: &'a [f64],
+    xl: &'a [f64],
+    xu: &'a [f64],
+}
+
+struct QpSol {
+    d: Vec<f64>,
+    /// Row multipliers, full length `m` (zero for rows not in the QP).
+    lambda: Vec<f64>,
+    /// Bound multipliers.
+    z: Vec<f64>,
+    /// l1 violation of the linearized rows at `d` (selected rows).
+    lin_viol: f64,
+    /// `g'd`.
+    gd: f64,
+    /// `d'Hd`.
+    dhd: f64,
+    iterations: u32,
+}
+
+fn is_eq(lo: f64, hi: f64) -> bool {
+    lo == hi
+}
+
+fn solve_qp(q: &QpData<'_>, rows: &[usize], nu: f64, m: usize) -> Result<QpSol, String> {
+    let n = q.n;
+    // Slack layout: equality rows get two slacks, inequality rows one.
+    let mut slack0 = Vec::with_capacity(rows.len());
+    let mut ns = 0usize;
+    for &i in rows {
+        slack0.push(n + ns);
+        ns += if is_eq(q.gl[i], q.gu[i]) { 2 } else { 1 };
+    }
+    let nv = n + ns;
+    // P: upper triangle of H (nonzeros) in the d block.
+    let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+    for r in 0..n {
+        for c in r..n {
+            let v = q.h[r * n + c];
+            if v != 0.0 {
+                pi.push(r);
+                pj.push(c);
+                pv.push(v);
+            }
+        }
+    }
+    let p = CscMatrix::new_from_triplets(nv, nv, pi, pj, pv);
+    let mut qv = vec![nu; nv];
+    qv[..n].copy_from_slice(q.grad);
+
+    let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
+    let mut b = Vec::new();
+    let mut nrow = 0usize;
+    let push_row = |ai: &mut Vec<usize>,
+                    aj: &mut Vec<usize>,
+                    av: &mut Vec<f64>,
+                    row: usize,
+                    i: usize,
+                    sign: f64| {
+        for k in q.csr.ptr[i]..q.csr.ptr[i + 1] {
+            ai.push(row);
+            aj.push(q.csr.col[k]);
+            av.push(sign * q.jac[q.csr.src[k]]);
+        }
+    };
+    // Zero cone: equality rows  J d - p + s = e - c ; fixed variables d = 0.
+    let mut eq_row = vec![usize::MAX; rows.len()];
+    for (a, &i) in rows.iter().enumerate() {
+        if is_eq(q.gl[i], q.gu[i]) {
+            push_row(&mut ai, &mut aj, &mut av, nrow, i, 1.0);
+            ai.push(nrow);
+            aj.push(slack0[a]);
+            av.push(-1.0);
+            ai.push(nrow);
+            aj.push(slack0[a] + 1);
+            av.push(1.0);
+            b.push(q.gl[i] - q.c[i]);
+            eq_row[a] = nrow;
+            nrow += 1;
+        }
+    }
+    let mut fixed_row = vec![usize::MAX; n];
+    for j in 0..n {
+        if q.xl[j] == q.xu[j] {
+            ai.push(nrow);
+            aj.push(j);
+            av.push(1.0);
+            b.push(q.xl[j] - q.x[j]);
+            fixed_row[j] = nrow;
+            nrow += 1;
+        }
+    }
+    let nzero = nrow;
+    // Nonnegative cone.
+    let mut lo_row = vec![usize::MAX; rows.len()];
+    let mut hi_row = vec![usize::MAX; rows.len()];
+    for (a, &i) in rows.iter().enumerate() {
+        if is_eq(q.gl[i], q.gu[i]) {
+            continue;
+        }
+        if q.gl[i].is_finite() {
+            // c + J d + t >= gl  <=>  -J d - t <= c - gl
+            push_row(&mut ai, &mut aj, &mut av, nrow, i, -1.0);
+            ai.push(nrow);
+            aj.push(slack0[a]);
+            av.push(-1.0);
+            b.push(q.c[i] - q.gl[i]);
+            lo_row[a] = nrow;
+            nrow += 1;
+        }
+        if q.gu[i].is_finite() {
+            // c + J d - t <= gu  <=>  J d - t <= gu - c
+            push_row(&mut ai, &mut aj, &mut av, nrow, i, 1.0);
+            ai.push(nrow);
+            aj.push(slack0[a]);
+            av.push(-1.0);
+            b.push(q.gu[i] - q.c[i]);
+            hi_row[a] = nrow;
+            nrow += 1;
+        }
+    }
+    for s in n..nv {
+        ai.push(nrow);
+        aj.push(s);
+        av.push(-1.0);
+        b.push(0.0);
+        nrow += 1;
+    }
+    let mut xlo_row = vec![usize::MAX; n];
+    let mut xhi_row = vec![usize::MAX; n];
+    for j in 0..n {
+        if q.xl[j] == q.xu[j] {
+            continue;
+        }
+        if q.xl[j].is_finite() {
+            ai.push(nrow);
+            aj.push(j);
+            av.push(-1.0);
+            b.push((q.x[j] - q.xl[j]).max(0.0));
+            xlo_row[j] = nrow;
+            nrow += 1;
+        }
+        if q.xu[j].is_finite() {
+            ai.push(nrow);
+            aj.push(j);
+            av.push(1.0);
+            b.push((q.xu[j] - q.x[j]).max(0.0));
+            xhi_row[j] = nrow;
+            nrow += 1;
+        }
+    }
+    let a = CscMatrix::new_from_triplets(nrow, nv, ai, aj, av);
+    let mut cones = Vec::new();
+    if nzero > 0 {
+        cones.push(SupportedConeT::ZeroConeT(nzero));
+    }
+    if nrow > nzero {
+        cones.push(SupportedConeT::NonnegativeConeT(nrow - nzero));
+    }
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(200)
+        .tol_gap_abs(1e-10)
+        .tol_gap_rel(1e-10)
+        .tol_feas(1e-10)
+        .tol_ktratio(1e-8)
+        .max_threads(1)
+        .build()
+        .map_err(|e| format!("clarabel settings: {e}"))?;
+    let mut solver = DefaultSolver::new(&p, &qv, &a, &b, &cones, settings)
+        .map_err(|e| format!("clarabel setup: {e:?}"))?;
+    solver.solve();
+    let sol = &solver.solution;
+    match sol.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+        s => return Err(format!("QP status {s:?}")),
+    }
+    if !all_finite(&sol.x) || !all_finite(&sol.z) {
+        return Err("QP returned non-finite values".into());
+    }
+    // The interior-point solution may overshoot a bound by roundoff: clip the
+    // step so that the iterates stay exactly within the bounds (fixed
+    // variables keep their value).
+    let d: Vec<f64> = (0..n)
+        .map(|j| (q.x[j] + sol.x[j]).max(q.xl[j]).min(q.xu[j]) - q.x[j])
+        .collect();
+    let zz = &sol.z;
+    let mut lambda = vec![0.0; m];
+    for (a, &i) in rows.iter().enumerate() {
+        let mut l = 0.0;
+        if eq_row[a] != usize::MAX {
+            l += zz[eq_row[a]];
+        }
+        if lo_row[a] != usize::MAX {
+            l -= zz[lo_row[a]];
+        }
+        if hi_row[a] != usize::MAX {
+            l += zz[hi_row[a]];
+        }
+        lambda[i] = l;
+    }
+    let mut z = vec![0.0; n];
+    for j in 0..n {
+        if fixed_row[j] != usize::MAX {
+            z[j] += zz[fixed_row[j]];
+        }
+        if xlo_row[j] != usize::MAX {
+            z[j] -= zz[xlo_row[j]];
+        }
+        if xhi_row[j] != usize::MAX {
+            z[j] += zz[xhi_row[j]];
+        }
+    }
+    let mut lin_viol = 0.0;
+    for &i in rows {
+        let v = q.c[i] + q.csr.row_dot(i, q.jac, &d);
+        lin_viol += row_viol(v, q.gl[i], q.gu[i]);
+    }
+    let gd: f64 = q.grad.iter().zip(&d).map(|(a, b)| a * b).sum();
+    let mut dhd = 0.0;
+    for r in 0..n {
+        let mut s = 0.0;
+        for c in 0..n {
+            s += q.h[r * n + c] * d[c];
+        }
+        dhd += d[r] * s;
+    }
+    Ok(QpSol {
+        d,
+        lambda,
+        z,
+        lin_viol,
+        gd,
+        dhd,
+        iterations: sol.iterations,
+    })
+}
+
+// ---------------------------------------------------------------------------
+// The SQP iteration.
+
+struct Kkt {
+    viol: f64,
+    stat: f64,
+    stat_scaled: f64,
+    compl: f64,
+    s_d: f64,
+}
+
+struct SqpRun<'a> {
+    nlp: &'a dyn Nlp,
+    settings: &'a Settings,
+    opts: Options,
+    ev: Evaluator<'a>,
+    start: Instant,
+    n: usize,
+    m: usize,
+    csr: Csr,
+    x: Vec<f64>,
+    f: f64,
+    grad: Vec<f64>,
+    c: Vec<f64>,
+    jac: Vec<f64>,
+    lambda: Vec<f64>,
+    z: Vec<f64>,
+    nu: f64,
+    history: Vec<IterRecord>,
+    /// Screening radius (infinite: all rows).
+    radius: f64,
+    delta_last: f64,
+    qp_solves: usize,
+}
+
+impl<'a> SqpRun<'a> {
+    fn new(
+        nlp: &'a dyn Nlp,
+        settings: &'a Settings,
+        opts: Options,
+        warm: Option<&WarmStart>,
+    ) -> Self {
+        let n = nlp.num_vars();
+        let m = nlp.num_cons();
+        let js = nlp.jacobian_structure();
+        let csr = Csr::new(m, &js.rows, &js.cols);
+        let (xl, xu) = nlp.var_bounds();
+        let x: Vec<f64> = nlp
+            .initial_point()
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| v.max(xl[i]).min(xu[i]))
+            .collect();
+        let (lambda, z) = match warm {
+            Some(w) => (w.lambda.clone(), w.z.clone()),
+            None => (vec![0.0; m], vec![0.0; n]),
+        };
+        let nu = opts
+            .penalty_init
+            .max(1.1 * norm_inf(&lambda))
+            .min(opts.penalty_max);
+        SqpRun {
+            nlp,
+            settings,
+            opts,
+            ev: Evaluator {
+                nlp,
+                stats: EvalStats::default(),
+            },
+            start: Instant::now(),
+            n,
+            m,
+            csr,
+            x,
+            f: f64::NAN,
+            grad: vec![0.0; n],
+            c: vec![0.0; m],
+            jac: vec![0.0; js.rows.len()],
+            lambda,
+            z,
+            nu,
+            history: Vec::new(),
+            radius: f64::INFINITY,
+            delta_last: 0.0,
+            qp_solves: 0,
+        }
+    }
+
+    fn elapsed(&self) -> f64 {
+        self.start.elapsed().as_secs_f64()
+    }
+
+    fn viol_l1(&self, c: &[f64]) -> f64 {
+        let (gl, gu) = self.nlp.con_bounds();
+        (0..self.m).map(|i| row_viol(c[i], gl[i], gu[i])).sum()
+    }
+
+    /// KKT measures at the current point for multipliers `lambda`, `z`.
+    fn kkt(&self, lambda: &[f64], z: &[f64]) -> Kkt {
+        let nlp = self.nlp;
+        let js = nlp.jacobian_structure();
+        let mut r = vec![0.0; self.n];
+        jt_mul(&js.rows, &js.cols, &self.jac, lambda, &mut r);
+        for j in 0..self.n {
+            r[j] += self.grad[j] + z[j];
+        }
+        let stat = norm_inf(&r);
+        let (gl, gu) = nlp.con_bounds();
+        let (xl, xu) = nlp.var_bounds();
+        let side = |mult: f64, v: f64, lo: f64, hi: f64| -> f64 {
+            if mult > 0.0 {
+                if hi.is_finite() {
+                    mult * (hi - v).abs()
+                } else {
+                    mult
+                }
+            } else if mult < 0.0 {
+                if lo.is_finite() {
+                    -mult * (v - lo).abs()
+                } else {
+                    -mult
+                }
+            } else {
+                0.0
+            }
+        };
+        let mut compl: f64 = 0.0;
+        for i in 0..self.m {
+            compl = compl.max(side(lambda[i], self.c[i], gl[i], gu[i]));
+        }
+        for j in 0..self.n {
+            compl = compl.max(side(z[j], self.x[j], xl[j], xu[j]));
+        }
+        let l1: f64 =
+            lambda.iter().map(|a| a.abs()).sum::<f64>() + z.iter().map(|a| a.abs()).sum::<f64>();
+        let s_max = 100.0;
+        let s_d = (l1 / ((self.m + self.n).max(1) as f64)).max(s_max) / s_max;
+        let viol = max_violation(nlp, &self.x, &self.c);
+        Kkt {
+            viol,
+            stat,
+            stat_scaled: stat / s_d,
+            compl,
+            s_d,
+        }
+    }
+
+    fn converged(&self, k: &Kkt) -> bool {
+        k.viol <= self.settings.feasibility_tol
+            && k.stat_scaled <= self.settings.optimality_tol
+            && k.compl <= self.settings.optimality_tol * k.s_d
+    }
+
+    fn record(&mut self, iter: usize, alpha: f64, reg: f64) {
+        let k = self.kkt(&self.lambda, &self.z);
+        let rec = IterRecord {
+            iter,
+            objective: self.f,
+            primal_infeasibility: k.viol,
+            dual_infeasibility: k.stat,
+            step_length: alpha,
+            penalty: self.nu,
+            elapsed_s: self.elapsed(),
+        };
+        if self.settings.print_level >= 1 {
+            if iter % 10 == 0 {
+                eprintln!(
+                    "{:>4}  {:>14} {:>9} {:>9} {:>6} {:>9} {:>9}",
+                    "iter", "objective", "inf_pr", "inf_du", "lg(rg)", "alpha", "penalty"
+                );
+            }
+            let lg = if reg > 0.0 {
+                format!("{:.1}", reg.log10())
+            } else {
+                "-".to_string()
+            };
+            eprintln!(
+                "{:>4}  {:>14.7e} {:>9.2e} {:>9.2e} {:>6} {:>9.2e} {:>9.2e}",
+                iter,
+                rec.objective,
+                rec.primal_infeasibility,
+                rec.dual_infeasibility,
+                lg,
+                alpha,
+                self.nu
+            );
+        }
+        self.history.push(rec);
+    }
+
+    /// Evaluate f, g, grad, J at `x`; `false` if anything is non-finite.
+    fn eval_point(
+        &mut self,
+        x: &[f64],
+        f: &mut f64,
+        c: &mut [f64],
+        grad: &mut [f64],
+        jac: &mut [f64],
+    ) -> bool {
+        *f = self.ev.objective(x);
+        self.ev.constraints(x, c);
+        if !f.is_finite() || !all_finite(c) {
+            return false;
+        }
+        self.ev.gradient(x, grad);
+        self.ev.jacobian(x, jac);
+        all_finite(grad) && all_finite(jac)
+    }
+
+    fn finish(
+        mut self,
+        status: Status,
+        iterations: usize,
+        message: String,
+    ) -> Result<Outcome, SolverError> {
+        let k = self.kkt(&self.lambda, &self.z);
+        let total = self.elapsed();
+        self.ev.stats.total_time_s = total;
+        self.ev.stats.linalg_time_s = (total - self.ev.stats.eval_time_s).max(0.0);
+        if self.settings.print_level >= 1 {
+            eprintln!(
+                "sqp: {status} after {iterations} iterations ({} QP solves, {:.3} s): {message}",
+                self.qp_solves, total
+            );
+        }
+        Ok(Outcome {
+            solver: "sqp".into(),
+            status,
+            objective: self.f,
+            max_violation: k.viol,
+            kkt_residual: k.stat,
+            x: self.x,
+            lambda: self.lambda,
+            z: self.z,
+            iterations,
+            history: self.history,
+            stats: self.ev.stats,
+            message,
+        })
+    }
+
+    /// The dense Hessian model for this iteration; returns the regularization used.
+    fn exact_hessian(&mut self, hbuf: &mut Vec<f64>, work: &mut Vec<f64>) -> Result<f64, String> {
+        let n = self.n;
+        let hs = self.nlp.hessian_structure();
+        let mut vals = vec![0.0; hs.rows.len()];
+        let x = self.x.clone();
+        let lambda = self.lambda.clone();
+        self.ev.hessian(&x, &lambda, &mut vals);
+        if !all_finite(&vals) {
+            return Err("Hessian of the Lagrangian is not finite".into());
+        }
+        hbuf.clear();
+        hbuf.resize(n * n, 0.0);
+        for k in 0..vals.len() {
+            let (r, c) = (hs.rows[k], hs.cols[k]);
+            hbuf[r * n + c] += vals[k];
+            if r != c {
+                hbuf[c * n + r] += vals[k];
+            }
+        }
+        let hmax = (0..n).map(|i| hbuf[i * n + i].abs()).fold(0.0f64, f64::max);
+        let min_pivot = 1e-12 * hmax.max(1.0);
+        if cholesky_ok(hbuf, n, 0.0, min_pivot, work) {
+            self.delta_last = 0.0;
+            return Ok(0.0);
+        }
+        let (mut delta, grow) = if self.delta_last == 0.0 {
+            (1e-4, 100.0)
+        } else {
+            ((self.delta_last / 3.0).max(1e-20), 8.0)
+        };
+        loop {
+            if cholesky_ok(hbuf, n, delta, min_pivot, work) {
+                break;
+            }
+            delta *= grow;
+            if delta > 1e40 {
+                return Err("inertia correction failed (delta > 1e40)".into());
+            }
+        }
+        for i in 0..n {
+            hbuf[i * n + i] += delta;
+        }
+        self.delta_last = delta;
+        Ok(delta)
+    }
+
+    /// Rows entering the QP.
+    fn select_rows(&self) -> Vec<usize> {
+        let (gl, gu) = self.nlp.con_bounds();
+        let mut rows = Vec::new();
+        for i in 0..self.m {
+            let (lo, hi) = (gl[i], gu[i]);
+            if !lo.is_finite() && !hi.is_finite() {
+                continue;
+            }
+            let take = !self.opts.screening
+                || !self.radius.is_finite()
+                || is_eq(lo, hi)
+                || self.lambda[i] != 0.0
+                || row_viol(self.c[i], lo, hi) > 0.0
+                || {
+                    let dist = (self.c[i] - lo).min(hi - self.c[i]);
+                    dist <= self.csr.row_norm1(i, &self.jac) * self.radius
+                };
+            if take {
+                rows.push(i);
+            }
+        }
+        rows
+    }
+
+    /// Solve the QP over `rows`, adding omitted rows violated by the
+    /// linearized step until none is (then the step solves the full QP).
+    fn solve_qp_generated(
+        &mut self,
+        h: &[f64],
+        c: &[f64],
+        rows: &mut Vec<usize>,
+        nu: f64,
+    ) -> Result<QpSol, String> {
+        let (gl, gu) = self.nlp.con_bounds();
+        let (xl, xu) = self.nlp.var_bounds();
+        let mut in_qp = vec![false; self.m];
+        for &i in rows.iter() {
+            in_qp[i] = true;
+        }
+        loop {
+            let data = QpData {
+                n: self.n,
+                h,
+                grad: &self.grad,
+                c,
+                jac: &self.jac,
+                csr: &self.csr,
+                gl,
+                gu,
+                x: &self.x,
+                xl,
+                xu,
+            };
+            self.qp_solves += 1;
+            let sol = solve_qp(&data, rows, nu, self.m)?;
+            let mut added = 0;
+            for i in 0..self.m {
+                if in_qp[i] || (!gl[i].is_finite() && !gu[i].is_finite()) {
+                    continue;
+                }
+                let v = c[i] + self.csr.row_dot(i, &self.jac, &sol.d);
+                let tol = 1e-12 * (1.0 + v.abs());
+                if row_viol(v, gl[i], gu[i]) > tol {
+                    in_qp[i] = true;
+                    added += 1;
+                }
+            }
+            if added == 0 {
+                return Ok(sol);
+            }
+            if self.settings.print_level >= 2 {
+                eprintln!(
+                    "sqp:   screening: {added} omitted rows violated by the step, re-solving"
+                );
+            }
+            rows.clear();
+            rows.extend((0..self.m).filter(|&i| in_qp[i]));
+        }
+    }
+
+    fn run(mut self) -> Result<Outcome, SolverError> {
+        let n = self.n;
+        let m = self.m;
+        let tol_feas = self.settings.feasibility_tol;
+        let js = self.nlp.jacobian_structure();
+        {
+            let x = self.x.clone();
+            let (mut f, mut c, mut g, mut j) =
+                (0.0, vec![0.0; m], vec![0.0; n], vec![0.0; self.jac.len()]);
+            let ok = self.eval_point(&x, &mut f, &mut c, &mut g, &mut j);
+            self.f = f;
+            self.c = c;
+            self.grad = g;
+            self.jac = j;
+            if !ok {
+                self.record(0, 0.0, 0.0);
+                return self.finish(
+                    Status::EvaluationError,
+                    0,
+                    "non-finite function or derivative values at the starting point".into(),
+                );
+            }
+        }
+        self.record(0, 0.0, 0.0);
+        if self.settings.print_level >= 2 {
+            eprintln!(
+                "sqp: n = {n}, m = {m}, nnz(J) = {}, nnz(H) = {}",
+                js.nnz(),
+                self.nlp.hessian_structure().nnz()
+            );
+        }
+
+        let bfgs = self.settings.hessian == HessianMode::DampedBfgs;
+        let mut bmat = vec![0.0; n * n];
+        for i in 0..n {
+            bmat[i * n + i] = 1.0;
+        }
+        let mut bfgs_fresh = true;
+        let mut hbuf = Vec::new();
+        let mut work = Vec::new();
+        let mut infeas_count = 0usize;
+        let mut tiny_count = 0usize;
+        let mut ls_fail_count = 0usize;
+        let mut iter = 0usize;
+
+        loop {
+            // Convergence with the current multipliers.
+            let k = self.kkt(&self.lambda, &self.z);
+            if self.converged(&k) {
+                return self.finish(Status::Converged, iter, "KKT conditions satisfied".into());
+            }
+            if iter >= self.settings.max_iterations {
+                return self.finish(
+                    Status::IterationLimit,
+                    iter,
+                    "iteration limit reached".into(),
+                );
+            }
+            if self.elapsed() > self.settings.time_limit_s {
+                return self.finish(Status::TimeLimit, iter, "time limit reached".into());
+            }
+
+            // Hessian model.
+            let reg = if bfgs {
+                hbuf.clone_from(&bmat);
+                0.0
+            } else {
+                match self.exact_hessian(&mut hbuf, &mut work) {
+                    Ok(r) => r,
+                    Err(e) => return self.finish(Status::EvaluationError, iter, e),
+                }
+            };
+
+            // QP with penalty steering.
+            let viol0 = self.viol_l1(&self.c);
+            let lin_tol = 1e-2 * tol_feas;
+            let mut rows = self.select_rows();
+            let c0 = self.c.clone();
+            let h = std::mem::take(&mut hbuf);
+            let qp_result = (|| -> Result<(QpSol, Vec<usize>), String> {
+                let mut sol = self.solve_qp_generated(&h, &c0, &mut rows, self.nu)?;
+                infeas_count = if sol.lin_viol > lin_tol {
+                    let nu_inf = (self.nu * 1e4)
+                        .max(1e6)
+                        .min(self.opts.penalty_max.max(self.nu) * 100.0);
+                    let mut rows_inf = rows.clone();
+                    let sol_inf = self.solve_qp_generated(&h, &c0, &mut rows_inf, nu_inf)?;
+                    let dec_inf = (viol0 - sol_inf.lin_viol).max(0.0);
+                    if dec_inf <= 1e-8 * viol0.max(1.0) {
+                        infeas_count + 1
+                    } else {
+                        let consistent = sol_inf.lin_viol <= lin_tol;
+                        let mut tries = 0;
+                        loop {
+                            let dec = viol0 - sol.lin_viol;
+                            let good = if consistent {
+                                sol.lin_viol <= lin_tol
+                            } else {
+                                dec >= 0.1 * dec_inf
+                            };
+                            if good {
+                                break;
+                            }
+                            if tries >= 4 || self.nu >= self.opts.penalty_max {
+                                if !consistent || sol_inf.lin_viol < sol.lin_viol {
+                                    // Fall back on the feasibility-biased step.
+                                    self.nu = self.nu.max(nu_inf.min(self.opts.penalty_max));
+                                    rows = rows_inf.clone();
+                                    sol = self.solve_qp_generated(&h, &c0, &mut rows, self.nu)?;
+                                }
+                                break;
+                            }
+                            tries += 1;
+                            self.nu = (self.nu * 10.0).min(self.opts.penalty_max);
+                            sol = self.solve_qp_generated(&h, &c0, &mut rows, self.nu)?;
+                        }
+                        0
+                    }
+                } else {
+                    0
+                };
+                Ok((sol, rows))
+            })();
+            hbuf = h;
+            let (sol, rows) = match qp_result {
+                Ok(s) => s,
+                Err(e) => {
+                    if bfgs && !bfgs_fresh {
+                        // Reset the quasi-Newton matrix once and retry.
+                        bmat.fill(0.0);
+                        for i in 0..n {
+                            bmat[i * n + i] = 1.0;
+                        }
+                        bfgs_fresh = true;
+                        continue;
+                    }
+                    return self.finish(
+                        Status::Stalled,
+                        iter,
+                        format!("QP subproblem failed: {e}"),
+                    );
+                }
+            };
+            self.nu = self
+                .nu
+                .max((1.1 * norm_inf(&sol.lambda)).min(self.opts.penalty_max));
+
+            // Convergence with the QP multipliers at the current point.
+            let kq = self.kkt(&sol.lambda, &sol.z);
+            if self.converged(&kq) {
+                self.lambda = sol.lambda;
+                self.z = sol.z;
+                return self.finish(Status::Converged, iter, "KKT conditions satisfied".into());
+            }
+            if kq.viol > tol_feas && infeas_count >= 3 {
+                self.lambda = sol.lambda;
+                self.z = sol.z;
+                return self.finish(
+                    Status::LocallyInfeasible,
+                    iter,
+                    format!(
+                        "the linearized constraint violation cannot be reduced (violation {:.3e}, l1 {:.3e})",
+                        kq.viol, viol0
+                    ),
+                );
+            }
+
+            // Line search on the l1 merit function.
+            let d = sol.d.clone();
+            let dnorm = norm_inf(&d);
+            let xnorm = norm_inf(&self.x);
+            let phi0 = self.f + self.nu * viol0;
+            let mut dphi = sol.gd + self.nu * (sol.lin_viol - viol0);
+            if !(dphi < 0.0) {
+                dphi = -0.5 * sol.dhd.max(0.0);
+            }
+            let eta = 1e-4;
+            let mut xt = vec![0.0; n];
+            let mut ct = vec![0.0; m];
+            let mut alpha = 1.0;
+            let mut accepted: Option<(Vec<f64>, f64, Vec<f64>, f64)> = None;
+            let mut nonfinite_seen = false;
+            let tiny = dnorm <= 1e-14 * (1.0 + xnorm);
+            let mut first = true;
+            while alpha >= 1e-12 {
+                for j in 0..n {
+                    xt[j] = self.x[j] + alpha * d[j];
+                }
+                let ft = self.ev.objective(&xt);
+                self.ev.constraints(&xt, &mut ct);
+                if !ft.is_finite() || !all_finite(&ct) {
+                    nonfinite_seen = true;
+                    alpha *= 0.5;
+                    first = false;
+                    continue;
+                }
+                let vt = self.viol_l1(&ct);
+                let phit = ft + self.nu * vt;
+                let slack = 1e-14 * phi0.abs().max(1.0);
+                if tiny || phit <= phi0 + eta * alpha * dphi + slack {
+                    accepted = Some((xt.clone(), ft, ct.clone(), alpha));
+                    break;
+                }
+                if first && self.opts.soc && viol0 + vt > 0.0 {
+                    // Second-order correction: re-linearize the rows at x + d.
+                    let mut csoc = self.c.clone();
+                    for &i in &rows {
+                        csoc[i] = ct[i] - self.csr.row_dot(i, &self.jac, &d);
+                    }
+                    let mut rows_soc = rows.clone();
+                    let h = std::mem::take(&mut hbuf);
+                    let soc = self.solve_qp_generated(&h, &csoc, &mut rows_soc, self.nu);
+                    hbuf = h;
+                    if let Ok(soc) = soc {
+                        let xs: Vec<f64> = (0..n).map(|j| self.x[j] + soc.d[j]).collect();
+                        let fs = self.ev.objective(&xs);
+                        let mut cs = vec![0.0; m];
+                        self.ev.constraints(&xs, &mut cs);
+                        if fs.is_finite() && all_finite(&cs) {
+                            let phis = fs + self.nu * self.viol_l1(&cs);
+                            if phis <= phi0 + eta * dphi + slack {
+                                if self.settings.print_level >= 2 {
+                                    eprintln!("sqp:   second-order correction accepted");
+                                }
+                                accepted = Some((xs, fs, cs, 1.0));
+                                break;
+                            }
+                        }
+                    }
+                }
+                first = false;
+                alpha *= 0.5;
+            }
+            // Accept: evaluate derivatives (backtrack further if they are non-finite).
+            let mut new_point = None;
+            if let Some((mut xa, mut fa, mut ca, mut aa)) = accepted {
+                loop {
+                    let mut ga = vec![0.0; n];
+                    let mut ja = vec![0.0; self.jac.len()];
+                    self.ev.gradient(&xa, &mut ga);
+                    self.ev.jacobian(&xa, &mut ja);
+                    if all_finite(&ga) && all_finite(&ja) {
+                        new_point = Some((xa, fa, ca, ga, ja, aa));
+                        break;
+                    }
+                    nonfinite_seen = true;
+                    // Backtrack along d from the current point.
+                    aa *= 0.5;
+                    let mut found = false;
+                    while aa >= 1e-12 {
+                        xa = (0..n).map(|j| self.x[j] + aa * d[j]).collect();
+                        fa = self.ev.objective(&xa);
+                        self.ev.constraints(&xa, &mut ca);
+                        if fa.is_finite()
+                            && all_finite(&ca)
+                            && fa + self.nu * self.viol_l1(&ca) <= phi0 + eta * aa * dphi
+                        {
+                            found = true;
+                            break;
+                        }
+                        aa *= 0.5;
+                    }
+                    if !found {
+                        break;
+                    }
+                }
+            }
+            let Some((xa, fa, ca, ga, ja, aa)) = new_point else {
+                if nonfinite_seen {
+                    self.lambda = sol.lambda;
+                    self.z = sol.z;
+                    return self.finish(
+                        Status::EvaluationError,
+                        iter,
+                        "backtracking could not reach a point with finite function values".into(),
+                    );
+                }
+                ls_fail_count += 1;
+                if bfgs && !bfgs_fresh {
+                    bmat.fill(0.0);
+                    for i in 0..n {
+                        bmat[i * n + i] = 1.0;
+                    }
+                    bfgs_fresh = true;
+                    continue;
+                }
+                if kq.viol > tol_feas && (self.nu >= self.opts.penalty_max || infeas_count > 0) {
+                    self.lambda = sol.lambda;
+                    self.z = sol.z;
+                    return self.finish(
+                        Status::LocallyInfeasible,
+                        iter,
+                        format!(
+                            "line search failed at a point with violation {:.3e}",
+                            kq.viol
+                        ),
+                    );
+                }
+                if kq.viol > tol_feas && self.nu < self.opts.penalty_max && ls_fail_count < 3 {
+                    self.nu = (self.nu * 10.0).min(self.opts.penalty_max);
+                    continue;
+                }
+                return self.finish(
+                    Status::Stalled,
+                    iter,
+                    format!(
+                        "line search failed (|d| = {dnorm:.3e}, merit slope {dphi:.3e}, violation {:.3e}, stationarity {:.3e})",
+                        kq.viol, kq.stat_scaled
+                    ),
+                );
+            };
+            ls_fail_count = 0;
+
+            // BFGS update (Powell damping) with the new multipliers.
+            if bfgs {
+                let mut jl_old = vec![0.0; n];
+                let mut jl_new = vec![0.0; n];
+                jt_mul(&js.rows, &js.cols, &self.jac, &sol.lambda, &mut jl_old);
+                jt_mul(&js.rows, &js.cols, &ja, &sol.lambda, &mut jl_new);
+                let s: Vec<f64> = (0..n).map(|j| xa[j] - self.x[j]).collect();
+                let y: Vec<f64> = (0..n)
+                    .map(|j| ga[j] + jl_new[j] - self.grad[j] - jl_old[j])
+                    .collect();
+                damped_bfgs_update(&mut bmat, n, &s, &y, &mut bfgs_fresh);
+            }
+
+            let step_norm = (0..n)
+                .map(|j| (xa[j] - self.x[j]).abs())
+                .fold(0.0f64, f64::max);
+            if step_norm <= 1e-14 * (1.0 + xnorm) {
+                tiny_count += 1;
+            } else {
+                tiny_count = 0;
+            }
+            self.radius = if self.opts.screening {
+                (3.0 * dnorm).max(1e-6 * (1.0 + xnorm))
+            } else {
+                f64::INFINITY
+            };
+            self.x = xa;
+            self.f = fa;
+            self.c = ca;
+            self.grad = ga;
+            self.jac = ja;
+            self.lambda = sol.lambda;
+            self.z = sol.z;
+            iter += 1;
+            if self.settings.print_level >= 2 {
+                eprintln!(
+                    "sqp:   QP rows {}/{} (ZeroCone + NonnegativeCone), {} clarabel iterations, |d| = {dnorm:.3e}, lin. violation {:.3e} -> {:.3e}",
+                    rows.len(),
+                    m,
+                    sol.iterations,
+                    viol0,
+                    sol.lin_viol
+                );
+            }
+            self.record(iter, aa, reg);
+            if tiny_count >= 3 {
+                let k = self.kkt(&self.lambda, &self.z);
+                if self.converged(&k) {
+                    return self.finish(Status::Converged, iter, "KKT conditions satisfied".into());
+                }
+                return self.finish(
+                    Status::Stalled,
+                    iter,
+                    format!(
+                        "three consecutive negligible steps (violation {:.3e}, stationarity {:.3e})",
+                        k.viol, k.stat_scaled
+                    ),
+                );
+            }
+        }
+    }
+}
+
+/// Powell-damped BFGS update of the dense `b` (row-major, `n x n`).
+fn damped_bfgs_update(b: &mut [f64], n: usize, s: &[f64], y: &[f64], fresh: &mut bool) {
+    let ss: f64 = s.iter().map(|a| a * a).sum();
+    if ss == 0.0 || !all_finite(y) {
+        return;
+    }
+    let sy: f64 = s.iter().zip(y).map(|(a, b)| a * b).sum();
+    if *fresh {
+        // Scale the initial identity (Shanno-Phua) when curvature is positive.
+        let yy: f64 = y.iter().map(|a| a * a).sum();
+        if sy > 0.0 && yy > 0.0 {
+            let scale = (yy / sy).clamp(1e-6, 1e6);
+            for i in 0..n {
+                for j in 0..n {
+                    b[i * n + j] = if i == j { scale } else { 0.0 };
+                }
+            }
+        }
+        *fresh = false;
+    }
+    let bs: Vec<f64> = (0..n)
+        .map(|i| (0..n).map(|j| b[i * n + j] * s[j]).sum())
+        .collect();
+    let sbs: f64 = s.iter().zip(&bs).map(|(a, b)| a * b).sum();
+    if !(sbs > 0.0) {
+        return;
+    }
+    let theta = if sy >= 0.2 * sbs {
+        1.0
+    } else {
+        0.8 * sbs / (sbs - sy)
+    };
+    let r: Vec<f64> = (0..n)
+        .map(|i| theta * y[i] + (1.0 - theta) * bs[i])
+        .collect();
+    let sr: f64 = s.iter().zip(&r).map(|(a, b)| a * b).sum();
+    if !(sr > 0.0) {
+        return;
+    }
+    for i in 0..n {
+        for j in 0..n {
+            b[i * n + j] += -bs[i] * bs[j] / sbs + r[i] * r[j] / sr;
+        }
     }
 }

@@ -1,0 +1,651 @@
+//! Tests of the built-in SQP backend on small problems with exact derivatives.
+
+use ctp_autodiff::{Nlp, Out, Problem, ProblemBuilder, RowSpec, Scalar, Term, VarSpec};
+use ctp_solvers::sqp::Sqp;
+use ctp_solvers::{HessianMode, Outcome, Settings, Solver, SolverError, Status, WarmStart};
+
+const INF: f64 = f64::INFINITY;
+
+fn var(name: &str, lo: f64, hi: f64, start: f64) -> VarSpec {
+    VarSpec {
+        name: name.into(),
+        lo,
+        hi,
+        start,
+    }
+}
+
+fn rel_close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol * b.abs().max(1.0)
+}
+
+fn solve(p: &Problem, s: &Settings) -> Outcome {
+    let out = Sqp.solve(p, s, None).expect("solve returns an outcome");
+    check_outcome_shape(p, &out);
+    out
+}
+
+/// Invariants every outcome must satisfy.
+fn check_outcome_shape(p: &Problem, out: &Outcome) {
+    assert_eq!(out.solver, "sqp");
+    assert_eq!(out.x.len(), p.num_vars());
+    assert_eq!(out.lambda.len(), p.num_cons());
+    assert_eq!(out.z.len(), p.num_vars());
+    assert_eq!(
+        out.history.len(),
+        out.iterations + 1,
+        "one record per iteration plus iteration 0"
+    );
+    for (k, r) in out.history.iter().enumerate() {
+        assert_eq!(r.iter, k);
+    }
+    assert_eq!(out.history[0].step_length, 0.0);
+    if out.status == Status::Converged {
+        assert!(
+            out.max_violation <= 1e-6,
+            "converged with violation {}",
+            out.max_violation
+        );
+    }
+    assert!(out.stats.objective >= 1 && out.stats.constraints >= 1);
+    assert!(out.stats.total_time_s >= out.stats.eval_time_s);
+}
+
+// ---------------------------------------------------------------------------
+// Terms.
+
+/// HS071 objective x1 x4 (x1 + x2 + x3) + x3.
+struct Hs071Obj;
+impl Term<4> for Hs071Obj {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 4], out: &mut Out<'_, S>) {
+        out.set(0, x[0] * x[3] * (x[0] + x[1] + x[2]) + x[2]);
+    }
+}
+
+/// HS071 rows: product (>= 25) and sum of squares (= 40).
+struct Hs071Cons;
+impl Term<4> for Hs071Cons {
+    fn outputs(&self) -> usize {
+        2
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 4], out: &mut Out<'_, S>) {
+        out.set(0, x[0] * x[1] * x[2] * x[3]);
+        out.set(1, x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + x[3] * x[3]);
+    }
+}
+
+fn hs071() -> Problem {
+    let mut b = ProblemBuilder::new();
+    let start = [1.0, 5.0, 5.0, 1.0];
+    let v: Vec<usize> = (0..4)
+        .map(|i| b.add_var(var(&format!("x{}", i + 1), 1.0, 5.0, start[i])))
+        .collect();
+    let vars = [v[0], v[1], v[2], v[3]];
+    b.add_objective("obj", Hs071Obj, vars);
+    b.add_constraint(
+        "cons",
+        Hs071Cons,
+        vars,
+        vec![RowSpec::ge("prod", 25.0), RowSpec::eq("sumsq", 40.0)],
+    );
+    b.build().unwrap()
+}
+
+const HS071_X: [f64; 4] = [
+    1.0,
+    4.742_999_637_093_15,
+    3.821_149_977_923_53,
+    1.379_408_293_289_97,
+];
+const HS071_F: f64 = 17.014_017_289_134_9;
+
+/// Rosenbrock 100 (x2 - x1^2)^2 + (1 - x1)^2.
+struct Rosen;
+impl Term<2> for Rosen {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 2], out: &mut Out<'_, S>) {
+        let a = x[1] - x[0] * x[0];
+        let b = -x[0] + 1.0;
+        out.set(0, a * a * 100.0 + b * b);
+    }
+}
+
+fn rosenbrock() -> Problem {
+    let mut b = ProblemBuilder::new();
+    let x = b.add_var(var("x", -INF, INF, -1.2));
+    let y = b.add_var(var("y", -INF, INF, 1.0));
+    b.add_objective("rosen", Rosen, [x, y]);
+    b.build().unwrap()
+}
+
+/// `sum_k w_k (x_k - t_k)^2` over two variables.
+struct Quad2 {
+    t: [f64; 2],
+    w: [f64; 2],
+}
+impl Term<2> for Quad2 {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 2], out: &mut Out<'_, S>) {
+        let a = x[0] - self.t[0];
+        let b = x[1] - self.t[1];
+        out.set(0, a * a * self.w[0] + b * b * self.w[1]);
+    }
+}
+
+/// One variable squared.
+struct Square;
+impl Term<1> for Square {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 1], out: &mut Out<'_, S>) {
+        out.set(0, x[0] * x[0]);
+    }
+}
+
+/// The identity, `rows` times.
+struct Ident(usize);
+impl Term<1> for Ident {
+    fn outputs(&self) -> usize {
+        self.0
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 1], out: &mut Out<'_, S>) {
+        for i in 0..self.0 {
+            out.set(i, x[0]);
+        }
+    }
+}
+
+/// `x - 2 sqrt(x)`: NaN for x < 0, minimum -1 at x = 1.
+struct SqrtObj;
+impl Term<1> for SqrtObj {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 1], out: &mut Out<'_, S>) {
+        out.set(0, x[0] - x[0].sqrt() * 2.0);
+    }
+}
+
+/// Linear row `a x + b y`.
+struct Lin2(f64, f64);
+impl Term<2> for Lin2 {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 2], out: &mut Out<'_, S>) {
+        out.set(0, x[0] * self.0 + x[1] * self.1);
+    }
+}
+
+/// Squared distance from `(cx, cy)`.
+struct Dist2(f64, f64);
+impl Term<2> for Dist2 {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 2], out: &mut Out<'_, S>) {
+        let a = x[0] - self.0;
+        let b = x[1] - self.1;
+        out.set(0, a * a + b * b);
+    }
+}
+
+/// HS006 row 10 (x2 - x1^2).
+struct Hs006Row;
+impl Term<2> for Hs006Row {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 2], out: &mut Out<'_, S>) {
+        out.set(0, (x[1] - x[0] * x[0]) * 10.0);
+    }
+}
+
+/// `(1 - x)^2`.
+struct OneMinusSq;
+impl Term<1> for OneMinusSq {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 1], out: &mut Out<'_, S>) {
+        let a = -x[0] + 1.0;
+        out.set(0, a * a);
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Tests.
+
+#[test]
+fn hs071_exact_hessian() {
+    let p = hs071();
+    let out = solve(&p, &Settings::default());
+    assert_eq!(out.status, Status::Converged, "{}", out.message);
+    assert!(
+        rel_close(out.objective, HS071_F, 1e-6),
+        "f = {}",
+        out.objective
+    );
+    for i in 0..4 {
+        assert!(rel_close(out.x[i], HS071_X[i], 1e-6), "x = {:?}", out.x);
+    }
+    // Multiplier signs (Lagrangian f + lambda'g): the product row is active at
+    // its lower bound, so its multiplier is <= 0; x1 sits at its lower bound.
+    assert!(out.lambda[0] < 0.0, "lambda = {:?}", out.lambda);
+    assert!(out.z[0] < 0.0, "z = {:?}", out.z);
+    assert!(out.kkt_residual <= 1e-6);
+    assert!(out.stats.hessian >= out.iterations);
+    eprintln!("hs071 exact: {} iterations", out.iterations);
+}
+
+#[test]
+fn hs071_damped_bfgs() {
+    let p = hs071();
+    let out = solve(
+        &p,
+        &Settings::default().with_hessian(HessianMode::DampedBfgs),
+    );
+    assert_eq!(out.status, Status::Converged, "{}", out.message);
+    assert!(
+        rel_close(out.objective, HS071_F, 1e-6),
+        "f = {}",
+        out.objective
+    );
+    for i in 0..4 {
+        assert!(rel_close(out.x[i], HS071_X[i], 1e-5), "x = {:?}", out.x);
+    }
+    assert_eq!(out.stats.hessian, 0, "BFGS mode evaluates no Hessian");
+    eprintln!("hs071 bfgs: {} iterations", out.iterations);
+}
+
+#[test]
+fn rosenbrock_unconstrained() {
+    let p = rosenbrock();
+    for mode in [HessianMode::Exact, HessianMode::DampedBfgs] {
+        let out = solve(
+            &p,
+            &Settings::default()
+                .with_hessian(mode)
+                .with_optimality_tol(1e-9),
+        );
+        assert_eq!(out.status, Status::Converged, "{mode:?}: {}", out.message);
+        assert!(
+            (out.x[0] - 1.0).abs() < 1e-6 && (out.x[1] - 1.0).abs() < 1e-6,
+            "{mode:?}: {:?}",
+            out.x
+        );
+        assert!(out.objective < 1e-10);
+        eprintln!("rosenbrock {mode:?}: {} iterations", out.iterations);
+    }
+}
+
+#[test]
+fn hs006_equality() {
+    let mut b = ProblemBuilder::new();
+    let x = b.add_var(var("x1", -INF, INF, -1.2));
+    let y = b.add_var(var("x2", -INF, INF, 1.0));
+    b.add_objective("obj", OneMinusSq, [x]);
+    b.add_constraint("c", Hs006Row, [x, y], vec![RowSpec::eq("c", 0.0)]);
+    let p = b.build().unwrap();
+    for mode in [HessianMode::Exact, HessianMode::DampedBfgs] {
+        let out = solve(&p, &Settings::default().with_hessian(mode));
+        assert_eq!(out.status, Status::Converged, "{mode:?}: {}", out.message);
+        assert!(
+            (out.x[0] - 1.0).abs() < 1e-6 && (out.x[1] - 1.0).abs() < 1e-6,
+            "{:?}",
+            out.x
+        );
+        eprintln!("hs006 {mode:?}: {} iterations", out.iterations);
+    }
+}
+
+#[test]
+fn infeasible_pair_is_locally_infeasible() {
+    let mut b = ProblemBuilder::new();
+    let x = b.add_var(var("x", -INF, INF, 0.3));
+    b.add_objective("x^2", Square, [x]);
+    b.add_constraint(
+        "pair",
+        Ident(2),
+        [x],
+        vec![RowSpec::ge("x>=1", 1.0), RowSpec::le("x<=0", 0.0)],
+    );
+    let p = b.build().unwrap();
+    for mode in [HessianMode::Exact, HessianMode::DampedBfgs] {
+        let out = solve(&p, &Settings::default().with_hessian(mode));
+        assert_eq!(
+            out.status,
+            Status::LocallyInfeasible,
+            "{mode:?}: {} ({:?})",
+            out.message,
+            out.x
+        );
+        assert!(out.max_violation >= 0.5 - 1e-9, "{}", out.max_violation);
+        eprintln!(
+            "infeasible {mode:?}: {} iterations, x = {:?}",
+            out.iterations, out.x
+        );
+    }
+}
+
+#[test]
+fn nonlinear_infeasible_is_locally_infeasible() {
+    // |(x, y)|^2 <= 1 and x >= 2: the violation is minimized at x in [1, 2].
+    let mut b = ProblemBuilder::new();
+    let x = b.add_var(var("x", -INF, INF, 0.0));
+    let y = b.add_var(var("y", -INF, INF, 0.5));
+    b.add_objective(
+        "q",
+        Quad2 {
+            t: [0.0, 0.0],
+            w: [1.0, 1.0],
+        },
+        [x, y],
+    );
+    b.add_constraint(
+        "disk",
+        Dist2(0.0, 0.0),
+        [x, y],
+        vec![RowSpec::le("disk", 1.0)],
+    );
+    b.add_constraint(
+        "x>=2",
+        Lin2(1.0, 0.0),
+        [x, y],
+        vec![RowSpec::ge("x>=2", 2.0)],
+    );
+    let p = b.build().unwrap();
+    let out = solve(&p, &Settings::default());
+    assert_eq!(
+        out.status,
+        Status::LocallyInfeasible,
+        "{} ({:?})",
+        out.message,
+        out.x
+    );
+    assert!(out.max_violation > 1e-3);
+    eprintln!(
+        "nonlinear infeasible: {} iterations, x = {:?}",
+        out.iterations, out.x
+    );
+}
+
+#[test]
+fn nan_trial_points_are_backtracked() {
+    // Newton's full step from x = 4 lands at x = -4, where sqrt is NaN.
+    let mut b = ProblemBuilder::new();
+    let x = b.add_var(var("x", -INF, INF, 4.0));
+    b.add_objective("x - 2 sqrt x", SqrtObj, [x]);
+    let p = b.build().unwrap();
+    for mode in [HessianMode::Exact, HessianMode::DampedBfgs] {
+        let out = solve(&p, &Settings::default().with_hessian(mode));
+        assert_eq!(out.status, Status::Converged, "{mode:?}: {}", out.message);
+        assert!(
+            (out.x[0] - 1.0).abs() < 1e-6 && (out.objective + 1.0).abs() < 1e-9,
+            "{:?}",
+            out.x
+        );
+        eprintln!("sqrt {mode:?}: {} iterations", out.iterations);
+    }
+}
+
+#[test]
+fn nan_at_start_is_evaluation_error() {
+    let mut b = ProblemBuilder::new();
+    let x = b.add_var(var("x", -INF, INF, -1.0));
+    b.add_objective("x - 2 sqrt x", SqrtObj, [x]);
+    let p = b.build().unwrap();
+    let out = solve(&p, &Settings::default());
+    assert_eq!(out.status, Status::EvaluationError);
+    assert_eq!(out.iterations, 0);
+}
+
+#[test]
+fn fixed_variables_and_one_sided_rows() {
+    // min (x-1)^2 + (y-2)^2, y fixed at 3 (lb == ub), x + y <= 3.5, x - y >= -10.
+    let mut b = ProblemBuilder::new();
+    let x = b.add_var(var("x", -INF, INF, 0.0));
+    let y = b.add_var(var("y", 3.0, 3.0, 3.0));
+    b.add_objective(
+        "q",
+        Quad2 {
+            t: [1.0, 2.0],
+            w: [1.0, 1.0],
+        },
+        [x, y],
+    );
+    b.add_constraint("sum", Lin2(1.0, 1.0), [x, y], vec![RowSpec::le("sum", 3.5)]);
+    b.add_constraint(
+        "diff",
+        Lin2(1.0, -1.0),
+        [x, y],
+        vec![RowSpec::ge("diff", -10.0)],
+    );
+    b.add_constraint(
+        "free",
+        Lin2(1.0, 2.0),
+        [x, y],
+        vec![RowSpec::range("free", -INF, INF)],
+    );
+    let p = b.build().unwrap();
+    let out = solve(&p, &Settings::default());
+    assert_eq!(out.status, Status::Converged, "{}", out.message);
+    assert!(
+        (out.x[0] - 0.5).abs() < 1e-7 && out.x[1] == 3.0,
+        "{:?}",
+        out.x
+    );
+    // Stationarity: d/dx: 2(x-1) + lambda_sum + lambda_diff = 0 -> lambda_sum = 1.
+    assert!((out.lambda[0] - 1.0).abs() < 1e-6, "{:?}", out.lambda);
+    assert!(out.lambda[1].abs() < 1e-6 && out.lambda[2].abs() < 1e-9);
+    // d/dy: 2(y-2) + lambda_sum + z_y = 0 -> z_y = -3.
+    assert!((out.z[1] + 3.0).abs() < 1e-6, "{:?}", out.z);
+}
+
+/// Many inactive rows (circles far away) plus one active circle: screening
+/// must give the same answer as the full QP.
+fn many_rows() -> Problem {
+    let mut b = ProblemBuilder::new();
+    let x = b.add_var(var("x", -50.0, 50.0, -4.0));
+    let y = b.add_var(var("y", -50.0, 50.0, 0.1));
+    b.add_objective(
+        "go east",
+        Quad2 {
+            t: [4.0, 0.0],
+            w: [1.0, 1.0],
+        },
+        [x, y],
+    );
+    // The straight line from (-4, 0.1) to (4, 0) cuts the unit obstacle at the origin.
+    b.add_constraint(
+        "obst",
+        Dist2(0.0, 0.0),
+        [x, y],
+        vec![RowSpec::ge("obst", 1.0)],
+    );
+    for k in 0..2000 {
+        let a = k as f64 * 0.0031415;
+        let (cx, cy) = (30.0 * a.cos(), 30.0 * a.sin() + 5.0);
+        b.add_constraint(
+            format!("far{k}"),
+            Dist2(cx, cy),
+            [x, y],
+            vec![RowSpec::ge(format!("far{k}"), 1.0)],
+        );
+    }
+    b.build().unwrap()
+}
+
+#[test]
+fn screening_matches_full_qp() {
+    let p = many_rows();
+    let screened = solve(&p, &Settings::default());
+    let full = solve(&p, &Settings::default().with_option("screening", "false"));
+    assert_eq!(screened.status, Status::Converged, "{}", screened.message);
+    assert_eq!(full.status, Status::Converged, "{}", full.message);
+    for i in 0..2 {
+        assert!(
+            (screened.x[i] - full.x[i]).abs() < 1e-7,
+            "{:?} vs {:?}",
+            screened.x,
+            full.x
+        );
+    }
+    // The optimum is (4, 0): the obstacle is only in the way of the start.
+    assert!(
+        (screened.x[0] - 4.0).abs() < 1e-6 && screened.x[1].abs() < 1e-6,
+        "{:?}",
+        screened.x
+    );
+    eprintln!(
+        "many rows: screened {} iterations ({:.3} s), full {} iterations ({:.3} s)",
+        screened.iterations, screened.stats.total_time_s, full.iterations, full.stats.total_time_s
+    );
+}
+
+#[test]
+fn obstacle_active_at_optimum() {
+    // Target inside the obstacle: the optimum lies on the circle, nearest point.
+    let mut b = ProblemBuilder::new();
+    let x = b.add_var(var("x", -INF, INF, -3.0));
+    let y = b.add_var(var("y", -INF, INF, 0.0));
+    b.add_objective(
+        "q",
+        Quad2 {
+            t: [0.6, 0.8],
+            w: [1.0, 1.0],
+        },
+        [x, y],
+    );
+    b.add_constraint(
+        "obst",
+        Dist2(0.0, 0.0),
+        [x, y],
+        vec![RowSpec::ge("obst", 4.0)],
+    );
+    let p = b.build().unwrap();
+    let out = solve(&p, &Settings::default());
+    assert_eq!(out.status, Status::Converged, "{}", out.message);
+    assert!(
+        (out.x[0] - 1.2).abs() < 1e-6 && (out.x[1] - 1.6).abs() < 1e-6,
+        "{:?}",
+        out.x
+    );
+    assert!((out.objective - 1.0).abs() < 1e-6);
+    // lambda: 2(x - t) + lambda * 2x = 0 -> lambda = -(x - t)/x = -0.5.
+    assert!((out.lambda[0] + 0.5).abs() < 1e-6, "{:?}", out.lambda);
+}
+
+fn history_without_time(o: &Outcome) -> Vec<(usize, u64, u64, u64, u64, u64)> {
+    o.history
+        .iter()
+        .map(|r| {
+            (
+                r.iter,
+                r.objective.to_bits(),
+                r.primal_infeasibility.to_bits(),
+                r.dual_infeasibility.to_bits(),
+                r.step_length.to_bits(),
+                r.penalty.to_bits(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn deterministic() {
+    for p in [hs071(), many_rows()] {
+        for mode in [HessianMode::Exact, HessianMode::DampedBfgs] {
+            let s = Settings::default().with_hessian(mode);
+            let a = solve(&p, &s);
+            let b = solve(&p, &s);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a.x), bits(&b.x));
+            assert_eq!(bits(&a.lambda), bits(&b.lambda));
+            assert_eq!(bits(&a.z), bits(&b.z));
+            assert_eq!(history_without_time(&a), history_without_time(&b));
+            assert_eq!(a.status, b.status);
+            assert_eq!(a.stats.objective, b.stats.objective);
+        }
+    }
+}
+
+#[test]
+fn warm_start_from_solution() {
+    let p = hs071();
+    let cold = solve(&p, &Settings::default());
+    assert_eq!(cold.status, Status::Converged);
+    let mut p2 = hs071();
+    p2.set_initial_point(&cold.x);
+    let warm = WarmStart {
+        lambda: cold.lambda.clone(),
+        z: cold.z.clone(),
+    };
+    let mut s = Settings::default();
+    s.warm_start = true;
+    let out = Sqp.solve(&p2, &s, Some(&warm)).unwrap();
+    check_outcome_shape(&p2, &out);
+    assert_eq!(out.status, Status::Converged, "{}", out.message);
+    assert!(
+        out.iterations <= 1,
+        "warm start took {} iterations",
+        out.iterations
+    );
+    // Wrong sizes are rejected.
+    let bad = WarmStart {
+        lambda: vec![0.0; 1],
+        z: vec![],
+    };
+    assert!(matches!(
+        Sqp.solve(&p2, &s, Some(&bad)),
+        Err(SolverError::InvalidProblem(_))
+    ));
+}
+
+#[test]
+fn limits_are_reported() {
+    let p = rosenbrock();
+    let out = solve(&p, &Settings::default().with_max_iterations(3));
+    assert_eq!(out.status, Status::IterationLimit);
+    assert_eq!(out.iterations, 3);
+    let out = solve(&many_rows(), &Settings::default().with_time_limit(1e-9));
+    assert_eq!(out.status, Status::TimeLimit);
+}
+
+#[test]
+fn invalid_settings_are_errors() {
+    let p = hs071();
+    for s in [
+        Settings::default().with_feasibility_tol(-1e-6),
+        Settings::default().with_optimality_tol(0.0),
+        Settings::default().with_optimality_tol(f64::NAN),
+        Settings::default().with_max_iterations(0),
+        Settings::default().with_time_limit(-1.0),
+        Settings::default().with_option("penalty_init", "-3"),
+        Settings::default().with_option("screening", "maybe"),
+    ] {
+        assert!(
+            matches!(
+                Sqp.solve(&p, &s, None),
+                Err(SolverError::InvalidSetting { .. })
+            ),
+            "{s:?}"
+        );
+    }
+    assert_eq!(Sqp.name(), "sqp");
+    assert_eq!(ctp_solvers::backend("sqp").unwrap().name(), "sqp");
+}
+
+#[test]
+fn prints_without_panicking() {
+    let out = solve(&hs071(), &Settings::default().with_print_level(2));
+    assert_eq!(out.status, Status::Converged);
+}
