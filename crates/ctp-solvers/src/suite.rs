@@ -42,13 +42,15 @@
 //! `hs013` is a cusp: at `x* = (1, 0)` the constraint gradient is `(0, -1)`
 //! and the bound `x2 >= 0` has gradient `(0, 1)`: the active gradients are
 //! linearly dependent and no multiplier satisfies stationarity (the objective
-//! gradient is `(-2, 0)`). Every KKT-based method converges only slowly here
-//! (the multipliers diverge like `1/sqrt(distance)`), so the objective is
-//! checked to `1e-3` relative and `x` to `1e-2`; and a backend may also
-//! legitimately fail to certify optimality there, so `hs013` expects
-//! [`Expected::Degenerate`]: `Converged` near the optimum, or a non-success
-//! status (`Stalled`, `IterationLimit`, ...) whose final point is within the
-//! looser tolerance of the optimum. It is never allowed to be
+//! gradient is `(-2, 0)`). Worse, the constraint `(1 - x1)³ - x2 >= 0` is
+//! cubic in `x1`: a violation of only `v` lets `x1` exceed 1 by `v^(1/3)`,
+//! and the objective drops below f* = 1 by about twice that. At the default
+//! `feasibility_tol = 1e-6` that is `x1 = 1.01`, `f = 0.98`; Ipopt, for
+//! example, stops at `x1 = 1.0027`, `f = 0.99458` with a violation of 2e-8.
+//! So `hs013` is checked to what is attainable, `2e-2` on the objective and
+//! on `x`, and expects [`Expected::Degenerate`]: `Converged` near the optimum,
+//! or a non-success status (`Stalled`, `IterationLimit`, ...) whose final
+//! point is feasible and within that tolerance. It is never allowed to be
 //! `LocallyInfeasible` or `EvaluationError`, nor to panic.
 //!
 //! In `dependent_rows` multipliers exist (MFCQ holds) but are not unique; the
@@ -549,8 +551,8 @@ fn hs013() -> SuiteProblem {
         expected: Expected::Degenerate {
             objective: 1.0,
             x: Some(vec![1.0, 0.0]),
-            f_tol: 1e-3,
-            x_tol: 1e-2,
+            f_tol: 2e-2,
+            x_tol: 2e-2,
         },
     }
 }

@@ -1,0 +1,774 @@
+//! Ipopt 3.11 through a small own binding to its C interface
+//! (`/usr/include/coin/IpStdCInterface.h`, Debian's coinor-libipopt-dev).
+//!
+//! * Exact derivatives: the [`Nlp`] Jacobian in coordinate form and the lower
+//!   triangle of the Hessian of the Lagrangian (Ipopt also wants the lower
+//!   triangle), index style 0.
+//! * Infinite bounds become `∓1e19` (Ipopt's `nlp_{lower,upper}_bound_inf`).
+//! * Settings: `tol ← optimality_tol`, `constr_viol_tol ← feasibility_tol`,
+//!   `max_iter ← max_iterations`, `max_cpu_time ← time_limit_s` (the
+//!   intermediate callback also stops on *wall* time), `print_level` 0/1/2 →
+//!   Ipopt 0/5/7, always `sb yes` (no banner). A warm start sets
+//!   `warm_start_init_point yes` with the given `lambda` and `z`, and small
+//!   `warm_start_bound_push`, `warm_start_mult_bound_push` and `mu_init`
+//!   (1e-6 each) so that a point near the solution is not pushed away; any
+//!   of these can be overridden. `Settings::options` are passed through last
+//!   (so they win): each value is tried as an integer option, then a number
+//!   option, then a string option.
+//! * Multipliers: Ipopt's Lagrangian is `f + g^T λ - z_L^T x + z_U^T x` with
+//!   `z_L, z_U >= 0`, so `Outcome::lambda = mult_g` and
+//!   `Outcome::z = z_U - z_L` (the convention of [`Outcome`]); a warm start
+//!   splits `z` back into `z_L = max(-z, 0)`, `z_U = max(z, 0)`.
+//! * History: one [`IterRecord`] per call of Ipopt's intermediate callback
+//!   (`iter`, `obj`, `inf_pr`, `inf_du`, `alpha_pr` as step length, `mu` as
+//!   penalty). Ipopt's `inf_pr`/`inf_du` are those of its internal (scaled,
+//!   slack-reformulated) problem; the final `max_violation` and
+//!   `kkt_residual` of the [`Outcome`] are recomputed here on the original
+//!   problem.
+//! * Callbacks return `false` on non-finite values so that Ipopt can cut the
+//!   step back; panics in callbacks are caught (never unwound across the FFI)
+//!   and reported as [`SolverError::Internal`].
+//! * Ipopt with MUMPS is not thread-safe: every solve holds a process-wide
+//!   mutex from `CreateIpoptProblem` to `FreeIpoptProblem`, so the backend can
+//!   be used from many threads (solves are then serialized).
+
+use crate::api::*;
+use ctp_autodiff::Nlp;
+use std::ffi::{c_char, c_int, c_void, CString};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::Mutex;
+use std::time::Instant;
+
+#[allow(non_camel_case_types, dead_code)]
+mod ffi {
+    use std::ffi::{c_char, c_int, c_void};
+
+    pub type Index = c_int;
+    pub type Bool = c_int;
+    pub type Number = f64;
+    pub type UserDataPtr = *mut c_void;
+
+    #[repr(C)]
+    pub struct IpoptProblemInfo {
+        _private: [u8; 0],
+    }
+    pub type IpoptProblem = *mut IpoptProblemInfo;
+
+    pub type Eval_F_CB =
+        Option<unsafe extern "C" fn(Index, *mut Number, Bool, *mut Number, UserDataPtr) -> Bool>;
+    pub type Eval_Grad_F_CB =
+        Option<unsafe extern "C" fn(Index, *mut Number, Bool, *mut Number, UserDataPtr) -> Bool>;
+    pub type Eval_G_CB = Option<
+        unsafe extern "C" fn(Index, *mut Number, Bool, Index, *mut Number, UserDataPtr) -> Bool,
+    >;
+    pub type Eval_Jac_G_CB = Option<
+        unsafe extern "C" fn(
+            Index,
+            *mut Number,
+            Bool,
+            Index,
+            Index,
+            *mut Index,
+            *mut Index,
+            *mut Number,
+            UserDataPtr,
+        ) -> Bool,
+    >;
+    pub type Eval_H_CB = Option<
+        unsafe extern "C" fn(
+            Index,
+            *mut Number,
+            Bool,
+            Number,
+            Index,
+            *mut Number,
+            Bool,
+            Index,
+            *mut Index,
+            *mut Index,
+            *mut Number,
+            UserDataPtr,
+        ) -> Bool,
+    >;
+    pub type Intermediate_CB = Option<
+        unsafe extern "C" fn(
+            Index,
+            Index,
+            Number,
+            Number,
+            Number,
+            Number,
+            Number,
+            Number,
+            Number,
+            Number,
+            Index,
+            UserDataPtr,
+        ) -> Bool,
+    >;
+
+    // enum ApplicationReturnStatus (IpReturnCodes_inc.h)
+    pub const SOLVE_SUCCEEDED: c_int = 0;
+    pub const SOLVED_TO_ACCEPTABLE_LEVEL: c_int = 1;
+    pub const INFEASIBLE_PROBLEM_DETECTED: c_int = 2;
+    pub const SEARCH_DIRECTION_BECOMES_TOO_SMALL: c_int = 3;
+    pub const DIVERGING_ITERATES: c_int = 4;
+    pub const USER_REQUESTED_STOP: c_int = 5;
+    pub const FEASIBLE_POINT_FOUND: c_int = 6;
+    pub const MAXIMUM_ITERATIONS_EXCEEDED: c_int = -1;
+    pub const RESTORATION_FAILED: c_int = -2;
+    pub const ERROR_IN_STEP_COMPUTATION: c_int = -3;
+    pub const MAXIMUM_CPUTIME_EXCEEDED: c_int = -4;
+    pub const NOT_ENOUGH_DEGREES_OF_FREEDOM: c_int = -10;
+    pub const INVALID_PROBLEM_DEFINITION: c_int = -11;
+    pub const INVALID_OPTION: c_int = -12;
+    pub const INVALID_NUMBER_DETECTED: c_int = -13;
+    pub const UNRECOVERABLE_EXCEPTION: c_int = -100;
+    pub const NONIPOPT_EXCEPTION_THROWN: c_int = -101;
+    pub const INSUFFICIENT_MEMORY: c_int = -102;
+    pub const INTERNAL_ERROR: c_int = -199;
+
+    extern "C" {
+        pub fn CreateIpoptProblem(
+            n: Index,
+            x_L: *mut Number,
+            x_U: *mut Number,
+            m: Index,
+            g_L: *mut Number,
+            g_U: *mut Number,
+            nele_jac: Index,
+            nele_hess: Index,
+            index_style: Index,
+            eval_f: Eval_F_CB,
+            eval_g: Eval_G_CB,
+            eval_grad_f: Eval_Grad_F_CB,
+            eval_jac_g: Eval_Jac_G_CB,
+            eval_h: Eval_H_CB,
+        ) -> IpoptProblem;
+        pub fn FreeIpoptProblem(ipopt_problem: IpoptProblem);
+        pub fn AddIpoptStrOption(p: IpoptProblem, keyword: *mut c_char, val: *mut c_char) -> Bool;
+        pub fn AddIpoptNumOption(p: IpoptProblem, keyword: *mut c_char, val: Number) -> Bool;
+        pub fn AddIpoptIntOption(p: IpoptProblem, keyword: *mut c_char, val: c_int) -> Bool;
+        pub fn SetIntermediateCallback(p: IpoptProblem, cb: Intermediate_CB) -> Bool;
+        // The C return type is `enum ApplicationReturnStatus`, an `int`.
+        pub fn IpoptSolve(
+            p: IpoptProblem,
+            x: *mut Number,
+            g: *mut Number,
+            obj_val: *mut Number,
+            mult_g: *mut Number,
+            mult_x_L: *mut Number,
+            mult_x_U: *mut Number,
+            user_data: UserDataPtr,
+        ) -> c_int;
+    }
+}
+
+/// Serializes every Ipopt solve in the process (MUMPS is not thread-safe).
+static IPOPT_LOCK: Mutex<()> = Mutex::new(());
+
+/// Ipopt's default `nlp_{lower,upper}_bound_inf` magnitude.
+const IPOPT_INF: f64 = 1e19;
+
+/// The Ipopt backend (cargo feature `ipopt`).
+pub struct Ipopt;
+
+/// State shared with the callbacks through `user_data`.
+struct Ctx<'a> {
+    nlp: &'a dyn Nlp,
+    n: usize,
+    m: usize,
+    jac_rows: Vec<c_int>,
+    jac_cols: Vec<c_int>,
+    hess_rows: Vec<c_int>,
+    hess_cols: Vec<c_int>,
+    stats: EvalStats,
+    history: Vec<IterRecord>,
+    start: Instant,
+    time_limit_s: f64,
+    timed_out: bool,
+    nonfinite: Option<&'static str>,
+    panic: Option<String>,
+    last_iter: usize,
+}
+
+fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = p.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = p.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "unknown panic payload".to_string()
+    }
+}
+
+/// Run `f` on the context behind `ud`, catching panics. `f` returns whether
+/// its results are finite; `what` names the callback for messages.
+///
+/// # Safety
+/// `ud` must be the `*mut Ctx` passed to `IpoptSolve`.
+unsafe fn guarded(
+    ud: *mut c_void,
+    what: &'static str,
+    f: impl FnOnce(&mut Ctx<'_>) -> bool,
+) -> c_int {
+    let ctx = &mut *(ud as *mut Ctx<'_>);
+    if ctx.panic.is_some() {
+        return 0;
+    }
+    let r = catch_unwind(AssertUnwindSafe(|| f(&mut *ctx)));
+    match r {
+        Ok(true) => 1,
+        Ok(false) => {
+            ctx.nonfinite.get_or_insert(what);
+            0
+        }
+        Err(p) => {
+            ctx.panic = Some(format!("panic in {what}: {}", panic_message(&*p)));
+            0
+        }
+    }
+}
+
+/// A slice from an FFI pointer; empty for `len == 0` or a null pointer.
+///
+/// # Safety
+/// A non-null `p` must point to `len` valid numbers.
+unsafe fn slice<'a>(p: *const f64, len: usize) -> &'a [f64] {
+    if len == 0 || p.is_null() {
+        &[]
+    } else {
+        std::slice::from_raw_parts(p, len)
+    }
+}
+
+/// # Safety
+/// As [`slice`], and no other reference to the memory may exist.
+unsafe fn slice_mut<'a>(p: *mut f64, len: usize) -> &'a mut [f64] {
+    if len == 0 || p.is_null() {
+        &mut []
+    } else {
+        std::slice::from_raw_parts_mut(p, len)
+    }
+}
+
+fn all_finite(v: &[f64]) -> bool {
+    v.iter().all(|a| a.is_finite())
+}
+
+unsafe extern "C" fn eval_f(
+    n: c_int,
+    x: *mut f64,
+    _new_x: c_int,
+    obj: *mut f64,
+    ud: *mut c_void,
+) -> c_int {
+    guarded(ud, "objective", |ctx| {
+        let x = slice(x, n as usize);
+        let t = Instant::now();
+        let f = ctx.nlp.objective(x);
+        ctx.stats.eval_time_s += t.elapsed().as_secs_f64();
+        ctx.stats.objective += 1;
+        *obj = f;
+        f.is_finite()
+    })
+}
+
+unsafe extern "C" fn eval_grad_f(
+    n: c_int,
+    x: *mut f64,
+    _new_x: c_int,
+    grad: *mut f64,
+    ud: *mut c_void,
+) -> c_int {
+    guarded(ud, "gradient", |ctx| {
+        let x = slice(x, n as usize);
+        let grad = slice_mut(grad, ctx.n);
+        let t = Instant::now();
+        ctx.nlp.gradient(x, grad);
+        ctx.stats.eval_time_s += t.elapsed().as_secs_f64();
+        ctx.stats.gradient += 1;
+        all_finite(grad)
+    })
+}
+
+unsafe extern "C" fn eval_g(
+    n: c_int,
+    x: *mut f64,
+    _new_x: c_int,
+    _m: c_int,
+    g: *mut f64,
+    ud: *mut c_void,
+) -> c_int {
+    guarded(ud, "constraints", |ctx| {
+        let x = slice(x, n as usize);
+        let g = slice_mut(g, ctx.m);
+        let t = Instant::now();
+        ctx.nlp.constraints(x, g);
+        ctx.stats.eval_time_s += t.elapsed().as_secs_f64();
+        ctx.stats.constraints += 1;
+        all_finite(g)
+    })
+}
+
+unsafe extern "C" fn eval_jac_g(
+    n: c_int,
+    x: *mut f64,
+    _new_x: c_int,
+    _m: c_int,
+    nele: c_int,
+    i_row: *mut c_int,
+    j_col: *mut c_int,
+    values: *mut f64,
+    ud: *mut c_void,
+) -> c_int {
+    guarded(ud, "jacobian", |ctx| {
+        let nele = nele as usize;
+        if values.is_null() {
+            if nele > 0 {
+                std::slice::from_raw_parts_mut(i_row, nele).copy_from_slice(&ctx.jac_rows);
+                std::slice::from_raw_parts_mut(j_col, nele).copy_from_slice(&ctx.jac_cols);
+            }
+            return true;
+        }
+        let x = slice(x, n as usize);
+        let vals = slice_mut(values, nele);
+        let t = Instant::now();
+        ctx.nlp.jacobian_values(x, vals);
+        ctx.stats.eval_time_s += t.elapsed().as_secs_f64();
+        ctx.stats.jacobian += 1;
+        all_finite(vals)
+    })
+}
+
+unsafe extern "C" fn eval_h(
+    n: c_int,
+    x: *mut f64,
+    _new_x: c_int,
+    obj_factor: f64,
+    m: c_int,
+    lambda: *mut f64,
+    _new_lambda: c_int,
+    nele: c_int,
+    i_row: *mut c_int,
+    j_col: *mut c_int,
+    values: *mut f64,
+    ud: *mut c_void,
+) -> c_int {
+    guarded(ud, "hessian", |ctx| {
+        let nele = nele as usize;
+        if values.is_null() {
+            if nele > 0 {
+                std::slice::from_raw_parts_mut(i_row, nele).copy_from_slice(&ctx.hess_rows);
+                std::slice::from_raw_parts_mut(j_col, nele).copy_from_slice(&ctx.hess_cols);
+            }
+            return true;
+        }
+        let x = slice(x, n as usize);
+        let lambda = slice(lambda, m as usize);
+        let vals = slice_mut(values, nele);
+        let t = Instant::now();
+        ctx.nlp.hessian_values(x, obj_factor, lambda, vals);
+        ctx.stats.eval_time_s += t.elapsed().as_secs_f64();
+        ctx.stats.hessian += 1;
+        all_finite(vals)
+    })
+}
+
+unsafe extern "C" fn intermediate(
+    _alg_mod: c_int,
+    iter_count: c_int,
+    obj_value: f64,
+    inf_pr: f64,
+    inf_du: f64,
+    mu: f64,
+    _d_norm: f64,
+    _regularization_size: f64,
+    _alpha_du: f64,
+    alpha_pr: f64,
+    _ls_trials: c_int,
+    ud: *mut c_void,
+) -> c_int {
+    let r = guarded(ud, "intermediate callback", |ctx| {
+        let elapsed = ctx.start.elapsed().as_secs_f64();
+        let iter = iter_count.max(0) as usize;
+        ctx.last_iter = iter;
+        ctx.history.push(IterRecord {
+            iter,
+            objective: obj_value,
+            primal_infeasibility: inf_pr,
+            dual_infeasibility: inf_du,
+            step_length: if iter == 0 { 0.0 } else { alpha_pr },
+            penalty: mu,
+            elapsed_s: elapsed,
+        });
+        if elapsed > ctx.time_limit_s {
+            ctx.timed_out = true;
+        }
+        true
+    });
+    // Returning false asks Ipopt to stop (User_Requested_Stop).
+    let ctx = &*(ud as *const Ctx<'_>);
+    if r == 0 || ctx.timed_out || ctx.panic.is_some() {
+        0
+    } else {
+        1
+    }
+}
+
+/// Owns an `IpoptProblem` and frees it on drop.
+struct Handle(ffi::IpoptProblem);
+
+impl Drop for Handle {
+    fn drop(&mut self) {
+        // SAFETY: created by CreateIpoptProblem and freed exactly once.
+        unsafe { ffi::FreeIpoptProblem(self.0) }
+    }
+}
+
+enum OptVal<'a> {
+    Int(c_int),
+    Num(f64),
+    Str(&'a str),
+}
+
+impl Handle {
+    fn option(&self, key: &str, val: OptVal<'_>) -> Result<(), SolverError> {
+        let bad = |reason: String| SolverError::InvalidSetting {
+            name: "options",
+            reason,
+        };
+        let k = CString::new(key).map_err(|_| bad(format!("option name `{key}` contains NUL")))?;
+        let kp = k.as_ptr() as *mut c_char;
+        // SAFETY: valid handle and NUL-terminated strings that Ipopt copies.
+        let ok = unsafe {
+            match val {
+                OptVal::Int(i) => ffi::AddIpoptIntOption(self.0, kp, i),
+                OptVal::Num(v) => ffi::AddIpoptNumOption(self.0, kp, v),
+                OptVal::Str(s) => {
+                    let v = CString::new(s)
+                        .map_err(|_| bad(format!("value of `{key}` contains NUL")))?;
+                    ffi::AddIpoptStrOption(self.0, kp, v.as_ptr() as *mut c_char)
+                }
+            }
+        };
+        if ok != 0 {
+            Ok(())
+        } else {
+            Err(bad(format!("Ipopt rejected option `{key}`")))
+        }
+    }
+
+    /// A pass-through option: integer, then number, then string.
+    fn option_text(&self, key: &str, val: &str) -> Result<(), SolverError> {
+        let v = val.trim();
+        if let Ok(i) = v.parse::<c_int>() {
+            // An integer literal may be meant for a Number option (`tol 1`).
+            if self.option(key, OptVal::Int(i)).is_ok()
+                || self.option(key, OptVal::Num(i as f64)).is_ok()
+            {
+                return Ok(());
+            }
+        } else if let Ok(f) = v.parse::<f64>() {
+            if self.option(key, OptVal::Num(f)).is_ok() {
+                return Ok(());
+            }
+        }
+        self.option(key, OptVal::Str(v))
+            .map_err(|_| SolverError::InvalidSetting {
+                name: "options",
+                reason: format!("Ipopt rejected option `{key}` = `{val}`"),
+            })
+    }
+}
+
+fn to_c_index(v: usize, what: &str) -> Result<c_int, SolverError> {
+    c_int::try_from(v).map_err(|_| {
+        SolverError::InvalidProblem(format!("{what} = {v} exceeds Ipopt's index range"))
+    })
+}
+
+fn ipopt_bound(v: f64) -> f64 {
+    v.clamp(-IPOPT_INF, IPOPT_INF)
+}
+
+fn status_name(code: c_int) -> &'static str {
+    use ffi::*;
+    match code {
+        SOLVE_SUCCEEDED => "Solve_Succeeded",
+        SOLVED_TO_ACCEPTABLE_LEVEL => "Solved_To_Acceptable_Level",
+        INFEASIBLE_PROBLEM_DETECTED => "Infeasible_Problem_Detected",
+        SEARCH_DIRECTION_BECOMES_TOO_SMALL => "Search_Direction_Becomes_Too_Small",
+        DIVERGING_ITERATES => "Diverging_Iterates",
+        USER_REQUESTED_STOP => "User_Requested_Stop",
+        FEASIBLE_POINT_FOUND => "Feasible_Point_Found",
+        MAXIMUM_ITERATIONS_EXCEEDED => "Maximum_Iterations_Exceeded",
+        RESTORATION_FAILED => "Restoration_Failed",
+        ERROR_IN_STEP_COMPUTATION => "Error_In_Step_Computation",
+        MAXIMUM_CPUTIME_EXCEEDED => "Maximum_CpuTime_Exceeded",
+        NOT_ENOUGH_DEGREES_OF_FREEDOM => "Not_Enough_Degrees_Of_Freedom",
+        INVALID_PROBLEM_DEFINITION => "Invalid_Problem_Definition",
+        INVALID_OPTION => "Invalid_Option",
+        INVALID_NUMBER_DETECTED => "Invalid_Number_Detected",
+        UNRECOVERABLE_EXCEPTION => "Unrecoverable_Exception",
+        NONIPOPT_EXCEPTION_THROWN => "NonIpopt_Exception_Thrown",
+        INSUFFICIENT_MEMORY => "Insufficient_Memory",
+        INTERNAL_ERROR => "Internal_Error",
+        _ => "unknown return status",
+    }
+}
+
+/// `∇f + J^T λ + z` in the infinity norm (`NaN` becomes `inf`).
+fn kkt_residual(nlp: &dyn Nlp, x: &[f64], lambda: &[f64], z: &[f64]) -> f64 {
+    let n = x.len();
+    let mut r = vec![0.0; n];
+    nlp.gradient(x, &mut r);
+    let s = nlp.jacobian_structure();
+    let mut vals = vec![0.0; s.nnz()];
+    nlp.jacobian_values(x, &mut vals);
+    for k in 0..s.nnz() {
+        r[s.cols[k]] += lambda[s.rows[k]] * vals[k];
+    }
+    let mut worst: f64 = 0.0;
+    for i in 0..n {
+        let v = (r[i] + z[i]).abs();
+        if v.is_nan() {
+            return f64::INFINITY;
+        }
+        worst = worst.max(v);
+    }
+    worst
+}
+
+impl Solver for Ipopt {
+    fn name(&self) -> &'static str {
+        "ipopt"
+    }
+
+    fn solve(
+        &self,
+        nlp: &dyn Nlp,
+        settings: &Settings,
+        warm: Option<&WarmStart>,
+    ) -> Result<Outcome, SolverError> {
+        settings.validate()?;
+        let start = Instant::now();
+        let n = nlp.num_vars();
+        let m = nlp.num_cons();
+        let (xl, xu) = nlp.var_bounds();
+        let (gl, gu) = nlp.con_bounds();
+        let x0 = nlp.initial_point();
+        if xl.len() != n || xu.len() != n || x0.len() != n || gl.len() != m || gu.len() != m {
+            return Err(SolverError::InvalidProblem(
+                "bound / initial point lengths do not match the problem size".into(),
+            ));
+        }
+        let jac = nlp.jacobian_structure();
+        let hess = nlp.hessian_structure();
+        let conv = |v: &[usize], what: &str| -> Result<Vec<c_int>, SolverError> {
+            v.iter().map(|&i| to_c_index(i, what)).collect()
+        };
+        let mut ctx = Ctx {
+            nlp,
+            n,
+            m,
+            jac_rows: conv(&jac.rows, "Jacobian row")?,
+            jac_cols: conv(&jac.cols, "Jacobian column")?,
+            hess_rows: conv(&hess.rows, "Hessian row")?,
+            hess_cols: conv(&hess.cols, "Hessian column")?,
+            stats: EvalStats::default(),
+            history: Vec::new(),
+            start,
+            time_limit_s: settings.time_limit_s,
+            timed_out: false,
+            nonfinite: None,
+            panic: None,
+            last_iter: 0,
+        };
+        if hess.rows.iter().zip(&hess.cols).any(|(r, c)| r < c) {
+            return Err(SolverError::InvalidProblem(
+                "Hessian structure must be lower triangular (row >= col)".into(),
+            ));
+        }
+
+        let mut x_l: Vec<f64> = xl.iter().map(|&v| ipopt_bound(v)).collect();
+        let mut x_u: Vec<f64> = xu.iter().map(|&v| ipopt_bound(v)).collect();
+        let mut g_l: Vec<f64> = gl.iter().map(|&v| ipopt_bound(v)).collect();
+        let mut g_u: Vec<f64> = gu.iter().map(|&v| ipopt_bound(v)).collect();
+        let mut x = x0.to_vec();
+        let mut g = vec![0.0; m];
+        let mut obj = f64::NAN;
+        let mut mult_g = vec![0.0; m];
+        let mut z_l = vec![0.0; n];
+        let mut z_u = vec![0.0; n];
+        let warm = if settings.warm_start { warm } else { None };
+        if let Some(w) = warm {
+            if w.lambda.len() != m || w.z.len() != n {
+                return Err(SolverError::InvalidProblem(format!(
+                    "warm start has {} constraint and {} bound multipliers, the problem {m} and {n}",
+                    w.lambda.len(),
+                    w.z.len()
+                )));
+            }
+            mult_g.copy_from_slice(&w.lambda);
+            for i in 0..n {
+                z_l[i] = (-w.z[i]).max(0.0);
+                z_u[i] = w.z[i].max(0.0);
+            }
+        }
+
+        let n_c = to_c_index(n, "number of variables")?;
+        let m_c = to_c_index(m, "number of constraints")?;
+        let nj = to_c_index(jac.nnz(), "Jacobian nonzeros")?;
+        let nh = to_c_index(hess.nnz(), "Hessian nonzeros")?;
+
+        let _guard = IPOPT_LOCK.lock().unwrap_or_else(|e| e.into_inner());
+        // SAFETY: the arrays are valid for the given sizes (Ipopt copies them).
+        let raw = unsafe {
+            ffi::CreateIpoptProblem(
+                n_c,
+                x_l.as_mut_ptr(),
+                x_u.as_mut_ptr(),
+                m_c,
+                g_l.as_mut_ptr(),
+                g_u.as_mut_ptr(),
+                nj,
+                nh,
+                0,
+                Some(eval_f),
+                Some(eval_g),
+                Some(eval_grad_f),
+                Some(eval_jac_g),
+                Some(eval_h),
+            )
+        };
+        if raw.is_null() {
+            return Err(SolverError::Internal {
+                backend: "ipopt",
+                reason: "CreateIpoptProblem returned NULL (inconsistent problem data?)".into(),
+            });
+        }
+        let h = Handle(raw);
+        h.option("sb", OptVal::Str("yes"))?;
+        let pl = match settings.print_level {
+            0 => 0,
+            1 => 5,
+            _ => 7,
+        };
+        h.option("print_level", OptVal::Int(pl))?;
+        h.option("tol", OptVal::Num(settings.optimality_tol))?;
+        h.option("constr_viol_tol", OptVal::Num(settings.feasibility_tol))?;
+        h.option(
+            "max_iter",
+            OptVal::Int(c_int::try_from(settings.max_iterations).unwrap_or(c_int::MAX)),
+        )?;
+        h.option("max_cpu_time", OptVal::Num(settings.time_limit_s))?;
+        h.option("nlp_lower_bound_inf", OptVal::Num(-IPOPT_INF))?;
+        h.option("nlp_upper_bound_inf", OptVal::Num(IPOPT_INF))?;
+        if warm.is_some() {
+            h.option("warm_start_init_point", OptVal::Str("yes"))?;
+            h.option("warm_start_bound_push", OptVal::Num(1e-6))?;
+            h.option("warm_start_mult_bound_push", OptVal::Num(1e-6))?;
+            h.option("mu_init", OptVal::Num(1e-6))?;
+        }
+        for (k, v) in &settings.options {
+            h.option_text(k, v)?;
+        }
+        // SAFETY: valid handle and callback.
+        unsafe { ffi::SetIntermediateCallback(h.0, Some(intermediate)) };
+
+        // SAFETY: buffers have the sizes Ipopt expects; `ctx` outlives the
+        // call and is only accessed through `user_data` during it.
+        let code = unsafe {
+            ffi::IpoptSolve(
+                h.0,
+                x.as_mut_ptr(),
+                g.as_mut_ptr(),
+                &mut obj,
+                mult_g.as_mut_ptr(),
+                z_l.as_mut_ptr(),
+                z_u.as_mut_ptr(),
+                &mut ctx as *mut Ctx<'_> as *mut c_void,
+            )
+        };
+        drop(h);
+        drop(_guard);
+
+        if let Some(p) = ctx.panic.take() {
+            return Err(SolverError::Internal {
+                backend: "ipopt",
+                reason: p,
+            });
+        }
+        if matches!(code, ffi::INVALID_OPTION) {
+            return Err(SolverError::InvalidSetting {
+                name: "options",
+                reason: "Ipopt reported Invalid_Option".into(),
+            });
+        }
+        if matches!(code, ffi::INVALID_PROBLEM_DEFINITION) {
+            return Err(SolverError::InvalidProblem(
+                "Ipopt reported Invalid_Problem_Definition".into(),
+            ));
+        }
+
+        // Our own evaluation of the final point on the original problem.
+        let t = Instant::now();
+        let objective = nlp.objective(&x);
+        nlp.constraints(&x, &mut g);
+        let viol = if all_finite(&x) && objective.is_finite() {
+            max_violation(nlp, &x, &g)
+        } else {
+            f64::INFINITY
+        };
+        let z: Vec<f64> = z_u.iter().zip(&z_l).map(|(u, l)| u - l).collect();
+        let kkt = kkt_residual(nlp, &x, &mult_g, &z);
+        ctx.stats.eval_time_s += t.elapsed().as_secs_f64();
+        let feasible = viol <= settings.feasibility_tol;
+
+        use ffi::*;
+        let name = status_name(code);
+        let (status, note) = match code {
+            SOLVE_SUCCEEDED | SOLVED_TO_ACCEPTABLE_LEVEL if feasible => {
+                (Status::Converged, String::new())
+            }
+            SOLVE_SUCCEEDED | SOLVED_TO_ACCEPTABLE_LEVEL => (
+                Status::Stalled,
+                format!(" but the final violation {viol:.3e} exceeds feasibility_tol"),
+            ),
+            INFEASIBLE_PROBLEM_DETECTED => (Status::LocallyInfeasible, String::new()),
+            MAXIMUM_ITERATIONS_EXCEEDED => (Status::IterationLimit, String::new()),
+            MAXIMUM_CPUTIME_EXCEEDED => (Status::TimeLimit, String::new()),
+            USER_REQUESTED_STOP if ctx.timed_out => {
+                (Status::TimeLimit, " (wall-time limit)".into())
+            }
+            INVALID_NUMBER_DETECTED => (Status::EvaluationError, String::new()),
+            _ if ctx.nonfinite.is_some() => (
+                Status::EvaluationError,
+                format!(
+                    " after non-finite values in the {}",
+                    ctx.nonfinite.unwrap_or("functions")
+                ),
+            ),
+            _ => (Status::Stalled, String::new()),
+        };
+
+        let total = start.elapsed().as_secs_f64();
+        ctx.stats.total_time_s = total;
+        ctx.stats.linalg_time_s = (total - ctx.stats.eval_time_s).max(0.0);
+        Ok(Outcome {
+            solver: "ipopt".into(),
+            status,
+            x,
+            lambda: mult_g,
+            z,
+            objective,
+            max_violation: viol,
+            kkt_residual: kkt,
+            iterations: ctx.last_iter,
+            history: ctx.history,
+            stats: ctx.stats,
+            message: format!("Ipopt: {name} ({code}){note}"),
+        })
+    }
+}

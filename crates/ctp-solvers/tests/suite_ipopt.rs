@@ -1,0 +1,164 @@
+//! The shared suite through the Ipopt backend, plus Ipopt-specific checks.
+#![cfg(feature = "ipopt")]
+
+use ctp_autodiff::Nlp;
+use ctp_solvers::ipopt::Ipopt;
+use ctp_solvers::suite::{self, check, Expected};
+use ctp_solvers::{backend, Settings, Solver, Status, WarmStart};
+
+#[test]
+fn every_suite_problem() {
+    let settings = Settings::default();
+    let mut failures = Vec::new();
+    for p in suite::problems() {
+        let out = Ipopt
+            .solve(&p.problem, &settings, None)
+            .expect("ipopt solve");
+        println!(
+            "{:28} {:18} iters {:3} f = {:+.10e} viol {:.1e} kkt {:.1e}  {}",
+            p.name,
+            out.status.to_string(),
+            out.iterations,
+            out.objective,
+            out.max_violation,
+            out.kkt_residual,
+            out.message
+        );
+        assert_eq!(out.history.first().map(|r| r.iter), Some(0));
+        assert!(out.stats.objective > 0 && out.stats.total_time_s > 0.0);
+        if let Err(e) = check(&out, &p.expected) {
+            failures.push(format!("{}: {e}", p.name));
+        }
+    }
+    assert!(failures.is_empty(), "failures:\n{}", failures.join("\n"));
+}
+
+#[test]
+fn history_and_multipliers_follow_the_api_convention() {
+    let p = suite::problem("hs071").unwrap();
+    let out = Ipopt.solve(&p.problem, &Settings::default(), None).unwrap();
+    assert_eq!(out.status, Status::Converged);
+    // One record per iteration, starting at 0, barrier parameter decreasing.
+    assert_eq!(out.history[0].iter, 0);
+    assert_eq!(out.history.last().unwrap().iter, out.iterations);
+    assert!(out.history.last().unwrap().penalty < out.history[0].penalty);
+    // x1 sits at its lower bound 1: z = z_U - z_L < 0 there, and
+    // grad f + J^T lambda + z = 0.
+    assert!(out.z[0] < -1e-3, "z = {:?}", out.z);
+    assert!(out.kkt_residual < 1e-6, "kkt {}", out.kkt_residual);
+    // Product constraint active at its lower bound: lambda <= 0 in f + lambda g.
+    assert!(out.lambda[0] < 0.0, "lambda = {:?}", out.lambda);
+}
+
+#[test]
+fn deterministic() {
+    let p = suite::problem("hs071").unwrap();
+    let a = Ipopt.solve(&p.problem, &Settings::default(), None).unwrap();
+    let b = Ipopt.solve(&p.problem, &Settings::default(), None).unwrap();
+    assert_eq!(a.x, b.x);
+    assert_eq!(a.iterations, b.iterations);
+}
+
+#[test]
+fn warm_start_reduces_iterations() {
+    let mut p = suite::problem("hs071").unwrap();
+    let cold = Ipopt.solve(&p.problem, &Settings::default(), None).unwrap();
+    assert_eq!(cold.status, Status::Converged);
+    // Restart from a slightly perturbed solution with its multipliers.
+    let x0: Vec<f64> = cold.x.iter().map(|v| v * (1.0 + 1e-3)).collect();
+    p.problem.set_initial_point(&x0);
+    let cold2 = Ipopt.solve(&p.problem, &Settings::default(), None).unwrap();
+    let warm = WarmStart {
+        lambda: cold.lambda.clone(),
+        z: cold.z.clone(),
+    };
+    let s = Settings {
+        warm_start: true,
+        ..Settings::default()
+    };
+    let hot = Ipopt.solve(&p.problem, &s, Some(&warm)).unwrap();
+    println!(
+        "cold {} / cold from near x* {} / warm {}",
+        cold.iterations, cold2.iterations, hot.iterations
+    );
+    assert_eq!(hot.status, Status::Converged);
+    assert!(check(&hot, &p.expected).is_ok());
+    assert!(
+        hot.iterations < cold2.iterations && hot.iterations < cold.iterations,
+        "warm {} vs cold {} / {}",
+        hot.iterations,
+        cold.iterations,
+        cold2.iterations
+    );
+}
+
+#[test]
+fn four_threads_at_once() {
+    let names = ["hs071", "hs040", "rosenbrock_ext10", "hs076"];
+    std::thread::scope(|sc| {
+        let handles: Vec<_> = names
+            .iter()
+            .map(|&name| {
+                sc.spawn(move || {
+                    let mut results = Vec::new();
+                    for _ in 0..5 {
+                        let p = suite::problem(name).unwrap();
+                        let out = Ipopt.solve(&p.problem, &Settings::default(), None).unwrap();
+                        results.push(check(&out, &p.expected).map(|_| out.x));
+                    }
+                    (name, results)
+                })
+            })
+            .collect();
+        for h in handles {
+            let (name, results) = h.join().expect("thread panicked");
+            for r in &results {
+                assert!(r.is_ok(), "{name}: {r:?}");
+            }
+            // Serialized solves are also identical to each other.
+            assert!(results.windows(2).all(|w| w[0] == w[1]), "{name}");
+        }
+    });
+}
+
+#[test]
+fn iteration_and_time_limits() {
+    let p = suite::problem("rosenbrock_2d").unwrap();
+    let out = Ipopt
+        .solve(
+            &p.problem,
+            &Settings::default().with_max_iterations(3),
+            None,
+        )
+        .unwrap();
+    assert_eq!(out.status, Status::IterationLimit);
+    assert_eq!(out.iterations, 3);
+    let out = Ipopt
+        .solve(&p.problem, &Settings::default().with_time_limit(1e-9), None)
+        .unwrap();
+    assert_eq!(out.status, Status::TimeLimit, "{}", out.message);
+}
+
+#[test]
+fn pass_through_options() {
+    let p = suite::problem("hs071").unwrap();
+    let s = Settings::default()
+        .with_option("mu_strategy", "adaptive")
+        .with_option("max_iter", "4")
+        .with_option("bound_push", "1e-2");
+    let out = Ipopt.solve(&p.problem, &s, None).unwrap();
+    assert_eq!(out.status, Status::IterationLimit);
+    let bad = Settings::default().with_option("no_such_option", "1");
+    assert!(Ipopt.solve(&p.problem, &bad, None).is_err());
+}
+
+#[test]
+fn registry_gives_ipopt() {
+    let s = backend("ipopt").unwrap();
+    assert_eq!(s.name(), "ipopt");
+    let p = suite::problem("hs035").unwrap();
+    let out = s.solve(&p.problem, &Settings::default(), None).unwrap();
+    assert!(check(&out, &p.expected).is_ok());
+    assert!(matches!(p.expected, Expected::Optimum { .. }));
+    assert_eq!(out.x.len(), p.problem.num_vars());
+}
