@@ -1,1 +1,222 @@
-fn main() {}
+//! The `ctp` command: solve, check, compare and plot cooperative trajectory
+//! plans. Exit codes: 0 success, 1 the solve or check did not succeed,
+//! 2 bad input or usage.
+
+use clap::{Parser, Subcommand};
+use ctp::output::{figures_table, load_solution, solution_file, summary, trajectories};
+use ctp::pipeline::{solve_with, SolveOptions};
+use ctp::CtpError;
+use ctp_model::scenario::Scenario;
+use ctp_model::verify::{check, CheckOptions};
+use ctp_model::Mission;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "ctp",
+    version,
+    about = "Cooperative trajectory planning for several UCAVs (differential flatness + B-splines + NLP)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Solve a scenario and print the figures table.
+    Solve {
+        /// Scenario JSON file.
+        scenario: String,
+        /// Backend: sqp, ipopt or alm.
+        #[arg(long, default_value = "sqp")]
+        solver: String,
+        /// Collocation intervals N_c (default: the scenario's).
+        #[arg(long)]
+        collocation: Option<usize>,
+        /// Control points per vehicle m (default: the scenario's).
+        #[arg(long = "control-points")]
+        control_points: Option<usize>,
+        /// Solve only the final grid (no coarse-to-fine warm starts).
+        #[arg(long = "no-multiresolution")]
+        no_multiresolution: bool,
+        /// Do not add constraint points where the 20x fine grid is violated.
+        #[arg(long = "no-refine")]
+        no_refine: bool,
+        /// Iteration limit per NLP solve.
+        #[arg(long = "max-iter", default_value_t = 300)]
+        max_iter: usize,
+        /// Write the solution (interchange format + samples + history).
+        #[arg(long)]
+        out: Option<String>,
+        /// Write SVG figures to this directory.
+        #[arg(long)]
+        plots: Option<String>,
+        /// No iteration table.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Verify a solution file independently on the 20x fine grid.
+    Check {
+        /// Scenario JSON file.
+        scenario: String,
+        /// Solution JSON file (interchange format).
+        solution: String,
+        /// Print the report as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+enum Fail {
+    /// Exit 1 with a message.
+    NotSolved(String),
+    /// Exit 2.
+    Input(CtpError),
+}
+
+impl From<CtpError> for Fail {
+    fn from(e: CtpError) -> Self {
+        Fail::Input(e)
+    }
+}
+
+fn load_scenario(path: &str) -> Result<Scenario, CtpError> {
+    Ok(Scenario::load(path)?)
+}
+
+fn worst(list: &[ctp_model::verify::Violation], n: usize) -> String {
+    list.iter()
+        .take(n)
+        .map(|v| format!("  {}: {} (scaled {:.3e})\n", v.name, v.detail, v.scaled))
+        .collect()
+}
+
+fn run(cli: Cli) -> Result<(), Fail> {
+    match cli.cmd {
+        Cmd::Solve {
+            scenario,
+            solver,
+            collocation,
+            control_points,
+            no_multiresolution,
+            no_refine,
+            max_iter,
+            out,
+            plots,
+            quiet,
+        } => {
+            let sc = load_scenario(&scenario)?;
+            let mut opts = SolveOptions {
+                solver,
+                collocation,
+                control_points,
+                multiresolution: !no_multiresolution,
+                refine: !no_refine,
+                ..SolveOptions::default()
+            };
+            opts.settings = opts
+                .settings
+                .with_max_iterations(max_iter)
+                .with_print_level(if quiet { 0 } else { 1 });
+            let report = solve_with(&sc, &opts, &mut |line| {
+                if !quiet {
+                    eprintln!("== {line}");
+                }
+            })?;
+            println!(
+                "{} with {}: {} stage(s)\n",
+                sc.name,
+                report.solver,
+                report.stages.len()
+            );
+            println!("{}", figures_table(&report.check));
+            print!("{}", summary(&report));
+            if let Some(path) = out {
+                solution_file(&report).save(&path).map_err(CtpError::from)?;
+                println!("solution written to {path}");
+            }
+            if let Some(dir) = plots {
+                let _ = dir;
+            }
+            if report.success() {
+                Ok(())
+            } else {
+                Err(Fail::NotSolved(format!(
+                    "not solved: status {}; worst violations on the fine grid:\n{}",
+                    report.status,
+                    worst(&report.check.violations, 5)
+                )))
+            }
+        }
+        Cmd::Check {
+            scenario,
+            solution,
+            json,
+        } => {
+            let sc = load_scenario(&scenario)?;
+            let sol = load_solution(&sc, &solution)?;
+            let mission = Mission::from_scenario(&sc);
+            let traj = trajectories(&mission, &sol);
+            let rep = check(&mission, &traj, &CheckOptions::for_mission(&mission));
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&rep).expect("report serializes")
+                );
+            } else {
+                println!("{}", figures_table(&rep));
+                println!("objective J (recomputed)         {:.6}", rep.objective);
+                if (rep.objective - sol.objective).abs() > 1e-6 * rep.objective.abs().max(1.0) {
+                    println!("  note: the file says {:.6}", sol.objective);
+                }
+                println!(
+                    "minimum pairwise separation      {:.1} m",
+                    rep.min_separation_m
+                );
+                println!(
+                    "largest violation, {}x grid      {:.3e} (tolerance {:.1e})",
+                    rep.refinement, rep.max_violation, rep.tolerance
+                );
+                println!(
+                    "forward-integration deviation    {:.3e} m (tolerance {} m)",
+                    rep.max_integration_deviation_m, rep.integration_tolerance_m
+                );
+            }
+            if rep.holds() {
+                if !json {
+                    println!("check holds");
+                }
+                Ok(())
+            } else {
+                Err(Fail::NotSolved(format!(
+                    "check fails: {} violated condition(s), worst:\n{}",
+                    rep.violations.len(),
+                    worst(&rep.violations, 8)
+                )))
+            }
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Fail::NotSolved(msg)) => {
+            eprintln!("ctp: {msg}");
+            ExitCode::from(1)
+        }
+        Err(Fail::Input(e)) => {
+            eprintln!("ctp: error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -16,6 +16,7 @@ pub mod scaling;
 pub mod scenario;
 pub mod solution;
 pub mod terms;
+pub mod verify;
 
 pub use mission::Mission;
 pub use problems::{

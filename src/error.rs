@@ -1,0 +1,33 @@
+//! One error type for the command and the library facade.
+
+use thiserror::Error;
+
+/// Everything that can go wrong before or around a solve. Each message
+/// names what is wrong; the CLI prints it on one line (exit code 2).
+#[derive(Debug, Error)]
+pub enum CtpError {
+    /// Bad scenario file.
+    #[error("scenario: {0}")]
+    Scenario(#[from] ctp_model::scenario::ScenarioError),
+    /// Bad solution file.
+    #[error("solution: {0}")]
+    Solution(#[from] ctp_model::solution::SolutionError),
+    /// The model could not be built.
+    #[error("model: {0}")]
+    Model(#[from] ctp_model::ModelError),
+    /// Solver unavailable or misconfigured.
+    #[error("solver: {0}")]
+    Solver(#[from] ctp_solvers::SolverError),
+    /// Inconsistent options.
+    #[error("{0}")]
+    Usage(String),
+    /// File output.
+    #[error("{path}: {source}")]
+    Io {
+        /// The path.
+        path: String,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+}
