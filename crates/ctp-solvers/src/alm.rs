@@ -1,15 +1,897 @@
-//! Placeholder: being written (see issue 3).
+//! Augmented-Lagrangian backend (`alm`): a LANCELOT / ALGENCAN / OpEn style
+//! outer loop over a bound-constrained projected-Newton inner solver written
+//! for it.
+//!
+//! # Outer loop
+//!
+//! Every row `l_i <= g_i(x) <= u_i` (equalities have `l_i = u_i`, one-sided
+//! rows an infinite bound) enters through the shifted-penalty
+//! (Powell–Hestenes–Rockafellar) term
+//!
+//! ```text
+//!   psi_i(x) = rho/2 * d_i(x)^2 - y_i^2 / (2 rho),
+//!   d_i(x)   = s_i - P_[l_i,u_i](s_i),   s_i = g_i(x) + y_i / rho,
+//! ```
+//!
+//! which is the `max(0, ...)` form of the textbook for one-sided rows and
+//! needs no slacks. The subproblem is `min f + sum psi_i` subject to the
+//! variable bounds only. Its gradient is `grad f + J^T yhat` with the
+//! first-order multiplier estimate `yhat = rho d(x)` (sign convention of
+//! [`Outcome`]: Lagrangian `f + lambda^T g`, so a row active at its upper bound
+//! has `lambda >= 0` and one at its lower bound `lambda <= 0`).
+//!
+//! After each subproblem: `y <- yhat` (safeguarded to `|y| <= 1e12`), the
+//! infeasibility-complementarity measure `V = ||g - P(g + y_old/rho)||_inf`
+//! (ALGENCAN's) is compared with the previous one and, if it did not drop by
+//! the factor 0.25, `rho <- 10 rho` (up to 1e12). The inner tolerance starts at
+//! 0.1 and falls by 10 per outer iteration down to `optimality_tol` (at once
+//! when there are no rows). The initial penalty is `rho = 10`.
+//!
+//! Converged requires all of: the true `max_violation <= 0.1 feasibility_tol`,
+//! `V <= 0.1 feasibility_tol` (which also enforces complementarity; see
+//! [`FEAS_TARGET`] for the factor 0.1 and its fallback) and the
+//! projected gradient of the Lagrangian `<= optimality_tol * s_d` with
+//! Ipopt's style of scaling `s_d = max(1, ||y||_inf / 100)`.
+//!
+//! `LocallyInfeasible` is reported when `V > feasibility_tol`, `rho >= 1e8`,
+//! `V` stagnates (`V > 0.9 V_prev`) and the point is stationary for the
+//! infeasibility itself: `||x - P_box(x - J^T r)||_inf <= 1e-3 ||r||_inf *
+//! max(1, ||J||_max)` with `r = g - P_[l,u](g)`. When `rho` reaches its cap
+//! without that, the status is `Stalled`.
+//!
+//! # Inner solver: projected Newton (Bertsekas 1982) with the exact Hessian
+//!
+//! The choice: the problems of this project are small and dense enough
+//! (`n <= ~300`) that forming the dense exact Hessian of the augmented
+//! Lagrangian, `H_L(x, yhat) + rho sum_{i active} grad g_i grad g_i^T`
+//! (the generalized Hessian; a row is active when `s_i` lies outside
+//! `[l_i, u_i]`), and factorizing it is cheap, and it gives the fast local
+//! convergence that an L-BFGS-B model lacks at large `rho` (where the
+//! augmented Lagrangian is badly conditioned by construction). Each
+//! iteration:
+//!
+//! 1. `eps = min(1e-3, ||x - P(x - grad)||_inf)`; the eps-active set `A` holds
+//!    the variables within `eps` of a bound whose gradient pushes outward.
+//! 2. On the free set `F` solve `(H_FF + tau I) d_F = -grad_F` by dense
+//!    Cholesky, with `tau = 0` if that factorizes, else increasing (x10)
+//!    from `max(0, -min diag) + beta` (Nocedal–Wright Alg. 3.3); on `A` use
+//!    the scaled steepest descent `d_i = -grad_i / max(H_ii, 1e-8)`.
+//! 3. Armijo backtracking (halving) along the projection arc
+//!    `x(a) = P(x + a d)` with Bertsekas' sufficient-decrease condition
+//!    `phi(x) - phi(x(a)) >= 1e-4 (a (-grad_F . d_F) + grad_A . (x - x(a))_A)`.
+//!    A non-finite trial value counts as a failed trial, so the backtracking
+//!    steps back out of regions where the functions are NaN.
+//!
+//! Stops when the projected gradient is below the inner tolerance. All
+//! buffers (dense Hessian, factor, trial points, Jacobian values, ...) live in
+//! one cache allocated once per solve and reused by every inner iteration.
+//!
+//! # Reporting
+//!
+//! `history` has one [`IterRecord`] per **outer** iteration (record 0 is the
+//! starting point): objective, true `max_violation`, projected gradient of the
+//! Lagrangian, the infinity norm of the outer step `x_k - x_{k-1}` as
+//! `step_length`, and the `rho` used in that subproblem as `penalty`.
+//! `iterations` counts outer iterations (`Settings::max_iterations` limits
+//! them); the message reports the total of inner iterations. Bound
+//! multipliers: `z_i = -(grad f + J^T lambda)_i` at an active bound when the
+//! sign is right (`z = z_u - z_l`), else 0.
+//!
+//! `EvaluationError`: the functions are non-finite at the starting point, or
+//! their derivatives are non-finite at an accepted point, or every trial
+//! point of a line search down to step `1e-20` is non-finite.
+//!
+//! Options (`Settings::options`): `rho_init` (10), `rho_max` (1e12),
+//! `rho_factor` (10), `decrease_factor` (0.25), `inner_max_iter` (500).
+//!
+//! The method is deterministic: no randomness, no threads, no hashing.
+
+// Index loops over several parallel arrays read more clearly here.
+#![allow(clippy::needless_range_loop)]
+
 use crate::api::*;
 use ctp_autodiff::Nlp;
+use std::time::Instant;
 
-/// Backend.
+/// The outer loop aims at `FEAS_TARGET * feasibility_tol` for the violation
+/// and `V`: the objective error of an ALM iterate is about `|lambda| *
+/// violation`, and the multiplier iteration converges only linearly, so
+/// stopping right at the tolerance leaves the objective visibly inexact. If
+/// the loop ends (iteration limit, stall) at an iterate that meets the
+/// tolerances themselves, it still reports `Converged`.
+const FEAS_TARGET: f64 = 0.1;
+
+/// The augmented-Lagrangian backend.
 pub struct Alm;
+
+/// Tunable constants (defaults documented in the module docs).
+#[derive(Clone, Debug)]
+struct Params {
+    rho_init: f64,
+    rho_max: f64,
+    rho_factor: f64,
+    decrease_factor: f64,
+    inner_max_iter: usize,
+}
+
+impl Params {
+    fn from_settings(s: &Settings) -> Result<Self, SolverError> {
+        let mut p = Params {
+            rho_init: 10.0,
+            rho_max: 1e12,
+            rho_factor: 10.0,
+            decrease_factor: 0.25,
+            inner_max_iter: 500,
+        };
+        for (k, v) in &s.options {
+            let num = || {
+                v.trim()
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|x| x.is_finite() && *x > 0.0)
+                    .ok_or_else(|| SolverError::InvalidSetting {
+                        name: "options",
+                        reason: format!("alm option `{k}` needs a positive number, got `{v}`"),
+                    })
+            };
+            match k.as_str() {
+                "rho_init" => p.rho_init = num()?,
+                "rho_max" => p.rho_max = num()?,
+                "rho_factor" => p.rho_factor = num()?.max(1.0 + 1e-9),
+                "decrease_factor" => p.decrease_factor = num()?.min(1.0),
+                "inner_max_iter" => p.inner_max_iter = num()? as usize,
+                _ => {
+                    return Err(SolverError::InvalidSetting {
+                        name: "options",
+                        reason: format!(
+                            "unknown alm option `{k}` (known: rho_init, rho_max, rho_factor, decrease_factor, inner_max_iter)"
+                        ),
+                    })
+                }
+            }
+        }
+        p.inner_max_iter = p.inner_max_iter.max(1);
+        Ok(p)
+    }
+}
+
+/// Counting, timing wrapper around the NLP.
+struct Ev<'a> {
+    nlp: &'a dyn Nlp,
+    stats: EvalStats,
+}
+
+impl Ev<'_> {
+    fn f(&mut self, x: &[f64]) -> f64 {
+        let t = Instant::now();
+        let v = self.nlp.objective(x);
+        self.stats.objective += 1;
+        self.stats.eval_time_s += t.elapsed().as_secs_f64();
+        v
+    }
+    fn grad(&mut self, x: &[f64], out: &mut [f64]) {
+        let t = Instant::now();
+        self.nlp.gradient(x, out);
+        self.stats.gradient += 1;
+        self.stats.eval_time_s += t.elapsed().as_secs_f64();
+    }
+    fn cons(&mut self, x: &[f64], out: &mut [f64]) {
+        let t = Instant::now();
+        self.nlp.constraints(x, out);
+        self.stats.constraints += 1;
+        self.stats.eval_time_s += t.elapsed().as_secs_f64();
+    }
+    fn jac(&mut self, x: &[f64], out: &mut [f64]) {
+        let t = Instant::now();
+        self.nlp.jacobian_values(x, out);
+        self.stats.jacobian += 1;
+        self.stats.eval_time_s += t.elapsed().as_secs_f64();
+    }
+    fn hess(&mut self, x: &[f64], lambda: &[f64], out: &mut [f64]) {
+        let t = Instant::now();
+        self.nlp.hessian_values(x, 1.0, lambda, out);
+        self.stats.hessian += 1;
+        self.stats.eval_time_s += t.elapsed().as_secs_f64();
+    }
+}
+
+fn finite(v: &[f64]) -> bool {
+    v.iter().all(|a| a.is_finite())
+}
+
+fn inf_norm(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |m, a| m.max(a.abs()))
+}
+
+/// Why an inner solve stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Inner {
+    Converged,
+    IterLimit,
+    Stalled,
+    EvalError,
+    TimeLimit,
+}
+
+/// Everything the inner and outer loops need, allocated once per solve.
+struct Cache {
+    n: usize,
+    m: usize,
+    xl: Vec<f64>,
+    xu: Vec<f64>,
+    gl: Vec<f64>,
+    gu: Vec<f64>,
+    /// Jacobian entries of each row: `(column, index into jac values)`.
+    rows: Vec<Vec<(usize, usize)>>,
+    jac_rows: Vec<usize>,
+    jac_cols: Vec<usize>,
+    hess_rows: Vec<usize>,
+    hess_cols: Vec<usize>,
+    /// Current point and its data.
+    x: Vec<f64>,
+    g: Vec<f64>,
+    phi: f64,
+    gf: Vec<f64>,
+    grad: Vec<f64>,
+    jac: Vec<f64>,
+    yhat: Vec<f64>,
+    /// Trial point.
+    xt: Vec<f64>,
+    gt: Vec<f64>,
+    /// Sparse Hessian values and the dense augmented Hessian (row-major).
+    hv: Vec<f64>,
+    h: Vec<f64>,
+    /// Free-set matrix / Cholesky factor, right-hand side, direction.
+    hff: Vec<f64>,
+    rhs: Vec<f64>,
+    d: Vec<f64>,
+    free: Vec<usize>,
+    is_free: Vec<bool>,
+    inner_iters: usize,
+}
+
+fn project(v: f64, lo: f64, hi: f64) -> f64 {
+    // Bounds are validated (lo <= hi, not NaN); NaN `v` stays NaN.
+    v.max(lo).min(hi)
+}
+
+impl Cache {
+    fn new(nlp: &dyn Nlp) -> Self {
+        let n = nlp.num_vars();
+        let m = nlp.num_cons();
+        let (xl, xu) = nlp.var_bounds();
+        let (gl, gu) = nlp.con_bounds();
+        let js = nlp.jacobian_structure();
+        let hs = nlp.hessian_structure();
+        let mut rows = vec![Vec::new(); m];
+        for k in 0..js.nnz() {
+            rows[js.rows[k]].push((js.cols[k], k));
+        }
+        let x: Vec<f64> = nlp
+            .initial_point()
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| project(v, xl[i], xu[i]))
+            .collect();
+        Cache {
+            n,
+            m,
+            xl: xl.to_vec(),
+            xu: xu.to_vec(),
+            gl: gl.to_vec(),
+            gu: gu.to_vec(),
+            rows,
+            jac_rows: js.rows.clone(),
+            jac_cols: js.cols.clone(),
+            hess_rows: hs.rows.clone(),
+            hess_cols: hs.cols.clone(),
+            xt: x.clone(),
+            x,
+            g: vec![0.0; m],
+            phi: f64::NAN,
+            gf: vec![0.0; n],
+            grad: vec![0.0; n],
+            jac: vec![0.0; js.nnz()],
+            yhat: vec![0.0; m],
+            gt: vec![0.0; m],
+            hv: vec![0.0; hs.nnz()],
+            h: vec![0.0; n * n],
+            hff: vec![0.0; n * n],
+            rhs: vec![0.0; n],
+            d: vec![0.0; n],
+            free: Vec::with_capacity(n),
+            is_free: vec![true; n],
+            inner_iters: 0,
+        }
+    }
+
+    /// Value of the augmented Lagrangian at `x` given `g = g(x)` and `f`.
+    fn phi_value(&self, f: f64, g: &[f64], y: &[f64], rho: f64) -> f64 {
+        let mut v = f;
+        for i in 0..self.m {
+            let s = g[i] + y[i] / rho;
+            let d = s - project(s, self.gl[i], self.gu[i]);
+            v += 0.5 * rho * d * d - 0.5 * y[i] * y[i] / rho;
+        }
+        v
+    }
+
+    /// Evaluate `phi` at the trial point `xt` (into `gt`).
+    fn trial_phi(&mut self, ev: &mut Ev<'_>, y: &[f64], rho: f64) -> f64 {
+        let f = ev.f(&self.xt);
+        if !f.is_finite() {
+            return f64::NAN;
+        }
+        ev.cons(&self.xt, &mut self.gt);
+        if !finite(&self.gt) {
+            return f64::NAN;
+        }
+        self.phi_value(f, &self.gt, y, rho)
+    }
+
+    /// `phi`, `g` at the current point. False if non-finite.
+    fn eval_point(&mut self, ev: &mut Ev<'_>, y: &[f64], rho: f64) -> bool {
+        let f = ev.f(&self.x);
+        ev.cons(&self.x, &mut self.g);
+        if !f.is_finite() || !finite(&self.g) {
+            return false;
+        }
+        self.phi = self.phi_value(f, &self.g, y, rho);
+        self.phi.is_finite()
+    }
+
+    /// `yhat`, `grad f`, Jacobian and `grad phi = grad f + J^T yhat` at the
+    /// current point (with `g` already current). False if non-finite.
+    fn eval_grad(&mut self, ev: &mut Ev<'_>, y: &[f64], rho: f64) -> bool {
+        for i in 0..self.m {
+            let s = self.g[i] + y[i] / rho;
+            self.yhat[i] = rho * (s - project(s, self.gl[i], self.gu[i]));
+        }
+        ev.grad(&self.x, &mut self.gf);
+        ev.jac(&self.x, &mut self.jac);
+        self.grad.copy_from_slice(&self.gf);
+        for k in 0..self.jac.len() {
+            self.grad[self.jac_cols[k]] += self.yhat[self.jac_rows[k]] * self.jac[k];
+        }
+        finite(&self.grad) && finite(&self.jac)
+    }
+
+    /// Dense generalized Hessian of `phi` at the current point (needs
+    /// `eval_grad` first). False if non-finite.
+    fn eval_hess(&mut self, ev: &mut Ev<'_>, y: &[f64], rho: f64) -> bool {
+        let n = self.n;
+        ev.hess(&self.x, &self.yhat, &mut self.hv);
+        self.h.fill(0.0);
+        for k in 0..self.hv.len() {
+            let (r, c, v) = (self.hess_rows[k], self.hess_cols[k], self.hv[k]);
+            self.h[r * n + c] += v;
+            if r != c {
+                self.h[c * n + r] += v;
+            }
+        }
+        for i in 0..self.m {
+            let s = self.g[i] + y[i] / rho;
+            let active = s < self.gl[i] || s > self.gu[i];
+            if !active {
+                continue;
+            }
+            let row = &self.rows[i];
+            for &(a, ka) in row {
+                let va = rho * self.jac[ka];
+                for &(b, kb) in row {
+                    self.h[a * n + b] += va * self.jac[kb];
+                }
+            }
+        }
+        finite(&self.h)
+    }
+
+    /// `||x - P(x - grad)||_inf` for the gradient in `grad`.
+    fn proj_grad(&self) -> f64 {
+        let mut v: f64 = 0.0;
+        for i in 0..self.n {
+            let p = project(self.x[i] - self.grad[i], self.xl[i], self.xu[i]);
+            v = v.max((self.x[i] - p).abs());
+        }
+        v
+    }
+
+    /// Dense Cholesky of the `k x k` leading block of `hff` (row-major with
+    /// stride `k`), in place (lower triangle). False if not positive definite.
+    fn cholesky(a: &mut [f64], k: usize) -> bool {
+        for j in 0..k {
+            let mut s = a[j * k + j];
+            for p in 0..j {
+                s -= a[j * k + p] * a[j * k + p];
+            }
+            if !(s.is_finite() && s > 0.0) {
+                return false;
+            }
+            let l = s.sqrt();
+            a[j * k + j] = l;
+            for i in j + 1..k {
+                let mut t = a[i * k + j];
+                for p in 0..j {
+                    t -= a[i * k + p] * a[j * k + p];
+                }
+                a[i * k + j] = t / l;
+            }
+        }
+        true
+    }
+
+    /// Newton direction into `d` (needs grad and h). Returns false when no
+    /// shift makes the free block positive definite.
+    fn direction(&mut self) -> bool {
+        let n = self.n;
+        let eps = self.proj_grad().min(1e-3);
+        self.free.clear();
+        for i in 0..n {
+            let at_lo = self.x[i] <= self.xl[i] + eps && self.grad[i] > 0.0;
+            let at_hi = self.x[i] >= self.xu[i] - eps && self.grad[i] < 0.0;
+            self.is_free[i] = !(at_lo || at_hi);
+            if self.is_free[i] {
+                self.free.push(i);
+            } else {
+                let hii = self.h[i * n + i];
+                self.d[i] = -self.grad[i] / if hii > 1e-8 { hii } else { 1.0 };
+            }
+        }
+        let k = self.free.len();
+        if k == 0 {
+            return true;
+        }
+        let mut min_diag = f64::INFINITY;
+        let mut max_diag: f64 = 0.0;
+        for &i in &self.free {
+            let hii = self.h[i * n + i];
+            min_diag = min_diag.min(hii);
+            max_diag = max_diag.max(hii.abs());
+        }
+        let beta = 1e-8 * max_diag.max(1.0);
+        let mut tau = if min_diag > 0.0 { 0.0 } else { beta - min_diag };
+        for _ in 0..80 {
+            for (a, &i) in self.free.iter().enumerate() {
+                for (b, &j) in self.free.iter().enumerate().take(a + 1) {
+                    self.hff[a * k + b] = self.h[i * n + j];
+                }
+                self.hff[a * k + a] += tau;
+            }
+            if Self::cholesky(&mut self.hff[..k * k], k) {
+                // Solve L L^T d = -grad_F.
+                for (a, &i) in self.free.iter().enumerate() {
+                    let mut t = -self.grad[i];
+                    for b in 0..a {
+                        t -= self.hff[a * k + b] * self.rhs[b];
+                    }
+                    self.rhs[a] = t / self.hff[a * k + a];
+                }
+                for a in (0..k).rev() {
+                    let mut t = self.rhs[a];
+                    for b in a + 1..k {
+                        t -= self.hff[b * k + a] * self.rhs[b];
+                    }
+                    self.rhs[a] = t / self.hff[a * k + a];
+                }
+                for (a, &i) in self.free.iter().enumerate() {
+                    self.d[i] = self.rhs[a];
+                }
+                return finite(&self.d);
+            }
+            tau = (10.0 * tau).max(beta);
+        }
+        false
+    }
+
+    /// Minimize `phi` over the bounds from the current point, to projected
+    /// gradient `omega`. On return `g`, `grad`, `yhat` are those of `x`.
+    fn inner(
+        &mut self,
+        ev: &mut Ev<'_>,
+        y: &[f64],
+        rho: f64,
+        omega: f64,
+        max_iter: usize,
+        deadline: &dyn Fn() -> bool,
+    ) -> (Inner, String) {
+        if !self.eval_point(ev, y, rho) {
+            return (
+                Inner::EvalError,
+                "non-finite function values at the current point".into(),
+            );
+        }
+        if !self.eval_grad(ev, y, rho) {
+            return (
+                Inner::EvalError,
+                "non-finite derivatives at the current point".into(),
+            );
+        }
+        for _ in 0..max_iter {
+            if self.proj_grad() <= omega {
+                return (Inner::Converged, String::new());
+            }
+            if deadline() {
+                return (Inner::TimeLimit, String::new());
+            }
+            if !self.eval_hess(ev, y, rho) {
+                return (
+                    Inner::EvalError,
+                    "non-finite Hessian at an accepted point".into(),
+                );
+            }
+            if !self.direction() {
+                return (
+                    Inner::Stalled,
+                    "no positive-definite shift of the Hessian".into(),
+                );
+            }
+            // Predicted-decrease pieces.
+            let mut dec_free = 0.0;
+            for &i in &self.free {
+                dec_free -= self.grad[i] * self.d[i];
+            }
+            let xnorm = inf_norm(&self.x);
+            let mut alpha = 1.0;
+            let mut accepted = false;
+            let mut saw_nonfinite = false;
+            let mut tiny = false;
+            while alpha >= 1e-20 {
+                let mut dec_act = 0.0;
+                let mut moved: f64 = 0.0;
+                for i in 0..self.n {
+                    let t = project(self.x[i] + alpha * self.d[i], self.xl[i], self.xu[i]);
+                    self.xt[i] = t;
+                    moved = moved.max((t - self.x[i]).abs());
+                    if !self.is_free[i] {
+                        dec_act += self.grad[i] * (self.x[i] - t);
+                    }
+                }
+                if moved <= 1e-16 * (1.0 + xnorm) {
+                    tiny = true;
+                    break;
+                }
+                let pt = self.trial_phi(ev, y, rho);
+                if !pt.is_finite() {
+                    saw_nonfinite = true;
+                } else if pt <= self.phi - 1e-4 * (alpha * dec_free + dec_act) {
+                    std::mem::swap(&mut self.x, &mut self.xt);
+                    std::mem::swap(&mut self.g, &mut self.gt);
+                    self.phi = pt;
+                    accepted = true;
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            if !accepted {
+                if saw_nonfinite && !tiny {
+                    return (
+                        Inner::EvalError,
+                        "every line-search trial point had non-finite function values".into(),
+                    );
+                }
+                return (
+                    Inner::Stalled,
+                    "line search failed (no sufficient decrease)".into(),
+                );
+            }
+            self.inner_iters += 1;
+            if !self.eval_grad(ev, y, rho) {
+                return (
+                    Inner::EvalError,
+                    "non-finite derivatives at an accepted point".into(),
+                );
+            }
+        }
+        if self.proj_grad() <= omega {
+            (Inner::Converged, String::new())
+        } else {
+            (Inner::IterLimit, String::new())
+        }
+    }
+
+    /// `V = ||g - P(g + y/rho)||_inf` at the current `g`.
+    fn v_measure(&self, y: &[f64], rho: f64) -> f64 {
+        let mut v: f64 = 0.0;
+        for i in 0..self.m {
+            let s = self.g[i] + y[i] / rho;
+            v = v.max((self.g[i] - project(s, self.gl[i], self.gu[i])).abs());
+        }
+        v
+    }
+
+    /// Stationarity of the infeasibility `1/2 ||g - P(g)||^2` over the bounds,
+    /// relative: `||x - P(x - J^T r)|| / (||r|| max(1, ||J||_max))`.
+    fn infeasibility_stationarity(&mut self) -> f64 {
+        let n = self.n;
+        // Reuse rhs as J^T r.
+        self.rhs[..n].fill(0.0);
+        let mut rmax: f64 = 0.0;
+        for k in 0..self.jac.len() {
+            let i = self.jac_rows[k];
+            let r = self.g[i] - project(self.g[i], self.gl[i], self.gu[i]);
+            self.rhs[self.jac_cols[k]] += r * self.jac[k];
+        }
+        for i in 0..self.m {
+            rmax = rmax.max((self.g[i] - project(self.g[i], self.gl[i], self.gu[i])).abs());
+        }
+        let mut s: f64 = 0.0;
+        for i in 0..n {
+            let p = project(self.x[i] - self.rhs[i], self.xl[i], self.xu[i]);
+            s = s.max((self.x[i] - p).abs());
+        }
+        let jmax = inf_norm(&self.jac).max(1.0);
+        if rmax > 0.0 {
+            s / (rmax * jmax)
+        } else {
+            f64::INFINITY
+        }
+    }
+}
+
+fn validate_problem(nlp: &dyn Nlp) -> Result<(), SolverError> {
+    let n = nlp.num_vars();
+    let m = nlp.num_cons();
+    let (xl, xu) = nlp.var_bounds();
+    let (gl, gu) = nlp.con_bounds();
+    if xl.len() != n
+        || xu.len() != n
+        || nlp.initial_point().len() != n
+        || gl.len() != m
+        || gu.len() != m
+    {
+        return Err(SolverError::InvalidProblem(
+            "bound / initial point lengths do not match the problem size".into(),
+        ));
+    }
+    for (what, lo, hi) in [("variable", xl, xu), ("row", gl, gu)] {
+        for i in 0..lo.len() {
+            if lo[i].is_nan() || hi[i].is_nan() || lo[i] > hi[i] {
+                return Err(SolverError::InvalidProblem(format!(
+                    "{what} {i} has bounds [{}, {}]",
+                    lo[i], hi[i]
+                )));
+            }
+        }
+    }
+    let js = nlp.jacobian_structure();
+    let hs = nlp.hessian_structure();
+    if js.rows.iter().any(|&r| r >= m) || js.cols.iter().any(|&c| c >= n) {
+        return Err(SolverError::InvalidProblem(
+            "Jacobian structure out of range".into(),
+        ));
+    }
+    if hs.rows.iter().zip(&hs.cols).any(|(&r, &c)| r >= n || c > r) {
+        return Err(SolverError::InvalidProblem(
+            "Hessian structure must be lower triangular and in range".into(),
+        ));
+    }
+    Ok(())
+}
 
 impl Solver for Alm {
     fn name(&self) -> &'static str {
         "alm"
     }
-    fn solve(&self, _: &dyn Nlp, _: &Settings, _: Option<&WarmStart>) -> Result<Outcome, SolverError> {
-        Err(SolverError::Unavailable("alm: not implemented yet".into()))
+
+    fn solve(
+        &self,
+        nlp: &dyn Nlp,
+        settings: &Settings,
+        warm: Option<&WarmStart>,
+    ) -> Result<Outcome, SolverError> {
+        settings.validate()?;
+        validate_problem(nlp)?;
+        let params = Params::from_settings(settings)?;
+        let start = Instant::now();
+        let deadline = || start.elapsed().as_secs_f64() > settings.time_limit_s;
+        let mut ev = Ev {
+            nlp,
+            stats: EvalStats::default(),
+        };
+        let mut c = Cache::new(nlp);
+        let (n, m) = (c.n, c.m);
+
+        let mut y = vec![0.0; m];
+        if settings.warm_start {
+            if let Some(w) = warm {
+                if w.lambda.len() != m {
+                    return Err(SolverError::InvalidProblem(format!(
+                        "warm start has {} constraint multipliers, the problem {m}",
+                        w.lambda.len()
+                    )));
+                }
+                y.copy_from_slice(&w.lambda);
+            }
+        }
+        let (feas_tol, opt_tol) = (settings.feasibility_tol, settings.optimality_tol);
+        let mut rho = params.rho_init;
+        let mut omega = if m == 0 { opt_tol } else { opt_tol.max(1e-1) };
+        let mut v_prev = f64::INFINITY;
+        let mut history = Vec::new();
+        let mut status = Status::IterationLimit;
+        let mut message = String::new();
+        let mut iterations = 0;
+        let mut stalls = 0;
+        let mut lambda = y.clone();
+        // Whether the last outer iterate met the tolerances themselves.
+        let mut met_tol = false;
+
+        // Record 0: the (projected) starting point.
+        let f0 = ev.f(&c.x);
+        ev.cons(&c.x, &mut c.g);
+        if !f0.is_finite() || !finite(&c.g) {
+            status = Status::EvaluationError;
+            message = "non-finite function values at the starting point".into();
+        } else {
+            history.push(IterRecord {
+                iter: 0,
+                objective: f0,
+                primal_infeasibility: max_violation(nlp, &c.x, &c.g),
+                dual_infeasibility: f64::NAN,
+                step_length: 0.0,
+                penalty: rho,
+                elapsed_s: start.elapsed().as_secs_f64(),
+            });
+        }
+        let mut x_prev = c.x.clone();
+
+        if status != Status::EvaluationError {
+            for k in 1..=settings.max_iterations {
+                iterations = k;
+                let (inner, why) =
+                    c.inner(&mut ev, &y, rho, omega, params.inner_max_iter, &deadline);
+                match inner {
+                    Inner::EvalError => {
+                        status = Status::EvaluationError;
+                        message = why;
+                        break;
+                    }
+                    Inner::TimeLimit => {
+                        status = Status::TimeLimit;
+                        break;
+                    }
+                    Inner::Stalled => stalls += 1,
+                    Inner::Converged | Inner::IterLimit => stalls = 0,
+                }
+                // Outer update. `c.g`, `c.yhat`, `c.grad` belong to `c.x`.
+                let v = c.v_measure(&y, rho);
+                for i in 0..m {
+                    y[i] = c.yhat[i].clamp(-1e12, 1e12);
+                }
+                lambda.copy_from_slice(&y);
+                let f = ev.f(&c.x);
+                let viol = max_violation(nlp, &c.x, &c.g);
+                let pg = c.proj_grad();
+                let step =
+                    c.x.iter()
+                        .zip(&x_prev)
+                        .fold(0.0f64, |a, (p, q)| a.max((p - q).abs()));
+                x_prev.copy_from_slice(&c.x);
+                history.push(IterRecord {
+                    iter: k,
+                    objective: f,
+                    primal_infeasibility: viol,
+                    dual_infeasibility: pg,
+                    step_length: step,
+                    penalty: rho,
+                    elapsed_s: start.elapsed().as_secs_f64(),
+                });
+                if settings.print_level > 0 {
+                    println!(
+                        "alm {k:4}  f {f:+.8e}  viol {viol:.2e}  V {v:.2e}  pg {pg:.2e}  rho {rho:.1e}  omega {omega:.1e}  inner {:?} ({} total)",
+                        inner, c.inner_iters
+                    );
+                }
+                let s_d = (inf_norm(&y) / 100.0).max(1.0);
+                let stationary = pg <= opt_tol * s_d;
+                met_tol = viol <= feas_tol && v <= feas_tol && stationary;
+                if viol <= FEAS_TARGET * feas_tol && v <= FEAS_TARGET * feas_tol && stationary {
+                    status = Status::Converged;
+                    break;
+                }
+                if v > feas_tol && rho >= 1e8 && v > 0.9 * v_prev && !met_tol {
+                    let s = c.infeasibility_stationarity();
+                    if s <= 1e-3 {
+                        status = Status::LocallyInfeasible;
+                        message = format!(
+                            "constraint violation {viol:.3e} stopped decreasing at rho = {rho:.1e}; the point is stationary for the infeasibility (relative {s:.1e})"
+                        );
+                        break;
+                    }
+                    if rho >= params.rho_max {
+                        status = Status::Stalled;
+                        message = format!(
+                            "penalty at its cap {:.1e}, violation {viol:.3e} not decreasing",
+                            params.rho_max
+                        );
+                        break;
+                    }
+                }
+                if stalls >= 3 {
+                    status = Status::Stalled;
+                    message = why;
+                    break;
+                }
+                if v > FEAS_TARGET * feas_tol && v > params.decrease_factor * v_prev {
+                    rho = (rho * params.rho_factor).min(params.rho_max);
+                }
+                v_prev = v;
+                omega = (omega * 0.1).max(opt_tol);
+                if deadline() {
+                    status = Status::TimeLimit;
+                    break;
+                }
+            }
+        }
+
+        if met_tol && matches!(status, Status::IterationLimit | Status::Stalled) {
+            // The stricter internal target was not reached, the requested
+            // tolerances were.
+            status = Status::Converged;
+        }
+
+        // Final quantities on the original problem at the final point.
+        let x = c.x.clone();
+        let objective = ev.f(&x);
+        ev.cons(&x, &mut c.g);
+        let max_viol = if objective.is_finite() && finite(&c.g) {
+            max_violation(nlp, &x, &c.g)
+        } else {
+            f64::INFINITY
+        };
+        // grad f + J^T lambda, and z from the active bounds.
+        let mut r = vec![0.0; n];
+        ev.grad(&x, &mut r);
+        ev.jac(&x, &mut c.jac);
+        for k in 0..c.jac.len() {
+            r[c.jac_cols[k]] += lambda[c.jac_rows[k]] * c.jac[k];
+        }
+        let mut z = vec![0.0; n];
+        for i in 0..n {
+            let at_lo = x[i] <= c.xl[i] && r[i] > 0.0;
+            let at_hi = x[i] >= c.xu[i] && r[i] < 0.0;
+            if at_lo || at_hi {
+                z[i] = -r[i];
+            }
+        }
+        let kkt = r.iter().zip(&z).fold(0.0f64, |a, (p, q)| {
+            let v = (p + q).abs();
+            if v.is_nan() {
+                f64::INFINITY
+            } else {
+                a.max(v)
+            }
+        });
+        if status == Status::Converged && (max_viol.is_nan() || max_viol > feas_tol) {
+            // Never report success with violated constraints.
+            status = Status::Stalled;
+            message = format!("final violation {max_viol:.3e} exceeds feasibility_tol");
+        }
+        let total = start.elapsed().as_secs_f64();
+        ev.stats.total_time_s = total;
+        ev.stats.linalg_time_s = (total - ev.stats.eval_time_s).max(0.0);
+        let summary = format!(
+            "{} outer / {} inner iterations, rho = {rho:.1e}",
+            iterations, c.inner_iters
+        );
+        let message = if message.is_empty() {
+            summary
+        } else {
+            format!("{message}; {summary}")
+        };
+        Ok(Outcome {
+            solver: "alm".into(),
+            status,
+            x,
+            lambda,
+            z,
+            objective,
+            max_violation: max_viol,
+            kkt_residual: kkt,
+            iterations,
+            history,
+            stats: ev.stats,
+            message,
+        })
     }
 }

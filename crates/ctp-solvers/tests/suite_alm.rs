@@ -1,0 +1,142 @@
+//! The shared suite through the ALM backend, plus ALM-specific checks.
+
+use ctp_autodiff::Nlp;
+use ctp_solvers::alm::Alm;
+use ctp_solvers::suite::{self, check};
+use ctp_solvers::{backend, Settings, Solver, SolverError, Status, WarmStart};
+
+#[test]
+fn every_suite_problem() {
+    let settings = Settings::default();
+    let mut failures = Vec::new();
+    for p in suite::problems() {
+        let out = Alm.solve(&p.problem, &settings, None).expect("alm solve");
+        println!(
+            "{:28} {:18} outer {:3} f = {:+.10e} viol {:.1e} kkt {:.1e}  {}",
+            p.name,
+            out.status.to_string(),
+            out.iterations,
+            out.objective,
+            out.max_violation,
+            out.kkt_residual,
+            out.message
+        );
+        assert_eq!(out.history.first().map(|r| r.iter), Some(0));
+        assert_eq!(out.history.len(), out.iterations + 1);
+        if out.status == Status::Converged {
+            assert!(out.max_violation <= settings.feasibility_tol);
+        }
+        if let Err(e) = check(&out, &p.expected) {
+            failures.push(format!("{}: {e}", p.name));
+        }
+    }
+    assert!(failures.is_empty(), "failures:\n{}", failures.join("\n"));
+}
+
+#[test]
+fn deterministic() {
+    for name in ["hs071", "hs013", "infeasible_disk_halfplane"] {
+        let p = suite::problem(name).unwrap();
+        let a = Alm.solve(&p.problem, &Settings::default(), None).unwrap();
+        let b = Alm.solve(&p.problem, &Settings::default(), None).unwrap();
+        assert_eq!(a.x, b.x, "{name}");
+        assert_eq!(a.lambda, b.lambda, "{name}");
+        assert_eq!(a.status, b.status, "{name}");
+    }
+}
+
+#[test]
+fn multipliers_follow_the_api_convention() {
+    let p = suite::problem("hs071").unwrap();
+    let out = Alm.solve(&p.problem, &Settings::default(), None).unwrap();
+    assert_eq!(out.status, Status::Converged, "{}", out.message);
+    // x1 at its lower bound: z = z_u - z_l < 0; product row active at its
+    // lower bound: lambda < 0 (Lagrangian f + lambda^T g).
+    assert!(out.z[0] < -1e-3, "z = {:?}", out.z);
+    assert!(out.lambda[0] < 0.0, "lambda = {:?}", out.lambda);
+    assert!(out.kkt_residual < 1e-5, "kkt {}", out.kkt_residual);
+    // Penalty recorded per outer iteration, never decreasing.
+    assert!(out.history.windows(2).all(|w| w[1].penalty >= w[0].penalty));
+}
+
+#[test]
+fn warm_start_multipliers_are_used() {
+    let mut p = suite::problem("hs071").unwrap();
+    let cold = Alm.solve(&p.problem, &Settings::default(), None).unwrap();
+    assert_eq!(cold.status, Status::Converged);
+    p.problem.set_initial_point(&cold.x);
+    let warm = WarmStart {
+        lambda: cold.lambda.clone(),
+        z: cold.z.clone(),
+    };
+    let s = Settings {
+        warm_start: true,
+        ..Settings::default()
+    };
+    let hot = Alm.solve(&p.problem, &s, Some(&warm)).unwrap();
+    println!(
+        "alm cold {} outer, warm {} outer",
+        cold.iterations, hot.iterations
+    );
+    assert!(check(&hot, &p.expected).is_ok());
+    assert!(hot.iterations < cold.iterations);
+}
+
+#[test]
+fn iteration_and_time_limits() {
+    let p = suite::problem("hs071").unwrap();
+    let out = Alm
+        .solve(
+            &p.problem,
+            &Settings::default().with_max_iterations(1),
+            None,
+        )
+        .unwrap();
+    assert_eq!(out.status, Status::IterationLimit);
+    assert_eq!(out.iterations, 1);
+    let out = Alm
+        .solve(
+            &p.problem,
+            &Settings::default().with_time_limit(1e-12),
+            None,
+        )
+        .unwrap();
+    assert_eq!(out.status, Status::TimeLimit);
+}
+
+#[test]
+fn options_are_checked() {
+    let p = suite::problem("hs035").unwrap();
+    let ok = Settings::default()
+        .with_option("rho_init", "100")
+        .with_option("inner_max_iter", "50");
+    let out = Alm.solve(&p.problem, &ok, None).unwrap();
+    assert!(check(&out, &p.expected).is_ok());
+    assert_eq!(out.history[0].penalty, 100.0);
+    let bad = Settings::default().with_option("no_such_option", "1");
+    assert!(matches!(
+        Alm.solve(&p.problem, &bad, None),
+        Err(SolverError::InvalidSetting { .. })
+    ));
+}
+
+#[test]
+fn registry() {
+    let s = backend("alm").unwrap();
+    assert_eq!(s.name(), "alm");
+    let p = suite::problem("hs040").unwrap();
+    let out = s.solve(&p.problem, &Settings::default(), None).unwrap();
+    assert!(check(&out, &p.expected).is_ok());
+    assert_eq!(out.x.len(), p.problem.num_vars());
+}
+
+/// Without the `ipopt` feature the registry explains how to get Ipopt.
+#[cfg(not(feature = "ipopt"))]
+#[test]
+fn ipopt_unavailable_without_feature() {
+    match backend("ipopt") {
+        Err(SolverError::Unavailable(msg)) => assert!(msg.contains("--features ipopt"), "{msg}"),
+        Err(e) => panic!("wrong error {e}"),
+        Ok(_) => panic!("ipopt available without the feature"),
+    }
+}
