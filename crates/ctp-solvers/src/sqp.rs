@@ -42,6 +42,9 @@
 //! `penalty_init` (float, default 1), `penalty_max` (default 1e10). Unknown
 //! keys are ignored (options may be meant for another backend).
 
+// Dense and index-coupled numerical loops read clearer with indices.
+#![allow(clippy::needless_range_loop)]
+
 use crate::api::*;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -90,6 +93,7 @@ impl Solver for Sqp {
 struct Options {
     screening: bool,
     soc: bool,
+    convexify: bool,
     penalty_init: f64,
     penalty_max: f64,
 }
@@ -120,6 +124,7 @@ impl Options {
         let mut o = Options {
             screening: true,
             soc: true,
+            convexify: true,
             penalty_init: 1.0,
             penalty_max: 1e10,
         };
@@ -127,6 +132,7 @@ impl Options {
             match k.as_str() {
                 "screening" => o.screening = parse_bool("screening", v)?,
                 "second_order_correction" => o.soc = parse_bool("second_order_correction", v)?,
+                "convexify" => o.convexify = parse_bool("convexify", v)?,
                 "penalty_init" => o.penalty_init = parse_pos("penalty_init", v)?,
                 "penalty_max" => o.penalty_max = parse_pos("penalty_max", v)?,
                 _ => {}
@@ -337,7 +343,7 @@ fn cholesky_ok(a: &[f64], n: usize, delta: f64, min_pivot: f64, work: &mut Vec<f
         for k in 0..j {
             djj -= work[j * n + k] * work[j * n + k];
         }
-        if !(djj > min_pivot) {
+        if djj <= min_pivot || djj.is_nan() {
             return false;
         }
         let ljj = djj.sqrt();
@@ -391,7 +397,13 @@ fn is_eq(lo: f64, hi: f64) -> bool {
     lo == hi
 }
 
-fn solve_qp(q: &QpData<'_>, rows: &[usize], nu: f64, m: usize) -> Result<QpSol, String> {
+fn solve_qp(
+    q: &QpData<'_>,
+    rows: &[usize],
+    nu: f64,
+    m: usize,
+    accept_inaccurate: bool,
+) -> Result<QpSol, String> {
     let n = q.n;
     // Slack layout: equality rows get two slacks, inequality rows one.
     let mut slack0 = Vec::with_capacity(rows.len());
@@ -542,6 +554,12 @@ fn solve_qp(q: &QpData<'_>, rows: &[usize], nu: f64, m: usize) -> Result<QpSol, 
     let sol = &solver.solution;
     match sol.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+        // Last resort (after retries): an inaccurate interior-point iterate
+        // is still a usable direction; the line search checks the merit.
+        SolverStatus::InsufficientProgress
+        | SolverStatus::MaxIterations
+        | SolverStatus::NumericalError
+            if accept_inaccurate => {}
         s => return Err(format!("QP status {s:?}")),
     }
     if !all_finite(&sol.x) || !all_finite(&sol.z) {
@@ -608,6 +626,20 @@ fn solve_qp(q: &QpData<'_>, rows: &[usize], nu: f64, m: usize) -> Result<QpSol, 
 // ---------------------------------------------------------------------------
 // The SQP iteration.
 
+/// How the Hessian model was made positive definite.
+enum Reg {
+    /// Not needed (or BFGS).
+    None,
+    /// `H + delta I`.
+    Delta(f64),
+    /// `H + rho (J_A'J_A + sum_{j in V} e_j e_j')`.
+    Convex {
+        rho: f64,
+        rows: Vec<usize>,
+        vars: Vec<usize>,
+    },
+}
+
 struct Kkt {
     viol: f64,
     stat: f64,
@@ -638,6 +670,8 @@ struct SqpRun<'a> {
     radius: f64,
     delta_last: f64,
     qp_solves: usize,
+    /// Accept inaccurate QP solutions (set on the last QP retry).
+    qp_accept_inaccurate: bool,
 }
 
 impl<'a> SqpRun<'a> {
@@ -690,6 +724,7 @@ impl<'a> SqpRun<'a> {
             radius: f64::INFINITY,
             delta_last: 0.0,
             qp_solves: 0,
+            qp_accept_inaccurate: false,
         }
     }
 
@@ -758,7 +793,7 @@ impl<'a> SqpRun<'a> {
             && k.compl <= self.settings.optimality_tol * k.s_d
     }
 
-    fn record(&mut self, iter: usize, alpha: f64, reg: f64) {
+    fn record(&mut self, iter: usize, alpha: f64, reg: &Reg) {
         let k = self.kkt(&self.lambda, &self.z);
         let rec = IterRecord {
             iter,
@@ -770,16 +805,16 @@ impl<'a> SqpRun<'a> {
             elapsed_s: self.elapsed(),
         };
         if self.settings.print_level >= 1 {
-            if iter % 10 == 0 {
+            if iter.is_multiple_of(10) {
                 eprintln!(
                     "{:>4}  {:>14} {:>9} {:>9} {:>6} {:>9} {:>9}",
                     "iter", "objective", "inf_pr", "inf_du", "lg(rg)", "alpha", "penalty"
                 );
             }
-            let lg = if reg > 0.0 {
-                format!("{:.1}", reg.log10())
-            } else {
-                "-".to_string()
+            let lg = match reg {
+                Reg::None => "-".to_string(),
+                Reg::Delta(d) => format!("{:.1}", d.log10()),
+                Reg::Convex { rho, .. } => format!("c{:.1}", rho.log10()),
             };
             eprintln!(
                 "{:>4}  {:>14.7e} {:>9.2e} {:>9.2e} {:>6} {:>9.2e} {:>9.2e}",
@@ -846,8 +881,19 @@ impl<'a> SqpRun<'a> {
         })
     }
 
-    /// The dense Hessian model for this iteration; returns the regularization used.
-    fn exact_hessian(&mut self, hbuf: &mut Vec<f64>, work: &mut Vec<f64>) -> Result<f64, String> {
+    /// The dense Hessian model for this iteration, positive definite.
+    ///
+    /// 1. The exact Hessian of the Lagrangian if its Cholesky succeeds.
+    /// 2. Otherwise (exact mode, option `convexify`) `H + rho * J_A'J_A`,
+    ///    with `A` the equality rows, the rows and bounds with a nonzero
+    ///    multiplier, and the fixed variables, for increasing `rho`: on the
+    ///    affine set `J_A d = const` this adds a constant to the QP objective,
+    ///    so when the active set is right the step is the Newton step of the
+    ///    original QP (fast local convergence where the reduced Hessian is
+    ///    positive definite but `H` is not); the multipliers are corrected
+    ///    afterwards.
+    /// 3. Otherwise `H + delta I`, with Ipopt's schedule for `delta`.
+    fn exact_hessian(&mut self, hbuf: &mut Vec<f64>, work: &mut Vec<f64>) -> Result<Reg, String> {
         let n = self.n;
         let hs = self.nlp.hessian_structure();
         let mut vals = vec![0.0; hs.rows.len()];
@@ -869,33 +915,92 @@ impl<'a> SqpRun<'a> {
         let hmax = (0..n).map(|i| hbuf[i * n + i].abs()).fold(0.0f64, f64::max);
         let min_pivot = 1e-12 * hmax.max(1.0);
         if cholesky_ok(hbuf, n, 0.0, min_pivot, work) {
-            self.delta_last = 0.0;
-            return Ok(0.0);
+            return Ok(Reg::None);
+        }
+        if self.opts.convexify {
+            let (gl, gu) = self.nlp.con_bounds();
+            let (xl, xu) = self.nlp.var_bounds();
+            let lmax = norm_inf(&self.lambda).max(norm_inf(&self.z)).max(1.0);
+            let thresh = 1e-6 * lmax;
+            let rows: Vec<usize> = (0..self.m)
+                .filter(|&i| is_eq(gl[i], gu[i]) || self.lambda[i].abs() > thresh)
+                .collect();
+            let vars: Vec<usize> = (0..n)
+                .filter(|&j| xl[j] == xu[j] || self.z[j].abs() > thresh)
+                .collect();
+            if !rows.is_empty() || !vars.is_empty() {
+                let mut mm = vec![0.0; n * n];
+                for &i in &rows {
+                    let (a, b) = (self.csr.ptr[i], self.csr.ptr[i + 1]);
+                    for p in a..b {
+                        let (cp, vp) = (self.csr.col[p], self.jac[self.csr.src[p]]);
+                        for q in a..b {
+                            mm[cp * n + self.csr.col[q]] += vp * self.jac[self.csr.src[q]];
+                        }
+                    }
+                }
+                for &j in &vars {
+                    mm[j * n + j] += 1.0;
+                }
+                let mmax = (0..n).map(|i| mm[i * n + i]).fold(0.0f64, f64::max);
+                if mmax > 0.0 {
+                    let scale = hmax.max(1e-8) / mmax;
+                    let mut trial = vec![0.0; n * n];
+                    for k in -2..=6 {
+                        let rho = scale * 10f64.powi(k);
+                        for p in 0..n * n {
+                            trial[p] = hbuf[p] + rho * mm[p];
+                        }
+                        if cholesky_ok(&trial, n, 0.0, min_pivot, work) {
+                            hbuf.copy_from_slice(&trial);
+                            return Ok(Reg::Convex { rho, rows, vars });
+                        }
+                    }
+                }
+            }
         }
         let (mut delta, grow) = if self.delta_last == 0.0 {
             (1e-4, 100.0)
         } else {
             ((self.delta_last / 3.0).max(1e-20), 8.0)
         };
+        let mut failed = 0.0;
         loop {
             if cholesky_ok(hbuf, n, delta, min_pivot, work) {
                 break;
             }
+            failed = delta;
             delta *= grow;
             if delta > 1e40 {
                 return Err("inertia correction failed (delta > 1e40)".into());
+            }
+        }
+        // Narrow the bracket (failed, delta] geometrically: the factor
+        // 8 or 100 of the schedule would otherwise overshoot the smallest
+        // working shift by up to that factor (n is small, a dense Cholesky is
+        // cheap).
+        if failed > 0.0 {
+            for _ in 0..4 {
+                let mid = (failed * delta).sqrt();
+                if cholesky_ok(hbuf, n, mid, min_pivot, work) {
+                    delta = mid;
+                } else {
+                    failed = mid;
+                }
             }
         }
         for i in 0..n {
             hbuf[i * n + i] += delta;
         }
         self.delta_last = delta;
-        Ok(delta)
+        Ok(Reg::Delta(delta))
     }
 
     /// Rows entering the QP.
     fn select_rows(&self) -> Vec<usize> {
         let (gl, gu) = self.nlp.con_bounds();
+        // Interior-point multipliers of inactive rows are tiny, not zero.
+        let lam_thresh = 1e-6 * norm_inf(&self.lambda).max(1.0);
         let mut rows = Vec::new();
         for i in 0..self.m {
             let (lo, hi) = (gl[i], gu[i]);
@@ -905,7 +1010,7 @@ impl<'a> SqpRun<'a> {
             let take = !self.opts.screening
                 || !self.radius.is_finite()
                 || is_eq(lo, hi)
-                || self.lambda[i] != 0.0
+                || self.lambda[i].abs() > lam_thresh
                 || row_viol(self.c[i], lo, hi) > 0.0
                 || {
                     let dist = (self.c[i] - lo).min(hi - self.c[i]);
@@ -948,7 +1053,7 @@ impl<'a> SqpRun<'a> {
                 xu,
             };
             self.qp_solves += 1;
-            let sol = solve_qp(&data, rows, nu, self.m)?;
+            let sol = solve_qp(&data, rows, nu, self.m, self.qp_accept_inaccurate)?;
             let mut added = 0;
             for i in 0..self.m {
                 if in_qp[i] || (!gl[i].is_finite() && !gu[i].is_finite()) {
@@ -989,7 +1094,7 @@ impl<'a> SqpRun<'a> {
             self.grad = g;
             self.jac = j;
             if !ok {
-                self.record(0, 0.0, 0.0);
+                self.record(0, 0.0, &Reg::None);
                 return self.finish(
                     Status::EvaluationError,
                     0,
@@ -997,7 +1102,7 @@ impl<'a> SqpRun<'a> {
                 );
             }
         }
-        self.record(0, 0.0, 0.0);
+        self.record(0, 0.0, &Reg::None);
         if self.settings.print_level >= 2 {
             eprintln!(
                 "sqp: n = {n}, m = {m}, nnz(J) = {}, nnz(H) = {}",
@@ -1017,6 +1122,7 @@ impl<'a> SqpRun<'a> {
         let mut infeas_count = 0usize;
         let mut tiny_count = 0usize;
         let mut ls_fail_count = 0usize;
+        let mut qp_retry = 0usize;
         let mut iter = 0usize;
 
         loop {
@@ -1039,10 +1145,19 @@ impl<'a> SqpRun<'a> {
             // Hessian model.
             let reg = if bfgs {
                 hbuf.clone_from(&bmat);
-                0.0
+                Reg::None
             } else {
                 match self.exact_hessian(&mut hbuf, &mut work) {
-                    Ok(r) => r,
+                    Ok(r) => {
+                        if qp_retry > 0 {
+                            let hmax = (0..n).map(|i| hbuf[i * n + i].abs()).fold(0.0f64, f64::max);
+                            let delta = 1e-4 * hmax.max(1.0) * 100f64.powi(qp_retry as i32 - 1);
+                            for i in 0..n {
+                                hbuf[i * n + i] += delta;
+                            }
+                        }
+                        r
+                    }
                     Err(e) => return self.finish(Status::EvaluationError, iter, e),
                 }
             };
@@ -1062,9 +1177,11 @@ impl<'a> SqpRun<'a> {
                     let mut rows_inf = rows.clone();
                     let sol_inf = self.solve_qp_generated(&h, &c0, &mut rows_inf, nu_inf)?;
                     let dec_inf = (viol0 - sol_inf.lin_viol).max(0.0);
-                    if dec_inf <= 1e-8 * viol0.max(1.0) {
-                        infeas_count + 1
-                    } else {
+                    // Inconsistent linearization and no first-order decrease
+                    // of the violation possible: a candidate infeasible
+                    // stationary point.
+                    let candidate = sol_inf.lin_viol > lin_tol && dec_inf <= 1e-8 * viol0.max(1.0);
+                    {
                         let consistent = sol_inf.lin_viol <= lin_tol;
                         let mut tries = 0;
                         loop {
@@ -1072,7 +1189,7 @@ impl<'a> SqpRun<'a> {
                             let good = if consistent {
                                 sol.lin_viol <= lin_tol
                             } else {
-                                dec >= 0.1 * dec_inf
+                                dec >= 0.1 * dec_inf - 1e-12 * viol0.max(1.0)
                             };
                             if good {
                                 break;
@@ -1090,6 +1207,10 @@ impl<'a> SqpRun<'a> {
                             self.nu = (self.nu * 10.0).min(self.opts.penalty_max);
                             sol = self.solve_qp_generated(&h, &c0, &mut rows, self.nu)?;
                         }
+                    }
+                    if candidate {
+                        infeas_count + 1
+                    } else {
                         0
                     }
                 } else {
@@ -1099,8 +1220,21 @@ impl<'a> SqpRun<'a> {
             })();
             hbuf = h;
             let (sol, rows) = match qp_result {
-                Ok(s) => s,
+                Ok(s) => {
+                    qp_retry = 0;
+                    self.qp_accept_inaccurate = false;
+                    s
+                }
                 Err(e) => {
+                    if !bfgs && qp_retry < 3 {
+                        // Retry with a stronger (better conditioned) Hessian model.
+                        qp_retry += 1;
+                        self.qp_accept_inaccurate = qp_retry == 3;
+                        if self.settings.print_level >= 2 {
+                            eprintln!("sqp:   QP failed ({e}); retrying with H + delta I");
+                        }
+                        continue;
+                    }
                     if bfgs && !bfgs_fresh {
                         // Reset the quasi-Newton matrix once and retry.
                         bmat.fill(0.0);
@@ -1117,6 +1251,22 @@ impl<'a> SqpRun<'a> {
                     );
                 }
             };
+            let mut sol = sol;
+            if let Reg::Convex {
+                rho,
+                rows: crow,
+                vars: cvar,
+            } = &reg
+            {
+                // Undo the shift of the multipliers caused by the added
+                // rho * J_A'J_A term: lambda_i += rho * J_i d, z_j += rho * d_j.
+                for &i in crow {
+                    sol.lambda[i] += rho * self.csr.row_dot(i, &self.jac, &sol.d);
+                }
+                for &j in cvar {
+                    sol.z[j] += rho * sol.d[j];
+                }
+            }
             self.nu = self
                 .nu
                 .max((1.1 * norm_inf(&sol.lambda)).min(self.opts.penalty_max));
@@ -1147,7 +1297,7 @@ impl<'a> SqpRun<'a> {
             let xnorm = norm_inf(&self.x);
             let phi0 = self.f + self.nu * viol0;
             let mut dphi = sol.gd + self.nu * (sol.lin_viol - viol0);
-            if !(dphi < 0.0) {
+            if dphi >= 0.0 || dphi.is_nan() {
                 dphi = -0.5 * sol.dhd.max(0.0);
             }
             let eta = 1e-4;
@@ -1172,6 +1322,11 @@ impl<'a> SqpRun<'a> {
                 }
                 let vt = self.viol_l1(&ct);
                 let phit = ft + self.nu * vt;
+                if self.settings.print_level >= 3 {
+                    eprintln!(
+                        "sqp:     alpha {alpha:.3e}: f {ft:.10e} viol {vt:.3e} merit {phit:.10e} (phi0 {phi0:.10e}, slope {dphi:.3e})"
+                    );
+                }
                 let slack = 1e-14 * phi0.abs().max(1.0);
                 if tiny || phit <= phi0 + eta * alpha * dphi + slack {
                     accepted = Some((xt.clone(), ft, ct.clone(), alpha));
@@ -1331,7 +1486,7 @@ impl<'a> SqpRun<'a> {
                     sol.lin_viol
                 );
             }
-            self.record(iter, aa, reg);
+            self.record(iter, aa, &reg);
             if tiny_count >= 3 {
                 let k = self.kkt(&self.lambda, &self.z);
                 if self.converged(&k) {
@@ -1374,7 +1529,7 @@ fn damped_bfgs_update(b: &mut [f64], n: usize, s: &[f64], y: &[f64], fresh: &mut
         .map(|i| (0..n).map(|j| b[i * n + j] * s[j]).sum())
         .collect();
     let sbs: f64 = s.iter().zip(&bs).map(|(a, b)| a * b).sum();
-    if !(sbs > 0.0) {
+    if sbs <= 0.0 || sbs.is_nan() {
         return;
     }
     let theta = if sy >= 0.2 * sbs {
@@ -1386,7 +1541,7 @@ fn damped_bfgs_update(b: &mut [f64], n: usize, s: &[f64], y: &[f64], fresh: &mut
         .map(|i| theta * y[i] + (1.0 - theta) * bs[i])
         .collect();
     let sr: f64 = s.iter().zip(&r).map(|(a, b)| a * b).sum();
-    if !(sr > 0.0) {
+    if sr <= 0.0 || sr.is_nan() {
         return;
     }
     for i in 0..n {

@@ -1,4 +1,5 @@
 //! Tests of the built-in SQP backend on small problems with exact derivatives.
+#![allow(clippy::needless_range_loop)]
 
 use ctp_autodiff::{Nlp, Out, Problem, ProblemBuilder, RowSpec, Scalar, Term, VarSpec};
 use ctp_solvers::sqp::Sqp;
@@ -589,8 +590,10 @@ fn warm_start_from_solution() {
         lambda: cold.lambda.clone(),
         z: cold.z.clone(),
     };
-    let mut s = Settings::default();
-    s.warm_start = true;
+    let s = Settings {
+        warm_start: true,
+        ..Settings::default()
+    };
     let out = Sqp.solve(&p2, &s, Some(&warm)).unwrap();
     check_outcome_shape(&p2, &out);
     assert_eq!(out.status, Status::Converged, "{}", out.message);
@@ -648,4 +651,41 @@ fn invalid_settings_are_errors() {
 fn prints_without_panicking() {
     let out = solve(&hs071(), &Settings::default().with_print_level(2));
     assert_eq!(out.status, Status::Converged);
+}
+
+/// Every problem of the shared suite, with the expected outcome of the suite.
+fn run_suite(mode: HessianMode) {
+    let mut failures = Vec::new();
+    for sp in ctp_solvers::suite::problems() {
+        let out = Sqp
+            .solve(&sp.problem, &Settings::default().with_hessian(mode), None)
+            .expect("solve returns an outcome");
+        check_outcome_shape(&sp.problem, &out);
+        eprintln!(
+            "suite {mode:?} {:<26} {:<18} {:>4} iterations  f = {:.10e}  viol = {:.1e}",
+            sp.name,
+            out.status.to_string(),
+            out.iterations,
+            out.objective,
+            out.max_violation
+        );
+        if let Err(e) = ctp_solvers::suite::check(&out, &sp.expected) {
+            failures.push(format!("{}: {e}", sp.name));
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "suite failures:\n{}",
+        failures.join("\n")
+    );
+}
+
+#[test]
+fn suite_exact_hessian() {
+    run_suite(HessianMode::Exact);
+}
+
+#[test]
+fn suite_damped_bfgs() {
+    run_suite(HessianMode::DampedBfgs);
 }
