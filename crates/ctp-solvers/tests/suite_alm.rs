@@ -140,3 +140,96 @@ fn ipopt_unavailable_without_feature() {
         Ok(_) => panic!("ipopt available without the feature"),
     }
 }
+
+/// Delegates to a problem and counts non-finite objective values.
+struct Probe<'a> {
+    inner: &'a dyn Nlp,
+    nonfinite: std::sync::atomic::AtomicUsize,
+}
+
+impl Nlp for Probe<'_> {
+    fn num_vars(&self) -> usize {
+        self.inner.num_vars()
+    }
+    fn num_cons(&self) -> usize {
+        self.inner.num_cons()
+    }
+    fn var_bounds(&self) -> (&[f64], &[f64]) {
+        self.inner.var_bounds()
+    }
+    fn con_bounds(&self) -> (&[f64], &[f64]) {
+        self.inner.con_bounds()
+    }
+    fn initial_point(&self) -> &[f64] {
+        self.inner.initial_point()
+    }
+    fn objective(&self, x: &[f64]) -> f64 {
+        let v = self.inner.objective(x);
+        if !v.is_finite() {
+            self.nonfinite
+                .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+        v
+    }
+    fn gradient(&self, x: &[f64], grad: &mut [f64]) {
+        self.inner.gradient(x, grad)
+    }
+    fn constraints(&self, x: &[f64], g: &mut [f64]) {
+        self.inner.constraints(x, g)
+    }
+    fn jacobian_structure(&self) -> &ctp_autodiff::Sparsity {
+        self.inner.jacobian_structure()
+    }
+    fn jacobian_values(&self, x: &[f64], vals: &mut [f64]) {
+        self.inner.jacobian_values(x, vals)
+    }
+    fn hessian_structure(&self) -> &ctp_autodiff::Sparsity {
+        self.inner.hessian_structure()
+    }
+    fn hessian_values(&self, x: &[f64], sigma: f64, lambda: &[f64], vals: &mut [f64]) {
+        self.inner.hessian_values(x, sigma, lambda, vals)
+    }
+}
+
+#[test]
+fn nan_region_is_entered_and_left() {
+    let p = suite::problem("nan_log").unwrap();
+    let probe = Probe {
+        inner: &p.problem,
+        nonfinite: Default::default(),
+    };
+    let out = Alm.solve(&probe, &Settings::default(), None).unwrap();
+    let hits = probe.nonfinite.load(std::sync::atomic::Ordering::Relaxed);
+    assert!(
+        hits > 0,
+        "the first Newton step should land in the NaN region"
+    );
+    assert_eq!(out.status, Status::Converged);
+    check(&out, &p.expected).unwrap();
+}
+
+struct LogTerm;
+impl ctp_autodiff::Term<1> for LogTerm {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: ctp_autodiff::Scalar>(&self, x: &[S; 1], out: &mut ctp_autodiff::Out<'_, S>) {
+        out.set(0, (x[0] - 2.0).powi(2) + x[0].ln());
+    }
+}
+
+#[test]
+fn nan_at_the_start_is_an_evaluation_error() {
+    let mut b = ctp_autodiff::ProblemBuilder::new();
+    b.add_var(ctp_autodiff::VarSpec {
+        name: "x".into(),
+        lo: -5.0,
+        hi: -1.0,
+        start: -2.0,
+    });
+    b.add_objective("f", LogTerm, [0]);
+    let p = b.build().unwrap();
+    let out = Alm.solve(&p, &Settings::default(), None).unwrap();
+    assert_eq!(out.status, Status::EvaluationError, "{}", out.message);
+    assert!(out.history.is_empty());
+}

@@ -162,3 +162,129 @@ fn registry_gives_ipopt() {
     assert!(matches!(p.expected, Expected::Optimum { .. }));
     assert_eq!(out.x.len(), p.problem.num_vars());
 }
+
+/// Delegates to a problem, counts non-finite objective values and can panic.
+struct Probe<'a> {
+    inner: &'a dyn Nlp,
+    nonfinite: std::sync::atomic::AtomicUsize,
+    calls: std::sync::atomic::AtomicUsize,
+    panic_after: Option<usize>,
+}
+
+impl<'a> Probe<'a> {
+    fn new(inner: &'a dyn Nlp, panic_after: Option<usize>) -> Self {
+        Self {
+            inner,
+            nonfinite: Default::default(),
+            calls: Default::default(),
+            panic_after,
+        }
+    }
+}
+
+impl Nlp for Probe<'_> {
+    fn num_vars(&self) -> usize {
+        self.inner.num_vars()
+    }
+    fn num_cons(&self) -> usize {
+        self.inner.num_cons()
+    }
+    fn var_bounds(&self) -> (&[f64], &[f64]) {
+        self.inner.var_bounds()
+    }
+    fn con_bounds(&self) -> (&[f64], &[f64]) {
+        self.inner.con_bounds()
+    }
+    fn initial_point(&self) -> &[f64] {
+        self.inner.initial_point()
+    }
+    fn objective(&self, x: &[f64]) -> f64 {
+        use std::sync::atomic::Ordering::Relaxed;
+        let k = self.calls.fetch_add(1, Relaxed);
+        if self.panic_after.is_some_and(|p| k >= p) {
+            panic!("probe: deliberate panic in the objective");
+        }
+        let v = self.inner.objective(x);
+        if !v.is_finite() {
+            self.nonfinite.fetch_add(1, Relaxed);
+        }
+        v
+    }
+    fn gradient(&self, x: &[f64], grad: &mut [f64]) {
+        self.inner.gradient(x, grad)
+    }
+    fn constraints(&self, x: &[f64], g: &mut [f64]) {
+        self.inner.constraints(x, g)
+    }
+    fn jacobian_structure(&self) -> &ctp_autodiff::Sparsity {
+        self.inner.jacobian_structure()
+    }
+    fn jacobian_values(&self, x: &[f64], vals: &mut [f64]) {
+        self.inner.jacobian_values(x, vals)
+    }
+    fn hessian_structure(&self) -> &ctp_autodiff::Sparsity {
+        self.inner.hessian_structure()
+    }
+    fn hessian_values(&self, x: &[f64], sigma: f64, lambda: &[f64], vals: &mut [f64]) {
+        self.inner.hessian_values(x, sigma, lambda, vals)
+    }
+}
+
+#[test]
+fn nan_region_is_entered_and_left() {
+    let p = suite::problem("nan_log").unwrap();
+    let probe = Probe::new(&p.problem, None);
+    let out = Ipopt.solve(&probe, &Settings::default(), None).unwrap();
+    let hits = probe.nonfinite.load(std::sync::atomic::Ordering::Relaxed);
+    println!(
+        "nan_log: {hits} NaN objective values, status {}",
+        out.status
+    );
+    assert!(
+        hits > 0,
+        "the test problem should send Ipopt into the NaN region"
+    );
+    assert_eq!(out.status, Status::Converged);
+    check(&out, &p.expected).unwrap();
+}
+
+struct LogTerm;
+impl ctp_autodiff::Term<1> for LogTerm {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: ctp_autodiff::Scalar>(&self, x: &[S; 1], out: &mut ctp_autodiff::Out<'_, S>) {
+        out.set(0, (x[0] - 2.0).powi(2) + x[0].ln());
+    }
+}
+
+#[test]
+fn nan_at_the_start_is_an_evaluation_error() {
+    let mut b = ctp_autodiff::ProblemBuilder::new();
+    b.add_var(ctp_autodiff::VarSpec {
+        name: "x".into(),
+        lo: -5.0,
+        hi: -1.0,
+        start: -2.0,
+    });
+    b.add_objective("f", LogTerm, [0]);
+    let p = b.build().unwrap();
+    let out = Ipopt.solve(&p, &Settings::default(), None).unwrap();
+    assert_eq!(out.status, Status::EvaluationError, "{}", out.message);
+}
+
+#[test]
+fn a_panic_in_a_callback_is_caught() {
+    let p = suite::problem("hs071").unwrap();
+    let probe = Probe::new(&p.problem, Some(3));
+    match Ipopt.solve(&probe, &Settings::default(), None) {
+        Err(ctp_solvers::SolverError::Internal { backend, reason }) => {
+            assert_eq!(backend, "ipopt");
+            assert!(reason.contains("deliberate panic"), "{reason}");
+        }
+        other => panic!("expected an internal error, got {other:?}"),
+    }
+    // Ipopt (and the lock) are still usable afterwards.
+    let out = Ipopt.solve(&p.problem, &Settings::default(), None).unwrap();
+    check(&out, &p.expected).unwrap();
+}
