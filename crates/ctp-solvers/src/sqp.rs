@@ -376,6 +376,8 @@ struct QpData<'a> {
     x: &'a [f64],
     xl: &'a [f64],
     xu: &'a [f64],
+    /// Step-size box `|d|_inf <= radius` (infinite: none).
+    radius: f64,
 }
 
 struct QpSol {
@@ -507,26 +509,35 @@ fn solve_qp(
         b.push(0.0);
         nrow += 1;
     }
+    // Bounds x_l <= x + d <= x_u, intersected with the box |d|_inf <= radius
+    // (the step-size safeguard). Multipliers of box sides are not bound
+    // multipliers and are dropped.
     let mut xlo_row = vec![usize::MAX; n];
     let mut xhi_row = vec![usize::MAX; n];
     for j in 0..n {
         if q.xl[j] == q.xu[j] {
             continue;
         }
-        if q.xl[j].is_finite() {
+        let lo_gap = (q.x[j] - q.xl[j]).max(0.0);
+        let hi_gap = (q.xu[j] - q.x[j]).max(0.0);
+        if lo_gap.min(q.radius).is_finite() {
             ai.push(nrow);
             aj.push(j);
             av.push(-1.0);
-            b.push((q.x[j] - q.xl[j]).max(0.0));
-            xlo_row[j] = nrow;
+            b.push(lo_gap.min(q.radius));
+            if lo_gap <= q.radius {
+                xlo_row[j] = nrow;
+            }
             nrow += 1;
         }
-        if q.xu[j].is_finite() {
+        if hi_gap.min(q.radius).is_finite() {
             ai.push(nrow);
             aj.push(j);
             av.push(1.0);
-            b.push((q.xu[j] - q.x[j]).max(0.0));
-            xhi_row[j] = nrow;
+            b.push(hi_gap.min(q.radius));
+            if hi_gap <= q.radius {
+                xhi_row[j] = nrow;
+            }
             nrow += 1;
         }
     }
@@ -626,17 +637,21 @@ fn solve_qp(
 // ---------------------------------------------------------------------------
 // The SQP iteration.
 
+/// Most second-order corrections per iteration.
+const MAX_SOC: usize = 4;
+
 /// How the Hessian model was made positive definite.
 enum Reg {
     /// Not needed (or BFGS).
     None,
     /// `H + delta I`.
     Delta(f64),
-    /// `H + rho (J_A'J_A + sum_{j in V} e_j e_j')`.
+    /// `H + rho (J_A'J_A + sum_{j in V} e_j e_j') + delta I`.
     Convex {
         rho: f64,
         rows: Vec<usize>,
         vars: Vec<usize>,
+        delta: f64,
     },
 }
 
@@ -670,6 +685,8 @@ struct SqpRun<'a> {
     radius: f64,
     delta_last: f64,
     qp_solves: usize,
+    /// Step-size box of the QP (infinite until a line search backtracks).
+    tr_radius: f64,
     /// Accept inaccurate QP solutions (set on the last QP retry).
     qp_accept_inaccurate: bool,
 }
@@ -725,6 +742,7 @@ impl<'a> SqpRun<'a> {
             delta_last: 0.0,
             qp_solves: 0,
             qp_accept_inaccurate: false,
+            tr_radius: f64::INFINITY,
         }
     }
 
@@ -814,7 +832,13 @@ impl<'a> SqpRun<'a> {
             let lg = match reg {
                 Reg::None => "-".to_string(),
                 Reg::Delta(d) => format!("{:.1}", d.log10()),
-                Reg::Convex { rho, .. } => format!("c{:.1}", rho.log10()),
+                Reg::Convex { rho, delta, .. } => {
+                    if *delta > 0.0 {
+                        format!("{:.1}c", delta.log10())
+                    } else {
+                        format!("c{:.1}", rho.log10())
+                    }
+                }
             };
             eprintln!(
                 "{:>4}  {:>14.7e} {:>9.2e} {:>9.2e} {:>6} {:>9.2e} {:>9.2e}",
@@ -917,6 +941,7 @@ impl<'a> SqpRun<'a> {
         if cholesky_ok(hbuf, n, 0.0, min_pivot, work) {
             return Ok(Reg::None);
         }
+        let mut convex = None;
         if self.opts.convexify {
             let (gl, gu) = self.nlp.con_bounds();
             let (xl, xu) = self.nlp.var_bounds();
@@ -953,9 +978,25 @@ impl<'a> SqpRun<'a> {
                         }
                         if cholesky_ok(&trial, n, 0.0, min_pivot, work) {
                             hbuf.copy_from_slice(&trial);
-                            return Ok(Reg::Convex { rho, rows, vars });
+                            return Ok(Reg::Convex {
+                                rho,
+                                rows,
+                                vars,
+                                delta: 0.0,
+                            });
                         }
                     }
+                    // The reduced Hessian is not positive definite (or the
+                    // active set is off): keep a moderate rho, so that the
+                    // shift below only has to fix the curvature left in the
+                    // null space of the active gradients (what Ipopt's
+                    // inertia correction fixes), not the curvature along
+                    // directions the active rows pin down anyway.
+                    let rho = scale * 100.0;
+                    for p in 0..n * n {
+                        hbuf[p] += rho * mm[p];
+                    }
+                    convex = Some((rho, rows, vars));
                 }
             }
         }
@@ -993,7 +1034,15 @@ impl<'a> SqpRun<'a> {
             hbuf[i * n + i] += delta;
         }
         self.delta_last = delta;
-        Ok(Reg::Delta(delta))
+        Ok(match convex {
+            Some((rho, rows, vars)) => Reg::Convex {
+                rho,
+                rows,
+                vars,
+                delta,
+            },
+            None => Reg::Delta(delta),
+        })
     }
 
     /// Rows entering the QP.
@@ -1051,6 +1100,7 @@ impl<'a> SqpRun<'a> {
                 x: &self.x,
                 xl,
                 xu,
+                radius: self.tr_radius,
             };
             self.qp_solves += 1;
             let sol = solve_qp(&data, rows, nu, self.m, self.qp_accept_inaccurate)?;
@@ -1256,15 +1306,28 @@ impl<'a> SqpRun<'a> {
                 rho,
                 rows: crow,
                 vars: cvar,
+                ..
             } = &reg
             {
                 // Undo the shift of the multipliers caused by the added
                 // rho * J_A'J_A term: lambda_i += rho * J_i d, z_j += rho * d_j.
+                // Only rows / bounds active at the QP solution: for those the
+                // added term is constant on the active face.
+                let (gl, gu) = self.nlp.con_bounds();
+                let (xl, xu) = self.nlp.var_bounds();
+                let near = |v: f64, b: f64| b.is_finite() && (v - b).abs() <= 1e-8 * (1.0 + b.abs());
                 for &i in crow {
-                    sol.lambda[i] += rho * self.csr.row_dot(i, &self.jac, &sol.d);
+                    let jd = self.csr.row_dot(i, &self.jac, &sol.d);
+                    let v = self.c[i] + jd;
+                    if near(v, gl[i]) || near(v, gu[i]) {
+                        sol.lambda[i] += rho * jd;
+                    }
                 }
                 for &j in cvar {
-                    sol.z[j] += rho * sol.d[j];
+                    let v = self.x[j] + sol.d[j];
+                    if near(v, xl[j]) || near(v, xu[j]) {
+                        sol.z[j] += rho * sol.d[j];
+                    }
                 }
             }
             self.nu = self
@@ -1273,6 +1336,27 @@ impl<'a> SqpRun<'a> {
 
             // Convergence with the QP multipliers at the current point.
             let kq = self.kkt(&sol.lambda, &sol.z);
+            if self.settings.print_level >= 2 {
+                eprintln!(
+                    "sqp:   KKT with QP multipliers: viol {:.2e}, stationarity {:.2e} (scaled {:.2e}), complementarity {:.2e}, s_d {:.2e}, box {:.2e}",
+                    kq.viol, kq.stat, kq.stat_scaled, kq.compl, kq.s_d, self.tr_radius
+                );
+                let (gl, gu) = self.nlp.con_bounds();
+                let mut w = (0, 0.0);
+                for i in 0..m {
+                    let gap = if sol.lambda[i] > 0.0 { gu[i] - self.c[i] } else { self.c[i] - gl[i] };
+                    let v = sol.lambda[i].abs() * if gap.is_finite() { gap.abs() } else { 1.0 };
+                    if v > w.1 {
+                        w = (i, v);
+                    }
+                }
+                let i = w.0;
+                eprintln!(
+                    "sqp:   worst complementarity row {} ({}): lambda {:.3e}, g {:.6e} in [{:.3e}, {:.3e}], J d {:.3e}, prev lambda {:.3e}",
+                    i, self.nlp.con_name(i), sol.lambda[i], self.c[i], gl[i], gu[i],
+                    self.csr.row_dot(i, &self.jac, &sol.d), self.lambda[i]
+                );
+            }
             if self.converged(&kq) {
                 self.lambda = sol.lambda;
                 self.z = sol.z;
@@ -1323,8 +1407,21 @@ impl<'a> SqpRun<'a> {
                 let vt = self.viol_l1(&ct);
                 let phit = ft + self.nu * vt;
                 if self.settings.print_level >= 3 {
+                    let (gl, gu) = self.nlp.con_bounds();
+                    let (mut worst, mut wv) = (0, 0.0);
+                    let mut nviol = 0;
+                    for i in 0..m {
+                        let v = row_viol(ct[i], gl[i], gu[i]);
+                        if v > 0.0 {
+                            nviol += 1;
+                        }
+                        if v > wv {
+                            (worst, wv) = (i, v);
+                        }
+                    }
                     eprintln!(
-                        "sqp:     alpha {alpha:.3e}: f {ft:.10e} viol {vt:.3e} merit {phit:.10e} (phi0 {phi0:.10e}, slope {dphi:.3e})"
+                        "sqp:     alpha {alpha:.3e}: f {ft:.10e} viol {vt:.3e} merit {phit:.10e} (phi0 {phi0:.10e}, slope {dphi:.3e}); {nviol} rows violated, worst {} by {wv:.2e}",
+                        self.nlp.con_name(worst)
                     );
                 }
                 let slack = 1e-14 * phi0.abs().max(1.0);
@@ -1333,30 +1430,53 @@ impl<'a> SqpRun<'a> {
                     break;
                 }
                 if first && self.opts.soc && viol0 + vt > 0.0 {
-                    // Second-order correction: re-linearize the rows at x + d.
-                    let mut csoc = self.c.clone();
-                    for &i in &rows {
-                        csoc[i] = ct[i] - self.csr.row_dot(i, &self.jac, &d);
-                    }
-                    let mut rows_soc = rows.clone();
-                    let h = std::mem::take(&mut hbuf);
-                    let soc = self.solve_qp_generated(&h, &csoc, &mut rows_soc, self.nu);
-                    hbuf = h;
-                    if let Ok(soc) = soc {
+                    // Second-order corrections (up to MAX_SOC, as Ipopt):
+                    // re-linearize the rows at the last trial point,
+                    // c_soc = c(x + d_k) - J d_k, and solve the QP again.
+                    let mut d_k = d.clone();
+                    let mut c_k = ct.clone();
+                    let mut viol_k = vt;
+                    for _ in 0..MAX_SOC {
+                        let mut csoc = self.c.clone();
+                        for &i in &rows {
+                            csoc[i] = c_k[i] - self.csr.row_dot(i, &self.jac, &d_k);
+                        }
+                        let mut rows_soc = rows.clone();
+                        let h = std::mem::take(&mut hbuf);
+                        let soc = self.solve_qp_generated(&h, &csoc, &mut rows_soc, self.nu);
+                        hbuf = h;
+                        let Ok(soc) = soc else { break };
                         let xs: Vec<f64> = (0..n).map(|j| self.x[j] + soc.d[j]).collect();
                         let fs = self.ev.objective(&xs);
                         let mut cs = vec![0.0; m];
                         self.ev.constraints(&xs, &mut cs);
-                        if fs.is_finite() && all_finite(&cs) {
-                            let phis = fs + self.nu * self.viol_l1(&cs);
-                            if phis <= phi0 + eta * dphi + slack {
-                                if self.settings.print_level >= 2 {
-                                    eprintln!("sqp:   second-order correction accepted");
-                                }
-                                accepted = Some((xs, fs, cs, 1.0));
-                                break;
-                            }
+                        if !fs.is_finite() || !all_finite(&cs) {
+                            break;
                         }
+                        let vs = self.viol_l1(&cs);
+                        let phis = fs + self.nu * vs;
+                        if self.settings.print_level >= 3 {
+                            eprintln!(
+                                "sqp:     SOC: |d_soc - d| = {:.3e}: f {fs:.10e} viol {vs:.3e} merit {phis:.10e}",
+                                (0..n).map(|j| (soc.d[j] - d[j]).abs()).fold(0.0f64, f64::max),
+                            );
+                        }
+                        if phis <= phi0 + eta * dphi + slack {
+                            if self.settings.print_level >= 2 {
+                                eprintln!("sqp:   second-order correction accepted");
+                            }
+                            accepted = Some((xs, fs, cs, 1.0));
+                            break;
+                        }
+                        if vs > 0.99 * viol_k {
+                            break;
+                        }
+                        viol_k = vs;
+                        d_k = soc.d;
+                        c_k = cs;
+                    }
+                    if accepted.is_some() {
+                        break;
                     }
                 }
                 first = false;
@@ -1462,6 +1582,20 @@ impl<'a> SqpRun<'a> {
                 tiny_count += 1;
             } else {
                 tiny_count = 0;
+            }
+            // Step-size box: after a backtracking line search, limit the next
+            // QP step to twice the accepted one (weak curvature of the
+            // convexified model otherwise yields long steps that are cut back
+            // again); widen it after full steps that reach it.
+            if aa < 1.0 {
+                self.tr_radius = (2.0 * aa * dnorm)
+                    .max(0.25 * self.tr_radius.min(dnorm))
+                    .max(1e-8 * (1.0 + xnorm));
+            } else if dnorm >= 0.5 * self.tr_radius {
+                self.tr_radius *= 2.0;
+                if self.tr_radius > 1e3 * (1.0 + xnorm) {
+                    self.tr_radius = f64::INFINITY;
+                }
             }
             self.radius = if self.opts.screening {
                 (3.0 * dnorm).max(1e-6 * (1.0 + xnorm))
