@@ -94,6 +94,7 @@ struct Options {
     screening: bool,
     soc: bool,
     convexify: bool,
+    filter: bool,
     penalty_init: f64,
     penalty_max: f64,
 }
@@ -125,6 +126,7 @@ impl Options {
             screening: true,
             soc: true,
             convexify: true,
+            filter: true,
             penalty_init: 1.0,
             penalty_max: 1e10,
         };
@@ -133,6 +135,18 @@ impl Options {
                 "screening" => o.screening = parse_bool("screening", v)?,
                 "second_order_correction" => o.soc = parse_bool("second_order_correction", v)?,
                 "convexify" => o.convexify = parse_bool("convexify", v)?,
+                "line_search" => {
+                    o.filter = match v.trim() {
+                        "filter" => true,
+                        "merit" => false,
+                        _ => {
+                            return Err(SolverError::InvalidSetting {
+                                name: "line_search",
+                                reason: format!("expected `filter` or `merit`, got `{v}`"),
+                            })
+                        }
+                    }
+                }
                 "penalty_init" => o.penalty_init = parse_pos("penalty_init", v)?,
                 "penalty_max" => o.penalty_max = parse_pos("penalty_max", v)?,
                 _ => {}
@@ -637,6 +651,76 @@ fn solve_qp(
 // ---------------------------------------------------------------------------
 // The SQP iteration.
 
+/// An accepted trial point: x, f, g, alpha, via second-order correction.
+type Trial = (Vec<f64>, f64, Vec<f64>, f64, bool);
+
+/// Line-search acceptance tests.
+#[derive(Clone, Copy, Debug)]
+enum LsMode {
+    Filter,
+    Merit,
+}
+
+const GAMMA_THETA: f64 = 1e-5;
+const GAMMA_F: f64 = 1e-5;
+const ETA: f64 = 1e-4;
+
+/// Acceptance test of a trial point `(f, theta)` (theta = l1 violation).
+#[derive(Clone, Copy, Debug)]
+struct LsTest {
+    mode: LsMode,
+    f0: f64,
+    th0: f64,
+    /// `g'd` (linear model of the objective change for the full step).
+    gd: f64,
+    phi0: f64,
+    dphi: f64,
+    nu: f64,
+    theta_max: f64,
+    theta_min: f64,
+    tiny: bool,
+}
+
+impl LsTest {
+    /// Waechter-Biegler switching condition (s_theta = 1.1, s_f = 2.3, delta = 1).
+    fn switching(&self, alpha: f64) -> bool {
+        self.gd < 0.0 && alpha * (-self.gd).powf(2.3) > self.th0.powf(1.1)
+    }
+    fn armijo_f(&self, f: f64, alpha: f64) -> bool {
+        f <= self.f0 + ETA * alpha * self.gd + 1e-14 * self.f0.abs().max(1.0)
+    }
+    fn accepts(&self, filter: &[(f64, f64)], f: f64, th: f64, alpha: f64) -> bool {
+        if self.tiny {
+            return true;
+        }
+        match self.mode {
+            LsMode::Merit => {
+                f + self.nu * th
+                    <= self.phi0 + ETA * alpha * self.dphi + 1e-14 * self.phi0.abs().max(1.0)
+            }
+            LsMode::Filter => {
+                if th > self.theta_max {
+                    return false;
+                }
+                if filter.iter().any(|&(tf, ff)| th >= tf && f >= ff) {
+                    return false;
+                }
+                if self.th0 <= self.theta_min && self.switching(alpha) {
+                    return self.armijo_f(f, alpha);
+                }
+                th <= (1.0 - GAMMA_THETA) * self.th0 || f <= self.f0 - GAMMA_F * self.th0
+            }
+        }
+    }
+    /// Whether an accepted step adds the current point to the filter.
+    fn augments_filter(&self, f: f64, alpha: f64) -> bool {
+        match self.mode {
+            LsMode::Merit => false,
+            LsMode::Filter => !(self.switching(alpha) && self.armijo_f(f, alpha)),
+        }
+    }
+}
+
 /// Most second-order corrections per iteration.
 const MAX_SOC: usize = 4;
 
@@ -687,6 +771,10 @@ struct SqpRun<'a> {
     qp_solves: usize,
     /// Step-size box of the QP (infinite until a line search backtracks).
     tr_radius: f64,
+    /// Filter entries `(theta, f)`.
+    filter: Vec<(f64, f64)>,
+    theta_max: f64,
+    theta_min: f64,
     /// Accept inaccurate QP solutions (set on the last QP retry).
     qp_accept_inaccurate: bool,
 }
@@ -743,6 +831,9 @@ impl<'a> SqpRun<'a> {
             qp_solves: 0,
             qp_accept_inaccurate: false,
             tr_radius: f64::INFINITY,
+            filter: Vec::new(),
+            theta_max: f64::INFINITY,
+            theta_min: 0.0,
         }
     }
 
@@ -1153,6 +1244,9 @@ impl<'a> SqpRun<'a> {
             }
         }
         self.record(0, 0.0, &Reg::None);
+        let theta0 = self.viol_l1(&self.c);
+        self.theta_max = 1e4 * theta0.max(1.0);
+        self.theta_min = 1e-4 * theta0.max(1.0);
         if self.settings.print_level >= 2 {
             eprintln!(
                 "sqp: n = {n}, m = {m}, nnz(J) = {}, nnz(H) = {}",
@@ -1315,7 +1409,8 @@ impl<'a> SqpRun<'a> {
                 // added term is constant on the active face.
                 let (gl, gu) = self.nlp.con_bounds();
                 let (xl, xu) = self.nlp.var_bounds();
-                let near = |v: f64, b: f64| b.is_finite() && (v - b).abs() <= 1e-8 * (1.0 + b.abs());
+                let near =
+                    |v: f64, b: f64| b.is_finite() && (v - b).abs() <= 1e-8 * (1.0 + b.abs());
                 for &i in crow {
                     let jd = self.csr.row_dot(i, &self.jac, &sol.d);
                     let v = self.c[i] + jd;
@@ -1344,7 +1439,11 @@ impl<'a> SqpRun<'a> {
                 let (gl, gu) = self.nlp.con_bounds();
                 let mut w = (0, 0.0);
                 for i in 0..m {
-                    let gap = if sol.lambda[i] > 0.0 { gu[i] - self.c[i] } else { self.c[i] - gl[i] };
+                    let gap = if sol.lambda[i] > 0.0 {
+                        gu[i] - self.c[i]
+                    } else {
+                        self.c[i] - gl[i]
+                    };
                     let v = sol.lambda[i].abs() * if gap.is_finite() { gap.abs() } else { 1.0 };
                     if v > w.1 {
                         w = (i, v);
@@ -1375,7 +1474,9 @@ impl<'a> SqpRun<'a> {
                 );
             }
 
-            // Line search on the l1 merit function.
+            // Line search: filter (Waechter-Biegler) or l1 merit, with
+            // second-order corrections; the l1 merit test is the fallback
+            // when the filter search fails.
             let d = sol.d.clone();
             let dnorm = norm_inf(&d);
             let xnorm = norm_inf(&self.x);
@@ -1384,107 +1485,130 @@ impl<'a> SqpRun<'a> {
             if dphi >= 0.0 || dphi.is_nan() {
                 dphi = -0.5 * sol.dhd.max(0.0);
             }
-            let eta = 1e-4;
-            let mut xt = vec![0.0; n];
-            let mut ct = vec![0.0; m];
-            let mut alpha = 1.0;
-            let mut accepted: Option<(Vec<f64>, f64, Vec<f64>, f64)> = None;
-            let mut nonfinite_seen = false;
             let tiny = dnorm <= 1e-14 * (1.0 + xnorm);
-            let mut first = true;
-            while alpha >= 1e-12 {
-                for j in 0..n {
-                    xt[j] = self.x[j] + alpha * d[j];
-                }
-                let ft = self.ev.objective(&xt);
-                self.ev.constraints(&xt, &mut ct);
-                if !ft.is_finite() || !all_finite(&ct) {
-                    nonfinite_seen = true;
-                    alpha *= 0.5;
-                    first = false;
-                    continue;
-                }
-                let vt = self.viol_l1(&ct);
-                let phit = ft + self.nu * vt;
-                if self.settings.print_level >= 3 {
-                    let (gl, gu) = self.nlp.con_bounds();
-                    let (mut worst, mut wv) = (0, 0.0);
-                    let mut nviol = 0;
-                    for i in 0..m {
-                        let v = row_viol(ct[i], gl[i], gu[i]);
-                        if v > 0.0 {
-                            nviol += 1;
-                        }
-                        if v > wv {
-                            (worst, wv) = (i, v);
-                        }
+            let mut accepted: Option<Trial> = None;
+            let mut nonfinite_seen = false;
+            let modes: &[LsMode] = if self.opts.filter {
+                &[LsMode::Filter, LsMode::Merit]
+            } else {
+                &[LsMode::Merit]
+            };
+            let mut used_test = None;
+            for &mode in modes {
+                let test = LsTest {
+                    mode,
+                    f0: self.f,
+                    th0: viol0,
+                    gd: sol.gd,
+                    phi0,
+                    dphi,
+                    nu: self.nu,
+                    theta_max: self.theta_max,
+                    theta_min: self.theta_min,
+                    tiny,
+                };
+                let mut xt = vec![0.0; n];
+                let mut ct = vec![0.0; m];
+                let mut alpha = 1.0;
+                let mut first = true;
+                while alpha >= 1e-12 {
+                    for j in 0..n {
+                        xt[j] = self.x[j] + alpha * d[j];
                     }
-                    eprintln!(
-                        "sqp:     alpha {alpha:.3e}: f {ft:.10e} viol {vt:.3e} merit {phit:.10e} (phi0 {phi0:.10e}, slope {dphi:.3e}); {nviol} rows violated, worst {} by {wv:.2e}",
-                        self.nlp.con_name(worst)
-                    );
-                }
-                let slack = 1e-14 * phi0.abs().max(1.0);
-                if tiny || phit <= phi0 + eta * alpha * dphi + slack {
-                    accepted = Some((xt.clone(), ft, ct.clone(), alpha));
-                    break;
-                }
-                if first && self.opts.soc && viol0 + vt > 0.0 {
-                    // Second-order corrections (up to MAX_SOC, as Ipopt):
-                    // re-linearize the rows at the last trial point,
-                    // c_soc = c(x + d_k) - J d_k, and solve the QP again.
-                    let mut d_k = d.clone();
-                    let mut c_k = ct.clone();
-                    let mut viol_k = vt;
-                    for _ in 0..MAX_SOC {
-                        let mut csoc = self.c.clone();
-                        for &i in &rows {
-                            csoc[i] = c_k[i] - self.csr.row_dot(i, &self.jac, &d_k);
-                        }
-                        let mut rows_soc = rows.clone();
-                        let h = std::mem::take(&mut hbuf);
-                        let soc = self.solve_qp_generated(&h, &csoc, &mut rows_soc, self.nu);
-                        hbuf = h;
-                        let Ok(soc) = soc else { break };
-                        let xs: Vec<f64> = (0..n).map(|j| self.x[j] + soc.d[j]).collect();
-                        let fs = self.ev.objective(&xs);
-                        let mut cs = vec![0.0; m];
-                        self.ev.constraints(&xs, &mut cs);
-                        if !fs.is_finite() || !all_finite(&cs) {
-                            break;
-                        }
-                        let vs = self.viol_l1(&cs);
-                        let phis = fs + self.nu * vs;
-                        if self.settings.print_level >= 3 {
-                            eprintln!(
-                                "sqp:     SOC: |d_soc - d| = {:.3e}: f {fs:.10e} viol {vs:.3e} merit {phis:.10e}",
-                                (0..n).map(|j| (soc.d[j] - d[j]).abs()).fold(0.0f64, f64::max),
-                            );
-                        }
-                        if phis <= phi0 + eta * dphi + slack {
-                            if self.settings.print_level >= 2 {
-                                eprintln!("sqp:   second-order correction accepted");
+                    let ft = self.ev.objective(&xt);
+                    self.ev.constraints(&xt, &mut ct);
+                    if !ft.is_finite() || !all_finite(&ct) {
+                        nonfinite_seen = true;
+                        alpha *= 0.5;
+                        first = false;
+                        continue;
+                    }
+                    let vt = self.viol_l1(&ct);
+                    if self.settings.print_level >= 3 {
+                        let (gl, gu) = self.nlp.con_bounds();
+                        let (mut worst, mut wv) = (0, 0.0);
+                        let mut nviol = 0;
+                        for i in 0..m {
+                            let v = row_viol(ct[i], gl[i], gu[i]);
+                            if v > 0.0 {
+                                nviol += 1;
                             }
-                            accepted = Some((xs, fs, cs, 1.0));
-                            break;
+                            if v > wv {
+                                (worst, wv) = (i, v);
+                            }
                         }
-                        if vs > 0.99 * viol_k {
-                            break;
-                        }
-                        viol_k = vs;
-                        d_k = soc.d;
-                        c_k = cs;
+                        eprintln!(
+                            "sqp:     {mode:?} alpha {alpha:.3e}: f {ft:.10e} viol {vt:.3e} merit {:.10e} (phi0 {phi0:.10e}, slope {dphi:.3e}); {nviol} rows violated, worst {} by {wv:.2e}",
+                            ft + self.nu * vt,
+                            self.nlp.con_name(worst)
+                        );
                     }
-                    if accepted.is_some() {
+                    if test.accepts(&self.filter, ft, vt, alpha) {
+                        accepted = Some((xt.clone(), ft, ct.clone(), alpha, false));
                         break;
                     }
+                    if first && self.opts.soc && vt >= viol0 && vt > 0.0 {
+                        // Second-order corrections (up to MAX_SOC, as Ipopt):
+                        // re-linearize the rows at the last trial point,
+                        // c_soc = c(x + d_k) - J d_k, and solve the QP again.
+                        let mut d_k = d.clone();
+                        let mut c_k = ct.clone();
+                        let mut viol_k = vt;
+                        for _ in 0..MAX_SOC {
+                            let mut csoc = self.c.clone();
+                            for &i in &rows {
+                                csoc[i] = c_k[i] - self.csr.row_dot(i, &self.jac, &d_k);
+                            }
+                            let mut rows_soc = rows.clone();
+                            let h = std::mem::take(&mut hbuf);
+                            let soc = self.solve_qp_generated(&h, &csoc, &mut rows_soc, self.nu);
+                            hbuf = h;
+                            let Ok(soc) = soc else { break };
+                            let xs: Vec<f64> = (0..n).map(|j| self.x[j] + soc.d[j]).collect();
+                            let fs = self.ev.objective(&xs);
+                            let mut cs = vec![0.0; m];
+                            self.ev.constraints(&xs, &mut cs);
+                            if !fs.is_finite() || !all_finite(&cs) {
+                                break;
+                            }
+                            let vs = self.viol_l1(&cs);
+                            if self.settings.print_level >= 3 {
+                                eprintln!(
+                                    "sqp:     SOC: |d_soc - d| = {:.3e}: f {fs:.10e} viol {vs:.3e} merit {:.10e}",
+                                    (0..n).map(|j| (soc.d[j] - d[j]).abs()).fold(0.0f64, f64::max),
+                                    fs + self.nu * vs
+                                );
+                            }
+                            if test.accepts(&self.filter, fs, vs, 1.0) {
+                                if self.settings.print_level >= 2 {
+                                    eprintln!("sqp:   second-order correction accepted");
+                                }
+                                accepted = Some((xs, fs, cs, 1.0, true));
+                                break;
+                            }
+                            if vs > 0.99 * viol_k {
+                                break;
+                            }
+                            viol_k = vs;
+                            d_k = soc.d;
+                            c_k = cs;
+                        }
+                        if accepted.is_some() {
+                            break;
+                        }
+                    }
+                    first = false;
+                    alpha *= 0.5;
                 }
-                first = false;
-                alpha *= 0.5;
+                if accepted.is_some() {
+                    used_test = Some(test);
+                    break;
+                }
             }
             // Accept: evaluate derivatives (backtrack further if they are non-finite).
             let mut new_point = None;
-            if let Some((mut xa, mut fa, mut ca, mut aa)) = accepted {
+            if let (Some((mut xa, mut fa, mut ca, mut aa, _)), Some(test)) = (accepted, &used_test)
+            {
                 loop {
                     let mut ga = vec![0.0; n];
                     let mut ja = vec![0.0; self.jac.len()];
@@ -1504,7 +1628,7 @@ impl<'a> SqpRun<'a> {
                         self.ev.constraints(&xa, &mut ca);
                         if fa.is_finite()
                             && all_finite(&ca)
-                            && fa + self.nu * self.viol_l1(&ca) <= phi0 + eta * aa * dphi
+                            && test.accepts(&self.filter, fa, self.viol_l1(&ca), aa)
                         {
                             found = true;
                             break;
@@ -1514,6 +1638,12 @@ impl<'a> SqpRun<'a> {
                     if !found {
                         break;
                     }
+                }
+            }
+            if let (Some((_, fa, _, _, _, aa)), Some(test)) = (&new_point, &used_test) {
+                if test.augments_filter(*fa, *aa) {
+                    self.filter
+                        .push(((1.0 - GAMMA_THETA) * viol0, self.f - GAMMA_F * viol0));
                 }
             }
             let Some((xa, fa, ca, ga, ja, aa)) = new_point else {

@@ -689,3 +689,248 @@ fn suite_exact_hessian() {
 fn suite_damped_bfgs() {
     run_suite(HessianMode::DampedBfgs);
 }
+
+// ---------------------------------------------------------------------------
+// A problem shaped like the real targets: a uniform cubic B-spline path in the
+// plane (control points in km, duration in 100 s), thousands of mostly
+// inactive obstacle and speed rows with 8-9 nonzeros each, a few equalities,
+// and a straight-line start that cuts through obstacles.
+
+fn bspline_weights(t: f64) -> [f64; 4] {
+    let t2 = t * t;
+    let t3 = t2 * t;
+    [
+        (1.0 - t).powi(3) / 6.0,
+        (3.0 * t3 - 6.0 * t2 + 4.0) / 6.0,
+        (-3.0 * t3 + 3.0 * t2 + 3.0 * t + 1.0) / 6.0,
+        t3 / 6.0,
+    ]
+}
+
+fn bspline_dweights(t: f64) -> [f64; 4] {
+    let t2 = t * t;
+    [
+        -(1.0 - t).powi(2) / 2.0,
+        (9.0 * t2 - 12.0 * t) / 6.0,
+        (-9.0 * t2 + 6.0 * t + 3.0) / 6.0,
+        t2 / 2.0,
+    ]
+}
+
+/// `|rho(t) - c|^2` for the point on segment with weights `w` (vars: x0..x3, y0..y3).
+struct ObstacleRow {
+    w: [f64; 4],
+    c: [f64; 2],
+}
+impl Term<8> for ObstacleRow {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: Scalar>(&self, v: &[S; 8], out: &mut Out<'_, S>) {
+        let mut px = v[0] * self.w[0];
+        let mut py = v[4] * self.w[0];
+        for k in 1..4 {
+            px += v[k] * self.w[k];
+            py += v[4 + k] * self.w[k];
+        }
+        let dx = px - self.c[0];
+        let dy = py - self.c[1];
+        out.set(0, dx * dx + dy * dy);
+    }
+}
+
+/// Speed margin `(vmax T)^2 - |rho'(t)|^2 * segs^2 >= 0` (vars: x0..x3, y0..y3, T).
+struct SpeedRow {
+    dw: [f64; 4],
+    segs: f64,
+    vmax: f64,
+}
+impl Term<9> for SpeedRow {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: Scalar>(&self, v: &[S; 9], out: &mut Out<'_, S>) {
+        let mut vx = v[0] * self.dw[0];
+        let mut vy = v[4] * self.dw[0];
+        for k in 1..4 {
+            vx += v[k] * self.dw[k];
+            vy += v[4 + k] * self.dw[k];
+        }
+        let s2 = (vx * vx + vy * vy) * (self.segs * self.segs);
+        let vt = v[8] * self.vmax;
+        out.set(0, vt * vt - s2);
+    }
+}
+
+/// `w * |P_{i-1} - 2 P_i + P_{i+1}|^2` (vars: x_{i-1}, x_i, x_{i+1}, y_{i-1}, y_i, y_{i+1}).
+struct Smooth(f64);
+impl Term<6> for Smooth {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: Scalar>(&self, v: &[S; 6], out: &mut Out<'_, S>) {
+        let ax = v[0] - v[1] * 2.0 + v[2];
+        let ay = v[3] - v[4] * 2.0 + v[5];
+        out.set(0, (ax * ax + ay * ay) * self.0);
+    }
+}
+
+/// The duration itself.
+struct Duration;
+impl Term<1> for Duration {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: Scalar>(&self, v: &[S; 1], out: &mut Out<'_, S>) {
+        out.set(0, v[0]);
+    }
+}
+
+fn trajectory_problem(m_ctrl: usize, n_coll: usize) -> Problem {
+    let mut b = ProblemBuilder::new();
+    let start = [0.0, 0.0];
+    let goal = [40.0, 4.0];
+    let xs: Vec<usize> = (0..m_ctrl)
+        .map(|i| {
+            let s = i as f64 / (m_ctrl - 1) as f64;
+            b.add_var(var(
+                &format!("P[{i}].x"),
+                -10.0,
+                60.0,
+                start[0] + s * (goal[0] - start[0]),
+            ))
+        })
+        .collect();
+    let ys: Vec<usize> = (0..m_ctrl)
+        .map(|i| {
+            let s = i as f64 / (m_ctrl - 1) as f64;
+            b.add_var(var(
+                &format!("P[{i}].y"),
+                -30.0,
+                30.0,
+                start[1] + s * (goal[1] - start[1]),
+            ))
+        })
+        .collect();
+    let t = b.add_var(var("T", 0.1, 50.0, 3.0));
+    b.add_objective("duration", Duration, [t]);
+    for i in 1..m_ctrl - 1 {
+        b.add_objective(
+            format!("smooth{i}"),
+            Smooth(0.1),
+            [xs[i - 1], xs[i], xs[i + 1], ys[i - 1], ys[i], ys[i + 1]],
+        );
+    }
+    // Clamp the ends (first two and last two control points).
+    for (k, &i) in [0usize, 1, m_ctrl - 2, m_ctrl - 1].iter().enumerate() {
+        let p = if k < 2 { start } else { goal };
+        b.add_constraint(
+            format!("end{k}.x"),
+            Ident(1),
+            [xs[i]],
+            vec![RowSpec::eq("x", p[0])],
+        );
+        b.add_constraint(
+            format!("end{k}.y"),
+            Ident(1),
+            [ys[i]],
+            vec![RowSpec::eq("y", p[1])],
+        );
+    }
+    let obstacles = [
+        ([10.0, 1.0], 2.5),
+        ([20.0, 2.5], 3.0),
+        ([30.0, 3.0], 2.0),
+        ([15.0, -8.0], 3.0),
+        ([25.0, 10.0], 4.0),
+        ([35.0, -6.0], 2.5),
+        ([5.0, 12.0], 3.0),
+        ([45.0, 15.0], 3.0),
+        ([12.0, 20.0], 2.0),
+        ([28.0, -18.0], 3.0),
+        ([50.0, -10.0], 2.0),
+        ([-5.0, -5.0], 2.0),
+        ([38.0, 20.0], 3.0),
+        ([22.0, -25.0], 2.0),
+        ([8.0, -15.0], 2.5),
+    ];
+    let segs = (m_ctrl - 3) as f64;
+    for n in 0..=n_coll {
+        let u = n as f64 / n_coll as f64 * segs;
+        let j = (u.floor() as usize).min(m_ctrl - 4);
+        let tl = u - j as f64;
+        let w = bspline_weights(tl);
+        let dw = bspline_dweights(tl);
+        let v8 = [
+            xs[j],
+            xs[j + 1],
+            xs[j + 2],
+            xs[j + 3],
+            ys[j],
+            ys[j + 1],
+            ys[j + 2],
+            ys[j + 3],
+        ];
+        for (o, &(c, r)) in obstacles.iter().enumerate() {
+            b.add_constraint(
+                format!("obs{o}[{n}]"),
+                ObstacleRow { w, c },
+                v8,
+                vec![RowSpec::ge("obs", r * r)],
+            );
+        }
+        let v9 = [v8[0], v8[1], v8[2], v8[3], v8[4], v8[5], v8[6], v8[7], t];
+        b.add_constraint(
+            format!("speed[{n}]"),
+            SpeedRow {
+                dw,
+                segs,
+                vmax: 20.0,
+            },
+            v9,
+            vec![RowSpec::ge("speed", 0.0)],
+        );
+    }
+    b.build().unwrap()
+}
+
+#[test]
+fn trajectory_like_problem() {
+    let p = trajectory_problem(50, 200);
+    assert!(p.num_cons() > 3000 && p.num_vars() == 101);
+    let a = solve(&p, &Settings::default());
+    eprintln!(
+        "trajectory exact: {} {} iterations, f = {:.8}, viol = {:.1e}, {:.2} s (eval {:.3} s), {} constraint evaluations",
+        a.status,
+        a.iterations,
+        a.objective,
+        a.max_violation,
+        a.stats.total_time_s,
+        a.stats.eval_time_s,
+        a.stats.constraints
+    );
+    assert_eq!(a.status, Status::Converged, "{}", a.message);
+    assert!(a.max_violation <= 1e-6);
+    // Without screening: the same local solution.
+    let b = solve(&p, &Settings::default().with_option("screening", "false"));
+    eprintln!(
+        "trajectory exact, no screening: {} {} iterations, f = {:.8}, {:.2} s",
+        b.status, b.iterations, b.objective, b.stats.total_time_s
+    );
+    assert_eq!(b.status, Status::Converged, "{}", b.message);
+    assert!(
+        rel_close(a.objective, b.objective, 1e-6),
+        "{} vs {}",
+        a.objective,
+        b.objective
+    );
+    let c = solve(
+        &p,
+        &Settings::default().with_hessian(HessianMode::DampedBfgs),
+    );
+    eprintln!(
+        "trajectory bfgs: {} {} iterations, f = {:.8}, viol = {:.1e}, {:.2} s",
+        c.status, c.iterations, c.objective, c.max_violation, c.stats.total_time_s
+    );
+    assert_eq!(c.status, Status::Converged, "{}", c.message);
+}
