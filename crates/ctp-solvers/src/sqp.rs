@@ -1,46 +1,86 @@
 //! The built-in SQP backend.
 //!
-//! A line-search SQP method in the Sl1QP tradition (Fletcher):
+//! A line-search SQP method with elastic (Sl1QP-style) convex QP subproblems:
 //!
-//! * **Hessian**: exact Hessian of the Lagrangian, made positive definite by
-//!   adding `delta * I` until a dense Cholesky factorization succeeds (Ipopt's
-//!   inertia-correction schedule), or a Powell-damped BFGS approximation
-//!   ([`HessianMode::DampedBfgs`]).
+//! * **Hessian** ([`HessianMode::Exact`]): the exact Hessian of the
+//!   Lagrangian `H`. If its dense Cholesky fails, first
+//!   `H + rho * (J_A'J_A + sum_{j in V} e_j e_j')` is tried for increasing
+//!   `rho`, with `A` the equality rows and the rows carrying a multiplier and
+//!   `V` the fixed variables and bounds carrying a multiplier: on the active
+//!   face this only adds a constant to the QP objective, so when the active
+//!   set is right the step is the Newton step of the original QP (fast local
+//!   convergence where only the *reduced* Hessian is positive definite, which
+//!   is what Ipopt's inertia test checks); the QP multipliers are corrected
+//!   for the shift. If no `rho` works, `delta * I` is added on top (Ipopt's
+//!   schedule 1e-4 / x100 / x8 / last/3, the bracket then narrowed
+//!   geometrically) until the Cholesky succeeds, i.e. the model is always
+//!   positive definite. Option `convexify = false` gives plain `H + delta I`.
+//!   [`HessianMode::DampedBfgs`]: dense BFGS with Powell damping
+//!   (theta = 0.8 rule), Shanno-Phua initial scaling, reset on QP failure.
 //! * **Subproblem**: the convex QP
 //!   `min 1/2 d'Hd + g'd + nu * sum(t)` subject to the linearized rows relaxed
-//!   by nonnegative elastic slacks `t` and the hard bounds
-//!   `x_l <= x + d <= x_u`, solved by clarabel. The QP is *always* elastic: it
-//!   is then feasible and bounded at every iterate (the iterates stay inside
-//!   the bounds, so `d = 0` with large slacks is feasible), no separate
-//!   infeasibility detection or second solve is needed for inconsistent
-//!   linearizations, and its optimal value is the l1-penalty model, so the
-//!   step is a descent direction of the merit function by construction. When
-//!   the linearization is consistent and `nu` exceeds the multipliers the
-//!   slacks are zero and the step is the ordinary SQP step.
-//! * **Globalization**: backtracking (Armijo) line search on the l1 exact
-//!   penalty `f + nu * ||viol(g)||_1`, with one second-order correction when
-//!   the full step is rejected (against the Maratos effect).
-//! * **Penalty**: steering rule (Byrd, Nocedal, Waltz): when the QP leaves
-//!   slacks nonzero, a QP with a very large penalty measures the best
-//!   achievable linearized decrease of the violation, and `nu` is raised by
-//!   factors of 10 until the step achieves a fair share of it (all of it when
-//!   the linearization is consistent); also `nu >= 1.1 ||lambda_QP||_inf`.
-//!   `nu` never decreases.
+//!   by nonnegative elastic slacks `t` (one per inequality row, two per
+//!   equality row; equalities in clarabel's zero cone) and the hard bounds
+//!   `x_l <= x + d <= x_u`, solved by clarabel. The QP is *always* elastic:
+//!   the iterates stay inside the bounds, so `d = 0` with large slacks is
+//!   feasible and the QP is feasible and bounded at every iterate; no
+//!   separate infeasibility detection or second solve is needed for
+//!   inconsistent linearizations, and the QP value is the l1-penalty model.
+//!   When the linearization is consistent and `nu` exceeds the multipliers
+//!   the slacks are zero and the step is the ordinary SQP step. Rows and
+//!   bounds with an infinite side skip that side; fixed variables
+//!   (`x_l == x_u`) are zero-cone rows `d_j = 0`.
+//! * **Globalization**: backtracking line search with the filter of Waechter
+//!   and Biegler (theta = l1 violation; switching condition, Armijo on `f`
+//!   for f-type steps, filter augmented on h-type steps), falling back on
+//!   the l1 exact penalty `f + nu * ||viol||_1` (Armijo) when the filter
+//!   search fails; option `line_search = merit` uses the merit test only.
+//!   The filter matters on the trajectory problems: rows with very different
+//!   scales (speed rows ~1e4, obstacles ~1) make a single-`nu` merit reject
+//!   good Newton steps for second-order violations of rows with tiny
+//!   multipliers. When the full step is rejected with no decrease of the
+//!   violation, up to four second-order corrections (re-linearizing at the
+//!   trial point) are tried (Maratos effect). After a backtracking search
+//!   the next QP gets a step box `|d|_inf <= radius` (twice the accepted
+//!   step, at most a factor 4 smaller than before, doubled after full steps
+//!   that reach it, dropped when large); box multipliers are not reported
+//!   as bound multipliers.
+//! * **Penalty** (QP slack weight and merit): steering rule (Byrd, Nocedal,
+//!   Waltz): when the QP leaves slacks nonzero, a QP with a very large
+//!   penalty measures the best achievable linearized decrease of the
+//!   violation, and `nu` is raised by factors of 10 until the step achieves
+//!   all of it (consistent linearization) or a tenth of it (inconsistent);
+//!   also `nu >= 1.1 ||lambda_QP||_inf`. `nu` never decreases.
 //! * **Row screening**: only rows that are equalities, violated, carry a
 //!   multiplier, or lie within `||J_i||_1 * r` of a bound (`r` = three times
-//!   the last step) enter the QP. After the QP, every omitted row is checked
-//!   against the linearization at the step; violated ones are added and the
-//!   QP re-solved, so the reduced QP has the solution of the full QP. The
-//!   convergence test always uses all rows.
-//! * **Infeasibility**: when the best achievable linearized decrease of the
-//!   violation is (relatively) zero at three consecutive iterates with
-//!   violation above tolerance, the point is a stationary point of the
-//!   violation: [`Status::LocallyInfeasible`].
+//!   the last QP step; all rows at iteration 0) enter the QP. After each QP
+//!   every omitted row is checked against the linearization at the step;
+//!   violated ones are added and the QP re-solved, so the reduced QP has the
+//!   solution of the full QP. Merit, filter and convergence test always use
+//!   all rows.
+//! * **Convergence**: `max_violation <= feasibility_tol`, Ipopt-scaled
+//!   stationarity `||grad f + J'lambda + z||_inf / s_d <= optimality_tol`
+//!   with `s_d = max(100, (||lambda||_1 + ||z||_1) / (m + n)) / 100`, and
+//!   complementarity (multiplier times distance to its bound, wrong-sign
+//!   multipliers counted in full) `<= optimality_tol * s_d`. Checked with the
+//!   current multipliers and again with the QP multipliers at the current
+//!   point.
+//! * **Infeasibility**: when the linearization is inconsistent and the best
+//!   achievable linearized decrease of the violation is (relatively) zero at
+//!   three consecutive iterates with violation above tolerance, or the line
+//!   search fails there with a maximal penalty, the point is a stationary
+//!   point of the violation: [`Status::LocallyInfeasible`].
+//! * **Evaluation errors**: non-finite values at a trial point are
+//!   backtracked (also when the gradient or Jacobian of an accepted point is
+//!   non-finite); [`Status::EvaluationError`] only when the starting point,
+//!   the current Hessian, or every backtracked point is non-finite.
 //!
-//! Backend-specific options (`Settings::options`): `screening` (`true`/
-//! `false`, default `true`), `second_order_correction` (default `true`),
-//! `penalty_init` (float, default 1), `penalty_max` (default 1e10). Unknown
-//! keys are ignored (options may be meant for another backend).
+//! Backend-specific options (`Settings::options`): `screening`,
+//! `second_order_correction`, `convexify` (`true`/`false`, default `true`),
+//! `line_search` (`filter`/`merit`, default `filter`), `penalty_init`
+//! (default 1), `penalty_max` (default 1e10). Unknown keys are ignored
+//! (options may be meant for another backend). The backend is deterministic
+//! (no hashing, threads or randomness; clarabel runs single-threaded).
 
 // Dense and index-coupled numerical loops read clearer with indices.
 #![allow(clippy::needless_range_loop)]

@@ -934,3 +934,47 @@ fn trajectory_like_problem() {
     );
     assert_eq!(c.status, Status::Converged, "{}", c.message);
 }
+
+#[test]
+fn all_variables_fixed() {
+    // Nothing to optimize: the fixed point is optimal if it is feasible...
+    let mut b = ProblemBuilder::new();
+    let x = b.add_var(var("x", 2.0, 2.0, 0.0));
+    let y = b.add_var(var("y", -1.0, -1.0, 5.0));
+    b.add_objective(
+        "q",
+        Quad2 {
+            t: [0.0, 0.0],
+            w: [1.0, 1.0],
+        },
+        [x, y],
+    );
+    b.add_constraint("sum", Lin2(1.0, 1.0), [x, y], vec![RowSpec::le("sum", 3.0)]);
+    let p = b.build().unwrap();
+    let out = solve(&p, &Settings::default());
+    assert_eq!(out.status, Status::Converged, "{}", out.message);
+    assert_eq!(out.x, vec![2.0, -1.0]);
+    // Stationarity is carried by the bound multipliers: 2x + z = 0.
+    assert!(
+        (out.z[0] + 4.0).abs() < 1e-6 && (out.z[1] - 2.0).abs() < 1e-6,
+        "{:?}",
+        out.z
+    );
+    // ... and locally infeasible if it is not.
+    let mut b = ProblemBuilder::new();
+    let x = b.add_var(var("x", 2.0, 2.0, 0.0));
+    let y = b.add_var(var("y", -1.0, -1.0, 5.0));
+    b.add_objective(
+        "q",
+        Quad2 {
+            t: [0.0, 0.0],
+            w: [1.0, 1.0],
+        },
+        [x, y],
+    );
+    b.add_constraint("sum", Lin2(1.0, 1.0), [x, y], vec![RowSpec::ge("sum", 3.0)]);
+    let p = b.build().unwrap();
+    let out = solve(&p, &Settings::default());
+    assert_eq!(out.status, Status::LocallyInfeasible, "{}", out.message);
+    assert!((out.max_violation - 2.0).abs() < 1e-12);
+}
