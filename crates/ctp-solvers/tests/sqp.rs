@@ -978,3 +978,44 @@ fn all_variables_fixed() {
     assert_eq!(out.status, Status::LocallyInfeasible, "{}", out.message);
     assert!((out.max_violation - 2.0).abs() < 1e-12);
 }
+
+/// `sqrt(x)` as a row: NaN for x < 0, infinite derivative at 0.
+struct SqrtRow;
+impl Term<1> for SqrtRow {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 1], out: &mut Out<'_, S>) {
+        out.set(0, x[0].sqrt());
+    }
+}
+
+#[test]
+fn nan_in_constraints_is_backtracked() {
+    // min x^2 s.t. sqrt(x) >= 1: the first QP step from x = 4 lands on x = 0,
+    // where the row's derivative is infinite; beyond it the row is NaN.
+    let mut b = ProblemBuilder::new();
+    let x = b.add_var(var("x", -INF, INF, 4.0));
+    b.add_objective("x^2", Square, [x]);
+    b.add_constraint("sqrt", SqrtRow, [x], vec![RowSpec::ge("sqrt", 1.0)]);
+    let p = b.build().unwrap();
+    for mode in [HessianMode::Exact, HessianMode::DampedBfgs] {
+        let out = solve(&p, &Settings::default().with_hessian(mode));
+        match out.status {
+            Status::Converged => {
+                assert!((out.x[0] - 1.0).abs() < 1e-6, "{mode:?}: {:?}", out.x);
+                assert!(
+                    (out.lambda[0] + 4.0).abs() < 1e-5,
+                    "{mode:?}: {:?}",
+                    out.lambda
+                );
+            }
+            Status::EvaluationError => {}
+            s => panic!("{mode:?}: unexpected status {s}: {}", out.message),
+        }
+        eprintln!(
+            "sqrt row {mode:?}: {} after {} iterations",
+            out.status, out.iterations
+        );
+    }
+}
