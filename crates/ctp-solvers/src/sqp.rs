@@ -1854,3 +1854,100 @@ fn damped_bfgs_update(b: &mut [f64], n: usize, s: &[f64], y: &[f64], fresh: &mut
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cholesky_detects_definiteness() {
+        let mut work = Vec::new();
+        // [[2, 1], [1, 2]] is positive definite, [[1, 2], [2, 1]] is not.
+        assert!(cholesky_ok(&[2.0, 1.0, 1.0, 2.0], 2, 0.0, 1e-12, &mut work));
+        assert!(!cholesky_ok(
+            &[1.0, 2.0, 2.0, 1.0],
+            2,
+            0.0,
+            1e-12,
+            &mut work
+        ));
+        // Eigenvalues -1 and 3: a shift above 1 makes it definite.
+        assert!(!cholesky_ok(
+            &[1.0, 2.0, 2.0, 1.0],
+            2,
+            0.9,
+            1e-12,
+            &mut work
+        ));
+        assert!(cholesky_ok(&[1.0, 2.0, 2.0, 1.0], 2, 1.1, 1e-12, &mut work));
+        // NaN is never definite.
+        assert!(!cholesky_ok(
+            &[f64::NAN, 0.0, 0.0, 1.0],
+            2,
+            0.0,
+            1e-12,
+            &mut work
+        ));
+    }
+
+    #[test]
+    fn damped_bfgs_stays_positive_definite() {
+        let n = 3;
+        let mut b = vec![0.0; n * n];
+        for i in 0..n {
+            b[i * n + i] = 1.0;
+        }
+        let mut fresh = true;
+        let mut work = Vec::new();
+        // Negative curvature pairs are damped, not taken.
+        let pairs = [
+            ([1.0, 0.0, 0.0], [-2.0, 0.5, 0.0]),
+            ([0.0, 1.0, 1.0], [0.1, 3.0, -1.0]),
+            ([1.0, -1.0, 0.5], [0.0, 0.0, 0.0]),
+            ([0.3, 0.2, -0.7], [1.0, 1.0, -4.0]),
+        ];
+        for (s, y) in pairs {
+            damped_bfgs_update(&mut b, n, &s, &y, &mut fresh);
+            assert!(cholesky_ok(&b, n, 0.0, 1e-14, &mut work), "{b:?}");
+            for i in 0..n {
+                for j in 0..n {
+                    assert!((b[i * n + j] - b[j * n + i]).abs() < 1e-12);
+                }
+            }
+        }
+        // A pair with positive curvature (y = B s + 0.7 s: no damping)
+        // satisfies the secant equation B+ s = y.
+        let s = [0.5, 0.1, -0.2];
+        let bs0: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|j| b[i * n + j] * s[j]).sum())
+            .collect();
+        let y: Vec<f64> = (0..n).map(|i| bs0[i] + 0.7 * s[i]).collect();
+        damped_bfgs_update(&mut b, n, &s, &y, &mut fresh);
+        let bs: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|j| b[i * n + j] * s[j]).sum())
+            .collect();
+        for i in 0..n {
+            assert!((bs[i] - y[i]).abs() < 1e-10, "{bs:?} vs {y:?}");
+        }
+    }
+
+    #[test]
+    fn csr_rows_and_violation() {
+        // J = [[1, 0, 2], [0, 3, 0]] given column-major in COO.
+        let rows = [0, 1, 0];
+        let cols = [0, 1, 2];
+        let vals = [1.0, 3.0, 2.0];
+        let csr = Csr::new(2, &rows, &cols);
+        let d = [1.0, 1.0, 1.0];
+        assert_eq!(csr.row_dot(0, &vals, &d), 3.0);
+        assert_eq!(csr.row_dot(1, &vals, &d), 3.0);
+        assert_eq!(csr.row_norm1(0, &vals), 3.0);
+        let mut out = [0.0; 3];
+        jt_mul(&rows, &cols, &vals, &[1.0, -1.0], &mut out);
+        assert_eq!(out, [1.0, -3.0, 2.0]);
+        assert_eq!(row_viol(0.5, 1.0, f64::INFINITY), 0.5);
+        assert_eq!(row_viol(2.0, f64::NEG_INFINITY, 1.5), 0.5);
+        assert_eq!(row_viol(1.2, 1.0, 1.5), 0.0);
+        assert_eq!(row_viol(f64::NAN, 1.0, 1.5), f64::INFINITY);
+    }
+}
