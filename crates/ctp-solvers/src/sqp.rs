@@ -1359,7 +1359,13 @@ impl<'a> SqpRun<'a> {
                         .max(1e6)
                         .min(self.opts.penalty_max.max(self.nu) * 100.0);
                     let mut rows_inf = rows.clone();
-                    let sol_inf = self.solve_qp_generated(&h, &c0, &mut rows_inf, nu_inf)?;
+                    // The steering QPs only refine the step: if one fails
+                    // (clarabel can struggle with the very large slack
+                    // weights), keep the step we have.
+                    let Ok(sol_inf) = self.solve_qp_generated(&h, &c0, &mut rows_inf, nu_inf)
+                    else {
+                        return Ok((sol, rows));
+                    };
                     let dec_inf = (viol0 - sol_inf.lin_viol).max(0.0);
                     // Inconsistent linearization and no first-order decrease
                     // of the violation possible: a candidate infeasible
@@ -1382,14 +1388,26 @@ impl<'a> SqpRun<'a> {
                                 if !consistent || sol_inf.lin_viol < sol.lin_viol {
                                     // Fall back on the feasibility-biased step.
                                     self.nu = self.nu.max(nu_inf.min(self.opts.penalty_max));
-                                    rows = rows_inf.clone();
-                                    sol = self.solve_qp_generated(&h, &c0, &mut rows, self.nu)?;
+                                    let mut rows_f = rows_inf.clone();
+                                    if let Ok(sf) =
+                                        self.solve_qp_generated(&h, &c0, &mut rows_f, self.nu)
+                                    {
+                                        sol = sf;
+                                        rows = rows_f;
+                                    }
                                 }
                                 break;
                             }
                             tries += 1;
                             self.nu = (self.nu * 10.0).min(self.opts.penalty_max);
-                            sol = self.solve_qp_generated(&h, &c0, &mut rows, self.nu)?;
+                            let mut rows_t = rows.clone();
+                            match self.solve_qp_generated(&h, &c0, &mut rows_t, self.nu) {
+                                Ok(st) => {
+                                    sol = st;
+                                    rows = rows_t;
+                                }
+                                Err(_) => break,
+                            }
                         }
                     }
                     if candidate {
