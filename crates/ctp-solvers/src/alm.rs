@@ -25,7 +25,8 @@
 //! (ALGENCAN's) is compared with the previous one and, if it did not drop by
 //! the factor 0.25, `rho <- 10 rho` (up to 1e12). The inner tolerance starts at
 //! 0.1 and falls by 10 per outer iteration down to `optimality_tol` (at once
-//! when there are no rows). The initial penalty is `rho = 10`.
+//! when there are no rows, with a warm start, or as soon as a subproblem
+//! solution meets the feasibility target). The initial penalty is `rho = 10`.
 //!
 //! Converged requires all of: the true `max_violation <= 0.1 feasibility_tol`,
 //! `V <= 0.1 feasibility_tol` (which also enforces complementarity; see
@@ -39,32 +40,42 @@
 //! max(1, ||J||_max)` with `r = g - P_[l,u](g)`. When `rho` reaches its cap
 //! without that, the status is `Stalled`.
 //!
-//! # Inner solver: projected Newton (Bertsekas 1982) with the exact Hessian
+//! # Inner solver: projected trust-region Newton with the exact Hessian
 //!
 //! The choice: the problems of this project are small and dense enough
 //! (`n <= ~300`) that forming the dense exact Hessian of the augmented
 //! Lagrangian, `H_L(x, yhat) + rho sum_{i active} grad g_i grad g_i^T`
 //! (the generalized Hessian; a row is active when `s_i` lies outside
-//! `[l_i, u_i]`), and factorizing it is cheap, and it gives the fast local
-//! convergence that an L-BFGS-B model lacks at large `rho` (where the
-//! augmented Lagrangian is badly conditioned by construction). Each
-//! iteration:
+//! `[l_i, u_i]`), and eigen-decomposing it is cheap, and it gives the fast
+//! local convergence that an L-BFGS-B model lacks at large `rho` (where the
+//! augmented Lagrangian is badly conditioned by construction). A trust
+//! region rather than a line search because the trajectory NLPs are
+//! nonconvex: a line search on a shifted Newton step crawled along
+//! negative-curvature directions there, the trust-region step uses them.
+//! Each iteration:
 //!
 //! 1. `eps = min(1e-3, ||x - P(x - grad)||_inf)`; the eps-active set `A` holds
-//!    the variables within `eps` of a bound whose gradient pushes outward.
-//! 2. On the free set `F` solve `(H_FF + tau I) d_F = -grad_F` by dense
-//!    Cholesky, with `tau = 0` if that factorizes, else increasing (x10)
-//!    from `max(0, -min diag) + beta` (Nocedal–Wright Alg. 3.3); on `A` use
-//!    the scaled steepest descent `d_i = -grad_i / max(H_ii, 1e-8)`.
-//! 3. Armijo backtracking (halving) along the projection arc
-//!    `x(a) = P(x + a d)` with Bertsekas' sufficient-decrease condition
-//!    `phi(x) - phi(x(a)) >= 1e-4 (a (-grad_F . d_F) + grad_A . (x - x(a))_A)`.
-//!    A non-finite trial value counts as a failed trial, so the backtracking
-//!    steps back out of regions where the functions are NaN.
+//!    the variables within `eps` of a bound whose gradient pushes outward
+//!    (Bertsekas' projected Newton); they get the scaled steepest-descent
+//!    step `-grad_i / max(H_ii, 1e-8)` (shortened to the radius).
+//! 2. On the free set `F` the step minimizes the quadratic model with the
+//!    unshifted `H_FF` in the ball `||d_F||_2 <= delta`, solved exactly in the
+//!    eigenbasis of `H_FF` (Moré–Sorensen characterization, bisection on the
+//!    multiplier, hard case included).
+//! 3. The step is projected on the bounds, `x+ = P(x + d)`, and accepted when
+//!    `phi` decreases by at least 1% of the model decrease of the projected
+//!    step; otherwise `delta` shrinks to a quarter of the step and the step is
+//!    recomputed from the same decomposition. `delta` doubles after a good
+//!    step on the boundary (ratio > 0.75) and shrinks after a poor one
+//!    (< 0.25); it starts at `max(1, ||x0||_2)` and is kept across outer
+//!    iterations. A non-finite trial value counts as a rejected step, so the
+//!    radius shrinks out of regions where the functions are NaN.
 //!
 //! Stops when the projected gradient is below the inner tolerance. All
-//! buffers (dense Hessian, factor, trial points, Jacobian values, ...) live in
-//! one cache allocated once per solve and reused by every inner iteration.
+//! buffers (dense Hessian, trial points, Jacobian values, eigenbasis
+//! vectors, ...) live in one cache allocated once per solve and reused by
+//! every inner iteration; only nalgebra's symmetric eigen-decomposition
+//! allocates its own workspace per inner iteration.
 //!
 //! # Reporting
 //!
@@ -78,8 +89,9 @@
 //! sign is right (`z = z_u - z_l`), else 0.
 //!
 //! `EvaluationError`: the functions are non-finite at the starting point, or
-//! their derivatives are non-finite at an accepted point, or every trial
-//! point of a line search down to step `1e-20` is non-finite.
+//! their derivatives are non-finite at an accepted point, or 100 successive
+//! trial steps (each a quarter of the previous one) are all rejected and at
+//! least one of them had non-finite values.
 //!
 //! Options (`Settings::options`): `rho_init` (10), `rho_max` (1e12),
 //! `rho_factor` (10), `decrease_factor` (0.25), `inner_max_iter` (500).
@@ -237,17 +249,27 @@ struct Cache {
     yhat: Vec<f64>,
     /// Trial point.
     xt: Vec<f64>,
-    gt: Vec<f64>,
+    gt_cons: Vec<f64>,
     /// Sparse Hessian values and the dense augmented Hessian (row-major).
     hv: Vec<f64>,
     h: Vec<f64>,
-    /// Free-set matrix / Cholesky factor, right-hand side, direction.
-    hff: Vec<f64>,
+    /// Eigen-decomposition of the free block, the gradient in its basis,
+    /// the step in its basis; scratch vector; the step and its eps-active
+    /// part.
+    eigval: Vec<f64>,
+    eigvec: nalgebra::DMatrix<f64>,
+    gt: Vec<f64>,
+    coef: Vec<f64>,
     rhs: Vec<f64>,
     d: Vec<f64>,
+    d_act: Vec<f64>,
     free: Vec<usize>,
     is_free: Vec<bool>,
     inner_iters: usize,
+    /// Trust-region radius (kept across outer iterations).
+    delta: f64,
+    /// Print one line per inner iteration (print level 2).
+    debug: bool,
 }
 
 fn project(v: f64, lo: f64, hi: f64) -> f64 {
@@ -293,15 +315,21 @@ impl Cache {
             grad: vec![0.0; n],
             jac: vec![0.0; js.nnz()],
             yhat: vec![0.0; m],
-            gt: vec![0.0; m],
+            gt_cons: vec![0.0; m],
             hv: vec![0.0; hs.nnz()],
             h: vec![0.0; n * n],
-            hff: vec![0.0; n * n],
+            eigval: Vec::with_capacity(n),
+            eigvec: nalgebra::DMatrix::zeros(0, 0),
+            gt: Vec::with_capacity(n),
+            coef: Vec::with_capacity(n),
             rhs: vec![0.0; n],
             d: vec![0.0; n],
+            d_act: vec![0.0; n],
             free: Vec::with_capacity(n),
             is_free: vec![true; n],
             inner_iters: 0,
+            delta: 1.0,
+            debug: false,
         }
     }
 
@@ -322,11 +350,11 @@ impl Cache {
         if !f.is_finite() {
             return f64::NAN;
         }
-        ev.cons(&self.xt, &mut self.gt);
-        if !finite(&self.gt) {
+        ev.cons(&self.xt, &mut self.gt_cons);
+        if !finite(&self.gt_cons) {
             return f64::NAN;
         }
-        self.phi_value(f, &self.gt, y, rho)
+        self.phi_value(f, &self.gt_cons, y, rho)
     }
 
     /// `phi`, `g` at the current point. False if non-finite.
@@ -396,33 +424,10 @@ impl Cache {
         v
     }
 
-    /// Dense Cholesky of the `k x k` leading block of `hff` (row-major with
-    /// stride `k`), in place (lower triangle). False if not positive definite.
-    fn cholesky(a: &mut [f64], k: usize) -> bool {
-        for j in 0..k {
-            let mut s = a[j * k + j];
-            for p in 0..j {
-                s -= a[j * k + p] * a[j * k + p];
-            }
-            if !(s.is_finite() && s > 0.0) {
-                return false;
-            }
-            let l = s.sqrt();
-            a[j * k + j] = l;
-            for i in j + 1..k {
-                let mut t = a[i * k + j];
-                for p in 0..j {
-                    t -= a[i * k + p] * a[j * k + p];
-                }
-                a[i * k + j] = t / l;
-            }
-        }
-        true
-    }
-
-    /// Newton direction into `d` (needs grad and h). Returns false when no
-    /// shift makes the free block positive definite.
-    fn direction(&mut self) -> bool {
+    /// Identify the eps-active set, set the scaled steepest-descent part of
+    /// `d` on it, and eigen-decompose the free block `H_FF` (needs `grad` and
+    /// `h`). False if the decomposition is not finite.
+    fn prepare(&mut self) -> bool {
         let n = self.n;
         let eps = self.proj_grad().min(1e-3);
         self.free.clear();
@@ -434,53 +439,138 @@ impl Cache {
                 self.free.push(i);
             } else {
                 let hii = self.h[i * n + i];
-                self.d[i] = -self.grad[i] / if hii > 1e-8 { hii } else { 1.0 };
+                self.d_act[i] = -self.grad[i] / if hii > 1e-8 { hii } else { 1.0 };
             }
         }
         let k = self.free.len();
+        self.gt.clear();
         if k == 0 {
+            self.eigval.clear();
             return true;
         }
-        let mut min_diag = f64::INFINITY;
-        let mut max_diag: f64 = 0.0;
-        for &i in &self.free {
-            let hii = self.h[i * n + i];
-            min_diag = min_diag.min(hii);
-            max_diag = max_diag.max(hii.abs());
-        }
-        let beta = 1e-8 * max_diag.max(1.0);
-        let mut tau = if min_diag > 0.0 { 0.0 } else { beta - min_diag };
-        for _ in 0..80 {
+        let (free, h) = (&self.free, &self.h);
+        let mat = nalgebra::DMatrix::from_fn(k, k, |a, b| h[free[a] * n + free[b]]);
+        let eig = nalgebra::SymmetricEigen::new(mat);
+        self.eigval.clear();
+        self.eigval.extend(eig.eigenvalues.iter().copied());
+        self.eigvec = eig.eigenvectors;
+        for j in 0..k {
+            let mut t = 0.0;
             for (a, &i) in self.free.iter().enumerate() {
-                for (b, &j) in self.free.iter().enumerate().take(a + 1) {
-                    self.hff[a * k + b] = self.h[i * n + j];
-                }
-                self.hff[a * k + a] += tau;
+                t += self.eigvec[(a, j)] * self.grad[i];
             }
-            if Self::cholesky(&mut self.hff[..k * k], k) {
-                // Solve L L^T d = -grad_F.
-                for (a, &i) in self.free.iter().enumerate() {
-                    let mut t = -self.grad[i];
-                    for b in 0..a {
-                        t -= self.hff[a * k + b] * self.rhs[b];
-                    }
-                    self.rhs[a] = t / self.hff[a * k + a];
-                }
-                for a in (0..k).rev() {
-                    let mut t = self.rhs[a];
-                    for b in a + 1..k {
-                        t -= self.hff[b * k + a] * self.rhs[b];
-                    }
-                    self.rhs[a] = t / self.hff[a * k + a];
-                }
-                for (a, &i) in self.free.iter().enumerate() {
-                    self.d[i] = self.rhs[a];
-                }
-                return finite(&self.d);
-            }
-            tau = (10.0 * tau).max(beta);
+            self.gt.push(t);
         }
-        false
+        finite(&self.eigval) && self.eigvec.iter().all(|v| v.is_finite())
+    }
+
+    /// The trust-region step of radius `delta` into `d` (after `prepare`):
+    /// on the free block the exact minimizer of the quadratic model in the
+    /// ball (Moré–Sorensen characterization, solved in the eigenbasis, hard
+    /// case included); on the eps-active set the scaled steepest-descent
+    /// part, shortened to `delta`. Returns the length of the free part.
+    fn tr_step(&mut self, delta: f64) -> f64 {
+        let k = self.free.len();
+        for i in 0..self.n {
+            self.d[i] = 0.0;
+        }
+        let mut act: f64 = 0.0;
+        for i in 0..self.n {
+            if !self.is_free[i] {
+                act += self.d_act[i] * self.d_act[i];
+            }
+        }
+        let act = act.sqrt();
+        let scale = if act > delta { delta / act } else { 1.0 };
+        for i in 0..self.n {
+            if !self.is_free[i] {
+                self.d[i] = scale * self.d_act[i];
+            }
+        }
+        if k == 0 {
+            return 0.0;
+        }
+        let lam_min = self.eigval.iter().fold(f64::INFINITY, |m, &v| m.min(v));
+        let lam_scale = self.eigval.iter().fold(1.0f64, |m, &v| m.max(v.abs()));
+        let gnorm = self.gt.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let norm_at = |lam: f64, eigval: &[f64], gt: &[f64]| -> f64 {
+            let mut s = 0.0;
+            for j in 0..eigval.len() {
+                let den = eigval[j] + lam;
+                s += (gt[j] / den).powi(2);
+            }
+            s.sqrt()
+        };
+        // coef[j]: component of the step along eigenvector j.
+        self.coef.clear();
+        self.coef.resize(k, 0.0);
+        let tiny = 1e-12 * lam_scale;
+        if lam_min > tiny && norm_at(0.0, &self.eigval, &self.gt) <= delta {
+            for j in 0..k {
+                self.coef[j] = -self.gt[j] / self.eigval[j];
+            }
+        } else {
+            let lo = (-lam_min).max(0.0);
+            // Hard case: the gradient has (almost) no component along the
+            // eigenvectors of the smallest eigenvalue and even the step at
+            // lambda = -lam_min is inside the ball.
+            let mut rest = 0.0;
+            let mut hard = lam_min <= tiny;
+            for j in 0..k {
+                if self.eigval[j] - lam_min <= tiny {
+                    if self.gt[j].abs() > 1e-10 * gnorm.max(f64::MIN_POSITIVE) {
+                        hard = false;
+                    }
+                } else {
+                    rest += (self.gt[j] / (self.eigval[j] + lo)).powi(2);
+                }
+            }
+            if hard && rest.sqrt() <= delta {
+                let mut first = None;
+                for j in 0..k {
+                    if self.eigval[j] - lam_min <= tiny {
+                        first.get_or_insert(j);
+                    } else {
+                        self.coef[j] = -self.gt[j] / (self.eigval[j] + lo);
+                    }
+                }
+                if let Some(j) = first {
+                    let t = (delta * delta - rest).max(0.0).sqrt();
+                    self.coef[j] = if self.gt[j] > 0.0 { -t } else { t };
+                }
+            } else {
+                // Bisection for ||p(lambda)|| = delta on (lo, hi].
+                let mut a = lo;
+                let mut b = lo + gnorm / delta + tiny.max(f64::MIN_POSITIVE);
+                for _ in 0..200 {
+                    let mid = 0.5 * (a + b);
+                    if mid <= a || mid >= b {
+                        break;
+                    }
+                    if norm_at(mid, &self.eigval, &self.gt) > delta {
+                        a = mid;
+                    } else {
+                        b = mid;
+                    }
+                    if b - a <= 1e-12 * b {
+                        break;
+                    }
+                }
+                for j in 0..k {
+                    self.coef[j] = -self.gt[j] / (self.eigval[j] + b);
+                }
+            }
+        }
+        let mut len = 0.0;
+        for (a, &i) in self.free.iter().enumerate() {
+            let mut t = 0.0;
+            for j in 0..k {
+                t += self.eigvec[(a, j)] * self.coef[j];
+            }
+            self.d[i] = t;
+            len += t * t;
+        }
+        len.sqrt()
     }
 
     /// Minimize `phi` over the bounds from the current point, to projected
@@ -519,62 +609,112 @@ impl Cache {
                     "non-finite Hessian at an accepted point".into(),
                 );
             }
-            if !self.direction() {
+            // Trust-region Newton: the step minimizes the quadratic model
+            // (exact generalized Hessian) in a ball of radius `delta` on the
+            // free variables, is projected on the bounds, and is accepted
+            // when phi decreases by at least 1% of the model's prediction.
+            if !self.prepare() {
                 return (
-                    Inner::Stalled,
-                    "no positive-definite shift of the Hessian".into(),
+                    Inner::EvalError,
+                    "non-finite eigen-decomposition of the Hessian".into(),
                 );
             }
-            // Predicted-decrease pieces.
-            let mut dec_free = 0.0;
-            for &i in &self.free {
-                dec_free -= self.grad[i] * self.d[i];
-            }
-            let xnorm = inf_norm(&self.x);
-            let mut alpha = 1.0;
             let mut accepted = false;
             let mut saw_nonfinite = false;
-            let mut tiny = false;
-            while alpha >= 1e-20 {
-                let mut dec_act = 0.0;
+            let mut ratio = 0.0;
+            let mut step_len = 0.0;
+            for _ in 0..100 {
+                step_len = self.tr_step(self.delta);
+                let xnorm = inf_norm(&self.x);
                 let mut moved: f64 = 0.0;
                 for i in 0..self.n {
-                    let t = project(self.x[i] + alpha * self.d[i], self.xl[i], self.xu[i]);
+                    let t = project(self.x[i] + self.d[i], self.xl[i], self.xu[i]);
                     self.xt[i] = t;
-                    moved = moved.max((t - self.x[i]).abs());
-                    if !self.is_free[i] {
-                        dec_act += self.grad[i] * (self.x[i] - t);
-                    }
+                    // `rhs` holds the projected step s = x+ - x.
+                    self.rhs[i] = t - self.x[i];
+                    moved = moved.max(self.rhs[i].abs());
                 }
                 if moved <= 1e-16 * (1.0 + xnorm) {
-                    tiny = true;
                     break;
                 }
-                let pt = self.trial_phi(ev, y, rho);
-                if !pt.is_finite() {
-                    saw_nonfinite = true;
-                } else if pt <= self.phi - 1e-4 * (alpha * dec_free + dec_act) {
-                    std::mem::swap(&mut self.x, &mut self.xt);
-                    std::mem::swap(&mut self.g, &mut self.gt);
-                    self.phi = pt;
-                    accepted = true;
-                    break;
+                let n = self.n;
+                let mut lin = 0.0;
+                let mut quad = 0.0;
+                for i in 0..n {
+                    let si = self.rhs[i];
+                    if si == 0.0 {
+                        continue;
+                    }
+                    lin += self.grad[i] * si;
+                    let row = &self.h[i * n..(i + 1) * n];
+                    let mut hs = 0.0;
+                    for (j, &hij) in row.iter().enumerate() {
+                        hs += hij * self.rhs[j];
+                    }
+                    quad += si * hs;
                 }
-                alpha *= 0.5;
+                let pred = -(lin + 0.5 * quad);
+                if pred > 0.0 {
+                    let pt = self.trial_phi(ev, y, rho);
+                    if !pt.is_finite() {
+                        saw_nonfinite = true;
+                    } else {
+                        // Decreases at the level of rounding in phi count as
+                        // agreeing with the model (so that Newton steps can
+                        // still reduce the gradient near a solution).
+                        let noise = 10.0 * f64::EPSILON * self.phi.abs().max(1.0);
+                        ratio = if pred <= noise && pt <= self.phi + noise {
+                            1.0
+                        } else {
+                            (self.phi - pt) / pred
+                        };
+                        if ratio >= 1e-2 {
+                            std::mem::swap(&mut self.x, &mut self.xt);
+                            std::mem::swap(&mut self.g, &mut self.gt_cons);
+                            self.phi = pt;
+                            accepted = true;
+                            break;
+                        }
+                    }
+                }
+                // Reject: shrink the region.
+                let len = step_len.max(inf_norm(&self.rhs));
+                self.delta = 0.25 * len.min(self.delta);
             }
             if !accepted {
-                if saw_nonfinite && !tiny {
+                if saw_nonfinite {
                     return (
                         Inner::EvalError,
-                        "every line-search trial point had non-finite function values".into(),
+                        "every trial step had non-finite function values".into(),
                     );
                 }
-                return (
-                    Inner::Stalled,
-                    "line search failed (no sufficient decrease)".into(),
-                );
+                return (Inner::Stalled, "no step gives sufficient decrease".into());
+            }
+            if ratio < 0.25 {
+                self.delta = 0.25 * step_len.max(1e-300).min(self.delta);
+            } else if ratio > 0.75 && step_len >= 0.99 * self.delta {
+                self.delta = (2.0 * self.delta).min(1e10);
             }
             self.inner_iters += 1;
+            if self.debug {
+                println!(
+                    "    inner {:5}  phi {:+.10e}  pg {:.2e}  free {}/{}  act {}  min eig {:.1e}  delta {:.2e}  ratio {:.2}",
+                    self.inner_iters,
+                    self.phi,
+                    self.proj_grad(),
+                    self.free.len(),
+                    self.n,
+                    (0..self.m)
+                        .filter(|&i| {
+                            let s = self.g[i] + y[i] / rho;
+                            s < self.gl[i] || s > self.gu[i]
+                        })
+                        .count(),
+                    self.eigval.iter().fold(f64::INFINITY, |m, &v| m.min(v)),
+                    self.delta,
+                    ratio
+                );
+            }
             if !self.eval_grad(ev, y, rho) {
                 return (
                     Inner::EvalError,
@@ -689,6 +829,7 @@ impl Solver for Alm {
             stats: EvalStats::default(),
         };
         let mut c = Cache::new(nlp);
+        c.debug = settings.print_level >= 2;
         let (n, m) = (c.n, c.m);
 
         let mut y = vec![0.0; m];
@@ -705,7 +846,14 @@ impl Solver for Alm {
         }
         let (feas_tol, opt_tol) = (settings.feasibility_tol, settings.optimality_tol);
         let mut rho = params.rho_init;
-        let mut omega = if m == 0 { opt_tol } else { opt_tol.max(1e-1) };
+        // Inner tolerance: 0.1, falling; at once the final one without rows
+        // or with a warm start.
+        let warm_started = settings.warm_start && warm.is_some();
+        let mut omega = if m == 0 || warm_started {
+            opt_tol
+        } else {
+            opt_tol.max(1e-1)
+        };
         let mut v_prev = f64::INFINITY;
         let mut history = Vec::new();
         let mut status = Status::IterationLimit;
@@ -715,6 +863,9 @@ impl Solver for Alm {
         let mut lambda = y.clone();
         // Whether the last outer iterate met the tolerances themselves.
         let mut met_tol = false;
+        // Trust-region radius, kept across outer iterations; initially the
+        // size of the starting point (at least 1).
+        c.delta = c.x.iter().map(|v| v * v).sum::<f64>().sqrt().max(1.0);
 
         // Record 0: the (projected) starting point.
         let f0 = ev.f(&c.x);
@@ -816,7 +967,13 @@ impl Solver for Alm {
                     rho = (rho * params.rho_factor).min(params.rho_max);
                 }
                 v_prev = v;
-                omega = (omega * 0.1).max(opt_tol);
+                // Once the subproblem solution is feasible to the target,
+                // solve the next one to the final accuracy.
+                omega = if v <= FEAS_TARGET * feas_tol {
+                    opt_tol
+                } else {
+                    (omega * 0.1).max(opt_tol)
+                };
                 if deadline() {
                     status = Status::TimeLimit;
                     break;

@@ -31,7 +31,7 @@
 //! | `rosenbrock_ext10` | 10 | 0 | extended Rosenbrock (Moré–Garbow–Hillstrom #21), N = 10 | 0 |
 //! | `rosenbrock_box` | 2 | 0 | Rosenbrock with active bound `x1 <= 0.5` | 0.25 |
 //! | `infeasible_disk_halfplane` | 2 | 2 ineq | disk `x1²+x2² <= 1` and half-plane `x1+x2 >= 3` do not meet | — |
-//! | `nan_log` | 2 | 0 | `-ln(x1)` is NaN for `x1 < 0`; the first Newton step from `x1 = 3` lands there | see below |
+//! | `nan_log` | 2 | 0 | `-ln(x1)` is NaN for `x1 < 0`; the first Newton step from `x1 = 10` lands there | 2.8710779 |
 //!
 //! Tolerances: objectives are compared with `|f - f*| <= f_tol * max(1, |f*|)`
 //! (relative, with a floor of 1 so that `f* = 0` works), `x` entries with
@@ -766,14 +766,15 @@ fn infeasible() -> SuiteProblem {
     }
 }
 
-/// `min (x1+1)² + (x2-1)² - ln(x1)` from `(3, 0)`, no bounds: the Newton
-/// step from `x1 = 3` is `-7.67 / 2.11 = -3.63`, to `x1 = -0.63` where `ln` is
-/// NaN. Stationarity `2(x1+1) = 1/x1` gives `x1* = (sqrt(3) - 1) / 2`,
+/// `min (x1+1)² + (x2-1)² - ln(x1)` from `(10, 1)`, no bounds: the Newton
+/// step from `x1 = 10` is `-21.9 / 2.01 = -10.9`, to `x1 = -0.9` where `ln`
+/// is NaN (and a trust region of the size of `x0`, 10.05, still ends at
+/// `x1 = -0.05`). Stationarity `2(x1+1) = 1/x1` gives `x1* = (sqrt(3) - 1) / 2`,
 /// `x2* = 1`, `f* = (x1*+1)² - ln(x1*) = 1 + sqrt(3)/2 - ln(x1*)`
 /// (= 2.87107791...).
 fn nan_log() -> SuiteProblem {
     let mut b = ProblemBuilder::new();
-    vars(&mut b, &free(&[3.0, 0.0]));
+    vars(&mut b, &free(&[10.0, 1.0]));
     b.add_objective("f", NanLog, [0, 1]);
     let x1 = (3.0f64.sqrt() - 1.0) / 2.0;
     let f = (x1 + 1.0).powi(2) - x1.ln();

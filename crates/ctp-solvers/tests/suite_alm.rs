@@ -78,7 +78,7 @@ fn warm_start_multipliers_are_used() {
         "alm cold {} outer, warm {} outer",
         cold.iterations, hot.iterations
     );
-    assert!(check(&hot, &p.expected).is_ok());
+    check(&hot, &p.expected).unwrap();
     assert!(hot.iterations < cold.iterations);
 }
 
