@@ -411,6 +411,36 @@ impl Problem {
     }
 }
 
+impl Problem {
+    /// Time one Hessian evaluation term by term (all weights 1), summed by
+    /// term kind: the label up to its first `[` with the leading
+    /// `NAME.` kept, e.g. `UCAV1.envelope`. For profiling and `ctp bench`.
+    pub fn profile_hessian(&self, x: &[f64]) -> Vec<(String, f64, usize)> {
+        let mut acc: Vec<(String, f64, usize)> = Vec::new();
+        let mut h = vec![0.0; self.max_vars * (self.max_vars + 1) / 2];
+        let ones = vec![1.0; self.max_out];
+        let blocks = self
+            .obj
+            .iter()
+            .map(|b| (&b.kernel, &b.label))
+            .chain(self.cons.iter().map(|b| (&b.kernel, &b.label)));
+        for (k, label) in blocks {
+            let kind = label.split('[').next().unwrap_or(label).to_string();
+            let t = std::time::Instant::now();
+            k.hessian_add(x, &ones[..k.outputs()], &mut h);
+            let dt = t.elapsed().as_secs_f64();
+            match acc.iter_mut().find(|(n, _, _)| *n == kind) {
+                Some(e) => {
+                    e.1 += dt;
+                    e.2 += 1;
+                }
+                None => acc.push((kind, dt, 1)),
+            }
+        }
+        acc
+    }
+}
+
 impl Nlp for Problem {
     fn num_vars(&self) -> usize {
         self.n

@@ -131,6 +131,32 @@ impl Knots {
         ders
     }
 
+    /// Values only of the four basis functions on span `k` at `tau`
+    /// (Cox-de Boor, Piegl & Tiller A2.2): cheaper than [`Knots::basis`]
+    /// when no derivative in tau is needed.
+    pub fn basis_values<S: Scalar>(&self, k: usize, tau: S) -> [S; 4] {
+        const P: usize = DEGREE;
+        let i = k + P;
+        let u = &self.knots;
+        let zero = S::from(0.0);
+        let mut n = [zero; P + 1];
+        let mut left = [zero; P + 1];
+        let mut right = [zero; P + 1];
+        n[0] = S::from(1.0);
+        for j in 1..=P {
+            left[j] = tau - u[i + 1 - j];
+            right[j] = S::from(u[i + j]) - tau;
+            let mut saved = zero;
+            for r in 0..j {
+                let temp = n[r] / (u[i + r + 1] - u[i + 1 + r - j]);
+                n[r] = saved + right[r + 1] * temp;
+                saved = left[j - r] * temp;
+            }
+            n[j] = saved;
+        }
+        n
+    }
+
     /// Basis at a fixed `tau`, in plain numbers: what a collocation term
     /// stores at build time.
     pub fn basis_at(&self, tau: f64) -> BasisAt {
@@ -285,6 +311,20 @@ mod tests {
                 assert!((d - exact).abs() < 1e-10, "N' at {t}: {d} vs {exact}");
                 let (_, d2) = first_derivative(|x: Dual64| k.basis(span, x)[1][i], t);
                 assert!((d2 - k.basis(span, t)[2][i]).abs() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn basis_values_agree_with_basis() {
+        let k = Knots::new(11);
+        for i in 0..=40 {
+            let t = i as f64 / 40.0;
+            let span = k.span(t);
+            let a = k.basis_values(span, t);
+            let b = k.basis(span, t)[0];
+            for q in 0..4 {
+                assert!((a[q] - b[q]).abs() < 1e-14);
             }
         }
     }

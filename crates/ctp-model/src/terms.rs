@@ -21,6 +21,18 @@ pub fn point_from<S: Scalar>(x: &[S], off: usize, n: &[[f64; 4]; 3]) -> SplinePo
     combine(&cps, n)
 }
 
+/// Position only (metres) from four scaled control points at
+/// `x[off..off+12]`: a third of the work of [`point_from`].
+pub fn position_from<S: Scalar>(x: &[S], off: usize, n: &[[f64; 4]; 3]) -> [S; 3] {
+    let mut p = [S::from(0.0); 3];
+    for i in 0..4 {
+        for (c, pc) in p.iter_mut().enumerate() {
+            *pc += x[off + 3 * i + c] * n[0][i];
+        }
+    }
+    p.map(|v| v * KM)
+}
+
 /// Flat state at a fixed tau from the 13 local variables.
 pub fn state_from<S: Scalar>(x: &[S; 13], n: &[[f64; 4]; 3], g: f64) -> FlatState<S> {
     flat_state(&point_from(x, 0, n), x[12] * TIME, g)
@@ -45,9 +57,9 @@ impl Term<12> for AreaTerm {
         2
     }
     fn eval<S: Scalar>(&self, x: &[S; 12], out: &mut Out<'_, S>) {
-        let p = point_from(x, 0, &self.basis.n);
-        out.set(0, p.p[0] / KM);
-        out.set(1, p.p[1] / KM);
+        let p = position_from(x, 0, &self.basis.n);
+        out.set(0, p[0] / KM);
+        out.set(1, p[1] / KM);
     }
 }
 
@@ -102,7 +114,7 @@ impl Term<12> for ThreatTerm {
         self.centers.len()
     }
     fn eval<S: Scalar>(&self, x: &[S; 12], out: &mut Out<'_, S>) {
-        let p = point_from(x, 0, &self.basis.n).p;
+        let p = position_from(x, 0, &self.basis.n);
         for (i, c) in self.centers.iter().enumerate() {
             let d: [S; 3] = std::array::from_fn(|k| (p[k] - c[k]) / KM);
             out.set(i, (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
@@ -125,7 +137,7 @@ impl Term<12> for NoFlyTerm {
         self.centers.len()
     }
     fn eval<S: Scalar>(&self, x: &[S; 12], out: &mut Out<'_, S>) {
-        let p = point_from(x, 0, &self.basis.n).p;
+        let p = position_from(x, 0, &self.basis.n);
         for (i, c) in self.centers.iter().enumerate() {
             let dx = (p[0] - c[0]) / KM;
             let dy = (p[1] - c[1]) / KM;
@@ -174,18 +186,22 @@ impl Term<32> for SeparationTerm {
         1
     }
     fn eval<S: Scalar>(&self, x: &[S; 32], out: &mut Out<'_, S>) {
-        let pe = point_from(x, 0, &self.early.n).p;
+        let pe = position_from(x, 0, &self.early.n);
         let tau = x[12] / x[31] * self.frac;
         // spans whose four points lie inside the window: late_first ..= late_first + 2
         let span = self
             .late_knots
             .span(tau.real())
             .clamp(self.late_first, self.late_first + SEP_WINDOW - 4);
-        let n = self.late_knots.basis(span, tau);
+        let n = self.late_knots.basis_values(span, tau);
         let off = 13 + 3 * (span - self.late_first);
-        let cps: [[S; 3]; 4] =
-            std::array::from_fn(|i| std::array::from_fn(|c| x[off + 3 * i + c] * KM));
-        let pl = combine(&cps, &n).p;
+        let mut pl = [S::from(0.0); 3];
+        for (i, ni) in n.iter().enumerate() {
+            for (c, p) in pl.iter_mut().enumerate() {
+                *p += x[off + 3 * i + c] * *ni;
+            }
+        }
+        let pl = pl.map(|p| p * KM);
         let d: [S; 3] = std::array::from_fn(|k| (pe[k] - pl[k]) / KM);
         out.set(0, (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
     }
@@ -356,7 +372,7 @@ impl Term<12> for RadarCost {
         1
     }
     fn eval<S: Scalar>(&self, x: &[S; 12], out: &mut Out<'_, S>) {
-        let p = point_from(x, 0, &self.basis.n).p;
+        let p = position_from(x, 0, &self.basis.n);
         out.set(0, prd(&p, &self.radars) * self.weight);
     }
 }
