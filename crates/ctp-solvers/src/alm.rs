@@ -1,24 +1,29 @@
 //! Augmented-Lagrangian backend (`alm`): a LANCELOT / ALGENCAN / OpEn style
-//! outer loop over a bound-constrained projected-Newton inner solver written
-//! for it.
+//! outer loop over a bound-constrained projected trust-region Newton inner
+//! solver written for it.
 //!
 //! # Outer loop
 //!
 //! Every row `l_i <= g_i(x) <= u_i` (equalities have `l_i = u_i`, one-sided
-//! rows an infinite bound) enters through the shifted-penalty
-//! (Powell–Hestenes–Rockafellar) term
+//! rows an infinite bound) gets a bounded slack `l_i <= s_i <= u_i`
+//! (LANCELOT's form; equality slacks are fixed) and the subproblem is
 //!
 //! ```text
-//!   psi_i(x) = rho/2 * d_i(x)^2 - y_i^2 / (2 rho),
-//!   d_i(x)   = s_i - P_[l_i,u_i](s_i),   s_i = g_i(x) + y_i / rho,
+//!   min_{x, s}  phi = f(x) + sum_i [ y_i c_i + rho/2 c_i^2 ],   c = g(x) - s,
+//!   s.t.        x_l <= x <= x_u,   l <= s <= u.
 //! ```
 //!
-//! which is the `max(0, ...)` form of the textbook for one-sided rows and
-//! needs no slacks. The subproblem is `min f + sum psi_i` subject to the
-//! variable bounds only. Its gradient is `grad f + J^T yhat` with the
-//! first-order multiplier estimate `yhat = rho d(x)` (sign convention of
-//! [`Outcome`]: Lagrangian `f + lambda^T g`, so a row active at its upper bound
-//! has `lambda >= 0` and one at its lower bound `lambda <= 0`).
+//! Minimizing `phi` over `s` alone gives `s = P_[l,u](g + y/rho)` and the
+//! shifted-penalty (Powell–Hestenes–Rockafellar, `max(0, ...)`) function; the
+//! slacks are reset to that value at the start of every subproblem. They are
+//! kept as variables inside it because the PHR function is only once
+//! differentiable: on the trajectory NLPs Newton steps kept flipping rows
+//! across its kinks, while bounded slacks are handled by the projected
+//! active-set logic of the inner solver. The gradient is `grad f + J^T yhat`
+//! (and `-yhat` for `s`) with the first-order multiplier estimate
+//! `yhat = y + rho (g - s)` (sign convention of [`Outcome`]: Lagrangian
+//! `f + lambda^T g`, so a row active at its upper bound has `lambda >= 0` and
+//! one at its lower bound `lambda <= 0`).
 //!
 //! After each subproblem: `y <- yhat` (safeguarded to `|y| <= 1e12`), the
 //! infeasibility-complementarity measure `V = ||g - P(g + y_old/rho)||_inf`
@@ -43,28 +48,32 @@
 //! # Inner solver: projected trust-region Newton with the exact Hessian
 //!
 //! The choice: the problems of this project are small and dense enough
-//! (`n <= ~300`) that forming the dense exact Hessian of the augmented
-//! Lagrangian, `H_L(x, yhat) + rho sum_{i active} grad g_i grad g_i^T`
-//! (the generalized Hessian; a row is active when `s_i` lies outside
-//! `[l_i, u_i]`), and eigen-decomposing it is cheap, and it gives the fast
-//! local convergence that an L-BFGS-B model lacks at large `rho` (where the
-//! augmented Lagrangian is badly conditioned by construction). A trust
+//! (`n <= ~300`) that forming the dense exact Hessian and eigen-decomposing
+//! it is cheap, and it gives the fast local convergence that an L-BFGS-B
+//! model lacks at large `rho` (where the augmented Lagrangian is badly
+//! conditioned by construction). The slacks are eliminated from the Newton
+//! system: a row whose slack is free drops out (its slack absorbs it), a row
+//! whose slack is fixed or eps-active at a bound contributes
+//! `yhat_i grad g_i` to the reduced gradient and `rho grad g_i grad g_i^T` to
+//! the reduced Hessian `H_L(x, yhat) + rho sum grad g grad g^T`. A trust
 //! region rather than a line search because the trajectory NLPs are
 //! nonconvex: a line search on a shifted Newton step crawled along
-//! negative-curvature directions there, the trust-region step uses them.
+//! negative-curvature directions there; the trust-region step uses them.
 //! Each iteration:
 //!
-//! 1. `eps = min(1e-3, ||x - P(x - grad)||_inf)`; the eps-active set `A` holds
-//!    the variables within `eps` of a bound whose gradient pushes outward
-//!    (Bertsekas' projected Newton); they get the scaled steepest-descent
-//!    step `-grad_i / max(H_ii, 1e-8)` (shortened to the radius).
+//! 1. `eps = min(1e-3, projected gradient in (x, s))`; the eps-active sets
+//!    hold the variables and slacks within `eps` of a bound whose gradient
+//!    pushes outward (Bertsekas' projected Newton); active variables get the
+//!    scaled steepest-descent step `-grad_i / max(H_ii, 1e-8)` (shortened to
+//!    the radius), active slacks `yhat_i / rho`.
 //! 2. On the free set `F` the step minimizes the quadratic model with the
 //!    unshifted `H_FF` in the ball `||d_F||_2 <= delta`, solved exactly in the
 //!    eigenbasis of `H_FF` (Moré–Sorensen characterization, bisection on the
 //!    multiplier, hard case included).
-//! 3. The step is projected on the bounds, `x+ = P(x + d)`, and accepted when
-//!    `phi` decreases by at least 1% of the model decrease of the projected
-//!    step; otherwise `delta` shrinks to a quarter of the step and the step is
+//! 3. Free slacks take the model's minimizer `grad g_i . dx + yhat_i / rho`;
+//!    the step is projected on the bounds, `(x+, s+) = P(x + dx, s + ds)`, and
+//!    accepted when `phi` decreases by at least 1% of the decrease of the full
+//!    quadratic model in `(x, s)` at the projected step; otherwise `delta` shrinks to a quarter of the step and the step is
 //!    recomputed from the same decomposition. `delta` doubles after a good
 //!    step on the boundary (ratio > 0.75) and shrinks after a poor one
 //!    (< 0.25); it starts at `max(1, ||x0||_2)` and is kept across outer
@@ -247,12 +256,21 @@ struct Cache {
     grad: Vec<f64>,
     jac: Vec<f64>,
     yhat: Vec<f64>,
+    /// Slacks `l <= s <= u` of the rows (`c = g - s`), trial slacks, the
+    /// slack step, which slacks are free.
+    sl: Vec<f64>,
+    slt: Vec<f64>,
+    ds: Vec<f64>,
+    s_free: Vec<bool>,
     /// Trial point.
     xt: Vec<f64>,
     gt_cons: Vec<f64>,
-    /// Sparse Hessian values and the dense augmented Hessian (row-major).
+    /// Sparse Hessian values, the dense Hessian of the Lagrangian at `yhat`
+    /// and the dense reduced Hessian (row-major), the reduced gradient.
     hv: Vec<f64>,
+    hl: Vec<f64>,
     h: Vec<f64>,
+    gred: Vec<f64>,
     /// Eigen-decomposition of the free block, the gradient in its basis,
     /// the step in its basis; scratch vector; the step and its eps-active
     /// part.
@@ -315,9 +333,15 @@ impl Cache {
             grad: vec![0.0; n],
             jac: vec![0.0; js.nnz()],
             yhat: vec![0.0; m],
+            sl: vec![0.0; m],
+            slt: vec![0.0; m],
+            ds: vec![0.0; m],
+            s_free: vec![true; m],
             gt_cons: vec![0.0; m],
             hv: vec![0.0; hs.nnz()],
+            hl: vec![0.0; n * n],
             h: vec![0.0; n * n],
+            gred: vec![0.0; n],
             eigval: Vec::with_capacity(n),
             eigvec: nalgebra::DMatrix::zeros(0, 0),
             gt: Vec::with_capacity(n),
@@ -334,12 +358,11 @@ impl Cache {
     }
 
     /// Value of the augmented Lagrangian at `x` given `g = g(x)` and `f`.
-    fn phi_value(&self, f: f64, g: &[f64], y: &[f64], rho: f64) -> f64 {
+    fn phi_value(&self, f: f64, g: &[f64], sl: &[f64], y: &[f64], rho: f64) -> f64 {
         let mut v = f;
         for i in 0..self.m {
-            let s = g[i] + y[i] / rho;
-            let d = s - project(s, self.gl[i], self.gu[i]);
-            v += 0.5 * rho * d * d - 0.5 * y[i] * y[i] / rho;
+            let c = g[i] - sl[i];
+            v += y[i] * c + 0.5 * rho * c * c;
         }
         v
     }
@@ -354,17 +377,21 @@ impl Cache {
         if !finite(&self.gt_cons) {
             return f64::NAN;
         }
-        self.phi_value(f, &self.gt_cons, y, rho)
+        self.phi_value(f, &self.gt_cons, &self.slt, y, rho)
     }
 
-    /// `phi`, `g` at the current point. False if non-finite.
+    /// `g` at the current point, the slacks reset to their optimal values
+    /// `P(g + y/rho)`, and `phi`. False if non-finite.
     fn eval_point(&mut self, ev: &mut Ev<'_>, y: &[f64], rho: f64) -> bool {
         let f = ev.f(&self.x);
         ev.cons(&self.x, &mut self.g);
         if !f.is_finite() || !finite(&self.g) {
             return false;
         }
-        self.phi = self.phi_value(f, &self.g, y, rho);
+        for i in 0..self.m {
+            self.sl[i] = project(self.g[i] + y[i] / rho, self.gl[i], self.gu[i]);
+        }
+        self.phi = self.phi_value(f, &self.g, &self.sl, y, rho);
         self.phi.is_finite()
     }
 
@@ -372,8 +399,7 @@ impl Cache {
     /// current point (with `g` already current). False if non-finite.
     fn eval_grad(&mut self, ev: &mut Ev<'_>, y: &[f64], rho: f64) -> bool {
         for i in 0..self.m {
-            let s = self.g[i] + y[i] / rho;
-            self.yhat[i] = rho * (s - project(s, self.gl[i], self.gu[i]));
+            self.yhat[i] = y[i] + rho * (self.g[i] - self.sl[i]);
         }
         ev.grad(&self.x, &mut self.gf);
         ev.jac(&self.x, &mut self.jac);
@@ -384,34 +410,20 @@ impl Cache {
         finite(&self.grad) && finite(&self.jac)
     }
 
-    /// Dense generalized Hessian of `phi` at the current point (needs
-    /// `eval_grad` first). False if non-finite.
-    fn eval_hess(&mut self, ev: &mut Ev<'_>, y: &[f64], rho: f64) -> bool {
+    /// Dense Hessian of the Lagrangian at `yhat` (needs `eval_grad` first).
+    /// False if non-finite.
+    fn eval_hess(&mut self, ev: &mut Ev<'_>) -> bool {
         let n = self.n;
         ev.hess(&self.x, &self.yhat, &mut self.hv);
-        self.h.fill(0.0);
+        self.hl.fill(0.0);
         for k in 0..self.hv.len() {
             let (r, c, v) = (self.hess_rows[k], self.hess_cols[k], self.hv[k]);
-            self.h[r * n + c] += v;
+            self.hl[r * n + c] += v;
             if r != c {
-                self.h[c * n + r] += v;
+                self.hl[c * n + r] += v;
             }
         }
-        for i in 0..self.m {
-            let s = self.g[i] + y[i] / rho;
-            let active = s < self.gl[i] || s > self.gu[i];
-            if !active {
-                continue;
-            }
-            let row = &self.rows[i];
-            for &(a, ka) in row {
-                let va = rho * self.jac[ka];
-                for &(b, kb) in row {
-                    self.h[a * n + b] += va * self.jac[kb];
-                }
-            }
-        }
-        finite(&self.h)
+        finite(&self.hl)
     }
 
     /// `||x - P(x - grad)||_inf` for the gradient in `grad`.
@@ -424,12 +436,46 @@ impl Cache {
         v
     }
 
+    /// Projected gradient of `phi` in `(x, s)`: `proj_grad` and
+    /// `||s - P(s + yhat)||_inf`.
+    fn proj_grad_inner(&self) -> f64 {
+        let mut v = self.proj_grad();
+        for i in 0..self.m {
+            let p = project(self.sl[i] + self.yhat[i], self.gl[i], self.gu[i]);
+            v = v.max((self.sl[i] - p).abs());
+        }
+        v
+    }
+
     /// Identify the eps-active set, set the scaled steepest-descent part of
     /// `d` on it, and eigen-decompose the free block `H_FF` (needs `grad` and
     /// `h`). False if the decomposition is not finite.
-    fn prepare(&mut self) -> bool {
+    fn prepare(&mut self, rho: f64) -> bool {
         let n = self.n;
-        let eps = self.proj_grad().min(1e-3);
+        let eps = self.proj_grad_inner().min(1e-3);
+        // Slacks: fixed for equalities, eps-active when at a bound with the
+        // gradient -yhat pushing outward. Rows with a free slack drop out of
+        // the reduced system (their slack absorbs them); the others add
+        // rho grad g grad g^T to the Hessian and yhat grad g to the gradient.
+        self.h.copy_from_slice(&self.hl);
+        self.gred.copy_from_slice(&self.gf);
+        for i in 0..self.m {
+            let fixed = self.gl[i] == self.gu[i];
+            let at_lo = self.sl[i] <= self.gl[i] + eps && self.yhat[i] < 0.0;
+            let at_hi = self.sl[i] >= self.gu[i] - eps && self.yhat[i] > 0.0;
+            self.s_free[i] = !(fixed || at_lo || at_hi);
+            if self.s_free[i] {
+                continue;
+            }
+            let row = &self.rows[i];
+            for &(a, ka) in row {
+                self.gred[a] += self.yhat[i] * self.jac[ka];
+                let va = rho * self.jac[ka];
+                for &(b, kb) in row {
+                    self.h[a * n + b] += va * self.jac[kb];
+                }
+            }
+        }
         self.free.clear();
         for i in 0..n {
             let at_lo = self.x[i] <= self.xl[i] + eps && self.grad[i] > 0.0;
@@ -457,11 +503,11 @@ impl Cache {
         for j in 0..k {
             let mut t = 0.0;
             for (a, &i) in self.free.iter().enumerate() {
-                t += self.eigvec[(a, j)] * self.grad[i];
+                t += self.eigvec[(a, j)] * self.gred[i];
             }
             self.gt.push(t);
         }
-        finite(&self.eigval) && self.eigvec.iter().all(|v| v.is_finite())
+        finite(&self.eigval) && self.eigvec.iter().all(|v| v.is_finite()) && finite(&self.h)
     }
 
     /// The trust-region step of radius `delta` into `d` (after `prepare`):
@@ -597,13 +643,13 @@ impl Cache {
             );
         }
         for _ in 0..max_iter {
-            if self.proj_grad() <= omega {
+            if self.proj_grad_inner() <= omega {
                 return (Inner::Converged, String::new());
             }
             if deadline() {
                 return (Inner::TimeLimit, String::new());
             }
-            if !self.eval_hess(ev, y, rho) {
+            if !self.eval_hess(ev) {
                 return (
                     Inner::EvalError,
                     "non-finite Hessian at an accepted point".into(),
@@ -613,7 +659,7 @@ impl Cache {
             // (exact generalized Hessian) in a ball of radius `delta` on the
             // free variables, is projected on the bounds, and is accepted
             // when phi decreases by at least 1% of the model's prediction.
-            if !self.prepare() {
+            if !self.prepare(rho) {
                 return (
                     Inner::EvalError,
                     "non-finite eigen-decomposition of the Hessian".into(),
@@ -634,19 +680,42 @@ impl Cache {
                     self.rhs[i] = t - self.x[i];
                     moved = moved.max(self.rhs[i].abs());
                 }
+                // Slack step: the minimizer of the model for free slacks
+                // (linearized optimal slack), scaled steepest descent
+                // yhat/rho for the others; projected on the row bounds.
+                // `ds` first holds J dx.
+                self.ds.fill(0.0);
+                for k in 0..self.jac.len() {
+                    self.ds[self.jac_rows[k]] += self.jac[k] * self.rhs[self.jac_cols[k]];
+                }
+                let mut lin = 0.0;
+                let mut quad = 0.0;
+                for i in 0..self.m {
+                    let q = self.ds[i];
+                    let step = if self.s_free[i] {
+                        q + self.yhat[i] / rho
+                    } else {
+                        self.yhat[i] / rho
+                    };
+                    let t = project(self.sl[i] + step, self.gl[i], self.gu[i]);
+                    self.slt[i] = t;
+                    let dsi = t - self.sl[i];
+                    moved = moved.max(dsi.abs());
+                    lin -= self.yhat[i] * dsi;
+                    quad += rho * (q - dsi) * (q - dsi);
+                    self.ds[i] = dsi;
+                }
                 if moved <= 1e-16 * (1.0 + xnorm) {
                     break;
                 }
                 let n = self.n;
-                let mut lin = 0.0;
-                let mut quad = 0.0;
                 for i in 0..n {
                     let si = self.rhs[i];
                     if si == 0.0 {
                         continue;
                     }
                     lin += self.grad[i] * si;
-                    let row = &self.h[i * n..(i + 1) * n];
+                    let row = &self.hl[i * n..(i + 1) * n];
                     let mut hs = 0.0;
                     for (j, &hij) in row.iter().enumerate() {
                         hs += hij * self.rhs[j];
@@ -671,6 +740,7 @@ impl Cache {
                         if ratio >= 1e-2 {
                             std::mem::swap(&mut self.x, &mut self.xt);
                             std::mem::swap(&mut self.g, &mut self.gt_cons);
+                            std::mem::swap(&mut self.sl, &mut self.slt);
                             self.phi = pt;
                             accepted = true;
                             break;
@@ -701,15 +771,10 @@ impl Cache {
                     "    inner {:5}  phi {:+.10e}  pg {:.2e}  free {}/{}  act {}  min eig {:.1e}  delta {:.2e}  ratio {:.2}",
                     self.inner_iters,
                     self.phi,
-                    self.proj_grad(),
+                    self.proj_grad_inner(),
                     self.free.len(),
                     self.n,
-                    (0..self.m)
-                        .filter(|&i| {
-                            let s = self.g[i] + y[i] / rho;
-                            s < self.gl[i] || s > self.gu[i]
-                        })
-                        .count(),
+                    self.s_free.iter().filter(|f| !**f).count(),
                     self.eigval.iter().fold(f64::INFINITY, |m, &v| m.min(v)),
                     self.delta,
                     ratio
@@ -722,7 +787,7 @@ impl Cache {
                 );
             }
         }
-        if self.proj_grad() <= omega {
+        if self.proj_grad_inner() <= omega {
             (Inner::Converged, String::new())
         } else {
             (Inner::IterLimit, String::new())
