@@ -18,5 +18,6 @@ pub use ctp_solvers as solvers;
 pub mod error;
 pub mod output;
 pub mod pipeline;
+pub mod plot;
 
 pub use error::CtpError;

@@ -1,0 +1,1 @@
+//! SVG figures (being written).
