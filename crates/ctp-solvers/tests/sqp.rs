@@ -1019,3 +1019,28 @@ fn nan_in_constraints_is_backtracked() {
         );
     }
 }
+
+#[test]
+fn empty_problem() {
+    let p = ProblemBuilder::new().build().unwrap();
+    let out = solve(&p, &Settings::default());
+    assert_eq!(out.status, Status::Converged, "{}", out.message);
+    assert_eq!(out.iterations, 0);
+    assert_eq!(out.objective, 0.0);
+}
+
+#[test]
+fn unbounded_problem_does_not_converge() {
+    // min x (no bounds, no rows): no minimizer; the iterates run off.
+    let mut b = ProblemBuilder::new();
+    let x = b.add_var(var("x", -INF, INF, 0.0));
+    b.add_objective("x", Duration, [x]);
+    let p = b.build().unwrap();
+    let out = solve(&p, &Settings::default().with_max_iterations(50));
+    assert_ne!(out.status, Status::Converged);
+    assert!(out.x[0] < -1e3, "{:?}", out.x);
+    eprintln!(
+        "unbounded: {} after {} iterations, x = {:?}",
+        out.status, out.iterations, out.x
+    );
+}
