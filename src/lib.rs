@@ -15,6 +15,7 @@ pub use ctp_autodiff as autodiff;
 pub use ctp_model as model;
 pub use ctp_solvers as solvers;
 
+pub mod compare;
 pub mod error;
 pub mod output;
 pub mod pipeline;

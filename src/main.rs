@@ -56,6 +56,30 @@ enum Cmd {
         #[arg(long)]
         quiet: bool,
     },
+    /// Every backend on every scenario from the same start and tolerances.
+    Compare {
+        /// Scenario JSON files.
+        #[arg(required = true)]
+        scenarios: Vec<String>,
+        /// Comma-separated backends (default: all compiled in).
+        #[arg(long, value_delimiter = ',')]
+        solvers: Option<Vec<String>>,
+        /// Runs per cell; the median time is reported.
+        #[arg(long, default_value_t = 1)]
+        repeat: usize,
+        /// Write REPORT.md and REPORT.json (REPORT without extension).
+        #[arg(long)]
+        out: Option<String>,
+        /// Collocation intervals N_c (default: each scenario's).
+        #[arg(long)]
+        collocation: Option<usize>,
+        /// Solve only the final grid.
+        #[arg(long = "no-multiresolution")]
+        no_multiresolution: bool,
+        /// No fine-grid refinement.
+        #[arg(long = "no-refine")]
+        no_refine: bool,
+    },
     /// Verify a solution file independently on the 20x fine grid.
     Check {
         /// Scenario JSON file.
@@ -147,6 +171,61 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     report.status,
                     worst(&report.check.violations, 5)
                 )))
+            }
+        }
+        Cmd::Compare {
+            scenarios,
+            solvers,
+            repeat,
+            out,
+            collocation,
+            no_multiresolution,
+            no_refine,
+        } => {
+            let scs = scenarios
+                .iter()
+                .map(|p| load_scenario(p))
+                .collect::<Result<Vec<_>, _>>()?;
+            let solvers = solvers.unwrap_or_else(|| {
+                ctp_solvers::available_backends()
+                    .into_iter()
+                    .map(String::from)
+                    .collect()
+            });
+            let base = SolveOptions {
+                collocation,
+                multiresolution: !no_multiresolution,
+                refine: !no_refine,
+                ..SolveOptions::default()
+            };
+            let rep =
+                ctp::compare::compare(&scs, &solvers, repeat, &base, &mut |l| eprintln!("== {l}"))?;
+            let md = rep.markdown(true);
+            print!("{md}");
+            if let Some(path) = out {
+                let write = |p: String, s: String| {
+                    std::fs::write(&p, s).map_err(|source| CtpError::Io {
+                        path: p.clone(),
+                        source,
+                    })
+                };
+                write(format!("{path}.md"), md)?;
+                write(
+                    format!("{path}.json"),
+                    serde_json::to_string_pretty(&rep).expect("serializes"),
+                )?;
+                println!("report written to {path}.md and {path}.json");
+            }
+            if rep
+                .rows
+                .iter()
+                .all(|r| r.status.is_success() && r.check_holds)
+            {
+                Ok(())
+            } else {
+                Err(Fail::NotSolved(
+                    "compare: not every backend solved every scenario".into(),
+                ))
             }
         }
         Cmd::Check {
