@@ -4,7 +4,7 @@
 use crate::CtpError;
 use ctp_autodiff::{Nlp, Problem};
 use ctp_model::scenario::Scenario;
-use ctp_model::verify::{check, violated_path_taus, CheckOptions, CheckReport};
+use ctp_model::verify::{check, refinement_points, CheckOptions, CheckReport};
 use ctp_model::{Mission, Problem1, Problem4, Trajectory};
 use ctp_solvers::{backend, IterRecord, Outcome, Settings, Status, WarmStart};
 use serde::{Deserialize, Serialize};
@@ -38,7 +38,7 @@ impl Default for SolveOptions {
             control_points: None,
             multiresolution: true,
             refine: true,
-            max_refine_rounds: 4,
+            max_refine_rounds: 8,
             settings: Settings::default().with_max_iterations(300),
         }
     }
@@ -225,16 +225,12 @@ pub fn solve_with(
     let mut added = 0;
     if opts.refine {
         for _ in 0..opts.max_refine_rounds {
-            let viol = violated_path_taus(&p4.mission, &traj, fine, tol);
-            let mut new = 0;
-            for (j, taus) in viol.into_iter().enumerate() {
-                for t in taus {
-                    if !p4.extra_taus[j].iter().any(|&e| (e - t).abs() < 1e-12) {
-                        p4.extra_taus[j].push(t);
-                        new += 1;
-                    }
-                }
-            }
+            let points = refinement_points(&p4.mission, &traj, fine, tol);
+            let new: usize = points
+                .iter()
+                .enumerate()
+                .map(|(j, pts)| p4.add_points(j, pts))
+                .sum();
             if new == 0 {
                 break;
             }

@@ -38,6 +38,20 @@ pub enum ModelError {
     },
 }
 
+/// Kinds of path-constraint terms, as bit masks.
+pub mod kinds {
+    /// Area bounds.
+    pub const AREA: u8 = 1;
+    /// Table 1 limits.
+    pub const ENVELOPE: u8 = 2;
+    /// Threats.
+    pub const THREATS: u8 = 4;
+    /// No-fly zones.
+    pub const NOFLY: u8 = 8;
+    /// All of them.
+    pub const ALL: u8 = 15;
+}
+
 /// Problem 1 (CTP-OCP, eqs 13-18): states x = (x, y, h, v, gamma, psi),
 /// controls u = (mu, n_x, n_h) in true time t in [0, T_j], free T_j.
 #[derive(Clone, Debug)]
@@ -141,9 +155,10 @@ pub struct BuildContext<'a> {
     pub knots: &'a Knots,
     /// Collocation intervals of this build.
     pub n_c: usize,
-    /// Path-constraint points (tau) per vehicle: the collocation grid plus
-    /// refinement points.
-    pub path_taus: &'a [Vec<f64>],
+    /// Path-constraint points per vehicle: `(tau, kinds)` for the
+    /// collocation grid (all kinds) plus refinement points (the kinds
+    /// violated there), see [`kinds`].
+    pub path_points: &'a [Vec<(f64, u8)>],
     /// First variable index of each vehicle.
     pub base: &'a [usize],
     /// The start point (scaled) the NLP is built around.
@@ -187,8 +202,9 @@ pub struct Problem4 {
     /// Discretization (its `collocation_intervals` is the grid in use).
     pub discretization: Discretization,
     knots: Knots,
-    /// Extra path-constraint points per vehicle (fine-grid refinement).
-    pub extra_taus: Vec<Vec<f64>>,
+    /// Extra path-constraint points per vehicle (fine-grid refinement):
+    /// `(tau, kinds)`, see [`kinds`].
+    pub extra_points: Vec<Vec<(f64, u8)>>,
     extensions: Vec<Box<dyn Extension>>,
 }
 
@@ -216,7 +232,7 @@ impl Problem4 {
             mission,
             knots: Knots::new(m),
             discretization: d,
-            extra_taus: vec![Vec::new(); nv],
+            extra_points: vec![Vec::new(); nv],
             extensions: Vec::new(),
         })
     }
@@ -308,14 +324,41 @@ impl Problem4 {
             .collect()
     }
 
-    /// Path-constraint points of vehicle j: the collocation grid plus extras.
-    pub fn path_taus(&self, j: usize) -> Vec<f64> {
+    /// Path-constraint points of vehicle j, sorted: the collocation grid
+    /// (all kinds) merged with the refinement points.
+    pub fn path_points(&self, j: usize) -> Vec<(f64, u8)> {
         let n_c = self.discretization.collocation_intervals;
-        let mut t: Vec<f64> = (0..=n_c).map(|n| n as f64 / n_c as f64).collect();
-        t.extend(self.extra_taus[j].iter().copied());
-        t.sort_by(f64::total_cmp);
-        t.dedup();
-        t
+        let mut t: Vec<(f64, u8)> = (0..=n_c)
+            .map(|n| (n as f64 / n_c as f64, kinds::ALL))
+            .collect();
+        t.extend(self.extra_points[j].iter().copied());
+        t.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut out: Vec<(f64, u8)> = Vec::with_capacity(t.len());
+        for (tau, k) in t {
+            match out.last_mut() {
+                Some(last) if (last.0 - tau).abs() < 1e-12 => last.1 |= k,
+                _ => out.push((tau, k)),
+            }
+        }
+        out
+    }
+
+    /// Add refinement points; returns how many (tau, kind) pairs were new.
+    pub fn add_points(&mut self, j: usize, points: &[(f64, u8)]) -> usize {
+        let have = self.path_points(j);
+        let mut new = 0;
+        for &(tau, k) in points {
+            let present = have
+                .iter()
+                .find(|p| (p.0 - tau).abs() < 1e-12)
+                .map_or(0, |p| p.1);
+            let missing = k & !present;
+            if missing != 0 {
+                self.extra_points[j].push((tau, missing));
+                new += missing.count_ones() as usize;
+            }
+        }
+        new
     }
 
     /// Build the sparse NLP around `start` (which also sets the windows of
@@ -353,12 +396,14 @@ impl Problem4 {
                 start: x0[base[j] + 3 * m].clamp(t_lo / TIME, 10.0 * v.gamma_s / TIME),
             });
         }
-        let path_taus: Vec<Vec<f64>> = (0..ms.vehicles.len()).map(|j| self.path_taus(j)).collect();
+        let path_points: Vec<Vec<(f64, u8)>> = (0..ms.vehicles.len())
+            .map(|j| self.path_points(j))
+            .collect();
         let ctx = BuildContext {
             mission: ms,
             knots: &self.knots,
             n_c,
-            path_taus: &path_taus,
+            path_points: &path_points,
             base: &base,
             start,
         };
@@ -367,63 +412,66 @@ impl Problem4 {
         let inf = f64::INFINITY;
         for (j, v) in ms.vehicles.iter().enumerate() {
             let name = &v.name;
-            for (idx, &tau) in path_taus[j].iter().enumerate() {
+            for &(tau, kind) in &path_points[j] {
                 let on_grid = (tau * n_c as f64 - (tau * n_c as f64).round()).abs() < 1e-9;
                 let tag = if on_grid {
                     format!("{}", (tau * n_c as f64).round() as usize)
                 } else {
                     format!("tau={tau:.6}")
                 };
-                let _ = idx;
                 let (basis, v12) = ctx.point_vars(j, tau);
                 let (_, v13) = ctx.point_vars_t(j, tau);
-                b.add_constraint(
-                    format!("{name}.area[{tag}]"),
-                    AreaTerm { basis },
-                    v12,
-                    vec![
-                        RowSpec::range(
-                            format!("{name}.area.x[{tag}]"),
-                            ms.area[0][0] / KM,
-                            ms.area[0][1] / KM,
-                        ),
-                        RowSpec::range(
-                            format!("{name}.area.y[{tag}]"),
-                            ms.area[1][0] / KM,
-                            ms.area[1][1] / KM,
-                        ),
-                    ],
-                );
-                let nh_lo = if lim.n_h[0] > 0.0 {
-                    lim.n_h[0] * lim.n_h[0]
-                } else {
-                    -inf
-                };
-                let bounds = [
-                    (lim.h[0] / KM, lim.h[1] / KM),
-                    (lim.v[0] / SPEED, lim.v[1] / SPEED),
-                    (lim.gamma[0], lim.gamma[1]),
-                    (0.0, inf),
-                    (0.0, inf),
-                    (lim.n_x[0], lim.n_x[1]),
-                    (nh_lo, lim.n_h[1] * lim.n_h[1]),
-                ];
-                let rows = EnvelopeTerm::ROWS
-                    .iter()
-                    .zip(bounds)
-                    .map(|(r, (lo, hi))| RowSpec::range(format!("{name}.{r}[{tag}]"), lo, hi))
-                    .collect();
-                b.add_constraint(
-                    format!("{name}.envelope[{tag}]"),
-                    EnvelopeTerm {
-                        basis,
-                        g: ms.g,
-                        mu: lim.mu,
-                    },
-                    v13,
-                    rows,
-                );
-                if !ms.threats.is_empty() {
+                if kind & kinds::AREA != 0 {
+                    b.add_constraint(
+                        format!("{name}.area[{tag}]"),
+                        AreaTerm { basis },
+                        v12,
+                        vec![
+                            RowSpec::range(
+                                format!("{name}.area.x[{tag}]"),
+                                ms.area[0][0] / KM,
+                                ms.area[0][1] / KM,
+                            ),
+                            RowSpec::range(
+                                format!("{name}.area.y[{tag}]"),
+                                ms.area[1][0] / KM,
+                                ms.area[1][1] / KM,
+                            ),
+                        ],
+                    );
+                }
+                if kind & kinds::ENVELOPE != 0 {
+                    let nh_lo = if lim.n_h[0] > 0.0 {
+                        lim.n_h[0] * lim.n_h[0]
+                    } else {
+                        -inf
+                    };
+                    let bounds = [
+                        (lim.h[0] / KM, lim.h[1] / KM),
+                        (lim.v[0] / SPEED, lim.v[1] / SPEED),
+                        (lim.gamma[0], lim.gamma[1]),
+                        (0.0, inf),
+                        (0.0, inf),
+                        (lim.n_x[0], lim.n_x[1]),
+                        (nh_lo, lim.n_h[1] * lim.n_h[1]),
+                    ];
+                    let rows = EnvelopeTerm::ROWS
+                        .iter()
+                        .zip(bounds)
+                        .map(|(r, (lo, hi))| RowSpec::range(format!("{name}.{r}[{tag}]"), lo, hi))
+                        .collect();
+                    b.add_constraint(
+                        format!("{name}.envelope[{tag}]"),
+                        EnvelopeTerm {
+                            basis,
+                            g: ms.g,
+                            mu: lim.mu,
+                        },
+                        v13,
+                        rows,
+                    );
+                }
+                if kind & kinds::THREATS != 0 && !ms.threats.is_empty() {
                     let rows = ms
                         .threats
                         .iter()
@@ -439,7 +487,7 @@ impl Problem4 {
                         rows,
                     );
                 }
-                if !ms.no_fly_zones.is_empty() {
+                if kind & kinds::NOFLY != 0 && !ms.no_fly_zones.is_empty() {
                     let rows = ms
                         .no_fly_zones
                         .iter()

@@ -441,6 +441,8 @@ pub struct PathRow {
     pub unit: f64,
     /// Unit name.
     pub unit_name: &'static str,
+    /// Which term kind holds this row ([`crate::problems::kinds`]).
+    pub kind: u8,
 }
 
 impl PathRow {
@@ -457,6 +459,7 @@ impl PathRow {
 /// Every path constraint of MODEL.md at one state: area, Table 1 (bank in
 /// the smooth form, n_h itself), threats, no-fly zones.
 pub fn path_rows(mission: &Mission, s: &crate::flatness::FlatState<f64>) -> Vec<PathRow> {
+    use crate::problems::kinds;
     let lim = &mission.limits;
     let deg = 180.0 / std::f64::consts::PI;
     let inf = f64::INFINITY;
@@ -468,6 +471,15 @@ pub fn path_rows(mission: &Mission, s: &crate::flatness::FlatState<f64>) -> Vec<
             hi,
             unit,
             unit_name,
+            kind: if name.starts_with("area") {
+                kinds::AREA
+            } else if name.starts_with("threat") {
+                kinds::THREATS
+            } else if name.starts_with("nofly") {
+                kinds::NOFLY
+            } else {
+                kinds::ENVELOPE
+            },
         };
     let [lo, hi] = lim.mu;
     let mut rows = vec![
@@ -540,24 +552,49 @@ pub fn path_rows(mission: &Mission, s: &crate::flatness::FlatState<f64>) -> Vec<
     rows
 }
 
-/// For refinement: per vehicle, every tau of the grid `i / fine` where some
-/// path constraint is violated by more than `tol` (scaled units).
-pub fn violated_path_taus(
+/// For refinement: per vehicle, the points of the grid `i / fine` to add
+/// as `(tau, kinds)`: for each term kind, the worst point of every run of
+/// consecutive points where a row of that kind is violated by more than `tol`
+/// (scaled units).
+pub fn refinement_points(
     mission: &Mission,
     traj: &[Trajectory],
     fine: usize,
     tol: f64,
-) -> Vec<Vec<f64>> {
+) -> Vec<Vec<(f64, u8)>> {
+    use crate::problems::kinds;
     traj.iter()
         .map(|t| {
-            (0..=fine)
-                .map(|i| i as f64 / fine as f64)
-                .filter(|&tau| {
-                    path_rows(mission, &t.state(tau, mission.g))
-                        .iter()
-                        .any(|r| !(r.violation() <= tol))
+            // worst violation per kind at each fine point
+            let worst: Vec<[f64; 4]> = (0..=fine)
+                .map(|i| {
+                    let mut w = [0.0f64; 4];
+                    for r in path_rows(mission, &t.state(i as f64 / fine as f64, mission.g)) {
+                        let k = r.kind.trailing_zeros() as usize;
+                        w[k] = w[k].max(r.violation());
+                    }
+                    w
                 })
-                .collect()
+                .collect();
+            let mut out: Vec<(f64, u8)> = Vec::new();
+            for k in 0..4 {
+                let mut best: Option<(usize, f64)> = None;
+                for (i, w) in worst.iter().enumerate() {
+                    if w[k] > tol {
+                        if best.is_none_or(|(_, b)| w[k] > b) {
+                            best = Some((i, w[k]));
+                        }
+                    } else if let Some((bi, _)) = best.take() {
+                        out.push((bi as f64 / fine as f64, 1 << k));
+                    }
+                }
+                if let Some((bi, _)) = best {
+                    out.push((bi as f64 / fine as f64, 1 << k));
+                }
+            }
+            debug_assert!(out.iter().all(|p| p.1 & kinds::ALL != 0));
+            out.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            out
         })
         .collect()
 }
