@@ -15,11 +15,12 @@
 //!
 //! Minimizing `phi` over `s` alone gives `s = P_[l,u](g + y/rho)` and the
 //! shifted-penalty (Powell–Hestenes–Rockafellar, `max(0, ...)`) function; the
-//! slacks are reset to that value at the start of every subproblem. They are
-//! kept as variables inside it because the PHR function is only once
+//! slacks are set to that value at the start of every subproblem and after
+//! every accepted inner step (which only lowers `phi`). They are kept as
+//! variables of the step computation because the PHR function is only once
 //! differentiable: on the trajectory NLPs Newton steps kept flipping rows
-//! across its kinks, while bounded slacks are handled by the projected
-//! active-set logic of the inner solver. The gradient is `grad f + J^T yhat`
+//! across its kinks; with slacks, a row whose slack the step would push
+//! through a bound is pinned there and the step recomputed (see below). The gradient is `grad f + J^T yhat`
 //! (and `-yhat` for `s`) with the first-order multiplier estimate
 //! `yhat = y + rho (g - s)` (sign convention of [`Outcome`]: Lagrangian
 //! `f + lambda^T g`, so a row active at its upper bound has `lambda >= 0` and
@@ -70,7 +71,11 @@
 //!    unshifted `H_FF` in the ball `||d_F||_2 <= delta`, solved exactly in the
 //!    eigenbasis of `H_FF` (Moré–Sorensen characterization, bisection on the
 //!    multiplier, hard case included).
-//! 3. Free slacks take the model's minimizer `grad g_i . dx + yhat_i / rho`;
+//! 3. Free slacks take the model's minimizer `grad g_i . dx + yhat_i / rho`.
+//!    A free slack that this would carry out of its bounds is pinned at the
+//!    bound (its row joins the reduced system with `yhat` taken there) and
+//!    the step is recomputed, up to 3 times (a cheap stand-in for TRON's
+//!    search along the projected path).
 //!    the step is projected on the bounds, `(x+, s+) = P(x + dx, s + ds)`, and
 //!    accepted when `phi` decreases by at least 1% of the decrease of the full
 //!    quadratic model in `(x, s)` at the projected step; otherwise `delta` shrinks to a quarter of the step and the step is
@@ -262,6 +267,8 @@ struct Cache {
     slt: Vec<f64>,
     ds: Vec<f64>,
     s_free: Vec<bool>,
+    /// Slack pinned at a bound for the current step (NaN: not pinned).
+    pin: Vec<f64>,
     /// Trial point.
     xt: Vec<f64>,
     gt_cons: Vec<f64>,
@@ -337,6 +344,7 @@ impl Cache {
             slt: vec![0.0; m],
             ds: vec![0.0; m],
             s_free: vec![true; m],
+            pin: vec![f64::NAN; m],
             gt_cons: vec![0.0; m],
             hv: vec![0.0; hs.nnz()],
             hl: vec![0.0; n * n],
@@ -463,13 +471,21 @@ impl Cache {
             let fixed = self.gl[i] == self.gu[i];
             let at_lo = self.sl[i] <= self.gl[i] + eps && self.yhat[i] < 0.0;
             let at_hi = self.sl[i] >= self.gu[i] - eps && self.yhat[i] > 0.0;
-            self.s_free[i] = !(fixed || at_lo || at_hi);
+            let pinned = !self.pin[i].is_nan();
+            self.s_free[i] = !(fixed || at_lo || at_hi || pinned);
             if self.s_free[i] {
                 continue;
             }
+            // A pinned slack moves to its bound: its multiplier estimate is
+            // taken there.
+            let yi = if pinned {
+                self.yhat[i] - rho * (self.pin[i] - self.sl[i])
+            } else {
+                self.yhat[i]
+            };
             let row = &self.rows[i];
             for &(a, ka) in row {
-                self.gred[a] += self.yhat[i] * self.jac[ka];
+                self.gred[a] += yi * self.jac[ka];
                 let va = rho * self.jac[ka];
                 for &(b, kb) in row {
                     self.h[a * n + b] += va * self.jac[kb];
@@ -659,40 +675,69 @@ impl Cache {
             // (exact generalized Hessian) in a ball of radius `delta` on the
             // free variables, is projected on the bounds, and is accepted
             // when phi decreases by at least 1% of the model's prediction.
-            if !self.prepare(rho) {
-                return (
-                    Inner::EvalError,
-                    "non-finite eigen-decomposition of the Hessian".into(),
-                );
-            }
             let mut accepted = false;
             let mut saw_nonfinite = false;
             let mut ratio = 0.0;
             let mut step_len = 0.0;
             for _ in 0..100 {
-                step_len = self.tr_step(self.delta);
-                let xnorm = inf_norm(&self.x);
+                // Up to 4 passes: a free slack whose model step leaves its
+                // bounds is pinned at that bound and the step recomputed
+                // (a cheap stand-in for the subspace search of TRON).
+                self.pin.fill(f64::NAN);
                 let mut moved: f64 = 0.0;
-                for i in 0..self.n {
-                    let t = project(self.x[i] + self.d[i], self.xl[i], self.xu[i]);
-                    self.xt[i] = t;
-                    // `rhs` holds the projected step s = x+ - x.
-                    self.rhs[i] = t - self.x[i];
-                    moved = moved.max(self.rhs[i].abs());
+                for pass in 0..4 {
+                    if !self.prepare(rho) {
+                        return (
+                            Inner::EvalError,
+                            "non-finite eigen-decomposition of the Hessian".into(),
+                        );
+                    }
+                    step_len = self.tr_step(self.delta);
+                    moved = 0.0;
+                    for i in 0..self.n {
+                        let t = project(self.x[i] + self.d[i], self.xl[i], self.xu[i]);
+                        self.xt[i] = t;
+                        // `rhs` holds the projected step dx = x+ - x.
+                        self.rhs[i] = t - self.x[i];
+                        moved = moved.max(self.rhs[i].abs());
+                    }
+                    // `ds` first holds J dx.
+                    self.ds.fill(0.0);
+                    for k in 0..self.jac.len() {
+                        self.ds[self.jac_rows[k]] += self.jac[k] * self.rhs[self.jac_cols[k]];
+                    }
+                    if pass == 3 {
+                        break;
+                    }
+                    let mut new_pins = 0;
+                    for i in 0..self.m {
+                        if self.s_free[i] {
+                            let t = self.sl[i] + self.ds[i] + self.yhat[i] / rho;
+                            if t < self.gl[i] {
+                                self.pin[i] = self.gl[i];
+                                new_pins += 1;
+                            } else if t > self.gu[i] {
+                                self.pin[i] = self.gu[i];
+                                new_pins += 1;
+                            }
+                        }
+                    }
+                    if new_pins == 0 {
+                        break;
+                    }
                 }
-                // Slack step: the minimizer of the model for free slacks
-                // (linearized optimal slack), scaled steepest descent
-                // yhat/rho for the others; projected on the row bounds.
-                // `ds` first holds J dx.
-                self.ds.fill(0.0);
-                for k in 0..self.jac.len() {
-                    self.ds[self.jac_rows[k]] += self.jac[k] * self.rhs[self.jac_cols[k]];
-                }
+                let xnorm = inf_norm(&self.x);
+                // Slack step: pinned slacks go to their bound, free ones to
+                // the minimizer of the model (linearized optimal slack), the
+                // others take the scaled steepest descent yhat/rho; all
+                // projected on the row bounds.
                 let mut lin = 0.0;
                 let mut quad = 0.0;
                 for i in 0..self.m {
                     let q = self.ds[i];
-                    let step = if self.s_free[i] {
+                    let step = if !self.pin[i].is_nan() {
+                        self.pin[i] - self.sl[i]
+                    } else if self.s_free[i] {
                         q + self.yhat[i] / rho
                     } else {
                         self.yhat[i] / rho
@@ -742,6 +787,14 @@ impl Cache {
                             std::mem::swap(&mut self.g, &mut self.gt_cons);
                             std::mem::swap(&mut self.sl, &mut self.slt);
                             self.phi = pt;
+                            // Exact minimization over the slacks (only
+                            // lowers phi).
+                            let f = pt - self.phi_value(0.0, &self.g, &self.sl, y, rho);
+                            for i in 0..self.m {
+                                self.sl[i] =
+                                    project(self.g[i] + y[i] / rho, self.gl[i], self.gu[i]);
+                            }
+                            self.phi = self.phi_value(f, &self.g, &self.sl, y, rho);
                             accepted = true;
                             break;
                         }

@@ -233,3 +233,46 @@ fn nan_at_the_start_is_an_evaluation_error() {
     assert_eq!(out.status, Status::EvaluationError, "{}", out.message);
     assert!(out.history.is_empty());
 }
+
+/// The coarsest trajectory NLP of `scenarios/scenario1.json` (N_c = 25, 122
+/// variables, 837 rows): a real, nonconvex problem of this project. Slow in
+/// this backend, hence ignored by default; run with `--ignored --nocapture`.
+#[test]
+#[ignore]
+fn scenario1_coarse_grid() {
+    use ctp_model::problems::Problem1;
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/scenario1.json"
+    );
+    let scenario = ctp_model::scenario::Scenario::load(path).unwrap();
+    let mission = ctp_model::Mission::from_scenario(&scenario);
+    let d = mission.discretization.clone();
+    let mut p4 = Problem1::new(mission)
+        .to_virtual_time()
+        .to_flat_outputs()
+        .discretize(d)
+        .unwrap();
+    p4.set_collocation(25);
+    let nlp = p4.build(&p4.initial_guess()).unwrap();
+    let s = Settings::default()
+        .with_max_iterations(100)
+        .with_print_level(
+            std::env::var("ALM_PRINT")
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(1),
+        );
+    let t = std::time::Instant::now();
+    let out = Alm.solve(&nlp, &s, None).unwrap();
+    println!(
+        "scenario1 N_c=25: {} after {} outer iterations in {:.1} s, f = {:.8}, viol = {:.1e}, {}",
+        out.status,
+        out.iterations,
+        t.elapsed().as_secs_f64(),
+        out.objective,
+        out.max_violation,
+        out.message
+    );
+    assert_eq!(out.status, Status::Converged, "{}", out.message);
+}
