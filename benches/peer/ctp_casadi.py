@@ -178,8 +178,7 @@ class Knots:
 def basis_matrices(knots, taus):
     """Sparse (len(taus) x m) matrices of N, N', N'' at fixed taus: row n
     holds the four basis functions of Knots::basis_at(taus[n])."""
-    rows, cols, vals = [], [[], [], []], None
-    vals = [[], [], []]
+    rows, cols, vals = [], [[]], [[], [], []]
     for r, tau in enumerate(taus):
         first, nb = knots.basis_at(tau)
         for i in range(4):
