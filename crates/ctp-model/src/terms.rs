@@ -45,6 +45,104 @@ pub fn angle_between<S: Scalar>(a: [S; 2], b: [S; 2]) -> S {
     cross.atan2(dot)
 }
 
+/// Table 1 rows (scaled) of a state in SI units: 0 `h` (km), 1 `v`
+/// (100 m/s), 2 `gamma` (rad), 3 `mu_hi` `A sin(mu_hi) - B cos(mu_hi)`,
+/// 4 `mu_lo` `B cos(mu_lo) - A sin(mu_lo)`, 5 `n_x`, 6 `A^2 + B^2`.
+/// Shared by the flat [`EnvelopeTerm`] and the collocation terms.
+#[allow(clippy::too_many_arguments)]
+pub fn envelope_rows<S: Scalar>(h: S, v: S, gamma: S, n_x: S, a: S, b: S, mu: [f64; 2]) -> [S; 7] {
+    let [lo, hi] = mu;
+    [
+        h / KM,
+        v / SPEED,
+        gamma,
+        a * hi.sin() - b * hi.cos(),
+        b * lo.cos() - a * lo.sin(),
+        n_x,
+        a * a + b * b,
+    ]
+}
+
+/// Bounds of the [`envelope_rows`] from Table 1 (scaled units).
+pub fn envelope_bounds(lim: &crate::mission::Limits) -> [(f64, f64); 7] {
+    let inf = f64::INFINITY;
+    let nh_lo = if lim.n_h[0] > 0.0 {
+        lim.n_h[0] * lim.n_h[0]
+    } else {
+        -inf
+    };
+    [
+        (lim.h[0] / KM, lim.h[1] / KM),
+        (lim.v[0] / SPEED, lim.v[1] / SPEED),
+        (lim.gamma[0], lim.gamma[1]),
+        (0.0, inf),
+        (0.0, inf),
+        (lim.n_x[0], lim.n_x[1]),
+        (nh_lo, lim.n_h[1] * lim.n_h[1]),
+    ]
+}
+
+/// Distance (km) of a point (m) from a hemispherical threat centre (eq 4).
+pub fn threat_distance<S: Scalar>(p: &[S; 3], c: &[f64; 3]) -> S {
+    let d: [S; 3] = std::array::from_fn(|k| (p[k] - c[k]) / KM);
+    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+}
+
+/// Horizontal distance (km) of a point (m) from a no-fly-zone axis (eq 5).
+pub fn nofly_distance<S: Scalar>(p: &[S; 3], c: &[f64; 2]) -> S {
+    let dx = (p[0] - c[0]) / KM;
+    let dy = (p[1] - c[1]) / KM;
+    (dx * dx + dy * dy).sqrt()
+}
+
+/// Initial-condition rows (all `== 0`, see [`InitialTerm`]) of a state in
+/// SI units with horizontal flight direction `dir` (any length) and
+/// controls `(n_x, A, B)`.
+#[allow(clippy::too_many_arguments)]
+pub fn initial_rows<S: Scalar>(
+    pos: [S; 3],
+    v: S,
+    gamma: S,
+    dir: [S; 2],
+    n_x: S,
+    a: S,
+    b: S,
+    ic: &InitialTerm,
+) -> [S; 9] {
+    let dir0 = [S::from(ic.heading.cos()), S::from(ic.heading.sin())];
+    [
+        (pos[0] - ic.position[0]) / KM,
+        (pos[1] - ic.position[1]) / KM,
+        (pos[2] - ic.position[2]) / KM,
+        (v - ic.speed) / SPEED,
+        gamma - ic.gamma,
+        angle_between(dir, dir0),
+        n_x - ic.controls.n_x,
+        a - ic.controls.a,
+        b - ic.controls.b,
+    ]
+}
+
+/// Terminal-condition rows (see [`TerminalTerm`]) of a state in SI units
+/// with horizontal flight direction `dir` (any length).
+pub fn terminal_rows<S: Scalar>(
+    pos: [S; 3],
+    v: S,
+    gamma: S,
+    dir: [S; 2],
+    tc: &TerminalTerm,
+) -> [S; 6] {
+    let to_target = [-pos[0] + tc.target[0], -pos[1] + tc.target[1]];
+    [
+        (pos[0] - tc.aar_center[0]) / KM,
+        (pos[1] - tc.aar_center[1]) / KM,
+        (pos[2] - tc.aar_center[2]) / KM,
+        (v - tc.release_speed) / SPEED,
+        gamma - tc.release_gamma,
+        angle_between(dir, to_target),
+    ]
+}
+
 /// Area bounds: rows x, y in km (bounds from `area`).
 #[derive(Clone, Debug)]
 pub struct AreaTerm {
@@ -89,14 +187,10 @@ impl Term<13> for EnvelopeTerm {
     }
     fn eval<S: Scalar>(&self, x: &[S; 13], out: &mut Out<'_, S>) {
         let st = state_from(x, &self.basis.n, self.g);
-        let [lo, hi] = self.mu;
-        out.set(0, st.pos[2] / KM);
-        out.set(1, st.v / SPEED);
-        out.set(2, st.gamma);
-        out.set(3, st.a * hi.sin() - st.b * hi.cos());
-        out.set(4, st.b * lo.cos() - st.a * lo.sin());
-        out.set(5, st.n_x);
-        out.set(6, st.a * st.a + st.b * st.b);
+        let rows = envelope_rows(st.pos[2], st.v, st.gamma, st.n_x, st.a, st.b, self.mu);
+        for (i, r) in rows.into_iter().enumerate() {
+            out.set(i, r);
+        }
     }
 }
 
@@ -116,8 +210,7 @@ impl Term<12> for ThreatTerm {
     fn eval<S: Scalar>(&self, x: &[S; 12], out: &mut Out<'_, S>) {
         let p = position_from(x, 0, &self.basis.n);
         for (i, c) in self.centers.iter().enumerate() {
-            let d: [S; 3] = std::array::from_fn(|k| (p[k] - c[k]) / KM);
-            out.set(i, (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
+            out.set(i, threat_distance(&p, c));
         }
     }
 }
@@ -139,9 +232,7 @@ impl Term<12> for NoFlyTerm {
     fn eval<S: Scalar>(&self, x: &[S; 12], out: &mut Out<'_, S>) {
         let p = position_from(x, 0, &self.basis.n);
         for (i, c) in self.centers.iter().enumerate() {
-            let dx = (p[0] - c[0]) / KM;
-            let dy = (p[1] - c[1]) / KM;
-            out.set(i, (dx * dx + dy * dy).sqrt());
+            out.set(i, nofly_distance(&p, c));
         }
     }
 }
@@ -241,16 +332,11 @@ impl Term<13> for InitialTerm {
     fn eval<S: Scalar>(&self, x: &[S; 13], out: &mut Out<'_, S>) {
         let pt = point_from(x, 0, &self.basis.n);
         let st = flat_state(&pt, x[12] * TIME, self.g);
-        for c in 0..3 {
-            out.set(c, (st.pos[c] - self.position[c]) / KM);
+        let dir = [pt.d1[0], pt.d1[1]];
+        let rows = initial_rows(st.pos, st.v, st.gamma, dir, st.n_x, st.a, st.b, self);
+        for (i, r) in rows.into_iter().enumerate() {
+            out.set(i, r);
         }
-        out.set(3, (st.v - self.speed) / SPEED);
-        out.set(4, st.gamma - self.gamma);
-        let dir0 = [S::from(self.heading.cos()), S::from(self.heading.sin())];
-        out.set(5, angle_between([pt.d1[0], pt.d1[1]], dir0));
-        out.set(6, st.n_x - self.controls.n_x);
-        out.set(7, st.a - self.controls.a);
-        out.set(8, st.b - self.controls.b);
     }
 }
 
@@ -286,13 +372,10 @@ impl Term<13> for TerminalTerm {
     fn eval<S: Scalar>(&self, x: &[S; 13], out: &mut Out<'_, S>) {
         let pt = point_from(x, 0, &self.basis.n);
         let st = flat_state(&pt, x[12] * TIME, self.g);
-        for c in 0..3 {
-            out.set(c, (st.pos[c] - self.aar_center[c]) / KM);
+        let rows = terminal_rows(st.pos, st.v, st.gamma, [pt.d1[0], pt.d1[1]], self);
+        for (i, r) in rows.into_iter().enumerate() {
+            out.set(i, r);
         }
-        out.set(3, (st.v - self.release_speed) / SPEED);
-        out.set(4, st.gamma - self.release_gamma);
-        let to_target = [-st.pos[0] + self.target[0], -st.pos[1] + self.target[1]];
-        out.set(5, angle_between([pt.d1[0], pt.d1[1]], to_target));
     }
 }
 
