@@ -9,6 +9,7 @@
 //! -> [`Problem4`] -> [`ctp_autodiff::Problem`].
 
 pub mod bspline;
+pub mod collocation;
 pub mod flatness;
 pub mod mission;
 pub mod problems;

@@ -1,0 +1,1015 @@
+//! Problem 2 by direct collocation: the baseline that the flatness approach
+//! claims to beat (MODEL.md, "Problems 1-3").
+//!
+//! # Transcription
+//!
+//! Virtual time tau in [0, 1] on the uniform grid tau_n = n / N_c,
+//! n = 0..N_c. Per vehicle j the decision variables are, at every node n,
+//! the state `x, y, h` (km), `v` (100 m/s), `gamma`, `psi` (rad) and the
+//! controls in the smooth form `A = n_h cos mu`, `n_x`, `B = n_h sin mu`
+//! (g), then the duration `T` (100 s): `9 (N_c + 1) + 1` variables per
+//! vehicle.
+//!
+//! The dynamics (22) `x' = T f(x, u)` are imposed by **trapezoidal**
+//! defects `x_{n+1} - x_n - (h/2) T (f_n + f_{n+1}) = 0`, scaled by the
+//! state units. Trapezoidal rather than Hermite–Simpson: it uses exactly
+//! the nodes at which the path constraints of the flat model are imposed
+//! (no midpoint variables, so the comparison is node-for-node the same
+//! grid), it is the textbook baseline, and its second-order error at
+//! N_c = 100 is already far below the verification tolerances of positions
+//! (see the tests). Hermite–Simpson would add 9 midpoint variables per
+//! interval and a denser defect; it would only make the baseline larger.
+//!
+//! Path constraints (area, Table 1 with the smooth bank rows and
+//! `A^2 + B^2`, threats, no-fly zones), initial and terminal conditions and
+//! the objective are the same functions as the flat terms
+//! ([`crate::terms::envelope_rows`], [`crate::terms::initial_rows`],
+//! [`crate::terms::terminal_rows`], [`crate::terms::threat_distance`],
+//! [`crate::terms::nofly_distance`], [`crate::terms::prd`],
+//! [`crate::terms::damage_probability`]) applied to the node variables
+//! instead of the flatness map. The flight direction of the heading rows is
+//! `(cos psi, sin psi)`.
+//!
+//! Collision (eq 7) at common true times `t_n = n T_e / N_c`: the earlier
+//! vehicle sits on node n, the later one at `tau = (n / N_c) T_e / T_l`,
+//! where its position is the **linear interpolation** of its node positions.
+//! The interval that tau falls in moves with both durations; each row reads
+//! a window of four consecutive nodes of the later vehicle (three
+//! intervals) chosen around tau at the start point, picks the interval by
+//! the real part of tau and extrapolates the end intervals linearly beyond
+//! the window. The interpolant is continuous but only piecewise smooth in
+//! tau (kinks at nodes), which is the price of the transcription.
+//!
+//! Two safeguard variable bounds that the flat model does not need: `v >= 10
+//! m/s` and `|gamma| <= 89.5 deg`, because `f` divides by `v` and
+//! `v cos(gamma)`; both are far outside Table 1 and inactive at solutions.
+
+use crate::bspline::{Knots, Spline};
+use crate::mission::{Discretization, Mission, Timing};
+use crate::problems::{dist3, ModelError, Problem4, Trajectory};
+use crate::scaling::{KM, SPEED, TIME};
+use crate::terms::{
+    damage_probability, envelope_bounds, envelope_rows, initial_rows, nofly_distance, prd,
+    terminal_rows, threat_distance, EnvelopeTerm, InitialTerm, Radar, TerminalTerm, TimeCost,
+    TimingTerm, Weapon,
+};
+use ctp_autodiff::{Out, Problem, ProblemBuilder, RowSpec, Scalar, Term, VarSpec};
+use serde::{Deserialize, Serialize};
+
+/// Variables per node: 6 states and 3 controls.
+pub const NODE_VARS: usize = 9;
+/// Units (SI per scaled unit) of the six states.
+pub const STATE_SCALE: [f64; 6] = [KM, KM, KM, SPEED, 1.0, 1.0];
+/// State names.
+pub const STATE_NAMES: [&str; 6] = ["x", "y", "h", "v", "gamma", "psi"];
+/// Control names (smooth form).
+pub const CONTROL_NAMES: [&str; 3] = ["A", "n_x", "B"];
+
+/// Eqs (14)-(15) generic over the scalar: `xdot = f(x, u)` with the state
+/// in SI units and `u = (A, n_x, B)`. Agrees with
+/// [`crate::flatness::dynamics`].
+pub fn dynamics_s<S: Scalar>(x: &[S; 6], u: &[S; 3], g: f64) -> [S; 6] {
+    let [_, _, _, v, gamma, psi] = *x;
+    let [a, n_x, b] = *u;
+    let (cg, sg) = (gamma.cos(), gamma.sin());
+    [
+        v * cg * psi.cos(),
+        v * cg * psi.sin(),
+        v * sg,
+        (n_x - sg) * g,
+        (a - cg) * g / v,
+        b * g / (v * cg),
+    ]
+}
+
+/// SI state from six scaled node variables.
+fn si_state<S: Scalar>(x: &[S]) -> [S; 6] {
+    std::array::from_fn(|i| x[i] * STATE_SCALE[i])
+}
+
+/// Trapezoidal defect of one interval. Local variables: node n (9), node
+/// n+1 (9), T. Rows (scaled state units, `== 0`):
+/// `x_{n+1} - x_n - (h/2) T (f_n + f_{n+1})`.
+#[derive(Clone, Debug)]
+pub struct DefectTerm {
+    /// Interval length in tau.
+    pub h: f64,
+    /// Gravity.
+    pub g: f64,
+}
+
+impl Term<19> for DefectTerm {
+    fn outputs(&self) -> usize {
+        6
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 19], out: &mut Out<'_, S>) {
+        let s0 = si_state(&x[0..6]);
+        let s1 = si_state(&x[9..15]);
+        let f0 = dynamics_s(&s0, &[x[6], x[7], x[8]], self.g);
+        let f1 = dynamics_s(&s1, &[x[15], x[16], x[17]], self.g);
+        let t = x[18] * TIME;
+        for i in 0..6 {
+            let d = (s1[i] - s0[i]) - t * (f0[i] + f1[i]) * (0.5 * self.h);
+            out.set(i, d / STATE_SCALE[i]);
+        }
+    }
+}
+
+/// Table 1 at a node. Local variables: `h, v, gamma, A, n_x, B` (scaled);
+/// rows as [`EnvelopeTerm`].
+#[derive(Clone, Debug)]
+pub struct NodeEnvelopeTerm {
+    /// Bank limits, rad.
+    pub mu: [f64; 2],
+}
+
+impl Term<6> for NodeEnvelopeTerm {
+    fn outputs(&self) -> usize {
+        7
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 6], out: &mut Out<'_, S>) {
+        let rows = envelope_rows(x[0] * KM, x[1] * SPEED, x[2], x[4], x[3], x[5], self.mu);
+        for (i, r) in rows.into_iter().enumerate() {
+            out.set(i, r);
+        }
+    }
+}
+
+/// Area at a node: rows x, y (km). Local variables: `x, y`.
+#[derive(Clone, Debug)]
+pub struct NodeAreaTerm;
+
+impl Term<2> for NodeAreaTerm {
+    fn outputs(&self) -> usize {
+        2
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 2], out: &mut Out<'_, S>) {
+        out.set(0, x[0]);
+        out.set(1, x[1]);
+    }
+}
+
+/// Threats at a node (km). Local variables: `x, y, h`.
+#[derive(Clone, Debug)]
+pub struct NodeThreatTerm {
+    /// Centres, m.
+    pub centers: Vec<[f64; 3]>,
+}
+
+impl Term<3> for NodeThreatTerm {
+    fn outputs(&self) -> usize {
+        self.centers.len()
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 3], out: &mut Out<'_, S>) {
+        let p = x.map(|c| c * KM);
+        for (i, c) in self.centers.iter().enumerate() {
+            out.set(i, threat_distance(&p, c));
+        }
+    }
+}
+
+/// No-fly zones at a node (km). Local variables: `x, y`.
+#[derive(Clone, Debug)]
+pub struct NodeNoFlyTerm {
+    /// Centres (x, y), m.
+    pub centers: Vec<[f64; 2]>,
+}
+
+impl Term<2> for NodeNoFlyTerm {
+    fn outputs(&self) -> usize {
+        self.centers.len()
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 2], out: &mut Out<'_, S>) {
+        let p = [x[0] * KM, x[1] * KM, S::from(0.0)];
+        for (i, c) in self.centers.iter().enumerate() {
+            out.set(i, nofly_distance(&p, c));
+        }
+    }
+}
+
+/// Initial conditions at node 0 (rows of [`InitialTerm`], all `== 0`).
+/// Local variables: the 9 node variables.
+#[derive(Clone, Debug)]
+pub struct NodeInitialTerm {
+    /// The flat term's data (its `basis` and `g` are unused).
+    pub ic: InitialTerm,
+}
+
+impl Term<9> for NodeInitialTerm {
+    fn outputs(&self) -> usize {
+        9
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 9], out: &mut Out<'_, S>) {
+        let s = si_state(&x[0..6]);
+        let dir = [s[5].cos(), s[5].sin()];
+        let rows = initial_rows(
+            [s[0], s[1], s[2]],
+            s[3],
+            s[4],
+            dir,
+            x[7],
+            x[6],
+            x[8],
+            &self.ic,
+        );
+        for (i, r) in rows.into_iter().enumerate() {
+            out.set(i, r);
+        }
+    }
+}
+
+/// Terminal conditions at node N_c (rows of [`TerminalTerm`]). Local
+/// variables: the six states.
+#[derive(Clone, Debug)]
+pub struct NodeTerminalTerm {
+    /// The flat term's data (its `basis` and `g` are unused).
+    pub tc: TerminalTerm,
+}
+
+impl Term<6> for NodeTerminalTerm {
+    fn outputs(&self) -> usize {
+        6
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 6], out: &mut Out<'_, S>) {
+        let s = si_state(&x[..]);
+        let dir = [s[5].cos(), s[5].sin()];
+        let rows = terminal_rows([s[0], s[1], s[2]], s[3], s[4], dir, &self.tc);
+        for (i, r) in rows.into_iter().enumerate() {
+            out.set(i, r);
+        }
+    }
+}
+
+/// Radar cost at a node: `w_r omega_n PRD`. Local variables: `x, y, h`.
+#[derive(Clone, Debug)]
+pub struct NodeRadarCost {
+    /// w_r times the trapezoid weight.
+    pub weight: f64,
+    /// Radars.
+    pub radars: Vec<Radar>,
+}
+
+impl Term<3> for NodeRadarCost {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 3], out: &mut Out<'_, S>) {
+        let p = x.map(|c| c * KM);
+        out.set(0, prd(&p, &self.radars) * self.weight);
+    }
+}
+
+/// Damage cost at the terminal node: `w_d (1 - mean D_s)`. Local
+/// variables: the six states.
+#[derive(Clone, Debug)]
+pub struct NodeDamageCost {
+    /// Gravity.
+    pub g: f64,
+    /// w_d.
+    pub weight: f64,
+    /// Weapon model.
+    pub weapon: Weapon,
+}
+
+impl Term<6> for NodeDamageCost {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 6], out: &mut Out<'_, S>) {
+        let rel = si_state(&x[..]);
+        out.set(
+            0,
+            (-damage_probability(rel, &self.weapon, self.g) + 1.0) * self.weight,
+        );
+    }
+}
+
+/// Nodes of the later vehicle a [`NodeSeparationTerm`] reads.
+pub const NODE_WINDOW: usize = 4;
+
+/// Collision avoidance (eq 7) at the common true time `t = frac T_e`.
+/// Local variables: 0..3 the earlier vehicle's position at node n, 3
+/// `T_e`, 4..16 the positions of the later vehicle's nodes
+/// `first..first+4`, 16 `T_l`. Row: distance (km).
+#[derive(Clone, Debug)]
+pub struct NodeSeparationTerm {
+    /// n / N_c.
+    pub frac: f64,
+    /// Collocation intervals.
+    pub n_c: usize,
+    /// First node of the window.
+    pub first: usize,
+}
+
+impl NodeSeparationTerm {
+    /// Window start for a later vehicle whose tau is near `tau`.
+    pub fn window_for(n_c: usize, tau: f64) -> usize {
+        let k = (tau.clamp(0.0, 1.0) * n_c as f64).floor() as usize;
+        k.saturating_sub(1).min(n_c + 1 - NODE_WINDOW)
+    }
+}
+
+impl Term<17> for NodeSeparationTerm {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 17], out: &mut Out<'_, S>) {
+        let tau = x[3] / x[16] * self.frac;
+        let s = tau * self.n_c as f64 - self.first as f64;
+        let q = (s.real().floor().max(0.0) as usize).min(NODE_WINDOW - 2);
+        let w = s - q as f64;
+        let o = 4 + 3 * q;
+        let d: [S; 3] = std::array::from_fn(|c| {
+            let pl = x[o + c] * (-w + 1.0) + x[o + 3 + c] * w;
+            x[c] - pl
+        });
+        out.set(0, (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
+    }
+}
+
+/// One vehicle of a collocation solution, SI units.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CollocationVehicle {
+    /// Name.
+    pub name: String,
+    /// Duration T, s.
+    pub duration_s: f64,
+    /// Node virtual times tau_n.
+    pub taus: Vec<f64>,
+    /// States (x, y, h, v, gamma, psi) at the nodes: m, m/s, rad.
+    pub states: Vec<[f64; 6]>,
+    /// Controls (A, n_x, B) = (n_h cos mu, n_x, n_h sin mu) at the nodes, g.
+    pub controls: Vec<[f64; 3]>,
+}
+
+impl CollocationVehicle {
+    /// States and controls linearly interpolated at `tau`.
+    pub fn at(&self, tau: f64) -> ([f64; 6], [f64; 3]) {
+        let n = self.taus.len() - 1;
+        let k = self.taus.partition_point(|&t| t <= tau).clamp(1, n) - 1;
+        let w = ((tau - self.taus[k]) / (self.taus[k + 1] - self.taus[k])).clamp(0.0, 1.0);
+        let lerp = |a: f64, b: f64| a + w * (b - a);
+        (
+            std::array::from_fn(|i| lerp(self.states[k][i], self.states[k + 1][i])),
+            std::array::from_fn(|i| lerp(self.controls[k][i], self.controls[k + 1][i])),
+        )
+    }
+}
+
+/// A collocation solution (or start point).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CollocationSolution {
+    /// Per vehicle, in the mission's order.
+    pub vehicles: Vec<CollocationVehicle>,
+}
+
+impl CollocationSolution {
+    /// The same solution on the uniform grid of `n_c` intervals (linear
+    /// interpolation of states and controls: the multiresolution step).
+    pub fn resample(&self, n_c: usize) -> Self {
+        let taus: Vec<f64> = (0..=n_c).map(|n| n as f64 / n_c as f64).collect();
+        Self {
+            vehicles: self
+                .vehicles
+                .iter()
+                .map(|v| {
+                    let (states, controls) = taus.iter().map(|&t| v.at(t)).unzip();
+                    CollocationVehicle {
+                        name: v.name.clone(),
+                        duration_s: v.duration_s,
+                        taus: taus.clone(),
+                        states,
+                        controls,
+                    }
+                })
+                .collect(),
+        }
+    }
+}
+
+/// Problem 2 transcribed by trapezoidal collocation on `N_c` intervals.
+///
+/// Variables per vehicle j (in this order): for n = 0..=N_c the node
+/// variables `UCAV.{x,y,h,v,gamma,psi,A,n_x,B}[n]` (km, 100 m/s, rad, g),
+/// then `UCAV.T` (100 s).
+#[derive(Clone, Debug)]
+pub struct CollocationProblem {
+    /// The mission.
+    pub mission: Mission,
+    n_c: usize,
+}
+
+impl CollocationProblem {
+    /// Lay out the NLP on `n_c` intervals.
+    pub fn new(mission: Mission, n_c: usize) -> Result<Self, ModelError> {
+        let min = if mission.vehicles.len() > 1 {
+            NODE_WINDOW - 1
+        } else {
+            1
+        };
+        if n_c < min {
+            return Err(ModelError::Discretization(format!(
+                "collocation: N_c = {n_c}, need at least {min}"
+            )));
+        }
+        Ok(Self { mission, n_c })
+    }
+
+    /// Collocation intervals.
+    pub fn n_c(&self) -> usize {
+        self.n_c
+    }
+
+    /// Use `n_c` intervals (multiresolution).
+    pub fn set_collocation(&mut self, n_c: usize) -> Result<(), ModelError> {
+        *self = Self::new(self.mission.clone(), n_c)?;
+        Ok(())
+    }
+
+    /// Variables per vehicle.
+    pub fn vars_per_vehicle(&self) -> usize {
+        NODE_VARS * (self.n_c + 1) + 1
+    }
+
+    fn node_var(&self, j: usize, n: usize, k: usize) -> usize {
+        j * self.vars_per_vehicle() + NODE_VARS * n + k
+    }
+
+    fn t_var(&self, j: usize) -> usize {
+        j * self.vars_per_vehicle() + NODE_VARS * (self.n_c + 1)
+    }
+
+    /// The flat model's first guess (straight line to the AAR centre at
+    /// the initial speed), sampled at the nodes with the flatness map.
+    pub fn initial_guess(&self) -> CollocationSolution {
+        let d = Discretization {
+            collocation_intervals: self.n_c,
+            ..self.mission.discretization.clone()
+        };
+        let guess = Problem4::new(self.mission.clone(), d)
+            .map(|p| p.initial_guess())
+            .unwrap_or_else(|_| {
+                self.mission
+                    .vehicles
+                    .iter()
+                    .map(|v| Trajectory {
+                        name: v.name.clone(),
+                        duration: dist3(&v.ip, &v.aar_center) / v.speed,
+                        spline: Spline::straight_line(v.ip, v.aar_center, 4),
+                    })
+                    .collect()
+            });
+        Self::sample(&guess, self.n_c, self.mission.g)
+    }
+
+    /// States and controls of flat trajectories at the nodes of `n_c`
+    /// intervals (headings unwrapped to be continuous).
+    pub fn sample(traj: &[Trajectory], n_c: usize, g: f64) -> CollocationSolution {
+        let taus: Vec<f64> = (0..=n_c).map(|n| n as f64 / n_c as f64).collect();
+        CollocationSolution {
+            vehicles: traj
+                .iter()
+                .map(|t| {
+                    let mut states: Vec<[f64; 6]> = Vec::with_capacity(taus.len());
+                    let mut controls = Vec::with_capacity(taus.len());
+                    for &tau in &taus {
+                        let s = t.state(tau, g);
+                        let mut psi = s.psi;
+                        if let Some(prev) = states.last() {
+                            psi = prev[5] + crate::flatness::wrap_angle(psi - prev[5]);
+                        }
+                        states.push([s.pos[0], s.pos[1], s.pos[2], s.v, s.gamma, psi]);
+                        controls.push([s.a, s.n_x, s.b]);
+                    }
+                    CollocationVehicle {
+                        name: t.name.clone(),
+                        duration_s: t.duration,
+                        taus: taus.clone(),
+                        states,
+                        controls,
+                    }
+                })
+                .collect(),
+        }
+    }
+
+    /// Scaled NLP point of a solution on this grid.
+    pub fn encode(&self, sol: &CollocationSolution) -> Result<Vec<f64>, ModelError> {
+        if sol.vehicles.len() != self.mission.vehicles.len() {
+            return Err(ModelError::Start(format!(
+                "{} vehicles for {}",
+                sol.vehicles.len(),
+                self.mission.vehicles.len()
+            )));
+        }
+        let mut x = Vec::with_capacity(sol.vehicles.len() * self.vars_per_vehicle());
+        for v in &sol.vehicles {
+            if v.states.len() != self.n_c + 1 || v.controls.len() != self.n_c + 1 {
+                return Err(ModelError::Start(format!(
+                    "{} has {} nodes, the grid {}",
+                    v.name,
+                    v.states.len(),
+                    self.n_c + 1
+                )));
+            }
+            for (s, u) in v.states.iter().zip(&v.controls) {
+                x.extend((0..6).map(|i| s[i] / STATE_SCALE[i]));
+                x.extend(u);
+            }
+            x.push(v.duration_s / TIME);
+        }
+        Ok(x)
+    }
+
+    /// The solution of a scaled NLP point.
+    pub fn decode(&self, x: &[f64]) -> CollocationSolution {
+        let taus: Vec<f64> = (0..=self.n_c).map(|n| n as f64 / self.n_c as f64).collect();
+        CollocationSolution {
+            vehicles: self
+                .mission
+                .vehicles
+                .iter()
+                .enumerate()
+                .map(|(j, v)| {
+                    let node = |n: usize, k: usize| x[self.node_var(j, n, k)];
+                    CollocationVehicle {
+                        name: v.name.clone(),
+                        duration_s: x[self.t_var(j)] * TIME,
+                        taus: taus.clone(),
+                        states: (0..=self.n_c)
+                            .map(|n| std::array::from_fn(|k| node(n, k) * STATE_SCALE[k]))
+                            .collect(),
+                        controls: (0..=self.n_c)
+                            .map(|n| std::array::from_fn(|k| node(n, 6 + k)))
+                            .collect(),
+                    }
+                })
+                .collect(),
+        }
+    }
+
+    /// Largest trapezoidal defect of `sol` (scaled state units), evaluated
+    /// in plain `f64` with [`crate::flatness::dynamics`].
+    pub fn max_defect(&self, sol: &CollocationSolution) -> f64 {
+        let g = self.mission.g;
+        let mut worst: f64 = 0.0;
+        for v in &sol.vehicles {
+            for n in 0..v.taus.len() - 1 {
+                let h = v.taus[n + 1] - v.taus[n];
+                let c = |u: &[f64; 3]| crate::flatness::Controls {
+                    a: u[0],
+                    n_x: u[1],
+                    b: u[2],
+                };
+                let f0 = crate::flatness::dynamics(&v.states[n], &c(&v.controls[n]), g);
+                let f1 = crate::flatness::dynamics(&v.states[n + 1], &c(&v.controls[n + 1]), g);
+                for i in 0..6 {
+                    let d = v.states[n + 1][i]
+                        - v.states[n][i]
+                        - 0.5 * h * v.duration_s * (f0[i] + f1[i]);
+                    worst = worst.max((d / STATE_SCALE[i]).abs());
+                }
+            }
+        }
+        worst
+    }
+
+    /// [`fit_trajectories`] with the mission's gravity.
+    pub fn fit_trajectories(&self, sol: &CollocationSolution, m: usize) -> Vec<Trajectory> {
+        fit_trajectories(sol, m, self.mission.g)
+    }
+
+    /// Build the sparse NLP around `start` (which also sets the windows of
+    /// the collision terms and the starting point).
+    pub fn build(&self, start: &CollocationSolution) -> Result<Problem, ModelError> {
+        let ms = &self.mission;
+        let n_c = self.n_c;
+        let x0 = self.encode(start)?;
+        let mut b = ProblemBuilder::new();
+        let inf = f64::INFINITY;
+        let v_min = 10.0 / SPEED;
+        let g_max = 89.5f64.to_radians();
+        for (j, v) in ms.vehicles.iter().enumerate() {
+            for n in 0..=n_c {
+                for (k, nm) in STATE_NAMES.iter().chain(&CONTROL_NAMES).enumerate() {
+                    let (lo, hi) = match k {
+                        3 => (v_min, inf),
+                        4 => (-g_max, g_max),
+                        _ => (-inf, inf),
+                    };
+                    let i = self.node_var(j, n, k);
+                    b.add_var(VarSpec {
+                        name: format!("{}.{nm}[{n}]", v.name),
+                        lo,
+                        hi,
+                        start: x0[i].clamp(lo, hi),
+                    });
+                }
+            }
+            // the same bounds on T as the flat model
+            let hw = ms.release.half_widths;
+            let reach = (dist3(&v.ip, &v.aar_center)
+                - (hw[0] * hw[0] + hw[1] * hw[1] + hw[2] * hw[2]).sqrt())
+            .max(0.0);
+            let t_lo = (reach / ms.limits.v[1]).max(1.0);
+            b.add_var(VarSpec {
+                name: format!("{}.T", v.name),
+                lo: t_lo / TIME,
+                hi: 10.0 * v.gamma_s / TIME,
+                start: x0[self.t_var(j)].clamp(t_lo / TIME, 10.0 * v.gamma_s / TIME),
+            });
+        }
+        let lim = &ms.limits;
+        let env_bounds = envelope_bounds(lim);
+        let radars = ms.radar_models();
+        for (j, v) in ms.vehicles.iter().enumerate() {
+            let name = &v.name;
+            let nv = |n: usize, k: usize| self.node_var(j, n, k);
+            let tj = self.t_var(j);
+            // dynamics defects (eq 22)
+            for n in 0..n_c {
+                let vars: [usize; 19] = std::array::from_fn(|i| match i {
+                    0..=8 => nv(n, i),
+                    9..=17 => nv(n + 1, i - 9),
+                    _ => tj,
+                });
+                b.add_constraint(
+                    format!("{name}.defect[{n}]"),
+                    DefectTerm {
+                        h: 1.0 / n_c as f64,
+                        g: ms.g,
+                    },
+                    vars,
+                    STATE_NAMES
+                        .iter()
+                        .map(|s| RowSpec::eq(format!("{name}.defect.{s}[{n}]"), 0.0))
+                        .collect(),
+                );
+            }
+            // path constraints at every node
+            for n in 0..=n_c {
+                b.add_constraint(
+                    format!("{name}.area[{n}]"),
+                    NodeAreaTerm,
+                    [nv(n, 0), nv(n, 1)],
+                    vec![
+                        RowSpec::range(
+                            format!("{name}.area.x[{n}]"),
+                            ms.area[0][0] / KM,
+                            ms.area[0][1] / KM,
+                        ),
+                        RowSpec::range(
+                            format!("{name}.area.y[{n}]"),
+                            ms.area[1][0] / KM,
+                            ms.area[1][1] / KM,
+                        ),
+                    ],
+                );
+                let rows = EnvelopeTerm::ROWS
+                    .iter()
+                    .zip(env_bounds)
+                    .map(|(r, (lo, hi))| RowSpec::range(format!("{name}.{r}[{n}]"), lo, hi))
+                    .collect();
+                b.add_constraint(
+                    format!("{name}.envelope[{n}]"),
+                    NodeEnvelopeTerm { mu: lim.mu },
+                    [nv(n, 2), nv(n, 3), nv(n, 4), nv(n, 6), nv(n, 7), nv(n, 8)],
+                    rows,
+                );
+                if !ms.threats.is_empty() {
+                    let rows = ms
+                        .threats
+                        .iter()
+                        .map(|t| {
+                            RowSpec::ge(format!("{name}.threat.{}[{n}]", t.name), t.radius / KM)
+                        })
+                        .collect();
+                    b.add_constraint(
+                        format!("{name}.threats[{n}]"),
+                        NodeThreatTerm {
+                            centers: ms.threats.iter().map(|t| t.center).collect(),
+                        },
+                        [nv(n, 0), nv(n, 1), nv(n, 2)],
+                        rows,
+                    );
+                }
+                if !ms.no_fly_zones.is_empty() {
+                    let rows = ms
+                        .no_fly_zones
+                        .iter()
+                        .map(|z| {
+                            RowSpec::ge(format!("{name}.nofly.{}[{n}]", z.name), z.radius / KM)
+                        })
+                        .collect();
+                    b.add_constraint(
+                        format!("{name}.nofly[{n}]"),
+                        NodeNoFlyTerm {
+                            centers: ms.no_fly_zones.iter().map(|z| z.center).collect(),
+                        },
+                        [nv(n, 0), nv(n, 1)],
+                        rows,
+                    );
+                }
+            }
+            // initial conditions
+            let ic = InitialTerm {
+                basis: Knots::new(4).basis_at(0.0),
+                g: ms.g,
+                position: v.ip,
+                speed: v.speed,
+                gamma: v.gamma,
+                heading: v.heading,
+                controls: v.controls,
+            };
+            b.add_constraint(
+                format!("{name}.initial"),
+                NodeInitialTerm { ic },
+                std::array::from_fn(|k| nv(0, k)),
+                InitialTerm::ROWS
+                    .iter()
+                    .map(|r| RowSpec::eq(format!("{name}.initial.{r}"), 0.0))
+                    .collect(),
+            );
+            // terminal conditions
+            let r = &ms.release;
+            let tol = [
+                r.half_widths[0] / KM,
+                r.half_widths[1] / KM,
+                r.half_widths[2] / KM,
+                r.tol_speed / SPEED,
+                r.tol_gamma,
+                r.tol_heading,
+            ];
+            let tc = TerminalTerm {
+                basis: Knots::new(4).basis_at(1.0),
+                g: ms.g,
+                aar_center: v.aar_center,
+                target: [v.target[0], v.target[1]],
+                release_speed: r.speed,
+                release_gamma: r.gamma,
+            };
+            b.add_constraint(
+                format!("{name}.terminal"),
+                NodeTerminalTerm { tc },
+                std::array::from_fn(|k| nv(n_c, k)),
+                TerminalTerm::ROWS
+                    .iter()
+                    .zip(tol)
+                    .map(|(nm, t)| RowSpec::range(format!("{name}.terminal.{nm}"), -t, t))
+                    .collect(),
+            );
+            // objective
+            let [wt, wr, wd] = ms.weights;
+            b.add_objective(
+                format!("{name}.J_t"),
+                TimeCost {
+                    weight: wt,
+                    gamma_s: v.gamma_s,
+                },
+                [tj],
+            );
+            if !radars.is_empty() && wr != 0.0 {
+                for n in 0..=n_c {
+                    let w = if n == 0 || n == n_c { 0.5 } else { 1.0 } / n_c as f64;
+                    b.add_objective(
+                        format!("{name}.J_prd[{n}]"),
+                        NodeRadarCost {
+                            weight: wr * w,
+                            radars: radars.clone(),
+                        },
+                        [nv(n, 0), nv(n, 1), nv(n, 2)],
+                    );
+                }
+            }
+            if wd != 0.0 {
+                b.add_objective(
+                    format!("{name}.J_dest"),
+                    NodeDamageCost {
+                        g: ms.g,
+                        weight: wd,
+                        weapon: ms.weapon_for(j),
+                    },
+                    std::array::from_fn(|k| nv(n_c, k)),
+                );
+            }
+        }
+        // timing (eq 8)
+        match &ms.timing {
+            Timing::Simultaneous => {
+                for j in 1..ms.vehicles.len() {
+                    let nm = format!("timing[{},{}]", ms.vehicles[0].name, ms.vehicles[j].name);
+                    b.add_constraint(
+                        nm.clone(),
+                        TimingTerm,
+                        [self.t_var(0), self.t_var(j)],
+                        vec![RowSpec::eq(nm, 0.0)],
+                    );
+                }
+            }
+            Timing::Sequence {
+                order,
+                interval,
+                tight,
+            } => {
+                for w in order.windows(2) {
+                    let (a, c) = (w[0], w[1]);
+                    let nm = format!("timing[{},{}]", ms.vehicles[a].name, ms.vehicles[c].name);
+                    let row = if *tight {
+                        RowSpec::eq(nm.clone(), interval / TIME)
+                    } else {
+                        RowSpec::ge(nm.clone(), interval / TIME)
+                    };
+                    b.add_constraint(nm, TimingTerm, [self.t_var(a), self.t_var(c)], vec![row]);
+                }
+            }
+        }
+        // collision avoidance at common true times (eq 7)
+        let ranks = ms.timing.ranks(ms.vehicles.len());
+        for j in 0..ms.vehicles.len() {
+            for k in j + 1..ms.vehicles.len() {
+                let (e, l) = if ranks[k] < ranks[j] { (k, j) } else { (j, k) };
+                let pair = format!(
+                    "separation[{},{}]",
+                    ms.vehicles[j].name, ms.vehicles[k].name
+                );
+                let ratio = start.vehicles[e].duration_s / start.vehicles[l].duration_s;
+                for n in 0..=n_c {
+                    let frac = n as f64 / n_c as f64;
+                    let first = NodeSeparationTerm::window_for(n_c, frac * ratio);
+                    let vars: [usize; 17] = std::array::from_fn(|i| match i {
+                        0..=2 => self.node_var(e, n, i),
+                        3 => self.t_var(e),
+                        4..=15 => self.node_var(l, first + (i - 4) / 3, (i - 4) % 3),
+                        _ => self.t_var(l),
+                    });
+                    b.add_constraint(
+                        format!("{pair}[{n}]"),
+                        NodeSeparationTerm { frac, n_c, first },
+                        vars,
+                        vec![RowSpec::ge(format!("{pair}[{n}]"), ms.safety_radius / KM)],
+                    );
+                }
+            }
+        }
+        Ok(b.build()?)
+    }
+}
+
+/// Tau-derivatives of the position at a node: `rho' = T vel`,
+/// `rho'' = T^2 acc` from the state, the controls and eqs (14)-(15).
+fn node_derivatives(s: &[f64; 6], u: &[f64; 3], t: f64, g: f64) -> ([f64; 3], [f64; 3]) {
+    let [_, _, _, v, gm, ps] = *s;
+    let f = crate::flatness::dynamics(
+        s,
+        &crate::flatness::Controls {
+            a: u[0],
+            n_x: u[1],
+            b: u[2],
+        },
+        g,
+    );
+    let (vd, gd, pd) = (f[3], f[4], f[5]);
+    let (cg, sg, cp, sp) = (gm.cos(), gm.sin(), ps.cos(), ps.sin());
+    let dir = [cg * cp, cg * sp, sg];
+    let d_g = [-sg * cp, -sg * sp, cg];
+    let d_p = [-cg * sp, cg * cp, 0.0];
+    let vel: [f64; 3] = std::array::from_fn(|c| v * dir[c]);
+    let acc: [f64; 3] = std::array::from_fn(|c| vd * dir[c] + v * (gd * d_g[c] + pd * d_p[c]));
+    (vel.map(|c| c * t), acc.map(|c| c * t * t))
+}
+
+/// Clamped cubic B-splines with `m` control points through the node
+/// positions of a collocation solution, for the interchange file and the
+/// independent check.
+///
+/// A least-squares fit of the positions, with the first three and last two
+/// control points fixed so that the spline reproduces the node-0 position,
+/// velocity and acceleration (hence the initial state and controls) and the
+/// terminal position and velocity (hence the terminal state) exactly.
+///
+/// # Panics
+/// If `m < 6` or a vehicle has fewer than `m` nodes.
+pub fn fit_trajectories(sol: &CollocationSolution, m: usize, g: f64) -> Vec<Trajectory> {
+    assert!(m >= 6, "fit_trajectories: m = {m}, need at least 6");
+    let knots = Knots::new(m);
+    let b0 = knots.basis_at(0.0);
+    let b1 = knots.basis_at(1.0);
+    sol.vehicles
+        .iter()
+        .map(|v| {
+            let last = v.states.len() - 1;
+            let (d1_0, d2_0) = node_derivatives(&v.states[0], &v.controls[0], v.duration_s, g);
+            let (d1_1, _) = node_derivatives(&v.states[last], &v.controls[last], v.duration_s, g);
+            let mut fixed = vec![None::<[f64; 3]>; m];
+            // tau = 0: basis first = 0; p = P0, p' = n1[0] P0 + n1[1] P1,
+            // p'' = n2[0] P0 + n2[1] P1 + n2[2] P2.
+            let n = &b0.n;
+            let p0: [f64; 3] = std::array::from_fn(|c| v.states[0][c]);
+            let p1: [f64; 3] = std::array::from_fn(|c| (d1_0[c] - n[1][0] * p0[c]) / n[1][1]);
+            let p2: [f64; 3] =
+                std::array::from_fn(|c| (d2_0[c] - n[2][0] * p0[c] - n[2][1] * p1[c]) / n[2][2]);
+            // tau = 1: basis first = m - 4; p = P_{m-1},
+            // p' = n1[2] P_{m-2} + n1[3] P_{m-1}.
+            let n = &b1.n;
+            let q1: [f64; 3] = std::array::from_fn(|c| v.states[last][c]);
+            let q0: [f64; 3] = std::array::from_fn(|c| (d1_1[c] - n[1][3] * q1[c]) / n[1][2]);
+            fixed[0] = Some(p0);
+            fixed[1] = Some(p1);
+            fixed[2] = Some(p2);
+            fixed[m - 2] = Some(q0);
+            fixed[m - 1] = Some(q1);
+            let free: Vec<usize> = (0..m).filter(|&i| fixed[i].is_none()).collect();
+            let col = |i: usize| free.iter().position(|&f| f == i);
+            let mut a = nalgebra::DMatrix::<f64>::zeros(v.taus.len(), free.len());
+            let mut rhs = nalgebra::DMatrix::<f64>::zeros(v.taus.len(), 3);
+            for (r, &tau) in v.taus.iter().enumerate() {
+                let bs = knots.basis_at(tau);
+                for c in 0..3 {
+                    rhs[(r, c)] = v.states[r][c];
+                }
+                for i in 0..4 {
+                    let idx = bs.first + i;
+                    match fixed[idx] {
+                        Some(p) => {
+                            for c in 0..3 {
+                                rhs[(r, c)] -= bs.n[0][i] * p[c];
+                            }
+                        }
+                        None => a[(r, col(idx).expect("free"))] += bs.n[0][i],
+                    }
+                }
+            }
+            let ata = a.transpose() * &a;
+            let atb = a.transpose() * rhs;
+            let sol = nalgebra::Cholesky::new(ata)
+                .expect("fit_trajectories: at least m distinct nodes needed")
+                .solve(&atb);
+            let cps = (0..m)
+                .map(|i| match fixed[i] {
+                    Some(p) => p,
+                    None => {
+                        let k = col(i).expect("free");
+                        [sol[(k, 0)], sol[(k, 1)], sol[(k, 2)]]
+                    }
+                })
+                .collect();
+            Trajectory {
+                name: v.name.clone(),
+                duration: v.duration_s,
+                spline: Spline::new(cps),
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::flatness::{dynamics, Controls};
+
+    #[test]
+    fn generic_dynamics_agree_with_flatness_dynamics() {
+        let x = [1000.0, -2000.0, 3000.0, 210.0, 0.1, -2.0];
+        let u = [0.9, 0.2, -0.3];
+        let a = dynamics_s(&x, &u, 9.81);
+        let b = dynamics(
+            &x,
+            &Controls {
+                a: u[0],
+                n_x: u[1],
+                b: u[2],
+            },
+            9.81,
+        );
+        for i in 0..6 {
+            assert!((a[i] - b[i]).abs() <= 1e-12 * b[i].abs().max(1.0));
+        }
+    }
+
+    #[test]
+    fn node_derivatives_of_a_spline_state_match_the_spline() {
+        // A curved spline: the flatness map gives state and controls; the
+        // node derivatives must give back rho' and rho''.
+        let cps: Vec<[f64; 3]> = (0..10)
+            .map(|i| {
+                let t = i as f64;
+                [t * 3000.0, (t * 0.6).sin() * 2000.0, 2000.0 + 40.0 * t * t]
+            })
+            .collect();
+        let traj = Trajectory {
+            name: "A".into(),
+            duration: 150.0,
+            spline: Spline::new(cps),
+        };
+        for &tau in &[0.0, 0.3, 1.0] {
+            let s = traj.state(tau, 9.81);
+            let st = [s.pos[0], s.pos[1], s.pos[2], s.v, s.gamma, s.psi];
+            let (d1, d2) = node_derivatives(&st, &[s.a, s.n_x, s.b], 150.0, 9.81);
+            let p = traj.spline.eval(tau);
+            for c in 0..3 {
+                assert!((d1[c] - p.d1[c]).abs() < 1e-6 * p.d1[c].abs().max(1.0));
+                assert!((d2[c] - p.d2[c]).abs() < 1e-6 * p.d2[c].abs().max(1.0));
+            }
+        }
+    }
+}
