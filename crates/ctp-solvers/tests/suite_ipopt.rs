@@ -288,3 +288,38 @@ fn a_panic_in_a_callback_is_caught() {
     let out = Ipopt.solve(&p.problem, &Settings::default(), None).unwrap();
     check(&out, &p.expected).unwrap();
 }
+
+/// The coarsest trajectory NLP of `scenarios/scenario1.json` (N_c = 25):
+/// a real, nonconvex problem of this project; ignored by default (run with
+/// `--ignored --nocapture`).
+#[test]
+#[ignore]
+fn scenario1_coarse_grid() {
+    use ctp_model::problems::Problem1;
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/scenario1.json"
+    );
+    let scenario = ctp_model::scenario::Scenario::load(path).unwrap();
+    let mission = ctp_model::Mission::from_scenario(&scenario);
+    let d = mission.discretization.clone();
+    let mut p4 = Problem1::new(mission)
+        .to_virtual_time()
+        .to_flat_outputs()
+        .discretize(d)
+        .unwrap();
+    p4.set_collocation(25);
+    let nlp = p4.build(&p4.initial_guess()).unwrap();
+    let t = std::time::Instant::now();
+    let out = Ipopt.solve(&nlp, &Settings::default(), None).unwrap();
+    println!(
+        "scenario1 N_c=25: {} after {} iterations in {:.2} s, f = {:.8}, viol = {:.1e}, {}",
+        out.status,
+        out.iterations,
+        t.elapsed().as_secs_f64(),
+        out.objective,
+        out.max_violation,
+        out.message
+    );
+    assert_eq!(out.status, Status::Converged, "{}", out.message);
+}
