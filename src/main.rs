@@ -5,6 +5,7 @@
 use clap::{Parser, Subcommand};
 use ctp::output::{figures_table, load_solution, solution_file, summary, trajectories};
 use ctp::pipeline::{solve_with, SolveOptions};
+use ctp::plot::{write_plots, PlotInput};
 use ctp::CtpError;
 use ctp_model::scenario::Scenario;
 use ctp_model::verify::{check, CheckOptions};
@@ -31,6 +32,10 @@ enum Cmd {
         /// Backend: sqp, ipopt or alm.
         #[arg(long, default_value = "sqp")]
         solver: String,
+        /// Transcription: flat (B-spline flat outputs) or collocation
+        /// (Problem 2 by trapezoidal direct collocation).
+        #[arg(long, default_value = "flat")]
+        formulation: String,
         /// Collocation intervals N_c (default: the scenario's).
         #[arg(long)]
         collocation: Option<usize>,
@@ -80,6 +85,17 @@ enum Cmd {
         #[arg(long = "no-refine")]
         no_refine: bool,
     },
+    /// SVG figures of a solution: top view, altitude, states, controls,
+    /// separation, convergence.
+    Plot {
+        /// Scenario JSON file.
+        scenario: String,
+        /// Solution JSON file.
+        solution: String,
+        /// Output directory.
+        #[arg(long)]
+        out: String,
+    },
     /// Verify a solution file independently on the 20x fine grid.
     Check {
         /// Scenario JSON file.
@@ -121,6 +137,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
         Cmd::Solve {
             scenario,
             solver,
+            formulation,
             collocation,
             control_points,
             no_multiresolution,
@@ -132,6 +149,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
         } => {
             let sc = load_scenario(&scenario)?;
             let mut opts = SolveOptions {
+                formulation: formulation.parse()?,
                 solver,
                 collocation,
                 control_points,
@@ -161,7 +179,20 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 println!("solution written to {path}");
             }
             if let Some(dir) = plots {
-                let _ = dir;
+                let history: Vec<_> = report
+                    .stages
+                    .iter()
+                    .flat_map(|s| s.history.iter().cloned())
+                    .collect();
+                let files = write_plots(
+                    &PlotInput {
+                        mission: &report.mission,
+                        trajectories: &report.trajectories,
+                        histories: &[(report.solver.clone(), history)],
+                    },
+                    std::path::Path::new(&dir),
+                )?;
+                println!("{} figures written to {dir}", files.len());
             }
             if report.success() {
                 Ok(())
@@ -227,6 +258,48 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     "compare: not every backend solved every scenario".into(),
                 ))
             }
+        }
+        Cmd::Plot {
+            scenario,
+            solution,
+            out,
+        } => {
+            let sc = load_scenario(&scenario)?;
+            let sol = load_solution(&sc, &solution)?;
+            let mission = Mission::from_scenario(&sc);
+            let traj = trajectories(&mission, &sol);
+            // the iteration history, when the file carries ctp's stages
+            let history: Vec<ctp_solvers::IterRecord> = sol
+                .extra
+                .get("stages")
+                .and_then(|v| {
+                    serde_json::from_value::<Vec<ctp::pipeline::StageReport>>(v.clone()).ok()
+                })
+                .map(|st| st.into_iter().flat_map(|s| s.history).collect())
+                .unwrap_or_default();
+            let solver = sol
+                .extra
+                .get("solver")
+                .and_then(|v| v.as_str())
+                .unwrap_or("solver")
+                .to_string();
+            let histories = if history.is_empty() {
+                Vec::new()
+            } else {
+                vec![(solver, history)]
+            };
+            let files = write_plots(
+                &PlotInput {
+                    mission: &mission,
+                    trajectories: &traj,
+                    histories: &histories,
+                },
+                std::path::Path::new(&out),
+            )?;
+            for f in files {
+                println!("{}", f.display());
+            }
+            Ok(())
         }
         Cmd::Check {
             scenario,

@@ -3,6 +3,7 @@
 
 use crate::CtpError;
 use ctp_autodiff::{Nlp, Problem};
+use ctp_model::collocation::{CollocationProblem, CollocationSolution};
 use ctp_model::scenario::Scenario;
 use ctp_model::verify::{check, refinement_points, CheckOptions, CheckReport};
 use ctp_model::{Mission, Problem1, Problem4, Trajectory};
@@ -11,9 +12,45 @@ use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::time::Instant;
 
+/// Which transcription of the mission is solved.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Formulation {
+    /// Problem 4: B-spline flat outputs (the paper's method).
+    #[default]
+    Flat,
+    /// Problem 2 by trapezoidal direct collocation (the baseline,
+    /// [`ctp_model::collocation`]).
+    Collocation,
+}
+
+impl std::fmt::Display for Formulation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Formulation::Flat => "flat",
+            Formulation::Collocation => "collocation",
+        })
+    }
+}
+
+impl std::str::FromStr for Formulation {
+    type Err = CtpError;
+    fn from_str(s: &str) -> Result<Self, CtpError> {
+        match s {
+            "flat" => Ok(Formulation::Flat),
+            "collocation" => Ok(Formulation::Collocation),
+            _ => Err(CtpError::Usage(format!(
+                "unknown formulation `{s}` (flat or collocation)"
+            ))),
+        }
+    }
+}
+
 /// What to solve and how.
 #[derive(Clone, Debug)]
 pub struct SolveOptions {
+    /// Flat (Problem 4) or collocation (Problem 2).
+    pub formulation: Formulation,
     /// Backend name (`sqp`, `ipopt`, `alm`).
     pub solver: String,
     /// Override the scenario's collocation intervals.
@@ -33,6 +70,7 @@ pub struct SolveOptions {
 impl Default for SolveOptions {
     fn default() -> Self {
         Self {
+            formulation: Formulation::Flat,
             solver: "sqp".into(),
             collocation: None,
             control_points: None,
@@ -99,6 +137,11 @@ pub struct SolveReport {
     pub solve_time_s: f64,
     /// Final NLP size: variables, rows, Jacobian and Hessian nonzeros.
     pub sizes: [usize; 4],
+    /// The formulation solved.
+    pub formulation: Formulation,
+    /// Collocation only: the raw node states and controls of the last
+    /// solve (the trajectories are splines fitted to them).
+    pub collocation: Option<CollocationSolution>,
 }
 
 impl SolveReport {
@@ -199,9 +242,13 @@ pub fn solve_with(
     on_stage: &mut dyn FnMut(&str),
 ) -> Result<SolveReport, CtpError> {
     opts.settings.validate()?;
+    if opts.formulation == Formulation::Collocation {
+        return solve_collocation(scenario, opts, on_stage);
+    }
     let solver = backend(&opts.solver)?;
     let mut p4 = problem4(scenario, opts)?;
     let mut traj = p4.initial_guess();
+    let mut last_start = traj.clone();
     let mut stages = Vec::new();
     let t0 = Instant::now();
     let mut last: Option<(Problem, Outcome)> = None;
@@ -215,6 +262,7 @@ pub fn solve_with(
         ));
         let out = solver.solve(&nlp, &opts.settings, None)?;
         stages.push(stage_report("grid", n_c, 0, &nlp, &out));
+        last_start = traj.clone();
         if out.x.iter().all(|v| v.is_finite()) {
             traj = p4.decode(&out.x);
         }
@@ -223,41 +271,50 @@ pub fn solve_with(
     let fine = 20 * p4.discretization.collocation_intervals;
     let tol = opts.settings.feasibility_tol.max(1e-6);
     let mut added = 0;
-    if opts.refine {
-        for _ in 0..opts.max_refine_rounds {
+    // After the last grid: add path-constraint points where the 20x fine
+    // grid is violated, and collision rows that came within reach of
+    // d_safe, and re-solve warm-started, until neither is needed.
+    for _ in 0..opts.max_refine_rounds {
+        let mut new = 0;
+        if opts.refine {
             let points = refinement_points(&p4.mission, &traj, fine, tol);
-            let new: usize = points
+            new = points
                 .iter()
                 .enumerate()
                 .map(|(j, pts)| p4.add_points(j, pts))
                 .sum();
-            if new == 0 {
-                break;
-            }
-            added += new;
-            let nlp = p4.build(&traj)?;
-            on_stage(&format!(
-                "refine: +{new} path points ({added} in all), {} constraints",
-                nlp.num_cons()
-            ));
-            let mut settings = opts.settings.clone();
-            let warm = last
-                .as_ref()
-                .map(|(prev, out)| carry_multipliers(prev, out, &nlp));
-            settings.warm_start = warm.is_some();
-            let out = solver.solve(&nlp, &settings, warm.as_ref())?;
-            stages.push(stage_report(
-                "refine",
-                p4.discretization.collocation_intervals,
-                added,
-                &nlp,
-                &out,
-            ));
-            if out.x.iter().all(|v| v.is_finite()) {
-                traj = p4.decode(&out.x);
-            }
-            last = Some((nlp, out));
         }
+        let margin = p4.separation_margin;
+        let had = p4.separation_rows(&last_start, margin);
+        let near = p4.separation_rows(&traj, margin / 2.0);
+        let sep_new = near.iter().filter(|r| !had.contains(r)).count();
+        if new == 0 && sep_new == 0 {
+            break;
+        }
+        added += new;
+        let nlp = p4.build(&traj)?;
+        on_stage(&format!(
+            "refine: +{new} path points ({added} in all), +{sep_new} collision rows in reach, {} constraints",
+            nlp.num_cons()
+        ));
+        let mut settings = opts.settings.clone();
+        let warm = last
+            .as_ref()
+            .map(|(prev, out)| carry_multipliers(prev, out, &nlp));
+        settings.warm_start = warm.is_some();
+        let out = solver.solve(&nlp, &settings, warm.as_ref())?;
+        stages.push(stage_report(
+            "refine",
+            p4.discretization.collocation_intervals,
+            added,
+            &nlp,
+            &out,
+        ));
+        last_start = traj.clone();
+        if out.x.iter().all(|v| v.is_finite()) {
+            traj = p4.decode(&out.x);
+        }
+        last = Some((nlp, out));
     }
     let solve_time_s = t0.elapsed().as_secs_f64();
     let mission = p4.mission.clone();
@@ -281,6 +338,70 @@ pub fn solve_with(
             nlp.jacobian_structure().nnz(),
             nlp.hessian_structure().nnz(),
         ],
+        formulation: Formulation::Flat,
+        collocation: None,
+    })
+}
+
+/// The collocation branch of [`solve_with`]: the same grids coarse to fine,
+/// each warm-started from the last solution linearly interpolated onto the
+/// new nodes; no fine-grid refinement (the rows hold at the nodes, and
+/// between nodes the trajectory is whatever spline is fitted to them: the
+/// check judges that spline). Then the B-spline fit with the scenario's
+/// control points and the same independent check.
+fn solve_collocation(
+    scenario: &Scenario,
+    opts: &SolveOptions,
+    on_stage: &mut dyn FnMut(&str),
+) -> Result<SolveReport, CtpError> {
+    let solver = backend(&opts.solver)?;
+    let p4 = problem4(scenario, opts)?;
+    let grids = grids(&p4, opts.multiresolution);
+    let mission = p4.mission.clone();
+    let mut cp = CollocationProblem::new(mission.clone(), grids[0])?;
+    let mut sol = cp.initial_guess();
+    let mut stages = Vec::new();
+    let t0 = Instant::now();
+    let mut last: Option<(Problem, Outcome)> = None;
+    for &n_c in &grids {
+        cp.set_collocation(n_c)?;
+        sol = sol.resample(n_c);
+        let nlp = cp.build(&sol)?;
+        on_stage(&format!(
+            "collocation grid N_c = {n_c}: {} variables, {} constraints",
+            nlp.num_vars(),
+            nlp.num_cons()
+        ));
+        let out = solver.solve(&nlp, &opts.settings, None)?;
+        stages.push(stage_report("grid", n_c, 0, &nlp, &out));
+        if out.x.iter().all(|v| v.is_finite()) {
+            sol = cp.decode(&out.x);
+        }
+        last = Some((nlp, out));
+    }
+    let solve_time_s = t0.elapsed().as_secs_f64();
+    let traj = cp.fit_trajectories(&sol, mission.discretization.control_points);
+    let mut copt = CheckOptions::for_mission(&mission);
+    copt.collocation_intervals = cp.n_c();
+    let rep = check(&mission, &traj, &copt);
+    let (nlp, out) = last.expect("at least one grid");
+    Ok(SolveReport {
+        mission,
+        solver: opts.solver.clone(),
+        status: out.status,
+        stages,
+        trajectories: traj,
+        check: rep,
+        refinement_points: 0,
+        solve_time_s,
+        sizes: [
+            nlp.num_vars(),
+            nlp.num_cons(),
+            nlp.jacobian_structure().nnz(),
+            nlp.hessian_structure().nnz(),
+        ],
+        formulation: Formulation::Collocation,
+        collocation: Some(sol),
     })
 }
 

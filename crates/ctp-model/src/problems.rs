@@ -206,9 +206,41 @@ pub struct Problem4 {
     /// `(tau, kinds)`, see [`kinds`].
     pub extra_points: Vec<Vec<(f64, u8)>>,
     extensions: Vec<Box<dyn Extension>>,
+    /// Collision rows are kept where the start is closer than
+    /// `safety_radius + separation_margin` (m); default 3000 m.
+    pub separation_margin: f64,
 }
 
 impl Problem4 {
+    /// The collision rows `(early, late, n)` a build around `traj` holds:
+    /// every pair j < k and common time `t_n = n T_early / N_c` at which the
+    /// two are closer than `safety_radius + margin` along `traj`. Rows
+    /// farther apart cannot become active unless the solve moves them by
+    /// about `margin`; the pipeline re-checks after each solve and rebuilds
+    /// with the rows that came within reach (and the final fine-grid check
+    /// covers every time). `margin = inf` keeps every row.
+    pub fn separation_rows(&self, traj: &[Trajectory], margin: f64) -> Vec<(usize, usize, usize)> {
+        let ms = &self.mission;
+        let n_c = self.discretization.collocation_intervals;
+        let ranks = ms.timing.ranks(ms.vehicles.len());
+        let mut rows = Vec::new();
+        for j in 0..ms.vehicles.len() {
+            for k in j + 1..ms.vehicles.len() {
+                let (e, l) = if ranks[k] < ranks[j] { (k, j) } else { (j, k) };
+                for n in 0..=n_c {
+                    let frac = n as f64 / n_c as f64;
+                    let pe = traj[e].spline.eval(frac).p;
+                    let tl = (frac * traj[e].duration / traj[l].duration).min(1.0);
+                    let pl = traj[l].spline.eval(tl).p;
+                    if !(dist3(&pe, &pl) >= ms.safety_radius + margin) {
+                        rows.push((e, l, n));
+                    }
+                }
+            }
+        }
+        rows
+    }
+
     /// Lay out the NLP.
     pub fn new(mission: Mission, d: Discretization) -> Result<Self, ModelError> {
         let m = d.control_points;
@@ -234,6 +266,7 @@ impl Problem4 {
             discretization: d,
             extra_points: vec![Vec::new(); nv],
             extensions: Vec::new(),
+            separation_margin: 3000.0,
         })
     }
 
@@ -624,40 +657,36 @@ impl Problem4 {
                 }
             }
         }
-        // collision avoidance at common true times (eq 7)
-        let ranks = ms.timing.ranks(ms.vehicles.len());
-        for j in 0..ms.vehicles.len() {
-            for k in j + 1..ms.vehicles.len() {
-                let (e, l) = if ranks[k] < ranks[j] { (k, j) } else { (j, k) };
-                let pair = format!(
-                    "separation[{},{}]",
-                    ms.vehicles[j].name, ms.vehicles[k].name
-                );
-                let ratio = start[e].duration / start[l].duration;
-                for n in 0..=n_c {
-                    let frac = n as f64 / n_c as f64;
-                    let (early, ve) = ctx.point_vars(e, frac);
-                    let first = SeparationTerm::window_for(&self.knots, frac * ratio);
-                    let mut vars = [0usize; 32];
-                    vars[..12].copy_from_slice(&ve);
-                    vars[12] = ctx.t_var(e);
-                    for q in 0..18 {
-                        vars[13 + q] = ctx.cp_var(l, first + q / 3, q % 3);
-                    }
-                    vars[31] = ctx.t_var(l);
-                    b.add_constraint(
-                        format!("{pair}[{n}]"),
-                        SeparationTerm {
-                            early,
-                            frac,
-                            late_knots: self.knots.clone(),
-                            late_first: first,
-                        },
-                        vars,
-                        vec![RowSpec::ge(format!("{pair}[{n}]"), ms.safety_radius / KM)],
-                    );
-                }
+        // collision avoidance at common true times (eq 7), for the pairs and
+        // times that are within reach (see `separation_rows`)
+        for (e, l, n) in self.separation_rows(start, self.separation_margin) {
+            let (j, k) = (e.min(l), e.max(l));
+            let pair = format!(
+                "separation[{},{}]",
+                ms.vehicles[j].name, ms.vehicles[k].name
+            );
+            let ratio = start[e].duration / start[l].duration;
+            let frac = n as f64 / n_c as f64;
+            let (early, ve) = ctx.point_vars(e, frac);
+            let first = SeparationTerm::window_for(&self.knots, frac * ratio);
+            let mut vars = [0usize; 32];
+            vars[..12].copy_from_slice(&ve);
+            vars[12] = ctx.t_var(e);
+            for q in 0..18 {
+                vars[13 + q] = ctx.cp_var(l, first + q / 3, q % 3);
             }
+            vars[31] = ctx.t_var(l);
+            b.add_constraint(
+                format!("{pair}[{n}]"),
+                SeparationTerm {
+                    early,
+                    frac,
+                    late_knots: self.knots.clone(),
+                    late_first: first,
+                },
+                vars,
+                vec![RowSpec::ge(format!("{pair}[{n}]"), ms.safety_radius / KM)],
+            );
         }
         for ext in &self.extensions {
             ext.add_terms(&ctx, &mut b)
