@@ -69,6 +69,16 @@ pub fn solution_file(report: &SolveReport) -> SolutionFile {
         serde_json::to_value(&report.stages).unwrap_or_default(),
     );
     extra.insert("refinement_points".into(), json!(report.refinement_points));
+    extra.insert("formulation".into(), json!(report.formulation));
+    if let Some(c) = &report.collocation {
+        // the raw node solution of a collocation solve (SI; controls
+        // (A, n_x, B) = (n_h cos mu, n_x, n_h sin mu)); the splines above
+        // are fitted to it
+        extra.insert(
+            "collocation".into(),
+            serde_json::to_value(c).unwrap_or_default(),
+        );
+    }
     SolutionFile {
         scenario: report.mission.name.clone(),
         objective: report.check.objective,

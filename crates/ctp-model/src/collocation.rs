@@ -882,7 +882,11 @@ fn node_derivatives(s: &[f64; 6], u: &[f64; 3], t: f64, g: f64) -> ([f64; 3], [f
 /// positions of a collocation solution, for the interchange file and the
 /// independent check.
 ///
-/// A least-squares fit of the positions, with the first three and last two
+/// A weighted least-squares fit of the node positions, velocities
+/// `rho' = T v (cos gamma cos psi, cos gamma sin psi, sin gamma)` and
+/// accelerations `rho'' = T^2 d(velocity)/dt` (from the node controls and
+/// eqs 14-15), rows weighted by `h^d` (h = node spacing, d = derivative
+/// order) so that all are lengths; with the first three and last two
 /// control points fixed so that the spline reproduces the node-0 position,
 /// velocity and acceleration (hence the initial state and controls) and the
 /// terminal position and velocity (hence the terminal state) exactly.
@@ -920,22 +924,33 @@ pub fn fit_trajectories(sol: &CollocationSolution, m: usize, g: f64) -> Vec<Traj
             fixed[m - 1] = Some(q1);
             let free: Vec<usize> = (0..m).filter(|&i| fixed[i].is_none()).collect();
             let col = |i: usize| free.iter().position(|&f| f == i);
-            let mut a = nalgebra::DMatrix::<f64>::zeros(v.taus.len(), free.len());
-            let mut rhs = nalgebra::DMatrix::<f64>::zeros(v.taus.len(), 3);
+            let nodes = v.taus.len();
+            let mut a = nalgebra::DMatrix::<f64>::zeros(3 * nodes, free.len());
+            let mut rhs = nalgebra::DMatrix::<f64>::zeros(3 * nodes, 3);
+            // rows (node, derivative d), weighted by h^d so that every row
+            // is a length: position, rho' h, rho'' h^2 (h = node spacing)
+            let h = 1.0 / (nodes - 1) as f64;
             for (r, &tau) in v.taus.iter().enumerate() {
                 let bs = knots.basis_at(tau);
-                for c in 0..3 {
-                    rhs[(r, c)] = v.states[r][c];
-                }
-                for i in 0..4 {
-                    let idx = bs.first + i;
-                    match fixed[idx] {
-                        Some(p) => {
-                            for c in 0..3 {
-                                rhs[(r, c)] -= bs.n[0][i] * p[c];
+                let (d1, d2) = node_derivatives(&v.states[r], &v.controls[r], v.duration_s, g);
+                let target = [[v.states[r][0], v.states[r][1], v.states[r][2]], d1, d2];
+                for (d, tg) in target.iter().enumerate() {
+                    let w = h.powi(d as i32);
+                    let row = 3 * r + d;
+                    for c in 0..3 {
+                        rhs[(row, c)] = w * tg[c];
+                    }
+                    for i in 0..4 {
+                        let idx = bs.first + i;
+                        let nb = w * bs.n[d][i];
+                        match fixed[idx] {
+                            Some(p) => {
+                                for c in 0..3 {
+                                    rhs[(row, c)] -= nb * p[c];
+                                }
                             }
+                            None => a[(row, col(idx).expect("free"))] += nb,
                         }
-                        None => a[(r, col(idx).expect("free"))] += bs.n[0][i],
                     }
                 }
             }
