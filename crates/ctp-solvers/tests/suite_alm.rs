@@ -235,8 +235,12 @@ fn nan_at_the_start_is_an_evaluation_error() {
 }
 
 /// The coarsest trajectory NLP of `scenarios/scenario1.json` (N_c = 25, 122
-/// variables, 837 rows): a real, nonconvex problem of this project. Slow in
-/// this backend, hence ignored by default; run with `--ignored --nocapture`.
+/// variables, 837 rows): a real, nonconvex problem of this project. Ignored by
+/// default; run with `--ignored --nocapture`. **Known to fail at present**:
+/// the inner solves hit their iteration limit from outer iteration 4 on and
+/// the run stops at the 300 s time limit near f = 0.340085 (feasible to
+/// 1e-11, projected gradient stuck near 4e-3), while Ipopt converges to
+/// f = 0.339885 in 56 iterations (4 s).
 #[test]
 #[ignore]
 fn scenario1_coarse_grid() {
