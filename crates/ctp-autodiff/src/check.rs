@@ -41,8 +41,8 @@ pub fn dense_jacobian(nlp: &dyn Nlp, x: &[f64]) -> Vec<f64> {
     let mut vals = vec![0.0; s.nnz()];
     nlp.jacobian_values(x, &mut vals);
     let mut d = vec![0.0; m * n];
-    for k in 0..s.nnz() {
-        d[s.rows[k] * n + s.cols[k]] += vals[k];
+    for ((&r, &c), &v) in s.rows.iter().zip(&s.cols).zip(&vals) {
+        d[r * n + c] += v;
     }
     d
 }
@@ -54,12 +54,11 @@ pub fn dense_hessian(nlp: &dyn Nlp, x: &[f64], sigma: f64, lambda: &[f64]) -> Ve
     let mut vals = vec![0.0; s.nnz()];
     nlp.hessian_values(x, sigma, lambda, &mut vals);
     let mut d = vec![0.0; n * n];
-    for k in 0..s.nnz() {
-        let (r, c) = (s.rows[k], s.cols[k]);
+    for ((&r, &c), &v) in s.rows.iter().zip(&s.cols).zip(&vals) {
         assert!(r >= c, "Hessian structure must be lower triangular");
-        d[r * n + c] += vals[k];
+        d[r * n + c] += v;
         if r != c {
-            d[c * n + r] += vals[k];
+            d[c * n + r] += v;
         }
     }
     d

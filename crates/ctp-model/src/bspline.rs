@@ -189,9 +189,9 @@ pub struct SplinePoint<S> {
 }
 
 /// Combine four control points `cps[i] = P_{first+i}` with basis values.
-pub fn combine<S: Scalar, B: Copy>(cps: &[[S; 3]; 4], n: &[[B; 4]; 3]) -> SplinePoint<S>
+pub fn combine<S, B: Copy>(cps: &[[S; 3]; 4], n: &[[B; 4]; 3]) -> SplinePoint<S>
 where
-    S: std::ops::Mul<B, Output = S>,
+    S: Scalar + std::ops::Mul<B, Output = S>,
 {
     let zero = S::from(0.0);
     let mut out = SplinePoint {
@@ -200,10 +200,10 @@ where
         d2: [zero; 3],
     };
     for (i, cp) in cps.iter().enumerate() {
-        for c in 0..3 {
-            out.p[c] += cp[c] * n[0][i];
-            out.d1[c] += cp[c] * n[1][i];
-            out.d2[c] += cp[c] * n[2][i];
+        for (c, &v) in cp.iter().enumerate() {
+            out.p[c] += v * n[0][i];
+            out.d1[c] += v * n[1][i];
+            out.d2[c] += v * n[2][i];
         }
     }
     out

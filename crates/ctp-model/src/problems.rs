@@ -232,7 +232,8 @@ impl Problem4 {
                     let pe = traj[e].spline.eval(frac).p;
                     let tl = (frac * traj[e].duration / traj[l].duration).min(1.0);
                     let pl = traj[l].spline.eval(tl).p;
-                    if !(dist3(&pe, &pl) >= ms.safety_radius + margin) {
+                    let d = dist3(&pe, &pl);
+                    if d.is_nan() || d < ms.safety_radius + margin {
                         rows.push((e, l, n));
                     }
                 }

@@ -241,7 +241,7 @@ impl Settings {
         };
         pos("feasibility_tol", self.feasibility_tol)?;
         pos("optimality_tol", self.optimality_tol)?;
-        if !(self.time_limit_s > 0.0) {
+        if self.time_limit_s.is_nan() || self.time_limit_s <= 0.0 {
             return Err(SolverError::InvalidSetting {
                 name: "time_limit_s",
                 reason: format!("must be positive, got {}", self.time_limit_s),
@@ -304,7 +304,11 @@ pub fn backend(name: &str) -> Result<Box<dyn Solver>, SolverError> {
 
 /// Names of the backends compiled into this build.
 pub fn available_backends() -> Vec<&'static str> {
-    BACKENDS.iter().copied().filter(|n| backend(n).is_ok()).collect()
+    BACKENDS
+        .iter()
+        .copied()
+        .filter(|n| backend(n).is_ok())
+        .collect()
 }
 
 /// Largest violation of `g_l <= g <= g_u` and `x_l <= x <= x_u`.
