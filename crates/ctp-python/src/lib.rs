@@ -1,0 +1,13 @@
+//! Python bindings of `ctp`: the module `ctp`, built with maturin
+//! (`maturin build --release -m crates/ctp-python/Cargo.toml`).
+//!
+//! Everything lives behind the cargo feature `python` (which maturin turns
+//! on through `pyproject.toml`). Without it this crate is an empty library,
+//! so `cargo build --workspace` / `cargo test --workspace` need neither
+//! Python nor pyo3.
+//!
+//! The Python API is documented in `python/README.md` and in the
+//! docstrings (`help(ctp)`).
+
+#[cfg(feature = "python")]
+mod py;
