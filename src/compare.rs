@@ -1,6 +1,6 @@
 //! `ctp compare`: every backend on every scenario, same start and settings.
 
-use crate::pipeline::{solve, SolveOptions, SolveReport};
+use crate::pipeline::{solve, Formulation, SolveOptions, SolveReport};
 use crate::CtpError;
 use ctp_model::scenario::Scenario;
 use ctp_solvers::Status;
@@ -13,6 +13,18 @@ pub struct CompareRow {
     pub scenario: String,
     /// Backend.
     pub solver: String,
+    /// Transcription (flat B-splines or direct collocation).
+    #[serde(default)]
+    pub formulation: Formulation,
+    /// Final NLP: variables.
+    #[serde(default)]
+    pub variables: usize,
+    /// Final NLP: constraint rows.
+    #[serde(default)]
+    pub constraints: usize,
+    /// Final NLP: Jacobian nonzeros.
+    #[serde(default)]
+    pub jacobian_nonzeros: usize,
     /// Final status of the pipeline's last solve.
     pub status: Status,
     /// Fine-grid check verdict.
@@ -61,6 +73,10 @@ fn row(sc: &Scenario, solver: &str, reps: &[SolveReport]) -> CompareRow {
     CompareRow {
         scenario: sc.name.clone(),
         solver: solver.to_string(),
+        formulation: r.formulation,
+        variables: r.sizes[0],
+        constraints: r.sizes[1],
+        jacobian_nonzeros: r.sizes[2],
         status: r.status,
         check_holds: r.check.holds(),
         iterations: r.iterations(),
@@ -82,6 +98,26 @@ pub fn compare(
     base: &SolveOptions,
     progress: &mut dyn FnMut(&str),
 ) -> Result<CompareReport, CtpError> {
+    compare_formulations(
+        scenarios,
+        &[base.formulation],
+        solvers,
+        repeat,
+        base,
+        progress,
+    )
+}
+
+/// [`compare`] for every formulation in turn (scenario-major, then
+/// formulation, then backend).
+pub fn compare_formulations(
+    scenarios: &[Scenario],
+    formulations: &[Formulation],
+    solvers: &[String],
+    repeat: usize,
+    base: &SolveOptions,
+    progress: &mut dyn FnMut(&str),
+) -> Result<CompareReport, CtpError> {
     if repeat == 0 {
         return Err(CtpError::Usage("--repeat must be at least 1".into()));
     }
@@ -90,14 +126,22 @@ pub fn compare(
     }
     let mut rows = Vec::new();
     for sc in scenarios {
-        for solver in solvers {
+        for (formulation, solver) in formulations
+            .iter()
+            .flat_map(|f| solvers.iter().map(move |s| (*f, s)))
+        {
             let opts = SolveOptions {
                 solver: solver.clone(),
+                formulation,
                 ..base.clone()
             };
             let mut reps = Vec::with_capacity(repeat);
             for k in 0..repeat {
-                progress(&format!("{} / {solver}: run {}/{repeat}", sc.name, k + 1));
+                progress(&format!(
+                    "{} / {formulation} / {solver}: run {}/{repeat}",
+                    sc.name,
+                    k + 1
+                ));
                 let r = solve(sc, &opts)?;
                 if let Some(first) = reps.first() {
                     let first: &SolveReport = first;
@@ -123,11 +167,11 @@ impl CompareReport {
     /// Markdown table. With `times = false` the time column is left out
     /// (what must be identical run after run).
     pub fn markdown(&self, times: bool) -> String {
-        let mut s = String::from("| scenario | solver | status | fine-grid check | iterations | evaluations (f, grad, g, J, H) | objective J | max violation |");
+        let mut s = String::from("| scenario | formulation | solver | variables | constraints | Jacobian nonzeros | status | fine-grid check | iterations | evaluations (f, grad, g, J, H) | objective J | max violation |");
         if times {
             s += &format!(" median time of {} (s) |", self.repeat);
         }
-        s += "\n|---|---|---|---|---:|---|---:|---:|";
+        s += "\n|---|---|---|---:|---:|---:|---|---|---:|---|---:|---:|";
         if times {
             s += "---:|";
         }
@@ -135,9 +179,13 @@ impl CompareReport {
         for r in &self.rows {
             let e = r.evaluations;
             s += &format!(
-                "| {} | {} | {} | {} | {} | {}, {}, {}, {}, {} | {:.6} | {:.2e} |",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {}, {}, {}, {}, {} | {:.6} | {:.2e} |",
                 r.scenario,
+                r.formulation,
                 r.solver,
+                r.variables,
+                r.constraints,
+                r.jacobian_nonzeros,
                 r.status,
                 if r.check_holds { "holds" } else { "FAILS" },
                 r.iterations,

@@ -69,6 +69,9 @@ enum Cmd {
         /// Comma-separated backends (default: all compiled in).
         #[arg(long, value_delimiter = ',')]
         solvers: Option<Vec<String>>,
+        /// Comma-separated formulations: flat, collocation (default: flat).
+        #[arg(long, value_delimiter = ',', default_value = "flat")]
+        formulations: Vec<String>,
         /// Runs per cell; the median time is reported.
         #[arg(long, default_value_t = 1)]
         repeat: usize,
@@ -207,6 +210,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
         Cmd::Compare {
             scenarios,
             solvers,
+            formulations,
             repeat,
             out,
             collocation,
@@ -229,8 +233,18 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 refine: !no_refine,
                 ..SolveOptions::default()
             };
-            let rep =
-                ctp::compare::compare(&scs, &solvers, repeat, &base, &mut |l| eprintln!("== {l}"))?;
+            let formulations = formulations
+                .iter()
+                .map(|f| f.parse())
+                .collect::<Result<Vec<ctp::pipeline::Formulation>, _>>()?;
+            let rep = ctp::compare::compare_formulations(
+                &scs,
+                &formulations,
+                &solvers,
+                repeat,
+                &base,
+                &mut |l| eprintln!("== {l}"),
+            )?;
             let md = rep.markdown(true);
             print!("{md}");
             if let Some(path) = out {
