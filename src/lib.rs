@@ -15,8 +15,10 @@ pub use ctp_autodiff as autodiff;
 pub use ctp_model as model;
 pub use ctp_solvers as solvers;
 
+pub mod bench;
 pub mod compare;
 pub mod error;
+pub mod generate;
 pub mod output;
 pub mod pipeline;
 pub mod plot;

@@ -109,6 +109,47 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// Performance report: evaluations, solves per backend, the CasADi
+    /// peer, scaling on generated scenarios (markdown + JSON).
+    Bench {
+        /// The quick subset (about 2 minutes).
+        #[arg(long)]
+        quick: bool,
+        /// Write REPORT.md and REPORT.json (REPORT without extension).
+        #[arg(long)]
+        out: Option<String>,
+        /// Comma-separated backends (default: all compiled in).
+        #[arg(long, value_delimiter = ',')]
+        solvers: Option<Vec<String>>,
+        /// Backend of the scaling runs (default: the fastest converged one).
+        #[arg(long = "scaling-solver")]
+        scaling_solver: Option<String>,
+        /// Wall-time limit per solve, s (default 60, quick 15).
+        #[arg(long = "time-limit")]
+        time_limit: Option<f64>,
+        /// Internal: run one scaling case with this many vehicles and
+        /// print its JSON record.
+        #[arg(long = "case-vehicles", hide = true)]
+        case_vehicles: Option<usize>,
+        /// Internal: N_c of the scaling case.
+        #[arg(long = "case-collocation", hide = true, default_value_t = 50)]
+        case_collocation: usize,
+        /// Internal: backend of the scaling case.
+        #[arg(long = "case-solver", hide = true, default_value = "sqp")]
+        case_solver: String,
+    },
+    /// Write a generated scenario (N vehicles, obstacles from a seed).
+    Generate {
+        /// Number of vehicles.
+        #[arg(long)]
+        vehicles: usize,
+        /// PRNG seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output file (default: standard output).
+        #[arg(long)]
+        out: Option<String>,
+    },
 }
 
 enum Fail {
@@ -361,6 +402,66 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     worst(&rep.violations, 8)
                 )))
             }
+        }
+        Cmd::Bench {
+            quick,
+            out,
+            solvers,
+            scaling_solver,
+            time_limit,
+            case_vehicles,
+            case_collocation,
+            case_solver,
+        } => {
+            let mut o = ctp::bench::BenchOptions::new(quick);
+            if let Some(t) = time_limit {
+                o.time_limit_s = t;
+            }
+            if let Some(n_v) = case_vehicles {
+                let rec = ctp::bench::run_case(n_v, case_collocation, &case_solver, o.time_limit_s)?;
+                println!("{}", serde_json::to_string(&rec).expect("serializes"));
+                return Ok(());
+            }
+            if let Some(s) = solvers {
+                o.solvers = s;
+            }
+            o.scaling_solver = scaling_solver;
+            let rep = ctp::bench::run(&o, &mut |l| eprintln!("== {l}"))?;
+            let md = rep.markdown();
+            print!("{md}");
+            if let Some(path) = out {
+                let write = |p: String, s: String| {
+                    std::fs::write(&p, s).map_err(|source| CtpError::Io {
+                        path: p.clone(),
+                        source,
+                    })
+                };
+                write(format!("{path}.md"), md)?;
+                write(
+                    format!("{path}.json"),
+                    serde_json::to_string_pretty(&rep).expect("serializes"),
+                )?;
+                println!("report written to {path}.md and {path}.json");
+            }
+            Ok(())
+        }
+        Cmd::Generate {
+            vehicles,
+            seed,
+            out,
+        } => {
+            let json = ctp::generate::generate_json(vehicles, seed)?;
+            match out {
+                Some(path) => {
+                    std::fs::write(&path, json).map_err(|source| CtpError::Io {
+                        path: path.clone(),
+                        source,
+                    })?;
+                    println!("scenario written to {path}");
+                }
+                None => print!("{json}"),
+            }
+            Ok(())
         }
     }
 }
