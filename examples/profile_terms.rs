@@ -8,7 +8,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path = std::env::args()
         .nth(1)
         .unwrap_or_else(|| "scenarios/scenario2.json".into());
-    let sc = Scenario::load(&path)?;
+    run(&path)
+}
+
+/// The example on the scenario at `path`.
+pub fn run(path: &str) -> Result<(), Box<dyn std::error::Error>> {
+    let sc = Scenario::load(path)?;
     let p4 = problem4(&sc, &SolveOptions::default())?;
     let nlp = p4.build(&p4.initial_guess())?;
     let x = nlp.initial_point().to_vec();

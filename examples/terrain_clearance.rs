@@ -1,6 +1,6 @@
 //! Worked example: a new constraint term, written outside the framework.
 //!
-//! Terrain clearance over an analytic terrain (two Gaussian hills):
+//! Terrain clearance over an analytic terrain (a Gaussian hill):
 //! `h(tau_n) - terrain(x(tau_n), y(tau_n)) >= clearance` at every
 //! collocation point, added to Problem 4 through the [`Extension`] trait.
 //! The term is written once, generic over the scalar; ctp derives its exact
@@ -93,14 +93,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path = std::env::args()
         .nth(1)
         .unwrap_or_else(|| "scenarios/scenario1.json".into());
-    let scenario = Scenario::load(&path)?;
+    run(&path)
+}
+
+/// The example on the scenario at `path`.
+pub fn run(path: &str) -> Result<(), Box<dyn std::error::Error>> {
+    let scenario = Scenario::load(path)?;
     let mission = Mission::from_scenario(&scenario);
-    // a 1.9 km hill on UCAV1's straight line: it must climb over or go round
+    // a 2.6 km hill 1.5 km short of UCAV1's release point: the descent to
+    // the 2 km release altitude must clear it by 300 m
     let terrain = Terrain {
-        hills: vec![
-            [8000.0, 12000.0, 1900.0, 2500.0],
-            [16000.0, 30000.0, 1200.0, 3000.0],
-        ],
+        hills: vec![[4300.0, 27500.0, 2600.0, 1500.0]],
     };
     let mut d = mission.discretization.clone();
     d.collocation_intervals = 25;
@@ -131,19 +134,36 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let solver = backend("sqp")?;
     let out = solver.solve(&nlp, &Settings::default().with_max_iterations(300), None)?;
     let traj = p4.decode(&out.x);
-    let mut lowest = f64::INFINITY;
-    for t in &traj {
-        for i in 0..=500 {
-            let p = t.spline.eval(i as f64 / 500.0).p;
-            lowest = lowest.min(p[2] - terrain.height(p[0], p[1]));
-        }
-    }
+    let clearance = |t: &ctp::model::Trajectory, tau: f64| {
+        let p = t.spline.eval(tau).p;
+        p[2] - terrain.height(p[0], p[1])
+    };
+    let n_c = 25;
+    let at_points = traj
+        .iter()
+        .flat_map(|t| (0..=n_c).map(move |n| (t, n as f64 / n_c as f64)))
+        .map(|(t, tau)| clearance(t, tau))
+        .fold(f64::INFINITY, f64::min);
+    let fine = traj
+        .iter()
+        .flat_map(|t| (0..=500).map(move |i| (t, i as f64 / 500.0)))
+        .map(|(t, tau)| clearance(t, tau))
+        .fold(f64::INFINITY, f64::min);
     println!(
-        "status {}, {} iterations, J = {:.6}, lowest clearance on a 500-point grid {:.1} m",
-        out.status, out.iterations, out.objective, lowest
+        "status {}, {} iterations, J = {:.6}, lowest clearance: {:.1} m at the collocation points, {:.1} m on a 500-point grid",
+        out.status, out.iterations, out.objective, at_points, fine
     );
     if !out.status.is_success() {
         return Err(format!("solve did not converge: {}", out.status).into());
+    }
+    if at_points < 300.0 - 1e-3 {
+        return Err(format!("clearance {at_points} m below 300 m at a collocation point").into());
+    }
+    if at_points > 310.0 {
+        return Err(format!(
+            "the terrain should constrain the solution (lowest clearance {at_points} m)"
+        )
+        .into());
     }
     Ok(())
 }
