@@ -360,7 +360,8 @@ pub fn scaling_fits(cases: &[CaseRecord]) -> Vec<PowerFit> {
             .map(|c| (c.collocation as f64, c.vehicles as f64, f(c)))
             .collect()
     };
-    let quantities: [(&str, &dyn Fn(&CaseRecord) -> f64); 5] = [
+    type Quantity<'a> = (&'a str, &'a dyn Fn(&CaseRecord) -> f64);
+    let quantities: [Quantity; 5] = [
         ("time per iteration", &|c| c.per_iteration_s()),
         ("total solve time", &|c| c.solve_s),
         ("Jacobian nonzeros", &|c| c.sizes[2] as f64),
