@@ -372,6 +372,12 @@ impl SolveResult {
         &self.report.solver
     }
 
+    /// Transcription solved: `flat` or `collocation`.
+    #[getter]
+    fn formulation(&self) -> String {
+        self.report.formulation.to_string()
+    }
+
     /// Objective J (eq 23), recomputed by the check.
     #[getter]
     fn objective(&self) -> f64 {
@@ -561,7 +567,9 @@ impl SolveResult {
 /// the figures equal the CLI's bit for bit.
 ///
 /// scenario: a `Scenario` or a path. solver: `sqp`, `ipopt` or `alm`
-/// (see `available_solvers()`). collocation / control_points: override the
+/// (see `available_solvers()`). formulation: `flat` (B-spline flat
+/// outputs, the paper's method) or `collocation` (trapezoidal direct
+/// collocation baseline), as `--formulation`. collocation / control_points: override the
 /// scenario's N_c / m. multiresolution=False solves only the final grid
 /// (`--no-multiresolution`); refine=False skips refinement (`--no-refine`).
 /// max_iter: iteration limit per NLP solve. tol: feasibility and optimality
@@ -569,7 +577,8 @@ impl SolveResult {
 /// Raises ScenarioError, ModelError, SolverError or UsageError.
 #[pyfunction]
 #[pyo3(signature = (scenario, solver="sqp", collocation=None, control_points=None,
-                    multiresolution=true, refine=true, max_iter=300, tol=None))]
+                    multiresolution=true, refine=true, max_iter=300, tol=None,
+                    formulation="flat"))]
 #[allow(clippy::too_many_arguments)]
 fn solve(
     py: Python<'_>,
@@ -581,9 +590,11 @@ fn solve(
     refine: bool,
     max_iter: usize,
     tol: Option<f64>,
+    formulation: &str,
 ) -> PyResult<SolveResult> {
     let sc = scenario_arg(scenario)?;
     let mut opts = SolveOptions {
+        formulation: formulation.parse().map_err(py_err)?,
         solver: solver.to_string(),
         collocation,
         control_points,
