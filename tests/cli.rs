@@ -24,7 +24,11 @@ fn stderr(o: &Output) -> String {
 
 fn assert_input_error(o: &Output, needle: &str) {
     let e = stderr(o);
-    assert_eq!(o.status.code(), Some(2), "exit code for bad input; stderr: {e}");
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "exit code for bad input; stderr: {e}"
+    );
     assert!(e.contains(needle), "message should name `{needle}`: {e}");
     assert!(!e.contains("panicked"), "no panic: {e}");
     assert_eq!(e.trim().lines().count(), 1, "one-line error: {e}");
@@ -47,20 +51,28 @@ fn malformed_json() {
 fn scenario_failing_validation() {
     let d = tmp("invalid");
     let p = d.join("s.json");
-    let s = std::fs::read_to_string("scenarios/scenario1.json").unwrap().replacen("\"target\": \"T1\"", "\"target\": \"T9\"", 1);
+    let s = std::fs::read_to_string("scenarios/scenario1.json")
+        .unwrap()
+        .replacen("\"target\": \"T1\"", "\"target\": \"T9\"", 1);
     std::fs::write(&p, s).unwrap();
     assert_input_error(&ctp(&["solve", p.to_str().unwrap()]), "T9");
 }
 
 #[test]
 fn unknown_solver() {
-    assert_input_error(&ctp(&["solve", "scenarios/scenario1.json", "--solver", "snopt"]), "snopt");
+    assert_input_error(
+        &ctp(&["solve", "scenarios/scenario1.json", "--solver", "snopt"]),
+        "snopt",
+    );
 }
 
 #[cfg(not(feature = "ipopt"))]
 #[test]
 fn ipopt_not_compiled_in() {
-    assert_input_error(&ctp(&["solve", "scenarios/scenario1.json", "--solver", "ipopt"]), "--features ipopt");
+    assert_input_error(
+        &ctp(&["solve", "scenarios/scenario1.json", "--solver", "ipopt"]),
+        "--features ipopt",
+    );
 }
 
 #[test]
@@ -75,8 +87,15 @@ fn bad_usage_is_exit_2() {
 fn check_rejects_a_solution_of_another_scenario() {
     let d = tmp("mismatch");
     let p = d.join("sol.json");
-    std::fs::write(&p, r#"{"scenario": "scenario2", "objective": 1.0, "vehicles": []}"#).unwrap();
-    assert_input_error(&ctp(&["check", "scenarios/scenario1.json", p.to_str().unwrap()]), "scenario");
+    std::fs::write(
+        &p,
+        r#"{"scenario": "scenario2", "objective": 1.0, "vehicles": []}"#,
+    )
+    .unwrap();
+    assert_input_error(
+        &ctp(&["check", "scenarios/scenario1.json", p.to_str().unwrap()]),
+        "scenario",
+    );
 }
 
 #[test]
@@ -108,4 +127,97 @@ fn check_fails_on_the_straight_line() {
     let o = ctp(&["check", "scenarios/scenario1.json", p.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("check fails"), "{}", stderr(&o));
+}
+
+#[test]
+fn solve_then_check_round_trip_on_both_scenarios() {
+    for name in ["scenario1", "scenario2"] {
+        let d = tmp(&format!("roundtrip-{name}"));
+        let sol = d.join("sol.json");
+        let plots = d.join("plots");
+        let scen = format!("scenarios/{name}.json");
+        let o = ctp(&[
+            "solve",
+            &scen,
+            "--quiet",
+            "--out",
+            sol.to_str().unwrap(),
+            "--plots",
+            plots.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{name}: {}", stderr(&o));
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(out.contains("fine-grid check holds"), "{out}");
+        let o = ctp(&["check", &scen, sol.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(0), "{name}: {}", stderr(&o));
+        assert!(String::from_utf8_lossy(&o.stdout).contains("check holds"));
+        // the figures are written and show the trajectories and obstacles
+        let top = std::fs::read_to_string(plots.join("top_view.svg")).unwrap();
+        assert!(top.len() > 10_000);
+        for needle in ["UCAV1", "UCAV2", "TH1", "NF3", "RD2", "<polyline"] {
+            assert!(top.contains(needle), "{name}: top view lacks {needle}");
+        }
+        for f in [
+            "altitude.svg",
+            "states.svg",
+            "controls.svg",
+            "separation.svg",
+            "convergence.svg",
+        ] {
+            let s = std::fs::read_to_string(plots.join(f)).unwrap();
+            assert!(
+                s.len() > 5_000 && s.contains("<polyline"),
+                "{name}: {f} is trivial"
+            );
+        }
+        // `ctp plot` from the file gives the same top view
+        let again = d.join("again");
+        let o = ctp(&[
+            "plot",
+            &scen,
+            sol.to_str().unwrap(),
+            "--out",
+            again.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        assert_eq!(
+            std::fs::read_to_string(again.join("top_view.svg")).unwrap(),
+            top
+        );
+    }
+}
+
+#[test]
+fn compare_is_identical_apart_from_times() {
+    let d = tmp("compare");
+    let run = |tag: &str| {
+        let rep = d.join(tag);
+        let o = ctp(&[
+            "compare",
+            "scenarios/scenario1.json",
+            "--solvers",
+            "sqp",
+            "--collocation",
+            "25",
+            "--no-multiresolution",
+            "--repeat",
+            "2",
+            "--out",
+            rep.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(rep.with_extension("json")).unwrap())
+                .unwrap();
+        for r in v["rows"].as_array_mut().unwrap() {
+            let r = r.as_object_mut().unwrap();
+            assert!(r.remove("median_time_s").is_some());
+            assert!(r.remove("times_s").is_some());
+        }
+        v
+    };
+    let a = run("a");
+    let b = run("b");
+    assert_eq!(a, b);
+    assert_eq!(a["rows"][0]["status"], "converged");
 }
