@@ -1,30 +1,24 @@
 //! Augmented-Lagrangian backend (`alm`): a LANCELOT / ALGENCAN / OpEn style
-//! outer loop over a bound-constrained projected trust-region Newton inner
-//! solver written for it.
+//! outer loop (multiplier and penalty updates) over a bound-constrained
+//! projected Newton inner solver written for it.
 //!
 //! # Outer loop
 //!
-//! Every row `l_i <= g_i(x) <= u_i` (equalities have `l_i = u_i`, one-sided
-//! rows an infinite bound) gets a bounded slack `l_i <= s_i <= u_i`
-//! (LANCELOT's form; equality slacks are fixed) and the subproblem is
+//! The rows `l_i <= g_i(x) <= u_i` (equalities have `l_i = u_i`, one-sided
+//! rows an infinite bound) enter the Powell–Hestenes–Rockafellar augmented
+//! Lagrangian with the slacks eliminated analytically,
 //!
 //! ```text
-//!   min_{x, s}  phi = f(x) + sum_i [ y_i c_i + rho/2 c_i^2 ],   c = g(x) - s,
-//!   s.t.        x_l <= x <= x_u,   l <= s <= u.
+//!   psi(x) = f(x) + sum_i [ rho/2 dist(g_i(x) + y_i/rho, [l_i, u_i])^2 - y_i^2/(2 rho) ],
 //! ```
 //!
-//! Minimizing `phi` over `s` alone gives `s = P_[l,u](g + y/rho)` and the
-//! shifted-penalty (Powell–Hestenes–Rockafellar, `max(0, ...)`) function; the
-//! slacks are set to that value at the start of every subproblem and after
-//! every accepted inner step (which only lowers `phi`). They are kept as
-//! variables of the step computation because the PHR function is only once
-//! differentiable: on the trajectory NLPs Newton steps kept flipping rows
-//! across its kinks; with slacks, a row whose slack the step would push
-//! through a bound is pinned there and the step recomputed (see below). The gradient is `grad f + J^T yhat`
-//! (and `-yhat` for `s`) with the first-order multiplier estimate
-//! `yhat = y + rho (g - s)` (sign convention of [`Outcome`]: Lagrangian
-//! `f + lambda^T g`, so a row active at its upper bound has `lambda >= 0` and
-//! one at its lower bound `lambda <= 0`).
+//! which is once continuously differentiable with gradient
+//! `grad f + J^T yhat`, `yhat_i = rho (s_i - P_[l_i,u_i](s_i))`,
+//! `s_i = g_i + y_i/rho` (the first-order multiplier estimate; sign
+//! convention of [`Outcome`]: Lagrangian `f + lambda^T g`, a row active at its
+//! upper bound has `lambda >= 0`, at its lower bound `lambda <= 0`). Each
+//! subproblem minimizes `psi` subject to the variable bounds only (the
+//! constant `-y^2/(2 rho)` is left out of the computed value).
 //!
 //! After each subproblem: `y <- yhat` (safeguarded to `|y| <= 1e12`), the
 //! infeasibility-complementarity measure `V = ||g - P(g + y_old/rho)||_inf`
@@ -32,13 +26,17 @@
 //! the factor 0.25, `rho <- 10 rho` (up to 1e12). The inner tolerance starts at
 //! 0.1 and falls by 10 per outer iteration down to `optimality_tol` (at once
 //! when there are no rows, with a warm start, or as soon as a subproblem
-//! solution meets the feasibility target). The initial penalty is `rho = 10`.
+//! solution meets the feasibility target); it is scaled by the `s_d` of the
+//! current multipliers like the outer stationarity test. The initial penalty
+//! is `rho = 10`; every subproblem starts from the previous solution.
 //!
 //! Converged requires all of: the true `max_violation <= 0.1 feasibility_tol`,
 //! `V <= 0.1 feasibility_tol` (which also enforces complementarity; see
-//! [`FEAS_TARGET`] for the factor 0.1 and its fallback) and the
-//! projected gradient of the Lagrangian `<= optimality_tol * s_d` with
-//! Ipopt's style of scaling `s_d = max(1, ||y||_inf / 100)`.
+//! [`FEAS_TARGET`] for the factor 0.1 and its fallback) and the projected
+//! gradient of the Lagrangian at `lambda = yhat`, i.e. the KKT stationarity
+//! residual `||grad f + J^T lambda + z||_inf` with the bound multipliers `z`
+//! it implies, `<= optimality_tol * s_d` with the SQP backend's (Ipopt's)
+//! scaling `s_d = max(100, (||lambda||_1 + ||z||_1) / (m + n)) / 100`.
 //!
 //! `LocallyInfeasible` is reported when `V > feasibility_tol`, `rho >= 1e8`,
 //! `V` stagnates (`V > 0.9 V_prev`) and the point is stationary for the
@@ -46,50 +44,38 @@
 //! max(1, ||J||_max)` with `r = g - P_[l,u](g)`. When `rho` reaches its cap
 //! without that, the status is `Stalled`.
 //!
-//! # Inner solver: projected trust-region Newton with the exact Hessian
+//! # Inner solver: projected Newton with the exact generalized Hessian
 //!
-//! The choice: the problems of this project are small and dense enough
-//! (`n <= ~300`) that forming the dense exact Hessian and eigen-decomposing
-//! it is cheap, and it gives the fast local convergence that an L-BFGS-B
-//! model lacks at large `rho` (where the augmented Lagrangian is badly
-//! conditioned by construction). The slacks are eliminated from the Newton
-//! system: a row whose slack is free drops out (its slack absorbs it), a row
-//! whose slack is fixed or eps-active at a bound contributes
-//! `yhat_i grad g_i` to the reduced gradient and `rho grad g_i grad g_i^T` to
-//! the reduced Hessian `H_L(x, yhat) + rho sum grad g grad g^T`. A trust
-//! region rather than a line search because the trajectory NLPs are
-//! nonconvex: a line search on a shifted Newton step crawled along
-//! negative-curvature directions there; the trust-region step uses them.
-//! Each iteration:
+//! `psi` is piecewise twice differentiable; its generalized Hessian is
+//! `H = H_L(x, yhat) + rho sum_{i active} grad g_i grad g_i^T` (the
+//! Hessian of the Lagrangian from [`Nlp::hessian_values`] with `sigma = 1`,
+//! `lambda = yhat`, plus the Gauss–Newton terms of the rows whose shifted
+//! value `s_i` lies outside its interval; equality rows always). The problems
+//! of this project are small (`n <= ~500`) and `H` is formed dense. Each
+//! inner iteration (Bertsekas' projected Newton method):
 //!
-//! 1. `eps = min(1e-3, projected gradient in (x, s))`; the eps-active sets
-//!    hold the variables and slacks within `eps` of a bound whose gradient
-//!    pushes outward (Bertsekas' projected Newton); active variables get the
-//!    scaled steepest-descent step `-grad_i / max(H_ii, 1e-8)` (shortened to
-//!    the radius), active slacks `yhat_i / rho`.
-//! 2. On the free set `F` the step minimizes the quadratic model with the
-//!    unshifted `H_FF` in the ball `||d_F||_2 <= delta`, solved exactly in the
-//!    eigenbasis of `H_FF` (Moré–Sorensen characterization, bisection on the
-//!    multiplier, hard case included).
-//! 3. Free slacks take the model's minimizer `grad g_i . dx + yhat_i / rho`.
-//!    A free slack that this would carry out of its bounds is pinned at the
-//!    bound (its row joins the reduced system with `yhat` taken there) and
-//!    the step is recomputed, up to 3 times (a cheap stand-in for TRON's
-//!    search along the projected path).
-//!    the step is projected on the bounds, `(x+, s+) = P(x + dx, s + ds)`, and
-//!    accepted when `phi` decreases by at least 1% of the decrease of the full
-//!    quadratic model in `(x, s)` at the projected step; otherwise `delta` shrinks to a quarter of the step and the step is
-//!    recomputed from the same decomposition. `delta` doubles after a good
-//!    step on the boundary (ratio > 0.75) and shrinks after a poor one
-//!    (< 0.25); it starts at `max(1, ||x0||_2)` and is kept across outer
-//!    iterations. A non-finite trial value counts as a rejected step, so the
-//!    radius shrinks out of regions where the functions are NaN.
+//! 1. `eps = min(1e-3, ||x - P(x - grad psi)||_inf)`; the active set holds
+//!    the variables within `eps` of a bound whose gradient points outward;
+//!    they get the diagonally scaled steepest-descent step
+//!    `-grad_i / H_ii`.
+//! 2. On the free set `F`, `d_F = -(H_FF + tau I)^{-1} grad_F` by a dense
+//!    Cholesky factorization, `tau >= 0` the first shift of Ipopt's inertia
+//!    correction schedule (0, then 1e-4 or a third of the last shift, then
+//!    x100 / x8) for which it succeeds (nonconvexity).
+//! 3. Projected Armijo search along the arc `x(a) = P(x + a d)`:
+//!    `psi(x(a)) <= psi(x) + 1e-4 grad psi . (x(a) - x)`, halving `a`
+//!    (quartering it after non-finite values). Decreases at the rounding
+//!    level of `psi` are accepted when the prediction is at that level too
+//!    (so Newton can still reduce the gradient at large `rho`). If the
+//!    projection destroys descent, the scaled steepest-descent direction on
+//!    all variables is searched instead.
 //!
-//! Stops when the projected gradient is below the inner tolerance. All
-//! buffers (dense Hessian, trial points, Jacobian values, eigenbasis
-//! vectors, ...) live in one cache allocated once per solve and reused by
-//! every inner iteration; only nalgebra's symmetric eigen-decomposition
-//! allocates its own workspace per inner iteration.
+//! Stops when the projected gradient is below the inner tolerance. Away from
+//! the kinks of `psi` (rows changing between active and inactive) this is
+//! Newton's method on a smooth function, so the inner solves converge
+//! quadratically once the active rows settle. All buffers (dense Hessian,
+//! Cholesky factor, trial point, Jacobian values, ...) live in one cache
+//! allocated once per solve and reused by every inner iteration.
 //!
 //! # Reporting
 //!
@@ -103,9 +89,8 @@
 //! sign is right (`z = z_u - z_l`), else 0.
 //!
 //! `EvaluationError`: the functions are non-finite at the starting point, or
-//! their derivatives are non-finite at an accepted point, or 100 successive
-//! trial steps (each a quarter of the previous one) are all rejected and at
-//! least one of them had non-finite values.
+//! their derivatives are non-finite at an accepted point, or a line search
+//! ends without an acceptable point after meeting non-finite values.
 //!
 //! Options (`Settings::options`): `rho_init` (10), `rho_max` (1e12),
 //! `rho_factor` (10), `decrease_factor` (0.25), `inner_max_iter` (500).
@@ -126,6 +111,9 @@ use std::time::Instant;
 /// the loop ends (iteration limit, stall) at an iterate that meets the
 /// tolerances themselves, it still reports `Converged`.
 const FEAS_TARGET: f64 = 0.1;
+
+/// Most active-set passes of the step model in [`Cache::newton_dir`].
+const MODEL_PASSES: usize = 6;
 
 /// The augmented-Lagrangian backend.
 pub struct Alm;
@@ -253,53 +241,101 @@ struct Cache {
     jac_cols: Vec<usize>,
     hess_rows: Vec<usize>,
     hess_cols: Vec<usize>,
-    /// Current point and its data.
+    /// Current point and its data: constraint values, `psi` (without its
+    /// constant), objective gradient, `grad psi = grad f + J^T yhat`,
+    /// Jacobian values, multiplier estimate `yhat`.
     x: Vec<f64>,
     g: Vec<f64>,
-    phi: f64,
+    psi: f64,
     gf: Vec<f64>,
     grad: Vec<f64>,
     jac: Vec<f64>,
     yhat: Vec<f64>,
-    /// Slacks `l <= s <= u` of the rows (`c = g - s`), trial slacks, the
-    /// slack step, which slacks are free.
-    sl: Vec<f64>,
-    slt: Vec<f64>,
-    ds: Vec<f64>,
-    s_free: Vec<bool>,
-    /// Slack pinned at a bound for the current step (NaN: not pinned).
-    pin: Vec<f64>,
-    /// Trial point.
+    /// Trial point and its constraint values.
     xt: Vec<f64>,
-    gt_cons: Vec<f64>,
-    /// Sparse Hessian values, the dense Hessian of the Lagrangian at `yhat`
-    /// and the dense reduced Hessian (row-major), the reduced gradient.
-    hv: Vec<f64>,
-    hl: Vec<f64>,
-    h: Vec<f64>,
-    gred: Vec<f64>,
-    /// Eigen-decomposition of the free block, the gradient in its basis,
-    /// the step in its basis; scratch vector; the step and its eps-active
-    /// part.
-    eigval: Vec<f64>,
-    eigvec: nalgebra::DMatrix<f64>,
     gt: Vec<f64>,
-    coef: Vec<f64>,
-    rhs: Vec<f64>,
+    /// Sparse Hessian values; dense generalized Hessian of `psi`
+    /// (row-major, full); Cholesky factor of the free block (row-major,
+    /// `k x k` in the first `k*k` entries).
+    hv: Vec<f64>,
+    h: Vec<f64>,
+    chol: Vec<f64>,
+    /// Newton direction; scratch vector.
     d: Vec<f64>,
-    d_act: Vec<f64>,
+    w: Vec<f64>,
     free: Vec<usize>,
     is_free: Vec<bool>,
+    /// Shifted row values `g + y/rho`; the bound each row is outside of in
+    /// the step model (NaN: inside); diagonal of the generalized Hessian;
+    /// position of each variable in `free` (`usize::MAX`: not free); model
+    /// passes of the last direction.
+    sh: Vec<f64>,
+    bnd: Vec<f64>,
+    /// Trial direction of the step model.
+    dn: Vec<f64>,
+    diag: Vec<f64>,
+    pos: Vec<usize>,
+    passes: usize,
+    /// Shift of the last successful factorization (Ipopt-style memory).
+    tau_last: f64,
+    /// Shift used for the current direction.
+    tau: f64,
     inner_iters: usize,
-    /// Trust-region radius (kept across outer iterations).
-    delta: f64,
     /// Print one line per inner iteration (print level 2).
     debug: bool,
+    /// Rows in the generalized Hessian at the last inner iteration.
+    n_active: usize,
 }
 
 fn project(v: f64, lo: f64, hi: f64) -> f64 {
     // Bounds are validated (lo <= hi, not NaN); NaN `v` stays NaN.
     v.max(lo).min(hi)
+}
+
+/// In-place dense Cholesky `A = L L^T` of the leading `k x k` row-major block
+/// of `a` (lower triangle read and overwritten). False if a pivot is not
+/// positive (relative to `dmax`, the largest diagonal magnitude) or not
+/// finite.
+fn cholesky(a: &mut [f64], k: usize, dmax: f64) -> bool {
+    let tiny = 1e-14 * dmax.max(f64::MIN_POSITIVE);
+    for j in 0..k {
+        let mut s = a[j * k + j];
+        for p in 0..j {
+            s -= a[j * k + p] * a[j * k + p];
+        }
+        if !(s > tiny && s.is_finite()) {
+            return false;
+        }
+        let ljj = s.sqrt();
+        a[j * k + j] = ljj;
+        for i in (j + 1)..k {
+            let mut s = a[i * k + j];
+            for p in 0..j {
+                s -= a[i * k + p] * a[j * k + p];
+            }
+            a[i * k + j] = s / ljj;
+        }
+    }
+    true
+}
+
+/// Solve `L L^T v = b` in place (`b` overwritten by `v`) with the factor of
+/// [`cholesky`].
+fn chol_solve(l: &[f64], k: usize, b: &mut [f64]) {
+    for i in 0..k {
+        let mut s = b[i];
+        for p in 0..i {
+            s -= l[i * k + p] * b[p];
+        }
+        b[i] = s / l[i * k + i];
+    }
+    for i in (0..k).rev() {
+        let mut s = b[i];
+        for p in (i + 1)..k {
+            s -= l[p * k + i] * b[p];
+        }
+        b[i] = s / l[i * k + i];
+    }
 }
 
 impl Cache {
@@ -335,79 +371,78 @@ impl Cache {
             xt: x.clone(),
             x,
             g: vec![0.0; m],
-            phi: f64::NAN,
+            psi: f64::NAN,
             gf: vec![0.0; n],
             grad: vec![0.0; n],
             jac: vec![0.0; js.nnz()],
             yhat: vec![0.0; m],
-            sl: vec![0.0; m],
-            slt: vec![0.0; m],
-            ds: vec![0.0; m],
-            s_free: vec![true; m],
-            pin: vec![f64::NAN; m],
-            gt_cons: vec![0.0; m],
+            gt: vec![0.0; m],
             hv: vec![0.0; hs.nnz()],
-            hl: vec![0.0; n * n],
             h: vec![0.0; n * n],
-            gred: vec![0.0; n],
-            eigval: Vec::with_capacity(n),
-            eigvec: nalgebra::DMatrix::zeros(0, 0),
-            gt: Vec::with_capacity(n),
-            coef: Vec::with_capacity(n),
-            rhs: vec![0.0; n],
+            chol: vec![0.0; n * n],
             d: vec![0.0; n],
-            d_act: vec![0.0; n],
+            w: vec![0.0; n],
             free: Vec::with_capacity(n),
             is_free: vec![true; n],
+            sh: vec![0.0; m],
+            dn: vec![0.0; n],
+            bnd: vec![f64::NAN; m],
+            diag: vec![0.0; n],
+            pos: vec![0; n],
+            passes: 0,
+            tau_last: 0.0,
+            tau: 0.0,
             inner_iters: 0,
-            delta: 1.0,
             debug: false,
+            n_active: 0,
         }
     }
 
-    /// Value of the augmented Lagrangian at `x` given `g = g(x)` and `f`.
-    fn phi_value(&self, f: f64, g: &[f64], sl: &[f64], y: &[f64], rho: f64) -> f64 {
-        let mut v = f;
+    /// `psi(x) - f(x) + sum_i y_i^2 / (2 rho)`, i.e. the penalty part
+    /// `sum_i rho/2 dist(g_i + y_i/rho, [l_i, u_i])^2` (the constant is left
+    /// out: it does not change the minimizer and only costs digits).
+    fn penalty(&self, g: &[f64], y: &[f64], rho: f64) -> f64 {
+        let mut v = 0.0;
         for i in 0..self.m {
-            let c = g[i] - sl[i];
-            v += y[i] * c + 0.5 * rho * c * c;
+            let s = g[i] + y[i] / rho;
+            let d = s - project(s, self.gl[i], self.gu[i]);
+            v += 0.5 * rho * d * d;
         }
         v
     }
 
-    /// Evaluate `phi` at the trial point `xt` (into `gt`).
-    fn trial_phi(&mut self, ev: &mut Ev<'_>, y: &[f64], rho: f64) -> f64 {
+    /// `psi` at the trial point `xt` (constraints into `gt`); NaN if the
+    /// functions are not finite there.
+    fn trial_psi(&mut self, ev: &mut Ev<'_>, y: &[f64], rho: f64) -> f64 {
         let f = ev.f(&self.xt);
         if !f.is_finite() {
             return f64::NAN;
         }
-        ev.cons(&self.xt, &mut self.gt_cons);
-        if !finite(&self.gt_cons) {
+        ev.cons(&self.xt, &mut self.gt);
+        if !finite(&self.gt) {
             return f64::NAN;
         }
-        self.phi_value(f, &self.gt_cons, &self.slt, y, rho)
+        f + self.penalty(&self.gt, y, rho)
     }
 
-    /// `g` at the current point, the slacks reset to their optimal values
-    /// `P(g + y/rho)`, and `phi`. False if non-finite.
+    /// `g` and `psi` at the current point. False if non-finite.
     fn eval_point(&mut self, ev: &mut Ev<'_>, y: &[f64], rho: f64) -> bool {
         let f = ev.f(&self.x);
         ev.cons(&self.x, &mut self.g);
         if !f.is_finite() || !finite(&self.g) {
             return false;
         }
-        for i in 0..self.m {
-            self.sl[i] = project(self.g[i] + y[i] / rho, self.gl[i], self.gu[i]);
-        }
-        self.phi = self.phi_value(f, &self.g, &self.sl, y, rho);
-        self.phi.is_finite()
+        self.psi = f + self.penalty(&self.g, y, rho);
+        self.psi.is_finite()
     }
 
-    /// `yhat`, `grad f`, Jacobian and `grad phi = grad f + J^T yhat` at the
-    /// current point (with `g` already current). False if non-finite.
+    /// `yhat = rho (s - P(s))` with `s = g + y/rho`, `grad f`, the Jacobian
+    /// and `grad psi = grad f + J^T yhat` at the current point (with `g`
+    /// current). False if non-finite.
     fn eval_grad(&mut self, ev: &mut Ev<'_>, y: &[f64], rho: f64) -> bool {
         for i in 0..self.m {
-            self.yhat[i] = y[i] + rho * (self.g[i] - self.sl[i]);
+            let s = self.g[i] + y[i] / rho;
+            self.yhat[i] = rho * (s - project(s, self.gl[i], self.gu[i]));
         }
         ev.grad(&self.x, &mut self.gf);
         ev.jac(&self.x, &mut self.jac);
@@ -418,23 +453,25 @@ impl Cache {
         finite(&self.grad) && finite(&self.jac)
     }
 
-    /// Dense Hessian of the Lagrangian at `yhat` (needs `eval_grad` first).
-    /// False if non-finite.
+    /// Dense Hessian of the Lagrangian `H_L(x, yhat)` into `h` (needs
+    /// `eval_grad` first); the Gauss–Newton terms of the generalized Hessian
+    /// are added per step in [`Cache::newton_dir`]. False if non-finite.
     fn eval_hess(&mut self, ev: &mut Ev<'_>) -> bool {
         let n = self.n;
         ev.hess(&self.x, &self.yhat, &mut self.hv);
-        self.hl.fill(0.0);
+        self.h.fill(0.0);
         for k in 0..self.hv.len() {
             let (r, c, v) = (self.hess_rows[k], self.hess_cols[k], self.hv[k]);
-            self.hl[r * n + c] += v;
+            self.h[r * n + c] += v;
             if r != c {
-                self.hl[c * n + r] += v;
+                self.h[c * n + r] += v;
             }
         }
-        finite(&self.hl)
+        finite(&self.h)
     }
 
-    /// `||x - P(x - grad)||_inf` for the gradient in `grad`.
+    /// `||x - P(x - grad)||_inf` for the gradient in `grad` (at a multiplier
+    /// estimate `yhat`, the projected gradient of the Lagrangian).
     fn proj_grad(&self) -> f64 {
         let mut v: f64 = 0.0;
         for i in 0..self.n {
@@ -444,198 +481,255 @@ impl Cache {
         v
     }
 
-    /// Projected gradient of `phi` in `(x, s)`: `proj_grad` and
-    /// `||s - P(s + yhat)||_inf`.
-    fn proj_grad_inner(&self) -> f64 {
-        let mut v = self.proj_grad();
-        for i in 0..self.m {
-            let p = project(self.sl[i] + self.yhat[i], self.gl[i], self.gu[i]);
-            v = v.max((self.sl[i] - p).abs());
-        }
-        v
-    }
-
-    /// Identify the eps-active set, set the scaled steepest-descent part of
-    /// `d` on it, and eigen-decompose the free block `H_FF` (needs `grad` and
-    /// `h`). False if the decomposition is not finite.
-    fn prepare(&mut self, rho: f64) -> bool {
+    /// Projected Newton direction into `d` (Bertsekas): variables within
+    /// `eps` of a bound with the gradient pointing outward form the active
+    /// set and get the diagonally scaled steepest-descent step. On the free
+    /// set `F`, `d_F` minimizes the piecewise-quadratic model
+    ///
+    /// ```text
+    ///   q(d) = grad f . d + 1/2 d^T (H_L + tau I) d + sum_i rho/2 dist(s_i + J_i d, [l_i, u_i])^2
+    /// ```
+    ///
+    /// (`s = g + y/rho`; the rows linearized inside the distance) by a few
+    /// passes of an active-set iteration on the rows: with the rows `A` the
+    /// model puts outside their interval (each at the bound `b_i` it
+    /// crosses), `(H_L + rho J_A^T J_A + tau I) d = -(grad f + rho J_A^T
+    /// (s_A - b_A))`; then `A` is recomputed from `s + J d`, until it repeats
+    /// (at most [`MODEL_PASSES`] passes). Starting from the rows active at
+    /// `x`, the first pass is the plain generalized Newton step; the later
+    /// ones anticipate the rows the step switches on or off, which otherwise
+    /// makes Newton's method zig-zag across the kinks of `psi`. `tau >= 0` is
+    /// the first shift of Ipopt's schedule for which the dense Cholesky
+    /// factorization succeeds. Returns false if no shift up to 1e40 works
+    /// (then `d` is the scaled steepest-descent direction).
+    fn newton_dir(&mut self, y: &[f64], rho: f64) -> bool {
         let n = self.n;
-        let eps = self.proj_grad_inner().min(1e-3);
-        // Slacks: fixed for equalities, eps-active when at a bound with the
-        // gradient -yhat pushing outward. Rows with a free slack drop out of
-        // the reduced system (their slack absorbs them); the others add
-        // rho grad g grad g^T to the Hessian and yhat grad g to the gradient.
-        self.h.copy_from_slice(&self.hl);
-        self.gred.copy_from_slice(&self.gf);
-        for i in 0..self.m {
-            let fixed = self.gl[i] == self.gu[i];
-            let at_lo = self.sl[i] <= self.gl[i] + eps && self.yhat[i] < 0.0;
-            let at_hi = self.sl[i] >= self.gu[i] - eps && self.yhat[i] > 0.0;
-            let pinned = !self.pin[i].is_nan();
-            self.s_free[i] = !(fixed || at_lo || at_hi || pinned);
-            if self.s_free[i] {
-                continue;
-            }
-            // A pinned slack moves to its bound: its multiplier estimate is
-            // taken there.
-            let yi = if pinned {
-                self.yhat[i] - rho * (self.pin[i] - self.sl[i])
+        let m = self.m;
+        let eps = self.proj_grad().min(1e-3);
+        // Rows active at x and the diagonal of the generalized Hessian.
+        for i in 0..m {
+            let s = self.g[i] + y[i] / rho;
+            self.sh[i] = s;
+            self.bnd[i] = if s < self.gl[i] || self.gl[i] == self.gu[i] {
+                self.gl[i]
+            } else if s > self.gu[i] {
+                self.gu[i]
             } else {
-                self.yhat[i]
+                f64::NAN
             };
-            let row = &self.rows[i];
-            for &(a, ka) in row {
-                self.gred[a] += yi * self.jac[ka];
-                let va = rho * self.jac[ka];
-                for &(b, kb) in row {
-                    self.h[a * n + b] += va * self.jac[kb];
+        }
+        for i in 0..n {
+            self.diag[i] = self.h[i * n + i];
+        }
+        self.n_active = 0;
+        for i in 0..m {
+            if !self.bnd[i].is_nan() {
+                self.n_active += 1;
+                for &(a, ka) in &self.rows[i] {
+                    self.diag[a] += rho * self.jac[ka] * self.jac[ka];
                 }
             }
         }
         self.free.clear();
+        let mut dmax: f64 = 0.0;
         for i in 0..n {
             let at_lo = self.x[i] <= self.xl[i] + eps && self.grad[i] > 0.0;
             let at_hi = self.x[i] >= self.xu[i] - eps && self.grad[i] < 0.0;
             self.is_free[i] = !(at_lo || at_hi);
+            let hii = self.diag[i];
             if self.is_free[i] {
+                self.pos[i] = self.free.len();
                 self.free.push(i);
+                dmax = dmax.max(hii.abs());
             } else {
-                let hii = self.h[i * n + i];
-                self.d_act[i] = -self.grad[i] / if hii > 1e-8 { hii } else { 1.0 };
+                self.pos[i] = usize::MAX;
+                self.d[i] = -self.grad[i] / if hii > 1e-8 { hii } else { 1.0 };
             }
         }
         let k = self.free.len();
-        self.gt.clear();
-        if k == 0 {
-            self.eigval.clear();
-            return true;
-        }
-        let (free, h) = (&self.free, &self.h);
-        let mat = nalgebra::DMatrix::from_fn(k, k, |a, b| h[free[a] * n + free[b]]);
-        let eig = nalgebra::SymmetricEigen::new(mat);
-        self.eigval.clear();
-        self.eigval.extend(eig.eigenvalues.iter().copied());
-        self.eigvec = eig.eigenvectors;
-        for j in 0..k {
-            let mut t = 0.0;
-            for (a, &i) in self.free.iter().enumerate() {
-                t += self.eigvec[(a, j)] * self.gred[i];
-            }
-            self.gt.push(t);
-        }
-        finite(&self.eigval) && self.eigvec.iter().all(|v| v.is_finite()) && finite(&self.h)
-    }
-
-    /// The trust-region step of radius `delta` into `d` (after `prepare`):
-    /// on the free block the exact minimizer of the quadratic model in the
-    /// ball (Moré–Sorensen characterization, solved in the eigenbasis, hard
-    /// case included); on the eps-active set the scaled steepest-descent
-    /// part, shortened to `delta`. Returns the length of the free part.
-    fn tr_step(&mut self, delta: f64) -> f64 {
-        let k = self.free.len();
-        for i in 0..self.n {
+        for &i in &self.free {
             self.d[i] = 0.0;
         }
-        let mut act: f64 = 0.0;
-        for i in 0..self.n {
-            if !self.is_free[i] {
-                act += self.d_act[i] * self.d_act[i];
-            }
-        }
-        let act = act.sqrt();
-        let scale = if act > delta { delta / act } else { 1.0 };
-        for i in 0..self.n {
-            if !self.is_free[i] {
-                self.d[i] = scale * self.d_act[i];
-            }
-        }
-        if k == 0 {
-            return 0.0;
-        }
-        let lam_min = self.eigval.iter().fold(f64::INFINITY, |m, &v| m.min(v));
-        let lam_scale = self.eigval.iter().fold(1.0f64, |m, &v| m.max(v.abs()));
-        let gnorm = self.gt.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let norm_at = |lam: f64, eigval: &[f64], gt: &[f64]| -> f64 {
-            let mut s = 0.0;
-            for j in 0..eigval.len() {
-                let den = eigval[j] + lam;
-                s += (gt[j] / den).powi(2);
-            }
-            s.sqrt()
-        };
-        // coef[j]: component of the step along eigenvector j.
-        self.coef.clear();
-        self.coef.resize(k, 0.0);
-        let tiny = 1e-12 * lam_scale;
-        if lam_min > tiny && norm_at(0.0, &self.eigval, &self.gt) <= delta {
-            for j in 0..k {
-                self.coef[j] = -self.gt[j] / self.eigval[j];
-            }
-        } else {
-            let lo = (-lam_min).max(0.0);
-            // Hard case: the gradient has (almost) no component along the
-            // eigenvectors of the smallest eigenvalue and even the step at
-            // lambda = -lam_min is inside the ball.
-            let mut rest = 0.0;
-            let mut hard = lam_min <= tiny;
-            for j in 0..k {
-                if self.eigval[j] - lam_min <= tiny {
-                    if self.gt[j].abs() > 1e-10 * gnorm.max(f64::MIN_POSITIVE) {
-                        hard = false;
+        let mut q_cur = 0.0;
+        self.passes = 0;
+        for pass in 0..MODEL_PASSES {
+            self.passes = pass + 1;
+            let mut tau = 0.0;
+            let mut tries = 0;
+            loop {
+                self.chol[..k * k].fill(0.0);
+                for (a, &i) in self.free.iter().enumerate() {
+                    let src = &self.h[i * n..i * n + n];
+                    let dst = &mut self.chol[a * k..a * k + k];
+                    for (b, &j) in self.free.iter().enumerate() {
+                        dst[b] = src[j];
                     }
+                    dst[a] += tau;
+                }
+                for i in 0..m {
+                    if self.bnd[i].is_nan() {
+                        continue;
+                    }
+                    let row = &self.rows[i];
+                    for &(a, ka) in row {
+                        let pa = self.pos[a];
+                        if pa == usize::MAX {
+                            continue;
+                        }
+                        let va = rho * self.jac[ka];
+                        for &(b, kb) in row {
+                            let pb = self.pos[b];
+                            if pb != usize::MAX {
+                                self.chol[pa * k + pb] += va * self.jac[kb];
+                            }
+                        }
+                    }
+                }
+                if cholesky(&mut self.chol, k, dmax + tau) {
+                    break;
+                }
+                tries += 1;
+                tau = if tries == 1 {
+                    if self.tau_last == 0.0 {
+                        1e-4
+                    } else {
+                        (self.tau_last / 3.0).max(1e-20)
+                    }
+                } else if self.tau_last == 0.0 && tries == 2 {
+                    tau * 100.0
                 } else {
-                    rest += (self.gt[j] / (self.eigval[j] + lo)).powi(2);
+                    tau * 8.0
+                };
+                if tau > 1e40 {
+                    for i in 0..n {
+                        let hii = self.diag[i];
+                        self.d[i] = -self.grad[i] / if hii > 1e-8 { hii } else { 1.0 };
+                    }
+                    self.tau = f64::INFINITY;
+                    return false;
                 }
             }
-            if hard && rest.sqrt() <= delta {
-                let mut first = None;
-                for j in 0..k {
-                    if self.eigval[j] - lam_min <= tiny {
-                        first.get_or_insert(j);
-                    } else {
-                        self.coef[j] = -self.gt[j] / (self.eigval[j] + lo);
+            if tau > 0.0 {
+                self.tau_last = tau;
+            }
+            self.tau = tau;
+            // Right-hand side -(grad f + rho J_A^T (s_A - b_A)) on F.
+            for (a, &i) in self.free.iter().enumerate() {
+                self.w[a] = -self.gf[i];
+            }
+            for i in 0..m {
+                if self.bnd[i].is_nan() {
+                    continue;
+                }
+                let c = rho * (self.sh[i] - self.bnd[i]);
+                for &(a, ka) in &self.rows[i] {
+                    let pa = self.pos[a];
+                    if pa != usize::MAX {
+                        self.w[pa] -= c * self.jac[ka];
                     }
                 }
-                if let Some(j) = first {
-                    let t = (delta * delta - rest).max(0.0).sqrt();
-                    self.coef[j] = if self.gt[j] > 0.0 { -t } else { t };
+            }
+            chol_solve(&self.chol, k, &mut self.w[..k]);
+            if !finite(&self.w[..k]) {
+                return false;
+            }
+            // Damped step of the model from the current d_F towards the
+            // minimizer of the current piece: q decreases monotonically, so
+            // the passes cannot cycle and the final d has q(d) < q(0).
+            let mut t = 1.0;
+            let mut took = false;
+            for _ in 0..30 {
+                for (a, &i) in self.free.iter().enumerate() {
+                    self.dn[i] = self.d[i] + t * (self.w[a] - self.d[i]);
                 }
-            } else {
-                // Bisection for ||p(lambda)|| = delta on (lo, hi].
-                let mut a = lo;
-                let mut b = lo + gnorm / delta + tiny.max(f64::MIN_POSITIVE);
-                for _ in 0..200 {
-                    let mid = 0.5 * (a + b);
-                    if mid <= a || mid >= b {
-                        break;
-                    }
-                    if norm_at(mid, &self.eigval, &self.gt) > delta {
-                        a = mid;
-                    } else {
-                        b = mid;
-                    }
-                    if b - a <= 1e-12 * b {
-                        break;
+                let qn = self.model(rho, tau);
+                if qn < q_cur {
+                    q_cur = qn;
+                    took = true;
+                    break;
+                }
+                t *= 0.5;
+            }
+            if !took {
+                break;
+            }
+            for &i in &self.free {
+                self.d[i] = self.dn[i];
+            }
+            // The rows the model puts outside their intervals at d.
+            let mut changed = false;
+            for i in 0..m {
+                let mut r = self.sh[i];
+                for &(a, ka) in &self.rows[i] {
+                    if self.pos[a] != usize::MAX {
+                        r += self.jac[ka] * self.d[a];
                     }
                 }
-                for j in 0..k {
-                    self.coef[j] = -self.gt[j] / (self.eigval[j] + b);
+                let b = if r < self.gl[i] || self.gl[i] == self.gu[i] {
+                    self.gl[i]
+                } else if r > self.gu[i] {
+                    self.gu[i]
+                } else {
+                    f64::NAN
+                };
+                let same = (b.is_nan() && self.bnd[i].is_nan()) || b == self.bnd[i];
+                if !same {
+                    changed = true;
+                    self.bnd[i] = b;
                 }
+            }
+            if t < 1.0 {
+                changed = true;
+            }
+            if !changed {
+                break;
             }
         }
-        let mut len = 0.0;
-        for (a, &i) in self.free.iter().enumerate() {
-            let mut t = 0.0;
-            for j in 0..k {
-                t += self.eigvec[(a, j)] * self.coef[j];
+        if q_cur >= 0.0 {
+            // The model does not decrease along its own Newton steps
+            // (nonconvex): scaled steepest descent.
+            for i in 0..n {
+                let hii = self.diag[i] + self.tau;
+                self.d[i] = -self.grad[i] / if hii > 1e-8 { hii } else { 1.0 };
             }
-            self.d[i] = t;
-            len += t * t;
+            return false;
         }
-        len.sqrt()
+        true
     }
 
-    /// Minimize `phi` over the bounds from the current point, to projected
+    /// The step model of [`Cache::newton_dir`] at `dn` (free part; `sh`,
+    /// `h`, `pos` current), minus its value at 0.
+    fn model(&self, rho: f64, tau: f64) -> f64 {
+        let n = self.n;
+        let mut q = 0.0;
+        for &i in &self.free {
+            let di = self.dn[i];
+            if di == 0.0 {
+                continue;
+            }
+            let row = &self.h[i * n..i * n + n];
+            let mut hd = tau * di;
+            for &j in &self.free {
+                hd += row[j] * self.dn[j];
+            }
+            q += self.gf[i] * di + 0.5 * di * hd;
+        }
+        for i in 0..self.m {
+            let s0 = self.sh[i];
+            let mut r = s0;
+            for &(a, ka) in &self.rows[i] {
+                if self.pos[a] != usize::MAX {
+                    r += self.jac[ka] * self.dn[a];
+                }
+            }
+            let d1 = r - project(r, self.gl[i], self.gu[i]);
+            let d0 = s0 - project(s0, self.gl[i], self.gu[i]);
+            q += 0.5 * rho * (d1 * d1 - d0 * d0);
+        }
+        q
+    }
+
+    /// Minimize `psi` over the bounds from the current point, to projected
     /// gradient `omega`. On return `g`, `grad`, `yhat` are those of `x`.
     fn inner(
         &mut self,
@@ -658,8 +752,10 @@ impl Cache {
                 "non-finite derivatives at the current point".into(),
             );
         }
+        let n = self.n;
         for _ in 0..max_iter {
-            if self.proj_grad_inner() <= omega {
+            let pg = self.proj_grad();
+            if pg <= omega {
                 return (Inner::Converged, String::new());
             }
             if deadline() {
@@ -671,138 +767,58 @@ impl Cache {
                     "non-finite Hessian at an accepted point".into(),
                 );
             }
-            // Trust-region Newton: the step minimizes the quadratic model
-            // (exact generalized Hessian) in a ball of radius `delta` on the
-            // free variables, is projected on the bounds, and is accepted
-            // when phi decreases by at least 1% of the model's prediction.
+            let mut newton = self.newton_dir(y, rho);
+            // Projected Armijo search along the arc x(a) = P(x + a d): the
+            // decrease must be at least 1e-4 of the linear prediction
+            // grad . (x(a) - x) (negative for the projected Newton
+            // direction, see `newton_dir`). Non-finite trial values cut the
+            // step by 4, insufficient decrease by 2.
+            let noise = 10.0 * f64::EPSILON * self.psi.abs().max(1.0);
+            let xnorm = inf_norm(&self.x);
+            let mut alpha = 1.0;
             let mut accepted = false;
             let mut saw_nonfinite = false;
-            let mut ratio = 0.0;
-            let mut step_len = 0.0;
             for _ in 0..100 {
-                // Up to 4 passes: a free slack whose model step leaves its
-                // bounds is pinned at that bound and the step recomputed
-                // (a cheap stand-in for the subspace search of TRON).
-                self.pin.fill(f64::NAN);
-                let mut moved: f64 = 0.0;
-                for pass in 0..4 {
-                    if !self.prepare(rho) {
-                        return (
-                            Inner::EvalError,
-                            "non-finite eigen-decomposition of the Hessian".into(),
-                        );
-                    }
-                    step_len = self.tr_step(self.delta);
-                    moved = 0.0;
-                    for i in 0..self.n {
-                        let t = project(self.x[i] + self.d[i], self.xl[i], self.xu[i]);
-                        self.xt[i] = t;
-                        // `rhs` holds the projected step dx = x+ - x.
-                        self.rhs[i] = t - self.x[i];
-                        moved = moved.max(self.rhs[i].abs());
-                    }
-                    // `ds` first holds J dx.
-                    self.ds.fill(0.0);
-                    for k in 0..self.jac.len() {
-                        self.ds[self.jac_rows[k]] += self.jac[k] * self.rhs[self.jac_cols[k]];
-                    }
-                    if pass == 3 {
-                        break;
-                    }
-                    let mut new_pins = 0;
-                    for i in 0..self.m {
-                        if self.s_free[i] {
-                            let t = self.sl[i] + self.ds[i] + self.yhat[i] / rho;
-                            if t < self.gl[i] {
-                                self.pin[i] = self.gl[i];
-                                new_pins += 1;
-                            } else if t > self.gu[i] {
-                                self.pin[i] = self.gu[i];
-                                new_pins += 1;
-                            }
-                        }
-                    }
-                    if new_pins == 0 {
-                        break;
-                    }
-                }
-                let xnorm = inf_norm(&self.x);
-                // Slack step: pinned slacks go to their bound, free ones to
-                // the minimizer of the model (linearized optimal slack), the
-                // others take the scaled steepest descent yhat/rho; all
-                // projected on the row bounds.
                 let mut lin = 0.0;
-                let mut quad = 0.0;
-                for i in 0..self.m {
-                    let q = self.ds[i];
-                    let step = if !self.pin[i].is_nan() {
-                        self.pin[i] - self.sl[i]
-                    } else if self.s_free[i] {
-                        q + self.yhat[i] / rho
-                    } else {
-                        self.yhat[i] / rho
-                    };
-                    let t = project(self.sl[i] + step, self.gl[i], self.gu[i]);
-                    self.slt[i] = t;
-                    let dsi = t - self.sl[i];
-                    moved = moved.max(dsi.abs());
-                    lin -= self.yhat[i] * dsi;
-                    quad += rho * (q - dsi) * (q - dsi);
-                    self.ds[i] = dsi;
+                let mut moved: f64 = 0.0;
+                for i in 0..n {
+                    let t = project(self.x[i] + alpha * self.d[i], self.xl[i], self.xu[i]);
+                    self.xt[i] = t;
+                    lin += self.grad[i] * (t - self.x[i]);
+                    moved = moved.max((t - self.x[i]).abs());
                 }
                 if moved <= 1e-16 * (1.0 + xnorm) {
                     break;
                 }
-                let n = self.n;
-                for i in 0..n {
-                    let si = self.rhs[i];
-                    if si == 0.0 {
+                if lin >= 0.0 {
+                    if newton {
+                        // Projection destroyed descent: fall back on the
+                        // scaled steepest-descent direction (descent under
+                        // projection component by component).
+                        for i in 0..n {
+                            let hii = self.diag[i] + self.tau.min(1e300);
+                            self.d[i] = -self.grad[i] / if hii > 1e-8 { hii } else { 1.0 };
+                        }
+                        newton = false;
+                        alpha = 1.0;
                         continue;
                     }
-                    lin += self.grad[i] * si;
-                    let row = &self.hl[i * n..(i + 1) * n];
-                    let mut hs = 0.0;
-                    for (j, &hij) in row.iter().enumerate() {
-                        hs += hij * self.rhs[j];
-                    }
-                    quad += si * hs;
+                    break;
                 }
-                let pred = -(lin + 0.5 * quad);
-                if pred > 0.0 {
-                    let pt = self.trial_phi(ev, y, rho);
-                    if !pt.is_finite() {
-                        saw_nonfinite = true;
-                    } else {
-                        // Decreases at the level of rounding in phi count as
-                        // agreeing with the model (so that Newton steps can
-                        // still reduce the gradient near a solution).
-                        let noise = 10.0 * f64::EPSILON * self.phi.abs().max(1.0);
-                        ratio = if pred <= noise && pt <= self.phi + noise {
-                            1.0
-                        } else {
-                            (self.phi - pt) / pred
-                        };
-                        if ratio >= 1e-2 {
-                            std::mem::swap(&mut self.x, &mut self.xt);
-                            std::mem::swap(&mut self.g, &mut self.gt_cons);
-                            std::mem::swap(&mut self.sl, &mut self.slt);
-                            self.phi = pt;
-                            // Exact minimization over the slacks (only
-                            // lowers phi).
-                            let f = pt - self.phi_value(0.0, &self.g, &self.sl, y, rho);
-                            for i in 0..self.m {
-                                self.sl[i] =
-                                    project(self.g[i] + y[i] / rho, self.gl[i], self.gu[i]);
-                            }
-                            self.phi = self.phi_value(f, &self.g, &self.sl, y, rho);
-                            accepted = true;
-                            break;
-                        }
-                    }
+                let pt = self.trial_psi(ev, y, rho);
+                if !pt.is_finite() {
+                    saw_nonfinite = true;
+                    alpha *= 0.25;
+                    continue;
                 }
-                // Reject: shrink the region.
-                let len = step_len.max(inf_norm(&self.rhs));
-                self.delta = 0.25 * len.min(self.delta);
+                if pt <= self.psi + 1e-4 * lin || (-lin <= noise && pt <= self.psi + noise) {
+                    std::mem::swap(&mut self.x, &mut self.xt);
+                    std::mem::swap(&mut self.g, &mut self.gt);
+                    self.psi = pt;
+                    accepted = true;
+                    break;
+                }
+                alpha *= 0.5;
             }
             if !accepted {
                 if saw_nonfinite {
@@ -813,24 +829,26 @@ impl Cache {
                 }
                 return (Inner::Stalled, "no step gives sufficient decrease".into());
             }
-            if ratio < 0.25 {
-                self.delta = 0.25 * step_len.max(1e-300).min(self.delta);
-            } else if ratio > 0.75 && step_len >= 0.99 * self.delta {
-                self.delta = (2.0 * self.delta).min(1e10);
-            }
             self.inner_iters += 1;
             if self.debug {
                 println!(
-                    "    inner {:5}  phi {:+.10e}  pg {:.2e}  free {}/{}  act {}  min eig {:.1e}  delta {:.2e}  ratio {:.2}",
+                    "    inner {:5}  psi {:+.10e}  pg {:.2e}  free {}/{}  rows {} -> {} ({} passes)  tau {:.1e}  alpha {:.2e}{}",
                     self.inner_iters,
-                    self.phi,
-                    self.proj_grad_inner(),
+                    self.psi,
+                    pg,
                     self.free.len(),
                     self.n,
-                    self.s_free.iter().filter(|f| !**f).count(),
-                    self.eigval.iter().fold(f64::INFINITY, |m, &v| m.min(v)),
-                    self.delta,
-                    ratio
+                    self.n_active,
+                    (0..self.m)
+                        .filter(|&i| {
+                            let s = self.g[i] + y[i] / rho;
+                            self.gl[i] == self.gu[i] || s < self.gl[i] || s > self.gu[i]
+                        })
+                        .count(),
+                    self.passes,
+                    self.tau,
+                    alpha,
+                    if newton { "" } else { "  (gradient)" }
                 );
             }
             if !self.eval_grad(ev, y, rho) {
@@ -840,7 +858,7 @@ impl Cache {
                 );
             }
         }
-        if self.proj_grad_inner() <= omega {
+        if self.proj_grad() <= omega {
             (Inner::Converged, String::new())
         } else {
             (Inner::IterLimit, String::new())
@@ -861,20 +879,20 @@ impl Cache {
     /// relative: `||x - P(x - J^T r)|| / (||r|| max(1, ||J||_max))`.
     fn infeasibility_stationarity(&mut self) -> f64 {
         let n = self.n;
-        // Reuse rhs as J^T r.
-        self.rhs[..n].fill(0.0);
+        // Reuse w as J^T r.
+        self.w[..n].fill(0.0);
         let mut rmax: f64 = 0.0;
         for k in 0..self.jac.len() {
             let i = self.jac_rows[k];
             let r = self.g[i] - project(self.g[i], self.gl[i], self.gu[i]);
-            self.rhs[self.jac_cols[k]] += r * self.jac[k];
+            self.w[self.jac_cols[k]] += r * self.jac[k];
         }
         for i in 0..self.m {
             rmax = rmax.max((self.g[i] - project(self.g[i], self.gl[i], self.gu[i])).abs());
         }
         let mut s: f64 = 0.0;
         for i in 0..n {
-            let p = project(self.x[i] - self.rhs[i], self.xl[i], self.xu[i]);
+            let p = project(self.x[i] - self.w[i], self.xl[i], self.xu[i]);
             s = s.max((self.x[i] - p).abs());
         }
         let jmax = inf_norm(&self.jac).max(1.0);
@@ -883,6 +901,21 @@ impl Cache {
         } else {
             f64::INFINITY
         }
+    }
+
+    /// Ipopt-style scaling of the stationarity test (as in the SQP backend):
+    /// `s_d = max(100, (||y||_1 + ||z||_1) / (m + n)) / 100`, with `z` the
+    /// bound multipliers implied by `grad` at the current point.
+    fn s_d(&self, y: &[f64]) -> f64 {
+        let mut l1: f64 = y.iter().map(|a| a.abs()).sum();
+        for i in 0..self.n {
+            let at_lo = self.x[i] <= self.xl[i] && self.grad[i] > 0.0;
+            let at_hi = self.x[i] >= self.xu[i] && self.grad[i] < 0.0;
+            if at_lo || at_hi {
+                l1 += self.grad[i].abs();
+            }
+        }
+        (l1 / ((self.m + self.n).max(1) as f64)).max(100.0) / 100.0
     }
 }
 
@@ -981,9 +1014,6 @@ impl Solver for Alm {
         let mut lambda = y.clone();
         // Whether the last outer iterate met the tolerances themselves.
         let mut met_tol = false;
-        // Trust-region radius, kept across outer iterations; initially the
-        // size of the starting point (at least 1).
-        c.delta = c.x.iter().map(|v| v * v).sum::<f64>().sqrt().max(1.0);
 
         // Record 0: the (projected) starting point.
         let f0 = ev.f(&c.x);
@@ -1007,8 +1037,19 @@ impl Solver for Alm {
         if status != Status::EvaluationError {
             for k in 1..=settings.max_iterations {
                 iterations = k;
-                let (inner, why) =
-                    c.inner(&mut ev, &y, rho, omega, params.inner_max_iter, &deadline);
+                // The inner tolerance is scaled like the outer stationarity
+                // test (s_d of the current multipliers).
+                let sd_y = (y.iter().map(|a| a.abs()).sum::<f64>() / ((m + n).max(1) as f64))
+                    .max(100.0)
+                    / 100.0;
+                let (inner, why) = c.inner(
+                    &mut ev,
+                    &y,
+                    rho,
+                    omega * sd_y,
+                    params.inner_max_iter,
+                    &deadline,
+                );
                 match inner {
                     Inner::EvalError => {
                         status = Status::EvaluationError;
@@ -1051,7 +1092,7 @@ impl Solver for Alm {
                         inner, c.inner_iters
                     );
                 }
-                let s_d = (inf_norm(&y) / 100.0).max(1.0);
+                let s_d = c.s_d(&y);
                 let stationary = pg <= opt_tol * s_d;
                 met_tol = viol <= feas_tol && v <= feas_tol && stationary;
                 if viol <= FEAS_TARGET * feas_tol && v <= FEAS_TARGET * feas_tol && stationary {
