@@ -58,10 +58,24 @@
 //!    the variables within `eps` of a bound whose gradient points outward;
 //!    they get the diagonally scaled steepest-descent step
 //!    `-grad_i / H_ii`.
-//! 2. On the free set `F`, `d_F = -(H_FF + tau I)^{-1} grad_F` by a dense
-//!    Cholesky factorization, `tau >= 0` the first shift of Ipopt's inertia
-//!    correction schedule (0, then 1e-4 or a third of the last shift, then
-//!    x100 / x8) for which it succeeds (nonconvexity).
+//! 2. On the free set `F`, `d_F` approximately minimizes the piecewise
+//!    quadratic model `q(d) = grad f . d + 1/2 d^T (H_L + tau I) d +
+//!    sum_i rho/2 dist(s_i + J_i d, [l_i, u_i])^2` (rows linearized inside
+//!    the distance): starting from `d = 0` and the rows active at `x`, each
+//!    pass solves the quadratic piece of the current row set by a dense
+//!    Cholesky factorization (its matrix is the generalized Hessian above
+//!    plus the rows the model has switched on), moves towards that solution
+//!    with backtracking on `q` (so `q` decreases monotonically and cannot
+//!    cycle) and recomputes the row set from `s + J d`; at most
+//!    [`MODEL_PASSES`] passes. The first pass is the plain generalized Newton
+//!    step; the later ones anticipate the rows the step switches on or off.
+//!    Without them Newton's method zig-zagged across the kinks of `psi` on
+//!    the trajectory NLPs (the active rows alternating between two sets and
+//!    every other step cut to a few percent). `tau >= 0` is the first shift
+//!    of Ipopt's inertia-correction schedule (0, then 1e-4 or a third of the
+//!    last shift, then x100 / x8) for which the factorization succeeds; if
+//!    the model still does not decrease, the scaled steepest-descent
+//!    direction is used.
 //! 3. Projected Armijo search along the arc `x(a) = P(x + a d)`:
 //!    `psi(x(a)) <= psi(x) + 1e-4 grad psi . (x(a) - x)`, halving `a`
 //!    (quartering it after non-finite values). Decreases at the rounding

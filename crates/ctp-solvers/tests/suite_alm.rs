@@ -236,11 +236,11 @@ fn nan_at_the_start_is_an_evaluation_error() {
 
 /// The coarsest trajectory NLP of `scenarios/scenario1.json` (N_c = 25, 122
 /// variables, 837 rows): a real, nonconvex problem of this project. Ignored by
-/// default; run with `--ignored --nocapture`. **Known to fail at present**:
-/// the inner solves hit their iteration limit from outer iteration 4 on and
-/// the run stops at the 300 s time limit near f = 0.340085 (feasible to
-/// 1e-11, projected gradient stuck near 4e-3), while Ipopt converges to
-/// f = 0.339885 in 56 iterations (4 s).
+/// default (the full pipeline runs in the root crate's `tests/scenarios.rs`);
+/// run with `--ignored --nocapture`. Converges in 6 outer / about 540 inner
+/// iterations (about 7 s on a loaded machine) to f = 0.340264, feasible to
+/// 1e-9 (Ipopt finds another local minimum, f = 0.339885). The earlier
+/// bounded-slack trust-region inner solver hit its iteration limit here.
 #[test]
 #[ignore]
 fn scenario1_coarse_grid() {
