@@ -884,6 +884,7 @@ impl BenchReport {
             s += &format!("{}\n\n", self.peer.note);
         }
         if !self.peer.rows.is_empty() {
+            s += "Solve times exclude the model build on both sides (ctp: the backend call; CasADi: the `solver(...)` call); the build ratio is in the second column of the ratio table.\n\n";
             s += "| scenario | build s | solve s | iterations | status | objective |\n|---|---:|---:|---:|---|---:|\n";
             for p in &self.peer.rows {
                 s += &format!(
@@ -941,7 +942,7 @@ impl BenchReport {
         for e in &sc.errors {
             s += &format!("\nfailed case: {e}\n");
         }
-        s += "\nGrowth (least squares on logs, y ~ N_c^a N_v^b):\n\n";
+        s += "\nCases stopped by the time limit still give a valid time per iteration. Growth (least squares on logs over every case with iterations, y ~ N_c^a N_v^b):\n\n";
         for f in &sc.fits {
             s += &format!(
                 "- {}: grows as N_c^{} N_v^{} (R^2 {:.2}, {} cases)\n",
