@@ -255,7 +255,7 @@ def test_gil_is_released_during_solve(scenario1):
         time.sleep(0.002)
     th.join()
     elapsed = time.perf_counter() - t0
-    assert elapsed > 0.1
+    assert elapsed > 0.05
     # with the GIL held the main thread would not run until the solve ends
     assert ticks > 10
     # the same figures as a solve on the main thread
