@@ -565,11 +565,13 @@ impl Cache {
             self.d[i] = 0.0;
         }
         let mut q_cur = 0.0;
+        // Later passes start from the shift that worked in the previous one.
+        let mut tau_pass = 0.0;
         self.passes = 0;
         for pass in 0..MODEL_PASSES {
             self.passes = pass + 1;
-            let mut tau = 0.0;
-            let mut tries = 0;
+            let mut tau = tau_pass;
+            let mut tries = usize::from(tau > 0.0);
             loop {
                 self.chol[..k * k].fill(0.0);
                 for (a, &i) in self.free.iter().enumerate() {
@@ -627,6 +629,7 @@ impl Cache {
                 self.tau_last = tau;
             }
             self.tau = tau;
+            tau_pass = tau;
             // Right-hand side -(grad f + rho J_A^T (s_A - b_A)) on F.
             for (a, &i) in self.free.iter().enumerate() {
                 self.w[a] = -self.gf[i];
