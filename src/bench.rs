@@ -614,11 +614,12 @@ pub fn run_case(
 
 fn run_child_case(
     o: &BenchOptions,
+    exe: &std::path::Path,
     solver: &str,
     n_v: usize,
     n_c: usize,
 ) -> Result<CaseRecord, String> {
-    let out = Command::new(&o.exe)
+    let out = Command::new(exe)
         .args([
             "bench",
             "--case-vehicles",
@@ -778,15 +779,32 @@ pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchRepo
         best.map_or_else(|| o.solvers[0].clone(), |(_, s)| s.to_string())
     });
     rep.scaling.solver = scaling_solver.clone();
+    // The children run a private copy of the binary: in a shared tree
+    // `target/release/ctp` can be rebuilt (with other features) mid-run.
+    let dir = std::env::temp_dir().join(format!("ctp-bench-{}", std::process::id()));
+    let copy = dir.join("ctp");
+    // /proc/self/exe is the running binary even if its path was replaced
+    let src = if std::env::current_exe().ok().as_ref() == Some(&o.exe)
+        && std::path::Path::new("/proc/self/exe").exists()
+    {
+        PathBuf::from("/proc/self/exe")
+    } else {
+        o.exe.clone()
+    };
+    let exe = match std::fs::create_dir_all(&dir).and_then(|_| std::fs::copy(&src, &copy)) {
+        Ok(_) => copy.clone(),
+        Err(_) => o.exe.clone(),
+    };
     for &n_v in &o.scaling_vehicles() {
         for &n_c in &o.scaling_grids() {
             progress(&format!("(d) {scaling_solver}: N_v = {n_v}, N_c = {n_c}"));
-            match run_child_case(o, &scaling_solver, n_v, n_c) {
+            match run_child_case(o, &exe, &scaling_solver, n_v, n_c) {
                 Ok(c) => rep.scaling.cases.push(c),
                 Err(e) => rep.scaling.errors.push(e),
             }
         }
     }
+    let _ = std::fs::remove_dir_all(&dir);
     rep.scaling.fits = scaling_fits(&rep.scaling.cases);
     rep.meta.load_end = load_average();
     rep.meta.total_s = t0.elapsed().as_secs_f64();
