@@ -127,7 +127,7 @@ use std::time::Instant;
 const FEAS_TARGET: f64 = 0.1;
 
 /// Most active-set passes of the step model in [`Cache::newton_dir`].
-const MODEL_PASSES: usize = 6;
+const MODEL_PASSES: usize = 15;
 
 /// The augmented-Lagrangian backend.
 pub struct Alm;

@@ -237,18 +237,15 @@ fn nan_at_the_start_is_an_evaluation_error() {
 /// The coarsest trajectory NLP of `scenarios/scenario1.json` (N_c = 25, 122
 /// variables, 837 rows): a real, nonconvex problem of this project. Ignored by
 /// default (the full pipeline runs in the root crate's `tests/scenarios.rs`);
-/// run with `--ignored --nocapture`. Converges in 6 outer / about 540 inner
-/// iterations (about 7 s on a loaded machine) to f = 0.340264, feasible to
-/// 1e-9 (Ipopt finds another local minimum, f = 0.339885). The earlier
+/// run with `--ignored --nocapture`. Converges in 7 outer / about 600 inner
+/// iterations (about 3 s on a loaded machine) to f = 0.339878, feasible to
+/// 1e-11 (Ipopt: f = 0.339885 in 56 iterations). The earlier
 /// bounded-slack trust-region inner solver hit its iteration limit here.
-#[test]
-#[ignore]
-fn scenario1_coarse_grid() {
+/// Solve the coarsest grid (N_c = 25) of `scenarios/<name>.json` from the
+/// straight-line start and require convergence.
+fn coarse_grid(name: &str) {
     use ctp_model::problems::Problem1;
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../scenarios/scenario1.json"
-    );
+    let path = format!("{}/../../scenarios/{name}.json", env!("CARGO_MANIFEST_DIR"));
     let scenario = ctp_model::scenario::Scenario::load(path).unwrap();
     let mission = ctp_model::Mission::from_scenario(&scenario);
     let d = mission.discretization.clone();
@@ -270,7 +267,7 @@ fn scenario1_coarse_grid() {
     let t = std::time::Instant::now();
     let out = Alm.solve(&nlp, &s, None).unwrap();
     println!(
-        "scenario1 N_c=25: {} after {} outer iterations in {:.1} s, f = {:.8}, viol = {:.1e}, {}",
+        "{name} N_c=25: {} after {} outer iterations in {:.1} s, f = {:.8}, viol = {:.1e}, {}",
         out.status,
         out.iterations,
         t.elapsed().as_secs_f64(),
@@ -279,4 +276,18 @@ fn scenario1_coarse_grid() {
         out.message
     );
     assert_eq!(out.status, Status::Converged, "{}", out.message);
+}
+
+#[test]
+#[ignore]
+fn scenario1_coarse_grid() {
+    coarse_grid("scenario1");
+}
+
+/// The same for scenario 2 (N_c = 25, 183 variables, 1241 rows; three
+/// vehicles).
+#[test]
+#[ignore]
+fn scenario2_coarse_grid() {
+    coarse_grid("scenario2");
 }
