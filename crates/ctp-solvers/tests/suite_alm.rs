@@ -234,13 +234,6 @@ fn nan_at_the_start_is_an_evaluation_error() {
     assert!(out.history.is_empty());
 }
 
-/// The coarsest trajectory NLP of `scenarios/scenario1.json` (N_c = 25, 122
-/// variables, 837 rows): a real, nonconvex problem of this project. Ignored by
-/// default (the full pipeline runs in the root crate's `tests/scenarios.rs`);
-/// run with `--ignored --nocapture`. Converges in 7 outer / about 600 inner
-/// iterations (about 3 s on a loaded machine) to f = 0.339878, feasible to
-/// 1e-11 (Ipopt: f = 0.339885 in 56 iterations). The earlier
-/// bounded-slack trust-region inner solver hit its iteration limit here.
 /// Solve the coarsest grid (N_c = 25) of `scenarios/<name>.json` from the
 /// straight-line start and require convergence.
 fn coarse_grid(name: &str) {
@@ -278,6 +271,13 @@ fn coarse_grid(name: &str) {
     assert_eq!(out.status, Status::Converged, "{}", out.message);
 }
 
+/// The coarsest trajectory NLP of `scenarios/scenario1.json` (N_c = 25, 122
+/// variables, 837 rows): a real, nonconvex problem of this project. Ignored by
+/// default (the full pipeline runs in the root crate's `tests/scenarios.rs`);
+/// run with `--ignored --nocapture`. Converges in 7 outer / about 600 inner
+/// iterations (about 3 s on a loaded machine) to f = 0.339878, feasible to
+/// 1e-11 (Ipopt: f = 0.339885 in 56 iterations). The earlier
+/// bounded-slack trust-region inner solver hit its iteration limit here.
 #[test]
 #[ignore]
 fn scenario1_coarse_grid() {
@@ -285,7 +285,8 @@ fn scenario1_coarse_grid() {
 }
 
 /// The same for scenario 2 (N_c = 25, 183 variables, 1241 rows; three
-/// vehicles).
+/// vehicles): 8 outer / about 1260 inner iterations (about 15 s on a loaded
+/// machine), f = 0.532074, feasible to 1e-11.
 #[test]
 #[ignore]
 fn scenario2_coarse_grid() {
