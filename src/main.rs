@@ -3,12 +3,14 @@
 //! 2 bad input or usage.
 
 use clap::{Parser, Subcommand};
-use ctp::output::{figures_table, load_solution, solution_file, summary, trajectories};
+use ctp::output::{
+    check_options, figures_table, load_solution, solution_file, summary, trajectories,
+};
 use ctp::pipeline::{solve_with, SolveOptions};
 use ctp::plot::{write_plots, PlotInput};
 use ctp::CtpError;
 use ctp_model::scenario::Scenario;
-use ctp_model::verify::{check, CheckOptions};
+use ctp_model::verify::check;
 use ctp_model::Mission;
 use std::process::ExitCode;
 
@@ -108,6 +110,11 @@ enum Cmd {
         /// Print the report as JSON.
         #[arg(long)]
         json: bool,
+        /// Collocation grid of the objective's trapezoid and of the 20x
+        /// check (default: the file's `collocation_intervals`, else the
+        /// scenario's).
+        #[arg(long)]
+        collocation: Option<usize>,
     },
     /// Performance report: evaluations, solves per backend, the CasADi
     /// peer, scaling on generated scenarios (markdown + JSON).
@@ -167,6 +174,23 @@ impl From<CtpError> for Fail {
 
 fn load_scenario(path: &str) -> Result<Scenario, CtpError> {
     Ok(Scenario::load(path)?)
+}
+
+/// Write `PATH.md` and `PATH.json` of a report.
+fn write_report(path: &str, md: &str, rep: &impl serde::Serialize) -> Result<(), CtpError> {
+    let write = |p: String, s: &str| {
+        std::fs::write(&p, s).map_err(|source| CtpError::Io {
+            path: p.clone(),
+            source,
+        })
+    };
+    write(format!("{path}.md"), md)?;
+    write(
+        format!("{path}.json"),
+        &serde_json::to_string_pretty(rep).expect("reports serialize"),
+    )?;
+    println!("report written to {path}.md and {path}.json");
+    Ok(())
 }
 
 fn worst(list: &[ctp_model::verify::Violation], n: usize) -> String {
@@ -289,18 +313,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             let md = rep.markdown(true);
             print!("{md}");
             if let Some(path) = out {
-                let write = |p: String, s: String| {
-                    std::fs::write(&p, s).map_err(|source| CtpError::Io {
-                        path: p.clone(),
-                        source,
-                    })
-                };
-                write(format!("{path}.md"), md)?;
-                write(
-                    format!("{path}.json"),
-                    serde_json::to_string_pretty(&rep).expect("serializes"),
-                )?;
-                println!("report written to {path}.md and {path}.json");
+                write_report(&path, &md, &rep)?;
             }
             if rep
                 .rows
@@ -360,12 +373,18 @@ fn run(cli: Cli) -> Result<(), Fail> {
             scenario,
             solution,
             json,
+            collocation,
         } => {
             let sc = load_scenario(&scenario)?;
             let sol = load_solution(&sc, &solution)?;
             let mission = Mission::from_scenario(&sc);
             let traj = trajectories(&mission, &sol);
-            let rep = check(&mission, &traj, &CheckOptions::for_mission(&mission));
+            if collocation == Some(0) {
+                return Err(Fail::Input(CtpError::Usage(
+                    "--collocation must be at least 1".into(),
+                )));
+            }
+            let rep = check(&mission, &traj, &check_options(&mission, &sol, collocation));
             if json {
                 println!(
                     "{}",
@@ -418,7 +437,8 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 o.time_limit_s = t;
             }
             if let Some(n_v) = case_vehicles {
-                let rec = ctp::bench::run_case(n_v, case_collocation, &case_solver, o.time_limit_s)?;
+                let rec =
+                    ctp::bench::run_case(n_v, case_collocation, &case_solver, o.time_limit_s)?;
                 println!("{}", serde_json::to_string(&rec).expect("serializes"));
                 return Ok(());
             }
@@ -430,18 +450,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             let md = rep.markdown();
             print!("{md}");
             if let Some(path) = out {
-                let write = |p: String, s: String| {
-                    std::fs::write(&p, s).map_err(|source| CtpError::Io {
-                        path: p.clone(),
-                        source,
-                    })
-                };
-                write(format!("{path}.md"), md)?;
-                write(
-                    format!("{path}.json"),
-                    serde_json::to_string_pretty(&rep).expect("serializes"),
-                )?;
-                println!("report written to {path}.md and {path}.json");
+                write_report(&path, &md, &rep)?;
             }
             Ok(())
         }

@@ -4,7 +4,7 @@ use crate::pipeline::SolveReport;
 use ctp_model::bspline::Spline;
 use ctp_model::scenario::Scenario;
 use ctp_model::solution::{SolutionFile, VehicleSolution};
-use ctp_model::verify::CheckReport;
+use ctp_model::verify::{CheckOptions, CheckReport};
 use ctp_model::{Mission, Trajectory};
 use serde_json::json;
 
@@ -69,6 +69,11 @@ pub fn solution_file(report: &SolveReport) -> SolutionFile {
         serde_json::to_value(&report.stages).unwrap_or_default(),
     );
     extra.insert("refinement_points".into(), json!(report.refinement_points));
+    // the grid of the objective's trapezoid and of the 20x check
+    extra.insert(
+        "collocation_intervals".into(),
+        json!(report.check.collocation_intervals),
+    );
     extra.insert("formulation".into(), json!(report.formulation));
     if let Some(c) = &report.collocation {
         // the raw node solution of a collocation solve (SI; controls
@@ -103,6 +108,27 @@ pub fn trajectories(mission: &Mission, sol: &SolutionFile) -> Vec<Trajectory> {
             }
         })
         .collect()
+}
+
+/// Check options for a solution file: the scenario's grid, unless the file
+/// says which collocation grid it was solved on (`collocation_intervals`,
+/// written by `ctp solve`) or `collocation` overrides both.
+pub fn check_options(
+    mission: &Mission,
+    sol: &SolutionFile,
+    collocation: Option<usize>,
+) -> CheckOptions {
+    let mut o = CheckOptions::for_mission(mission);
+    let from_file = sol
+        .extra
+        .get("collocation_intervals")
+        .and_then(|v| v.as_u64())
+        .filter(|&n| n > 0)
+        .map(|n| n as usize);
+    if let Some(n) = collocation.or(from_file) {
+        o.collocation_intervals = n;
+    }
+    o
 }
 
 /// Load and validate a solution against a scenario.

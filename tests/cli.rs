@@ -221,3 +221,41 @@ fn compare_is_identical_apart_from_times() {
     assert_eq!(a, b);
     assert_eq!(a["rows"][0]["status"], "converged");
 }
+
+#[test]
+fn check_uses_the_grid_the_solution_was_solved_on() {
+    let d = tmp("grid");
+    let sol = d.join("sol.json");
+    let o = ctp(&[
+        "solve",
+        "scenarios/scenario1.json",
+        "--collocation",
+        "25",
+        "--quiet",
+        "--out",
+        sol.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let solved = String::from_utf8_lossy(&o.stdout).into_owned();
+    let o = ctp(&["check", "scenarios/scenario1.json", sol.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // the recomputed objective is the one the solve reported
+    let j = |s: &str| {
+        s.lines()
+            .find(|l| l.starts_with("objective J"))
+            .and_then(|l| l.split_whitespace().last().map(str::to_string))
+            .unwrap()
+    };
+    assert_eq!(j(&solved), j(&String::from_utf8_lossy(&o.stdout)));
+    // on the scenario's grid (N_c = 100) the trapezoid and the fine grid differ
+    let o = ctp(&[
+        "check",
+        "scenarios/scenario1.json",
+        sol.to_str().unwrap(),
+        "--collocation",
+        "100",
+        "--json",
+    ]);
+    let rep: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(rep["collocation_intervals"], 100);
+}
