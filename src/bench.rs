@@ -578,6 +578,8 @@ pub fn regime_options(
         control_points: Some(CONTROL_POINTS),
         multiresolution: !single,
         refine: !single,
+        // the peer regime solves exactly the CasADi peer's NLP: every collision row
+        separation_margin: if single { f64::INFINITY } else { 3000.0 },
         ..SolveOptions::default()
     };
     o.settings = o.settings.with_time_limit(time_limit_s);

@@ -50,6 +50,10 @@ enum Cmd {
         /// Do not add constraint points where the 20x fine grid is violated.
         #[arg(long = "no-refine")]
         no_refine: bool,
+        /// Keep collision rows where aircraft come within d_safe + this many
+        /// metres (`inf`: every row).
+        #[arg(long = "separation-margin", default_value_t = 3000.0)]
+        separation_margin: f64,
         /// Iteration limit per NLP solve.
         #[arg(long = "max-iter", default_value_t = 300)]
         max_iter: usize,
@@ -210,6 +214,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             control_points,
             no_multiresolution,
             no_refine,
+            separation_margin,
             max_iter,
             out,
             plots,
@@ -223,6 +228,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 control_points,
                 multiresolution: !no_multiresolution,
                 refine: !no_refine,
+                separation_margin,
                 ..SolveOptions::default()
             };
             opts.settings = opts

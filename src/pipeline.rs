@@ -63,6 +63,10 @@ pub struct SolveOptions {
     pub refine: bool,
     /// Limit of refinement rounds.
     pub max_refine_rounds: usize,
+    /// Collision rows are kept where two aircraft come closer than
+    /// `safety_radius + separation_margin` (m) at the start of a solve
+    /// (re-checked after each solve); `f64::INFINITY` keeps every row.
+    pub separation_margin: f64,
     /// Backend settings.
     pub settings: Settings,
 }
@@ -77,6 +81,7 @@ impl Default for SolveOptions {
             multiresolution: true,
             refine: true,
             max_refine_rounds: 8,
+            separation_margin: 3000.0,
             settings: Settings::default().with_max_iterations(300),
         }
     }
@@ -167,11 +172,19 @@ pub fn problem4(scenario: &Scenario, opts: &SolveOptions) -> Result<Problem4, Ct
         }
         mission.discretization.collocation_intervals = n;
     }
+    if opts.separation_margin.is_nan() || opts.separation_margin < 0.0 {
+        return Err(CtpError::Usage(format!(
+            "--separation-margin must be a non-negative number of metres, got {}",
+            opts.separation_margin
+        )));
+    }
     let d = mission.discretization.clone();
-    Ok(Problem1::new(mission)
+    let mut p4 = Problem1::new(mission)
         .to_virtual_time()
         .to_flat_outputs()
-        .discretize(d)?)
+        .discretize(d)?;
+    p4.separation_margin = opts.separation_margin;
+    Ok(p4)
 }
 
 /// The grids to solve on, coarse to fine.

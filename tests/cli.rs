@@ -259,3 +259,31 @@ fn check_uses_the_grid_the_solution_was_solved_on() {
     let rep: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(rep["collocation_intervals"], 100);
 }
+
+#[test]
+fn negative_separation_margin_is_bad_usage() {
+    assert_input_error(
+        &ctp(&[
+            "solve",
+            "scenarios/scenario1.json",
+            "--separation-margin=-5",
+        ]),
+        "separation-margin",
+    );
+}
+
+#[test]
+fn every_collision_row_on_request() {
+    // with every collision row the NLP is the CasADi peer's: 3162 rows on scenario 1 at N_c = 100
+    let sc = ctp::model::scenario::Scenario::load("scenarios/scenario1.json").unwrap();
+    let all = ctp::pipeline::SolveOptions {
+        separation_margin: f64::INFINITY,
+        ..Default::default()
+    };
+    let p4 = ctp::pipeline::problem4(&sc, &all).unwrap();
+    let nlp = p4.build(&p4.initial_guess()).unwrap();
+    assert_eq!(ctp::autodiff::Nlp::num_cons(&nlp), 3162);
+    let screened = ctp::pipeline::problem4(&sc, &Default::default()).unwrap();
+    let nlp = screened.build(&screened.initial_guess()).unwrap();
+    assert!(ctp::autodiff::Nlp::num_cons(&nlp) < 3162);
+}
