@@ -180,8 +180,22 @@ fn load_scenario(path: &str) -> Result<Scenario, CtpError> {
     Ok(Scenario::load(path)?)
 }
 
+/// Create the directory an output file goes into.
+fn create_parent(path: &str) -> Result<(), CtpError> {
+    match std::path::Path::new(path).parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => {
+            std::fs::create_dir_all(dir).map_err(|source| CtpError::Io {
+                path: dir.display().to_string(),
+                source,
+            })
+        }
+        _ => Ok(()),
+    }
+}
+
 /// Write `PATH.md` and `PATH.json` of a report.
 fn write_report(path: &str, md: &str, rep: &impl serde::Serialize) -> Result<(), CtpError> {
+    create_parent(path)?;
     let write = |p: String, s: &str| {
         std::fs::write(&p, s).map_err(|source| CtpError::Io {
             path: p.clone(),
@@ -249,6 +263,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             println!("{}", figures_table(&report.check));
             print!("{}", summary(&report));
             if let Some(path) = out {
+                create_parent(&path)?;
                 solution_file(&report).save(&path).map_err(CtpError::from)?;
                 println!("solution written to {path}");
             }

@@ -225,7 +225,8 @@ fn compare_is_identical_apart_from_times() {
 #[test]
 fn check_uses_the_grid_the_solution_was_solved_on() {
     let d = tmp("grid");
-    let sol = d.join("sol.json");
+    // --out creates missing directories
+    let sol = d.join("not").join("yet").join("sol.json");
     let o = ctp(&[
         "solve",
         "scenarios/scenario1.json",
