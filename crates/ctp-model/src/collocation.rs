@@ -45,13 +45,13 @@
 //! `v cos(gamma)`; both are far outside Table 1 and inactive at solutions.
 
 use crate::bspline::{Knots, Spline};
-use crate::mission::{Discretization, Mission, Timing};
+use crate::mission::{Discretization, Mission};
 use crate::problems::{dist3, ModelError, Problem4, Trajectory};
 use crate::scaling::{KM, SPEED, TIME};
 use crate::terms::{
     damage_probability, envelope_bounds, envelope_rows, initial_rows, nofly_distance, prd,
     terminal_rows, threat_distance, EnvelopeTerm, InitialTerm, Radar, TerminalTerm, TimeCost,
-    TimingTerm, Weapon,
+    Weapon,
 };
 use ctp_autodiff::{Out, Problem, ProblemBuilder, RowSpec, Scalar, Term, VarSpec};
 use serde::{Deserialize, Serialize};
@@ -794,35 +794,7 @@ impl CollocationProblem {
             }
         }
         // timing (eq 8)
-        match &ms.timing {
-            Timing::Simultaneous => {
-                for j in 1..ms.vehicles.len() {
-                    let nm = format!("timing[{},{}]", ms.vehicles[0].name, ms.vehicles[j].name);
-                    b.add_constraint(
-                        nm.clone(),
-                        TimingTerm,
-                        [self.t_var(0), self.t_var(j)],
-                        vec![RowSpec::eq(nm, 0.0)],
-                    );
-                }
-            }
-            Timing::Sequence {
-                order,
-                interval,
-                tight,
-            } => {
-                for w in order.windows(2) {
-                    let (a, c) = (w[0], w[1]);
-                    let nm = format!("timing[{},{}]", ms.vehicles[a].name, ms.vehicles[c].name);
-                    let row = if *tight {
-                        RowSpec::eq(nm.clone(), interval / TIME)
-                    } else {
-                        RowSpec::ge(nm.clone(), interval / TIME)
-                    };
-                    b.add_constraint(nm, TimingTerm, [self.t_var(a), self.t_var(c)], vec![row]);
-                }
-            }
-        }
+        crate::problems::add_timing_rows(&mut b, ms, |j| self.t_var(j));
         // collision avoidance at common true times (eq 7)
         let ranks = ms.timing.ranks(ms.vehicles.len());
         for j in 0..ms.vehicles.len() {

@@ -627,37 +627,7 @@ impl Problem4 {
             }
         }
         // timing (eq 8)
-        match &ms.timing {
-            Timing::Simultaneous => {
-                for j in 1..ms.vehicles.len() {
-                    b.add_constraint(
-                        format!("timing[{},{}]", ms.vehicles[0].name, ms.vehicles[j].name),
-                        TimingTerm,
-                        [ctx.t_var(0), ctx.t_var(j)],
-                        vec![RowSpec::eq(
-                            format!("timing[{},{}]", ms.vehicles[0].name, ms.vehicles[j].name),
-                            0.0,
-                        )],
-                    );
-                }
-            }
-            Timing::Sequence {
-                order,
-                interval,
-                tight,
-            } => {
-                for w in order.windows(2) {
-                    let (a, c) = (w[0], w[1]);
-                    let nm = format!("timing[{},{}]", ms.vehicles[a].name, ms.vehicles[c].name);
-                    let row = if *tight {
-                        RowSpec::eq(nm.clone(), interval / TIME)
-                    } else {
-                        RowSpec::ge(nm.clone(), interval / TIME)
-                    };
-                    b.add_constraint(nm, TimingTerm, [ctx.t_var(a), ctx.t_var(c)], vec![row]);
-                }
-            }
-        }
+        add_timing_rows(&mut b, ms, |j| ctx.t_var(j));
         // collision avoidance at common true times (eq 7), for the pairs and
         // times that are within reach (see `separation_rows`)
         for (e, l, n) in self.separation_rows(start, self.separation_margin) {
@@ -697,6 +667,34 @@ impl Problem4 {
                 })?;
         }
         Ok(b.build()?)
+    }
+}
+
+/// The timing rows of eq (8) on the duration variables `t_var(j)`:
+/// simultaneous `T_j - T_1 = 0`, or for consecutive vehicles of a sequence
+/// `T_next - T_prev = interval` (tight) or `>= interval`. Shared by Problem 4
+/// and the collocation transcription.
+pub fn add_timing_rows(b: &mut ProblemBuilder, ms: &Mission, t_var: impl Fn(usize) -> usize) {
+    let pairs: Vec<(usize, usize)> = match &ms.timing {
+        Timing::Simultaneous => (1..ms.vehicles.len()).map(|j| (0, j)).collect(),
+        Timing::Sequence { order, .. } => order.windows(2).map(|w| (w[0], w[1])).collect(),
+    };
+    for (a, c) in pairs {
+        let nm = format!("timing[{},{}]", ms.vehicles[a].name, ms.vehicles[c].name);
+        let row = match &ms.timing {
+            Timing::Simultaneous => RowSpec::eq(nm.clone(), 0.0),
+            Timing::Sequence {
+                interval,
+                tight: true,
+                ..
+            } => RowSpec::eq(nm.clone(), interval / TIME),
+            Timing::Sequence {
+                interval,
+                tight: false,
+                ..
+            } => RowSpec::ge(nm.clone(), interval / TIME),
+        };
+        b.add_constraint(nm, TimingTerm, [t_var(a), t_var(c)], vec![row]);
     }
 }
 
