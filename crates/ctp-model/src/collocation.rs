@@ -49,9 +49,8 @@ use crate::mission::{Discretization, Mission};
 use crate::problems::{dist3, ModelError, Problem4, Trajectory};
 use crate::scaling::{KM, SPEED, TIME};
 use crate::terms::{
-    damage_probability, envelope_bounds, envelope_rows, initial_rows, nofly_distance, prd,
-    terminal_rows, threat_distance, EnvelopeTerm, InitialTerm, Radar, TerminalTerm, TimeCost,
-    Weapon,
+    damage_probability, envelope_rows, initial_rows, nofly_distance, prd, terminal_rows,
+    threat_distance, InitialTerm, Radar, TerminalTerm, TimeCost, Weapon,
 };
 use ctp_autodiff::{Out, Problem, ProblemBuilder, RowSpec, Scalar, Term, VarSpec};
 use serde::{Deserialize, Serialize};
@@ -116,7 +115,7 @@ impl Term<19> for DefectTerm {
 }
 
 /// Table 1 at a node. Local variables: `h, v, gamma, A, n_x, B` (scaled);
-/// rows as [`EnvelopeTerm`].
+/// rows as [`crate::terms::EnvelopeTerm`].
 #[derive(Clone, Debug)]
 pub struct NodeEnvelopeTerm {
     /// Bank limits, rad.
@@ -620,7 +619,6 @@ impl CollocationProblem {
             });
         }
         let lim = &ms.limits;
-        let env_bounds = envelope_bounds(lim);
         let radars = ms.radar_models();
         for (j, v) in ms.vehicles.iter().enumerate() {
             let name = &v.name;
@@ -648,66 +646,38 @@ impl CollocationProblem {
             }
             // path constraints at every node
             for n in 0..=n_c {
+                let [area, envelope, threats, nofly] =
+                    crate::problems::path_row_specs(ms, name, &n.to_string());
                 b.add_constraint(
                     format!("{name}.area[{n}]"),
                     NodeAreaTerm,
                     [nv(n, 0), nv(n, 1)],
-                    vec![
-                        RowSpec::range(
-                            format!("{name}.area.x[{n}]"),
-                            ms.area[0][0] / KM,
-                            ms.area[0][1] / KM,
-                        ),
-                        RowSpec::range(
-                            format!("{name}.area.y[{n}]"),
-                            ms.area[1][0] / KM,
-                            ms.area[1][1] / KM,
-                        ),
-                    ],
+                    area,
                 );
-                let rows = EnvelopeTerm::ROWS
-                    .iter()
-                    .zip(env_bounds)
-                    .map(|(r, (lo, hi))| RowSpec::range(format!("{name}.{r}[{n}]"), lo, hi))
-                    .collect();
                 b.add_constraint(
                     format!("{name}.envelope[{n}]"),
                     NodeEnvelopeTerm { mu: lim.mu },
                     [nv(n, 2), nv(n, 3), nv(n, 4), nv(n, 6), nv(n, 7), nv(n, 8)],
-                    rows,
+                    envelope,
                 );
                 if !ms.threats.is_empty() {
-                    let rows = ms
-                        .threats
-                        .iter()
-                        .map(|t| {
-                            RowSpec::ge(format!("{name}.threat.{}[{n}]", t.name), t.radius / KM)
-                        })
-                        .collect();
+                    let centers = ms.threats.iter().map(|t| t.center).collect();
+                    let vars = [nv(n, 0), nv(n, 1), nv(n, 2)];
                     b.add_constraint(
                         format!("{name}.threats[{n}]"),
-                        NodeThreatTerm {
-                            centers: ms.threats.iter().map(|t| t.center).collect(),
-                        },
-                        [nv(n, 0), nv(n, 1), nv(n, 2)],
-                        rows,
+                        NodeThreatTerm { centers },
+                        vars,
+                        threats,
                     );
                 }
                 if !ms.no_fly_zones.is_empty() {
-                    let rows = ms
-                        .no_fly_zones
-                        .iter()
-                        .map(|z| {
-                            RowSpec::ge(format!("{name}.nofly.{}[{n}]", z.name), z.radius / KM)
-                        })
-                        .collect();
+                    let centers = ms.no_fly_zones.iter().map(|z| z.center).collect();
+                    let vars = [nv(n, 0), nv(n, 1)];
                     b.add_constraint(
                         format!("{name}.nofly[{n}]"),
-                        NodeNoFlyTerm {
-                            centers: ms.no_fly_zones.iter().map(|z| z.center).collect(),
-                        },
-                        [nv(n, 0), nv(n, 1)],
-                        rows,
+                        NodeNoFlyTerm { centers },
+                        vars,
+                        nofly,
                     );
                 }
             }

@@ -443,7 +443,6 @@ impl Problem4 {
         };
         let lim = &ms.limits;
         let radars = ms.radar_models();
-        let inf = f64::INFINITY;
         for (j, v) in ms.vehicles.iter().enumerate() {
             let name = &v.name;
             for &(tau, kind) in &path_points[j] {
@@ -455,87 +454,27 @@ impl Problem4 {
                 };
                 let (basis, v12) = ctx.point_vars(j, tau);
                 let (_, v13) = ctx.point_vars_t(j, tau);
+                let [area, envelope, threats, nofly] = path_row_specs(ms, name, &tag);
                 if kind & kinds::AREA != 0 {
-                    b.add_constraint(
-                        format!("{name}.area[{tag}]"),
-                        AreaTerm { basis },
-                        v12,
-                        vec![
-                            RowSpec::range(
-                                format!("{name}.area.x[{tag}]"),
-                                ms.area[0][0] / KM,
-                                ms.area[0][1] / KM,
-                            ),
-                            RowSpec::range(
-                                format!("{name}.area.y[{tag}]"),
-                                ms.area[1][0] / KM,
-                                ms.area[1][1] / KM,
-                            ),
-                        ],
-                    );
+                    b.add_constraint(format!("{name}.area[{tag}]"), AreaTerm { basis }, v12, area);
                 }
                 if kind & kinds::ENVELOPE != 0 {
-                    let nh_lo = if lim.n_h[0] > 0.0 {
-                        lim.n_h[0] * lim.n_h[0]
-                    } else {
-                        -inf
+                    let term = EnvelopeTerm {
+                        basis,
+                        g: ms.g,
+                        mu: lim.mu,
                     };
-                    let bounds = [
-                        (lim.h[0] / KM, lim.h[1] / KM),
-                        (lim.v[0] / SPEED, lim.v[1] / SPEED),
-                        (lim.gamma[0], lim.gamma[1]),
-                        (0.0, inf),
-                        (0.0, inf),
-                        (lim.n_x[0], lim.n_x[1]),
-                        (nh_lo, lim.n_h[1] * lim.n_h[1]),
-                    ];
-                    let rows = EnvelopeTerm::ROWS
-                        .iter()
-                        .zip(bounds)
-                        .map(|(r, (lo, hi))| RowSpec::range(format!("{name}.{r}[{tag}]"), lo, hi))
-                        .collect();
-                    b.add_constraint(
-                        format!("{name}.envelope[{tag}]"),
-                        EnvelopeTerm {
-                            basis,
-                            g: ms.g,
-                            mu: lim.mu,
-                        },
-                        v13,
-                        rows,
-                    );
+                    b.add_constraint(format!("{name}.envelope[{tag}]"), term, v13, envelope);
                 }
                 if kind & kinds::THREATS != 0 && !ms.threats.is_empty() {
-                    let rows = ms
-                        .threats
-                        .iter()
-                        .map(|t| {
-                            RowSpec::ge(format!("{name}.threat.{}[{tag}]", t.name), t.radius / KM)
-                        })
-                        .collect();
                     let centers = ms.threats.iter().map(|t| t.center).collect();
-                    b.add_constraint(
-                        format!("{name}.threats[{tag}]"),
-                        ThreatTerm { basis, centers },
-                        v12,
-                        rows,
-                    );
+                    let term = ThreatTerm { basis, centers };
+                    b.add_constraint(format!("{name}.threats[{tag}]"), term, v12, threats);
                 }
                 if kind & kinds::NOFLY != 0 && !ms.no_fly_zones.is_empty() {
-                    let rows = ms
-                        .no_fly_zones
-                        .iter()
-                        .map(|z| {
-                            RowSpec::ge(format!("{name}.nofly.{}[{tag}]", z.name), z.radius / KM)
-                        })
-                        .collect();
                     let centers = ms.no_fly_zones.iter().map(|z| z.center).collect();
-                    b.add_constraint(
-                        format!("{name}.nofly[{tag}]"),
-                        NoFlyTerm { basis, centers },
-                        v12,
-                        rows,
-                    );
+                    let term = NoFlyTerm { basis, centers };
+                    b.add_constraint(format!("{name}.nofly[{tag}]"), term, v12, nofly);
                 }
             }
             // initial conditions
@@ -668,6 +607,41 @@ impl Problem4 {
         }
         Ok(b.build()?)
     }
+}
+
+/// Row specs of the path constraints of vehicle `name` at the point tagged
+/// `tag`: `[area, envelope (Table 1), threats, no-fly zones]`, in the order
+/// the terms produce their rows. Shared by Problem 4 and the collocation
+/// transcription.
+pub fn path_row_specs(ms: &Mission, name: &str, tag: &str) -> [Vec<RowSpec>; 4] {
+    let area = vec![
+        RowSpec::range(
+            format!("{name}.area.x[{tag}]"),
+            ms.area[0][0] / KM,
+            ms.area[0][1] / KM,
+        ),
+        RowSpec::range(
+            format!("{name}.area.y[{tag}]"),
+            ms.area[1][0] / KM,
+            ms.area[1][1] / KM,
+        ),
+    ];
+    let envelope = EnvelopeTerm::ROWS
+        .iter()
+        .zip(envelope_bounds(&ms.limits))
+        .map(|(r, (lo, hi))| RowSpec::range(format!("{name}.{r}[{tag}]"), lo, hi))
+        .collect();
+    let threats = ms
+        .threats
+        .iter()
+        .map(|t| RowSpec::ge(format!("{name}.threat.{}[{tag}]", t.name), t.radius / KM))
+        .collect();
+    let nofly = ms
+        .no_fly_zones
+        .iter()
+        .map(|z| RowSpec::ge(format!("{name}.nofly.{}[{tag}]", z.name), z.radius / KM))
+        .collect();
+    [area, envelope, threats, nofly]
 }
 
 /// The timing rows of eq (8) on the duration variables `t_var(j)`:
