@@ -57,6 +57,11 @@ enum Cmd {
         /// Iteration limit per NLP solve.
         #[arg(long = "max-iter", default_value_t = 300)]
         max_iter: usize,
+        /// Backend option KEY=VALUE, repeatable (Ipopt: any Ipopt option;
+        /// sqp: qp, screening, convexify, line_search, ...; see the docs of
+        /// each backend). A value a backend rejects is an error.
+        #[arg(long = "option", value_name = "KEY=VALUE")]
+        option: Vec<String>,
         /// Write the solution (interchange format + samples + history).
         #[arg(long)]
         out: Option<String>,
@@ -218,6 +223,20 @@ fn worst(list: &[ctp_model::verify::Violation], n: usize) -> String {
         .collect()
 }
 
+/// `KEY=VALUE` pairs of `--option`.
+fn parse_options(raw: &[String]) -> Result<Vec<(String, String)>, Fail> {
+    raw.iter()
+        .map(|o| match o.split_once('=') {
+            Some((k, v)) if !k.trim().is_empty() => {
+                Ok((k.trim().to_string(), v.trim().to_string()))
+            }
+            _ => Err(Fail::Input(CtpError::Usage(format!(
+                "--option expects KEY=VALUE, got `{o}`"
+            )))),
+        })
+        .collect()
+}
+
 fn run(cli: Cli) -> Result<(), Fail> {
     match cli.cmd {
         Cmd::Solve {
@@ -230,11 +249,13 @@ fn run(cli: Cli) -> Result<(), Fail> {
             no_refine,
             separation_margin,
             max_iter,
+            option,
             out,
             plots,
             quiet,
         } => {
             let sc = load_scenario(&scenario)?;
+            let backend_options = parse_options(&option)?;
             let mut opts = SolveOptions {
                 formulation: formulation.parse()?,
                 solver,
@@ -249,6 +270,9 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 .settings
                 .with_max_iterations(max_iter)
                 .with_print_level(if quiet { 0 } else { 1 });
+            for (k, v) in backend_options {
+                opts.settings = opts.settings.with_option(k, v);
+            }
             let report = solve_with(&sc, &opts, &mut |line| {
                 if !quiet {
                     eprintln!("== {line}");

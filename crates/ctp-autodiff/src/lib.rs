@@ -29,6 +29,6 @@ mod term;
 
 pub use nlp::{Nlp, Sparsity};
 pub use problem::{BuildError, Problem, ProblemBuilder, RowSpec, VarSpec};
-pub use term::{Kernel, Out, Scalar, Term, TermBlock};
+pub use term::{Composed, Kernel, LinearBlock, LinearTerm, Out, Scalar, Term, TermBlock};
 
 pub use num_dual;

@@ -1,7 +1,7 @@
 //! Assembling terms into a sparse [`Nlp`].
 
 use crate::nlp::{Nlp, Sparsity};
-use crate::term::{Kernel, Term, TermBlock};
+use crate::term::{Kernel, LinearBlock, LinearTerm, Term, TermBlock};
 use std::collections::HashMap;
 use thiserror::Error;
 
@@ -199,16 +199,48 @@ impl ProblemBuilder {
         term: T,
         vars: [usize; N],
     ) {
-        let label = label.into();
-        if term.outputs() != 1 {
+        let outputs = term.outputs();
+        self.push_objective(
+            label.into(),
+            outputs,
+            || Box::new(TermBlock::new(term, vars)),
+            &vars,
+        );
+    }
+
+    /// Add a one-row objective [`LinearTerm`] reading `vars` (differentiated
+    /// through its `K` inputs).
+    pub fn add_linear_objective<T: LinearTerm<N, K>, const N: usize, const K: usize>(
+        &mut self,
+        label: impl Into<String>,
+        term: T,
+        vars: [usize; N],
+    ) {
+        let outputs = term.outputs();
+        self.push_objective(
+            label.into(),
+            outputs,
+            || Box::new(LinearBlock::new(term, vars)),
+            &vars,
+        );
+    }
+
+    fn push_objective(
+        &mut self,
+        label: String,
+        outputs: usize,
+        block: impl FnOnce() -> Box<dyn Kernel>,
+        vars: &[usize],
+    ) {
+        if outputs != 1 {
             self.errors.push(BuildError::ObjectiveRows {
                 term: label,
-                outputs: term.outputs(),
+                outputs,
             });
             return;
         }
-        if self.check_vars(&label, &vars) {
-            self.obj.push((Box::new(TermBlock::new(term, vars)), label));
+        if self.check_vars(&label, vars) {
+            self.obj.push((block(), label));
         }
     }
 
@@ -221,12 +253,49 @@ impl ProblemBuilder {
         vars: [usize; N],
         rows: Vec<RowSpec>,
     ) -> usize {
-        let label = label.into();
+        let outputs = term.outputs();
+        self.push_constraint(
+            label.into(),
+            outputs,
+            || Box::new(TermBlock::new(term, vars)),
+            &vars,
+            rows,
+        )
+    }
+
+    /// Add a constraint [`LinearTerm`] reading `vars` (differentiated
+    /// through its `K` inputs), one [`RowSpec`] per output. Returns the index
+    /// of its first row.
+    pub fn add_linear_constraint<T: LinearTerm<N, K>, const N: usize, const K: usize>(
+        &mut self,
+        label: impl Into<String>,
+        term: T,
+        vars: [usize; N],
+        rows: Vec<RowSpec>,
+    ) -> usize {
+        let outputs = term.outputs();
+        self.push_constraint(
+            label.into(),
+            outputs,
+            || Box::new(LinearBlock::new(term, vars)),
+            &vars,
+            rows,
+        )
+    }
+
+    fn push_constraint(
+        &mut self,
+        label: String,
+        outputs: usize,
+        block: impl FnOnce() -> Box<dyn Kernel>,
+        vars: &[usize],
+        rows: Vec<RowSpec>,
+    ) -> usize {
         let row0 = self.rows.len();
-        if term.outputs() != rows.len() {
+        if outputs != rows.len() {
             self.errors.push(BuildError::RowCount {
                 term: label,
-                outputs: term.outputs(),
+                outputs,
                 given: rows.len(),
             });
             return row0;
@@ -236,10 +305,9 @@ impl ProblemBuilder {
                 self.errors.push(e);
             }
         }
-        if self.check_vars(&label, &vars) {
+        if self.check_vars(&label, vars) {
             self.rows.extend(rows);
-            self.cons
-                .push((Box::new(TermBlock::new(term, vars)), label, row0));
+            self.cons.push((block(), label, row0));
         }
         row0
     }

@@ -131,3 +131,155 @@ impl<T: Term<N>, const N: usize> Kernel for TermBlock<T, N> {
         self.term.eval(&local, &mut Out::new(&mut sink));
     }
 }
+
+/// A term that reads its `N` variables only through `K < N` fixed linear
+/// combinations `u = A x` (e.g. a spline's position and derivatives at a
+/// fixed parameter, which are linear in the control points). The framework
+/// differentiates `eval` with respect to `u` (dual numbers of size `K`, so a
+/// Hessian costs `(K/N)^2` of the plain term's) and maps back exactly:
+/// `J_x = J_u A`, `H_x = A' H_u A`.
+pub trait LinearTerm<const N: usize, const K: usize>: Send + Sync + 'static {
+    /// Number of rows the term produces (1 for an objective term).
+    fn outputs(&self) -> usize;
+    /// The rows of `A`: `u[k] = sum_i a[k][i] x[i]`.
+    fn inputs(&self) -> [[f64; N]; K];
+    /// Evaluate the rows at the inputs `u`.
+    fn eval<S: Scalar>(&self, u: &[S; K], out: &mut Out<'_, S>);
+}
+
+/// A [`LinearTerm`] seen as an ordinary [`Term`] of its `N` variables
+/// (differentiated through all `N`): the reference the fast path is tested
+/// against, and a way to use such a term wherever a [`Term`] is expected.
+pub struct Composed<T, const K: usize>(pub T);
+
+impl<T: LinearTerm<N, K>, const N: usize, const K: usize> Term<N> for Composed<T, K> {
+    fn outputs(&self) -> usize {
+        self.0.outputs()
+    }
+    fn eval<S: Scalar>(&self, x: &[S; N], out: &mut Out<'_, S>) {
+        let a = self.0.inputs();
+        let u: [S; K] = std::array::from_fn(|k| apply_row(&a[k], x));
+        self.0.eval(&u, out);
+    }
+}
+
+/// `sum_i a[i] x[i]` over the nonzero `a[i]`.
+#[inline]
+fn apply_row<S: Scalar, const N: usize>(a: &[f64; N], x: &[S; N]) -> S {
+    let mut s = S::from(0.0);
+    for (ai, xi) in a.iter().zip(x) {
+        if *ai != 0.0 {
+            s += *xi * *ai;
+        }
+    }
+    s
+}
+
+/// A [`LinearTerm`] bound to the global variables it reads.
+pub struct LinearBlock<T, const N: usize, const K: usize> {
+    term: T,
+    vars: [usize; N],
+    a: [[f64; N]; K],
+}
+
+impl<T: LinearTerm<N, K>, const N: usize, const K: usize> LinearBlock<T, N, K> {
+    /// Bind `term` to global variables `vars` (reads `A` once).
+    pub fn new(term: T, vars: [usize; N]) -> Self {
+        let a = term.inputs();
+        Self { term, vars, a }
+    }
+    fn inputs_at(&self, x: &[f64]) -> [f64; K] {
+        let local: [f64; N] = std::array::from_fn(|i| x[self.vars[i]]);
+        std::array::from_fn(|k| apply_row(&self.a[k], &local))
+    }
+}
+
+impl<T: LinearTerm<N, K>, const N: usize, const K: usize> Kernel for LinearBlock<T, N, K> {
+    fn vars(&self) -> &[usize] {
+        &self.vars
+    }
+
+    fn outputs(&self) -> usize {
+        self.term.outputs()
+    }
+
+    fn value(&self, x: &[f64], out: &mut [f64]) {
+        let u = self.inputs_at(x);
+        let mut sink = |i: usize, v: f64| out[i] = v;
+        self.term.eval(&u, &mut Out::new(&mut sink));
+    }
+
+    fn jacobian(&self, x: &[f64], out: &mut [f64], jac: &mut [f64]) {
+        let u0 = self.inputs_at(x);
+        let u: [DualSVec64<K>; K] =
+            std::array::from_fn(|k| DualSVec64::from_re(u0[k]).derivative(k));
+        let a = &self.a;
+        let mut sink = |i: usize, v: DualSVec64<K>| {
+            out[i] = v.re;
+            let row = &mut jac[i * N..(i + 1) * N];
+            row.fill(0.0);
+            if let Some(g) = &v.eps.0 {
+                for (k, ak) in a.iter().enumerate() {
+                    let gk = g[k];
+                    if gk != 0.0 {
+                        for (r, &aki) in row.iter_mut().zip(ak) {
+                            *r += gk * aki;
+                        }
+                    }
+                }
+            }
+        };
+        self.term.eval(&u, &mut Out::new(&mut sink));
+    }
+
+    fn hessian_add(&self, x: &[f64], w: &[f64], hess: &mut [f64]) {
+        let u0 = self.inputs_at(x);
+        let u: [Dual2SVec64<K>; K] =
+            std::array::from_fn(|k| Dual2SVec64::from_re(u0[k]).derivative(k));
+        // Weighted Hessian with respect to u, then A' H_u A.
+        let mut hu = [[0.0; K]; K];
+        let mut any = false;
+        let mut sink = |i: usize, v: Dual2SVec64<K>| {
+            let wi = w[i];
+            if wi == 0.0 {
+                return;
+            }
+            if let Derivative(Some(h)) = &v.v2 {
+                any = true;
+                for (p, row) in hu.iter_mut().enumerate() {
+                    for (q, e) in row.iter_mut().enumerate() {
+                        *e += wi * h[(p, q)];
+                    }
+                }
+            }
+        };
+        self.term.eval(&u, &mut Out::new(&mut sink));
+        if !any {
+            return;
+        }
+        // t = H_u A  (K x N), then H_x[a][b] = sum_p A[p][a] t[p][b]
+        let a = &self.a;
+        let mut t = [[0.0; N]; K];
+        for p in 0..K {
+            for q in 0..K {
+                let h = hu[p][q];
+                if h != 0.0 {
+                    for (tb, &aqb) in t[p].iter_mut().zip(&a[q]) {
+                        *tb += h * aqb;
+                    }
+                }
+            }
+        }
+        let mut k = 0;
+        for ia in 0..N {
+            for ib in 0..=ia {
+                hess[k] += a
+                    .iter()
+                    .zip(&t)
+                    .map(|(ap, tp)| ap[ia] * tp[ib])
+                    .sum::<f64>();
+                k += 1;
+            }
+        }
+    }
+}

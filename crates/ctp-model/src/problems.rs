@@ -464,17 +464,17 @@ impl Problem4 {
                         g: ms.g,
                         mu: lim.mu,
                     };
-                    b.add_constraint(format!("{name}.envelope[{tag}]"), term, v13, envelope);
+                    b.add_linear_constraint(format!("{name}.envelope[{tag}]"), term, v13, envelope);
                 }
                 if kind & kinds::THREATS != 0 && !ms.threats.is_empty() {
                     let centers = ms.threats.iter().map(|t| t.center).collect();
                     let term = ThreatTerm { basis, centers };
-                    b.add_constraint(format!("{name}.threats[{tag}]"), term, v12, threats);
+                    b.add_linear_constraint(format!("{name}.threats[{tag}]"), term, v12, threats);
                 }
                 if kind & kinds::NOFLY != 0 && !ms.no_fly_zones.is_empty() {
                     let centers = ms.no_fly_zones.iter().map(|z| z.center).collect();
                     let term = NoFlyTerm { basis, centers };
-                    b.add_constraint(format!("{name}.nofly[{tag}]"), term, v12, nofly);
+                    b.add_linear_constraint(format!("{name}.nofly[{tag}]"), term, v12, nofly);
                 }
             }
             // initial conditions
@@ -541,7 +541,7 @@ impl Problem4 {
                     let tau = n as f64 / n_c as f64;
                     let w = if n == 0 || n == n_c { 0.5 } else { 1.0 } / n_c as f64;
                     let (basis, v12) = ctx.point_vars(j, tau);
-                    b.add_objective(
+                    b.add_linear_objective(
                         format!("{name}.J_prd[{n}]"),
                         RadarCost {
                             basis,
@@ -553,7 +553,7 @@ impl Problem4 {
                 }
             }
             if wd != 0.0 {
-                b.add_objective(
+                b.add_linear_objective(
                     format!("{name}.J_dest"),
                     DamageCost {
                         basis: basis1,

@@ -12,7 +12,7 @@
 use crate::bspline::{combine, BasisAt, Knots, SplinePoint};
 use crate::flatness::{flat_state, FlatState};
 use crate::scaling::{KM, SPEED, TIME};
-use ctp_autodiff::{Out, Scalar, Term};
+use ctp_autodiff::{LinearTerm, Out, Scalar, Term};
 
 /// Spline point (metres) from four scaled control points at `x[off..off+12]`.
 pub fn point_from<S: Scalar>(x: &[S], off: usize, n: &[[f64; 4]; 3]) -> SplinePoint<S> {
@@ -31,6 +31,38 @@ pub fn position_from<S: Scalar>(x: &[S], off: usize, n: &[[f64; 4]; 3]) -> [S; 3
         }
     }
     p.map(|v| v * KM)
+}
+
+/// The rows of the linear input map of a point term (see
+/// [`ctp_autodiff::LinearTerm`]): `u = [p (3), rho' (3), rho'' (3)]` in metres
+/// (the first `3 * orders` of them) from the four scaled control points
+/// `x[3 i + c]`, then the duration `x[12]` (scaled) if `K` has room for it.
+pub fn spline_inputs<const N: usize, const K: usize>(n: &[[f64; 4]; 3]) -> [[f64; N]; K] {
+    let orders = (K / 3).min(3);
+    let mut a = [[0.0; N]; K];
+    for o in 0..orders {
+        for c in 0..3 {
+            for i in 0..4 {
+                a[3 * o + c][3 * i + c] = n[o][i] * KM;
+            }
+        }
+    }
+    if K > 3 * orders && N > 12 {
+        a[3 * orders][12] = 1.0;
+    }
+    a
+}
+
+/// The spline point from the inputs of [`spline_inputs`] (`rho''` zero
+/// when only position and first derivative are inputs).
+fn point_of<S: Scalar>(u: &[S]) -> SplinePoint<S> {
+    let z = S::from(0.0);
+    let get = |o: usize, c: usize| if 3 * o + c < u.len() { u[3 * o + c] } else { z };
+    SplinePoint {
+        p: std::array::from_fn(|c| get(0, c)),
+        d1: std::array::from_fn(|c| get(1, c)),
+        d2: std::array::from_fn(|c| get(2, c)),
+    }
 }
 
 /// Flat state at a fixed tau from the 13 local variables.
@@ -181,12 +213,16 @@ impl EnvelopeTerm {
     pub const ROWS: [&'static str; 7] = ["h", "v", "gamma", "mu_hi", "mu_lo", "n_x", "n_h"];
 }
 
-impl Term<13> for EnvelopeTerm {
+/// Inputs `[p, rho', rho'', T]`.
+impl LinearTerm<13, 10> for EnvelopeTerm {
     fn outputs(&self) -> usize {
         7
     }
-    fn eval<S: Scalar>(&self, x: &[S; 13], out: &mut Out<'_, S>) {
-        let st = state_from(x, &self.basis.n, self.g);
+    fn inputs(&self) -> [[f64; 13]; 10] {
+        spline_inputs(&self.basis.n)
+    }
+    fn eval<S: Scalar>(&self, u: &[S; 10], out: &mut Out<'_, S>) {
+        let st = flat_state(&point_of(&u[..9]), u[9] * TIME, self.g);
         let rows = envelope_rows(st.pos[2], st.v, st.gamma, st.n_x, st.a, st.b, self.mu);
         for (i, r) in rows.into_iter().enumerate() {
             out.set(i, r);
@@ -203,14 +239,17 @@ pub struct ThreatTerm {
     pub centers: Vec<[f64; 3]>,
 }
 
-impl Term<12> for ThreatTerm {
+/// Inputs: the position.
+impl LinearTerm<12, 3> for ThreatTerm {
     fn outputs(&self) -> usize {
         self.centers.len()
     }
-    fn eval<S: Scalar>(&self, x: &[S; 12], out: &mut Out<'_, S>) {
-        let p = position_from(x, 0, &self.basis.n);
+    fn inputs(&self) -> [[f64; 12]; 3] {
+        spline_inputs(&self.basis.n)
+    }
+    fn eval<S: Scalar>(&self, p: &[S; 3], out: &mut Out<'_, S>) {
         for (i, c) in self.centers.iter().enumerate() {
-            out.set(i, threat_distance(&p, c));
+            out.set(i, threat_distance(p, c));
         }
     }
 }
@@ -225,14 +264,17 @@ pub struct NoFlyTerm {
     pub centers: Vec<[f64; 2]>,
 }
 
-impl Term<12> for NoFlyTerm {
+/// Inputs: the position.
+impl LinearTerm<12, 3> for NoFlyTerm {
     fn outputs(&self) -> usize {
         self.centers.len()
     }
-    fn eval<S: Scalar>(&self, x: &[S; 12], out: &mut Out<'_, S>) {
-        let p = position_from(x, 0, &self.basis.n);
+    fn inputs(&self) -> [[f64; 12]; 3] {
+        spline_inputs(&self.basis.n)
+    }
+    fn eval<S: Scalar>(&self, p: &[S; 3], out: &mut Out<'_, S>) {
         for (i, c) in self.centers.iter().enumerate() {
-            out.set(i, nofly_distance(&p, c));
+            out.set(i, nofly_distance(p, c));
         }
     }
 }
@@ -450,13 +492,16 @@ pub struct RadarCost {
     pub radars: Vec<Radar>,
 }
 
-impl Term<12> for RadarCost {
+/// Inputs: the position.
+impl LinearTerm<12, 3> for RadarCost {
     fn outputs(&self) -> usize {
         1
     }
-    fn eval<S: Scalar>(&self, x: &[S; 12], out: &mut Out<'_, S>) {
-        let p = position_from(x, 0, &self.basis.n);
-        out.set(0, prd(&p, &self.radars) * self.weight);
+    fn inputs(&self) -> [[f64; 12]; 3] {
+        spline_inputs(&self.basis.n)
+    }
+    fn eval<S: Scalar>(&self, p: &[S; 3], out: &mut Out<'_, S>) {
+        out.set(0, prd(p, &self.radars) * self.weight);
     }
 }
 
@@ -503,12 +548,16 @@ pub struct DamageCost {
     pub weapon: Weapon,
 }
 
-impl Term<13> for DamageCost {
+/// Inputs `[p, rho', T]` (the release state needs no `rho''`).
+impl LinearTerm<13, 7> for DamageCost {
     fn outputs(&self) -> usize {
         1
     }
-    fn eval<S: Scalar>(&self, x: &[S; 13], out: &mut Out<'_, S>) {
-        let st = state_from(x, &self.basis.n, self.g);
+    fn inputs(&self) -> [[f64; 13]; 7] {
+        spline_inputs(&self.basis.n)
+    }
+    fn eval<S: Scalar>(&self, u: &[S; 7], out: &mut Out<'_, S>) {
+        let st = flat_state(&point_of(&u[..6]), u[6] * TIME, self.g);
         let rel = [st.pos[0], st.pos[1], st.pos[2], st.v, st.gamma, st.psi];
         out.set(
             0,

@@ -1,7 +1,7 @@
 //! Exact derivatives of every term agree with central finite differences.
 
 use ctp_autodiff::check::check_nlp;
-use ctp_autodiff::{Nlp, ProblemBuilder, Term};
+use ctp_autodiff::{Composed, LinearTerm, Nlp, ProblemBuilder, Term};
 use ctp_model::bspline::{Knots, Spline};
 use ctp_model::flatness::Controls;
 use ctp_model::scenario::Scenario;
@@ -123,6 +123,99 @@ fn check_term<T: Term<N> + Clone, const N: usize>(term: T, x: [f64; N], rng: &mu
     check_problem(&nlp, &x, rng, what);
 }
 
+/// A [`LinearTerm`]: finite differences of the fast path (derivatives with
+/// respect to its K inputs, mapped back), and the fast path equal to the
+/// plain forward-over-forward derivatives of the composed term.
+fn check_linear_term<T: LinearTerm<N, K> + Clone, const N: usize, const K: usize>(
+    term: T,
+    x: [f64; N],
+    rng: &mut Lcg,
+    what: &str,
+) {
+    let build = |linear: bool| {
+        let mut b = ProblemBuilder::new();
+        let vars: [usize; N] = std::array::from_fn(|i| {
+            b.add_var(ctp_autodiff::VarSpec {
+                name: format!("v{i}"),
+                lo: f64::NEG_INFINITY,
+                hi: f64::INFINITY,
+                start: x[i],
+            })
+        });
+        let rows = (0..term.outputs())
+            .map(|i| ctp_autodiff::RowSpec::ge(format!("{what}[{i}]"), 0.0))
+            .collect();
+        if linear {
+            b.add_linear_constraint(what, term.clone(), vars, rows);
+        } else {
+            b.add_constraint(what, Composed::<T, K>(term.clone()), vars, rows);
+        }
+        b.build().unwrap()
+    };
+    let (fast, plain) = (build(true), build(false));
+    check_problem(&fast, &x, rng, what);
+    let m = fast.num_cons();
+    let lambda: Vec<f64> = (0..m).map(|i| 0.5 + i as f64).collect();
+    let (mut c1, mut c2) = (vec![0.0; m], vec![0.0; m]);
+    fast.constraints(&x, &mut c1);
+    plain.constraints(&x, &mut c2);
+    let nj = fast.jacobian_structure().nnz();
+    let (mut j1, mut j2) = (vec![0.0; nj], vec![0.0; nj]);
+    fast.jacobian_values(&x, &mut j1);
+    plain.jacobian_values(&x, &mut j2);
+    let nh = fast.hessian_structure().nnz();
+    let (mut h1, mut h2) = (vec![0.0; nh], vec![0.0; nh]);
+    fast.hessian_values(&x, 0.0, &lambda, &mut h1);
+    plain.hessian_values(&x, 0.0, &lambda, &mut h2);
+    for (a, b) in c1
+        .iter()
+        .chain(&j1)
+        .chain(&h1)
+        .zip(c2.iter().chain(&j2).chain(&h2))
+    {
+        assert!(
+            (a - b).abs() <= 1e-9 * (1.0 + b.abs()),
+            "{what}: linear-input path {a} vs plain {b}"
+        );
+    }
+}
+
+#[test]
+fn linear_input_terms_match_their_plain_derivatives() {
+    let mut rng = Lcg(11);
+    let mission = scenario("scenario2");
+    let knots = Knots::new(20);
+    for &tau in &[0.0, 0.37, 0.5, 1.0] {
+        let basis = knots.basis_at(tau);
+        // a climbing turn: control points along an arc, duration 3.1 (x 100 s)
+        let mut x = [0.0; 13];
+        for i in 0..4 {
+            let a = 0.4 * i as f64;
+            x[3 * i] = 10.0 + 8.0 * a.cos() + 0.05 * rng.next();
+            x[3 * i + 1] = 20.0 + 8.0 * a.sin() + 0.05 * rng.next();
+            x[3 * i + 2] = 3.0 + 0.2 * i as f64 + 0.05 * rng.next();
+        }
+        x[12] = 3.1;
+        let x12: [f64; 12] = std::array::from_fn(|i| x[i]);
+        let envelope = EnvelopeTerm {
+            basis,
+            g: mission.g,
+            mu: [-1.2, 1.2],
+        };
+        check_linear_term(envelope, x, &mut rng, "envelope");
+        let threats = ThreatTerm {
+            basis,
+            centers: mission.threats.iter().map(|t| t.center).collect(),
+        };
+        check_linear_term(threats, x12, &mut rng, "threats");
+        let nofly = NoFlyTerm {
+            basis,
+            centers: mission.no_fly_zones.iter().map(|z| z.center).collect(),
+        };
+        check_linear_term(nofly, x12, &mut rng, "nofly");
+    }
+}
+
 #[test]
 fn separation_term_differentiates_through_both_durations() {
     let mut rng = Lcg(3);
@@ -172,14 +265,14 @@ fn damage_and_radar_terms_match_finite_differences() {
         weight: 0.3,
         weapon: mission.weapon_for(1),
     };
-    check_term(term, x, &mut rng, "damage");
+    check_linear_term(term, x, &mut rng, "damage");
     let radar = RadarCost {
         basis: knots.basis_at(0.4),
         weight: 0.3 / 25.0,
         radars: mission.radar_models(),
     };
     let x12: [f64; 12] = std::array::from_fn(|i| [6.0, 20.0, 2.0][i % 3] + 0.5 * rng.next());
-    check_term(radar, x12, &mut rng, "radar");
+    check_linear_term(radar, x12, &mut rng, "radar");
     let init = InitialTerm {
         basis: knots.basis_at(0.0),
         g: 9.81,

@@ -3,8 +3,9 @@
 //! Solver backends for the NLPs built by `ctp-model` (or any [`Nlp`]):
 //!
 //! * [`sqp`] — the built-in SQP (default): exact Hessian with inertia
-//!   correction or damped BFGS, sparse convex QP subproblems by clarabel,
-//!   line search on an exact-penalty merit function, elastic mode.
+//!   correction or damped BFGS, QP subproblems by a dense dual active-set
+//!   method ([`dual_qp`]) with clarabel's elastic QP for inconsistent
+//!   linearizations, filter line search with an exact-penalty fallback.
 //! * `ipopt` — Ipopt 3.11 through FFI (cargo feature `ipopt`).
 //! * [`alm`] — augmented Lagrangian outer loop over a bound-constrained
 //!   inner solver.
@@ -13,6 +14,8 @@
 //! type, and are selected by name with [`backend`].
 
 pub mod api;
+pub mod dense;
+pub mod dual_qp;
 pub use api::*;
 pub use ctp_autodiff::{Nlp, Sparsity};
 

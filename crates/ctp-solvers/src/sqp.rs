@@ -17,19 +17,24 @@
 //!   positive definite. Option `convexify = false` gives plain `H + delta I`.
 //!   [`HessianMode::DampedBfgs`]: dense BFGS with Powell damping
 //!   (theta = 0.8 rule), Shanno-Phua initial scaling, reset on QP failure.
-//! * **Subproblem**: the convex QP
+//! * **Subproblem**: first the plain QP `min 1/2 d'Hd + g'd` subject to the
+//!   linearized rows and `x_l <= x + d <= x_u` (intersected with the step
+//!   box), by the dense dual active-set method of [`crate::dual_qp`]
+//!   (Goldfarb-Idnani): exact, over every row, and cheap where thousands of
+//!   rows are inactive, because a row that never becomes violated costs one
+//!   sparse dot product per active-set change. Its step is the step of the
+//!   elastic QP below for every `nu >= |lambda|_inf`, and `nu` is raised to
+//!   that. When the linearization is inconsistent (or the method fails) the
+//!   step comes from the elastic QP
 //!   `min 1/2 d'Hd + g'd + nu * sum(t)` subject to the linearized rows relaxed
 //!   by nonnegative elastic slacks `t` (one per inequality row, two per
-//!   equality row; equalities in clarabel's zero cone) and the hard bounds
-//!   `x_l <= x + d <= x_u`, solved by clarabel. The QP is *always* elastic:
-//!   the iterates stay inside the bounds, so `d = 0` with large slacks is
-//!   feasible and the QP is feasible and bounded at every iterate; no
-//!   separate infeasibility detection or second solve is needed for
-//!   inconsistent linearizations, and the QP value is the l1-penalty model.
-//!   When the linearization is consistent and `nu` exceeds the multipliers
-//!   the slacks are zero and the step is the ordinary SQP step. Rows and
-//!   bounds with an infinite side skip that side; fixed variables
-//!   (`x_l == x_u`) are zero-cone rows `d_j = 0`.
+//!   equality row; equalities in clarabel's zero cone) and the hard bounds,
+//!   solved by clarabel: the iterates stay inside the bounds, so `d = 0`
+//!   with large slacks is feasible and that QP is feasible and bounded at
+//!   every iterate, and its value is the l1-penalty model. Option
+//!   `qp = clarabel` uses the elastic QP only. Rows and bounds with an
+//!   infinite side skip that side; fixed variables (`x_l == x_u`) are
+//!   equalities `d_j = 0`.
 //! * **Globalization**: backtracking line search with the filter of Waechter
 //!   and Biegler (theta = l1 violation; switching condition, Armijo on `f`
 //!   for f-type steps, filter augmented on h-type steps), falling back on
@@ -75,7 +80,8 @@
 //!   non-finite); [`Status::EvaluationError`] only when the starting point,
 //!   the current Hessian, or every backtracked point is non-finite.
 //!
-//! Backend-specific options (`Settings::options`): `screening`,
+//! Backend-specific options (`Settings::options`): `qp` (`dual`/`clarabel`,
+//! default `dual`), `screening` (of the clarabel QP's rows),
 //! `second_order_correction`, `convexify` (`true`/`false`, default `true`),
 //! `line_search` (`filter`/`merit`, default `filter`), `penalty_init`
 //! (default 1), `penalty_max` (default 1e10). Unknown keys are ignored
@@ -86,6 +92,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::api::*;
+use crate::dense::Cholesky;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -131,6 +138,9 @@ impl Solver for Sqp {
 /// Backend-specific options.
 #[derive(Clone, Debug)]
 struct Options {
+    /// QP solver: the dense dual active-set method first (clarabel's elastic
+    /// QP when its linearization is inconsistent), or clarabel only.
+    dual_qp: bool,
     screening: bool,
     soc: bool,
     convexify: bool,
@@ -163,6 +173,7 @@ fn parse_pos(name: &'static str, v: &str) -> Result<f64, SolverError> {
 impl Options {
     fn parse(s: &Settings) -> Result<Self, SolverError> {
         let mut o = Options {
+            dual_qp: true,
             screening: true,
             soc: true,
             convexify: true,
@@ -173,6 +184,18 @@ impl Options {
         for (k, v) in &s.options {
             match k.as_str() {
                 "screening" => o.screening = parse_bool("screening", v)?,
+                "qp" => {
+                    o.dual_qp = match v.trim() {
+                        "dual" => true,
+                        "clarabel" => false,
+                        _ => {
+                            return Err(SolverError::InvalidSetting {
+                                name: "qp",
+                                reason: format!("expected `dual` or `clarabel`, got `{v}`"),
+                            })
+                        }
+                    }
+                }
                 "second_order_correction" => o.soc = parse_bool("second_order_correction", v)?,
                 "convexify" => o.convexify = parse_bool("convexify", v)?,
                 "line_search" => {
@@ -386,31 +409,11 @@ fn row_viol(v: f64, lo: f64, hi: f64) -> f64 {
 
 /// Cholesky of the dense symmetric `a + delta I` (row-major, `n x n`). Success
 /// needs every pivot above `min_pivot`.
-fn cholesky_ok(a: &[f64], n: usize, delta: f64, min_pivot: f64, work: &mut Vec<f64>) -> bool {
-    work.clear();
-    work.extend_from_slice(a);
-    for i in 0..n {
-        work[i * n + i] += delta;
+fn cholesky_ok(a: &[f64], n: usize, delta: f64, min_pivot: f64, work: &mut Cholesky) -> bool {
+    if work.dim() != n {
+        *work = Cholesky::new(n);
     }
-    for j in 0..n {
-        let mut djj = work[j * n + j];
-        for k in 0..j {
-            djj -= work[j * n + k] * work[j * n + k];
-        }
-        if djj <= min_pivot || djj.is_nan() {
-            return false;
-        }
-        let ljj = djj.sqrt();
-        work[j * n + j] = ljj;
-        for i in j + 1..n {
-            let mut s = work[i * n + j];
-            for k in 0..j {
-                s -= work[i * n + k] * work[j * n + k];
-            }
-            work[i * n + j] = s / ljj;
-        }
-    }
-    true
+    work.factor(a, delta, min_pivot)
 }
 
 // ---------------------------------------------------------------------------
@@ -1048,7 +1051,7 @@ impl<'a> SqpRun<'a> {
     ///    positive definite but `H` is not); the multipliers are corrected
     ///    afterwards.
     /// 3. Otherwise `H + delta I`, with Ipopt's schedule for `delta`.
-    fn exact_hessian(&mut self, hbuf: &mut Vec<f64>, work: &mut Vec<f64>) -> Result<Reg, String> {
+    fn exact_hessian(&mut self, hbuf: &mut Vec<f64>, work: &mut Cholesky) -> Result<Reg, String> {
         let n = self.n;
         let hs = self.nlp.hessian_structure();
         let mut vals = vec![0.0; hs.rows.len()];
@@ -1203,6 +1206,83 @@ impl<'a> SqpRun<'a> {
         rows
     }
 
+    /// The QP without elastic slacks by the dual active-set method, over
+    /// every row (rows that never become violated cost one dot product per
+    /// active-set change). `None` when the linearization is inconsistent
+    /// (or the method fails): then the elastic QP decides. When it succeeds
+    /// its step is the elastic QP's step for any `nu >= |lambda|_inf`, and
+    /// the caller raises `nu` to that.
+    fn solve_qp_dual(&mut self, h: &[f64], c: &[f64]) -> Option<QpSol> {
+        let n = self.n;
+        let (gl, gu) = self.nlp.con_bounds();
+        let (xl, xu) = self.nlp.var_bounds();
+        let lo: Vec<f64> = gl.iter().zip(c).map(|(b, c)| b - c).collect();
+        let hi: Vec<f64> = gu.iter().zip(c).map(|(b, c)| b - c).collect();
+        let r = self.tr_radius;
+        let mut dl = vec![0.0; n];
+        let mut du = vec![0.0; n];
+        for j in 0..n {
+            if xl[j] == xu[j] {
+                continue;
+            }
+            dl[j] = (xl[j] - self.x[j]).min(0.0).max(-r);
+            du[j] = (xu[j] - self.x[j]).max(0.0).min(r);
+        }
+        let rows = crate::dual_qp::Rows {
+            ptr: &self.csr.ptr,
+            col: &self.csr.col,
+            src: &self.csr.src,
+            val: &self.jac,
+            lo: &lo,
+            hi: &hi,
+        };
+        let sol = match crate::dual_qp::solve(h, &self.grad, &rows, &dl, &du) {
+            Ok(s) => s,
+            Err(e) => {
+                if self.settings.print_level >= 2 {
+                    eprintln!("sqp:   dual QP: {e:?}; elastic QP instead");
+                }
+                return None;
+            }
+        };
+        // Step clipped into the bounds (roundoff); box sides are not bounds.
+        let d: Vec<f64> = (0..n)
+            .map(|j| (self.x[j] + sol.d[j]).max(xl[j]).min(xu[j]) - self.x[j])
+            .collect();
+        let mut z = sol.z;
+        for j in 0..n {
+            let true_bound = xl[j] == xu[j]
+                || (z[j] < 0.0 && (self.x[j] - xl[j]).max(0.0) <= r)
+                || (z[j] > 0.0 && (xu[j] - self.x[j]).max(0.0) <= r);
+            if !true_bound {
+                z[j] = 0.0;
+            }
+        }
+        let mut lin_viol = 0.0;
+        for i in 0..self.m {
+            let v = c[i] + self.csr.row_dot(i, &self.jac, &d);
+            lin_viol += row_viol(v, gl[i], gu[i]);
+        }
+        let gd: f64 = self.grad.iter().zip(&d).map(|(a, b)| a * b).sum();
+        let mut dhd = 0.0;
+        for a in 0..n {
+            let mut s = 0.0;
+            for b in 0..n {
+                s += h[a * n + b] * d[b];
+            }
+            dhd += d[a] * s;
+        }
+        Some(QpSol {
+            d,
+            lambda: sol.lambda,
+            z,
+            lin_viol,
+            gd,
+            dhd,
+            iterations: sol.iterations,
+        })
+    }
+
     /// Solve the QP over `rows`, adding omitted rows violated by the
     /// linearized step until none is (then the step solves the full QP).
     fn solve_qp_generated(
@@ -1214,6 +1294,12 @@ impl<'a> SqpRun<'a> {
     ) -> Result<QpSol, String> {
         let (gl, gu) = self.nlp.con_bounds();
         let (xl, xu) = self.nlp.var_bounds();
+        if self.opts.dual_qp {
+            self.qp_solves += 1;
+            if let Some(sol) = self.solve_qp_dual(h, c) {
+                return Ok(sol);
+            }
+        }
         let mut in_qp = vec![false; self.m];
         for &i in rows.iter() {
             in_qp[i] = true;
@@ -1302,7 +1388,7 @@ impl<'a> SqpRun<'a> {
         }
         let mut bfgs_fresh = true;
         let mut hbuf = Vec::new();
-        let mut work = Vec::new();
+        let mut work = Cholesky::new(n);
         let mut infeas_count = 0usize;
         let mut tiny_count = 0usize;
         let mut ls_fail_count = 0usize;
@@ -1879,7 +1965,7 @@ mod tests {
 
     #[test]
     fn cholesky_detects_definiteness() {
-        let mut work = Vec::new();
+        let mut work = Cholesky::new(0);
         // [[2, 1], [1, 2]] is positive definite, [[1, 2], [2, 1]] is not.
         assert!(cholesky_ok(&[2.0, 1.0, 1.0, 2.0], 2, 0.0, 1e-12, &mut work));
         assert!(!cholesky_ok(
@@ -1916,7 +2002,7 @@ mod tests {
             b[i * n + i] = 1.0;
         }
         let mut fresh = true;
-        let mut work = Vec::new();
+        let mut work = Cholesky::new(0);
         // Negative curvature pairs are damped, not taken.
         let pairs = [
             ([1.0, 0.0, 0.0], [-2.0, 0.5, 0.0]),

@@ -654,15 +654,16 @@ fn prints_without_panicking() {
 }
 
 /// Every problem of the shared suite, with the expected outcome of the suite.
-fn run_suite(mode: HessianMode) {
+fn run_suite(mode: HessianMode, qp: &str) {
     let mut failures = Vec::new();
     for sp in ctp_solvers::suite::problems() {
+        let settings = Settings::default().with_hessian(mode).with_option("qp", qp);
         let out = Sqp
-            .solve(&sp.problem, &Settings::default().with_hessian(mode), None)
+            .solve(&sp.problem, &settings, None)
             .expect("solve returns an outcome");
         check_outcome_shape(&sp.problem, &out);
         eprintln!(
-            "suite {mode:?} {:<26} {:<18} {:>4} iterations  f = {:.10e}  viol = {:.1e}",
+            "suite {mode:?} qp={qp} {:<26} {:<18} {:>4} iterations  f = {:.10e}  viol = {:.1e}",
             sp.name,
             out.status.to_string(),
             out.iterations,
@@ -682,12 +683,32 @@ fn run_suite(mode: HessianMode) {
 
 #[test]
 fn suite_exact_hessian() {
-    run_suite(HessianMode::Exact);
+    run_suite(HessianMode::Exact, "dual");
 }
 
 #[test]
 fn suite_damped_bfgs() {
-    run_suite(HessianMode::DampedBfgs);
+    run_suite(HessianMode::DampedBfgs, "dual");
+}
+
+/// The elastic clarabel QP alone (it is the fallback of the dual
+/// active-set QP for inconsistent linearizations).
+#[test]
+fn suite_with_clarabel_qps_only() {
+    run_suite(HessianMode::Exact, "clarabel");
+    run_suite(HessianMode::DampedBfgs, "clarabel");
+}
+
+#[test]
+fn unknown_qp_option_is_rejected() {
+    let err = Sqp
+        .solve(
+            &hs071(),
+            &Settings::default().with_option("qp", "qpoases"),
+            None,
+        )
+        .unwrap_err();
+    assert!(err.to_string().contains("qp"), "{err}");
 }
 
 // ---------------------------------------------------------------------------

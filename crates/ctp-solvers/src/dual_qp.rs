@@ -1,0 +1,805 @@
+//! Dense dual active-set QP solver (Goldfarb-Idnani) for the SQP subproblem.
+//!
+//! Solves
+//!
+//! ```text
+//! min 1/2 d'Hd + g'd   s.t.  lo_i <= a_i'd <= hi_i  (sparse rows a_i),
+//!                            dl_j <= d_j <= du_j
+//! ```
+//!
+//! with `H` symmetric positive definite and dense (the SQP's `n` is a few
+//! hundred at most). The method starts at the unconstrained minimum
+//! `-H^{-1} g` and adds violated constraints one at a time, dropping those
+//! whose multiplier would turn negative; every iterate is dual feasible, so
+//! at the end the primal is feasible and the QP is solved exactly. It keeps
+//! `J = L^{-T} Q` and the upper triangular `R` of the active normals
+//! (`H = L L'`), updated with Givens rotations: one constraint change costs
+//! `O(n^2)`, and a row that never becomes violated costs one sparse dot
+//! product per change. This is what makes the SQP cheap on the trajectory
+//! problems, where thousands of rows (collision, obstacles) are inactive.
+//!
+//! Reference: D. Goldfarb and A. Idnani, "A numerically stable dual method
+//! for solving strictly convex quadratic programs", Math. Programming 27
+//! (1983) 1-33.
+
+// Dense index-coupled loops (J, R, multipliers) read clearer with indices.
+#![allow(clippy::needless_range_loop)]
+
+use crate::dense::Cholesky;
+use faer::linalg::triangular_inverse::invert_lower_triangular;
+use faer::{Mat, Par};
+
+/// The rows: entry `k` of row `i` (`k` in `ptr[i]..ptr[i+1]`) is
+/// `val[src[k]]` in column `col[k]`; `lo`/`hi` bound `a_i'd`.
+pub struct Rows<'a> {
+    pub ptr: &'a [usize],
+    pub col: &'a [usize],
+    pub src: &'a [usize],
+    pub val: &'a [f64],
+    pub lo: &'a [f64],
+    pub hi: &'a [f64],
+}
+
+impl Rows<'_> {
+    fn len(&self) -> usize {
+        self.lo.len()
+    }
+    fn dot(&self, i: usize, x: &[f64]) -> f64 {
+        let mut s = 0.0;
+        for k in self.ptr[i]..self.ptr[i + 1] {
+            s += self.val[self.src[k]] * x[self.col[k]];
+        }
+        s
+    }
+    fn norm2(&self, i: usize) -> f64 {
+        let mut s = 0.0;
+        for k in self.ptr[i]..self.ptr[i + 1] {
+            let v = self.val[self.src[k]];
+            s += v * v;
+        }
+        s.sqrt()
+    }
+}
+
+/// Solution of [`solve`]. Multipliers follow the SQP's convention
+/// `H d + g + A' lambda + z = 0`: positive at an upper bound, negative at a
+/// lower bound, zero for inactive rows.
+#[derive(Clone, Debug)]
+pub struct DualQpSol {
+    pub d: Vec<f64>,
+    pub lambda: Vec<f64>,
+    pub z: Vec<f64>,
+    /// Constraint additions and deletions.
+    pub iterations: u32,
+}
+
+/// Why [`solve`] gave up.
+#[derive(Clone, Debug, PartialEq)]
+pub enum DualQpError {
+    /// `H` is not numerically positive definite.
+    NotConvex,
+    /// The constraints admit no point (or are numerically dependent at the
+    /// solution).
+    Infeasible,
+    /// Too many active-set changes (cycling on degenerate constraints).
+    IterationLimit,
+    /// Non-finite data.
+    NonFinite,
+}
+
+/// Violated constraints kept from one scan over all rows.
+const CANDIDATES: usize = 64;
+
+/// One constraint of the active set: `sign * a'd >= b`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Con {
+    /// Row `i`, sign +1 (lower side) or -1 (upper side).
+    Row(usize, f64),
+    /// Variable `j`, sign +1 (lower bound) or -1 (upper bound).
+    Var(usize, f64),
+}
+
+struct Work<'a> {
+    n: usize,
+    rows: &'a Rows<'a>,
+    /// `J`, column-major `n x n`.
+    j: Vec<f64>,
+    /// `R`, column-major `n x n`; only the leading `q x q` upper triangle is
+    /// meaningful.
+    r: Vec<f64>,
+    /// Active constraints, their multipliers, whether equality.
+    act: Vec<Con>,
+    u: Vec<f64>,
+    eq: Vec<bool>,
+}
+
+impl Work<'_> {
+    fn q(&self) -> usize {
+        self.act.len()
+    }
+
+    /// `out = J' n_c`.
+    fn jt_normal(&self, c: Con, out: &mut [f64]) {
+        let n = self.n;
+        match c {
+            Con::Row(i, s) => {
+                out.fill(0.0);
+                for k in self.rows.ptr[i]..self.rows.ptr[i + 1] {
+                    let (col, v) = (self.rows.col[k], s * self.rows.val[self.rows.src[k]]);
+                    // out_k += v * J[col, k] for every column k
+                    for (o, jc) in out.iter_mut().zip(self.j[col..].iter().step_by(n)) {
+                        *o += v * jc;
+                    }
+                }
+            }
+            Con::Var(jv, s) => {
+                for (k, o) in out.iter_mut().enumerate() {
+                    *o = s * self.j[k * n + jv];
+                }
+            }
+        }
+    }
+
+    fn normal_dot(&self, c: Con, x: &[f64]) -> f64 {
+        match c {
+            Con::Row(i, s) => s * self.rows.dot(i, x),
+            Con::Var(j, s) => s * x[j],
+        }
+    }
+
+    fn rotate_cols_j(&mut self, a: usize, b: usize, c: f64, s: f64) {
+        let n = self.n;
+        let (lo, hi) = self.j.split_at_mut(b * n);
+        let ja = &mut lo[a * n..a * n + n];
+        let jb = &mut hi[..n];
+        for (x, y) in ja.iter_mut().zip(jb.iter_mut()) {
+            let (p, q) = (*x, *y);
+            *x = c * p + s * q;
+            *y = -s * p + c * q;
+        }
+    }
+
+    /// Add `c` (with `d = J' n_c`, consumed) to the active set.
+    fn add(&mut self, c: Con, u: f64, eq: bool, d: &mut [f64]) -> bool {
+        let n = self.n;
+        let q = self.q();
+        for k in (q + 1..n).rev() {
+            let (a, b) = (d[k - 1], d[k]);
+            if b == 0.0 {
+                continue;
+            }
+            let h = a.hypot(b);
+            let (cs, sn) = (a / h, b / h);
+            d[k - 1] = h;
+            d[k] = 0.0;
+            self.rotate_cols_j(k - 1, k, cs, sn);
+        }
+        let scale = d[..=q].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if d[q].abs() <= 1e-13 * scale.max(1e-300) {
+            return false;
+        }
+        self.r[q * n..q * n + q + 1].copy_from_slice(&d[..=q]);
+        self.act.push(c);
+        self.u.push(u);
+        self.eq.push(eq);
+        true
+    }
+
+    /// Remove the active constraint at position `k`.
+    fn drop(&mut self, k: usize) {
+        let n = self.n;
+        let q = self.q();
+        // remove column k of R (shift the later columns left)
+        for col in k..q - 1 {
+            let (dst, src) = (col * n, (col + 1) * n);
+            self.r.copy_within(src..src + col + 2, dst);
+        }
+        for col in k..q - 1 {
+            // zero R[col+1, col] by rotating rows col, col+1
+            let a = self.r[col * n + col];
+            let b = self.r[col * n + col + 1];
+            if b != 0.0 {
+                let h = a.hypot(b);
+                let (cs, sn) = (a / h, b / h);
+                for l in col..q - 1 {
+                    let (p, t) = (self.r[l * n + col], self.r[l * n + col + 1]);
+                    self.r[l * n + col] = cs * p + sn * t;
+                    self.r[l * n + col + 1] = -sn * p + cs * t;
+                }
+                self.r[col * n + col + 1] = 0.0;
+                self.rotate_cols_j(col, col + 1, cs, sn);
+            }
+        }
+        self.act.remove(k);
+        self.u.remove(k);
+        self.eq.remove(k);
+    }
+}
+
+/// Solve the QP. `h` is the dense row-major `n x n` Hessian, `dl`/`du` the
+/// bounds of `d` (infinite where absent; `dl_j == du_j` fixes `d_j`).
+pub fn solve(
+    h: &[f64],
+    g: &[f64],
+    rows: &Rows<'_>,
+    dl: &[f64],
+    du: &[f64],
+) -> Result<DualQpSol, DualQpError> {
+    let n = g.len();
+    let m = rows.len();
+    if h.iter().chain(g).any(|v| !v.is_finite())
+        || rows.val.iter().any(|v| !v.is_finite())
+        || rows
+            .lo
+            .iter()
+            .chain(rows.hi)
+            .chain(dl)
+            .chain(du)
+            .any(|v| v.is_nan())
+    {
+        return Err(DualQpError::NonFinite);
+    }
+    // H = L L', J = L^{-T} (column k of J is row k of L^{-1}).
+    let hmax = (0..n).map(|i| h[i * n + i].abs()).fold(0.0f64, f64::max);
+    let mut chol = Cholesky::new(n);
+    if !chol.factor(h, 0.0, 1e-14 * hmax.max(1e-300)) {
+        return Err(DualQpError::NotConvex);
+    }
+    let mut linv = Mat::<f64>::zeros(n, n);
+    invert_lower_triangular(linv.as_mut(), chol.l.as_ref(), Par::Seq);
+    let mut jm = vec![0.0; n * n];
+    for k in 0..n {
+        for i in 0..=k {
+            jm[k * n + i] = linv[(k, i)];
+        }
+    }
+    // x = -H^{-1} g = -J J' g
+    let mut x = vec![0.0; n];
+    {
+        let mut jtg = vec![0.0; n];
+        for k in 0..n {
+            jtg[k] = jm[k * n..k * n + n].iter().zip(g).map(|(a, b)| a * b).sum();
+        }
+        for k in 0..n {
+            let c = -jtg[k];
+            for (xi, jk) in x.iter_mut().zip(&jm[k * n..k * n + n]) {
+                *xi += c * jk;
+            }
+        }
+    }
+    let mut w = Work {
+        n,
+        rows,
+        j: jm,
+        r: vec![0.0; n * n],
+        act: Vec::new(),
+        u: Vec::new(),
+        eq: Vec::new(),
+    };
+    let norms: Vec<f64> = (0..m).map(|i| rows.norm2(i)).collect();
+    let mut d = vec![0.0; n];
+    let mut z = vec![0.0; n];
+    let mut rdir = vec![0.0; n];
+    let mut iterations = 0u32;
+    let limit = 20 * (n + m) as u32 + 100;
+    let mut cand: Vec<Con> = Vec::new();
+    let mut scan: Vec<(f64, Con)> = Vec::new();
+
+    // Right-hand side of `sign * a'd >= b`.
+    let b_of = |c: Con| -> f64 {
+        match c {
+            Con::Row(i, s) => {
+                if s > 0.0 {
+                    rows.lo[i]
+                } else {
+                    -rows.hi[i]
+                }
+            }
+            Con::Var(j, s) => {
+                if s > 0.0 {
+                    dl[j]
+                } else {
+                    -du[j]
+                }
+            }
+        }
+    };
+
+    // Equalities first (rows with lo == hi, fixed variables).
+    let mut eqs: Vec<Con> = Vec::new();
+    for i in 0..m {
+        if rows.lo[i] == rows.hi[i] && rows.lo[i].is_finite() {
+            eqs.push(Con::Row(i, 1.0));
+        }
+    }
+    for jv in 0..n {
+        if dl[jv] == du[jv] && dl[jv].is_finite() {
+            eqs.push(Con::Var(jv, 1.0));
+        }
+    }
+    let mut in_act_row = vec![false; m];
+    let mut in_act_var = vec![false; n];
+    for c0 in eqs {
+        let mut c = c0;
+        let mut s = w.normal_dot(c, &x) - b_of(c);
+        if s > 0.0 {
+            c = match c {
+                Con::Row(i, _) => Con::Row(i, -1.0),
+                Con::Var(j, _) => Con::Var(j, -1.0),
+            };
+            s = -s;
+        }
+        w.jt_normal(c, &mut d);
+        let q = w.q();
+        let zn = step_dirs(&w, &d, &mut z, &mut rdir);
+        let tol = 1e-12 * (1.0 + b_of(c).abs());
+        if zn <= 1e-14 * d.iter().map(|v| v * v).sum::<f64>().max(1e-300) {
+            // dependent on the equalities already active
+            if s.abs() <= 1e-9 * (1.0 + b_of(c).abs()) {
+                continue;
+            }
+            return Err(DualQpError::Infeasible);
+        }
+        let t = if s < -tol { -s / zn } else { 0.0 };
+        for (xi, zi) in x.iter_mut().zip(&z) {
+            *xi += t * zi;
+        }
+        for k in 0..q {
+            w.u[k] -= t * rdir[k];
+        }
+        if !w.add(c, t, true, &mut d) {
+            return Err(DualQpError::Infeasible);
+        }
+        match c {
+            Con::Row(i, _) => in_act_row[i] = true,
+            Con::Var(j, _) => in_act_var[j] = true,
+        }
+        iterations += 1;
+    }
+
+    loop {
+        if iterations > limit {
+            return Err(DualQpError::IterationLimit);
+        }
+        // Next violated inactive inequality: from the list of the last full
+        // scan (most violated first, each re-checked at the current point),
+        // or a new scan when the list is used up. Any violated constraint
+        // is a valid choice of the method; the list saves a scan over all
+        // rows per active-set change.
+        let mut best = None;
+        while let Some(c) = cand.pop() {
+            let active = match c {
+                Con::Row(i, _) => in_act_row[i],
+                Con::Var(j, _) => in_act_var[j],
+            };
+            let s = w.normal_dot(c, &x) - b_of(c);
+            if !active && s < -1e-11 * (1.0 + b_of(c).abs()) {
+                best = Some((c, s));
+                break;
+            }
+        }
+        if best.is_none() {
+            scan.clear();
+            for i in 0..m {
+                if in_act_row[i] || norms[i] == 0.0 {
+                    continue;
+                }
+                let v = rows.dot(i, &x);
+                let (lo, hi) = (rows.lo[i], rows.hi[i]);
+                if v < lo - 1e-11 * (1.0 + lo.abs()) {
+                    scan.push(((lo - v) / norms[i], Con::Row(i, 1.0)));
+                } else if v > hi + 1e-11 * (1.0 + hi.abs()) {
+                    scan.push(((v - hi) / norms[i], Con::Row(i, -1.0)));
+                }
+            }
+            for jv in 0..n {
+                if in_act_var[jv] {
+                    continue;
+                }
+                let v = x[jv];
+                if v < dl[jv] - 1e-11 * (1.0 + dl[jv].abs()) {
+                    scan.push((dl[jv] - v, Con::Var(jv, 1.0)));
+                } else if v > du[jv] + 1e-11 * (1.0 + du[jv].abs()) {
+                    scan.push((v - du[jv], Con::Var(jv, -1.0)));
+                }
+            }
+            // ascending violation (ties: stable by index), popped from the end
+            scan.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let keep = scan.len().min(CANDIDATES);
+            cand.extend(scan[scan.len() - keep..].iter().map(|e| e.1));
+            if let Some(c) = cand.pop() {
+                best = Some((c, w.normal_dot(c, &x) - b_of(c)));
+            }
+        }
+        let Some((p, mut s_p)) = best else { break };
+        // Step loop for p.
+        let mut u_p = 0.0;
+        loop {
+            iterations += 1;
+            if iterations > limit {
+                return Err(DualQpError::IterationLimit);
+            }
+            w.jt_normal(p, &mut d);
+            let q = w.q();
+            let zn = step_dirs(&w, &d, &mut z, &mut rdir);
+            // partial step: first inequality multiplier to reach zero
+            let mut t1 = f64::INFINITY;
+            let mut kdrop = usize::MAX;
+            for k in 0..q {
+                if !w.eq[k] && rdir[k] > 0.0 {
+                    let t = w.u[k] / rdir[k];
+                    if t < t1 {
+                        t1 = t;
+                        kdrop = k;
+                    }
+                }
+            }
+            let dn2 = d.iter().map(|v| v * v).sum::<f64>();
+            let t2 = if zn > 1e-14 * dn2.max(1e-300) {
+                -s_p / zn
+            } else {
+                f64::INFINITY
+            };
+            let t = t1.min(t2);
+            if !t.is_finite() {
+                return Err(DualQpError::Infeasible);
+            }
+            for k in 0..q {
+                w.u[k] -= t * rdir[k];
+            }
+            u_p += t;
+            if t2.is_finite() {
+                for (xi, zi) in x.iter_mut().zip(&z) {
+                    *xi += t * zi;
+                }
+            }
+            if t2 <= t1 {
+                if !w.add(p, u_p, false, &mut d) {
+                    return Err(DualQpError::Infeasible);
+                }
+                match p {
+                    Con::Row(i, _) => in_act_row[i] = true,
+                    Con::Var(j, _) => in_act_var[j] = true,
+                }
+                break;
+            }
+            // drop the blocking constraint and continue with p
+            match w.act[kdrop] {
+                Con::Row(i, _) => in_act_row[i] = false,
+                Con::Var(j, _) => in_act_var[j] = false,
+            }
+            w.drop(kdrop);
+            // (stays negative but for roundoff: the partial step is shorter
+            // than the full one)
+            s_p = (w.normal_dot(p, &x) - b_of(p)).min(0.0);
+        }
+    }
+
+    if x.iter().any(|v| !v.is_finite()) {
+        return Err(DualQpError::NonFinite);
+    }
+    let mut lambda = vec![0.0; m];
+    let mut zb = vec![0.0; n];
+    for (k, c) in w.act.iter().enumerate() {
+        match *c {
+            Con::Row(i, s) => lambda[i] = -s * w.u[k],
+            Con::Var(j, s) => zb[j] = -s * w.u[k],
+        }
+    }
+    Ok(DualQpSol {
+        d: x,
+        lambda,
+        z: zb,
+        iterations,
+    })
+}
+
+/// Primal direction `z = J_2 d_2` and dual direction `r = R^{-1} d_1`;
+/// returns `z' n = |d_2|^2`.
+fn step_dirs(w: &Work<'_>, d: &[f64], z: &mut [f64], r: &mut [f64]) -> f64 {
+    let n = w.n;
+    let q = w.q();
+    z.fill(0.0);
+    let mut zn = 0.0;
+    for k in q..n {
+        let c = d[k];
+        if c == 0.0 {
+            continue;
+        }
+        zn += c * c;
+        for (zi, jk) in z.iter_mut().zip(&w.j[k * n..k * n + n]) {
+            *zi += c * jk;
+        }
+    }
+    for i in (0..q).rev() {
+        let mut s = d[i];
+        for k in i + 1..q {
+            s -= w.r[k * n + i] * r[k];
+        }
+        r[i] = s / w.r[i * n + i];
+    }
+    zn
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clarabel::algebra::CscMatrix;
+    use clarabel::solver::*;
+
+    /// Dense rows to the sparse layout.
+    struct Dense {
+        ptr: Vec<usize>,
+        col: Vec<usize>,
+        src: Vec<usize>,
+        val: Vec<f64>,
+    }
+    fn sparse(a: &[Vec<f64>]) -> Dense {
+        let (mut ptr, mut col, mut src, mut val) = (vec![0], vec![], vec![], vec![]);
+        for row in a {
+            for (j, &v) in row.iter().enumerate() {
+                if v != 0.0 {
+                    col.push(j);
+                    src.push(val.len());
+                    val.push(v);
+                }
+            }
+            ptr.push(col.len());
+        }
+        Dense { ptr, col, src, val }
+    }
+
+    /// Reference solution by clarabel.
+    #[allow(clippy::too_many_arguments)]
+    fn reference(
+        h: &[f64],
+        g: &[f64],
+        a: &[Vec<f64>],
+        lo: &[f64],
+        hi: &[f64],
+        dl: &[f64],
+        du: &[f64],
+    ) -> Option<Vec<f64>> {
+        let n = g.len();
+        let (mut pi, mut pj, mut pv) = (vec![], vec![], vec![]);
+        for r in 0..n {
+            for c in r..n {
+                if h[r * n + c] != 0.0 {
+                    pi.push(r);
+                    pj.push(c);
+                    pv.push(h[r * n + c]);
+                }
+            }
+        }
+        let p = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
+        let (mut ai, mut aj, mut av, mut b) = (vec![], vec![], vec![], vec![]);
+        let mut nr = 0;
+        let mut eq = 0;
+        for (i, row) in a.iter().enumerate() {
+            if lo[i] == hi[i] {
+                for (j, &v) in row.iter().enumerate() {
+                    ai.push(nr);
+                    aj.push(j);
+                    av.push(v);
+                }
+                b.push(lo[i]);
+                nr += 1;
+                eq += 1;
+            }
+        }
+        for (i, row) in a.iter().enumerate() {
+            if lo[i] == hi[i] {
+                continue;
+            }
+            for (sgn, bound) in [(-1.0, -lo[i]), (1.0, hi[i])] {
+                if bound.is_finite() {
+                    for (j, &v) in row.iter().enumerate() {
+                        ai.push(nr);
+                        aj.push(j);
+                        av.push(sgn * v);
+                    }
+                    b.push(bound);
+                    nr += 1;
+                }
+            }
+        }
+        for j in 0..n {
+            for (sgn, bound) in [(-1.0, -dl[j]), (1.0, du[j])] {
+                if bound.is_finite() {
+                    ai.push(nr);
+                    aj.push(j);
+                    av.push(sgn);
+                    b.push(bound);
+                    nr += 1;
+                }
+            }
+        }
+        let am = CscMatrix::new_from_triplets(nr, n, ai, aj, av);
+        let mut cones = vec![];
+        if eq > 0 {
+            cones.push(SupportedConeT::ZeroConeT(eq));
+        }
+        if nr > eq {
+            cones.push(SupportedConeT::NonnegativeConeT(nr - eq));
+        }
+        let st = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .tol_gap_abs(1e-11)
+            .tol_gap_rel(1e-11)
+            .tol_feas(1e-11)
+            .build()
+            .unwrap();
+        let mut s = DefaultSolver::new(&p, g, &am, &b, &cones, st).unwrap();
+        s.solve();
+        matches!(s.solution.status, SolverStatus::Solved).then(|| s.solution.x.clone())
+    }
+
+    /// Deterministic pseudo-random numbers (xorshift).
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        }
+    }
+
+    fn objective(h: &[f64], g: &[f64], x: &[f64]) -> f64 {
+        let n = g.len();
+        let mut f = 0.0;
+        for r in 0..n {
+            f += g[r] * x[r];
+            for c in 0..n {
+                f += 0.5 * x[r] * h[r * n + c] * x[c];
+            }
+        }
+        f
+    }
+
+    #[test]
+    fn random_qps_match_clarabel_and_satisfy_kkt() {
+        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        let mut solved = 0;
+        for case in 0..60 {
+            let n = 3 + case % 9;
+            let m = 2 + (case * 7) % 25;
+            // H = B'B + 0.1 I
+            let b: Vec<f64> = (0..n * n).map(|_| rng.next()).collect();
+            let mut h = vec![0.0; n * n];
+            for r in 0..n {
+                for c in 0..n {
+                    h[r * n + c] = (0..n).map(|k| b[k * n + r] * b[k * n + c]).sum::<f64>()
+                        + if r == c { 0.1 } else { 0.0 };
+                }
+            }
+            let g: Vec<f64> = (0..n).map(|_| 3.0 * rng.next()).collect();
+            let a: Vec<Vec<f64>> = (0..m)
+                .map(|_| {
+                    (0..n)
+                        .map(|_| {
+                            let v = rng.next();
+                            if v.abs() < 0.3 {
+                                0.0
+                            } else {
+                                v
+                            }
+                        })
+                        .collect()
+                })
+                .collect();
+            // feasible by construction around a random point x0
+            let x0: Vec<f64> = (0..n).map(|_| rng.next()).collect();
+            let (mut lo, mut hi) = (vec![], vec![]);
+            for (i, row) in a.iter().enumerate() {
+                let v: f64 = row.iter().zip(&x0).map(|(p, q)| p * q).sum();
+                match i % 4 {
+                    0 => {
+                        lo.push(v - 0.2 * rng.next().abs());
+                        hi.push(f64::INFINITY);
+                    }
+                    1 => {
+                        lo.push(f64::NEG_INFINITY);
+                        hi.push(v + 0.2 * rng.next().abs());
+                    }
+                    2 if i < 3 => {
+                        lo.push(v);
+                        hi.push(v);
+                    }
+                    _ => {
+                        lo.push(v - 0.3 * rng.next().abs());
+                        hi.push(v + 0.3 * rng.next().abs());
+                    }
+                }
+            }
+            let dl: Vec<f64> = x0.iter().map(|v| v - 0.5).collect();
+            let du: Vec<f64> = x0
+                .iter()
+                .enumerate()
+                .map(|(j, v)| if j % 3 == 0 { f64::INFINITY } else { v + 0.5 })
+                .collect();
+            let s = sparse(&a);
+            let rows = Rows {
+                ptr: &s.ptr,
+                col: &s.col,
+                src: &s.src,
+                val: &s.val,
+                lo: &lo,
+                hi: &hi,
+            };
+            let sol = solve(&h, &g, &rows, &dl, &du).expect("feasible QP");
+            // KKT: stationarity, feasibility, sign and complementarity
+            let mut res: Vec<f64> = (0..n)
+                .map(|r| g[r] + (0..n).map(|c| h[r * n + c] * sol.d[c]).sum::<f64>() + sol.z[r])
+                .collect();
+            for (i, row) in a.iter().enumerate() {
+                for j in 0..n {
+                    res[j] += row[j] * sol.lambda[i];
+                }
+                let v: f64 = row.iter().zip(&sol.d).map(|(p, q)| p * q).sum();
+                assert!(v >= lo[i] - 1e-9 && v <= hi[i] + 1e-9, "row {i} infeasible");
+                if sol.lambda[i] > 1e-10 {
+                    assert!((v - hi[i]).abs() < 1e-8, "upper multiplier off the bound");
+                }
+                if sol.lambda[i] < -1e-10 {
+                    assert!((v - lo[i]).abs() < 1e-8, "lower multiplier off the bound");
+                }
+            }
+            assert!(res.iter().all(|r| r.abs() < 1e-8), "stationarity {res:?}");
+            if let Some(xr) = reference(&h, &g, &a, &lo, &hi, &dl, &du) {
+                let (f1, f2) = (objective(&h, &g, &sol.d), objective(&h, &g, &xr));
+                assert!((f1 - f2).abs() <= 1e-6 * (1.0 + f2.abs()), "{f1} vs {f2}");
+                solved += 1;
+            }
+        }
+        assert!(solved >= 50, "clarabel solved only {solved} references");
+    }
+
+    #[test]
+    fn infeasible_and_nonconvex_are_reported() {
+        let h = vec![1.0, 0.0, 0.0, 1.0];
+        let g = vec![0.0, 0.0];
+        let s = sparse(&[vec![1.0, 1.0], vec![1.0, 1.0]]);
+        let (lo, hi) = (vec![1.0, f64::NEG_INFINITY], vec![f64::INFINITY, 0.0]);
+        let rows = Rows {
+            ptr: &s.ptr,
+            col: &s.col,
+            src: &s.src,
+            val: &s.val,
+            lo: &lo,
+            hi: &hi,
+        };
+        let inf = [f64::INFINITY; 2];
+        let ninf = [f64::NEG_INFINITY; 2];
+        assert_eq!(
+            solve(&h, &g, &rows, &ninf, &inf).unwrap_err(),
+            DualQpError::Infeasible
+        );
+        let hn = vec![1.0, 0.0, 0.0, -1.0];
+        assert_eq!(
+            solve(&hn, &g, &rows, &ninf, &inf).unwrap_err(),
+            DualQpError::NotConvex
+        );
+    }
+
+    #[test]
+    fn dependent_consistent_equalities_are_accepted() {
+        let h = vec![2.0, 0.0, 0.0, 2.0];
+        let g = vec![-2.0, -5.0];
+        let s = sparse(&[vec![1.0, 1.0], vec![2.0, 2.0]]);
+        let (lo, hi) = (vec![1.0, 2.0], vec![1.0, 2.0]);
+        let rows = Rows {
+            ptr: &s.ptr,
+            col: &s.col,
+            src: &s.src,
+            val: &s.val,
+            lo: &lo,
+            hi: &hi,
+        };
+        let inf = [f64::INFINITY; 2];
+        let ninf = [f64::NEG_INFINITY; 2];
+        let sol = solve(&h, &g, &rows, &ninf, &inf).unwrap();
+        // min (x-1)^2 + (y-2.5)^2 on x + y = 1: x = -0.25, y = 1.25
+        assert!((sol.d[0] + 0.25).abs() < 1e-12 && (sol.d[1] - 1.25).abs() < 1e-12);
+    }
+}
