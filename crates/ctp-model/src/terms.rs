@@ -213,16 +213,26 @@ impl EnvelopeTerm {
     pub const ROWS: [&'static str; 7] = ["h", "v", "gamma", "mu_hi", "mu_lo", "n_x", "n_h"];
 }
 
-/// Inputs `[p, rho', rho'', T]`.
-impl LinearTerm<13, 10> for EnvelopeTerm {
+/// Inputs `[rho' (3), rho'' (3), T, h]`: the rows do not read the
+/// horizontal position.
+impl LinearTerm<13, 8> for EnvelopeTerm {
     fn outputs(&self) -> usize {
         7
     }
-    fn inputs(&self) -> [[f64; 13]; 10] {
-        spline_inputs(&self.basis.n)
+    fn inputs(&self) -> [[f64; 13]; 8] {
+        let full: [[f64; 13]; 10] = spline_inputs(&self.basis.n);
+        [
+            full[3], full[4], full[5], full[6], full[7], full[8], full[9], full[2],
+        ]
     }
-    fn eval<S: Scalar>(&self, u: &[S; 10], out: &mut Out<'_, S>) {
-        let st = flat_state(&point_of(&u[..9]), u[9] * TIME, self.g);
+    fn eval<S: Scalar>(&self, u: &[S; 8], out: &mut Out<'_, S>) {
+        let z = S::from(0.0);
+        let pt = SplinePoint {
+            p: [z, z, u[7]],
+            d1: [u[0], u[1], u[2]],
+            d2: [u[3], u[4], u[5]],
+        };
+        let st = flat_state(&pt, u[6] * TIME, self.g);
         let rows = envelope_rows(st.pos[2], st.v, st.gamma, st.n_x, st.a, st.b, self.mu);
         for (i, r) in rows.into_iter().enumerate() {
             out.set(i, r);

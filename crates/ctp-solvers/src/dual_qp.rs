@@ -88,7 +88,7 @@ pub enum DualQpError {
 }
 
 /// Violated constraints kept from one scan over all rows.
-const CANDIDATES: usize = 64;
+const CANDIDATES: usize = 1024;
 
 /// One constraint of the active set: `sign * a'd >= b`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -159,25 +159,40 @@ impl Work<'_> {
         }
     }
 
-    /// Add `c` (with `d = J' n_c`, consumed) to the active set.
-    fn add(&mut self, c: Con, u: f64, eq: bool, d: &mut [f64]) -> bool {
+    /// Add `c` to the active set, with `d = J' n_c` (consumed) and
+    /// `z = J_2 d_2` from [`step_dirs`]. One Householder reflection `P` of
+    /// the trailing columns maps `d_2` to `alpha e_1`: `J_2 <- J_2 P`, a
+    /// rank-one update, with `J_2 v = z - alpha J_q` already known.
+    fn add(&mut self, c: Con, u: f64, eq: bool, d: &mut [f64], z: &[f64]) -> bool {
         let n = self.n;
         let q = self.q();
-        for k in (q + 1..n).rev() {
-            let (a, b) = (d[k - 1], d[k]);
-            if b == 0.0 {
-                continue;
-            }
-            let h = a.hypot(b);
-            let (cs, sn) = (a / h, b / h);
-            d[k - 1] = h;
-            d[k] = 0.0;
-            self.rotate_cols_j(k - 1, k, cs, sn);
-        }
-        let scale = d[..=q].iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if d[q].abs() <= 1e-13 * scale.max(1e-300) {
+        let sigma = d[q..].iter().map(|v| v * v).sum::<f64>().sqrt();
+        let scale = d[..q].iter().fold(sigma, |m, v| m.max(v.abs()));
+        if sigma <= 1e-13 * scale.max(1e-300) {
             return false;
         }
+        let alpha = if d[q] > 0.0 { -sigma } else { sigma };
+        // v = d_2 - alpha e_1, v'v = 2 sigma (sigma + |d_q|)
+        let v0 = d[q] - alpha;
+        let beta = 1.0 / (sigma * (sigma + d[q].abs()));
+        let mut wv = vec![0.0; n];
+        {
+            let jq = &self.j[q * n..q * n + n];
+            for ((wi, zi), ji) in wv.iter_mut().zip(z).zip(jq) {
+                *wi = zi - alpha * ji;
+            }
+        }
+        for k in q..n {
+            let vk = if k == q { v0 } else { d[k] };
+            if vk == 0.0 {
+                continue;
+            }
+            let f = beta * vk;
+            for (jk, wi) in self.j[k * n..k * n + n].iter_mut().zip(&wv) {
+                *jk -= f * wi;
+            }
+        }
+        d[q] = alpha;
         self.r[q * n..q * n + q + 1].copy_from_slice(&d[..=q]);
         self.act.push(c);
         self.u.push(u);
@@ -199,7 +214,7 @@ impl Work<'_> {
             let a = self.r[col * n + col];
             let b = self.r[col * n + col + 1];
             if b != 0.0 {
-                let h = a.hypot(b);
+                let h = (a * a + b * b).sqrt();
                 let (cs, sn) = (a / h, b / h);
                 for l in col..q - 1 {
                     let (p, t) = (self.r[l * n + col], self.r[l * n + col + 1]);
@@ -347,7 +362,7 @@ pub fn solve(
         for k in 0..q {
             w.u[k] -= t * rdir[k];
         }
-        if !w.add(c, t, true, &mut d) {
+        if !w.add(c, t, true, &mut d, &z) {
             return Err(DualQpError::Infeasible);
         }
         match c {
@@ -454,7 +469,7 @@ pub fn solve(
                 }
             }
             if t2 <= t1 {
-                if !w.add(p, u_p, false, &mut d) {
+                if !w.add(p, u_p, false, &mut d, &z) {
                     return Err(DualQpError::Infeasible);
                 }
                 match p {
