@@ -138,11 +138,24 @@ impl<T: Term<N>, const N: usize> Kernel for TermBlock<T, N> {
 /// differentiates `eval` with respect to `u` (dual numbers of size `K`, so a
 /// Hessian costs `(K/N)^2` of the plain term's) and maps back exactly:
 /// `J_x = J_u A`, `H_x = A' H_u A`.
+///
+/// A term whose map is only *piecewise* constant (e.g. the four control
+/// points of the spline span a moving parameter falls in: the others have
+/// zero derivatives there) sets `VARYING = true` and gives the map at each
+/// point with [`LinearTerm::inputs_at`]; the chain rule holds wherever the
+/// map is locally constant, which is exactly where such a term is smooth.
 pub trait LinearTerm<const N: usize, const K: usize>: Send + Sync + 'static {
+    /// Whether [`LinearTerm::inputs_at`] depends on the point.
+    const VARYING: bool = false;
     /// Number of rows the term produces (1 for an objective term).
     fn outputs(&self) -> usize;
     /// The rows of `A`: `u[k] = sum_i a[k][i] x[i]`.
     fn inputs(&self) -> [[f64; N]; K];
+    /// The map at the local point `x` (only read when `VARYING`).
+    fn inputs_at(&self, x: &[f64; N]) -> [[f64; N]; K] {
+        let _ = x;
+        self.inputs()
+    }
     /// Evaluate the rows at the inputs `u`.
     fn eval<S: Scalar>(&self, u: &[S; K], out: &mut Out<'_, S>);
 }
@@ -157,7 +170,11 @@ impl<T: LinearTerm<N, K>, const N: usize, const K: usize> Term<N> for Composed<T
         self.0.outputs()
     }
     fn eval<S: Scalar>(&self, x: &[S; N], out: &mut Out<'_, S>) {
-        let a = self.0.inputs();
+        let a = if T::VARYING {
+            self.0.inputs_at(&x.map(|v| v.real()))
+        } else {
+            self.0.inputs()
+        };
         let u: [S; K] = std::array::from_fn(|k| apply_row(&a[k], x));
         self.0.eval(&u, out);
     }
@@ -188,9 +205,16 @@ impl<T: LinearTerm<N, K>, const N: usize, const K: usize> LinearBlock<T, N, K> {
         let a = term.inputs();
         Self { term, vars, a }
     }
-    fn inputs_at(&self, x: &[f64]) -> [f64; K] {
+    /// The map and the inputs at the global point `x`.
+    fn map_at(&self, x: &[f64]) -> ([[f64; N]; K], [f64; K]) {
         let local: [f64; N] = std::array::from_fn(|i| x[self.vars[i]]);
-        std::array::from_fn(|k| apply_row(&self.a[k], &local))
+        let a = if T::VARYING {
+            self.term.inputs_at(&local)
+        } else {
+            self.a
+        };
+        let u = std::array::from_fn(|k| apply_row(&a[k], &local));
+        (a, u)
     }
 }
 
@@ -204,16 +228,16 @@ impl<T: LinearTerm<N, K>, const N: usize, const K: usize> Kernel for LinearBlock
     }
 
     fn value(&self, x: &[f64], out: &mut [f64]) {
-        let u = self.inputs_at(x);
+        let (_, u) = self.map_at(x);
         let mut sink = |i: usize, v: f64| out[i] = v;
         self.term.eval(&u, &mut Out::new(&mut sink));
     }
 
     fn jacobian(&self, x: &[f64], out: &mut [f64], jac: &mut [f64]) {
-        let u0 = self.inputs_at(x);
+        let (a, u0) = self.map_at(x);
         let u: [DualSVec64<K>; K] =
             std::array::from_fn(|k| DualSVec64::from_re(u0[k]).derivative(k));
-        let a = &self.a;
+        let a = &a;
         let mut sink = |i: usize, v: DualSVec64<K>| {
             out[i] = v.re;
             let row = &mut jac[i * N..(i + 1) * N];
@@ -233,7 +257,7 @@ impl<T: LinearTerm<N, K>, const N: usize, const K: usize> Kernel for LinearBlock
     }
 
     fn hessian_add(&self, x: &[f64], w: &[f64], hess: &mut [f64]) {
-        let u0 = self.inputs_at(x);
+        let (a, u0) = self.map_at(x);
         let u: [Dual2SVec64<K>; K] =
             std::array::from_fn(|k| Dual2SVec64::from_re(u0[k]).derivative(k));
         // Weighted Hessian with respect to u, then A' H_u A.
@@ -258,7 +282,7 @@ impl<T: LinearTerm<N, K>, const N: usize, const K: usize> Kernel for LinearBlock
             return;
         }
         // t = H_u A  (K x N), then H_x[a][b] = sum_p A[p][a] t[p][b]
-        let a = &self.a;
+        let a = &a;
         let mut t = [[0.0; N]; K];
         for p in 0..K {
             for q in 0..K {

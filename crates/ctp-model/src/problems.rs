@@ -586,7 +586,7 @@ impl Problem4 {
                 vars[13 + q] = ctx.cp_var(l, first + q / 3, q % 3);
             }
             vars[31] = ctx.t_var(l);
-            b.add_constraint(
+            b.add_linear_constraint(
                 format!("{pair}[{n}]"),
                 SeparationTerm {
                     early,

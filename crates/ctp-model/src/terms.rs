@@ -324,29 +324,61 @@ impl SeparationTerm {
     }
 }
 
-impl Term<32> for SeparationTerm {
+impl SeparationTerm {
+    /// The span of the later vehicle at `tau`, kept inside the window:
+    /// spans whose four points lie in it are `late_first ..= late_first + 2`.
+    fn late_span(&self, tau: f64) -> usize {
+        self.late_knots
+            .span(tau)
+            .clamp(self.late_first, self.late_first + SEP_WINDOW - 4)
+    }
+}
+
+/// Inputs `[p_early (3, m), T_early, T_late, the four control points of the
+/// later vehicle's current span (12)]`: 17 of the 32 variables, the span
+/// chosen at the point (the other two window points have zero derivatives
+/// there).
+impl LinearTerm<32, 17> for SeparationTerm {
+    const VARYING: bool = true;
     fn outputs(&self) -> usize {
         1
     }
-    fn eval<S: Scalar>(&self, x: &[S; 32], out: &mut Out<'_, S>) {
-        let pe = position_from(x, 0, &self.early.n);
-        let tau = x[12] / x[31] * self.frac;
-        // spans whose four points lie inside the window: late_first ..= late_first + 2
-        let span = self
+    fn inputs(&self) -> [[f64; 32]; 17] {
+        self.map_for_span(self.late_first)
+    }
+    fn inputs_at(&self, x: &[f64; 32]) -> [[f64; 32]; 17] {
+        self.map_for_span(self.late_span(x[12] / x[31] * self.frac))
+    }
+    fn eval<S: Scalar>(&self, u: &[S; 17], out: &mut Out<'_, S>) {
+        let tau = u[3] / u[4] * self.frac;
+        let n = self
             .late_knots
-            .span(tau.real())
-            .clamp(self.late_first, self.late_first + SEP_WINDOW - 4);
-        let n = self.late_knots.basis_values(span, tau);
-        let off = 13 + 3 * (span - self.late_first);
+            .basis_values(self.late_span(tau.real()), tau);
         let mut pl = [S::from(0.0); 3];
         for (i, ni) in n.iter().enumerate() {
             for (c, p) in pl.iter_mut().enumerate() {
-                *p += x[off + 3 * i + c] * *ni;
+                *p += u[5 + 3 * i + c] * *ni;
             }
         }
-        let pl = pl.map(|p| p * KM);
-        let d: [S; 3] = std::array::from_fn(|k| (pe[k] - pl[k]) / KM);
+        let d: [S; 3] = std::array::from_fn(|k| (u[k] - pl[k] * KM) / KM);
         out.set(0, (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
+    }
+}
+
+impl SeparationTerm {
+    fn map_for_span(&self, span: usize) -> [[f64; 32]; 17] {
+        let pe: [[f64; 12]; 3] = spline_inputs(&self.early.n);
+        let mut a = [[0.0; 32]; 17];
+        for c in 0..3 {
+            a[c][..12].copy_from_slice(&pe[c]);
+        }
+        a[3][12] = 1.0;
+        a[4][31] = 1.0;
+        let off = 13 + 3 * (span - self.late_first);
+        for k in 0..12 {
+            a[5 + k][off + k] = 1.0;
+        }
+        a
     }
 }
 

@@ -238,7 +238,7 @@ fn separation_term_differentiates_through_both_durations() {
             *v = 11.0 + rng.next();
         }
         x[31] = 4.5 / ratio;
-        check_term(term, x, &mut rng, "separation");
+        check_linear_term(term, x, &mut rng, "separation");
     }
 }
 
