@@ -141,20 +141,28 @@ impl<T: Term<N>, const N: usize> Kernel for TermBlock<T, N> {
 ///
 /// A term whose map is only *piecewise* constant (e.g. the four control
 /// points of the spline span a moving parameter falls in: the others have
-/// zero derivatives there) sets `VARYING = true` and gives the map at each
-/// point with [`LinearTerm::inputs_at`]; the chain rule holds wherever the
-/// map is locally constant, which is exactly where such a term is smooth.
+/// zero derivatives there) has several `pieces`, each a fixed map, and says
+/// at each point which one holds ([`LinearTerm::piece`]); the chain rule
+/// holds wherever the piece is locally constant, which is exactly where such
+/// a term is smooth.
 pub trait LinearTerm<const N: usize, const K: usize>: Send + Sync + 'static {
-    /// Whether [`LinearTerm::inputs_at`] depends on the point.
-    const VARYING: bool = false;
     /// Number of rows the term produces (1 for an objective term).
     fn outputs(&self) -> usize;
-    /// The rows of `A`: `u[k] = sum_i a[k][i] x[i]`.
+    /// The rows of `A` of piece 0: `u[k] = sum_i a[k][i] x[i]`.
     fn inputs(&self) -> [[f64; N]; K];
-    /// The map at the local point `x` (only read when `VARYING`).
-    fn inputs_at(&self, x: &[f64; N]) -> [[f64; N]; K] {
-        let _ = x;
+    /// Number of pieces (1: the map is fixed).
+    fn pieces(&self) -> usize {
+        1
+    }
+    /// The map of piece `p` (`p < pieces()`).
+    fn inputs_of(&self, p: usize) -> [[f64; N]; K] {
+        let _ = p;
         self.inputs()
+    }
+    /// The piece that holds at the local point `x`.
+    fn piece(&self, x: &[f64; N]) -> usize {
+        let _ = x;
+        0
     }
     /// Evaluate the rows at the inputs `u`.
     fn eval<S: Scalar>(&self, u: &[S; K], out: &mut Out<'_, S>);
@@ -170,51 +178,72 @@ impl<T: LinearTerm<N, K>, const N: usize, const K: usize> Term<N> for Composed<T
         self.0.outputs()
     }
     fn eval<S: Scalar>(&self, x: &[S; N], out: &mut Out<'_, S>) {
-        let a = if T::VARYING {
-            self.0.inputs_at(&x.map(|v| v.real()))
-        } else {
-            self.0.inputs()
-        };
-        let u: [S; K] = std::array::from_fn(|k| apply_row(&a[k], x));
+        let a = self.0.inputs_of(self.0.piece(&x.map(|v| v.real())));
+        let u: [S; K] = std::array::from_fn(|k| {
+            let mut s = S::from(0.0);
+            for (ai, xi) in a[k].iter().zip(x) {
+                if *ai != 0.0 {
+                    s += *xi * *ai;
+                }
+            }
+            s
+        });
         self.0.eval(&u, out);
     }
 }
 
-/// `sum_i a[i] x[i]` over the nonzero `a[i]`.
-#[inline]
-fn apply_row<S: Scalar, const N: usize>(a: &[f64; N], x: &[S; N]) -> S {
-    let mut s = S::from(0.0);
-    for (ai, xi) in a.iter().zip(x) {
-        if *ai != 0.0 {
-            s += *xi * *ai;
+/// The nonzeros `(k, i, a_ki)` of one map, by row `k`.
+struct SparseMap {
+    entries: Vec<(usize, usize, f64)>,
+}
+
+impl SparseMap {
+    fn new<const N: usize, const K: usize>(a: &[[f64; N]; K]) -> Self {
+        let mut entries = Vec::new();
+        for (k, row) in a.iter().enumerate() {
+            for (i, &v) in row.iter().enumerate() {
+                if v != 0.0 {
+                    entries.push((k, i, v));
+                }
+            }
         }
+        SparseMap { entries }
     }
-    s
+    /// `u = A x` (summed in the order of `x`, like [`Composed`]).
+    fn apply<const K: usize>(&self, x: &[f64]) -> [f64; K] {
+        let mut u = [0.0; K];
+        for &(k, i, a) in &self.entries {
+            u[k] += x[i] * a;
+        }
+        u
+    }
 }
 
 /// A [`LinearTerm`] bound to the global variables it reads.
 pub struct LinearBlock<T, const N: usize, const K: usize> {
     term: T,
     vars: [usize; N],
-    a: [[f64; N]; K],
+    maps: Vec<SparseMap>,
 }
 
 impl<T: LinearTerm<N, K>, const N: usize, const K: usize> LinearBlock<T, N, K> {
-    /// Bind `term` to global variables `vars` (reads `A` once).
+    /// Bind `term` to global variables `vars` (reads its maps once).
     pub fn new(term: T, vars: [usize; N]) -> Self {
-        let a = term.inputs();
-        Self { term, vars, a }
+        let maps = (0..term.pieces().max(1))
+            .map(|p| SparseMap::new(&term.inputs_of(p)))
+            .collect();
+        Self { term, vars, maps }
     }
+
     /// The map and the inputs at the global point `x`.
-    fn map_at(&self, x: &[f64]) -> ([[f64; N]; K], [f64; K]) {
+    fn map_at(&self, x: &[f64]) -> (&SparseMap, [f64; K]) {
         let local: [f64; N] = std::array::from_fn(|i| x[self.vars[i]]);
-        let a = if T::VARYING {
-            self.term.inputs_at(&local)
+        let map = if self.maps.len() > 1 {
+            &self.maps[self.term.piece(&local).min(self.maps.len() - 1)]
         } else {
-            self.a
+            &self.maps[0]
         };
-        let u = std::array::from_fn(|k| apply_row(&a[k], &local));
-        (a, u)
+        (map, map.apply(&local))
     }
 }
 
@@ -234,22 +263,16 @@ impl<T: LinearTerm<N, K>, const N: usize, const K: usize> Kernel for LinearBlock
     }
 
     fn jacobian(&self, x: &[f64], out: &mut [f64], jac: &mut [f64]) {
-        let (a, u0) = self.map_at(x);
+        let (map, u0) = self.map_at(x);
         let u: [DualSVec64<K>; K] =
             std::array::from_fn(|k| DualSVec64::from_re(u0[k]).derivative(k));
-        let a = &a;
         let mut sink = |i: usize, v: DualSVec64<K>| {
             out[i] = v.re;
             let row = &mut jac[i * N..(i + 1) * N];
             row.fill(0.0);
             if let Some(g) = &v.eps.0 {
-                for (k, ak) in a.iter().enumerate() {
-                    let gk = g[k];
-                    if gk != 0.0 {
-                        for (r, &aki) in row.iter_mut().zip(ak) {
-                            *r += gk * aki;
-                        }
-                    }
+                for &(k, col, a) in &map.entries {
+                    row[col] += g[k] * a;
                 }
             }
         };
@@ -257,7 +280,7 @@ impl<T: LinearTerm<N, K>, const N: usize, const K: usize> Kernel for LinearBlock
     }
 
     fn hessian_add(&self, x: &[f64], w: &[f64], hess: &mut [f64]) {
-        let (a, u0) = self.map_at(x);
+        let (map, u0) = self.map_at(x);
         let u: [Dual2SVec64<K>; K] =
             std::array::from_fn(|k| Dual2SVec64::from_re(u0[k]).derivative(k));
         // Weighted Hessian with respect to u, then A' H_u A.
@@ -282,27 +305,16 @@ impl<T: LinearTerm<N, K>, const N: usize, const K: usize> Kernel for LinearBlock
             return;
         }
         // t = H_u A  (K x N), then H_x[a][b] = sum_p A[p][a] t[p][b]
-        let a = &a;
         let mut t = [[0.0; N]; K];
-        for p in 0..K {
-            for q in 0..K {
-                let h = hu[p][q];
-                if h != 0.0 {
-                    for (tb, &aqb) in t[p].iter_mut().zip(&a[q]) {
-                        *tb += h * aqb;
-                    }
-                }
+        for &(q, col, a) in &map.entries {
+            for p in 0..K {
+                t[p][col] += hu[p][q] * a;
             }
         }
-        let mut k = 0;
-        for ia in 0..N {
-            for ib in 0..=ia {
-                hess[k] += a
-                    .iter()
-                    .zip(&t)
-                    .map(|(ap, tp)| ap[ia] * tp[ib])
-                    .sum::<f64>();
-                k += 1;
+        for &(p, ia, a) in &map.entries {
+            let base = ia * (ia + 1) / 2;
+            for (ib, h) in hess[base..=base + ia].iter_mut().enumerate() {
+                *h += a * t[p][ib];
             }
         }
     }

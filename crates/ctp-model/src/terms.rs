@@ -339,15 +339,21 @@ impl SeparationTerm {
 /// chosen at the point (the other two window points have zero derivatives
 /// there).
 impl LinearTerm<32, 17> for SeparationTerm {
-    const VARYING: bool = true;
     fn outputs(&self) -> usize {
         1
     }
     fn inputs(&self) -> [[f64; 32]; 17] {
         self.map_for_span(self.late_first)
     }
-    fn inputs_at(&self, x: &[f64; 32]) -> [[f64; 32]; 17] {
-        self.map_for_span(self.late_span(x[12] / x[31] * self.frac))
+    /// One piece per span of the window.
+    fn pieces(&self) -> usize {
+        SEP_WINDOW - 3
+    }
+    fn inputs_of(&self, p: usize) -> [[f64; 32]; 17] {
+        self.map_for_span(self.late_first + p)
+    }
+    fn piece(&self, x: &[f64; 32]) -> usize {
+        self.late_span(x[12] / x[31] * self.frac) - self.late_first
     }
     fn eval<S: Scalar>(&self, u: &[S; 17], out: &mut Out<'_, S>) {
         let tau = u[3] / u[4] * self.frac;

@@ -782,6 +782,7 @@ enum Reg {
     },
 }
 
+#[derive(Clone)]
 struct Kkt {
     viol: f64,
     stat: f64,
@@ -820,6 +821,8 @@ struct SqpRun<'a> {
     theta_min: f64,
     /// Accept inaccurate QP solutions (set on the last QP retry).
     qp_accept_inaccurate: bool,
+    /// KKT measures of the current iterate and multipliers, from `record`.
+    kkt_cache: Option<Kkt>,
 }
 
 impl<'a> SqpRun<'a> {
@@ -873,6 +876,7 @@ impl<'a> SqpRun<'a> {
             delta_last: 0.0,
             qp_solves: 0,
             qp_accept_inaccurate: false,
+            kkt_cache: None,
             tr_radius: f64::INFINITY,
             filter: Vec::new(),
             theta_max: f64::INFINITY,
@@ -947,6 +951,7 @@ impl<'a> SqpRun<'a> {
 
     fn record(&mut self, iter: usize, alpha: f64, reg: &Reg) {
         let k = self.kkt(&self.lambda, &self.z);
+        self.kkt_cache = Some(k.clone());
         let rec = IterRecord {
             iter,
             objective: self.f,
@@ -1396,8 +1401,12 @@ impl<'a> SqpRun<'a> {
         let mut iter = 0usize;
 
         loop {
-            // Convergence with the current multipliers.
-            let k = self.kkt(&self.lambda, &self.z);
+            // Convergence with the current multipliers (measured by `record`
+            // when the iterate has not changed since).
+            let k = match self.kkt_cache.take() {
+                Some(k) => k,
+                None => self.kkt(&self.lambda, &self.z),
+            };
             if self.converged(&k) {
                 return self.finish(Status::Converged, iter, "KKT conditions satisfied".into());
             }
