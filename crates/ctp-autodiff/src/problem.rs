@@ -318,7 +318,15 @@ impl ProblemBuilder {
             return Err(e);
         }
         let n = self.vars.len();
-        // Hessian pattern: union of every block's lower triangle.
+        // Hessian pattern: union of every block's lower triangle, positions in
+        // order of first appearance. A dense index of the lower triangle for
+        // up to 2048 variables (16 MiB at most), a hash map beyond.
+        const DENSE_MAX: usize = 2048;
+        let mut hdense: Vec<u32> = if n <= DENSE_MAX {
+            vec![u32::MAX; n * (n + 1) / 2]
+        } else {
+            Vec::new()
+        };
         let mut hpos: HashMap<(usize, usize), usize> = HashMap::new();
         let mut hess = Sparsity::default();
         let mut map_block = |vars: &[usize], hess: &mut Sparsity| -> Vec<usize> {
@@ -331,7 +339,15 @@ impl ProblemBuilder {
                         (vars[b], vars[a])
                     };
                     let next = hess.rows.len();
-                    let k = *hpos.entry((r, c)).or_insert(next);
+                    let k = if n <= DENSE_MAX {
+                        let slot = &mut hdense[r * (r + 1) / 2 + c];
+                        if *slot == u32::MAX {
+                            *slot = next as u32;
+                        }
+                        *slot as usize
+                    } else {
+                        *hpos.entry((r, c)).or_insert(next)
+                    };
                     if k == next {
                         hess.rows.push(r);
                         hess.cols.push(c);
