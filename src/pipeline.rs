@@ -254,7 +254,7 @@ pub fn solve_with(
     opts: &SolveOptions,
     on_stage: &mut dyn FnMut(&str),
 ) -> Result<SolveReport, CtpError> {
-    opts.settings.validate()?;
+    backend(&opts.solver)?.check_settings(&opts.settings)?;
     if opts.formulation == Formulation::Collocation {
         return solve_collocation(scenario, opts, on_stage);
     }

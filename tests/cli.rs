@@ -76,6 +76,40 @@ fn ipopt_not_compiled_in() {
 }
 
 #[test]
+fn backend_options_are_passed_and_checked() {
+    assert_input_error(
+        &ctp(&["solve", "scenarios/scenario1.json", "--option", "qp"]),
+        "KEY=VALUE",
+    );
+    assert_input_error(
+        &ctp(&[
+            "solve",
+            "scenarios/scenario1.json",
+            "--option",
+            "qp=qpoases",
+        ]),
+        "qp",
+    );
+    // the elastic clarabel QPs alone solve a small grid too
+    let o = ctp(&[
+        "solve",
+        "scenarios/scenario1.json",
+        "--collocation",
+        "10",
+        "--control-points",
+        "8",
+        "--no-multiresolution",
+        "--no-refine",
+        "--quiet",
+        "--option",
+        "qp=clarabel",
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("status"), "{text}");
+    assert!(text.contains("converged"), "{text}");
+}
+
+#[test]
 fn bad_usage_is_exit_2() {
     let o = ctp(&["solve"]);
     assert_eq!(o.status.code(), Some(2));

@@ -981,6 +981,11 @@ impl Solver for Alm {
         "alm"
     }
 
+    fn check_settings(&self, settings: &Settings) -> Result<(), SolverError> {
+        settings.validate()?;
+        Params::from_settings(settings).map(|_| ())
+    }
+
     fn solve(
         &self,
         nlp: &dyn Nlp,

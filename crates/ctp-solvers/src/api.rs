@@ -279,6 +279,11 @@ pub trait Solver: Send + Sync {
         settings: &Settings,
         warm: Option<&WarmStart>,
     ) -> Result<Outcome, SolverError>;
+    /// Check `settings` (including the backend's own options) before any
+    /// solve, so that a bad value is reported up front.
+    fn check_settings(&self, settings: &Settings) -> Result<(), SolverError> {
+        settings.validate()
+    }
 }
 
 /// Names of all backends, compiled in or not.

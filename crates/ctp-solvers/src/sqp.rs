@@ -108,6 +108,11 @@ impl Solver for Sqp {
         "sqp"
     }
 
+    fn check_settings(&self, settings: &Settings) -> Result<(), SolverError> {
+        settings.validate()?;
+        Options::parse(settings).map(|_| ())
+    }
+
     fn solve(
         &self,
         nlp: &dyn Nlp,
