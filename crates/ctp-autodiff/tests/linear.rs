@@ -35,16 +35,21 @@ impl LinearTerm<5, 2> for Bent {
     }
 }
 
-fn build(x: &[f64; 5]) -> impl Nlp {
-    let mut b = ProblemBuilder::new();
-    let vars: [usize; 5] = std::array::from_fn(|i| {
+/// Five free variables starting at `x`.
+fn free_vars(b: &mut ProblemBuilder, x: &[f64; 5]) -> [usize; 5] {
+    std::array::from_fn(|i| {
         b.add_var(VarSpec {
             name: format!("x{i}"),
             lo: f64::NEG_INFINITY,
             hi: f64::INFINITY,
             start: x[i],
         })
-    });
+    })
+}
+
+fn build(x: &[f64; 5]) -> impl Nlp {
+    let mut b = ProblemBuilder::new();
+    let vars = free_vars(&mut b, x);
     let rows = vec![RowSpec::ge("r0", 0.0), RowSpec::ge("r1", 0.0)];
     b.add_linear_constraint("bent", Bent, vars, rows);
     b.add_linear_objective("cost", Cost, vars);
@@ -80,14 +85,7 @@ fn linear_path_equals_plain_path_and_finite_differences() {
         assert!(rep.max() < 1e-6, "{rep:?}");
         // the plain reference: the objective as a row (weight 1 like sigma)
         let mut b = ProblemBuilder::new();
-        let vars: [usize; 5] = std::array::from_fn(|i| {
-            b.add_var(VarSpec {
-                name: format!("x{i}"),
-                lo: f64::NEG_INFINITY,
-                hi: f64::INFINITY,
-                start: x[i],
-            })
-        });
+        let vars = free_vars(&mut b, &x);
         b.add_constraint(
             "bent",
             Composed::<_, 2>(Bent),

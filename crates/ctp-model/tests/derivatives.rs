@@ -104,8 +104,14 @@ fn derivatives_hold_near_the_area_boundary() {
     check_problem(&nlp, &x, &mut rng, "near boundary");
 }
 
-/// Single terms through a one-term problem, at random points.
-fn check_term<T: Term<N> + Clone, const N: usize>(term: T, x: [f64; N], rng: &mut Lcg, what: &str) {
+/// A problem of one constraint term (added by `add`) on free variables
+/// starting at `x`, one `>= 0` row per output.
+fn one_term<const N: usize>(
+    x: &[f64; N],
+    what: &str,
+    outputs: usize,
+    add: impl FnOnce(&mut ProblemBuilder, [usize; N], Vec<ctp_autodiff::RowSpec>),
+) -> ctp_autodiff::Problem {
     let mut b = ProblemBuilder::new();
     let vars: [usize; N] = std::array::from_fn(|i| {
         b.add_var(ctp_autodiff::VarSpec {
@@ -115,11 +121,18 @@ fn check_term<T: Term<N> + Clone, const N: usize>(term: T, x: [f64; N], rng: &mu
             start: x[i],
         })
     });
-    let rows = (0..term.outputs())
+    let rows = (0..outputs)
         .map(|i| ctp_autodiff::RowSpec::ge(format!("{what}[{i}]"), 0.0))
         .collect();
-    b.add_constraint(what, term.clone(), vars, rows);
-    let nlp = b.build().unwrap();
+    add(&mut b, vars, rows);
+    b.build().unwrap()
+}
+
+/// Single terms through a one-term problem, at random points.
+fn check_term<T: Term<N> + Clone, const N: usize>(term: T, x: [f64; N], rng: &mut Lcg, what: &str) {
+    let nlp = one_term(&x, what, term.outputs(), |b, vars, rows| {
+        b.add_constraint(what, term, vars, rows);
+    });
     check_problem(&nlp, &x, rng, what);
 }
 
@@ -132,27 +145,12 @@ fn check_linear_term<T: LinearTerm<N, K> + Clone, const N: usize, const K: usize
     rng: &mut Lcg,
     what: &str,
 ) {
-    let build = |linear: bool| {
-        let mut b = ProblemBuilder::new();
-        let vars: [usize; N] = std::array::from_fn(|i| {
-            b.add_var(ctp_autodiff::VarSpec {
-                name: format!("v{i}"),
-                lo: f64::NEG_INFINITY,
-                hi: f64::INFINITY,
-                start: x[i],
-            })
-        });
-        let rows = (0..term.outputs())
-            .map(|i| ctp_autodiff::RowSpec::ge(format!("{what}[{i}]"), 0.0))
-            .collect();
-        if linear {
-            b.add_linear_constraint(what, term.clone(), vars, rows);
-        } else {
-            b.add_constraint(what, Composed::<T, K>(term.clone()), vars, rows);
-        }
-        b.build().unwrap()
-    };
-    let (fast, plain) = (build(true), build(false));
+    let fast = one_term(&x, what, term.outputs(), |b, vars, rows| {
+        b.add_linear_constraint(what, term.clone(), vars, rows);
+    });
+    let plain = one_term(&x, what, term.outputs(), |b, vars, rows| {
+        b.add_constraint(what, Composed::<T, K>(term.clone()), vars, rows);
+    });
     check_problem(&fast, &x, rng, what);
     let m = fast.num_cons();
     let lambda: Vec<f64> = (0..m).map(|i| 0.5 + i as f64).collect();

@@ -549,6 +549,19 @@ mod tests {
         src: Vec<usize>,
         val: Vec<f64>,
     }
+    impl Dense {
+        fn rows<'a>(&'a self, lo: &'a [f64], hi: &'a [f64]) -> Rows<'a> {
+            Rows {
+                ptr: &self.ptr,
+                col: &self.col,
+                src: &self.src,
+                val: &self.val,
+                lo,
+                hi,
+            }
+        }
+    }
+
     fn sparse(a: &[Vec<f64>]) -> Dense {
         let (mut ptr, mut col, mut src, mut val) = (vec![0], vec![], vec![], vec![]);
         for row in a {
@@ -734,14 +747,7 @@ mod tests {
                 .map(|(j, v)| if j % 3 == 0 { f64::INFINITY } else { v + 0.5 })
                 .collect();
             let s = sparse(&a);
-            let rows = Rows {
-                ptr: &s.ptr,
-                col: &s.col,
-                src: &s.src,
-                val: &s.val,
-                lo: &lo,
-                hi: &hi,
-            };
+            let rows = s.rows(&lo, &hi);
             let sol = solve(&h, &g, &rows, &dl, &du).expect("feasible QP");
             // KKT: stationarity, feasibility, sign and complementarity
             let mut res: Vec<f64> = (0..n)
@@ -776,14 +782,7 @@ mod tests {
         let g = vec![0.0, 0.0];
         let s = sparse(&[vec![1.0, 1.0], vec![1.0, 1.0]]);
         let (lo, hi) = (vec![1.0, f64::NEG_INFINITY], vec![f64::INFINITY, 0.0]);
-        let rows = Rows {
-            ptr: &s.ptr,
-            col: &s.col,
-            src: &s.src,
-            val: &s.val,
-            lo: &lo,
-            hi: &hi,
-        };
+        let rows = s.rows(&lo, &hi);
         let inf = [f64::INFINITY; 2];
         let ninf = [f64::NEG_INFINITY; 2];
         assert_eq!(
@@ -803,14 +802,7 @@ mod tests {
         let g = vec![-2.0, -5.0];
         let s = sparse(&[vec![1.0, 1.0], vec![2.0, 2.0]]);
         let (lo, hi) = (vec![1.0, 2.0], vec![1.0, 2.0]);
-        let rows = Rows {
-            ptr: &s.ptr,
-            col: &s.col,
-            src: &s.src,
-            val: &s.val,
-            lo: &lo,
-            hi: &hi,
-        };
+        let rows = s.rows(&lo, &hi);
         let inf = [f64::INFINITY; 2];
         let ninf = [f64::NEG_INFINITY; 2];
         let sol = solve(&h, &g, &rows, &ninf, &inf).unwrap();
