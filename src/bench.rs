@@ -203,6 +203,10 @@ pub struct PeerRow {
     pub build_s: f64,
     /// The solver call, s.
     pub solve_s: f64,
+    /// Of it, CasADi's function evaluations (objective, gradient,
+    /// constraints, Jacobian, Hessian; wall), s.
+    #[serde(default)]
+    pub eval_s: f64,
     /// Ipopt iterations.
     pub iterations: usize,
     /// Objective.
@@ -224,6 +228,14 @@ pub struct RatioRow {
     pub total_ratio: f64,
     /// |J_ctp - J_peer| / max(|J_peer|, 1e-12).
     pub objective_rel_diff: f64,
+    /// Whether ctp's objective is no higher than the peer's (to 1e-9
+    /// relative).
+    #[serde(default)]
+    pub objective_no_worse: bool,
+    /// ctp's evaluation time / CasADi's (for the Ipopt backend: the same
+    /// iterations, so this compares the derivative code alone).
+    #[serde(default)]
+    pub eval_ratio: f64,
     /// Whether ctp's solve converged.
     pub converged: bool,
 }
@@ -392,6 +404,8 @@ pub fn peer_ratios(solves: &[SolveRow], peers: &[PeerRow], build: &[EvalRow]) ->
             solve_ratio: s.backend_s / p.solve_s,
             total_ratio: (ctp_build + s.backend_s) / (p.build_s + p.solve_s),
             objective_rel_diff: (s.objective - p.objective).abs() / p.objective.abs().max(1e-12),
+            objective_no_worse: s.objective <= p.objective + 1e-9 * p.objective.abs().max(1e-12),
+            eval_ratio: s.eval_s / p.eval_s,
             converged: s.status.is_success(),
         });
     }
@@ -682,6 +696,7 @@ fn run_peer(o: &BenchOptions, path: &str, n_c: usize) -> Result<PeerRow, String>
             .to_string(),
         build_s: num("build_s"),
         solve_s: num("solve_s"),
+        eval_s: num("eval_s"),
         iterations: v.get("iterations").and_then(|x| x.as_u64()).unwrap_or(0) as usize,
         objective: num("objective"),
         status: v
@@ -905,33 +920,41 @@ impl BenchReport {
         }
         if !self.peer.rows.is_empty() {
             s += "Solve times exclude the model build on both sides (ctp: the backend call; CasADi: the `solver(...)` call); the build ratio is in the second column of the ratio table.\n\n";
-            s += "| scenario | build s | solve s | iterations | status | objective |\n|---|---:|---:|---:|---|---:|\n";
+            s += "| scenario | build s | solve s | of it evaluations s | iterations | status | objective |\n|---|---:|---:|---:|---:|---|---:|\n";
             for p in &self.peer.rows {
                 s += &format!(
-                    "| {} | {:.2} | {:.2} | {} | {} | {:.10} |\n",
-                    p.scenario, p.build_s, p.solve_s, p.iterations, p.status, p.objective
+                    "| {} | {:.2} | {:.2} | {:.2} | {} | {} | {:.10} |\n",
+                    p.scenario, p.build_s, p.solve_s, p.eval_s, p.iterations, p.status, p.objective
                 );
             }
-            s += "\n| scenario | ctp backend | converged | ctp solve / CasADi solve | (ctp build + solve) / (CasADi build + solve) | objective rel. diff |\n|---|---|---|---:|---:|---:|\n";
+            s += "\n| scenario | ctp backend | converged | ctp solve / CasADi solve | (ctp build + solve) / (CasADi build + solve) | ctp evaluations / CasADi evaluations | objective rel. diff | ctp objective no worse |\n|---|---|---|---:|---:|---:|---:|---|\n";
             for r in &self.peer.ratios {
                 s += &format!(
-                    "| {} | {} | {} | {:.2} | {:.2} | {:.1e} |\n",
+                    "| {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.1e} | {} |\n",
                     r.scenario,
                     r.solver,
                     if r.converged { "yes" } else { "no" },
                     r.solve_ratio,
                     r.total_ratio,
-                    r.objective_rel_diff
+                    r.eval_ratio,
+                    r.objective_rel_diff,
+                    if r.objective_no_worse { "yes" } else { "no" }
                 );
             }
+            s += "\nFor the Ipopt backend (the same iterations as the peer) the evaluation ratio compares the derivative code alone; the rest of its time is Ipopt's own (Debian's Ipopt 3.11 with MUMPS 5.5, the peer's is the Ipopt 3.14 and MUMPS 5.8 bundled with CasADi).\n";
             s += "\n";
             for r in fastest_ratios(&self.peer.ratios) {
                 s += &format!(
-                    "- **{}: fastest ctp backend / CasADi = {:.2}** ({}{}, solve times; objectives agree to {:.1e} relative)\n",
+                    "- **{}: fastest ctp backend / CasADi = {:.2}** ({}{}, solve times; objective {} CasADi's, {:.1e} relative)\n",
                     r.scenario,
                     r.solve_ratio,
                     r.solver,
                     if r.converged { "" } else { ", not converged" },
+                    if r.objective_no_worse {
+                        "no worse than"
+                    } else {
+                        "above"
+                    },
                     r.objective_rel_diff
                 );
             }

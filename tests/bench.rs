@@ -257,6 +257,7 @@ fn report_assembly_on_synthetic_numbers() {
             scenario: "s1".into(),
             build_s: 1.5,
             solve_s: 1.0,
+            eval_s: 0.4,
             iterations: 49,
             objective: 0.5,
             status: "Solve_Succeeded".into(),
@@ -265,6 +266,7 @@ fn report_assembly_on_synthetic_numbers() {
             scenario: "s2".into(),
             build_s: 2.0,
             solve_s: 6.0,
+            eval_s: 2.0,
             iterations: 88,
             objective: 0.5,
             status: "Solve_Succeeded".into(),
@@ -280,6 +282,10 @@ fn report_assembly_on_synthetic_numbers() {
     assert!((ip.solve_ratio - 2.0).abs() < 1e-12);
     assert!((ip.total_ratio - (0.5 + 2.0) / (1.5 + 1.0)).abs() < 1e-12);
     assert!((ip.objective_rel_diff - 2e-6).abs() < 1e-12);
+    // ctp's evaluations 0.25 * 2.0 s against the peer's 0.4 s
+    assert!((ip.eval_ratio - 1.25).abs() < 1e-12);
+    // ctp's objective 0.5 (1 + 2e-6) is above the peer's 0.5
+    assert!(!ip.objective_no_worse);
     let fast = fastest_ratios(&ratios);
     assert_eq!(fast.len(), 2);
     // alm is faster but did not converge: ipopt is the fastest ctp backend

@@ -743,6 +743,8 @@ def main(argv=None):
         "constraints": int(nlp["g"].numel()),
         "build_s": build_s,
         "solve_s": solve_s,
+        # CasADi's function evaluations inside the solve (wall)
+        "eval_s": sum(v for k, v in st.items() if k.startswith("t_wall_nlp_")),
         "iterations": int(st.get("iter_count", -1)),
         "objective": float(sol["f"]),
         "status": st.get("return_status", "?"),

@@ -370,6 +370,13 @@ impl ProblemBuilder {
             })
             .collect();
         let mut jac = Sparsity::default();
+        let jac_nnz: usize = self
+            .cons
+            .iter()
+            .map(|(k, _, _)| k.outputs() * k.vars().len())
+            .sum();
+        jac.rows.reserve_exact(jac_nnz);
+        jac.cols.reserve_exact(jac_nnz);
         let cons: Vec<ConBlock> = self
             .cons
             .into_iter()
