@@ -82,6 +82,15 @@ impl BenchOptions {
             NC_FULL
         }
     }
+    /// Runs of each single-regime solve and each peer solve (the fastest
+    /// counts: the shared machine's noise only ever adds time).
+    pub fn solve_repeats(&self) -> usize {
+        if self.quick {
+            1
+        } else {
+            3
+        }
+    }
     /// Repetitions of section (a).
     pub fn repetitions(&self) -> usize {
         if self.quick {
@@ -455,6 +464,11 @@ pub struct Meta {
     pub time_limit_s: f64,
     /// N_c of sections (b) and (c).
     pub solve_grid: usize,
+    /// Runs of each single-regime solve of (b) and of each peer solve of
+    /// (c); the fastest is reported (the runs must agree in everything but
+    /// time).
+    #[serde(default)]
+    pub solve_repeats: usize,
     /// ctp version.
     pub version: String,
 }
@@ -735,6 +749,7 @@ pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchRepo
             cpus: std::thread::available_parallelism().map_or(0, |n| n.get()),
             time_limit_s: o.time_limit_s,
             solve_grid: o.solve_grid(),
+            solve_repeats: o.solve_repeats(),
             version: env!("CARGO_PKG_VERSION").to_string(),
             ..Meta::default()
         },
@@ -759,18 +774,46 @@ pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchRepo
             for &(name, single) in regimes {
                 progress(&format!("(b) {} / {solver} / {name}", sc.name));
                 let opts = regime_options(solver, single, o.solve_grid(), o.time_limit_s);
-                let r = solve(sc, &opts)?;
-                rep.solves.push(SolveRow::from_report(&sc.name, name, &r));
+                let runs = if single { o.solve_repeats() } else { 1 };
+                let mut best: Option<SolveRow> = None;
+                for _ in 0..runs {
+                    let row = SolveRow::from_report(&sc.name, name, &solve(sc, &opts)?);
+                    if let Some(b) = &best {
+                        if b.objective.to_bits() != row.objective.to_bits()
+                            || b.iterations != row.iterations
+                        {
+                            return Err(CtpError::Usage(format!(
+                                "{} / {solver}: repeated solves differ (J {} vs {}, {} vs {} iterations): not deterministic",
+                                sc.name, b.objective, row.objective, b.iterations, row.iterations
+                            )));
+                        }
+                    }
+                    if best.as_ref().is_none_or(|b| row.backend_s < b.backend_s) {
+                        best = Some(row);
+                    }
+                }
+                rep.solves.extend(best);
             }
         }
     }
     if casadi_available(&o.python) {
         for (sc, path) in scs.iter().zip(&o.scenarios) {
             progress(&format!("(c) {}: CasADi peer", sc.name));
-            match run_peer(o, path, o.solve_grid()) {
-                Ok(p) => rep.peer.rows.push(p),
-                Err(e) => rep.peer.note += &format!("{e}; "),
+            let mut best: Option<PeerRow> = None;
+            for _ in 0..o.solve_repeats() {
+                match run_peer(o, path, o.solve_grid()) {
+                    Ok(p) => {
+                        if best.as_ref().is_none_or(|b| p.solve_s < b.solve_s) {
+                            best = Some(p);
+                        }
+                    }
+                    Err(e) => {
+                        rep.peer.note += &format!("{e}; ");
+                        break;
+                    }
+                }
             }
+            rep.peer.rows.extend(best);
         }
         rep.peer.ratios = peer_ratios(&rep.solves, &rep.peer.rows, &rep.evals);
     } else {
@@ -842,7 +885,7 @@ impl BenchReport {
         let m = &self.meta;
         let mut s = format!(
             "# ctp bench{}\n\nctp {}, {} CPU(s), load average {:.2} / {:.2} / {:.2} at the start and {:.2} / {:.2} / {:.2} at the end, {:.0} s in all; time limit {} s per solve.\n\n\
-             **Only ratios within this one run are meaningful**: the machine is shared and noisy, absolute times move with the load.\n\n",
+             **Only ratios within this one run are meaningful**: the machine is shared and noisy, absolute times move with the load. Single-regime solves (b) and peer solves (c): the fastest of {} run(s) each (the runs agree in everything but time).\n\n",
             if m.quick { " --quick" } else { "" },
             m.version,
             m.cpus,
@@ -850,6 +893,7 @@ impl BenchReport {
             m.load_end[0], m.load_end[1], m.load_end[2],
             m.total_s,
             m.time_limit_s,
+            m.solve_repeats.max(1),
         );
         s += &format!("## (a) Model build and one evaluation (N_c = {NC_FULL}, m = {CONTROL_POINTS}, median)\n\n");
         s += "| scenario | variables | rows | Jacobian nnz | Hessian nnz | reps | build ms | f ms | grad ms | g ms | J ms | H ms |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
