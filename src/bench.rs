@@ -614,6 +614,63 @@ pub fn regime_options(
     o
 }
 
+/// One (b) solve in this process (what the child runs): `regime` is
+/// `single` or `pipeline`.
+pub fn run_solve_case(
+    path: &str,
+    solver: &str,
+    regime: &str,
+    collocation: usize,
+    time_limit_s: f64,
+) -> Result<SolveRow, CtpError> {
+    let single = match regime {
+        "single" => true,
+        "pipeline" => false,
+        _ => return Err(CtpError::Usage(format!("unknown regime `{regime}`"))),
+    };
+    let sc = Scenario::load(path)?;
+    let opts = regime_options(solver, single, collocation, time_limit_s);
+    let r = solve(&sc, &opts)?;
+    Ok(SolveRow::from_report(&sc.name, regime, &r))
+}
+
+/// A (b) solve in a child process (a fresh process for every measurement,
+/// like the peer's: the bench's own earlier work does not colour it).
+fn run_child_solve(
+    o: &BenchOptions,
+    exe: &std::path::Path,
+    path: &str,
+    solver: &str,
+    regime: &str,
+) -> Result<SolveRow, CtpError> {
+    let out = Command::new(exe)
+        .args([
+            "bench",
+            "--case-scenario",
+            path,
+            "--case-solver",
+            solver,
+            "--case-regime",
+            regime,
+            "--case-collocation",
+            &o.solve_grid().to_string(),
+            "--time-limit",
+            &o.time_limit_s.to_string(),
+        ])
+        .output()
+        .map_err(|e| CtpError::Usage(format!("cannot run {}: {e}", exe.display())))?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().rev().find(|l| l.starts_with('{'));
+    match line.map(serde_json::from_str::<SolveRow>) {
+        Some(Ok(row)) => Ok(row),
+        _ => Err(CtpError::Usage(format!(
+            "{path} / {solver} / {regime}: exit {:?}: {}",
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).trim()
+        ))),
+    }
+}
+
 /// One scaling case in this process (what the child runs).
 pub fn run_case(
     vehicles: usize,
@@ -764,20 +821,35 @@ pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchRepo
         progress(&format!("(a) {}: build and evaluations", sc.name));
         rep.evals.push(eval_row(sc, o.repetitions())?);
     }
+    // The children run a private copy of the binary: in a shared tree
+    // `target/release/ctp` can be rebuilt (with other features) mid-run.
+    let dir = std::env::temp_dir().join(format!("ctp-bench-{}", std::process::id()));
+    let copy = dir.join("ctp");
+    // /proc/self/exe is the running binary even if its path was replaced
+    let src = if std::env::current_exe().ok().as_ref() == Some(&o.exe)
+        && std::path::Path::new("/proc/self/exe").exists()
+    {
+        PathBuf::from("/proc/self/exe")
+    } else {
+        o.exe.clone()
+    };
+    let exe = match std::fs::create_dir_all(&dir).and_then(|_| std::fs::copy(&src, &copy)) {
+        Ok(_) => copy.clone(),
+        Err(_) => o.exe.clone(),
+    };
     let regimes: &[(&str, bool)] = if o.quick {
         &[("single", true)]
     } else {
         &[("single", true), ("pipeline", false)]
     };
-    for sc in &scs {
+    for (sc, path) in scs.iter().zip(&o.scenarios) {
         for solver in &o.solvers {
             for &(name, single) in regimes {
                 progress(&format!("(b) {} / {solver} / {name}", sc.name));
-                let opts = regime_options(solver, single, o.solve_grid(), o.time_limit_s);
                 let runs = if single { o.solve_repeats() } else { 1 };
                 let mut best: Option<SolveRow> = None;
                 for _ in 0..runs {
-                    let row = SolveRow::from_report(&sc.name, name, &solve(sc, &opts)?);
+                    let row = run_child_solve(o, &exe, path, solver, name)?;
                     if let Some(b) = &best {
                         if b.objective.to_bits() != row.objective.to_bits()
                             || b.iterations != row.iterations
@@ -839,22 +911,6 @@ pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchRepo
         best.map_or_else(|| o.solvers[0].clone(), |(_, s)| s.to_string())
     });
     rep.scaling.solver = scaling_solver.clone();
-    // The children run a private copy of the binary: in a shared tree
-    // `target/release/ctp` can be rebuilt (with other features) mid-run.
-    let dir = std::env::temp_dir().join(format!("ctp-bench-{}", std::process::id()));
-    let copy = dir.join("ctp");
-    // /proc/self/exe is the running binary even if its path was replaced
-    let src = if std::env::current_exe().ok().as_ref() == Some(&o.exe)
-        && std::path::Path::new("/proc/self/exe").exists()
-    {
-        PathBuf::from("/proc/self/exe")
-    } else {
-        o.exe.clone()
-    };
-    let exe = match std::fs::create_dir_all(&dir).and_then(|_| std::fs::copy(&src, &copy)) {
-        Ok(_) => copy.clone(),
-        Err(_) => o.exe.clone(),
-    };
     for &n_v in &o.scaling_vehicles() {
         for &n_c in &o.scaling_grids() {
             progress(&format!("(d) {scaling_solver}: N_v = {n_v}, N_c = {n_c}"));

@@ -153,6 +153,14 @@ enum Cmd {
         /// Internal: backend of the scaling case.
         #[arg(long = "case-solver", hide = true, default_value = "sqp")]
         case_solver: String,
+        /// Internal: run one (b) solve of this scenario file (with
+        /// --case-solver, --case-collocation, --case-regime) and print its
+        /// JSON record.
+        #[arg(long = "case-scenario", hide = true)]
+        case_scenario: Option<String>,
+        /// Internal: regime of the (b) solve: single or pipeline.
+        #[arg(long = "case-regime", hide = true, default_value = "single")]
+        case_regime: String,
     },
     /// Write a generated scenario (N vehicles, obstacles from a seed).
     Generate {
@@ -476,10 +484,23 @@ fn run(cli: Cli) -> Result<(), Fail> {
             case_vehicles,
             case_collocation,
             case_solver,
+            case_scenario,
+            case_regime,
         } => {
             let mut o = ctp::bench::BenchOptions::new(quick);
             if let Some(t) = time_limit {
                 o.time_limit_s = t;
+            }
+            if let Some(path) = case_scenario {
+                let row = ctp::bench::run_solve_case(
+                    &path,
+                    &case_solver,
+                    &case_regime,
+                    case_collocation,
+                    o.time_limit_s,
+                )?;
+                println!("{}", serde_json::to_string(&row).expect("serializes"));
+                return Ok(());
             }
             if let Some(n_v) = case_vehicles {
                 let rec =
