@@ -33,7 +33,7 @@ impl Cholesky {
     /// `min_pivot`.
     pub fn factor(&mut self, a: &[f64], delta: f64, min_pivot: f64) -> bool {
         let n = self.dim();
-        if self.l.nrows() != n || a.len() != n * n {
+        if a.len() != n * n {
             return false;
         }
         for j in 0..n {

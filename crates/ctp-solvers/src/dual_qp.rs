@@ -111,6 +111,8 @@ struct Work<'a> {
     act: Vec<Con>,
     u: Vec<f64>,
     eq: Vec<bool>,
+    /// `J_2 v` of the last addition (kept to reuse its allocation).
+    scratch: Vec<f64>,
 }
 
 impl Work<'_> {
@@ -175,13 +177,13 @@ impl Work<'_> {
         // v = d_2 - alpha e_1, v'v = 2 sigma (sigma + |d_q|)
         let v0 = d[q] - alpha;
         let beta = 1.0 / (sigma * (sigma + d[q].abs()));
-        let mut wv = vec![0.0; n];
-        {
-            let jq = &self.j[q * n..q * n + n];
-            for ((wi, zi), ji) in wv.iter_mut().zip(z).zip(jq) {
-                *wi = zi - alpha * ji;
-            }
-        }
+        let mut wv = std::mem::take(&mut self.scratch);
+        wv.clear();
+        wv.extend(
+            z.iter()
+                .zip(&self.j[q * n..q * n + n])
+                .map(|(zi, ji)| zi - alpha * ji),
+        );
         for k in q..n {
             let vk = if k == q { v0 } else { d[k] };
             if vk == 0.0 {
@@ -192,6 +194,7 @@ impl Work<'_> {
                 *jk -= f * wi;
             }
         }
+        self.scratch = wv;
         d[q] = alpha;
         self.r[q * n..q * n + q + 1].copy_from_slice(&d[..=q]);
         self.act.push(c);
@@ -290,6 +293,7 @@ pub fn solve(
         act: Vec::new(),
         u: Vec::new(),
         eq: Vec::new(),
+        scratch: Vec::with_capacity(n),
     };
     let norms: Vec<f64> = (0..m).map(|i| rows.norm2(i)).collect();
     let mut d = vec![0.0; n];

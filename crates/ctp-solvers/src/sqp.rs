@@ -442,6 +442,49 @@ struct QpData<'a> {
     radius: f64,
 }
 
+impl QpData<'_> {
+    /// The [`QpSol`] of the raw QP step `raw`: the step clipped so that the
+    /// iterate stays exactly within the bounds (a solver may overshoot one by
+    /// roundoff; fixed variables keep their value), and its measures over
+    /// `rows`.
+    fn step(
+        &self,
+        raw: &[f64],
+        rows: impl IntoIterator<Item = usize>,
+        lambda: Vec<f64>,
+        z: Vec<f64>,
+        iterations: u32,
+    ) -> QpSol {
+        let n = self.n;
+        let d: Vec<f64> = (0..n)
+            .map(|j| (self.x[j] + raw[j]).max(self.xl[j]).min(self.xu[j]) - self.x[j])
+            .collect();
+        let mut lin_viol = 0.0;
+        for i in rows {
+            let v = self.c[i] + self.csr.row_dot(i, self.jac, &d);
+            lin_viol += row_viol(v, self.gl[i], self.gu[i]);
+        }
+        let gd: f64 = self.grad.iter().zip(&d).map(|(a, b)| a * b).sum();
+        let mut dhd = 0.0;
+        for r in 0..n {
+            let mut s = 0.0;
+            for c in 0..n {
+                s += self.h[r * n + c] * d[c];
+            }
+            dhd += d[r] * s;
+        }
+        QpSol {
+            d,
+            lambda,
+            z,
+            lin_viol,
+            gd,
+            dhd,
+            iterations,
+        }
+    }
+}
+
 struct QpSol {
     d: Vec<f64>,
     /// Row multipliers, full length `m` (zero for rows not in the QP).
@@ -638,12 +681,6 @@ fn solve_qp(
     if !all_finite(&sol.x) || !all_finite(&sol.z) {
         return Err("QP returned non-finite values".into());
     }
-    // The interior-point solution may overshoot a bound by roundoff: clip the
-    // step so that the iterates stay exactly within the bounds (fixed
-    // variables keep their value).
-    let d: Vec<f64> = (0..n)
-        .map(|j| (q.x[j] + sol.x[j]).max(q.xl[j]).min(q.xu[j]) - q.x[j])
-        .collect();
     let zz = &sol.z;
     let mut lambda = vec![0.0; m];
     for (a, &i) in rows.iter().enumerate() {
@@ -671,29 +708,57 @@ fn solve_qp(
             z[j] += zz[xhi_row[j]];
         }
     }
-    let mut lin_viol = 0.0;
-    for &i in rows {
-        let v = q.c[i] + q.csr.row_dot(i, q.jac, &d);
-        lin_viol += row_viol(v, q.gl[i], q.gu[i]);
-    }
-    let gd: f64 = q.grad.iter().zip(&d).map(|(a, b)| a * b).sum();
-    let mut dhd = 0.0;
-    for r in 0..n {
-        let mut s = 0.0;
-        for c in 0..n {
-            s += q.h[r * n + c] * d[c];
+    Ok(q.step(&sol.x[..n], rows.iter().copied(), lambda, z, sol.iterations))
+}
+
+/// The QP without elastic slacks by the dual active-set method, over every
+/// row (rows that never become violated cost one dot product per
+/// active-set change). `None` when the linearization is inconsistent (or
+/// the method fails): then the elastic QP decides. When it succeeds its
+/// step is the elastic QP's step for any `nu >= |lambda|_inf`, and the
+/// caller raises `nu` to that.
+fn solve_qp_dual(q: &QpData<'_>, m: usize, print_level: u8) -> Option<QpSol> {
+    let n = q.n;
+    let lo: Vec<f64> = q.gl.iter().zip(q.c).map(|(b, c)| b - c).collect();
+    let hi: Vec<f64> = q.gu.iter().zip(q.c).map(|(b, c)| b - c).collect();
+    let r = q.radius;
+    let mut dl = vec![0.0; n];
+    let mut du = vec![0.0; n];
+    for j in 0..n {
+        if q.xl[j] == q.xu[j] {
+            continue;
         }
-        dhd += d[r] * s;
+        dl[j] = (q.xl[j] - q.x[j]).min(0.0).max(-r);
+        du[j] = (q.xu[j] - q.x[j]).max(0.0).min(r);
     }
-    Ok(QpSol {
-        d,
-        lambda,
-        z,
-        lin_viol,
-        gd,
-        dhd,
-        iterations: sol.iterations,
-    })
+    let rows = crate::dual_qp::Rows {
+        ptr: &q.csr.ptr,
+        col: &q.csr.col,
+        src: &q.csr.src,
+        val: q.jac,
+        lo: &lo,
+        hi: &hi,
+    };
+    let sol = match crate::dual_qp::solve(q.h, q.grad, &rows, &dl, &du) {
+        Ok(s) => s,
+        Err(e) => {
+            if print_level >= 2 {
+                eprintln!("sqp:   dual QP: {e:?}; elastic QP instead");
+            }
+            return None;
+        }
+    };
+    // Box sides are not bound multipliers.
+    let mut z = sol.z;
+    for j in 0..n {
+        let true_bound = q.xl[j] == q.xu[j]
+            || (z[j] < 0.0 && (q.x[j] - q.xl[j]).max(0.0) <= r)
+            || (z[j] > 0.0 && (q.xu[j] - q.x[j]).max(0.0) <= r);
+        if !true_bound {
+            z[j] = 0.0;
+        }
+    }
+    Some(q.step(&sol.d, 0..m, sol.lambda, z, sol.iterations))
 }
 
 // ---------------------------------------------------------------------------
@@ -1216,83 +1281,6 @@ impl<'a> SqpRun<'a> {
         rows
     }
 
-    /// The QP without elastic slacks by the dual active-set method, over
-    /// every row (rows that never become violated cost one dot product per
-    /// active-set change). `None` when the linearization is inconsistent
-    /// (or the method fails): then the elastic QP decides. When it succeeds
-    /// its step is the elastic QP's step for any `nu >= |lambda|_inf`, and
-    /// the caller raises `nu` to that.
-    fn solve_qp_dual(&mut self, h: &[f64], c: &[f64]) -> Option<QpSol> {
-        let n = self.n;
-        let (gl, gu) = self.nlp.con_bounds();
-        let (xl, xu) = self.nlp.var_bounds();
-        let lo: Vec<f64> = gl.iter().zip(c).map(|(b, c)| b - c).collect();
-        let hi: Vec<f64> = gu.iter().zip(c).map(|(b, c)| b - c).collect();
-        let r = self.tr_radius;
-        let mut dl = vec![0.0; n];
-        let mut du = vec![0.0; n];
-        for j in 0..n {
-            if xl[j] == xu[j] {
-                continue;
-            }
-            dl[j] = (xl[j] - self.x[j]).min(0.0).max(-r);
-            du[j] = (xu[j] - self.x[j]).max(0.0).min(r);
-        }
-        let rows = crate::dual_qp::Rows {
-            ptr: &self.csr.ptr,
-            col: &self.csr.col,
-            src: &self.csr.src,
-            val: &self.jac,
-            lo: &lo,
-            hi: &hi,
-        };
-        let sol = match crate::dual_qp::solve(h, &self.grad, &rows, &dl, &du) {
-            Ok(s) => s,
-            Err(e) => {
-                if self.settings.print_level >= 2 {
-                    eprintln!("sqp:   dual QP: {e:?}; elastic QP instead");
-                }
-                return None;
-            }
-        };
-        // Step clipped into the bounds (roundoff); box sides are not bounds.
-        let d: Vec<f64> = (0..n)
-            .map(|j| (self.x[j] + sol.d[j]).max(xl[j]).min(xu[j]) - self.x[j])
-            .collect();
-        let mut z = sol.z;
-        for j in 0..n {
-            let true_bound = xl[j] == xu[j]
-                || (z[j] < 0.0 && (self.x[j] - xl[j]).max(0.0) <= r)
-                || (z[j] > 0.0 && (xu[j] - self.x[j]).max(0.0) <= r);
-            if !true_bound {
-                z[j] = 0.0;
-            }
-        }
-        let mut lin_viol = 0.0;
-        for i in 0..self.m {
-            let v = c[i] + self.csr.row_dot(i, &self.jac, &d);
-            lin_viol += row_viol(v, gl[i], gu[i]);
-        }
-        let gd: f64 = self.grad.iter().zip(&d).map(|(a, b)| a * b).sum();
-        let mut dhd = 0.0;
-        for a in 0..n {
-            let mut s = 0.0;
-            for b in 0..n {
-                s += h[a * n + b] * d[b];
-            }
-            dhd += d[a] * s;
-        }
-        Some(QpSol {
-            d,
-            lambda: sol.lambda,
-            z,
-            lin_viol,
-            gd,
-            dhd,
-            iterations: sol.iterations,
-        })
-    }
-
     /// Solve the QP over `rows`, adding omitted rows violated by the
     /// linearized step until none is (then the step solves the full QP).
     fn solve_qp_generated(
@@ -1304,9 +1292,23 @@ impl<'a> SqpRun<'a> {
     ) -> Result<QpSol, String> {
         let (gl, gu) = self.nlp.con_bounds();
         let (xl, xu) = self.nlp.var_bounds();
+        let data = QpData {
+            n: self.n,
+            h,
+            grad: &self.grad,
+            c,
+            jac: &self.jac,
+            csr: &self.csr,
+            gl,
+            gu,
+            x: &self.x,
+            xl,
+            xu,
+            radius: self.tr_radius,
+        };
         if self.opts.dual_qp {
             self.qp_solves += 1;
-            if let Some(sol) = self.solve_qp_dual(h, c) {
+            if let Some(sol) = solve_qp_dual(&data, self.m, self.settings.print_level) {
                 return Ok(sol);
             }
         }
@@ -1315,20 +1317,6 @@ impl<'a> SqpRun<'a> {
             in_qp[i] = true;
         }
         loop {
-            let data = QpData {
-                n: self.n,
-                h,
-                grad: &self.grad,
-                c,
-                jac: &self.jac,
-                csr: &self.csr,
-                gl,
-                gu,
-                x: &self.x,
-                xl,
-                xu,
-                radius: self.tr_radius,
-            };
             self.qp_solves += 1;
             let sol = solve_qp(&data, rows, nu, self.m, self.qp_accept_inaccurate)?;
             let mut added = 0;
