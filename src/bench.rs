@@ -634,6 +634,30 @@ pub fn run_solve_case(
     Ok(SolveRow::from_report(&sc.name, regime, &r))
 }
 
+/// Run `exe bench ARGS` (a child mode) and read the JSON record it prints
+/// last; `what` names the case in the error.
+fn run_child<T: serde::de::DeserializeOwned>(
+    exe: &std::path::Path,
+    args: &[&str],
+    what: &str,
+) -> Result<T, String> {
+    let out = Command::new(exe)
+        .arg("bench")
+        .args(args)
+        .output()
+        .map_err(|e| format!("cannot run {}: {e}", exe.display()))?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().rev().find(|l| l.starts_with('{'));
+    match line.map(serde_json::from_str::<T>) {
+        Some(Ok(rec)) => Ok(rec),
+        _ => Err(format!(
+            "{what}: exit {:?}: {}",
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).trim()
+        )),
+    }
+}
+
 /// A (b) solve in a child process (a fresh process for every measurement,
 /// like the peer's: the bench's own earlier work does not colour it).
 fn run_child_solve(
@@ -643,9 +667,11 @@ fn run_child_solve(
     solver: &str,
     regime: &str,
 ) -> Result<SolveRow, CtpError> {
-    let out = Command::new(exe)
-        .args([
-            "bench",
+    let grid = o.solve_grid().to_string();
+    let limit = o.time_limit_s.to_string();
+    run_child(
+        exe,
+        &[
             "--case-scenario",
             path,
             "--case-solver",
@@ -653,22 +679,13 @@ fn run_child_solve(
             "--case-regime",
             regime,
             "--case-collocation",
-            &o.solve_grid().to_string(),
+            &grid,
             "--time-limit",
-            &o.time_limit_s.to_string(),
-        ])
-        .output()
-        .map_err(|e| CtpError::Usage(format!("cannot run {}: {e}", exe.display())))?;
-    let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().rev().find(|l| l.starts_with('{'));
-    match line.map(serde_json::from_str::<SolveRow>) {
-        Some(Ok(row)) => Ok(row),
-        _ => Err(CtpError::Usage(format!(
-            "{path} / {solver} / {regime}: exit {:?}: {}",
-            out.status.code(),
-            String::from_utf8_lossy(&out.stderr).trim()
-        ))),
-    }
+            &limit,
+        ],
+        &format!("{path} / {solver} / {regime}"),
+    )
+    .map_err(CtpError::Usage)
 }
 
 /// One scaling case in this process (what the child runs).
@@ -706,30 +723,21 @@ fn run_child_case(
     n_v: usize,
     n_c: usize,
 ) -> Result<CaseRecord, String> {
-    let out = Command::new(exe)
-        .args([
-            "bench",
+    let (nv, nc, limit) = (n_v.to_string(), n_c.to_string(), o.time_limit_s.to_string());
+    run_child(
+        exe,
+        &[
             "--case-vehicles",
-            &n_v.to_string(),
+            &nv,
             "--case-collocation",
-            &n_c.to_string(),
+            &nc,
             "--case-solver",
             solver,
             "--time-limit",
-            &o.time_limit_s.to_string(),
-        ])
-        .output()
-        .map_err(|e| format!("cannot run {}: {e}", o.exe.display()))?;
-    let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().rev().find(|l| l.starts_with('{'));
-    match line.map(serde_json::from_str::<CaseRecord>) {
-        Some(Ok(rec)) => Ok(rec),
-        _ => Err(format!(
-            "N_v {n_v}, N_c {n_c}: exit {:?}: {}",
-            out.status.code(),
-            String::from_utf8_lossy(&out.stderr).trim()
-        )),
-    }
+            &limit,
+        ],
+        &format!("N_v {n_v}, N_c {n_c}"),
+    )
 }
 
 fn run_peer(o: &BenchOptions, path: &str, n_c: usize) -> Result<PeerRow, String> {
