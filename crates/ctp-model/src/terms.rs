@@ -10,7 +10,7 @@
 //! of control point `first + i` (i = 0..4), and `x[12]` is the duration T.
 
 use crate::bspline::{combine, BasisAt, Knots, SplinePoint};
-use crate::flatness::{flat_state, FlatState};
+use crate::flatness::flat_state;
 use crate::scaling::{KM, SPEED, TIME};
 use ctp_autodiff::{LinearTerm, Out, Scalar, Term};
 
@@ -63,11 +63,6 @@ fn point_of<S: Scalar>(u: &[S]) -> SplinePoint<S> {
         d1: std::array::from_fn(|c| get(1, c)),
         d2: std::array::from_fn(|c| get(2, c)),
     }
-}
-
-/// Flat state at a fixed tau from the 13 local variables.
-pub fn state_from<S: Scalar>(x: &[S; 13], n: &[[f64; 4]; 3], g: f64) -> FlatState<S> {
-    flat_state(&point_from(x, 0, n), x[12] * TIME, g)
 }
 
 /// atan2(cross(a, b), dot(a, b)): the wrapped angle from b to a, smooth.
