@@ -10,20 +10,13 @@ use ctp::bench::{
 use ctp::model::scenario::Scenario;
 use ctp::solvers::Status;
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn ctp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_ctp"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run ctp")
-}
+mod common;
+use common::ctp;
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("ctp-bench-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmp("bench", name)
 }
 
 fn ok(o: &Output) -> String {

@@ -2,20 +2,13 @@
 //! the cause; solve -> check round trips; compare is reproducible.
 
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn ctp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_ctp"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run ctp")
-}
+mod common;
+use common::ctp;
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("ctp-cli-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmp("cli", name)
 }
 
 fn stderr(o: &Output) -> String {
