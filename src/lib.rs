@@ -1,8 +1,8 @@
 //! # ctp — cooperative trajectory planning for several UCAVs
 //!
-//! The library behind the `ctp` command. It re-exports the three crates of
-//! the workspace and adds the solve pipeline of MODEL.md (multiresolution,
-//! fine-grid refinement, verification) and file output.
+//! The `ctp` command's crate: the figures ([`plot`]) and the benchmark
+//! ([`bench`]) on top of the library pipeline [`ctp_pipeline`], whose
+//! modules are re-exported here.
 //!
 //! ```no_run
 //! use ctp::pipeline::{solve, SolveOptions};
@@ -11,16 +11,9 @@
 //! println!("J = {}", report.check.objective);
 //! ```
 
-pub use ctp_autodiff as autodiff;
-pub use ctp_model as model;
-pub use ctp_solvers as solvers;
+pub use ctp_pipeline::{autodiff, compare, error, generate, model, output, pipeline, solvers};
 
 pub mod bench;
-pub mod compare;
-pub mod error;
-pub mod generate;
-pub mod output;
-pub mod pipeline;
 pub mod plot;
 
-pub use error::CtpError;
+pub use ctp_pipeline::CtpError;

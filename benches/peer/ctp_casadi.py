@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Reference peer of ctp's Problem 4 NLP in CasADi + Ipopt (exact Hessian).
 
-Mirrors crates/ctp-model (problems.rs Problem4::build / initial_guess,
+Mirrors ctp-model (problems.rs Problem4::build / initial_guess,
 terms.rs, bspline.rs, flatness.rs, scaling.rs, mission.rs, scenario.rs):
 same variables in the same order and scaling, same rows with the same
 scaling and bounds, same objective, same starting point. See README.md.

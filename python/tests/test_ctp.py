@@ -1,4 +1,4 @@
-"""Tests of the Python module `ctp` (crates/ctp-python) against the `ctp` command.
+"""Tests of the Python module `ctp` (ctp-python) against the `ctp` command.
 
 The CLI binary is `target/release/ctp` (built by .ci/run before these tests;
 built here with `cargo build --release --bin ctp` only if missing), or the

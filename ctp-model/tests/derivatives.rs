@@ -9,7 +9,7 @@ use ctp_model::terms::*;
 use ctp_model::{Mission, Problem1, Trajectory};
 
 fn scenario(name: &str) -> Mission {
-    let path = format!("{}/../../scenarios/{name}.json", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("{}/../scenarios/{name}.json", env!("CARGO_MANIFEST_DIR"));
     Mission::from_scenario(&Scenario::load(path).unwrap())
 }
 

@@ -296,10 +296,7 @@ fn a_panic_in_a_callback_is_caught() {
 #[ignore]
 fn scenario1_coarse_grid() {
     use ctp_model::problems::Problem1;
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../scenarios/scenario1.json"
-    );
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/scenario1.json");
     let scenario = ctp_model::scenario::Scenario::load(path).unwrap();
     let mission = ctp_model::Mission::from_scenario(&scenario);
     let d = mission.discretization.clone();

@@ -8,8 +8,8 @@ type JsonEdit = Box<dyn Fn(&mut Value)>;
 type ScenarioEdit = fn(&mut Scenario);
 type SolutionEdit = fn(&mut SolutionFile);
 
-const BUNDLED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/");
-const SHARED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/scenarios/");
+const BUNDLED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/");
+const SHARED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/scenarios/");
 
 fn bundled_path(name: &str) -> String {
     format!("{BUNDLED}{name}.json")

@@ -1,12 +1,14 @@
 //! The `ctp` extension module (pyo3 0.30).
 
-use ctp::model::scenario::{Scenario, ScenarioError as RsScenarioError};
-use ctp::model::solution::SolutionFile;
-use ctp::model::verify::{check as check_trajectories, CheckOptions, CheckReport};
-use ctp::model::Mission;
-use ctp::output::{load_solution, samples as sample_json, solution_file, trajectories, SAMPLES};
-use ctp::pipeline::{solve as solve_pipeline, SolveOptions, SolveReport};
-use ctp::CtpError as RsError;
+use ctp_pipeline::model::scenario::{Scenario, ScenarioError as RsScenarioError};
+use ctp_pipeline::model::solution::SolutionFile;
+use ctp_pipeline::model::verify::{check as check_trajectories, CheckOptions, CheckReport};
+use ctp_pipeline::model::Mission;
+use ctp_pipeline::output::{
+    load_solution, samples as sample_json, solution_file, trajectories, SAMPLES,
+};
+use ctp_pipeline::pipeline::{solve as solve_pipeline, SolveOptions, SolveReport};
+use ctp_pipeline::CtpError as RsError;
 use numpy::IntoPyArray;
 use pyo3::exceptions::{PyIndexError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -344,7 +346,7 @@ fn check_dict<'py>(py: Python<'py>, rep: &CheckReport) -> PyResult<Bound<'py, Py
 
 /// serde's name of a status (`converged`, `iteration_limit`, ...), as in
 /// the solution file.
-fn status_name(s: ctp::solvers::Status) -> String {
+fn status_name(s: ctp_pipeline::solvers::Status) -> String {
     match serde_json::to_value(s) {
         Ok(serde_json::Value::String(n)) => n,
         _ => s.to_string(),
@@ -618,7 +620,7 @@ fn solve(
 
 /// The solution argument of `check`.
 fn solution_arg(sc: &Scenario, obj: &Bound<'_, PyAny>) -> PyResult<SolutionFile> {
-    let sol_err = |e: ctp::model::solution::SolutionError| py_err(e.into());
+    let sol_err = |e: ctp_pipeline::model::solution::SolutionError| py_err(e.into());
     if let Ok(r) = obj.cast::<SolveResult>() {
         let sol = solution_file(&r.get().report);
         sol.validate_against(sc).map_err(sol_err)?;
@@ -671,7 +673,7 @@ fn check<'py>(
 /// Names of the solver backends compiled into this module.
 #[pyfunction]
 fn available_solvers() -> Vec<&'static str> {
-    ctp::solvers::available_backends()
+    ctp_pipeline::solvers::available_backends()
 }
 
 /// Cooperative trajectory planning for several UCAVs (differential

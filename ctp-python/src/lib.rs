@@ -1,5 +1,5 @@
 //! Python bindings of `ctp`: the module `ctp`, built with maturin
-//! (`maturin build --release -m crates/ctp-python/Cargo.toml`).
+//! (`maturin build --release -m ctp-python/Cargo.toml`).
 //!
 //! Everything lives behind the cargo feature `python` (which maturin turns
 //! on through `pyproject.toml`). Without it this crate is an empty library,

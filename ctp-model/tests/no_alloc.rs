@@ -24,10 +24,7 @@ static A: Counting = Counting;
 
 #[test]
 fn evaluations_do_not_allocate() {
-    let path = format!(
-        "{}/../../scenarios/scenario2.json",
-        env!("CARGO_MANIFEST_DIR")
-    );
+    let path = format!("{}/../scenarios/scenario2.json", env!("CARGO_MANIFEST_DIR"));
     let mission = Mission::from_scenario(&Scenario::load(path).unwrap());
     let d = mission.discretization.clone();
     let mut p4 = Problem1::new(mission)

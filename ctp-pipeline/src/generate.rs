@@ -26,7 +26,7 @@ use crate::CtpError;
 use ctp_model::scenario::{Area, NoFlyZone, Radar, Scenario, Target, Threat, Timing, Vehicle};
 
 /// The template: limits, weights, weapon, radar model, samples.
-const TEMPLATE: &str = include_str!("../scenarios/scenario1.json");
+const TEMPLATE: &str = include_str!("../../scenarios/scenario1.json");
 
 /// Width of the area per vehicle, m.
 pub const WIDTH_PER_VEHICLE_M: f64 = 15_000.0;

@@ -238,7 +238,7 @@ fn nan_at_the_start_is_an_evaluation_error() {
 /// straight-line start and require convergence.
 fn coarse_grid(name: &str) {
     use ctp_model::problems::Problem1;
-    let path = format!("{}/../../scenarios/{name}.json", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("{}/../scenarios/{name}.json", env!("CARGO_MANIFEST_DIR"));
     let scenario = ctp_model::scenario::Scenario::load(path).unwrap();
     let mission = ctp_model::Mission::from_scenario(&scenario);
     let d = mission.discretization.clone();

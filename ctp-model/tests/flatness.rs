@@ -27,10 +27,7 @@ fn forward_integration_reproduces_a_curved_climbing_turning_spline() {
     };
     let g = 9.81;
     let p2 = {
-        let path = format!(
-            "{}/../../scenarios/scenario1.json",
-            env!("CARGO_MANIFEST_DIR")
-        );
+        let path = format!("{}/../scenarios/scenario1.json", env!("CARGO_MANIFEST_DIR"));
         Problem1::new(Mission::from_scenario(&Scenario::load(path).unwrap()))
     };
     let st0 = traj.state(0.0, g);
