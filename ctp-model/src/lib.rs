@@ -10,6 +10,7 @@
 
 pub mod bspline;
 pub mod collocation;
+pub mod declare;
 pub mod flatness;
 pub mod mission;
 pub mod problems;

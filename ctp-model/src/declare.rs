@@ -1,0 +1,1106 @@
+//! Terms declared once, against the aircraft's state.
+//!
+//! A cost or constraint of the mission is **one declaration**: a function
+//! generic over the scalar that reads one aircraft's state
+//! ([`VehicleAt`], SI units) — or two aircraft's at a common true time
+//! ([`PairTerm`]) — and states its rows with bounds in SI units
+//! ([`Row`]). From that one declaration the framework derives
+//!
+//! * the flat transcription (Problem 4): rows at the collocation and
+//!   refinement points, differentiated through the few linear inputs the
+//!   term declares ([`InputSet`]), scaled and named
+//!   `{vehicle}.{row}[{where}]`;
+//! * the direct-collocation transcription of Problem 2: the same rows at
+//!   the nodes, from the node states and controls;
+//! * the fine-grid check (`ctp check`, [`crate::verify`]) and refinement:
+//!   the same rows evaluated in `f64` on the trajectories;
+//! * the objective breakdown (costs by term and vehicle).
+//!
+//! Every term of MODEL.md is such a declaration ([`crate::builtin`]); user
+//! terms are the same ([`crate::expr`] compiles expressions into them).
+//!
+//! ## Kinds
+//! [`Kind::Path`] rows hold at every time (collocation points, then the 20x
+//! fine grid); [`Kind::Initial`] at tau = 0; [`Kind::Terminal`] at tau = 1;
+//! [`Kind::RunningCost`] adds `weight * integral_0^1 f dtau` (the mean of
+//! `f` over the mission, trapezoid rule on the collocation grid);
+//! [`Kind::TerminalCost`] adds `f` at tau = 1; [`Kind::DurationCost`] adds
+//! `f(T)`. Pairwise rows ([`PairTerm`]) hold at common true times of every
+//! pair; mission-wide rows ([`DurationsTerm`]) read two durations.
+//!
+//! ## Inputs
+//! The framework gives a term only the inputs it declares; the other fields
+//! of [`VehicleAt`] are NaN (so a term that reads more than it declares
+//! fails loudly, never silently). Declaring fewer inputs makes the term
+//! cheaper: a Hessian costs `(K/13)^2` of a plain 13-variable term's, for
+//! `K` the number of linear inputs ([`InputSet::K`]).
+
+use crate::bspline::{BasisAt, Knots, SplinePoint};
+use crate::flatness::{flat_state, FlatState};
+use crate::scaling::{KM, TIME};
+use crate::terms::spline_inputs;
+use ctp_autodiff::{Kernel, LinearBlock, LinearTerm, Out, Scalar, Term, TermBlock};
+use std::sync::Arc;
+
+/// One aircraft's state and controls at one instant, SI units.
+///
+/// `vel` and `acc` are true-time derivatives of the position; `a` and `b`
+/// are the smooth forms `n_h cos(mu)` and `n_h sin(mu)` (MODEL.md, bank
+/// limits). `n_h = sqrt(a^2 + b^2)` and `mu = atan2(b, a)` are not smooth
+/// at zero g: constrain `a`, `b` or `n_h^2` instead where zero g can occur.
+#[derive(Clone, Copy, Debug)]
+pub struct VehicleAt<S> {
+    /// True time t = tau T, s.
+    pub t: S,
+    /// Duration T of the mission of this aircraft, s.
+    pub duration: S,
+    /// Virtual time tau in [0, 1] (a constant of the point; for the later
+    /// aircraft of a pairwise term only its real part).
+    pub tau: f64,
+    /// Position (x east, y north, h up), m.
+    pub pos: [S; 3],
+    /// Velocity, m/s.
+    pub vel: [S; 3],
+    /// Acceleration, m/s^2.
+    pub acc: [S; 3],
+    /// Speed v, m/s.
+    pub v: S,
+    /// Flight-path angle gamma, rad.
+    pub gamma: S,
+    /// Heading psi from +x towards +y, rad.
+    pub psi: S,
+    /// Bank angle mu, rad (not smooth at zero g).
+    pub mu: S,
+    /// Longitudinal load factor n_x.
+    pub n_x: S,
+    /// Normal load factor n_h (not smooth at zero g).
+    pub n_h: S,
+    /// `n_h cos(mu)`.
+    pub a: S,
+    /// `n_h sin(mu)`.
+    pub b: S,
+}
+
+impl<S: Scalar> VehicleAt<S> {
+    /// Every field NaN: the start of a masked state.
+    pub fn nan(tau: f64) -> Self {
+        let n = S::from(f64::NAN);
+        Self {
+            t: n,
+            duration: n,
+            tau,
+            pos: [n; 3],
+            vel: [n; 3],
+            acc: [n; 3],
+            v: n,
+            gamma: n,
+            psi: n,
+            mu: n,
+            n_x: n,
+            n_h: n,
+            a: n,
+            b: n,
+        }
+    }
+
+    /// The full state from the flat outputs: `pt` holds rho and its
+    /// tau-derivatives (m), `t_dur` the duration (s).
+    pub fn from_flat(pt: &SplinePoint<S>, t_dur: S, tau: f64, g: f64) -> Self {
+        let st = flat_state(pt, t_dur, g);
+        Self::from_parts(&st, pt, t_dur, tau)
+    }
+
+    fn from_parts(st: &FlatState<S>, pt: &SplinePoint<S>, t_dur: S, tau: f64) -> Self {
+        let inv = t_dur.recip();
+        let inv2 = inv * inv;
+        Self {
+            t: t_dur * tau,
+            duration: t_dur,
+            tau,
+            pos: pt.p,
+            vel: pt.d1.map(|d| d * inv),
+            acc: pt.d2.map(|d| d * inv2),
+            v: st.v,
+            gamma: st.gamma,
+            psi: st.psi,
+            mu: smooth_atan2(st.b, st.a),
+            n_x: st.n_x,
+            n_h: st.n_h(),
+            a: st.a,
+            b: st.b,
+        }
+    }
+
+    /// The state at a collocation node: states `(x, y, h, v, gamma, psi)`
+    /// and controls `(A, n_x, B)` in SI units, duration `t_dur` (s).
+    pub fn from_node(x: &[S; 6], u: &[S; 3], t_dur: S, tau: f64, g: f64) -> Self {
+        let [px, py, ph, v, gamma, psi] = *x;
+        let [a, n_x, b] = *u;
+        let (cg, sg) = (gamma.cos(), gamma.sin());
+        let (cp, sp) = (psi.cos(), psi.sin());
+        let dir = [cg * cp, cg * sp, sg];
+        // eqs (14)-(15): vdot, gammadot, psidot
+        let vd = (n_x - sg) * g;
+        let gd = (a - cg) * g / v;
+        let pd = b * g / (v * cg);
+        let d_gamma = [-sg * cp, -sg * sp, cg];
+        let d_psi = [-cg * sp, cg * cp, S::from(0.0)];
+        Self {
+            t: t_dur * tau,
+            duration: t_dur,
+            tau,
+            pos: [px, py, ph],
+            vel: dir.map(|d| d * v),
+            acc: std::array::from_fn(|k| dir[k] * vd + (d_gamma[k] * gd + d_psi[k] * pd) * v),
+            v,
+            gamma,
+            psi,
+            mu: smooth_atan2(b, a),
+            n_x,
+            n_h: (a * a + b * b).sqrt(),
+            a,
+            b,
+        }
+    }
+
+    /// Keep only the fields an input set provides (the rest NaN).
+    pub fn masked(self, inputs: Inputs) -> Self {
+        let mut m = Self::nan(self.tau);
+        if inputs.position_xy {
+            m.pos[0] = self.pos[0];
+            m.pos[1] = self.pos[1];
+        }
+        if inputs.position_h {
+            m.pos[2] = self.pos[2];
+        }
+        if inputs.duration {
+            m.t = self.t;
+            m.duration = self.duration;
+        }
+        if inputs.velocity {
+            m.vel = self.vel;
+            m.v = self.v;
+            m.gamma = self.gamma;
+            m.psi = self.psi;
+        }
+        if inputs.acceleration {
+            m.acc = self.acc;
+            m.mu = self.mu;
+            m.n_x = self.n_x;
+            m.n_h = self.n_h;
+            m.a = self.a;
+            m.b = self.b;
+        }
+        m
+    }
+}
+
+/// `atan2(y, x)` with finite first and second derivatives everywhere but
+/// the origin. (num-dual's `atan2` differentiates `atan(y / x)`, which is
+/// NaN on the y axis: motion due north.) Half-angle forms, picked by the
+/// sign of `x`: `2 atan(y / (r + x))` for `x >= 0`, `±pi - 2 atan(y /
+/// (r - x))` otherwise, with `r = |(x, y)|`; neither divides by a small
+/// number away from the origin.
+pub fn smooth_atan2<S: Scalar>(y: S, x: S) -> S {
+    let r = (x * x + y * y).sqrt();
+    if x.real() >= 0.0 {
+        if r.real() == 0.0 {
+            return y * 0.0; // atan2(0, 0) = 0, derivatives zero
+        }
+        (y / (r + x)).atan() * 2.0
+    } else {
+        let half = (y / (r - x)).atan() * 2.0;
+        if y.real() >= 0.0 {
+            -half + std::f64::consts::PI
+        } else {
+            -half - std::f64::consts::PI
+        }
+    }
+}
+
+/// Which parts of the state a term reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Inputs {
+    /// x and y.
+    pub position_xy: bool,
+    /// h.
+    pub position_h: bool,
+    /// t and T.
+    pub duration: bool,
+    /// vel, v, gamma, psi (implies T in the flat transcription).
+    pub velocity: bool,
+    /// acc, mu, n_x, n_h, a, b (implies velocity and T).
+    pub acceleration: bool,
+}
+
+/// A set of inputs as a type: the flat transcription's fast path needs the
+/// number of linear inputs `K` at compile time. Implemented by
+/// [`Position`], [`PositionTime`], [`Velocity`], [`Motion`] and [`Full`].
+pub trait InputSet: Send + Sync + 'static {
+    /// The inputs.
+    const INPUTS: Inputs;
+    /// Kernel of the flat transcription for point term `term` of vehicle
+    /// `j` at `tau` (basis there), reading the four control points there
+    /// (`vars[..12]`) and T (`vars[12]`).
+    fn flat_kernel<T: VehicleTerm<Inputs = Self>>(
+        term: Arc<T>,
+        j: usize,
+        basis: BasisAt,
+        tau: f64,
+        g: f64,
+        vars: [usize; 13],
+    ) -> Box<dyn Kernel>;
+}
+
+/// Position only (3 linear inputs of 12 control-point variables).
+pub struct Position;
+/// Position, t and T (4 inputs of 13).
+pub struct PositionTime;
+/// Position, velocity and T (7 inputs of 13): speed, angles, heading.
+pub struct Velocity;
+/// Altitude, velocity, acceleration and T, not the horizontal position
+/// (8 inputs of 13): the flight envelope.
+pub struct Motion;
+/// Everything (10 inputs of 13).
+pub struct Full;
+
+const ALL: Inputs = Inputs {
+    position_xy: true,
+    position_h: true,
+    duration: true,
+    velocity: true,
+    acceleration: true,
+};
+
+/// A declared point term at one point of the flat transcription, as a
+/// [`LinearTerm`] of its 13 variables (12 control-point coordinates, T)
+/// through `K` inputs: `sel` picks which of the 10 full inputs
+/// `[p (3), rho' (3), rho'' (3), T]` are the term's.
+struct FlatAt<T, const K: usize> {
+    term: Arc<T>,
+    j: usize,
+    tau: f64,
+    g: f64,
+    basis: BasisAt,
+    sel: [usize; K],
+    scales: Arc<[f64]>,
+}
+
+impl<T: VehicleTerm, const K: usize> FlatAt<T, K> {
+    fn full<S: Scalar>(&self, u: &[S; K]) -> [S; 10] {
+        let mut f = [S::from(0.0); 10];
+        for (k, &s) in self.sel.iter().enumerate() {
+            f[s] = u[k];
+        }
+        f
+    }
+}
+
+impl<T: VehicleTerm, const K: usize> LinearTerm<13, K> for FlatAt<T, K> {
+    fn outputs(&self) -> usize {
+        self.scales.len()
+    }
+    fn inputs(&self) -> [[f64; 13]; K] {
+        let full: [[f64; 13]; 10] = spline_inputs(&self.basis.n);
+        std::array::from_fn(|k| full[self.sel[k]])
+    }
+    fn eval<S: Scalar>(&self, u: &[S; K], out: &mut Out<'_, S>) {
+        let f = self.full(u);
+        let inputs = T::Inputs::INPUTS;
+        let t_dur = f[9] * TIME;
+        let pt = SplinePoint {
+            p: [f[0], f[1], f[2]],
+            d1: [f[3], f[4], f[5]],
+            d2: [f[6], f[7], f[8]],
+        };
+        let state = if inputs.velocity || inputs.acceleration {
+            VehicleAt::from_flat(&pt, t_dur, self.tau, self.g)
+        } else {
+            let mut s = VehicleAt::nan(self.tau);
+            s.pos = pt.p;
+            s.t = t_dur * self.tau;
+            s.duration = t_dur;
+            s
+        };
+        let state = state.masked(inputs);
+        let scales = &self.scales;
+        let mut sink = |i: usize, v: S| out.set(i, v / scales[i]);
+        self.term.eval(self.j, &state, &mut Out::new(&mut sink));
+    }
+}
+
+macro_rules! input_set {
+    ($ty:ident, $k:literal, [$($sel:literal),*], $inputs:expr) => {
+        impl InputSet for $ty {
+            const INPUTS: Inputs = $inputs;
+            fn flat_kernel<T: VehicleTerm<Inputs = Self>>(
+                term: Arc<T>,
+                j: usize,
+                basis: BasisAt,
+                tau: f64,
+                g: f64,
+                vars: [usize; 13],
+            ) -> Box<dyn Kernel> {
+                let scales = scales_of(&*term, j);
+                let at = FlatAt::<T, $k> { term, j, tau, g, basis, sel: [$($sel),*], scales };
+                Box::new(LinearBlock::new(at, vars))
+            }
+        }
+    };
+}
+
+input_set!(
+    PositionTime,
+    4,
+    [0, 1, 2, 9],
+    Inputs {
+        position_xy: true,
+        position_h: true,
+        duration: true,
+        velocity: false,
+        acceleration: false
+    }
+);
+input_set!(
+    Velocity,
+    7,
+    [0, 1, 2, 3, 4, 5, 9],
+    Inputs {
+        position_xy: true,
+        position_h: true,
+        duration: true,
+        velocity: true,
+        acceleration: false
+    }
+);
+input_set!(
+    Motion,
+    8,
+    [3, 4, 5, 6, 7, 8, 9, 2],
+    Inputs {
+        position_xy: false,
+        position_h: true,
+        duration: true,
+        velocity: true,
+        acceleration: true
+    }
+);
+input_set!(Full, 10, [0, 1, 2, 3, 4, 5, 6, 7, 8, 9], ALL);
+
+/// Position only: the kernel reads the 12 control-point variables (not T).
+struct FlatPos<T> {
+    term: Arc<T>,
+    j: usize,
+    tau: f64,
+    basis: BasisAt,
+    scales: Arc<[f64]>,
+}
+
+impl<T: VehicleTerm> LinearTerm<12, 3> for FlatPos<T> {
+    fn outputs(&self) -> usize {
+        self.scales.len()
+    }
+    fn inputs(&self) -> [[f64; 12]; 3] {
+        spline_inputs(&self.basis.n)
+    }
+    fn eval<S: Scalar>(&self, u: &[S; 3], out: &mut Out<'_, S>) {
+        let mut s = VehicleAt::nan(self.tau);
+        s.pos = *u;
+        let scales = &self.scales;
+        let mut sink = |i: usize, v: S| out.set(i, v / scales[i]);
+        self.term.eval(self.j, &s, &mut Out::new(&mut sink));
+    }
+}
+
+impl InputSet for Position {
+    const INPUTS: Inputs = Inputs {
+        position_xy: true,
+        position_h: true,
+        duration: false,
+        velocity: false,
+        acceleration: false,
+    };
+    fn flat_kernel<T: VehicleTerm<Inputs = Self>>(
+        term: Arc<T>,
+        j: usize,
+        basis: BasisAt,
+        tau: f64,
+        _g: f64,
+        vars: [usize; 13],
+    ) -> Box<dyn Kernel> {
+        let scales = scales_of(&*term, j);
+        let at = FlatPos {
+            term,
+            j,
+            tau,
+            basis,
+            scales,
+        };
+        let v12: [usize; 12] = std::array::from_fn(|k| vars[k]);
+        Box::new(LinearBlock::new(at, v12))
+    }
+}
+
+/// The scales of a term's rows for vehicle `j`, read once per kernel.
+fn scales_of<T: VehicleTerm>(term: &T, j: usize) -> Arc<[f64]> {
+    term.rows(j).iter().map(|r| r.scale).collect()
+}
+
+/// Where a term's rows hold, or what it costs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Kind {
+    /// At every time (collocation points, refinement points, fine grid).
+    Path,
+    /// At tau = 0.
+    Initial,
+    /// At tau = 1.
+    Terminal,
+    /// Cost `integral_0^1 f dtau` (trapezoid on the collocation grid).
+    RunningCost,
+    /// Cost `f` at tau = 1.
+    TerminalCost,
+    /// Cost `f(T)` (reads the duration only).
+    DurationCost,
+}
+
+impl Kind {
+    /// A cost (one row, no bounds) rather than constraint rows.
+    pub fn is_cost(self) -> bool {
+        matches!(
+            self,
+            Kind::RunningCost | Kind::TerminalCost | Kind::DurationCost
+        )
+    }
+    /// Name in files and messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Path => "path",
+            Kind::Initial => "initial",
+            Kind::Terminal => "terminal",
+            Kind::RunningCost => "running_cost",
+            Kind::TerminalCost => "terminal_cost",
+            Kind::DurationCost => "duration_cost",
+        }
+    }
+}
+
+/// One row of a declared term, in SI units: `lo <= value <= hi`. The NLP
+/// sees `value / scale` within `[lo / scale, hi / scale]`; `unit` names
+/// the SI unit for people (`m`, `m/s`, `rad`, `g`, ...).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    /// Row name without vehicle and place (`v`, `threat.TH1`,
+    /// `initial.x`).
+    pub name: String,
+    /// Lower bound, SI.
+    pub lo: f64,
+    /// Upper bound, SI.
+    pub hi: f64,
+    /// SI units per scaled unit (1000 for metres -> km).
+    pub scale: f64,
+    /// Unit name.
+    pub unit: &'static str,
+}
+
+impl Row {
+    /// `lo <= value <= hi`.
+    pub fn range(
+        name: impl Into<String>,
+        lo: f64,
+        hi: f64,
+        scale: f64,
+        unit: &'static str,
+    ) -> Self {
+        Self {
+            name: name.into(),
+            lo,
+            hi,
+            scale,
+            unit,
+        }
+    }
+    /// `value >= lo`.
+    pub fn ge(name: impl Into<String>, lo: f64, scale: f64, unit: &'static str) -> Self {
+        Self::range(name, lo, f64::INFINITY, scale, unit)
+    }
+    /// `value == v`.
+    pub fn eq(name: impl Into<String>, v: f64, scale: f64, unit: &'static str) -> Self {
+        Self::range(name, v, v, scale, unit)
+    }
+    /// A cost row (no bounds, scale 1).
+    pub fn cost(name: impl Into<String>) -> Self {
+        Self::range(name, f64::NEG_INFINITY, f64::INFINITY, 1.0, "")
+    }
+    /// Violation of a value in scaled units (0 inside, infinite for NaN).
+    pub fn violation(&self, value_si: f64) -> f64 {
+        if value_si.is_nan() {
+            return f64::INFINITY;
+        }
+        ((self.lo - value_si).max(value_si - self.hi) / self.scale).max(0.0)
+    }
+}
+
+/// A term over one aircraft's state: a constraint (path, initial, terminal)
+/// or a cost (running, terminal, duration).
+///
+/// Write `eval` once, generic over the scalar, in SI units; set row `i`
+/// with `out.set(i, value)` for every row of [`VehicleTerm::rows`]. For a
+/// cost, set the one row to the cost's contribution (weights included);
+/// the framework adds the trapezoid weights of a running cost.
+pub trait VehicleTerm: Send + Sync + 'static {
+    /// The inputs it reads ([`Position`], [`PositionTime`], [`Velocity`],
+    /// [`Motion`], [`Full`]).
+    type Inputs: InputSet;
+    /// Term name (in row names of one-row terms, messages, solution files).
+    fn name(&self) -> &str;
+    /// Where it holds.
+    fn kind(&self) -> Kind;
+    /// Whether it applies to vehicle `j` (default: every vehicle).
+    fn applies(&self, j: usize) -> bool {
+        let _ = j;
+        true
+    }
+    /// Its rows for vehicle `j` (a cost: exactly one, [`Row::cost`]).
+    fn rows(&self, j: usize) -> Vec<Row>;
+    /// The rows (SI units) at state `s` of vehicle `j`.
+    fn eval<S: Scalar>(&self, j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>);
+}
+
+/// A term over two aircraft at a common true time t (pairwise: separation).
+/// It reads positions and t only: `a` is vehicle `j`, `b` vehicle `k`,
+/// `j < k` in the mission's order; the other fields are NaN.
+pub trait PairTerm: Send + Sync + 'static {
+    /// Term name.
+    fn name(&self) -> &str;
+    /// Whether it applies to the pair `(j, k)`, `j < k`.
+    fn applies(&self, j: usize, k: usize) -> bool {
+        let _ = (j, k);
+        true
+    }
+    /// Its rows for the pair (usually one).
+    fn rows(&self, j: usize, k: usize) -> Vec<Row>;
+    /// A distance (m) beyond which the rows cannot be active: rows of a
+    /// pair farther apart than this plus the separation margin at the start
+    /// are left out of the NLP (and re-checked after each solve). `inf`
+    /// keeps every row.
+    fn reach(&self) -> f64 {
+        f64::INFINITY
+    }
+    /// The rows (SI units).
+    fn eval<S: Scalar>(&self, a: &VehicleAt<S>, b: &VehicleAt<S>, out: &mut Out<'_, S>);
+}
+
+/// A mission-wide term over the durations of two aircraft (timing, eq 8).
+pub trait DurationsTerm: Send + Sync + 'static {
+    /// Term name.
+    fn name(&self) -> &str;
+    /// The blocks: which two vehicles, and their rows.
+    fn blocks(&self) -> Vec<([usize; 2], Vec<Row>)>;
+    /// The rows of block `b` at durations `t` (s).
+    fn eval<S: Scalar>(&self, block: usize, t: [S; 2], out: &mut Out<'_, S>);
+}
+
+// ---------------------------------------------------------------------------
+// Object-safe faces, what the transcriptions and the checker hold.
+
+/// A [`VehicleTerm`] as the framework holds it.
+pub trait DynVehicleTerm: Send + Sync {
+    /// Name.
+    fn name(&self) -> &str;
+    /// Kind.
+    fn kind(&self) -> Kind;
+    /// Inputs.
+    fn inputs(&self) -> Inputs;
+    /// Applies to vehicle j.
+    fn applies(&self, j: usize) -> bool;
+    /// Rows for vehicle j.
+    fn rows(&self, j: usize) -> Vec<Row>;
+    /// Flat transcription kernel at `tau` (scaled rows).
+    fn flat_kernel(
+        &self,
+        j: usize,
+        basis: BasisAt,
+        tau: f64,
+        g: f64,
+        vars: [usize; 13],
+    ) -> Box<dyn Kernel>;
+    /// Collocation kernel at a node: 9 node variables (scaled states and
+    /// controls) and T (scaled), scaled rows.
+    fn node_kernel(&self, j: usize, tau: f64, g: f64, vars: [usize; 10]) -> Box<dyn Kernel>;
+    /// Rows (SI) at a full state, masked to the term's inputs.
+    fn values(&self, j: usize, s: &VehicleAt<f64>, out: &mut Vec<f64>);
+}
+
+struct Declared<T>(Arc<T>);
+
+impl<T: VehicleTerm> DynVehicleTerm for Declared<T> {
+    fn name(&self) -> &str {
+        self.0.name()
+    }
+    fn kind(&self) -> Kind {
+        self.0.kind()
+    }
+    fn inputs(&self) -> Inputs {
+        T::Inputs::INPUTS
+    }
+    fn applies(&self, j: usize) -> bool {
+        self.0.applies(j)
+    }
+    fn rows(&self, j: usize) -> Vec<Row> {
+        self.0.rows(j)
+    }
+    fn flat_kernel(
+        &self,
+        j: usize,
+        basis: BasisAt,
+        tau: f64,
+        g: f64,
+        vars: [usize; 13],
+    ) -> Box<dyn Kernel> {
+        T::Inputs::flat_kernel(self.0.clone(), j, basis, tau, g, vars)
+    }
+    fn node_kernel(&self, j: usize, tau: f64, g: f64, vars: [usize; 10]) -> Box<dyn Kernel> {
+        Box::new(TermBlock::new(
+            NodeAt {
+                term: self.0.clone(),
+                j,
+                tau,
+                g,
+                scales: scales_of(&*self.0, j),
+            },
+            vars,
+        ))
+    }
+    fn values(&self, j: usize, s: &VehicleAt<f64>, out: &mut Vec<f64>) {
+        out.clear();
+        out.resize(self.0.rows(j).len(), f64::NAN);
+        let m = s.masked(T::Inputs::INPUTS);
+        let mut sink = |i: usize, v: f64| out[i] = v;
+        self.0.eval(j, &m, &mut Out::new(&mut sink));
+    }
+}
+
+/// Units of the collocation node variables (SI per scaled unit):
+/// states `x, y, h` km, `v` 100 m/s, `gamma`, `psi` rad; controls g.
+pub const NODE_SCALE: [f64; 9] = [KM, KM, KM, crate::scaling::SPEED, 1.0, 1.0, 1.0, 1.0, 1.0];
+
+struct NodeAt<T> {
+    term: Arc<T>,
+    j: usize,
+    tau: f64,
+    g: f64,
+    scales: Arc<[f64]>,
+}
+
+impl<T: VehicleTerm> Term<10> for NodeAt<T> {
+    fn outputs(&self) -> usize {
+        self.scales.len()
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 10], out: &mut Out<'_, S>) {
+        let st: [S; 6] = std::array::from_fn(|i| x[i] * NODE_SCALE[i]);
+        let u = [x[6], x[7], x[8]];
+        let s =
+            VehicleAt::from_node(&st, &u, x[9] * TIME, self.tau, self.g).masked(T::Inputs::INPUTS);
+        let scales = &self.scales;
+        let mut sink = |i: usize, v: S| out.set(i, v / scales[i]);
+        self.term.eval(self.j, &s, &mut Out::new(&mut sink));
+    }
+}
+
+/// Declare a vehicle term: the handle the model and the pipeline take.
+pub fn vehicle_term<T: VehicleTerm>(t: T) -> Arc<dyn DynVehicleTerm> {
+    Arc::new(Declared(Arc::new(t)))
+}
+
+/// A [`PairTerm`] as the framework holds it.
+pub trait DynPairTerm: Send + Sync {
+    /// Name.
+    fn name(&self) -> &str;
+    /// Applies to the pair.
+    fn applies(&self, j: usize, k: usize) -> bool;
+    /// Rows.
+    fn rows(&self, j: usize, k: usize) -> Vec<Row>;
+    /// Reach, m.
+    fn reach(&self) -> f64;
+    /// Flat kernel: earlier vehicle `e` at `frac`, later `l` at tau =
+    /// `frac T_e / T_l` (a dual number); see [`crate::builtin`]'s
+    /// separation for the variable layout.
+    fn flat_kernel(&self, pair: PairPlace, vars: [usize; 32]) -> Box<dyn Kernel>;
+    /// Collocation kernel (positions at nodes, the later vehicle linearly
+    /// interpolated on a window of 4 nodes).
+    fn node_kernel(&self, pair: NodePairPlace, vars: [usize; 17]) -> Box<dyn Kernel>;
+    /// Rows (SI) at two full states (masked to positions and t).
+    fn values(
+        &self,
+        j: usize,
+        k: usize,
+        a: &VehicleAt<f64>,
+        b: &VehicleAt<f64>,
+        out: &mut Vec<f64>,
+    );
+}
+
+/// Where a pairwise row sits in the flat transcription.
+#[derive(Clone, Debug)]
+pub struct PairPlace {
+    /// Vehicle indices `(j, k)`, `j < k`.
+    pub pair: (usize, usize),
+    /// Whether `j` is the earlier vehicle (the one on the fixed tau).
+    pub j_early: bool,
+    /// Basis of the earlier vehicle at `frac`.
+    pub early: BasisAt,
+    /// `t / T_early`.
+    pub frac: f64,
+    /// Knots of the later vehicle.
+    pub late_knots: Knots,
+    /// First control point of the later vehicle's 6-point window.
+    pub late_first: usize,
+}
+
+/// Where a pairwise row sits in the collocation transcription.
+#[derive(Clone, Copy, Debug)]
+pub struct NodePairPlace {
+    /// Vehicle indices `(j, k)`, `j < k`.
+    pub pair: (usize, usize),
+    /// Whether `j` is the earlier vehicle.
+    pub j_early: bool,
+    /// `n / N_c` of the earlier vehicle's node.
+    pub frac: f64,
+    /// Collocation intervals.
+    pub n_c: usize,
+    /// First node of the later vehicle's window.
+    pub first: usize,
+}
+
+/// Number of control points of the later vehicle a flat pairwise row reads.
+pub const SEP_WINDOW: usize = 6;
+/// Nodes of the later vehicle a collocation pairwise row reads.
+pub const NODE_WINDOW: usize = 4;
+
+struct DeclaredPair<T>(Arc<T>);
+
+fn pair_states<S: Scalar>(
+    p_e: [S; 3],
+    t_e: S,
+    p_l: [S; 3],
+    t_l: S,
+    frac: f64,
+    tau_l: f64,
+) -> (VehicleAt<S>, VehicleAt<S>) {
+    let mut e = VehicleAt::nan(frac);
+    e.pos = p_e;
+    e.duration = t_e;
+    e.t = t_e * frac;
+    let mut l = VehicleAt::nan(tau_l);
+    l.pos = p_l;
+    l.duration = t_l;
+    l.t = e.t;
+    (e, l)
+}
+
+/// The flat pairwise kernel: see [`DynPairTerm::flat_kernel`]. Local
+/// variables: 0..12 the earlier vehicle's four control points at `frac`,
+/// 12 `T_early`, 13..31 six consecutive control points of the later
+/// vehicle from `late_first`, 31 `T_late`. Inputs: `[p_early (3, m),
+/// T_early, T_late, the four control points of the later vehicle's current
+/// span (12)]` — one piece per span of the window.
+struct FlatPair<T> {
+    term: Arc<T>,
+    place: PairPlace,
+    scales: Vec<f64>,
+}
+
+impl<T> FlatPair<T> {
+    fn late_span(&self, tau: f64) -> usize {
+        let p = &self.place;
+        p.late_knots
+            .span(tau)
+            .clamp(p.late_first, p.late_first + SEP_WINDOW - 4)
+    }
+    fn map_for_span(&self, span: usize) -> [[f64; 32]; 17] {
+        let pe: [[f64; 12]; 3] = spline_inputs(&self.place.early.n);
+        let mut a = [[0.0; 32]; 17];
+        for c in 0..3 {
+            a[c][..12].copy_from_slice(&pe[c]);
+        }
+        a[3][12] = 1.0;
+        a[4][31] = 1.0;
+        let off = 13 + 3 * (span - self.place.late_first);
+        for k in 0..12 {
+            a[5 + k][off + k] = 1.0;
+        }
+        a
+    }
+}
+
+impl<T: PairTerm> LinearTerm<32, 17> for FlatPair<T> {
+    fn outputs(&self) -> usize {
+        self.scales.len()
+    }
+    fn inputs(&self) -> [[f64; 32]; 17] {
+        self.map_for_span(self.place.late_first)
+    }
+    fn pieces(&self) -> usize {
+        SEP_WINDOW - 3
+    }
+    fn inputs_of(&self, p: usize) -> [[f64; 32]; 17] {
+        self.map_for_span(self.place.late_first + p)
+    }
+    fn piece(&self, x: &[f64; 32]) -> usize {
+        self.late_span(x[12] / x[31] * self.place.frac) - self.place.late_first
+    }
+    fn eval<S: Scalar>(&self, u: &[S; 17], out: &mut Out<'_, S>) {
+        let p = &self.place;
+        let tau = u[3] / u[4] * p.frac;
+        let n = p.late_knots.basis_values(self.late_span(tau.real()), tau);
+        let mut pl = [S::from(0.0); 3];
+        for (i, ni) in n.iter().enumerate() {
+            for (c, q) in pl.iter_mut().enumerate() {
+                *q += u[5 + 3 * i + c] * *ni;
+            }
+        }
+        let pl = pl.map(|v| v * KM);
+        let (e, l) = pair_states(
+            [u[0], u[1], u[2]],
+            u[3] * TIME,
+            pl,
+            u[4] * TIME,
+            p.frac,
+            tau.real(),
+        );
+        let (a, b) = if p.j_early { (e, l) } else { (l, e) };
+        let scales = &self.scales;
+        let mut sink = |i: usize, v: S| out.set(i, v / scales[i]);
+        self.term.eval(&a, &b, &mut Out::new(&mut sink));
+    }
+}
+
+/// The collocation pairwise kernel. Local variables: 0..3 the earlier
+/// vehicle's position at node n (km), 3 `T_e`, 4..16 the positions of the
+/// later vehicle's nodes `first..first+4`, 16 `T_l`. The later vehicle's
+/// position is the linear interpolation of its node positions (extrapolated
+/// linearly beyond the window).
+struct NodePair<T> {
+    term: Arc<T>,
+    place: NodePairPlace,
+    scales: Vec<f64>,
+}
+
+impl<T: PairTerm> Term<17> for NodePair<T> {
+    fn outputs(&self) -> usize {
+        self.scales.len()
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 17], out: &mut Out<'_, S>) {
+        let p = &self.place;
+        let tau = x[3] / x[16] * p.frac;
+        let s = tau * p.n_c as f64 - p.first as f64;
+        let q = (s.real().floor().max(0.0) as usize).min(NODE_WINDOW - 2);
+        let w = s - q as f64;
+        let o = 4 + 3 * q;
+        let pl: [S; 3] = std::array::from_fn(|c| (x[o + c] * (-w + 1.0) + x[o + 3 + c] * w) * KM);
+        let (e, l) = pair_states(
+            [x[0] * KM, x[1] * KM, x[2] * KM],
+            x[3] * TIME,
+            pl,
+            x[16] * TIME,
+            p.frac,
+            tau.real(),
+        );
+        let (a, b) = if p.j_early { (e, l) } else { (l, e) };
+        let scales = &self.scales;
+        let mut sink = |i: usize, v: S| out.set(i, v / scales[i]);
+        self.term.eval(&a, &b, &mut Out::new(&mut sink));
+    }
+}
+
+impl<T: PairTerm> DynPairTerm for DeclaredPair<T> {
+    fn name(&self) -> &str {
+        self.0.name()
+    }
+    fn applies(&self, j: usize, k: usize) -> bool {
+        self.0.applies(j, k)
+    }
+    fn rows(&self, j: usize, k: usize) -> Vec<Row> {
+        self.0.rows(j, k)
+    }
+    fn reach(&self) -> f64 {
+        self.0.reach()
+    }
+    fn flat_kernel(&self, place: PairPlace, vars: [usize; 32]) -> Box<dyn Kernel> {
+        let (j, k) = place.pair;
+        let scales = self.0.rows(j, k).iter().map(|r| r.scale).collect();
+        Box::new(LinearBlock::new(
+            FlatPair {
+                term: self.0.clone(),
+                place,
+                scales,
+            },
+            vars,
+        ))
+    }
+    fn node_kernel(&self, place: NodePairPlace, vars: [usize; 17]) -> Box<dyn Kernel> {
+        let (j, k) = place.pair;
+        let scales = self.0.rows(j, k).iter().map(|r| r.scale).collect();
+        Box::new(TermBlock::new(
+            NodePair {
+                term: self.0.clone(),
+                place,
+                scales,
+            },
+            vars,
+        ))
+    }
+    fn values(
+        &self,
+        j: usize,
+        k: usize,
+        a: &VehicleAt<f64>,
+        b: &VehicleAt<f64>,
+        out: &mut Vec<f64>,
+    ) {
+        out.clear();
+        out.resize(self.0.rows(j, k).len(), f64::NAN);
+        let (ea, eb) = pair_states(a.pos, a.duration, b.pos, b.duration, a.tau, b.tau);
+        let mut sink = |i: usize, v: f64| out[i] = v;
+        self.0.eval(&ea, &eb, &mut Out::new(&mut sink));
+    }
+}
+
+/// Declare a pairwise term.
+pub fn pair_term<T: PairTerm>(t: T) -> Arc<dyn DynPairTerm> {
+    Arc::new(DeclaredPair(Arc::new(t)))
+}
+
+/// A [`DurationsTerm`] as the framework holds it.
+pub trait DynDurationsTerm: Send + Sync {
+    /// Name.
+    fn name(&self) -> &str;
+    /// Blocks.
+    fn blocks(&self) -> Vec<([usize; 2], Vec<Row>)>;
+    /// Kernel of block `b` on the two duration variables (scaled).
+    fn kernel(&self, block: usize, vars: [usize; 2]) -> Box<dyn Kernel>;
+    /// Rows (SI) of block `b` at durations (s).
+    fn values(&self, block: usize, t: [f64; 2], out: &mut Vec<f64>);
+}
+
+struct DeclaredDurations<T>(Arc<T>);
+
+struct DurBlock<T> {
+    term: Arc<T>,
+    block: usize,
+    scales: Vec<f64>,
+}
+
+impl<T: DurationsTerm> Term<2> for DurBlock<T> {
+    fn outputs(&self) -> usize {
+        self.scales.len()
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 2], out: &mut Out<'_, S>) {
+        let scales = &self.scales;
+        let mut sink = |i: usize, v: S| out.set(i, v / scales[i]);
+        self.term.eval(
+            self.block,
+            [x[0] * TIME, x[1] * TIME],
+            &mut Out::new(&mut sink),
+        );
+    }
+}
+
+impl<T: DurationsTerm> DynDurationsTerm for DeclaredDurations<T> {
+    fn name(&self) -> &str {
+        self.0.name()
+    }
+    fn blocks(&self) -> Vec<([usize; 2], Vec<Row>)> {
+        self.0.blocks()
+    }
+    fn kernel(&self, block: usize, vars: [usize; 2]) -> Box<dyn Kernel> {
+        let scales = self.0.blocks()[block].1.iter().map(|r| r.scale).collect();
+        Box::new(TermBlock::new(
+            DurBlock {
+                term: self.0.clone(),
+                block,
+                scales,
+            },
+            vars,
+        ))
+    }
+    fn values(&self, block: usize, t: [f64; 2], out: &mut Vec<f64>) {
+        out.clear();
+        out.resize(self.0.blocks()[block].1.len(), f64::NAN);
+        let mut sink = |i: usize, v: f64| out[i] = v;
+        self.0.eval(block, t, &mut Out::new(&mut sink));
+    }
+}
+
+/// Declare a mission-wide durations term.
+pub fn durations_term<T: DurationsTerm>(t: T) -> Arc<dyn DynDurationsTerm> {
+    Arc::new(DeclaredDurations(Arc::new(t)))
+}
+
+/// Every term of one solve: the mission's built-in terms and the user's.
+#[derive(Clone, Default)]
+pub struct TermSet {
+    /// Vehicle terms (path, initial, terminal, costs), in order.
+    pub vehicle: Vec<Arc<dyn DynVehicleTerm>>,
+    /// Pairwise terms.
+    pub pair: Vec<Arc<dyn DynPairTerm>>,
+    /// Mission-wide duration terms.
+    pub durations: Vec<Arc<dyn DynDurationsTerm>>,
+}
+
+impl std::fmt::Debug for TermSet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TermSet")
+            .field(
+                "vehicle",
+                &self.vehicle.iter().map(|t| t.name()).collect::<Vec<_>>(),
+            )
+            .field(
+                "pair",
+                &self.pair.iter().map(|t| t.name()).collect::<Vec<_>>(),
+            )
+            .field(
+                "durations",
+                &self.durations.iter().map(|t| t.name()).collect::<Vec<_>>(),
+            )
+            .finish()
+    }
+}
+
+impl TermSet {
+    /// Add every term of `other`.
+    pub fn extend(&mut self, other: TermSet) {
+        self.vehicle.extend(other.vehicle);
+        self.pair.extend(other.pair);
+        self.durations.extend(other.durations);
+    }
+    /// Names of all terms, in order (vehicle, pairwise, durations).
+    pub fn names(&self) -> Vec<String> {
+        self.vehicle
+            .iter()
+            .map(|t| t.name().to_string())
+            .chain(self.pair.iter().map(|t| t.name().to_string()))
+            .chain(self.durations.iter().map(|t| t.name().to_string()))
+            .collect()
+    }
+}
+
+/// `{vehicle}.{row}` for a one-place row, `{vehicle}.{row}[{where}]` for a
+/// path row.
+pub fn row_name(vehicle: &str, row: &str, place: Option<&str>) -> String {
+    match place {
+        Some(p) => format!("{vehicle}.{row}[{p}]"),
+        None => format!("{vehicle}.{row}"),
+    }
+}
+
+/// The place tag of a path point: the collocation index `n` when `tau`
+/// is on the grid, else `tau=0.123456`.
+pub fn place_tag(tau: f64, n_c: usize) -> String {
+    let k = tau * n_c as f64;
+    if (k - k.round()).abs() < 1e-9 {
+        format!("{}", k.round() as usize)
+    } else {
+        format!("tau={tau:.6}")
+    }
+}
