@@ -2,6 +2,7 @@
 //! finite difference is used in any solve path).
 
 use crate::nlp::Nlp;
+use crate::term::Kernel;
 
 /// Largest discrepancies found by [`check_nlp`].
 #[derive(Clone, Debug, Default)]
@@ -128,6 +129,100 @@ pub fn check_nlp(
             if e > rep.hessian {
                 rep.hessian = e;
                 rep.worst_hessian = Some((nlp.var_name(i), nlp.var_name(j)));
+            }
+        }
+    }
+    rep
+}
+
+/// Result of [`check_term`]: the worst relative discrepancy of one term's
+/// Jacobian and weighted Hessian against central differences, each entry
+/// judged at its best step of the sweep.
+#[derive(Clone, Debug, Default)]
+pub struct TermReport {
+    /// Worst Jacobian entry `|exact - fd| / max(1, |exact|)`.
+    pub jacobian: f64,
+    /// Where: (row, local variable).
+    pub worst_jacobian: (usize, usize),
+    /// Worst Hessian entry, same measure.
+    pub hessian: f64,
+    /// Where: (local variable, local variable).
+    pub worst_hessian: (usize, usize),
+    /// Any value, Jacobian or Hessian entry not finite.
+    pub non_finite: bool,
+}
+
+impl TermReport {
+    /// Largest of the two.
+    pub fn max(&self) -> f64 {
+        self.jacobian.max(self.hessian)
+    }
+}
+
+/// The steps of [`check_term`]'s sweep (relative to `max(1, |x_i|)`).
+pub const STEP_SWEEP: [f64; 5] = [1e-3, 1e-4, 1e-5, 1e-6, 1e-7];
+
+/// Check one term (a bound [`Kernel`]) against central finite
+/// differences at the point `x` (indexed by the kernel's global variable
+/// indices, so `x.len()` must exceed them): the Jacobian of its rows, and
+/// the Hessian of `sum_k w[k] row_k` through differences of the exact
+/// Jacobian. Each entry is compared at every step of [`STEP_SWEEP`] and
+/// judged by its best agreement, which separates truncation error (large
+/// steps) from cancellation (small ones) without tuning a step per term.
+pub fn check_term(kernel: &dyn Kernel, x: &[f64], w: &[f64]) -> TermReport {
+    let vars = kernel.vars().to_vec();
+    let (n, m) = (vars.len(), kernel.outputs());
+    let mut rep = TermReport::default();
+    let mut val = vec![0.0; m];
+    let mut jac = vec![0.0; m * n];
+    kernel.jacobian(x, &mut val, &mut jac);
+    let mut hess = vec![0.0; n * (n + 1) / 2];
+    kernel.hessian_add(x, w, &mut hess);
+    let finite = |v: &[f64]| v.iter().all(|e| e.is_finite());
+    rep.non_finite = !(finite(&val) && finite(&jac) && finite(&hess));
+    let h_at = |a: usize, b: usize| {
+        let (a, b) = if a >= b { (a, b) } else { (b, a) };
+        hess[a * (a + 1) / 2 + b]
+    };
+    let mut best_j = vec![f64::INFINITY; m * n];
+    let mut best_h = vec![f64::INFINITY; n * n];
+    let mut xp = x.to_vec();
+    let (mut vp, mut vm) = (vec![0.0; m], vec![0.0; m]);
+    let (mut jp, mut jm) = (vec![0.0; m * n], vec![0.0; m * n]);
+    for &h in &STEP_SWEEP {
+        for (b, &g) in vars.iter().enumerate() {
+            let step = h * x[g].abs().max(1.0);
+            xp[g] = x[g] + step;
+            kernel.jacobian(&xp, &mut vp, &mut jp);
+            xp[g] = x[g] - step;
+            kernel.jacobian(&xp, &mut vm, &mut jm);
+            xp[g] = x[g];
+            for i in 0..m {
+                let e = rel(jac[i * n + b], (vp[i] - vm[i]) / (2.0 * step));
+                best_j[i * n + b] = best_j[i * n + b].min(e);
+            }
+            for a in 0..n {
+                let fd: f64 = (0..m)
+                    .map(|i| w[i] * (jp[i * n + a] - jm[i * n + a]) / (2.0 * step))
+                    .sum();
+                let e = rel(h_at(a, b), fd);
+                best_h[a * n + b] = best_h[a * n + b].min(e);
+            }
+        }
+    }
+    for i in 0..m {
+        for b in 0..n {
+            if best_j[i * n + b] > rep.jacobian {
+                rep.jacobian = best_j[i * n + b];
+                rep.worst_jacobian = (i, b);
+            }
+        }
+    }
+    for a in 0..n {
+        for b in 0..n {
+            if best_h[a * n + b] > rep.hessian {
+                rep.hessian = best_h[a * n + b];
+                rep.worst_hessian = (a, b);
             }
         }
     }

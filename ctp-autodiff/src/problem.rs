@@ -225,6 +225,27 @@ impl ProblemBuilder {
         );
     }
 
+    /// Add a one-row objective given as a bound [`Kernel`] (what the
+    /// declared-term layer of ctp-model builds).
+    pub fn add_kernel_objective(&mut self, label: impl Into<String>, kernel: Box<dyn Kernel>) {
+        let outputs = kernel.outputs();
+        let vars = kernel.vars().to_vec();
+        self.push_objective(label.into(), outputs, || kernel, &vars);
+    }
+
+    /// Add a constraint given as a bound [`Kernel`], one [`RowSpec`] per
+    /// output. Returns the index of its first row.
+    pub fn add_kernel_constraint(
+        &mut self,
+        label: impl Into<String>,
+        kernel: Box<dyn Kernel>,
+        rows: Vec<RowSpec>,
+    ) -> usize {
+        let outputs = kernel.outputs();
+        let vars = kernel.vars().to_vec();
+        self.push_constraint(label.into(), outputs, || kernel, &vars, rows)
+    }
+
     fn push_objective(
         &mut self,
         label: String,

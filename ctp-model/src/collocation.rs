@@ -20,15 +20,11 @@
 //! (see the tests). Hermite–Simpson would add 9 midpoint variables per
 //! interval and a denser defect; it would only make the baseline larger.
 //!
-//! Path constraints (area, Table 1 with the smooth bank rows and
-//! `A^2 + B^2`, threats, no-fly zones), initial and terminal conditions and
-//! the objective are the same functions as the flat terms
-//! ([`crate::terms::envelope_rows`], [`crate::terms::initial_rows`],
-//! [`crate::terms::terminal_rows`], [`crate::terms::threat_distance`],
-//! [`crate::terms::nofly_distance`], [`crate::terms::prd`],
-//! [`crate::terms::damage_probability`]) applied to the node variables
-//! instead of the flatness map. The flight direction of the heading rows is
-//! `(cos psi, sin psi)`.
+//! Path constraints, initial and terminal conditions, the objective and
+//! the pairwise rows are the **same declarations** as Problem 4's
+//! ([`crate::declare`], [`crate::builtin`], user terms), evaluated at the
+//! node states and controls ([`crate::declare::VehicleAt::from_node`])
+//! instead of the flatness map.
 //!
 //! Collision (eq 7) at common true times `t_n = n T_e / N_c`: the earlier
 //! vehicle sits on node n, the later one at `tau = (n / N_c) T_e / T_l`,
@@ -45,13 +41,10 @@
 //! `v cos(gamma)`; both are far outside Table 1 and inactive at solutions.
 
 use crate::bspline::{Knots, Spline};
+use crate::declare::{row_name, Kind, NodePairPlace, TermSet, NODE_WINDOW};
 use crate::mission::{Discretization, Mission};
-use crate::problems::{dist3, ModelError, Problem4, Trajectory};
+use crate::problems::{dist3, duration_bounds, ModelError, Problem4, Trajectory};
 use crate::scaling::{KM, SPEED, TIME};
-use crate::terms::{
-    damage_probability, envelope_rows, initial_rows, nofly_distance, prd, terminal_rows,
-    threat_distance, InitialTerm, Radar, TerminalTerm, TimeCost, Weapon,
-};
 use ctp_autodiff::{Out, Problem, ProblemBuilder, RowSpec, Scalar, Term, VarSpec};
 use serde::{Deserialize, Serialize};
 
@@ -111,218 +104,6 @@ impl Term<19> for DefectTerm {
             let d = (s1[i] - s0[i]) - t * (f0[i] + f1[i]) * (0.5 * self.h);
             out.set(i, d / STATE_SCALE[i]);
         }
-    }
-}
-
-/// Table 1 at a node. Local variables: `h, v, gamma, A, n_x, B` (scaled);
-/// rows as [`crate::terms::EnvelopeTerm`].
-#[derive(Clone, Debug)]
-pub struct NodeEnvelopeTerm {
-    /// Bank limits, rad.
-    pub mu: [f64; 2],
-}
-
-impl Term<6> for NodeEnvelopeTerm {
-    fn outputs(&self) -> usize {
-        7
-    }
-    fn eval<S: Scalar>(&self, x: &[S; 6], out: &mut Out<'_, S>) {
-        let rows = envelope_rows(x[0] * KM, x[1] * SPEED, x[2], x[4], x[3], x[5], self.mu);
-        for (i, r) in rows.into_iter().enumerate() {
-            out.set(i, r);
-        }
-    }
-}
-
-/// Area at a node: rows x, y (km). Local variables: `x, y`.
-#[derive(Clone, Debug)]
-pub struct NodeAreaTerm;
-
-impl Term<2> for NodeAreaTerm {
-    fn outputs(&self) -> usize {
-        2
-    }
-    fn eval<S: Scalar>(&self, x: &[S; 2], out: &mut Out<'_, S>) {
-        out.set(0, x[0]);
-        out.set(1, x[1]);
-    }
-}
-
-/// Threats at a node (km). Local variables: `x, y, h`.
-#[derive(Clone, Debug)]
-pub struct NodeThreatTerm {
-    /// Centres, m.
-    pub centers: Vec<[f64; 3]>,
-}
-
-impl Term<3> for NodeThreatTerm {
-    fn outputs(&self) -> usize {
-        self.centers.len()
-    }
-    fn eval<S: Scalar>(&self, x: &[S; 3], out: &mut Out<'_, S>) {
-        let p = x.map(|c| c * KM);
-        for (i, c) in self.centers.iter().enumerate() {
-            out.set(i, threat_distance(&p, c));
-        }
-    }
-}
-
-/// No-fly zones at a node (km). Local variables: `x, y`.
-#[derive(Clone, Debug)]
-pub struct NodeNoFlyTerm {
-    /// Centres (x, y), m.
-    pub centers: Vec<[f64; 2]>,
-}
-
-impl Term<2> for NodeNoFlyTerm {
-    fn outputs(&self) -> usize {
-        self.centers.len()
-    }
-    fn eval<S: Scalar>(&self, x: &[S; 2], out: &mut Out<'_, S>) {
-        let p = [x[0] * KM, x[1] * KM, S::from(0.0)];
-        for (i, c) in self.centers.iter().enumerate() {
-            out.set(i, nofly_distance(&p, c));
-        }
-    }
-}
-
-/// Initial conditions at node 0 (rows of [`InitialTerm`], all `== 0`).
-/// Local variables: the 9 node variables.
-#[derive(Clone, Debug)]
-pub struct NodeInitialTerm {
-    /// The flat term's data (its `basis` and `g` are unused).
-    pub ic: InitialTerm,
-}
-
-impl Term<9> for NodeInitialTerm {
-    fn outputs(&self) -> usize {
-        9
-    }
-    fn eval<S: Scalar>(&self, x: &[S; 9], out: &mut Out<'_, S>) {
-        let s = si_state(&x[0..6]);
-        let dir = [s[5].cos(), s[5].sin()];
-        let rows = initial_rows(
-            [s[0], s[1], s[2]],
-            s[3],
-            s[4],
-            dir,
-            x[7],
-            x[6],
-            x[8],
-            &self.ic,
-        );
-        for (i, r) in rows.into_iter().enumerate() {
-            out.set(i, r);
-        }
-    }
-}
-
-/// Terminal conditions at node N_c (rows of [`TerminalTerm`]). Local
-/// variables: the six states.
-#[derive(Clone, Debug)]
-pub struct NodeTerminalTerm {
-    /// The flat term's data (its `basis` and `g` are unused).
-    pub tc: TerminalTerm,
-}
-
-impl Term<6> for NodeTerminalTerm {
-    fn outputs(&self) -> usize {
-        6
-    }
-    fn eval<S: Scalar>(&self, x: &[S; 6], out: &mut Out<'_, S>) {
-        let s = si_state(&x[..]);
-        let dir = [s[5].cos(), s[5].sin()];
-        let rows = terminal_rows([s[0], s[1], s[2]], s[3], s[4], dir, &self.tc);
-        for (i, r) in rows.into_iter().enumerate() {
-            out.set(i, r);
-        }
-    }
-}
-
-/// Radar cost at a node: `w_r omega_n PRD`. Local variables: `x, y, h`.
-#[derive(Clone, Debug)]
-pub struct NodeRadarCost {
-    /// w_r times the trapezoid weight.
-    pub weight: f64,
-    /// Radars.
-    pub radars: Vec<Radar>,
-}
-
-impl Term<3> for NodeRadarCost {
-    fn outputs(&self) -> usize {
-        1
-    }
-    fn eval<S: Scalar>(&self, x: &[S; 3], out: &mut Out<'_, S>) {
-        let p = x.map(|c| c * KM);
-        out.set(0, prd(&p, &self.radars) * self.weight);
-    }
-}
-
-/// Damage cost at the terminal node: `w_d (1 - mean D_s)`. Local
-/// variables: the six states.
-#[derive(Clone, Debug)]
-pub struct NodeDamageCost {
-    /// Gravity.
-    pub g: f64,
-    /// w_d.
-    pub weight: f64,
-    /// Weapon model.
-    pub weapon: Weapon,
-}
-
-impl Term<6> for NodeDamageCost {
-    fn outputs(&self) -> usize {
-        1
-    }
-    fn eval<S: Scalar>(&self, x: &[S; 6], out: &mut Out<'_, S>) {
-        let rel = si_state(&x[..]);
-        out.set(
-            0,
-            (-damage_probability(rel, &self.weapon, self.g) + 1.0) * self.weight,
-        );
-    }
-}
-
-/// Nodes of the later vehicle a [`NodeSeparationTerm`] reads.
-pub const NODE_WINDOW: usize = 4;
-
-/// Collision avoidance (eq 7) at the common true time `t = frac T_e`.
-/// Local variables: 0..3 the earlier vehicle's position at node n, 3
-/// `T_e`, 4..16 the positions of the later vehicle's nodes
-/// `first..first+4`, 16 `T_l`. Row: distance (km).
-#[derive(Clone, Debug)]
-pub struct NodeSeparationTerm {
-    /// n / N_c.
-    pub frac: f64,
-    /// Collocation intervals.
-    pub n_c: usize,
-    /// First node of the window.
-    pub first: usize,
-}
-
-impl NodeSeparationTerm {
-    /// Window start for a later vehicle whose tau is near `tau`.
-    pub fn window_for(n_c: usize, tau: f64) -> usize {
-        let k = (tau.clamp(0.0, 1.0) * n_c as f64).floor() as usize;
-        k.saturating_sub(1).min(n_c + 1 - NODE_WINDOW)
-    }
-}
-
-impl Term<17> for NodeSeparationTerm {
-    fn outputs(&self) -> usize {
-        1
-    }
-    fn eval<S: Scalar>(&self, x: &[S; 17], out: &mut Out<'_, S>) {
-        let tau = x[3] / x[16] * self.frac;
-        let s = tau * self.n_c as f64 - self.first as f64;
-        let q = (s.real().floor().max(0.0) as usize).min(NODE_WINDOW - 2);
-        let w = s - q as f64;
-        let o = 4 + 3 * q;
-        let d: [S; 3] = std::array::from_fn(|c| {
-            let pl = x[o + c] * (-w + 1.0) + x[o + 3 + c] * w;
-            x[c] - pl
-        });
-        out.set(0, (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
     }
 }
 
@@ -395,6 +176,8 @@ impl CollocationSolution {
 pub struct CollocationProblem {
     /// The mission.
     pub mission: Mission,
+    /// Every term of the NLP (the same declarations as Problem 4's).
+    pub terms: TermSet,
     n_c: usize,
 }
 
@@ -411,7 +194,17 @@ impl CollocationProblem {
                 "collocation: N_c = {n_c}, need at least {min}"
             )));
         }
-        Ok(Self { mission, n_c })
+        let terms = crate::builtin::mission_terms(&mission);
+        Ok(Self {
+            mission,
+            terms,
+            n_c,
+        })
+    }
+
+    /// Add user terms (after the built-in ones).
+    pub fn add_terms(&mut self, t: TermSet) {
+        self.terms.extend(t);
     }
 
     /// Collocation intervals.
@@ -421,7 +214,9 @@ impl CollocationProblem {
 
     /// Use `n_c` intervals (multiresolution).
     pub fn set_collocation(&mut self, n_c: usize) -> Result<(), ModelError> {
-        *self = Self::new(self.mission.clone(), n_c)?;
+        let mut next = Self::new(self.mission.clone(), n_c)?;
+        next.terms = std::mem::take(&mut self.terms);
+        *self = next;
         Ok(())
     }
 
@@ -606,20 +401,14 @@ impl CollocationProblem {
                 }
             }
             // the same bounds on T as the flat model
-            let hw = ms.release.half_widths;
-            let reach = (dist3(&v.ip, &v.aar_center)
-                - (hw[0] * hw[0] + hw[1] * hw[1] + hw[2] * hw[2]).sqrt())
-            .max(0.0);
-            let t_lo = (reach / ms.limits.v[1]).max(1.0);
+            let (lo, hi) = duration_bounds(ms, j);
             b.add_var(VarSpec {
                 name: format!("{}.T", v.name),
-                lo: t_lo / TIME,
-                hi: 10.0 * v.gamma_s / TIME,
-                start: x0[self.t_var(j)].clamp(t_lo / TIME, 10.0 * v.gamma_s / TIME),
+                lo: lo / TIME,
+                hi: hi / TIME,
+                start: x0[self.t_var(j)].clamp(lo / TIME, hi / TIME),
             });
         }
-        let lim = &ms.limits;
-        let radars = ms.radar_models();
         for (j, v) in ms.vehicles.iter().enumerate() {
             let name = &v.name;
             let nv = |n: usize, k: usize| self.node_var(j, n, k);
@@ -644,152 +433,117 @@ impl CollocationProblem {
                         .collect(),
                 );
             }
-            // path constraints at every node
-            for n in 0..=n_c {
-                let [area, envelope, threats, nofly] =
-                    crate::problems::path_row_specs(ms, name, &n.to_string());
-                b.add_constraint(
-                    format!("{name}.area[{n}]"),
-                    NodeAreaTerm,
-                    [nv(n, 0), nv(n, 1)],
-                    area,
-                );
-                b.add_constraint(
-                    format!("{name}.envelope[{n}]"),
-                    NodeEnvelopeTerm { mu: lim.mu },
-                    [nv(n, 2), nv(n, 3), nv(n, 4), nv(n, 6), nv(n, 7), nv(n, 8)],
-                    envelope,
-                );
-                if !ms.threats.is_empty() {
-                    let centers = ms.threats.iter().map(|t| t.center).collect();
-                    let vars = [nv(n, 0), nv(n, 1), nv(n, 2)];
-                    b.add_constraint(
-                        format!("{name}.threats[{n}]"),
-                        NodeThreatTerm { centers },
-                        vars,
-                        threats,
-                    );
-                }
-                if !ms.no_fly_zones.is_empty() {
-                    let centers = ms.no_fly_zones.iter().map(|z| z.center).collect();
-                    let vars = [nv(n, 0), nv(n, 1)];
-                    b.add_constraint(
-                        format!("{name}.nofly[{n}]"),
-                        NodeNoFlyTerm { centers },
-                        vars,
-                        nofly,
-                    );
-                }
-            }
-            // initial conditions
-            let ic = InitialTerm {
-                basis: Knots::new(4).basis_at(0.0),
-                g: ms.g,
-                position: v.ip,
-                speed: v.speed,
-                gamma: v.gamma,
-                heading: v.heading,
-                controls: v.controls,
+            // the declared terms at the nodes
+            let node = |n: usize| -> [usize; 10] {
+                std::array::from_fn(|k| if k < 9 { nv(n, k) } else { tj })
             };
-            b.add_constraint(
-                format!("{name}.initial"),
-                NodeInitialTerm { ic },
-                std::array::from_fn(|k| nv(0, k)),
-                InitialTerm::ROWS
-                    .iter()
-                    .map(|r| RowSpec::eq(format!("{name}.initial.{r}"), 0.0))
-                    .collect(),
-            );
-            // terminal conditions
-            let r = &ms.release;
-            let tol = [
-                r.half_widths[0] / KM,
-                r.half_widths[1] / KM,
-                r.half_widths[2] / KM,
-                r.tol_speed / SPEED,
-                r.tol_gamma,
-                r.tol_heading,
-            ];
-            let tc = TerminalTerm {
-                basis: Knots::new(4).basis_at(1.0),
-                g: ms.g,
-                aar_center: v.aar_center,
-                target: [v.target[0], v.target[1]],
-                release_speed: r.speed,
-                release_gamma: r.gamma,
-            };
-            b.add_constraint(
-                format!("{name}.terminal"),
-                NodeTerminalTerm { tc },
-                std::array::from_fn(|k| nv(n_c, k)),
-                TerminalTerm::ROWS
-                    .iter()
-                    .zip(tol)
-                    .map(|(nm, t)| RowSpec::range(format!("{name}.terminal.{nm}"), -t, t))
-                    .collect(),
-            );
-            // objective
-            let [wt, wr, wd] = ms.weights;
-            b.add_objective(
-                format!("{name}.J_t"),
-                TimeCost {
-                    weight: wt,
-                    gamma_s: v.gamma_s,
-                },
-                [tj],
-            );
-            if !radars.is_empty() && wr != 0.0 {
-                for n in 0..=n_c {
-                    let w = if n == 0 || n == n_c { 0.5 } else { 1.0 } / n_c as f64;
-                    b.add_objective(
-                        format!("{name}.J_prd[{n}]"),
-                        NodeRadarCost {
-                            weight: wr * w,
-                            radars: radars.clone(),
-                        },
-                        [nv(n, 0), nv(n, 1), nv(n, 2)],
-                    );
+            for term in self.terms.vehicle.iter().filter(|t| t.applies(j)) {
+                let rows = term.rows(j);
+                let specs = |place: Option<&str>| -> Vec<RowSpec> {
+                    rows.iter()
+                        .map(|r| {
+                            RowSpec::range(
+                                row_name(name, &r.name, place),
+                                r.lo / r.scale,
+                                r.hi / r.scale,
+                            )
+                        })
+                        .collect()
+                };
+                let label = |place: Option<&str>| row_name(name, term.name(), place);
+                let tau = |n: usize| n as f64 / n_c as f64;
+                match term.kind() {
+                    Kind::Path => {
+                        for n in 0..=n_c {
+                            let tag = n.to_string();
+                            let k = term.node_kernel(j, tau(n), ms.g, 1.0, node(n));
+                            b.add_kernel_constraint(label(Some(&tag)), k, specs(Some(&tag)));
+                        }
+                    }
+                    Kind::Initial => {
+                        let k = term.node_kernel(j, 0.0, ms.g, 1.0, node(0));
+                        b.add_kernel_constraint(label(None), k, specs(None));
+                    }
+                    Kind::Terminal => {
+                        let k = term.node_kernel(j, 1.0, ms.g, 1.0, node(n_c));
+                        b.add_kernel_constraint(label(None), k, specs(None));
+                    }
+                    Kind::RunningCost => {
+                        for n in 0..=n_c {
+                            let w = if n == 0 || n == n_c { 0.5 } else { 1.0 } / n_c as f64;
+                            let k = term.node_kernel(j, tau(n), ms.g, w, node(n));
+                            b.add_kernel_objective(label(Some(&n.to_string())), k);
+                        }
+                    }
+                    Kind::TerminalCost | Kind::DurationCost => {
+                        let k = term.node_kernel(j, 1.0, ms.g, 1.0, node(n_c));
+                        b.add_kernel_objective(label(None), k);
+                    }
                 }
-            }
-            if wd != 0.0 {
-                b.add_objective(
-                    format!("{name}.J_dest"),
-                    NodeDamageCost {
-                        g: ms.g,
-                        weight: wd,
-                        weapon: ms.weapon_for(j),
-                    },
-                    std::array::from_fn(|k| nv(n_c, k)),
-                );
             }
         }
-        // timing (eq 8)
-        crate::problems::add_timing_rows(&mut b, ms, |j| self.t_var(j));
-        // collision avoidance at common true times (eq 7)
+        // mission-wide duration terms (timing, eq 8)
+        for term in &self.terms.durations {
+            for (bi, (vs, rows)) in term.blocks().into_iter().enumerate() {
+                let specs = rows
+                    .iter()
+                    .map(|r| RowSpec::range(r.name.clone(), r.lo / r.scale, r.hi / r.scale))
+                    .collect();
+                let label = rows.first().map_or(term.name().to_string(), |r| r.name.clone());
+                let k = term.kernel(bi, [self.t_var(vs[0]), self.t_var(vs[1])]);
+                b.add_kernel_constraint(label, k, specs);
+            }
+        }
+        // pairwise terms at common true times (eq 7), every row
         let ranks = ms.timing.ranks(ms.vehicles.len());
-        for j in 0..ms.vehicles.len() {
-            for k in j + 1..ms.vehicles.len() {
-                let (e, l) = if ranks[k] < ranks[j] { (k, j) } else { (j, k) };
-                let pair = format!(
-                    "separation[{},{}]",
-                    ms.vehicles[j].name, ms.vehicles[k].name
-                );
-                let ratio = start.vehicles[e].duration_s / start.vehicles[l].duration_s;
-                for n in 0..=n_c {
-                    let frac = n as f64 / n_c as f64;
-                    let first = NodeSeparationTerm::window_for(n_c, frac * ratio);
-                    let vars: [usize; 17] = std::array::from_fn(|i| match i {
-                        0..=2 => self.node_var(e, n, i),
-                        3 => self.t_var(e),
-                        4..=15 => self.node_var(l, first + (i - 4) / 3, (i - 4) % 3),
-                        _ => self.t_var(l),
-                    });
-                    b.add_constraint(
-                        format!("{pair}[{n}]"),
-                        NodeSeparationTerm { frac, n_c, first },
-                        vars,
-                        vec![RowSpec::ge(format!("{pair}[{n}]"), ms.safety_radius / KM)],
+        for term in &self.terms.pair {
+            for j in 0..ms.vehicles.len() {
+                for k in j + 1..ms.vehicles.len() {
+                    if !term.applies(j, k) {
+                        continue;
+                    }
+                    let (e, l) = if ranks[k] < ranks[j] { (k, j) } else { (j, k) };
+                    let pair = format!(
+                        "{}[{},{}]",
+                        term.name(),
+                        ms.vehicles[j].name,
+                        ms.vehicles[k].name
                     );
+                    let rows = term.rows(j, k);
+                    let ratio = start.vehicles[e].duration_s / start.vehicles[l].duration_s;
+                    for n in 0..=n_c {
+                        let frac = n as f64 / n_c as f64;
+                        let first = node_window_for(n_c, frac * ratio);
+                        let vars: [usize; 17] = std::array::from_fn(|i| match i {
+                            0..=2 => self.node_var(e, n, i),
+                            3 => self.t_var(e),
+                            4..=15 => self.node_var(l, first + (i - 4) / 3, (i - 4) % 3),
+                            _ => self.t_var(l),
+                        });
+                        let place = NodePairPlace {
+                            pair: (j, k),
+                            j_early: e == j,
+                            frac,
+                            n_c,
+                            first,
+                        };
+                        let specs = rows
+                            .iter()
+                            .map(|r| {
+                                let nm = if r.name == term.name() {
+                                    format!("{pair}[{n}]")
+                                } else {
+                                    format!("{pair}.{}[{n}]", r.name)
+                                };
+                                RowSpec::range(nm, r.lo / r.scale, r.hi / r.scale)
+                            })
+                            .collect();
+                        b.add_kernel_constraint(
+                            format!("{pair}[{n}]"),
+                            term.node_kernel(place, vars),
+                            specs,
+                        );
+                    }
                 }
             }
         }
@@ -797,8 +551,13 @@ impl CollocationProblem {
     }
 }
 
-/// Tau-derivatives of the position at a node: `rho' = T vel`,
-/// `rho'' = T^2 acc` from the state, the controls and eqs (14)-(15).
+/// Window start (first of four nodes) for a later vehicle whose tau is
+/// near `tau`.
+pub fn node_window_for(n_c: usize, tau: f64) -> usize {
+    let k = (tau.clamp(0.0, 1.0) * n_c as f64).floor() as usize;
+    k.saturating_sub(1).min(n_c + 1 - NODE_WINDOW)
+}
+
 fn node_derivatives(s: &[f64; 6], u: &[f64; 3], t: f64, g: f64) -> ([f64; 3], [f64; 3]) {
     let [_, _, _, v, gm, ps] = *s;
     let f = crate::flatness::dynamics(

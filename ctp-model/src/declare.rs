@@ -235,19 +235,22 @@ pub struct Inputs {
 
 /// A set of inputs as a type: the flat transcription's fast path needs the
 /// number of linear inputs `K` at compile time. Implemented by
-/// [`Position`], [`PositionTime`], [`Velocity`], [`Motion`] and [`Full`].
+/// [`Position`], [`PositionTime`], [`Velocity`], [`Motion`], [`Full`] and
+/// [`Duration`].
 pub trait InputSet: Send + Sync + 'static {
     /// The inputs.
     const INPUTS: Inputs;
     /// Kernel of the flat transcription for point term `term` of vehicle
     /// `j` at `tau` (basis there), reading the four control points there
     /// (`vars[..12]`) and T (`vars[12]`).
+    #[allow(clippy::too_many_arguments)]
     fn flat_kernel<T: VehicleTerm<Inputs = Self>>(
         term: Arc<T>,
         j: usize,
         basis: BasisAt,
         tau: f64,
         g: f64,
+        factor: f64,
         vars: [usize; 13],
     ) -> Box<dyn Kernel>;
 }
@@ -339,9 +342,10 @@ macro_rules! input_set {
                 basis: BasisAt,
                 tau: f64,
                 g: f64,
+                factor: f64,
                 vars: [usize; 13],
             ) -> Box<dyn Kernel> {
-                let scales = scales_of(&*term, j);
+                let scales = scales_of(&*term, j, factor);
                 let at = FlatAt::<T, $k> { term, j, tau, g, basis, sel: [$($sel),*], scales };
                 Box::new(LinearBlock::new(at, vars))
             }
@@ -426,9 +430,10 @@ impl InputSet for Position {
         basis: BasisAt,
         tau: f64,
         _g: f64,
+        factor: f64,
         vars: [usize; 13],
     ) -> Box<dyn Kernel> {
-        let scales = scales_of(&*term, j);
+        let scales = scales_of(&*term, j, factor);
         let at = FlatPos {
             term,
             j,
@@ -442,8 +447,55 @@ impl InputSet for Position {
 }
 
 /// The scales of a term's rows for vehicle `j`, read once per kernel.
-fn scales_of<T: VehicleTerm>(term: &T, j: usize) -> Arc<[f64]> {
-    term.rows(j).iter().map(|r| r.scale).collect()
+/// `factor` multiplies every row (the trapezoid weight of a running cost;
+/// 1 otherwise).
+fn scales_of<T: VehicleTerm>(term: &T, j: usize, factor: f64) -> Arc<[f64]> {
+    term.rows(j).iter().map(|r| r.scale / factor).collect()
+}
+
+/// The duration only (1 input, the variable T): duration costs.
+pub struct Duration;
+
+struct FlatDur<T> {
+    term: Arc<T>,
+    j: usize,
+    scales: Arc<[f64]>,
+}
+
+impl<T: VehicleTerm> Term<1> for FlatDur<T> {
+    fn outputs(&self) -> usize {
+        self.scales.len()
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 1], out: &mut Out<'_, S>) {
+        let mut s = VehicleAt::nan(1.0);
+        s.duration = x[0] * TIME;
+        s.t = s.duration;
+        let scales = &self.scales;
+        let mut sink = |i: usize, v: S| out.set(i, v / scales[i]);
+        self.term.eval(self.j, &s, &mut Out::new(&mut sink));
+    }
+}
+
+impl InputSet for Duration {
+    const INPUTS: Inputs = Inputs {
+        position_xy: false,
+        position_h: false,
+        duration: true,
+        velocity: false,
+        acceleration: false,
+    };
+    fn flat_kernel<T: VehicleTerm<Inputs = Self>>(
+        term: Arc<T>,
+        j: usize,
+        _basis: BasisAt,
+        _tau: f64,
+        _g: f64,
+        factor: f64,
+        vars: [usize; 13],
+    ) -> Box<dyn Kernel> {
+        let scales = scales_of(&*term, j, factor);
+        Box::new(TermBlock::new(FlatDur { term, j, scales }, [vars[12]]))
+    }
 }
 
 /// Where a term's rows hold, or what it costs.
@@ -615,18 +667,27 @@ pub trait DynVehicleTerm: Send + Sync {
     fn applies(&self, j: usize) -> bool;
     /// Rows for vehicle j.
     fn rows(&self, j: usize) -> Vec<Row>;
-    /// Flat transcription kernel at `tau` (scaled rows).
+    /// Flat transcription kernel at `tau` (scaled rows, times `factor`).
+    #[allow(clippy::too_many_arguments)]
     fn flat_kernel(
         &self,
         j: usize,
         basis: BasisAt,
         tau: f64,
         g: f64,
+        factor: f64,
         vars: [usize; 13],
     ) -> Box<dyn Kernel>;
     /// Collocation kernel at a node: 9 node variables (scaled states and
-    /// controls) and T (scaled), scaled rows.
-    fn node_kernel(&self, j: usize, tau: f64, g: f64, vars: [usize; 10]) -> Box<dyn Kernel>;
+    /// controls) and T (scaled), scaled rows times `factor`.
+    fn node_kernel(
+        &self,
+        j: usize,
+        tau: f64,
+        g: f64,
+        factor: f64,
+        vars: [usize; 10],
+    ) -> Box<dyn Kernel>;
     /// Rows (SI) at a full state, masked to the term's inputs.
     fn values(&self, j: usize, s: &VehicleAt<f64>, out: &mut Vec<f64>);
 }
@@ -655,18 +716,26 @@ impl<T: VehicleTerm> DynVehicleTerm for Declared<T> {
         basis: BasisAt,
         tau: f64,
         g: f64,
+        factor: f64,
         vars: [usize; 13],
     ) -> Box<dyn Kernel> {
-        T::Inputs::flat_kernel(self.0.clone(), j, basis, tau, g, vars)
+        T::Inputs::flat_kernel(self.0.clone(), j, basis, tau, g, factor, vars)
     }
-    fn node_kernel(&self, j: usize, tau: f64, g: f64, vars: [usize; 10]) -> Box<dyn Kernel> {
+    fn node_kernel(
+        &self,
+        j: usize,
+        tau: f64,
+        g: f64,
+        factor: f64,
+        vars: [usize; 10],
+    ) -> Box<dyn Kernel> {
         Box::new(TermBlock::new(
             NodeAt {
                 term: self.0.clone(),
                 j,
                 tau,
                 g,
-                scales: scales_of(&*self.0, j),
+                scales: scales_of(&*self.0, j, factor),
             },
             vars,
         ))

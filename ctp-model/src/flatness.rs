@@ -6,6 +6,7 @@
 //! tau-derivatives and the duration T.
 
 use crate::bspline::SplinePoint;
+use crate::declare::smooth_atan2;
 use ctp_autodiff::Scalar;
 
 /// State and controls recovered from the flat outputs, in SI units.
@@ -35,7 +36,7 @@ impl<S: Scalar> FlatState<S> {
     }
     /// Bank angle `mu = atan2(B, A)` (undefined at n_h = 0: for people only).
     pub fn mu(&self) -> S {
-        self.b.atan2(self.a)
+        smooth_atan2(self.b, self.a)
     }
 }
 
@@ -48,8 +49,8 @@ pub fn flat_state<S: Scalar>(pt: &SplinePoint<S>, t: S, g: f64) -> FlatState<S> 
     let s = s2.sqrt();
     let vv = (s2 + hd * hd).sqrt(); // V = |rho'|
     let v = vv / t;
-    let gamma = hd.atan2(s);
-    let psi = yd.atan2(xd);
+    let gamma = smooth_atan2(hd, s);
+    let psi = smooth_atan2(yd, xd);
     let vd = (xd * xdd + yd * ydd + hd * hdd) / vv; // V'
     let sd = (xd * xdd + yd * ydd) / s; // s'
     let gammad = (hdd * s - hd * sd) / (s2 + hd * hd);

@@ -9,6 +9,7 @@
 //! -> [`Problem4`] -> [`ctp_autodiff::Problem`].
 
 pub mod bspline;
+pub mod builtin;
 pub mod collocation;
 pub mod declare;
 pub mod flatness;
@@ -22,5 +23,5 @@ pub mod verify;
 
 pub use mission::Mission;
 pub use problems::{
-    BuildContext, Extension, ModelError, Problem1, Problem2, Problem3, Problem4, Trajectory,
+    ModelError, PairPoint, Problem1, Problem2, Problem3, Problem4, Trajectory,
 };

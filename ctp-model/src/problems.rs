@@ -8,11 +8,11 @@
 //! Problem 3 the flatness map, Problem 4 the decision-variable layout and
 //! the builder of the sparse NLP.
 
-use crate::bspline::{BasisAt, Knots, Spline, SplinePoint};
+use crate::bspline::{Knots, Spline, SplinePoint};
+use crate::declare::{place_tag, row_name, Kind, PairPlace, TermSet, SEP_WINDOW};
 use crate::flatness::{dynamics, flat_state, Controls, FlatState, State};
-use crate::mission::{Discretization, Mission, Timing};
-use crate::scaling::{KM, SPEED, TIME};
-use crate::terms::*;
+use crate::mission::{Discretization, Mission};
+use crate::scaling::{KM, TIME};
 use ctp_autodiff::{BuildError, Problem, ProblemBuilder, RowSpec, VarSpec};
 use thiserror::Error;
 
@@ -28,28 +28,14 @@ pub enum ModelError {
     /// A start trajectory does not fit the layout.
     #[error("start trajectory: {0}")]
     Start(String),
-    /// An extension failed.
-    #[error("extension `{name}`: {reason}")]
-    Extension {
-        /// Extension name.
+    /// A term is inconsistent (e.g. two terms of one name).
+    #[error("term `{name}`: {reason}")]
+    Term {
+        /// Term name.
         name: String,
         /// What went wrong.
         reason: String,
     },
-}
-
-/// Kinds of path-constraint terms, as bit masks.
-pub mod kinds {
-    /// Area bounds.
-    pub const AREA: u8 = 1;
-    /// Table 1 limits.
-    pub const ENVELOPE: u8 = 2;
-    /// Threats.
-    pub const THREATS: u8 = 4;
-    /// No-fly zones.
-    pub const NOFLY: u8 = 8;
-    /// All of them.
-    pub const ALL: u8 = 15;
 }
 
 /// Problem 1 (CTP-OCP, eqs 13-18): states x = (x, y, h, v, gamma, psi),
@@ -89,6 +75,15 @@ impl Problem2 {
     /// Eq (22): `dx/dtau = T f(x, u)`.
     pub fn dynamics(&self, x: &State, u: &Controls, t: f64) -> State {
         dynamics(x, u, self.mission.g).map(|d| d * t)
+    }
+    /// The baseline that branches here: Problem 2 transcribed directly by
+    /// trapezoidal collocation on `n_c` intervals (states and controls at
+    /// the nodes, dynamics as defects).
+    pub fn to_collocation(
+        self,
+        n_c: usize,
+    ) -> Result<crate::collocation::CollocationProblem, ModelError> {
+        crate::collocation::CollocationProblem::new(self.mission, n_c)
     }
     /// Eqs (27)-(31): states and controls become functions of the flat
     /// output rho(tau) = (x, y, h) and T.
@@ -138,111 +133,60 @@ impl Trajectory {
     }
 }
 
-/// Something that adds its own terms to Problem 4 (a new cost or
-/// constraint) without touching the framework; see `examples/`.
-pub trait Extension: Send + Sync {
-    /// Name for error messages.
-    fn name(&self) -> &str;
-    /// Add terms using the layout in `ctx`.
-    fn add_terms(&self, ctx: &BuildContext<'_>, b: &mut ProblemBuilder) -> Result<(), String>;
+/// A pairwise point: term `term` of the pair `(j, k)` (`j < k`) at the
+/// common true time `frac * T_early` (refinement adds them between the
+/// collocation times).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairPoint {
+    /// Index of the pairwise term in [`TermSet::pair`].
+    pub term: usize,
+    /// First vehicle.
+    pub j: usize,
+    /// Second vehicle.
+    pub k: usize,
+    /// `t / T_early`.
+    pub frac: f64,
 }
 
-/// Where things are in the NLP, for terms (built-in or extensions).
-pub struct BuildContext<'a> {
-    /// The mission.
-    pub mission: &'a Mission,
-    /// Knot layout (shared by all vehicles).
-    pub knots: &'a Knots,
-    /// Collocation intervals of this build.
-    pub n_c: usize,
-    /// Path-constraint points per vehicle: `(tau, kinds)` for the
-    /// collocation grid (all kinds) plus refinement points (the kinds
-    /// violated there), see [`kinds`].
-    pub path_points: &'a [Vec<(f64, u8)>],
-    /// First variable index of each vehicle.
-    pub base: &'a [usize],
-    /// The start point (scaled) the NLP is built around.
-    pub start: &'a [Trajectory],
-}
-
-impl BuildContext<'_> {
-    /// Variable index of control point `i`, coordinate `c` of vehicle `j`.
-    pub fn cp_var(&self, j: usize, i: usize, c: usize) -> usize {
-        self.base[j] + 3 * i + c
-    }
-    /// Variable index of T_j.
-    pub fn t_var(&self, j: usize) -> usize {
-        self.base[j] + 3 * self.knots.num_control_points()
-    }
-    /// Basis at `tau` and the 12 variables of the four control points there.
-    pub fn point_vars(&self, j: usize, tau: f64) -> (BasisAt, [usize; 12]) {
-        let b = self.knots.basis_at(tau);
-        (
-            b,
-            std::array::from_fn(|k| self.cp_var(j, b.first + k / 3, k % 3)),
-        )
-    }
-    /// Same plus T_j as variable 12.
-    pub fn point_vars_t(&self, j: usize, tau: f64) -> (BasisAt, [usize; 13]) {
-        let (b, v) = self.point_vars(j, tau);
-        (
-            b,
-            std::array::from_fn(|k| if k < 12 { v[k] } else { self.t_var(j) }),
-        )
-    }
+/// The bounds of a duration variable: T cannot beat the straight line at
+/// v_max to the nearest corner of the AAR box; 10 Gamma is far beyond any
+/// use. Returns `(lo, hi)` in seconds.
+pub fn duration_bounds(ms: &Mission, j: usize) -> (f64, f64) {
+    let v = &ms.vehicles[j];
+    let hw = ms.release.half_widths;
+    let reach = (dist3(&v.ip, &v.aar_center)
+        - (hw[0] * hw[0] + hw[1] * hw[1] + hw[2] * hw[2]).sqrt())
+    .max(0.0);
+    let t_lo = (reach / ms.limits.v[1]).max(1.0);
+    (t_lo, 10.0 * v.gamma_s)
 }
 
 /// Problem 4 (eq 36): the NLP on B-spline control points and durations.
 ///
 /// Variables per vehicle j (in this order): the m control points
-/// `UCAV.P[i].{x,y,h}` in km, then `UCAV.T` in units of 100 s.
+/// `UCAV.P[i].{x,y,h}` in km, then `UCAV.T` in units of 100 s. Rows and
+/// costs come from the declared terms ([`TermSet`]): the mission's
+/// built-in terms ([`crate::builtin::mission_terms`]) and the user's.
 pub struct Problem4 {
     /// The mission.
     pub mission: Mission,
     /// Discretization (its `collocation_intervals` is the grid in use).
     pub discretization: Discretization,
     knots: Knots,
-    /// Extra path-constraint points per vehicle (fine-grid refinement):
-    /// `(tau, kinds)`, see [`kinds`].
-    pub extra_points: Vec<Vec<(f64, u8)>>,
-    extensions: Vec<Box<dyn Extension>>,
-    /// Collision rows are kept where the start is closer than
-    /// `safety_radius + separation_margin` (m); default 3000 m.
+    /// Every term of the NLP.
+    pub terms: TermSet,
+    /// Refinement points per vehicle: `(tau, index of a path term in
+    /// terms.vehicle)`.
+    pub extra_points: Vec<Vec<(f64, usize)>>,
+    /// Refinement points of pairwise terms.
+    pub extra_pair_points: Vec<PairPoint>,
+    /// Pairwise rows are kept where the start is closer than the term's
+    /// reach plus `separation_margin` (m); default 3000 m.
     pub separation_margin: f64,
 }
 
 impl Problem4 {
-    /// The collision rows `(early, late, n)` a build around `traj` holds:
-    /// every pair j < k and common time `t_n = n T_early / N_c` at which the
-    /// two are closer than `safety_radius + margin` along `traj`. Rows
-    /// farther apart cannot become active unless the solve moves them by
-    /// about `margin`; the pipeline re-checks after each solve and rebuilds
-    /// with the rows that came within reach (and the final fine-grid check
-    /// covers every time). `margin = inf` keeps every row.
-    pub fn separation_rows(&self, traj: &[Trajectory], margin: f64) -> Vec<(usize, usize, usize)> {
-        let ms = &self.mission;
-        let n_c = self.discretization.collocation_intervals;
-        let ranks = ms.timing.ranks(ms.vehicles.len());
-        let mut rows = Vec::new();
-        for j in 0..ms.vehicles.len() {
-            for k in j + 1..ms.vehicles.len() {
-                let (e, l) = if ranks[k] < ranks[j] { (k, j) } else { (j, k) };
-                for n in 0..=n_c {
-                    let frac = n as f64 / n_c as f64;
-                    let pe = traj[e].spline.eval(frac).p;
-                    let tl = (frac * traj[e].duration / traj[l].duration).min(1.0);
-                    let pl = traj[l].spline.eval(tl).p;
-                    let d = dist3(&pe, &pl);
-                    if d.is_nan() || d < ms.safety_radius + margin {
-                        rows.push((e, l, n));
-                    }
-                }
-            }
-        }
-        rows
-    }
-
-    /// Lay out the NLP.
+    /// Lay out the NLP with the mission's built-in terms.
     pub fn new(mission: Mission, d: Discretization) -> Result<Self, ModelError> {
         let m = d.control_points;
         if m < 4 {
@@ -252,7 +196,7 @@ impl Problem4 {
         }
         if mission.vehicles.len() > 1 && m < SEP_WINDOW {
             return Err(ModelError::Discretization(format!(
-                "control_points = {m}: collision terms need at least {SEP_WINDOW}"
+                "control_points = {m}: with two or more vehicles the collision terms need at least {SEP_WINDOW}"
             )));
         }
         if d.collocation_intervals == 0 {
@@ -261,19 +205,33 @@ impl Problem4 {
             ));
         }
         let nv = mission.vehicles.len();
+        let terms = crate::builtin::mission_terms(&mission);
         Ok(Self {
             mission,
             knots: Knots::new(m),
             discretization: d,
+            terms,
             extra_points: vec![Vec::new(); nv],
-            extensions: Vec::new(),
+            extra_pair_points: Vec::new(),
             separation_margin: 3000.0,
         })
     }
 
-    /// Add a user term provider.
-    pub fn add_extension(&mut self, e: Box<dyn Extension>) {
-        self.extensions.push(e);
+    /// Add user terms (after the built-in ones). Term names must be
+    /// unique.
+    pub fn add_terms(&mut self, t: TermSet) -> Result<(), ModelError> {
+        let mut names = self.terms.names();
+        for n in t.names() {
+            if names.contains(&n) {
+                return Err(ModelError::Term {
+                    name: n,
+                    reason: "a term of this name exists already".into(),
+                });
+            }
+            names.push(n);
+        }
+        self.terms.extend(t);
+        Ok(())
     }
 
     /// Use `n_c` collocation intervals (multiresolution).
@@ -358,45 +316,121 @@ impl Problem4 {
             .collect()
     }
 
-    /// Path-constraint points of vehicle j, sorted: the collocation grid
-    /// (all kinds) merged with the refinement points.
-    pub fn path_points(&self, j: usize) -> Vec<(f64, u8)> {
+    /// Path points of vehicle j, sorted by tau: the collocation grid (every
+    /// path term, `None`) and the refinement points (one term each).
+    pub fn path_points(&self, j: usize) -> Vec<(f64, Option<usize>)> {
         let n_c = self.discretization.collocation_intervals;
-        let mut t: Vec<(f64, u8)> = (0..=n_c)
-            .map(|n| (n as f64 / n_c as f64, kinds::ALL))
+        let mut t: Vec<(f64, Option<usize>)> = (0..=n_c)
+            .map(|n| (n as f64 / n_c as f64, None))
             .collect();
-        t.extend(self.extra_points[j].iter().copied());
-        t.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let mut out: Vec<(f64, u8)> = Vec::with_capacity(t.len());
-        for (tau, k) in t {
-            match out.last_mut() {
-                Some(last) if (last.0 - tau).abs() < 1e-12 => last.1 |= k,
-                _ => out.push((tau, k)),
-            }
-        }
-        out
+        t.extend(self.extra_points[j].iter().map(|&(tau, k)| (tau, Some(k))));
+        t.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        t
     }
 
-    /// Add refinement points; returns how many (tau, kind) pairs were new.
-    pub fn add_points(&mut self, j: usize, points: &[(f64, u8)]) -> usize {
-        let have = self.path_points(j);
+    /// Whether vehicle j already has a row of path term `term` at `tau`.
+    fn has_point(&self, j: usize, tau: f64, term: usize) -> bool {
+        let n_c = self.discretization.collocation_intervals as f64;
+        (tau * n_c - (tau * n_c).round()).abs() < 1e-9
+            || self.extra_points[j]
+                .iter()
+                .any(|&(t, k)| k == term && (t - tau).abs() < 1e-12)
+    }
+
+    /// Add refinement points `(tau, path term)`; returns how many were new.
+    pub fn add_points(&mut self, j: usize, points: &[(f64, usize)]) -> usize {
         let mut new = 0;
         for &(tau, k) in points {
-            let present = have
-                .iter()
-                .find(|p| (p.0 - tau).abs() < 1e-12)
-                .map_or(0, |p| p.1);
-            let missing = k & !present;
-            if missing != 0 {
-                self.extra_points[j].push((tau, missing));
-                new += missing.count_ones() as usize;
+            if !self.has_point(j, tau, k) {
+                self.extra_points[j].push((tau, k));
+                new += 1;
             }
         }
         new
     }
 
+    /// Add pairwise refinement points; returns how many were new.
+    pub fn add_pair_points(&mut self, points: &[PairPoint]) -> usize {
+        let n_c = self.discretization.collocation_intervals as f64;
+        let mut new = 0;
+        for p in points {
+            let on_grid = (p.frac * n_c - (p.frac * n_c).round()).abs() < 1e-9;
+            let have = self.extra_pair_points.iter().any(|q| {
+                q.term == p.term && q.j == p.j && q.k == p.k && (q.frac - p.frac).abs() < 1e-12
+            });
+            if !on_grid && !have {
+                self.extra_pair_points.push(*p);
+                new += 1;
+            }
+        }
+        new
+    }
+
+    /// Earlier and later vehicle of a pair (by the arrival order of the
+    /// timing; `j` first when they arrive together).
+    pub fn early_late(&self, j: usize, k: usize) -> (usize, usize) {
+        let ranks = self.mission.timing.ranks(self.mission.vehicles.len());
+        if ranks[k] < ranks[j] {
+            (k, j)
+        } else {
+            (j, k)
+        }
+    }
+
+    /// The pairwise rows `(term, j, k, frac)` a build around `traj` holds:
+    /// every pair term, pair j < k and common time `t = frac T_early` (the
+    /// collocation times `n / N_c` and the refinement points) at which the
+    /// two are closer than the term's reach plus `margin` along `traj`.
+    /// Rows farther apart cannot become active unless the solve moves them
+    /// by about `margin`; the pipeline re-checks after each solve and
+    /// rebuilds with the rows that came within reach (and the final
+    /// fine-grid check covers every time). `margin = inf` keeps every row.
+    pub fn pair_rows(&self, traj: &[Trajectory], margin: f64) -> Vec<PairPoint> {
+        let nv = self.mission.vehicles.len();
+        let n_c = self.discretization.collocation_intervals;
+        let mut rows = Vec::new();
+        for (ti, term) in self.terms.pair.iter().enumerate() {
+            let reach = term.reach() + margin;
+            for j in 0..nv {
+                for k in j + 1..nv {
+                    if !term.applies(j, k) {
+                        continue;
+                    }
+                    let (e, l) = self.early_late(j, k);
+                    let mut fracs: Vec<f64> =
+                        (0..=n_c).map(|n| n as f64 / n_c as f64).collect();
+                    fracs.extend(
+                        self.extra_pair_points
+                            .iter()
+                            .filter(|p| p.term == ti && p.j == j && p.k == k)
+                            .map(|p| p.frac),
+                    );
+                    fracs.sort_by(f64::total_cmp);
+                    for frac in fracs {
+                        let keep = reach.is_infinite() || {
+                            let pe = traj[e].spline.eval(frac).p;
+                            let tl = (frac * traj[e].duration / traj[l].duration).min(1.0);
+                            let pl = traj[l].spline.eval(tl).p;
+                            let d = dist3(&pe, &pl);
+                            d.is_nan() || d < reach
+                        };
+                        if keep {
+                            rows.push(PairPoint {
+                                term: ti,
+                                j,
+                                k,
+                                frac,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        rows
+    }
+
     /// Build the sparse NLP around `start` (which also sets the windows of
-    /// the collision terms and the starting point).
+    /// the pairwise rows and the starting point).
     pub fn build(&self, start: &[Trajectory]) -> Result<Problem, ModelError> {
         let ms = &self.mission;
         let m = self.knots.num_control_points();
@@ -404,7 +438,9 @@ impl Problem4 {
         let nvv = self.vars_per_vehicle();
         let x0 = self.encode(start)?;
         let mut b = ProblemBuilder::new();
-        let base: Vec<usize> = (0..ms.vehicles.len()).map(|j| j * nvv).collect();
+        let cp_var = |j: usize, i: usize, c: usize| j * nvv + 3 * i + c;
+        let t_var = |j: usize| j * nvv + 3 * m;
+        // variables
         for (j, v) in ms.vehicles.iter().enumerate() {
             for i in 0..m {
                 for (c, ax) in ["x", "y", "h"].iter().enumerate() {
@@ -412,264 +448,147 @@ impl Problem4 {
                         name: format!("{}.P[{i}].{ax}", v.name),
                         lo: f64::NEG_INFINITY,
                         hi: f64::INFINITY,
-                        start: x0[base[j] + 3 * i + c],
+                        start: x0[cp_var(j, i, c)],
                     });
                 }
             }
-            // T is positive: it cannot beat the straight line at v_max to the
-            // nearest corner of the AAR box; 10 Gamma is far beyond any use.
-            let hw = ms.release.half_widths;
-            let reach = (dist3(&v.ip, &v.aar_center)
-                - (hw[0] * hw[0] + hw[1] * hw[1] + hw[2] * hw[2]).sqrt())
-            .max(0.0);
-            let t_lo = (reach / ms.limits.v[1]).max(1.0);
+            let (lo, hi) = duration_bounds(ms, j);
             b.add_var(VarSpec {
                 name: format!("{}.T", v.name),
-                lo: t_lo / TIME,
-                hi: 10.0 * v.gamma_s / TIME,
-                start: x0[base[j] + 3 * m].clamp(t_lo / TIME, 10.0 * v.gamma_s / TIME),
+                lo: lo / TIME,
+                hi: hi / TIME,
+                start: x0[t_var(j)].clamp(lo / TIME, hi / TIME),
             });
         }
-        let path_points: Vec<Vec<(f64, u8)>> = (0..ms.vehicles.len())
-            .map(|j| self.path_points(j))
-            .collect();
-        let ctx = BuildContext {
-            mission: ms,
-            knots: &self.knots,
-            n_c,
-            path_points: &path_points,
-            base: &base,
-            start,
+        let point_vars = |j: usize, tau: f64| {
+            let basis = self.knots.basis_at(tau);
+            let vars: [usize; 13] = std::array::from_fn(|k| {
+                if k < 12 {
+                    cp_var(j, basis.first + k / 3, k % 3)
+                } else {
+                    t_var(j)
+                }
+            });
+            (basis, vars)
         };
-        let lim = &ms.limits;
-        let radars = ms.radar_models();
+        // vehicle terms
         for (j, v) in ms.vehicles.iter().enumerate() {
             let name = &v.name;
-            for &(tau, kind) in &path_points[j] {
-                let on_grid = (tau * n_c as f64 - (tau * n_c as f64).round()).abs() < 1e-9;
-                let tag = if on_grid {
-                    format!("{}", (tau * n_c as f64).round() as usize)
-                } else {
-                    format!("tau={tau:.6}")
+            let points = self.path_points(j);
+            for (ti, term) in self.terms.vehicle.iter().enumerate() {
+                if !term.applies(j) {
+                    continue;
+                }
+                let rows = term.rows(j);
+                let specs = |place: Option<&str>| -> Vec<RowSpec> {
+                    rows.iter()
+                        .map(|r| {
+                            RowSpec::range(
+                                row_name(name, &r.name, place),
+                                r.lo / r.scale,
+                                r.hi / r.scale,
+                            )
+                        })
+                        .collect()
                 };
-                let (basis, v12) = ctx.point_vars(j, tau);
-                let (_, v13) = ctx.point_vars_t(j, tau);
-                let [area, envelope, threats, nofly] = path_row_specs(ms, name, &tag);
-                if kind & kinds::AREA != 0 {
-                    b.add_constraint(format!("{name}.area[{tag}]"), AreaTerm { basis }, v12, area);
+                let label = |place: Option<&str>| row_name(name, term.name(), place);
+                match term.kind() {
+                    Kind::Path => {
+                        for &(tau, which) in &points {
+                            if which.is_some_and(|k| k != ti) {
+                                continue;
+                            }
+                            let tag = place_tag(tau, n_c);
+                            let (basis, vars) = point_vars(j, tau);
+                            let kernel = term.flat_kernel(j, basis, tau, ms.g, 1.0, vars);
+                            b.add_kernel_constraint(label(Some(&tag)), kernel, specs(Some(&tag)));
+                        }
+                    }
+                    Kind::Initial | Kind::Terminal => {
+                        let tau = if term.kind() == Kind::Initial { 0.0 } else { 1.0 };
+                        let (basis, vars) = point_vars(j, tau);
+                        let kernel = term.flat_kernel(j, basis, tau, ms.g, 1.0, vars);
+                        b.add_kernel_constraint(label(None), kernel, specs(None));
+                    }
+                    Kind::RunningCost => {
+                        for n in 0..=n_c {
+                            let tau = n as f64 / n_c as f64;
+                            let w = if n == 0 || n == n_c { 0.5 } else { 1.0 } / n_c as f64;
+                            let (basis, vars) = point_vars(j, tau);
+                            let kernel = term.flat_kernel(j, basis, tau, ms.g, w, vars);
+                            b.add_kernel_objective(label(Some(&n.to_string())), kernel);
+                        }
+                    }
+                    Kind::TerminalCost | Kind::DurationCost => {
+                        let (basis, vars) = point_vars(j, 1.0);
+                        let kernel = term.flat_kernel(j, basis, 1.0, ms.g, 1.0, vars);
+                        b.add_kernel_objective(label(None), kernel);
+                    }
                 }
-                if kind & kinds::ENVELOPE != 0 {
-                    let term = EnvelopeTerm {
-                        basis,
-                        g: ms.g,
-                        mu: lim.mu,
-                    };
-                    b.add_linear_constraint(format!("{name}.envelope[{tag}]"), term, v13, envelope);
-                }
-                if kind & kinds::THREATS != 0 && !ms.threats.is_empty() {
-                    let centers = ms.threats.iter().map(|t| t.center).collect();
-                    let term = ThreatTerm { basis, centers };
-                    b.add_linear_constraint(format!("{name}.threats[{tag}]"), term, v12, threats);
-                }
-                if kind & kinds::NOFLY != 0 && !ms.no_fly_zones.is_empty() {
-                    let centers = ms.no_fly_zones.iter().map(|z| z.center).collect();
-                    let term = NoFlyTerm { basis, centers };
-                    b.add_linear_constraint(format!("{name}.nofly[{tag}]"), term, v12, nofly);
-                }
-            }
-            // initial conditions
-            let (basis0, v0) = ctx.point_vars_t(j, 0.0);
-            let rows = InitialTerm::ROWS
-                .iter()
-                .map(|r| RowSpec::eq(format!("{name}.initial.{r}"), 0.0))
-                .collect();
-            b.add_constraint(
-                format!("{name}.initial"),
-                InitialTerm {
-                    basis: basis0,
-                    g: ms.g,
-                    position: v.ip,
-                    speed: v.speed,
-                    gamma: v.gamma,
-                    heading: v.heading,
-                    controls: v.controls,
-                },
-                v0,
-                rows,
-            );
-            // terminal conditions
-            let (basis1, v1) = ctx.point_vars_t(j, 1.0);
-            let r = &ms.release;
-            let tol = [
-                r.half_widths[0] / KM,
-                r.half_widths[1] / KM,
-                r.half_widths[2] / KM,
-                r.tol_speed / SPEED,
-                r.tol_gamma,
-                r.tol_heading,
-            ];
-            let rows = TerminalTerm::ROWS
-                .iter()
-                .zip(tol)
-                .map(|(n, t)| RowSpec::range(format!("{name}.terminal.{n}"), -t, t))
-                .collect();
-            b.add_constraint(
-                format!("{name}.terminal"),
-                TerminalTerm {
-                    basis: basis1,
-                    g: ms.g,
-                    aar_center: v.aar_center,
-                    target: [v.target[0], v.target[1]],
-                    release_speed: r.speed,
-                    release_gamma: r.gamma,
-                },
-                v1,
-                rows,
-            );
-            // objective
-            let [wt, wr, wd] = ms.weights;
-            b.add_objective(
-                format!("{name}.J_t"),
-                TimeCost {
-                    weight: wt,
-                    gamma_s: v.gamma_s,
-                },
-                [ctx.t_var(j)],
-            );
-            if !radars.is_empty() && wr != 0.0 {
-                for n in 0..=n_c {
-                    let tau = n as f64 / n_c as f64;
-                    let w = if n == 0 || n == n_c { 0.5 } else { 1.0 } / n_c as f64;
-                    let (basis, v12) = ctx.point_vars(j, tau);
-                    b.add_linear_objective(
-                        format!("{name}.J_prd[{n}]"),
-                        RadarCost {
-                            basis,
-                            weight: wr * w,
-                            radars: radars.clone(),
-                        },
-                        v12,
-                    );
-                }
-            }
-            if wd != 0.0 {
-                b.add_linear_objective(
-                    format!("{name}.J_dest"),
-                    DamageCost {
-                        basis: basis1,
-                        g: ms.g,
-                        weight: wd,
-                        weapon: ms.weapon_for(j),
-                    },
-                    v1,
-                );
             }
         }
-        // timing (eq 8)
-        add_timing_rows(&mut b, ms, |j| ctx.t_var(j));
-        // collision avoidance at common true times (eq 7), for the pairs and
-        // times that are within reach (see `separation_rows`)
-        for (e, l, n) in self.separation_rows(start, self.separation_margin) {
-            let (j, k) = (e.min(l), e.max(l));
-            let pair = format!(
-                "separation[{},{}]",
-                ms.vehicles[j].name, ms.vehicles[k].name
-            );
+        // mission-wide duration terms (timing, eq 8)
+        for term in &self.terms.durations {
+            for (bi, (vs, rows)) in term.blocks().into_iter().enumerate() {
+                let specs = rows
+                    .iter()
+                    .map(|r| RowSpec::range(r.name.clone(), r.lo / r.scale, r.hi / r.scale))
+                    .collect();
+                let label = rows.first().map_or(term.name().to_string(), |r| r.name.clone());
+                b.add_kernel_constraint(label, term.kernel(bi, [t_var(vs[0]), t_var(vs[1])]), specs);
+            }
+        }
+        // pairwise terms at common true times (eq 7), within reach
+        for p in self.pair_rows(start, self.separation_margin) {
+            let term = &self.terms.pair[p.term];
+            let (e, l) = self.early_late(p.j, p.k);
             let ratio = start[e].duration / start[l].duration;
-            let frac = n as f64 / n_c as f64;
-            let (early, ve) = ctx.point_vars(e, frac);
-            let first = SeparationTerm::window_for(&self.knots, frac * ratio);
+            let (early, ve) = point_vars(e, p.frac);
+            let first = window_for(&self.knots, p.frac * ratio);
             let mut vars = [0usize; 32];
-            vars[..12].copy_from_slice(&ve);
-            vars[12] = ctx.t_var(e);
+            vars[..13].copy_from_slice(&ve);
             for q in 0..18 {
-                vars[13 + q] = ctx.cp_var(l, first + q / 3, q % 3);
+                vars[13 + q] = cp_var(l, first + q / 3, q % 3);
             }
-            vars[31] = ctx.t_var(l);
-            b.add_linear_constraint(
-                format!("{pair}[{n}]"),
-                SeparationTerm {
-                    early,
-                    frac,
-                    late_knots: self.knots.clone(),
-                    late_first: first,
-                },
-                vars,
-                vec![RowSpec::ge(format!("{pair}[{n}]"), ms.safety_radius / KM)],
+            vars[31] = t_var(l);
+            let place = PairPlace {
+                pair: (p.j, p.k),
+                j_early: e == p.j,
+                early,
+                frac: p.frac,
+                late_knots: self.knots.clone(),
+                late_first: first,
+            };
+            let tag = place_tag(p.frac, n_c);
+            let pair = format!(
+                "{}[{},{}]",
+                term.name(),
+                ms.vehicles[p.j].name,
+                ms.vehicles[p.k].name
             );
-        }
-        for ext in &self.extensions {
-            ext.add_terms(&ctx, &mut b)
-                .map_err(|reason| ModelError::Extension {
-                    name: ext.name().to_string(),
-                    reason,
-                })?;
+            let specs = term
+                .rows(p.j, p.k)
+                .iter()
+                .map(|r| {
+                    let nm = if r.name == term.name() {
+                        format!("{pair}[{tag}]")
+                    } else {
+                        format!("{pair}.{}[{tag}]", r.name)
+                    };
+                    RowSpec::range(nm, r.lo / r.scale, r.hi / r.scale)
+                })
+                .collect();
+            b.add_kernel_constraint(format!("{pair}[{tag}]"), term.flat_kernel(place, vars), specs);
         }
         Ok(b.build()?)
     }
 }
 
-/// Row specs of the path constraints of vehicle `name` at the point tagged
-/// `tag`: `[area, envelope (Table 1), threats, no-fly zones]`, in the order
-/// the terms produce their rows. Shared by Problem 4 and the collocation
-/// transcription.
-pub fn path_row_specs(ms: &Mission, name: &str, tag: &str) -> [Vec<RowSpec>; 4] {
-    let area = vec![
-        RowSpec::range(
-            format!("{name}.area.x[{tag}]"),
-            ms.area[0][0] / KM,
-            ms.area[0][1] / KM,
-        ),
-        RowSpec::range(
-            format!("{name}.area.y[{tag}]"),
-            ms.area[1][0] / KM,
-            ms.area[1][1] / KM,
-        ),
-    ];
-    let envelope = EnvelopeTerm::ROWS
-        .iter()
-        .zip(envelope_bounds(&ms.limits))
-        .map(|(r, (lo, hi))| RowSpec::range(format!("{name}.{r}[{tag}]"), lo, hi))
-        .collect();
-    let threats = ms
-        .threats
-        .iter()
-        .map(|t| RowSpec::ge(format!("{name}.threat.{}[{tag}]", t.name), t.radius / KM))
-        .collect();
-    let nofly = ms
-        .no_fly_zones
-        .iter()
-        .map(|z| RowSpec::ge(format!("{name}.nofly.{}[{tag}]", z.name), z.radius / KM))
-        .collect();
-    [area, envelope, threats, nofly]
-}
-
-/// The timing rows of eq (8) on the duration variables `t_var(j)`:
-/// simultaneous `T_j - T_1 = 0`, or for consecutive vehicles of a sequence
-/// `T_next - T_prev = interval` (tight) or `>= interval`. Shared by Problem 4
-/// and the collocation transcription.
-pub fn add_timing_rows(b: &mut ProblemBuilder, ms: &Mission, t_var: impl Fn(usize) -> usize) {
-    let pairs: Vec<(usize, usize)> = match &ms.timing {
-        Timing::Simultaneous => (1..ms.vehicles.len()).map(|j| (0, j)).collect(),
-        Timing::Sequence { order, .. } => order.windows(2).map(|w| (w[0], w[1])).collect(),
-    };
-    for (a, c) in pairs {
-        let nm = format!("timing[{},{}]", ms.vehicles[a].name, ms.vehicles[c].name);
-        let row = match &ms.timing {
-            Timing::Simultaneous => RowSpec::eq(nm.clone(), 0.0),
-            Timing::Sequence {
-                interval,
-                tight: true,
-                ..
-            } => RowSpec::eq(nm.clone(), interval / TIME),
-            Timing::Sequence {
-                interval,
-                tight: false,
-                ..
-            } => RowSpec::ge(nm.clone(), interval / TIME),
-        };
-        b.add_constraint(nm, TimingTerm, [t_var(a), t_var(c)], vec![row]);
-    }
+/// Window start (first of six control points) for a later vehicle whose
+/// tau is near `tau`.
+pub fn window_for(knots: &Knots, tau: f64) -> usize {
+    let max_first = knots.num_control_points() - SEP_WINDOW;
+    knots.span(tau).saturating_sub(1).min(max_first)
 }
 
 /// Euclidean distance in 3-D.

@@ -1,11 +1,15 @@
-//! Exact derivatives of every term agree with central finite differences.
+//! Exact derivatives of every term agree with central finite differences:
+//! each declared term alone (`check_term`, a step sweep) through both
+//! transcriptions (flat kernels and collocation node kernels), at ordinary
+//! and at degenerate points, and whole NLPs of both scenarios.
 
-use ctp_autodiff::check::check_nlp;
-use ctp_autodiff::{Composed, LinearTerm, Nlp, ProblemBuilder, Term};
+use ctp_autodiff::check::{check_nlp, check_term, TermReport};
+use ctp_autodiff::Nlp;
 use ctp_model::bspline::{Knots, Spline};
-use ctp_model::flatness::Controls;
+use ctp_model::builtin::mission_terms;
+use ctp_model::declare::{Kind, NodePairPlace, PairPlace, NODE_WINDOW};
+use ctp_model::problems::window_for;
 use ctp_model::scenario::Scenario;
-use ctp_model::terms::*;
 use ctp_model::{Mission, Problem1, Trajectory};
 
 fn scenario(name: &str) -> Mission {
@@ -104,188 +108,193 @@ fn derivatives_hold_near_the_area_boundary() {
     check_problem(&nlp, &x, &mut rng, "near boundary");
 }
 
-/// A problem of one constraint term (added by `add`) on free variables
-/// starting at `x`, one `>= 0` row per output.
-fn one_term<const N: usize>(
-    x: &[f64; N],
-    what: &str,
-    outputs: usize,
-    add: impl FnOnce(&mut ProblemBuilder, [usize; N], Vec<ctp_autodiff::RowSpec>),
-) -> ctp_autodiff::Problem {
-    let mut b = ProblemBuilder::new();
-    let vars: [usize; N] = std::array::from_fn(|i| {
-        b.add_var(ctp_autodiff::VarSpec {
-            name: format!("v{i}"),
-            lo: f64::NEG_INFINITY,
-            hi: f64::INFINITY,
-            start: x[i],
-        })
-    });
-    let rows = (0..outputs)
-        .map(|i| ctp_autodiff::RowSpec::ge(format!("{what}[{i}]"), 0.0))
-        .collect();
-    add(&mut b, vars, rows);
-    b.build().unwrap()
+
+fn assert_term(rep: &TermReport, what: &str) {
+    assert!(!rep.non_finite, "{what}: non-finite value or derivative");
+    assert!(
+        rep.max() < 1e-6,
+        "{what}: derivative mismatch, Jacobian {:.2e} at {:?}, Hessian {:.2e} at {:?}",
+        rep.jacobian,
+        rep.worst_jacobian,
+        rep.hessian,
+        rep.worst_hessian
+    );
 }
 
-/// Single terms through a one-term problem, at random points.
-fn check_term<T: Term<N> + Clone, const N: usize>(term: T, x: [f64; N], rng: &mut Lcg, what: &str) {
-    let nlp = one_term(&x, what, term.outputs(), |b, vars, rows| {
-        b.add_constraint(what, term, vars, rows);
-    });
-    check_problem(&nlp, &x, rng, what);
-}
-
-/// A [`LinearTerm`]: finite differences of the fast path (derivatives with
-/// respect to its K inputs, mapped back), and the fast path equal to the
-/// plain forward-over-forward derivatives of the composed term.
-fn check_linear_term<T: LinearTerm<N, K> + Clone, const N: usize, const K: usize>(
-    term: T,
-    x: [f64; N],
-    rng: &mut Lcg,
-    what: &str,
-) {
-    let fast = one_term(&x, what, term.outputs(), |b, vars, rows| {
-        b.add_linear_constraint(what, term.clone(), vars, rows);
-    });
-    let plain = one_term(&x, what, term.outputs(), |b, vars, rows| {
-        b.add_constraint(what, Composed::<T, K>(term.clone()), vars, rows);
-    });
-    check_problem(&fast, &x, rng, what);
-    let m = fast.num_cons();
-    let lambda: Vec<f64> = (0..m).map(|i| 0.5 + i as f64).collect();
-    let (mut c1, mut c2) = (vec![0.0; m], vec![0.0; m]);
-    fast.constraints(&x, &mut c1);
-    plain.constraints(&x, &mut c2);
-    let nj = fast.jacobian_structure().nnz();
-    let (mut j1, mut j2) = (vec![0.0; nj], vec![0.0; nj]);
-    fast.jacobian_values(&x, &mut j1);
-    plain.jacobian_values(&x, &mut j2);
-    let nh = fast.hessian_structure().nnz();
-    let (mut h1, mut h2) = (vec![0.0; nh], vec![0.0; nh]);
-    fast.hessian_values(&x, 0.0, &lambda, &mut h1);
-    plain.hessian_values(&x, 0.0, &lambda, &mut h2);
-    for (a, b) in c1
-        .iter()
-        .chain(&j1)
-        .chain(&h1)
-        .zip(c2.iter().chain(&j2).chain(&h2))
-    {
-        assert!(
-            (a - b).abs() <= 1e-9 * (1.0 + b.abs()),
-            "{what}: linear-input path {a} vs plain {b}"
-        );
-    }
-}
-
-#[test]
-fn linear_input_terms_match_their_plain_derivatives() {
-    let mut rng = Lcg(11);
-    let mission = scenario("scenario2");
-    let knots = Knots::new(20);
-    for &tau in &[0.0, 0.37, 0.5, 1.0] {
-        let basis = knots.basis_at(tau);
-        // a climbing turn: control points along an arc, duration 3.1 (x 100 s)
-        let mut x = [0.0; 13];
-        for i in 0..4 {
-            let a = 0.4 * i as f64;
-            x[3 * i] = 10.0 + 8.0 * a.cos() + 0.05 * rng.next();
-            x[3 * i + 1] = 20.0 + 8.0 * a.sin() + 0.05 * rng.next();
-            x[3 * i + 2] = 3.0 + 0.2 * i as f64 + 0.05 * rng.next();
-        }
-        x[12] = 3.1;
-        let x12: [f64; 12] = std::array::from_fn(|i| x[i]);
-        let envelope = EnvelopeTerm {
-            basis,
-            g: mission.g,
-            mu: [-1.2, 1.2],
-        };
-        check_linear_term(envelope, x, &mut rng, "envelope");
-        let threats = ThreatTerm {
-            basis,
-            centers: mission.threats.iter().map(|t| t.center).collect(),
-        };
-        check_linear_term(threats, x12, &mut rng, "threats");
-        let nofly = NoFlyTerm {
-            basis,
-            centers: mission.no_fly_zones.iter().map(|z| z.center).collect(),
-        };
-        check_linear_term(nofly, x12, &mut rng, "nofly");
-    }
-}
-
-#[test]
-fn separation_term_differentiates_through_both_durations() {
-    let mut rng = Lcg(3);
-    let knots = Knots::new(20);
-    for &(frac, ratio) in &[(0.3, 0.93), (0.71, 0.88), (1.0, 0.95), (0.05, 1.0)] {
-        let early = knots.basis_at(frac);
-        let first = SeparationTerm::window_for(&knots, frac * ratio);
-        let term = SeparationTerm {
-            early,
-            frac,
-            late_knots: knots.clone(),
-            late_first: first,
-        };
-        let mut x = [0.0; 32];
-        for v in x.iter_mut().take(12) {
-            *v = 10.0 + rng.next();
-        }
-        x[12] = 4.5;
-        for v in x.iter_mut().take(31).skip(13) {
-            *v = 11.0 + rng.next();
-        }
-        x[31] = 4.5 / ratio;
-        check_linear_term(term, x, &mut rng, "separation");
-    }
-}
-
-#[test]
-fn damage_and_radar_terms_match_finite_differences() {
-    let mut rng = Lcg(11);
-    let mission = scenario("scenario2");
-    let knots = Knots::new(20);
-    let b1 = knots.basis_at(1.0);
-    // terminal control points near the AAR of UCAV2, flying at the target
-    let v = &mission.vehicles[1];
+/// Four control points (km) and T (100 s) of a point of the flat
+/// transcription: a climbing turn near `centre` (km), or a degenerate
+/// shape.
+fn flat_point(shape: &str, centre: [f64; 3], rng: &mut Lcg) -> [f64; 13] {
     let mut x = [0.0; 13];
     for i in 0..4 {
-        let back = (3 - i) as f64 * 900.0;
-        let dir = 135f64.to_radians();
-        x[3 * i] = (v.aar_center[0] - back * dir.cos()) / 1000.0 + 0.01 * rng.next();
-        x[3 * i + 1] = (v.aar_center[1] - back * dir.sin()) / 1000.0 + 0.01 * rng.next();
-        x[3 * i + 2] = 2.0 + 0.01 * rng.next();
+        let f = i as f64;
+        let p = match shape {
+            // along the y axis exactly (due north), constant speed
+            "north" => [centre[0], centre[1] + 1.5 * f, centre[2]],
+            // along the x axis exactly, zero acceleration
+            "east" => [centre[0] + 1.5 * f, centre[1], centre[2]],
+            // climbing turn with noise
+            _ => {
+                let a = 0.4 * f;
+                [
+                    centre[0] + 8.0 * a.cos() + 0.05 * rng.next(),
+                    centre[1] + 8.0 * a.sin() + 0.05 * rng.next(),
+                    centre[2] + 0.2 * f + 0.05 * rng.next(),
+                ]
+            }
+        };
+        x[3 * i..3 * i + 3].copy_from_slice(&p);
     }
-    x[12] = 4.6;
-    let term = DamageCost {
-        basis: b1,
-        g: mission.g,
-        weight: 0.3,
-        weapon: mission.weapon_for(1),
-    };
-    check_linear_term(term, x, &mut rng, "damage");
-    let radar = RadarCost {
-        basis: knots.basis_at(0.4),
-        weight: 0.3 / 25.0,
-        radars: mission.radar_models(),
-    };
-    let x12: [f64; 12] = std::array::from_fn(|i| [6.0, 20.0, 2.0][i % 3] + 0.5 * rng.next());
-    check_linear_term(radar, x12, &mut rng, "radar");
-    let init = InitialTerm {
-        basis: knots.basis_at(0.0),
-        g: 9.81,
-        position: [1.0, 2.0, 3.0],
-        speed: 200.0,
-        gamma: 0.1,
-        heading: 1.2,
-        controls: Controls::from_mu(0.2, 0.1, 1.1),
-    };
-    let x13: [f64; 13] = std::array::from_fn(|i| {
-        if i == 12 {
-            3.0
-        } else {
-            (i as f64) * 0.9 + 0.3 * rng.next()
+    x[12] = 3.1;
+    x
+}
+
+/// Scaled node variables of the collocation transcription (x, y, h km; v
+/// 100 m/s; gamma, psi rad; A, n_x, B g) and T (100 s).
+fn node_point(centre: [f64; 3], psi: f64, rng: &mut Lcg) -> [f64; 10] {
+    [
+        centre[0] + 0.1 * rng.next(),
+        centre[1] + 0.1 * rng.next(),
+        centre[2] + 0.1 * rng.next(),
+        2.2 + 0.1 * rng.next(),
+        0.05 * rng.next(),
+        psi,
+        1.0 + 0.2 * rng.next(),
+        0.1 * rng.next(),
+        0.3 * rng.next(),
+        3.1,
+    ]
+}
+
+fn weights(m: usize, rng: &mut Lcg) -> Vec<f64> {
+    (0..m).map(|_| 0.5 + rng.next()).collect()
+}
+
+#[test]
+fn every_declared_term_matches_finite_differences_through_both_transcriptions() {
+    let mut rng = Lcg(5);
+    for name in ["scenario1", "scenario2"] {
+        let mission = scenario(name);
+        let terms = mission_terms(&mission);
+        let knots = Knots::new(20);
+        for (j, v) in mission.vehicles.iter().enumerate() {
+            let c = [v.aar_center[0] / 1000.0 - 5.0, v.aar_center[1] / 1000.0 - 5.0, 3.0];
+            for term in &terms.vehicle {
+                for &tau in &[0.0, 0.37, 0.5, 1.0] {
+                    for shape in ["turn", "north", "east"] {
+                        let x = flat_point(shape, c, &mut rng);
+                        let k = term.flat_kernel(j, knots.basis_at(tau), tau, mission.g, 0.7, std::array::from_fn(|i| i));
+                        let w = weights(k.outputs(), &mut rng);
+                        let what = format!("{name} {} flat tau={tau} {shape}", term.name());
+                        assert_term(&check_term(&*k, &x, &w), &what);
+                    }
+                    for psi in [0.3, std::f64::consts::FRAC_PI_2, 0.0, -2.0] {
+                        let x = node_point(c, psi, &mut rng);
+                        let k = term.node_kernel(j, tau, mission.g, 0.7, std::array::from_fn(|i| i));
+                        let w = weights(k.outputs(), &mut rng);
+                        let what = format!("{name} {} node tau={tau} psi={psi}", term.name());
+                        assert_term(&check_term(&*k, &x, &w), &what);
+                    }
+                }
+            }
         }
-    });
-    check_term(init, x13, &mut rng, "initial");
+        for term in &terms.durations {
+            for (b, _) in term.blocks().iter().enumerate() {
+                let k = term.kernel(b, [0, 1]);
+                let w = weights(k.outputs(), &mut rng);
+                assert_term(&check_term(&*k, &[4.1, 4.6], &w), &format!("{name} timing"));
+            }
+        }
+    }
+}
+
+#[test]
+fn pairwise_terms_differentiate_through_both_durations_in_both_transcriptions() {
+    let mut rng = Lcg(3);
+    let mission = scenario("scenario2");
+    let terms = mission_terms(&mission);
+    let knots = Knots::new(20);
+    for term in &terms.pair {
+        for &(frac, ratio, coincide) in &[
+            (0.3, 0.93, false),
+            (0.71, 0.88, false),
+            (1.0, 0.95, false),
+            (0.05, 1.0, false),
+            (0.5, 1.0, true),
+        ] {
+            let first = window_for(&knots, frac * ratio);
+            for j_early in [true, false] {
+                let place = PairPlace {
+                    pair: (0, 1),
+                    j_early,
+                    early: knots.basis_at(frac),
+                    frac,
+                    late_knots: knots.clone(),
+                    late_first: first,
+                };
+                let mut x = [0.0; 32];
+                for v in x.iter_mut().take(12) {
+                    *v = 10.0 + if coincide { 0.0 } else { rng.next() };
+                }
+                x[12] = 4.5;
+                for v in x.iter_mut().take(31).skip(13) {
+                    *v = if coincide { 10.0 } else { 11.0 + rng.next() };
+                }
+                x[31] = 4.5 / ratio;
+                let k = term.flat_kernel(place, std::array::from_fn(|i| i));
+                let w = weights(k.outputs(), &mut rng);
+                let what = format!("{} flat frac={frac} coincide={coincide}", term.name());
+                assert_term(&check_term(&*k, &x, &w), &what);
+                let n_c = 10;
+                let place = NodePairPlace {
+                    pair: (0, 1),
+                    j_early,
+                    frac,
+                    n_c,
+                    first: ((frac * ratio * n_c as f64).floor() as usize)
+                        .saturating_sub(1)
+                        .min(n_c + 1 - NODE_WINDOW),
+                };
+                let mut y = [0.0; 17];
+                for v in y.iter_mut().take(3) {
+                    *v = 10.0 + if coincide { 0.0 } else { rng.next() };
+                }
+                y[3] = 4.5;
+                for v in y.iter_mut().take(16).skip(4) {
+                    *v = if coincide { 10.0 } else { 11.0 + rng.next() };
+                }
+                y[16] = 4.5 / ratio;
+                let k = term.node_kernel(place, std::array::from_fn(|i| i));
+                let w = weights(k.outputs(), &mut rng);
+                let what = format!("{} node frac={frac} coincide={coincide}", term.name());
+                assert_term(&check_term(&*k, &y, &w), &what);
+            }
+        }
+    }
+}
+
+#[test]
+fn distance_terms_are_smooth_at_the_obstacle_centres() {
+    // a spline point exactly on a threat's and a no-fly zone's centre: the
+    // squared-form rows are finite with finite derivatives there
+    let mut rng = Lcg(9);
+    let mission = scenario("scenario1");
+    let terms = mission_terms(&mission);
+    let knots = Knots::new(20);
+    for term in terms.vehicle.iter().filter(|t| t.kind() == Kind::Path) {
+        for th in &mission.threats {
+            let c = th.center.map(|v| v / 1000.0);
+            let mut x = [0.0; 13];
+            for i in 0..4 {
+                x[3 * i..3 * i + 3].copy_from_slice(&c);
+            }
+            x[12] = 3.0;
+            let k = term.flat_kernel(0, knots.basis_at(0.5), 0.5, mission.g, 1.0, std::array::from_fn(|i| i));
+            let w = weights(k.outputs(), &mut rng);
+            let rep = check_term(&*k, &x, &w);
+            if term.name() == "threats" || term.name() == "nofly" || term.name() == "area" {
+                assert_term(&rep, &format!("{} at a threat centre", term.name()));
+            }
+        }
+    }
 }

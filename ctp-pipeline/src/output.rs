@@ -60,6 +60,10 @@ pub fn solution_file(report: &SolveReport) -> SolutionFile {
     let mut extra = serde_json::Map::new();
     extra.insert("solver".into(), json!(report.solver));
     extra.insert("status".into(), json!(report.status));
+    extra.insert("verdict".into(), json!(report.verdict()));
+    // the terms the solution was solved with: `ctp check` refuses a file
+    // whose terms it does not know
+    extra.insert("terms".into(), json!(report.terms));
     extra.insert(
         "check".into(),
         serde_json::to_value(&report.check).unwrap_or_default(),
@@ -138,6 +142,22 @@ pub fn load_solution(scenario: &Scenario, path: &str) -> Result<SolutionFile, cr
     Ok(sol)
 }
 
+/// The terms a solution file says it was solved with (`terms`), if any.
+pub fn file_terms(sol: &SolutionFile) -> Option<Vec<String>> {
+    sol.extra
+        .get("terms")
+        .and_then(|v| serde_json::from_value::<Vec<String>>(v.clone()).ok())
+}
+
+/// The objective by cost term, as markdown.
+pub fn objective_table(check: &CheckReport) -> String {
+    let mut s = String::from("| cost term | vehicle | value |\n|---|---|---:|\n");
+    for c in &check.objective_terms {
+        s += &format!("| {} | {} | {:.6} |\n", c.term, c.vehicle, c.value);
+    }
+    s
+}
+
 /// The figures table of MODEL.md as markdown.
 pub fn figures_table(check: &CheckReport) -> String {
     let mut s = String::from("| vehicle | T (s) | Gamma (s) | mean detection | damage probability |\n|---|---:|---:|---:|---:|\n");
@@ -161,7 +181,8 @@ pub fn summary(report: &SolveReport) -> String {
          refinement points added          {}\n\
          iterations                       {}\n\
          solve time                       {:.3} s\n\
-         status                           {}{}\n",
+         stages                           {}\n\
+         status                           {}\n",
         c.objective,
         c.min_separation_m,
         c.max_violation,
@@ -169,11 +190,12 @@ pub fn summary(report: &SolveReport) -> String {
         report.refinement_points,
         report.iterations(),
         report.solve_time_s,
-        report.status,
-        if c.holds() {
-            ", fine-grid check holds"
-        } else {
-            ", fine-grid check FAILS"
-        },
+        report
+            .stages
+            .iter()
+            .map(|s| format!("{} N_c={}: {} ({} it)", s.kind, s.collocation_intervals, s.status, s.iterations))
+            .collect::<Vec<_>>()
+            .join("; "),
+        report.verdict(),
     )
 }

@@ -1,13 +1,22 @@
-//! The solve pipeline: scenario -> Problem 4 -> multiresolution solves ->
-//! fine-grid refinement -> independent check.
+//! The solve pipeline, phase by phase: scenario -> Problem 4 with the
+//! declared terms (built-in, scenario and user terms) -> multiresolution
+//! solves -> refinement of every kind of term on the fine grids ->
+//! independent check -> report.
+//!
+//! Every stage runs under what is left of the run's time limit; every
+//! stage's status is reported, and a stage that stopped at a limit makes
+//! the run's status say so.
 
 use crate::CtpError;
 use ctp_autodiff::{Nlp, Problem};
-use ctp_model::collocation::{CollocationProblem, CollocationSolution};
+use ctp_model::collocation::CollocationSolution;
+use ctp_model::declare::TermSet;
 use ctp_model::scenario::Scenario;
-use ctp_model::verify::{check, refinement_points, CheckOptions, CheckReport};
+use ctp_model::verify::{
+    check_terms, pair_refinement_points, refinement_points, CheckOptions, CheckReport,
+};
 use ctp_model::{Mission, Problem1, Problem4, Trajectory};
-use ctp_solvers::{backend, IterRecord, Outcome, Settings, Status, WarmStart};
+use ctp_solvers::{backend, IterRecord, Outcome, Settings, Solver, Status, WarmStart};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::time::Instant;
@@ -59,14 +68,21 @@ pub struct SolveOptions {
     pub control_points: Option<usize>,
     /// Solve the coarse grids of `discretization.multiresolution` first.
     pub multiresolution: bool,
-    /// Add constraint points where the 20x fine grid is violated, re-solve.
+    /// Add constraint points where the fine grids are violated, re-solve.
     pub refine: bool,
     /// Limit of refinement rounds.
     pub max_refine_rounds: usize,
-    /// Collision rows are kept where two aircraft come closer than
-    /// `safety_radius + separation_margin` (m) at the start of a solve
-    /// (re-checked after each solve); `f64::INFINITY` keeps every row.
+    /// Pairwise rows are kept where two aircraft come closer than the
+    /// term's reach (d_safe) plus `separation_margin` (m) at the start of a
+    /// solve (re-checked after each solve); `f64::INFINITY` keeps every row.
     pub separation_margin: f64,
+    /// Time limit of the whole run, s: every stage gets what is left (and
+    /// at most `settings.time_limit_s`). Default 600 s.
+    pub time_limit_s: f64,
+    /// User terms, added after the mission's built-in terms and the
+    /// scenario's expression terms: they get multiresolution, refinement,
+    /// the check and the collocation baseline like the built-in ones.
+    pub terms: TermSet,
     /// Backend settings.
     pub settings: Settings,
 }
@@ -82,6 +98,8 @@ impl Default for SolveOptions {
             refine: true,
             max_refine_rounds: 8,
             separation_margin: 3000.0,
+            time_limit_s: 600.0,
+            terms: TermSet::default(),
             settings: Settings::default().with_max_iterations(300),
         }
     }
@@ -94,7 +112,8 @@ pub struct StageReport {
     pub kind: String,
     /// Collocation intervals.
     pub collocation_intervals: usize,
-    /// Path-constraint points added by refinement so far (all vehicles).
+    /// Constraint points added by refinement so far (all vehicles and
+    /// pairs).
     pub extra_points: usize,
     /// NLP size.
     pub variables: usize,
@@ -127,8 +146,9 @@ pub struct SolveReport {
     pub mission: Mission,
     /// Backend.
     pub solver: String,
-    /// Status of the last solve (see [`SolveReport::success`] for the
-    /// verdict that includes the fine-grid check).
+    /// Status of the run: [`Status::Converged`] only when every stage
+    /// converged; otherwise the status of the first stage that did not
+    /// (see [`SolveReport::verdict`]).
     pub status: Status,
     /// Every stage.
     pub stages: Vec<StageReport>,
@@ -138,30 +158,84 @@ pub struct SolveReport {
     pub check: CheckReport,
     /// Refinement points added in total.
     pub refinement_points: usize,
+    /// Refinement stopped at `max_refine_rounds` with points still to add.
+    pub refinement_exhausted: bool,
+    /// The run's time limit cut a stage short or left stages unsolved.
+    pub time_limited: bool,
     /// Wall time of all solves, s.
     pub solve_time_s: f64,
     /// Final NLP size: variables, rows, Jacobian and Hessian nonzeros.
     pub sizes: [usize; 4],
     /// The formulation solved.
     pub formulation: Formulation,
+    /// The names of the terms solved with (built-in and user), in order.
+    pub terms: Vec<String>,
     /// Collocation only: the raw node states and controls of the last
     /// solve (the trajectories are splines fitted to them).
     pub collocation: Option<CollocationSolution>,
 }
 
 impl SolveReport {
-    /// Converged and the fine-grid check holds.
+    /// Every stage converged, refinement finished and the fine-grid check
+    /// holds.
     pub fn success(&self) -> bool {
-        self.status == Status::Converged && self.check.holds()
+        self.status == Status::Converged && !self.refinement_exhausted && self.check.holds()
     }
     /// Iterations over all stages.
     pub fn iterations(&self) -> usize {
         self.stages.iter().map(|s| s.iterations).sum()
     }
+    /// One line saying how the run ended: the status, each stage that did
+    /// not converge, refinement left unfinished, and the check.
+    pub fn verdict(&self) -> String {
+        let mut s = self.status.to_string();
+        let bad: Vec<String> = self
+            .stages
+            .iter()
+            .enumerate()
+            .filter(|(_, st)| st.status != Status::Converged)
+            .map(|(i, st)| format!("stage {} ({} N_c={}): {}", i + 1, st.kind, st.collocation_intervals, st.status))
+            .collect();
+        if !bad.is_empty() {
+            s += &format!(" [{}]", bad.join("; "));
+        }
+        if self.time_limited {
+            s += ", run time limit reached";
+        }
+        if self.refinement_exhausted {
+            s += ", refinement stopped at its round limit";
+        }
+        s += if self.check.holds() {
+            ", fine-grid check holds"
+        } else {
+            ", fine-grid check FAILS"
+        };
+        s
+    }
 }
 
-/// Problem 4 of a scenario with the option overrides applied.
-pub fn problem4(scenario: &Scenario, opts: &SolveOptions) -> Result<Problem4, CtpError> {
+/// The user's and the scenario's terms for a mission: the scenario's
+/// expression terms first, then `opts.terms`.
+pub fn user_terms(scenario: &Scenario, mission: &Mission, opts: &SolveOptions) -> Result<TermSet, CtpError> {
+    let mut t = scenario_terms(scenario, mission)?;
+    t.extend(opts.terms.clone());
+    Ok(t)
+}
+
+/// The expression terms of a scenario file (`terms`).
+pub fn scenario_terms(_scenario: &Scenario, _mission: &Mission) -> Result<TermSet, CtpError> {
+    Ok(TermSet::default())
+}
+
+/// Every term of a solve: the mission's built-in terms, then the user's.
+pub fn all_terms(scenario: &Scenario, mission: &Mission, opts: &SolveOptions) -> Result<TermSet, CtpError> {
+    let mut t = ctp_model::builtin::mission_terms(mission);
+    t.extend(user_terms(scenario, mission, opts)?);
+    Ok(t)
+}
+
+/// The mission of a scenario with the option overrides applied.
+pub fn mission(scenario: &Scenario, opts: &SolveOptions) -> Result<Mission, CtpError> {
     let mut mission = Mission::from_scenario(scenario);
     if let Some(m) = opts.control_points {
         mission.discretization.control_points = m;
@@ -178,11 +252,25 @@ pub fn problem4(scenario: &Scenario, opts: &SolveOptions) -> Result<Problem4, Ct
             opts.separation_margin
         )));
     }
+    if opts.time_limit_s.is_nan() || opts.time_limit_s <= 0.0 {
+        return Err(CtpError::Usage(format!(
+            "--time-limit must be a positive number of seconds, got {}",
+            opts.time_limit_s
+        )));
+    }
+    Ok(mission)
+}
+
+/// Problem 4 of a scenario with the option overrides and the user's terms.
+pub fn problem4(scenario: &Scenario, opts: &SolveOptions) -> Result<Problem4, CtpError> {
+    let mission = mission(scenario, opts)?;
+    let terms = user_terms(scenario, &mission, opts)?;
     let d = mission.discretization.clone();
     let mut p4 = Problem1::new(mission)
         .to_virtual_time()
         .to_flat_outputs()
         .discretize(d)?;
+    p4.add_terms(terms)?;
     p4.separation_margin = opts.separation_margin;
     Ok(p4)
 }
@@ -247,6 +335,208 @@ fn carry_multipliers(prev: &Problem, out: &Outcome, next: &Problem) -> WarmStart
     }
 }
 
+/// The run's clock: what is left of the time limit for the next stage.
+struct Clock {
+    t0: Instant,
+    limit_s: f64,
+    limited: bool,
+}
+
+impl Clock {
+    fn new(limit_s: f64) -> Self {
+        Self {
+            t0: Instant::now(),
+            limit_s,
+            limited: false,
+        }
+    }
+    /// Settings for the next stage (its time limit cut to what is left),
+    /// or `None` when nothing is left.
+    fn stage_settings(&mut self, base: &Settings) -> Option<Settings> {
+        let left = self.limit_s - self.t0.elapsed().as_secs_f64();
+        if left <= 0.0 {
+            self.limited = true;
+            return None;
+        }
+        let mut s = base.clone();
+        if left < s.time_limit_s {
+            s.time_limit_s = left;
+        }
+        Some(s)
+    }
+    fn record(&mut self, out: &Outcome) {
+        if out.status == Status::TimeLimit {
+            self.limited = true;
+        }
+    }
+    fn elapsed(&self) -> f64 {
+        self.t0.elapsed().as_secs_f64()
+    }
+}
+
+/// The status of a run: converged only when every stage converged, else
+/// the first stage's status that is not; a run cut by the time limit
+/// before its stages were all solved says `time limit`.
+fn run_status(stages: &[StageReport], time_limited: bool) -> Status {
+    match stages.iter().find(|s| s.status != Status::Converged) {
+        Some(s) => s.status,
+        None if time_limited => Status::TimeLimit,
+        None => Status::Converged,
+    }
+}
+
+/// The state of a flat run between its phases.
+struct FlatRun<'a> {
+    opts: &'a SolveOptions,
+    solver: Box<dyn Solver>,
+    p4: Problem4,
+    clock: Clock,
+    on_stage: &'a mut dyn FnMut(&str),
+    /// The current trajectories (the last finite solution, or the start).
+    traj: Vec<Trajectory>,
+    /// The start of the last solve (where its pairwise rows were chosen).
+    last_start: Vec<Trajectory>,
+    stages: Vec<StageReport>,
+    last: Option<(Problem, Outcome)>,
+    added: usize,
+    exhausted: bool,
+}
+
+impl FlatRun<'_> {
+    /// One NLP solve around the current trajectories; `None` when the
+    /// time limit left nothing for it.
+    fn stage(&mut self, kind: &str, describe: String, warm: bool) -> Result<Option<()>, CtpError> {
+        let Some(mut settings) = self.clock.stage_settings(&self.opts.settings) else {
+            (self.on_stage)(&format!("{kind}: skipped, the run's time limit is spent"));
+            return Ok(None);
+        };
+        let nlp = self.p4.build(&self.traj)?;
+        (self.on_stage)(&format!(
+            "{describe}: {} variables, {} constraints",
+            nlp.num_vars(),
+            nlp.num_cons()
+        ));
+        let warm = if warm {
+            self.last
+                .as_ref()
+                .map(|(prev, out)| carry_multipliers(prev, out, &nlp))
+        } else {
+            None
+        };
+        settings.warm_start = warm.is_some();
+        let out = self.solver.solve(&nlp, &settings, warm.as_ref())?;
+        self.clock.record(&out);
+        let n_c = self.p4.discretization.collocation_intervals;
+        self.stages
+            .push(stage_report(kind, n_c, self.added, &nlp, &out));
+        self.last_start = self.traj.clone();
+        if out.x.iter().all(|v| v.is_finite()) {
+            self.traj = self.p4.decode(&out.x);
+        }
+        self.last = Some((nlp, out));
+        Ok(Some(()))
+    }
+
+    /// Phase 1: the grids of the multiresolution strategy, coarse to fine,
+    /// each warm-started from the last solution.
+    fn multiresolution(&mut self) -> Result<(), CtpError> {
+        for n_c in grids(&self.p4, self.opts.multiresolution) {
+            self.p4.set_collocation(n_c);
+            if self.stage("grid", format!("grid N_c = {n_c}"), false)?.is_none() {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// Phase 2: after the last grid, add rows where the fine grids are
+    /// violated — path terms on the 20x grid in tau, pairwise terms on the
+    /// fine common-time grid, each violated run's worst point — and
+    /// pairwise rows that came within reach, and re-solve warm-started with
+    /// the multipliers carried, until nothing is added.
+    fn refine(&mut self) -> Result<(), CtpError> {
+        let fine = 20 * self.p4.discretization.collocation_intervals;
+        let tol = self.opts.settings.feasibility_tol.max(1e-6);
+        let mut pending = false;
+        for _ in 0..self.opts.max_refine_rounds {
+            let (mut new, mut new_pairs) = (0, 0);
+            if self.opts.refine {
+                let ms = &self.p4.mission;
+                let points = refinement_points(ms, &self.p4.terms, &self.traj, fine, tol);
+                let pairs = pair_refinement_points(ms, &self.p4.terms, &self.traj, fine, tol);
+                new = points
+                    .iter()
+                    .enumerate()
+                    .map(|(j, pts)| self.p4.add_points(j, pts))
+                    .sum();
+                new_pairs = self.p4.add_pair_points(&pairs);
+            }
+            let margin = self.p4.separation_margin;
+            let had = self.p4.pair_rows(&self.last_start, margin);
+            let near = self.p4.pair_rows(&self.traj, margin / 2.0);
+            let reach_new = near.iter().filter(|r| !had.contains(r)).count();
+            pending = new + new_pairs + reach_new > 0;
+            if !pending {
+                break;
+            }
+            self.added += new + new_pairs;
+            let describe = format!(
+                "refine: +{new} path points, +{new_pairs} pairwise points ({} in all), +{reach_new} pairwise rows in reach",
+                self.added
+            );
+            if self.stage("refine", describe, true)?.is_none() {
+                return Ok(());
+            }
+        }
+        // the round limit was reached with rows still to add
+        self.exhausted = pending && self.opts.refine && self.still_violated(fine, tol);
+        Ok(())
+    }
+
+    fn still_violated(&self, fine: usize, tol: f64) -> bool {
+        let ms = &self.p4.mission;
+        refinement_points(ms, &self.p4.terms, &self.traj, fine, tol)
+            .iter()
+            .any(|p| !p.is_empty())
+            || !pair_refinement_points(ms, &self.p4.terms, &self.traj, fine, tol).is_empty()
+    }
+
+    /// Phase 3: the independent check of the final trajectories, and the
+    /// report.
+    fn report(self) -> Result<SolveReport, CtpError> {
+        let solve_time_s = self.clock.elapsed();
+        let mission = self.p4.mission.clone();
+        let mut copt = CheckOptions::for_mission(&mission);
+        copt.collocation_intervals = self.p4.discretization.collocation_intervals;
+        let check = check_terms(&mission, &self.p4.terms, &self.traj, &copt);
+        let (nlp, _) = self.last.ok_or_else(|| {
+            CtpError::Usage("the time limit left no time for a first solve".into())
+        })?;
+        let time_limited = self.clock.limited;
+        Ok(SolveReport {
+            mission,
+            solver: self.opts.solver.clone(),
+            status: run_status(&self.stages, time_limited),
+            stages: self.stages,
+            trajectories: self.traj,
+            check,
+            refinement_points: self.added,
+            refinement_exhausted: self.exhausted,
+            time_limited,
+            solve_time_s,
+            sizes: [
+                nlp.num_vars(),
+                nlp.num_cons(),
+                nlp.jacobian_structure().nnz(),
+                nlp.hessian_structure().nnz(),
+            ],
+            formulation: Formulation::Flat,
+            terms: self.p4.terms.names(),
+            collocation: None,
+        })
+    }
+}
+
 /// Run the whole pipeline. `on_stage` is called before each solve with a
 /// one-line description (for progress output).
 pub fn solve_with(
@@ -254,109 +544,35 @@ pub fn solve_with(
     opts: &SolveOptions,
     on_stage: &mut dyn FnMut(&str),
 ) -> Result<SolveReport, CtpError> {
-    backend(&opts.solver)?.check_settings(&opts.settings)?;
-    if opts.formulation == Formulation::Collocation {
-        return solve_collocation(scenario, opts, on_stage);
-    }
     let solver = backend(&opts.solver)?;
-    let mut p4 = problem4(scenario, opts)?;
-    let mut traj = p4.initial_guess();
-    let mut last_start = traj.clone();
-    let mut stages = Vec::new();
-    let t0 = Instant::now();
-    let mut last: Option<(Problem, Outcome)> = None;
-    for n_c in grids(&p4, opts.multiresolution) {
-        p4.set_collocation(n_c);
-        let nlp = p4.build(&traj)?;
-        on_stage(&format!(
-            "grid N_c = {n_c}: {} variables, {} constraints",
-            nlp.num_vars(),
-            nlp.num_cons()
-        ));
-        let out = solver.solve(&nlp, &opts.settings, None)?;
-        stages.push(stage_report("grid", n_c, 0, &nlp, &out));
-        last_start = traj.clone();
-        if out.x.iter().all(|v| v.is_finite()) {
-            traj = p4.decode(&out.x);
-        }
-        last = Some((nlp, out));
+    solver.check_settings(&opts.settings)?;
+    if opts.formulation == Formulation::Collocation {
+        return solve_collocation(scenario, opts, solver, on_stage);
     }
-    let fine = 20 * p4.discretization.collocation_intervals;
-    let tol = opts.settings.feasibility_tol.max(1e-6);
-    let mut added = 0;
-    // After the last grid: add path-constraint points where the 20x fine
-    // grid is violated, and collision rows that came within reach of
-    // d_safe, and re-solve warm-started, until neither is needed.
-    for _ in 0..opts.max_refine_rounds {
-        let mut new = 0;
-        if opts.refine {
-            let points = refinement_points(&p4.mission, &traj, fine, tol);
-            new = points
-                .iter()
-                .enumerate()
-                .map(|(j, pts)| p4.add_points(j, pts))
-                .sum();
-        }
-        let margin = p4.separation_margin;
-        let had = p4.separation_rows(&last_start, margin);
-        let near = p4.separation_rows(&traj, margin / 2.0);
-        let sep_new = near.iter().filter(|r| !had.contains(r)).count();
-        if new == 0 && sep_new == 0 {
-            break;
-        }
-        added += new;
-        let nlp = p4.build(&traj)?;
-        on_stage(&format!(
-            "refine: +{new} path points ({added} in all), +{sep_new} collision rows in reach, {} constraints",
-            nlp.num_cons()
-        ));
-        let mut settings = opts.settings.clone();
-        let warm = last
-            .as_ref()
-            .map(|(prev, out)| carry_multipliers(prev, out, &nlp));
-        settings.warm_start = warm.is_some();
-        let out = solver.solve(&nlp, &settings, warm.as_ref())?;
-        stages.push(stage_report(
-            "refine",
-            p4.discretization.collocation_intervals,
-            added,
-            &nlp,
-            &out,
-        ));
-        last_start = traj.clone();
-        if out.x.iter().all(|v| v.is_finite()) {
-            traj = p4.decode(&out.x);
-        }
-        last = Some((nlp, out));
+    let p4 = problem4(scenario, opts)?;
+    let traj = p4.initial_guess();
+    let mut run = FlatRun {
+        opts,
+        solver,
+        clock: Clock::new(opts.time_limit_s),
+        on_stage,
+        last_start: traj.clone(),
+        traj,
+        p4,
+        stages: Vec::new(),
+        last: None,
+        added: 0,
+        exhausted: false,
+    };
+    run.multiresolution()?;
+    if !run.clock.limited {
+        run.refine()?;
     }
-    let solve_time_s = t0.elapsed().as_secs_f64();
-    let mission = p4.mission.clone();
-    let mut copt = CheckOptions::for_mission(&mission);
-    copt.collocation_intervals = p4.discretization.collocation_intervals;
-    let rep = check(&mission, &traj, &copt);
-    let (nlp, out) = last.expect("at least one grid");
-    let status = out.status;
-    Ok(SolveReport {
-        mission,
-        solver: opts.solver.clone(),
-        status,
-        stages,
-        trajectories: traj,
-        check: rep,
-        refinement_points: added,
-        solve_time_s,
-        sizes: [
-            nlp.num_vars(),
-            nlp.num_cons(),
-            nlp.jacobian_structure().nnz(),
-            nlp.hessian_structure().nnz(),
-        ],
-        formulation: Formulation::Flat,
-        collocation: None,
-    })
+    run.report()
 }
 
-/// The collocation branch of [`solve_with`]: the same grids coarse to fine,
+/// The collocation branch of [`solve_with`] (Problem 2 transcribed
+/// directly, with the same declared terms): the same grids coarse to fine,
 /// each warm-started from the last solution linearly interpolated onto the
 /// new nodes; no fine-grid refinement (the rows hold at the nodes, and
 /// between nodes the trajectory is whatever spline is fitted to them: the
@@ -365,18 +581,26 @@ pub fn solve_with(
 fn solve_collocation(
     scenario: &Scenario,
     opts: &SolveOptions,
+    solver: Box<dyn Solver>,
     on_stage: &mut dyn FnMut(&str),
 ) -> Result<SolveReport, CtpError> {
-    let solver = backend(&opts.solver)?;
     let p4 = problem4(scenario, opts)?;
     let grids = grids(&p4, opts.multiresolution);
     let mission = p4.mission.clone();
-    let mut cp = CollocationProblem::new(mission.clone(), grids[0])?;
+    let user = user_terms(scenario, &mission, opts)?;
+    let mut cp = Problem1::new(mission.clone())
+        .to_virtual_time()
+        .to_collocation(grids[0])?;
+    cp.add_terms(user);
     let mut sol = cp.initial_guess();
     let mut stages = Vec::new();
-    let t0 = Instant::now();
+    let mut clock = Clock::new(opts.time_limit_s);
     let mut last: Option<(Problem, Outcome)> = None;
     for &n_c in &grids {
+        let Some(settings) = clock.stage_settings(&opts.settings) else {
+            on_stage("collocation grid: skipped, the run's time limit is spent");
+            break;
+        };
         cp.set_collocation(n_c)?;
         sol = sol.resample(n_c);
         let nlp = cp.build(&sol)?;
@@ -385,27 +609,32 @@ fn solve_collocation(
             nlp.num_vars(),
             nlp.num_cons()
         ));
-        let out = solver.solve(&nlp, &opts.settings, None)?;
+        let out = solver.solve(&nlp, &settings, None)?;
+        clock.record(&out);
         stages.push(stage_report("grid", n_c, 0, &nlp, &out));
         if out.x.iter().all(|v| v.is_finite()) {
             sol = cp.decode(&out.x);
         }
         last = Some((nlp, out));
     }
-    let solve_time_s = t0.elapsed().as_secs_f64();
+    let solve_time_s = clock.elapsed();
     let traj = cp.fit_trajectories(&sol, mission.discretization.control_points);
     let mut copt = CheckOptions::for_mission(&mission);
     copt.collocation_intervals = cp.n_c();
-    let rep = check(&mission, &traj, &copt);
-    let (nlp, out) = last.expect("at least one grid");
+    let check = check_terms(&mission, &cp.terms, &traj, &copt);
+    let (nlp, _) = last.ok_or_else(|| {
+        CtpError::Usage("the time limit left no time for a first solve".into())
+    })?;
     Ok(SolveReport {
         mission,
         solver: opts.solver.clone(),
-        status: out.status,
+        status: run_status(&stages, clock.limited),
         stages,
         trajectories: traj,
-        check: rep,
+        check,
         refinement_points: 0,
+        refinement_exhausted: false,
+        time_limited: clock.limited,
         solve_time_s,
         sizes: [
             nlp.num_vars(),
@@ -414,6 +643,7 @@ fn solve_collocation(
             nlp.hessian_structure().nnz(),
         ],
         formulation: Formulation::Collocation,
+        terms: cp.terms.names(),
         collocation: Some(sol),
     })
 }

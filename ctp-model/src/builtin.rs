@@ -1,0 +1,562 @@
+//! Every term of MODEL.md as one declaration ([`crate::declare`]).
+//!
+//! Each is stated once, against the aircraft's state in SI units; the flat
+//! NLP, the collocation baseline, the fine-grid check and refinement are
+//! derived from these declarations.
+//!
+//! Distance rows use the squared form of MODEL.md, `(|d|^2 - R^2) / (2 R)
+//! >= 0` (metres; equal to `|d| - R` to first order at the boundary), which
+//! is smooth everywhere, at zero distance too. Angle differences are
+//! `atan2(cross, dot)` through [`smooth_atan2`]; the bank limits are the
+//! smooth form `A sin(mu_hi) - B cos(mu_hi) >= 0`, `B cos(mu_lo) - A
+//! sin(mu_lo) >= 0`, and the normal load is bounded as `n_h^2 = A^2 + B^2`.
+
+use crate::declare::{
+    durations_term, pair_term, smooth_atan2, vehicle_term, DurationsTerm, Kind, Motion, PairTerm,
+    Position, Row, TermSet, VehicleAt, VehicleTerm, Velocity,
+};
+use crate::declare::{Duration, Full};
+use crate::mission::{Mission, Timing};
+use crate::scaling::{KM, SPEED, TIME};
+use crate::terms::{damage_probability, prd, Radar, Weapon};
+use ctp_autodiff::{Out, Scalar};
+
+/// The built-in terms of a mission, in the order of the NLP.
+pub fn mission_terms(ms: &Mission) -> TermSet {
+    let mut t = TermSet::default();
+    t.vehicle.push(vehicle_term(Area {
+        x: ms.area[0],
+        y: ms.area[1],
+    }));
+    t.vehicle.push(vehicle_term(Envelope::new(ms)));
+    if !ms.threats.is_empty() {
+        t.vehicle.push(vehicle_term(Threats {
+            zones: ms
+                .threats
+                .iter()
+                .map(|z| (format!("threat.{}", z.name), z.center, z.radius))
+                .collect(),
+        }));
+    }
+    if !ms.no_fly_zones.is_empty() {
+        t.vehicle.push(vehicle_term(NoFly {
+            zones: ms
+                .no_fly_zones
+                .iter()
+                .map(|z| (format!("nofly.{}", z.name), z.center, z.radius))
+                .collect(),
+        }));
+    }
+    t.vehicle.push(vehicle_term(Initial::new(ms)));
+    t.vehicle.push(vehicle_term(Terminal::new(ms)));
+    let [wt, wr, wd] = ms.weights;
+    t.vehicle.push(vehicle_term(TimeCost {
+        weight: wt,
+        gamma_s: ms.vehicles.iter().map(|v| v.gamma_s).collect(),
+    }));
+    let radars = ms.radar_models();
+    if !radars.is_empty() && wr != 0.0 {
+        t.vehicle.push(vehicle_term(RadarCost { weight: wr, radars }));
+    }
+    if wd != 0.0 {
+        t.vehicle.push(vehicle_term(DamageCost {
+            weight: wd,
+            g: ms.g,
+            weapons: (0..ms.vehicles.len()).map(|j| ms.weapon_for(j)).collect(),
+        }));
+    }
+    if ms.vehicles.len() > 1 {
+        t.pair.push(pair_term(Separation {
+            d_safe: ms.safety_radius,
+        }));
+        t.durations.push(durations_term(TimingRows::new(ms)));
+    }
+    t
+}
+
+/// Area bounds (MODEL.md): `x in area.x`, `y in area.y`.
+#[derive(Clone, Debug)]
+pub struct Area {
+    /// `[x_min, x_max]`, m.
+    pub x: [f64; 2],
+    /// `[y_min, y_max]`, m.
+    pub y: [f64; 2],
+}
+
+impl VehicleTerm for Area {
+    type Inputs = Position;
+    fn name(&self) -> &str {
+        "area"
+    }
+    fn kind(&self) -> Kind {
+        Kind::Path
+    }
+    fn rows(&self, _j: usize) -> Vec<Row> {
+        vec![
+            Row::range("area.x", self.x[0], self.x[1], KM, "m"),
+            Row::range("area.y", self.y[0], self.y[1], KM, "m"),
+        ]
+    }
+    fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
+        out.set(0, s.pos[0]);
+        out.set(1, s.pos[1]);
+    }
+}
+
+/// Table 1 (the flight envelope): h, v, gamma, the smooth bank limits,
+/// n_x and `n_h^2`.
+#[derive(Clone, Debug)]
+pub struct Envelope {
+    rows: Vec<Row>,
+    mu: [f64; 2],
+}
+
+impl Envelope {
+    /// Row names in order.
+    pub const ROWS: [&'static str; 7] = ["h", "v", "gamma", "mu_hi", "mu_lo", "n_x", "n_h"];
+
+    /// From the mission's limits.
+    pub fn new(ms: &Mission) -> Self {
+        let l = &ms.limits;
+        let inf = f64::INFINITY;
+        let nh_lo = if l.n_h[0] > 0.0 {
+            l.n_h[0] * l.n_h[0]
+        } else {
+            -inf
+        };
+        let rows = vec![
+            Row::range("h", l.h[0], l.h[1], KM, "m"),
+            Row::range("v", l.v[0], l.v[1], SPEED, "m/s"),
+            Row::range("gamma", l.gamma[0], l.gamma[1], 1.0, "rad"),
+            Row::ge("mu_hi", 0.0, 1.0, "g (A sin mu_hi - B cos mu_hi)"),
+            Row::ge("mu_lo", 0.0, 1.0, "g (B cos mu_lo - A sin mu_lo)"),
+            Row::range("n_x", l.n_x[0], l.n_x[1], 1.0, "g"),
+            Row::range("n_h", nh_lo, l.n_h[1] * l.n_h[1], 1.0, "g^2 (n_h^2)"),
+        ];
+        Self { rows, mu: l.mu }
+    }
+}
+
+impl VehicleTerm for Envelope {
+    type Inputs = Motion;
+    fn name(&self) -> &str {
+        "envelope"
+    }
+    fn kind(&self) -> Kind {
+        Kind::Path
+    }
+    fn rows(&self, _j: usize) -> Vec<Row> {
+        self.rows.clone()
+    }
+    fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
+        let [lo, hi] = self.mu;
+        out.set(0, s.pos[2]);
+        out.set(1, s.v);
+        out.set(2, s.gamma);
+        out.set(3, s.a * hi.sin() - s.b * hi.cos());
+        out.set(4, s.b * lo.cos() - s.a * lo.sin());
+        out.set(5, s.n_x);
+        out.set(6, s.a * s.a + s.b * s.b);
+    }
+}
+
+/// `(|d|^2 - R^2) / (2 R)` (m): the squared-form distance row.
+fn squared_clearance<S: Scalar>(d: &[S], r: f64) -> S {
+    let mut d2 = S::from(0.0);
+    for &c in d {
+        d2 += c * c;
+    }
+    (d2 - r * r) * (0.5 / r)
+}
+
+/// Hemispherical threats (eq 4): `|rho - c| >= R`, one row per threat.
+#[derive(Clone, Debug)]
+pub struct Threats {
+    /// `(row name, centre (m), radius (m))`.
+    pub zones: Vec<(String, [f64; 3], f64)>,
+}
+
+impl VehicleTerm for Threats {
+    type Inputs = Position;
+    fn name(&self) -> &str {
+        "threats"
+    }
+    fn kind(&self) -> Kind {
+        Kind::Path
+    }
+    fn rows(&self, _j: usize) -> Vec<Row> {
+        self.zones
+            .iter()
+            .map(|(n, _, _)| Row::ge(n.clone(), 0.0, KM, "m"))
+            .collect()
+    }
+    fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
+        for (i, (_, c, r)) in self.zones.iter().enumerate() {
+            let d: [S; 3] = std::array::from_fn(|k| s.pos[k] - c[k]);
+            out.set(i, squared_clearance(&d, *r));
+        }
+    }
+}
+
+/// No-fly zones (eq 5, infinite vertical cylinders): `|(x, y) - c| >= R`.
+#[derive(Clone, Debug)]
+pub struct NoFly {
+    /// `(row name, centre (x, y) (m), radius (m))`.
+    pub zones: Vec<(String, [f64; 2], f64)>,
+}
+
+impl VehicleTerm for NoFly {
+    type Inputs = Position;
+    fn name(&self) -> &str {
+        "nofly"
+    }
+    fn kind(&self) -> Kind {
+        Kind::Path
+    }
+    fn rows(&self, _j: usize) -> Vec<Row> {
+        self.zones
+            .iter()
+            .map(|(n, _, _)| Row::ge(n.clone(), 0.0, KM, "m"))
+            .collect()
+    }
+    fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
+        for (i, (_, c, r)) in self.zones.iter().enumerate() {
+            let d = [s.pos[0] - c[0], s.pos[1] - c[1]];
+            out.set(i, squared_clearance(&d, *r));
+        }
+    }
+}
+
+/// `atan2(cross(a, b), dot(a, b))`: the wrapped angle from b to a, smooth
+/// wherever `a` and `b` are nonzero.
+pub fn angle_between<S: Scalar>(a: [S; 2], b: [S; 2]) -> S {
+    smooth_atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1])
+}
+
+/// Per-vehicle initial conditions.
+#[derive(Clone, Debug)]
+struct InitialData {
+    ip: [f64; 3],
+    speed: f64,
+    gamma: f64,
+    heading: f64,
+    controls: [f64; 3],
+}
+
+/// Initial conditions Phi_0 (eq 24) at tau = 0, all `== 0`: position minus
+/// IP, speed, flight-path angle, heading (as the angle between the flight
+/// direction and the initial heading), n_x, A, B.
+#[derive(Clone, Debug)]
+pub struct Initial {
+    data: Vec<InitialData>,
+}
+
+impl Initial {
+    /// Row names (after `initial.`).
+    pub const ROWS: [&'static str; 9] =
+        ["x", "y", "h", "speed", "gamma", "heading", "n_x", "A", "B"];
+
+    /// From the mission's vehicles.
+    pub fn new(ms: &Mission) -> Self {
+        Self {
+            data: ms
+                .vehicles
+                .iter()
+                .map(|v| InitialData {
+                    ip: v.ip,
+                    speed: v.speed,
+                    gamma: v.gamma,
+                    heading: v.heading,
+                    controls: [v.controls.n_x, v.controls.a, v.controls.b],
+                })
+                .collect(),
+        }
+    }
+}
+
+impl VehicleTerm for Initial {
+    type Inputs = Full;
+    fn name(&self) -> &str {
+        "initial"
+    }
+    fn kind(&self) -> Kind {
+        Kind::Initial
+    }
+    fn rows(&self, j: usize) -> Vec<Row> {
+        let d = &self.data[j];
+        let scale = [KM, KM, KM, SPEED, 1.0, 1.0, 1.0, 1.0, 1.0];
+        let unit = ["m", "m", "m", "m/s", "rad", "rad", "g", "g", "g"];
+        let target = [
+            d.ip[0],
+            d.ip[1],
+            d.ip[2],
+            d.speed,
+            d.gamma,
+            0.0,
+            d.controls[0],
+            d.controls[1],
+            d.controls[2],
+        ];
+        (0..9)
+            .map(|i| {
+                Row::eq(
+                    format!("initial.{}", Self::ROWS[i]),
+                    target[i],
+                    scale[i],
+                    unit[i],
+                )
+            })
+            .collect()
+    }
+    fn eval<S: Scalar>(&self, j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
+        let d = &self.data[j];
+        let dir0 = [S::from(d.heading.cos()), S::from(d.heading.sin())];
+        out.set(0, s.pos[0]);
+        out.set(1, s.pos[1]);
+        out.set(2, s.pos[2]);
+        out.set(3, s.v);
+        out.set(4, s.gamma);
+        out.set(5, angle_between([s.vel[0], s.vel[1]], dir0));
+        out.set(6, s.n_x);
+        out.set(7, s.a);
+        out.set(8, s.b);
+    }
+}
+
+/// Terminal conditions (eq 6 and section 2.1) at tau = 1: the release point
+/// in the AAR box, release speed and flight-path angle within tolerance,
+/// and the flight direction pointing at the target.
+#[derive(Clone, Debug)]
+pub struct Terminal {
+    aar: Vec<[f64; 3]>,
+    target: Vec<[f64; 2]>,
+    half_widths: [f64; 3],
+    speed: f64,
+    gamma: f64,
+    tol: [f64; 3],
+}
+
+impl Terminal {
+    /// Row names (after `terminal.`).
+    pub const ROWS: [&'static str; 6] = ["x", "y", "h", "speed", "gamma", "heading"];
+
+    /// From the mission.
+    pub fn new(ms: &Mission) -> Self {
+        let r = &ms.release;
+        Self {
+            aar: ms.vehicles.iter().map(|v| v.aar_center).collect(),
+            target: ms
+                .vehicles
+                .iter()
+                .map(|v| [v.target[0], v.target[1]])
+                .collect(),
+            half_widths: r.half_widths,
+            speed: r.speed,
+            gamma: r.gamma,
+            tol: [r.tol_speed, r.tol_gamma, r.tol_heading],
+        }
+    }
+}
+
+impl VehicleTerm for Terminal {
+    type Inputs = Velocity;
+    fn name(&self) -> &str {
+        "terminal"
+    }
+    fn kind(&self) -> Kind {
+        Kind::Terminal
+    }
+    fn rows(&self, j: usize) -> Vec<Row> {
+        let c = self.aar[j];
+        let hw = self.half_widths;
+        let n = |s: &str| format!("terminal.{s}");
+        vec![
+            Row::range(n("x"), c[0] - hw[0], c[0] + hw[0], KM, "m"),
+            Row::range(n("y"), c[1] - hw[1], c[1] + hw[1], KM, "m"),
+            Row::range(n("h"), c[2] - hw[2], c[2] + hw[2], KM, "m"),
+            Row::range(
+                n("speed"),
+                self.speed - self.tol[0],
+                self.speed + self.tol[0],
+                SPEED,
+                "m/s",
+            ),
+            Row::range(
+                n("gamma"),
+                self.gamma - self.tol[1],
+                self.gamma + self.tol[1],
+                1.0,
+                "rad",
+            ),
+            Row::range(n("heading"), -self.tol[2], self.tol[2], 1.0, "rad"),
+        ]
+    }
+    fn eval<S: Scalar>(&self, j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
+        let tg = self.target[j];
+        let to_target = [-s.pos[0] + tg[0], -s.pos[1] + tg[1]];
+        out.set(0, s.pos[0]);
+        out.set(1, s.pos[1]);
+        out.set(2, s.pos[2]);
+        out.set(3, s.v);
+        out.set(4, s.gamma);
+        out.set(5, angle_between([s.vel[0], s.vel[1]], to_target));
+    }
+}
+
+/// Time cost `w_t T / Gamma_j` (eq 10).
+#[derive(Clone, Debug)]
+pub struct TimeCost {
+    /// w_t.
+    pub weight: f64,
+    /// Gamma_j per vehicle, s.
+    pub gamma_s: Vec<f64>,
+}
+
+impl VehicleTerm for TimeCost {
+    type Inputs = Duration;
+    fn name(&self) -> &str {
+        "J_t"
+    }
+    fn kind(&self) -> Kind {
+        Kind::DurationCost
+    }
+    fn rows(&self, _j: usize) -> Vec<Row> {
+        vec![Row::cost("J_t")]
+    }
+    fn eval<S: Scalar>(&self, j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
+        out.set(0, s.duration * (self.weight / self.gamma_s[j]));
+    }
+}
+
+/// Radar detection cost `w_r int_0^1 PRD dtau` (eq 11 in virtual time).
+#[derive(Clone, Debug)]
+pub struct RadarCost {
+    /// w_r.
+    pub weight: f64,
+    /// The radars.
+    pub radars: Vec<Radar>,
+}
+
+impl VehicleTerm for RadarCost {
+    type Inputs = Position;
+    fn name(&self) -> &str {
+        "J_prd"
+    }
+    fn kind(&self) -> Kind {
+        Kind::RunningCost
+    }
+    fn rows(&self, _j: usize) -> Vec<Row> {
+        vec![Row::cost("J_prd")]
+    }
+    fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
+        out.set(0, prd(&s.pos, &self.radars) * self.weight);
+    }
+}
+
+/// Damage cost `w_d J_dest = w_d (1 - mean D_s)` at the release state
+/// (eq 12).
+#[derive(Clone, Debug)]
+pub struct DamageCost {
+    /// w_d.
+    pub weight: f64,
+    /// Gravity.
+    pub g: f64,
+    /// Weapon model per vehicle (its target).
+    pub weapons: Vec<Weapon>,
+}
+
+impl VehicleTerm for DamageCost {
+    type Inputs = Velocity;
+    fn name(&self) -> &str {
+        "J_dest"
+    }
+    fn kind(&self) -> Kind {
+        Kind::TerminalCost
+    }
+    fn rows(&self, _j: usize) -> Vec<Row> {
+        vec![Row::cost("J_dest")]
+    }
+    fn eval<S: Scalar>(&self, j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
+        let rel = [s.pos[0], s.pos[1], s.pos[2], s.v, s.gamma, s.psi];
+        let d = damage_probability(rel, &self.weapons[j], self.g);
+        out.set(0, (-d + 1.0) * self.weight);
+    }
+}
+
+/// Collision avoidance (eq 7) at common true times:
+/// `|rho_j(t) - rho_k(t)| >= d_safe` in the squared form.
+#[derive(Clone, Debug)]
+pub struct Separation {
+    /// d_safe, m.
+    pub d_safe: f64,
+}
+
+impl PairTerm for Separation {
+    fn name(&self) -> &str {
+        "separation"
+    }
+    fn rows(&self, _j: usize, _k: usize) -> Vec<Row> {
+        vec![Row::ge("separation", 0.0, KM, "m")]
+    }
+    fn reach(&self) -> f64 {
+        self.d_safe
+    }
+    fn eval<S: Scalar>(&self, a: &VehicleAt<S>, b: &VehicleAt<S>, out: &mut Out<'_, S>) {
+        let d: [S; 3] = std::array::from_fn(|c| a.pos[c] - b.pos[c]);
+        out.set(0, squared_clearance(&d, self.d_safe));
+    }
+}
+
+/// Timing (eq 8): `T_b - T_a` for the constrained pairs (simultaneous:
+/// `= 0` against the first vehicle; sequence: consecutive vehicles of the
+/// order, `= interval` when tight, `>= interval` otherwise).
+#[derive(Clone, Debug)]
+pub struct TimingRows {
+    blocks: Vec<([usize; 2], Vec<Row>)>,
+}
+
+impl TimingRows {
+    /// From the mission.
+    pub fn new(ms: &Mission) -> Self {
+        let pairs: Vec<(usize, usize)> = match &ms.timing {
+            Timing::Simultaneous => (1..ms.vehicles.len()).map(|j| (0, j)).collect(),
+            Timing::Sequence { order, .. } => order.windows(2).map(|w| (w[0], w[1])).collect(),
+        };
+        let blocks = pairs
+            .into_iter()
+            .map(|(a, c)| {
+                let nm = format!(
+                    "timing[{},{}]",
+                    ms.vehicles[a].name, ms.vehicles[c].name
+                );
+                let row = match &ms.timing {
+                    Timing::Simultaneous => Row::eq(nm, 0.0, TIME, "s"),
+                    Timing::Sequence {
+                        interval,
+                        tight: true,
+                        ..
+                    } => Row::eq(nm, *interval, TIME, "s"),
+                    Timing::Sequence {
+                        interval,
+                        tight: false,
+                        ..
+                    } => Row::ge(nm, *interval, TIME, "s"),
+                };
+                ([a, c], vec![row])
+            })
+            .collect();
+        Self { blocks }
+    }
+}
+
+impl DurationsTerm for TimingRows {
+    fn name(&self) -> &str {
+        "timing"
+    }
+    fn blocks(&self) -> Vec<([usize; 2], Vec<Row>)> {
+        self.blocks.clone()
+    }
+    fn eval<S: Scalar>(&self, _block: usize, t: [S; 2], out: &mut Out<'_, S>) {
+        out.set(0, t[1] - t[0]);
+    }
+}
