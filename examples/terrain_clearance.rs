@@ -1,20 +1,18 @@
-//! Worked example: a new constraint term, written outside the framework.
+//! Worked example: a new constraint, declared once.
 //!
 //! Terrain clearance over an analytic terrain (a Gaussian hill):
-//! `h(tau_n) - terrain(x(tau_n), y(tau_n)) >= clearance` at every
-//! collocation point, added to Problem 4 through the [`Extension`] trait.
-//! The term is written once, generic over the scalar; ctp derives its exact
-//! Jacobian and Hessian.
+//! `h - terrain(x, y) >= 300 m` at **all** times. The term is one
+//! declaration against the aircraft's state (SI units), generic over the
+//! scalar; the framework gives it exact sparse derivatives, rows at the
+//! collocation points, refinement between them, the fine-grid check and
+//! the collocation baseline, with no extra code.
 //!
-//! Run: `cargo run --release --example terrain_clearance [scenario.json]`
+//! Run: `cargo run --release --example terrain_clearance [scenario.json] [sqp|ipopt|alm]`
 
-use ctp::autodiff::{check::check_nlp, Nlp, Out, ProblemBuilder, RowSpec, Scalar, Term};
-use ctp::model::bspline::BasisAt;
-use ctp::model::scaling::KM;
+use ctp::autodiff::{check::check_term, Out, Scalar};
+use ctp::model::declare::{vehicle_term, Kind, Position, Row, VehicleAt, VehicleTerm};
 use ctp::model::scenario::Scenario;
-use ctp::model::terms::point_from;
-use ctp::model::{BuildContext, Extension, Mission, Problem1};
-use ctp::solvers::{backend, Settings};
+use ctp::pipeline::{solve, SolveOptions, SolveReport};
 
 /// An analytic terrain: Gaussian hills `(x, y, height, width)` in metres.
 #[derive(Clone, Debug)]
@@ -28,142 +26,118 @@ impl Terrain {
     pub fn height<S: Scalar>(&self, x: S, y: S) -> S {
         let mut h = S::from(0.0);
         for &[cx, cy, height, width] in &self.hills {
-            let dx = (x - cx) / width;
-            let dy = (y - cy) / width;
+            let (dx, dy) = ((x - cx) / width, (y - cy) / width);
             h += (-(dx * dx + dy * dy) * 0.5).exp() * height;
         }
         h
     }
 }
 
-/// The term: clearance above the terrain (km) at one collocation point.
-/// It reads the four control points that are nonzero there (12 variables).
+/// The term: clearance above the terrain, at every time.
 #[derive(Clone, Debug)]
 pub struct Clearance {
-    /// Spline basis at the point.
-    pub basis: BasisAt,
-    /// The terrain.
-    pub terrain: Terrain,
-}
-
-impl Term<12> for Clearance {
-    fn outputs(&self) -> usize {
-        1
-    }
-    fn eval<S: Scalar>(&self, x: &[S; 12], out: &mut Out<'_, S>) {
-        let p = point_from(x, 0, &self.basis.n).p;
-        out.set(0, (p[2] - self.terrain.height(p[0], p[1])) / KM);
-    }
-}
-
-/// The extension that adds one clearance row per vehicle and collocation point.
-pub struct TerrainClearance {
     /// The terrain.
     pub terrain: Terrain,
     /// Minimum clearance, m.
-    pub clearance_m: f64,
+    pub min_m: f64,
 }
 
-impl Extension for TerrainClearance {
+impl VehicleTerm for Clearance {
+    type Inputs = Position; // reads the position only: 3 linear inputs
     fn name(&self) -> &str {
-        "terrain-clearance"
+        "clearance"
     }
-    fn add_terms(&self, ctx: &BuildContext<'_>, b: &mut ProblemBuilder) -> Result<(), String> {
-        for (j, v) in ctx.mission.vehicles.iter().enumerate() {
-            for n in 0..=ctx.n_c {
-                let tau = n as f64 / ctx.n_c as f64;
-                let (basis, vars) = ctx.point_vars(j, tau);
-                let row = RowSpec::ge(format!("{}.clearance[{n}]", v.name), self.clearance_m / KM);
-                b.add_constraint(
-                    format!("{}.clearance[{n}]", v.name),
-                    Clearance {
-                        basis,
-                        terrain: self.terrain.clone(),
-                    },
-                    vars,
-                    vec![row],
-                );
-            }
-        }
-        Ok(())
+    fn kind(&self) -> Kind {
+        Kind::Path
+    }
+    fn rows(&self, _j: usize) -> Vec<Row> {
+        vec![Row::ge("clearance", self.min_m, 1000.0, "m")] // scaled in km
+    }
+    fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
+        out.set(0, s.pos[2] - self.terrain.height(s.pos[0], s.pos[1]));
+    }
+}
+
+/// A 2.6 km hill 1.5 km short of UCAV1's release point: the descent to the
+/// 2 km release altitude must clear it by 300 m.
+pub fn clearance() -> Clearance {
+    Clearance {
+        terrain: Terrain {
+            hills: vec![[4300.0, 27500.0, 2600.0, 1500.0]],
+        },
+        min_m: 300.0,
     }
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let path = std::env::args()
-        .nth(1)
+    let mut args = std::env::args().skip(1);
+    let path = args
+        .next()
         .unwrap_or_else(|| "scenarios/scenario1.json".into());
-    run(&path)
+    let solver = args.next().unwrap_or_else(|| "sqp".into());
+    let r = run(&path, &solver)?;
+    println!("{}", r.verdict());
+    Ok(())
 }
 
-/// The example on the scenario at `path`.
-pub fn run(path: &str) -> Result<(), Box<dyn std::error::Error>> {
+/// The example on the scenario at `path` with backend `solver`: the term's
+/// derivatives against finite differences, then the full pipeline; fails
+/// unless the run succeeds and the clearance holds on a fine grid.
+pub fn run(path: &str, solver: &str) -> Result<SolveReport, Box<dyn std::error::Error>> {
     let scenario = Scenario::load(path)?;
-    let mission = Mission::from_scenario(&scenario);
-    // a 2.6 km hill 1.5 km short of UCAV1's release point: the descent to
-    // the 2 km release altitude must clear it by 300 m
-    let terrain = Terrain {
-        hills: vec![[4300.0, 27500.0, 2600.0, 1500.0]],
-    };
-    let mut d = mission.discretization.clone();
-    d.collocation_intervals = 25;
-    let mut p4 = Problem1::new(mission.clone())
-        .to_virtual_time()
-        .to_flat_outputs()
-        .discretize(d)?;
-    p4.add_extension(Box::new(TerrainClearance {
-        terrain: terrain.clone(),
-        clearance_m: 300.0,
-    }));
-    let start = p4.initial_guess();
-    let nlp = p4.build(&start)?;
-
-    // the new term's exact derivatives agree with finite differences
-    let x0 = nlp.initial_point().to_vec();
-    let lambda: Vec<f64> = (0..nlp.num_cons())
-        .map(|i| ((i * 37 % 11) as f64 - 5.0) / 5.0)
+    let term = vehicle_term(clearance());
+    // the term's exact derivatives agree with finite differences
+    let knots = ctp::model::bspline::Knots::new(20);
+    let x: Vec<f64> = (0..13)
+        .map(|i| [4.0, 26.0, 2.5][i % 3] + 0.1 * i as f64)
         .collect();
-    let vars: Vec<usize> = (0..nlp.num_vars()).step_by(5).collect();
-    let rep = check_nlp(&nlp, &x0, 1.0, &lambda, 1e-6, Some(&vars));
-    println!(
-        "derivative check: gradient {:.1e}, Jacobian {:.1e}, Hessian {:.1e}",
-        rep.gradient, rep.jacobian, rep.hessian
+    let k = term.flat_kernel(
+        0,
+        knots.basis_at(0.4),
+        0.4,
+        9.81,
+        1.0,
+        std::array::from_fn(|i| i),
     );
-    assert!(rep.max() < 1e-6, "derivative mismatch: {rep:?}");
+    let rep = check_term(&*k, &x, &[1.0]);
+    println!(
+        "derivative check: Jacobian {:.1e}, Hessian {:.1e}",
+        rep.jacobian, rep.hessian
+    );
+    assert!(
+        rep.max() < 1e-6 && !rep.non_finite,
+        "derivative mismatch: {rep:?}"
+    );
 
-    let solver = backend("sqp")?;
-    let out = solver.solve(&nlp, &Settings::default().with_max_iterations(300), None)?;
-    let traj = p4.decode(&out.x);
-    let clearance = |t: &ctp::model::Trajectory, tau: f64| {
-        let p = t.spline.eval(tau).p;
-        p[2] - terrain.height(p[0], p[1])
+    let mut opts = SolveOptions {
+        solver: solver.into(),
+        ..SolveOptions::default()
     };
-    let n_c = 25;
-    let at_points = traj
+    opts.terms.vehicle.push(term);
+    let r = solve(&scenario, &opts)?;
+    let c = clearance();
+    let lowest = r
+        .trajectories
         .iter()
-        .flat_map(|t| (0..=n_c).map(move |n| (t, n as f64 / n_c as f64)))
-        .map(|(t, tau)| clearance(t, tau))
-        .fold(f64::INFINITY, f64::min);
-    let fine = traj
-        .iter()
-        .flat_map(|t| (0..=500).map(move |i| (t, i as f64 / 500.0)))
-        .map(|(t, tau)| clearance(t, tau))
+        .flat_map(|t| (0..=4000).map(move |i| t.spline.eval(i as f64 / 4000.0).p))
+        .map(|p| p[2] - c.terrain.height(p[0], p[1]))
         .fold(f64::INFINITY, f64::min);
     println!(
-        "status {}, {} iterations, J = {:.6}, lowest clearance: {:.1} m at the collocation points, {:.1} m on a 500-point grid",
-        out.status, out.iterations, out.objective, at_points, fine
+        "{solver}: {}, {} iterations, J = {:.6}, lowest clearance on a 4000-point grid {lowest:.2} m",
+        r.verdict(),
+        r.iterations(),
+        r.check.objective
     );
-    if !out.status.is_success() {
-        return Err(format!("solve did not converge: {}", out.status).into());
+    if !r.success() {
+        return Err(format!("{solver}: {}", r.verdict()).into());
     }
-    if at_points < 300.0 - 1e-3 {
-        return Err(format!("clearance {at_points} m below 300 m at a collocation point").into());
+    if lowest < 300.0 - 0.01 {
+        return Err(format!("{solver}: clearance {lowest:.2} m < 300 m between points").into());
     }
-    if at_points > 310.0 {
-        return Err(format!(
-            "the terrain should constrain the solution (lowest clearance {at_points} m)"
-        )
-        .into());
+    if lowest > 310.0 {
+        return Err(
+            format!("{solver}: the terrain should bind (lowest clearance {lowest:.1} m)").into(),
+        );
     }
-    Ok(())
+    Ok(r)
 }

@@ -3,14 +3,15 @@
 //! 2 bad input or usage.
 
 use clap::{Parser, Subcommand};
+use ctp::output::file_terms;
 use ctp::output::{
     check_options, figures_table, load_solution, solution_file, summary, trajectories,
 };
-use ctp::pipeline::{solve_with, SolveOptions};
+use ctp::pipeline::{all_terms, solve_with, SolveOptions};
 use ctp::plot::{write_plots, PlotInput};
 use ctp::CtpError;
 use ctp_model::scenario::Scenario;
-use ctp_model::verify::check;
+use ctp_model::verify::check_terms;
 use ctp_model::Mission;
 use std::process::ExitCode;
 
@@ -57,6 +58,10 @@ enum Cmd {
         /// Iteration limit per NLP solve.
         #[arg(long = "max-iter", default_value_t = 300)]
         max_iter: usize,
+        /// Time limit of the whole run in seconds (every stage gets what is
+        /// left; a stage cut short makes the status say so).
+        #[arg(long = "time-limit", default_value_t = 600.0)]
+        time_limit: f64,
         /// Backend option KEY=VALUE, repeatable (Ipopt: any Ipopt option;
         /// sqp: qp, screening, convexify, line_search, ...; see the docs of
         /// each backend). A value a backend rejects is an error.
@@ -98,6 +103,9 @@ enum Cmd {
         /// No fine-grid refinement.
         #[arg(long = "no-refine")]
         no_refine: bool,
+        /// Time limit of each run in seconds.
+        #[arg(long = "time-limit", default_value_t = 600.0)]
+        time_limit: f64,
     },
     /// SVG figures of a solution: top view, altitude, states, controls,
     /// separation, convergence.
@@ -231,6 +239,57 @@ fn worst(list: &[ctp_model::verify::Violation], n: usize) -> String {
         .collect()
 }
 
+/// A progress line every `period` seconds on stderr while a solve runs,
+/// also with `--quiet`: the stage and the time since the run started.
+struct Heartbeat {
+    state: std::sync::Arc<std::sync::Mutex<(String, bool)>>,
+    handle: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Heartbeat {
+    fn start(period: f64) -> Self {
+        let state = std::sync::Arc::new(std::sync::Mutex::new((String::new(), false)));
+        let s = state.clone();
+        let t0 = std::time::Instant::now();
+        let handle = std::thread::spawn(move || {
+            let step = std::time::Duration::from_millis(100);
+            let mut next = period;
+            loop {
+                std::thread::sleep(step);
+                let (stage, done) = s.lock().map(|g| g.clone()).unwrap_or_default();
+                if done {
+                    return;
+                }
+                let t = t0.elapsed().as_secs_f64();
+                if t >= next {
+                    eprintln!("-- still solving after {t:.0} s: {stage}");
+                    next += period;
+                }
+            }
+        });
+        Self {
+            state,
+            handle: Some(handle),
+        }
+    }
+    fn stage(&self, line: &str) {
+        if let Ok(mut g) = self.state.lock() {
+            g.0 = line.to_string();
+        }
+    }
+}
+
+impl Drop for Heartbeat {
+    fn drop(&mut self) {
+        if let Ok(mut g) = self.state.lock() {
+            g.1 = true;
+        }
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
 /// `KEY=VALUE` pairs of `--option`.
 fn parse_options(raw: &[String]) -> Result<Vec<(String, String)>, Fail> {
     raw.iter()
@@ -257,6 +316,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             no_refine,
             separation_margin,
             max_iter,
+            time_limit,
             option,
             out,
             plots,
@@ -272,6 +332,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 multiresolution: !no_multiresolution,
                 refine: !no_refine,
                 separation_margin,
+                time_limit_s: time_limit,
                 ..SolveOptions::default()
             };
             opts.settings = opts
@@ -281,11 +342,14 @@ fn run(cli: Cli) -> Result<(), Fail> {
             for (k, v) in backend_options {
                 opts.settings = opts.settings.with_option(k, v);
             }
+            let beat = Heartbeat::start(30.0);
             let report = solve_with(&sc, &opts, &mut |line| {
+                beat.stage(line);
                 if !quiet {
                     eprintln!("== {line}");
                 }
             })?;
+            drop(beat);
             println!(
                 "{} with {}: {} stage(s)\n",
                 sc.name,
@@ -319,8 +383,8 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 Ok(())
             } else {
                 Err(Fail::NotSolved(format!(
-                    "not solved: status {}; worst violations on the fine grid:\n{}",
-                    report.status,
+                    "not solved: {}; worst violations on the fine grid:\n{}",
+                    report.verdict(),
                     worst(&report.check.violations, 5)
                 )))
             }
@@ -334,6 +398,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             collocation,
             no_multiresolution,
             no_refine,
+            time_limit,
         } => {
             let scs = scenarios
                 .iter()
@@ -349,6 +414,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 collocation,
                 multiresolution: !no_multiresolution,
                 refine: !no_refine,
+                time_limit_s: time_limit,
                 ..SolveOptions::default()
             };
             let formulations = formulations
@@ -437,7 +503,26 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     "--collocation must be at least 1".into(),
                 )));
             }
-            let rep = check(&mission, &traj, &check_options(&mission, &sol, collocation));
+            // check and solve agree on the term set: the built-in terms and
+            // the scenario's; a file solved with terms this check does not
+            // know is refused, naming them
+            let terms = all_terms(&sc, &mission, &SolveOptions::default())?;
+            if let Some(listed) = file_terms(&sol) {
+                let known = terms.names();
+                let unknown: Vec<&String> = listed.iter().filter(|t| !known.contains(t)).collect();
+                if !unknown.is_empty() {
+                    return Err(Fail::Input(CtpError::Usage(format!(
+                        "{solution}: solved with term(s) {} that {scenario} does not declare; `ctp check` cannot verify them (check it with the library's `verify::check_terms` and the same terms)",
+                        unknown.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")
+                    ))));
+                }
+            }
+            let rep = check_terms(
+                &mission,
+                &terms,
+                &traj,
+                &check_options(&mission, &sol, collocation),
+            );
             if json {
                 println!(
                     "{}",

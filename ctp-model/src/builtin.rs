@@ -56,7 +56,8 @@ pub fn mission_terms(ms: &Mission) -> TermSet {
     }));
     let radars = ms.radar_models();
     if !radars.is_empty() && wr != 0.0 {
-        t.vehicle.push(vehicle_term(RadarCost { weight: wr, radars }));
+        t.vehicle
+            .push(vehicle_term(RadarCost { weight: wr, radars }));
     }
     if wd != 0.0 {
         t.vehicle.push(vehicle_term(DamageCost {
@@ -525,10 +526,7 @@ impl TimingRows {
         let blocks = pairs
             .into_iter()
             .map(|(a, c)| {
-                let nm = format!(
-                    "timing[{},{}]",
-                    ms.vehicles[a].name, ms.vehicles[c].name
-                );
+                let nm = format!("timing[{},{}]", ms.vehicles[a].name, ms.vehicles[c].name);
                 let row = match &ms.timing {
                     Timing::Simultaneous => Row::eq(nm, 0.0, TIME, "s"),
                     Timing::Sequence {

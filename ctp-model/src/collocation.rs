@@ -489,7 +489,9 @@ impl CollocationProblem {
                     .iter()
                     .map(|r| RowSpec::range(r.name.clone(), r.lo / r.scale, r.hi / r.scale))
                     .collect();
-                let label = rows.first().map_or(term.name().to_string(), |r| r.name.clone());
+                let label = rows
+                    .first()
+                    .map_or(term.name().to_string(), |r| r.name.clone());
                 let k = term.kernel(bi, [self.t_var(vs[0]), self.t_var(vs[1])]);
                 b.add_kernel_constraint(label, k, specs);
             }

@@ -22,6 +22,4 @@ pub mod terms;
 pub mod verify;
 
 pub use mission::Mission;
-pub use problems::{
-    ModelError, PairPoint, Problem1, Problem2, Problem3, Problem4, Trajectory,
-};
+pub use problems::{ModelError, PairPoint, Problem1, Problem2, Problem3, Problem4, Trajectory};

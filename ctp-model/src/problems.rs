@@ -320,9 +320,8 @@ impl Problem4 {
     /// path term, `None`) and the refinement points (one term each).
     pub fn path_points(&self, j: usize) -> Vec<(f64, Option<usize>)> {
         let n_c = self.discretization.collocation_intervals;
-        let mut t: Vec<(f64, Option<usize>)> = (0..=n_c)
-            .map(|n| (n as f64 / n_c as f64, None))
-            .collect();
+        let mut t: Vec<(f64, Option<usize>)> =
+            (0..=n_c).map(|n| (n as f64 / n_c as f64, None)).collect();
         t.extend(self.extra_points[j].iter().map(|&(tau, k)| (tau, Some(k))));
         t.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         t
@@ -397,8 +396,7 @@ impl Problem4 {
                         continue;
                     }
                     let (e, l) = self.early_late(j, k);
-                    let mut fracs: Vec<f64> =
-                        (0..=n_c).map(|n| n as f64 / n_c as f64).collect();
+                    let mut fracs: Vec<f64> = (0..=n_c).map(|n| n as f64 / n_c as f64).collect();
                     fracs.extend(
                         self.extra_pair_points
                             .iter()
@@ -505,7 +503,11 @@ impl Problem4 {
                         }
                     }
                     Kind::Initial | Kind::Terminal => {
-                        let tau = if term.kind() == Kind::Initial { 0.0 } else { 1.0 };
+                        let tau = if term.kind() == Kind::Initial {
+                            0.0
+                        } else {
+                            1.0
+                        };
                         let (basis, vars) = point_vars(j, tau);
                         let kernel = term.flat_kernel(j, basis, tau, ms.g, 1.0, vars);
                         b.add_kernel_constraint(label(None), kernel, specs(None));
@@ -534,8 +536,14 @@ impl Problem4 {
                     .iter()
                     .map(|r| RowSpec::range(r.name.clone(), r.lo / r.scale, r.hi / r.scale))
                     .collect();
-                let label = rows.first().map_or(term.name().to_string(), |r| r.name.clone());
-                b.add_kernel_constraint(label, term.kernel(bi, [t_var(vs[0]), t_var(vs[1])]), specs);
+                let label = rows
+                    .first()
+                    .map_or(term.name().to_string(), |r| r.name.clone());
+                b.add_kernel_constraint(
+                    label,
+                    term.kernel(bi, [t_var(vs[0]), t_var(vs[1])]),
+                    specs,
+                );
             }
         }
         // pairwise terms at common true times (eq 7), within reach
@@ -578,7 +586,11 @@ impl Problem4 {
                     RowSpec::range(nm, r.lo / r.scale, r.hi / r.scale)
                 })
                 .collect();
-            b.add_kernel_constraint(format!("{pair}[{tag}]"), term.flat_kernel(place, vars), specs);
+            b.add_kernel_constraint(
+                format!("{pair}[{tag}]"),
+                term.flat_kernel(place, vars),
+                specs,
+            );
         }
         Ok(b.build()?)
     }

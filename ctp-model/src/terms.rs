@@ -105,4 +105,3 @@ pub fn damage_probability<S: Scalar>(rel: [S; 6], w: &Weapon, g: f64) -> S {
     }
     sum / w.samples.len() as f64
 }
-

@@ -125,7 +125,6 @@ impl CheckOptions {
     }
 }
 
-
 /// Collects violations.
 struct Acc {
     tol: f64,
@@ -362,7 +361,11 @@ fn integration_deviation(p1: &Problem1, t: &Trajectory, g: f64, step: f64) -> f6
         x = rk4_step(&x, k as f64 * dt, dt, &f);
         let p = t.spline.eval((k + 1) as f64 / steps as f64).p;
         let d = dist3(&[x[0], x[1], x[2]], &p);
-        dev = if d.is_nan() { f64::INFINITY } else { dev.max(d) };
+        dev = if d.is_nan() {
+            f64::INFINITY
+        } else {
+            dev.max(d)
+        };
     }
     dev
 }

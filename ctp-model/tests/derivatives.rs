@@ -108,7 +108,6 @@ fn derivatives_hold_near_the_area_boundary() {
     check_problem(&nlp, &x, &mut rng, "near boundary");
 }
 
-
 fn assert_term(rep: &TermReport, what: &str) {
     assert!(!rep.non_finite, "{what}: non-finite value or derivative");
     assert!(
@@ -178,19 +177,31 @@ fn every_declared_term_matches_finite_differences_through_both_transcriptions() 
         let terms = mission_terms(&mission);
         let knots = Knots::new(20);
         for (j, v) in mission.vehicles.iter().enumerate() {
-            let c = [v.aar_center[0] / 1000.0 - 5.0, v.aar_center[1] / 1000.0 - 5.0, 3.0];
+            let c = [
+                v.aar_center[0] / 1000.0 - 5.0,
+                v.aar_center[1] / 1000.0 - 5.0,
+                3.0,
+            ];
             for term in &terms.vehicle {
                 for &tau in &[0.0, 0.37, 0.5, 1.0] {
                     for shape in ["turn", "north", "east"] {
                         let x = flat_point(shape, c, &mut rng);
-                        let k = term.flat_kernel(j, knots.basis_at(tau), tau, mission.g, 0.7, std::array::from_fn(|i| i));
+                        let k = term.flat_kernel(
+                            j,
+                            knots.basis_at(tau),
+                            tau,
+                            mission.g,
+                            0.7,
+                            std::array::from_fn(|i| i),
+                        );
                         let w = weights(k.outputs(), &mut rng);
                         let what = format!("{name} {} flat tau={tau} {shape}", term.name());
                         assert_term(&check_term(&*k, &x, &w), &what);
                     }
                     for psi in [0.3, std::f64::consts::FRAC_PI_2, 0.0, -2.0] {
                         let x = node_point(c, psi, &mut rng);
-                        let k = term.node_kernel(j, tau, mission.g, 0.7, std::array::from_fn(|i| i));
+                        let k =
+                            term.node_kernel(j, tau, mission.g, 0.7, std::array::from_fn(|i| i));
                         let w = weights(k.outputs(), &mut rng);
                         let what = format!("{name} {} node tau={tau} psi={psi}", term.name());
                         assert_term(&check_term(&*k, &x, &w), &what);
@@ -289,7 +300,14 @@ fn distance_terms_are_smooth_at_the_obstacle_centres() {
                 x[3 * i..3 * i + 3].copy_from_slice(&c);
             }
             x[12] = 3.0;
-            let k = term.flat_kernel(0, knots.basis_at(0.5), 0.5, mission.g, 1.0, std::array::from_fn(|i| i));
+            let k = term.flat_kernel(
+                0,
+                knots.basis_at(0.5),
+                0.5,
+                mission.g,
+                1.0,
+                std::array::from_fn(|i| i),
+            );
             let w = weights(k.outputs(), &mut rng);
             let rep = check_term(&*k, &x, &w);
             if term.name() == "threats" || term.name() == "nofly" || term.name() == "area" {

@@ -193,7 +193,10 @@ pub fn summary(report: &SolveReport) -> String {
         report
             .stages
             .iter()
-            .map(|s| format!("{} N_c={}: {} ({} it)", s.kind, s.collocation_intervals, s.status, s.iterations))
+            .map(|s| format!(
+                "{} N_c={}: {} ({} it)",
+                s.kind, s.collocation_intervals, s.status, s.iterations
+            ))
             .collect::<Vec<_>>()
             .join("; "),
         report.verdict(),

@@ -194,7 +194,15 @@ impl SolveReport {
             .iter()
             .enumerate()
             .filter(|(_, st)| st.status != Status::Converged)
-            .map(|(i, st)| format!("stage {} ({} N_c={}): {}", i + 1, st.kind, st.collocation_intervals, st.status))
+            .map(|(i, st)| {
+                format!(
+                    "stage {} ({} N_c={}): {}",
+                    i + 1,
+                    st.kind,
+                    st.collocation_intervals,
+                    st.status
+                )
+            })
             .collect();
         if !bad.is_empty() {
             s += &format!(" [{}]", bad.join("; "));
@@ -216,7 +224,11 @@ impl SolveReport {
 
 /// The user's and the scenario's terms for a mission: the scenario's
 /// expression terms first, then `opts.terms`.
-pub fn user_terms(scenario: &Scenario, mission: &Mission, opts: &SolveOptions) -> Result<TermSet, CtpError> {
+pub fn user_terms(
+    scenario: &Scenario,
+    mission: &Mission,
+    opts: &SolveOptions,
+) -> Result<TermSet, CtpError> {
     let mut t = scenario_terms(scenario, mission)?;
     t.extend(opts.terms.clone());
     Ok(t)
@@ -228,7 +240,11 @@ pub fn scenario_terms(_scenario: &Scenario, _mission: &Mission) -> Result<TermSe
 }
 
 /// Every term of a solve: the mission's built-in terms, then the user's.
-pub fn all_terms(scenario: &Scenario, mission: &Mission, opts: &SolveOptions) -> Result<TermSet, CtpError> {
+pub fn all_terms(
+    scenario: &Scenario,
+    mission: &Mission,
+    opts: &SolveOptions,
+) -> Result<TermSet, CtpError> {
     let mut t = ctp_model::builtin::mission_terms(mission);
     t.extend(user_terms(scenario, mission, opts)?);
     Ok(t)
@@ -442,7 +458,10 @@ impl FlatRun<'_> {
     fn multiresolution(&mut self) -> Result<(), CtpError> {
         for n_c in grids(&self.p4, self.opts.multiresolution) {
             self.p4.set_collocation(n_c);
-            if self.stage("grid", format!("grid N_c = {n_c}"), false)?.is_none() {
+            if self
+                .stage("grid", format!("grid N_c = {n_c}"), false)?
+                .is_none()
+            {
                 break;
             }
         }
@@ -622,9 +641,8 @@ fn solve_collocation(
     let mut copt = CheckOptions::for_mission(&mission);
     copt.collocation_intervals = cp.n_c();
     let check = check_terms(&mission, &cp.terms, &traj, &copt);
-    let (nlp, _) = last.ok_or_else(|| {
-        CtpError::Usage("the time limit left no time for a first solve".into())
-    })?;
+    let (nlp, _) = last
+        .ok_or_else(|| CtpError::Usage("the time limit left no time for a first solve".into()))?;
     Ok(SolveReport {
         mission,
         solver: opts.solver.clone(),
