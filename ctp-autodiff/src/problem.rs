@@ -524,6 +524,42 @@ impl Problem {
 }
 
 impl Problem {
+    /// The labels of the terms whose value, Jacobian or Hessian (all row
+    /// weights 1) is not finite at `x`, with what failed: for error
+    /// messages that name the rows, and for recovering from a bad start.
+    pub fn non_finite_terms(&self, x: &[f64]) -> Vec<(String, &'static str)> {
+        let mut bad = Vec::new();
+        let mut val = vec![0.0; self.max_out.max(1)];
+        let mut jac = vec![0.0; self.max_out.max(1) * self.max_vars.max(1)];
+        let mut h = vec![0.0; self.max_vars * (self.max_vars + 1) / 2];
+        let ones = vec![1.0; self.max_out.max(1)];
+        let blocks = self
+            .obj
+            .iter()
+            .map(|b| (&b.kernel, &b.label))
+            .chain(self.cons.iter().map(|b| (&b.kernel, &b.label)));
+        for (k, label) in blocks {
+            let (m, n) = (k.outputs(), k.vars().len());
+            k.jacobian(x, &mut val[..m], &mut jac[..m * n]);
+            let what = if val[..m].iter().any(|v| !v.is_finite()) {
+                Some("value")
+            } else if jac[..m * n].iter().any(|v| !v.is_finite()) {
+                Some("first derivative")
+            } else {
+                let hl = &mut h[..n * (n + 1) / 2];
+                hl.fill(0.0);
+                k.hessian_add(x, &ones[..m], hl);
+                hl.iter()
+                    .any(|v| !v.is_finite())
+                    .then_some("second derivative")
+            };
+            if let Some(w) = what {
+                bad.push((label.clone(), w));
+            }
+        }
+        bad
+    }
+
     /// Time one Hessian evaluation term by term (all weights 1), summed by
     /// term kind: the label up to its first `[` with the leading
     /// `NAME.` kept, e.g. `UCAV1.envelope`. For profiling and `ctp bench`.

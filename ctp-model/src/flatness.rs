@@ -40,20 +40,28 @@ impl<S: Scalar> FlatState<S> {
     }
 }
 
+/// Relative floor (squared) of the horizontal speed in the flatness map.
+const S_FLOOR2: f64 = 1e-10;
+
 /// The corrected flatness map. `pt` holds rho and its tau-derivatives in
 /// metres, `t` is the duration T in seconds, `g` gravity.
 pub fn flat_state<S: Scalar>(pt: &SplinePoint<S>, t: S, g: f64) -> FlatState<S> {
     let [xd, yd, hd] = pt.d1;
     let [xdd, ydd, hdd] = pt.d2;
-    let s2 = xd * xd + yd * yd;
+    // s = |(x', y')| with a floor of 1e-5 V: vertical flight (s = 0), where
+    // heading and bank are undefined, stays finite with finite
+    // derivatives; the floor changes s by under 2e-7 relative at gamma =
+    // 89 deg and by 5e-11 in level flight.
+    let h2 = hd * hd;
+    let s2 = xd * xd + yd * yd + (xd * xd + yd * yd + h2) * S_FLOOR2;
     let s = s2.sqrt();
-    let vv = (s2 + hd * hd).sqrt(); // V = |rho'|
+    let vv = (xd * xd + yd * yd + h2).sqrt(); // V = |rho'|
     let v = vv / t;
     let gamma = smooth_atan2(hd, s);
     let psi = smooth_atan2(yd, xd);
     let vd = (xd * xdd + yd * ydd + hd * hdd) / vv; // V'
     let sd = (xd * xdd + yd * ydd) / s; // s'
-    let gammad = (hdd * s - hd * sd) / (s2 + hd * hd);
+    let gammad = (hdd * s - hd * sd) / (s2 + h2);
     let psid = (xd * ydd - yd * xdd) / s2;
     let gt2 = t * t * g;
     let n_x = vd / gt2 + gamma.sin();

@@ -70,7 +70,13 @@ pub fn prd<S: Scalar>(p: &[S; 3], radars: &[Radar]) -> S {
         let d: [S; 3] = std::array::from_fn(|k| p[k] - r.position[k]);
         let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
         let q = r2 * r2 * (r.c2 / r.rcs);
-        let pd = (q.powf(r.c1) + 1.0).recip();
+        // q^c1; at q = 0 (on the radar) powf's derivative is undefined
+        let qc = if r.c1 == 1.0 {
+            q
+        } else {
+            (q + 1e-300).powf(r.c1)
+        };
+        let pd = (qc + 1.0).recip();
         keep *= -pd + 1.0;
     }
     -keep + 1.0
@@ -97,7 +103,12 @@ pub fn damage_probability<S: Scalar>(rel: [S; 6], w: &Weapon, g: f64) -> S {
         let s: [S; 6] = std::array::from_fn(|k| rel[k] + w.sigma[k] * xi[k]);
         let [x, y, h, v, gm, ps] = s;
         let vs = v * gm.sin();
-        let ts = (vs + (vs * vs + (h - w.target[2]) * (2.0 * g)).sqrt()) / g;
+        // fall time; the radicand is floored smoothly (softplus-like,
+        // +6e-6 m^2/s^2 at a typical 4e4) so that a release below the
+        // target stays finite with finite derivatives
+        let q = vs * vs + (h - w.target[2]) * (2.0 * g);
+        let q = (q + (q * q + 1.0).sqrt()) * 0.5;
+        let ts = (vs + q.sqrt()) / g;
         let vh = v * gm.cos() * ts;
         let ex = x + vh * ps.cos() - w.target[0];
         let ey = y + vh * ps.sin() - w.target[1];

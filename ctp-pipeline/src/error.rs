@@ -18,6 +18,10 @@ pub enum CtpError {
     /// Solver unavailable or misconfigured.
     #[error("solver: {0}")]
     Solver(#[from] ctp_solvers::SolverError),
+    /// Terms not finite at the start of a stage, named with vehicle and
+    /// time.
+    #[error("{0}")]
+    NonFinite(String),
     /// Inconsistent options.
     #[error("{0}")]
     Usage(String),

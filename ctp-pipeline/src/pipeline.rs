@@ -426,7 +426,7 @@ impl FlatRun<'_> {
             (self.on_stage)(&format!("{kind}: skipped, the run's time limit is spent"));
             return Ok(None);
         };
-        let nlp = self.p4.build(&self.traj)?;
+        let nlp = self.build_finite(&describe)?;
         (self.on_stage)(&format!(
             "{describe}: {} variables, {} constraints",
             nlp.num_vars(),
@@ -440,8 +440,13 @@ impl FlatRun<'_> {
             None
         };
         settings.warm_start = warm.is_some();
-        let out = self.solver.solve(&nlp, &settings, warm.as_ref())?;
+        let mut out = self.solver.solve(&nlp, &settings, warm.as_ref())?;
         self.clock.record(&out);
+        if out.status == Status::EvaluationError && out.x.len() == nlp.num_vars() {
+            let bad = nlp.non_finite_terms(&out.x);
+            let traj = self.p4.decode(&out.x);
+            out.message += &format!("; {}", describe_non_finite(&bad, &self.p4, &traj));
+        }
         let n_c = self.p4.discretization.collocation_intervals;
         self.stages
             .push(stage_report(kind, n_c, self.added, &nlp, &out));
@@ -451,6 +456,32 @@ impl FlatRun<'_> {
         }
         self.last = Some((nlp, out));
         Ok(Some(()))
+    }
+
+    /// Build the NLP around the current trajectories, making sure that
+    /// every term is finite with finite derivatives at the start: if not,
+    /// the start is bent deterministically (up to three times, further each
+    /// time) and the offending terms are named if that does not help.
+    fn build_finite(&mut self, describe: &str) -> Result<Problem, CtpError> {
+        for attempt in 0..=3 {
+            let nlp = self.p4.build(&self.traj)?;
+            let bad = nlp.non_finite_terms(nlp.initial_point());
+            if bad.is_empty() {
+                return Ok(nlp);
+            }
+            let what = describe_non_finite(&bad, &self.p4, &self.traj);
+            if attempt == 3 {
+                return Err(CtpError::NonFinite(format!(
+                    "{describe}: non-finite values or derivatives at the start, also after 3 deterministic perturbations: {what}"
+                )));
+            }
+            (self.on_stage)(&format!(
+                "{describe}: start not finite ({what}); bending the start (attempt {})",
+                attempt + 1
+            ));
+            self.traj = bend(&self.p4, &self.traj, (attempt + 1) as f64);
+        }
+        unreachable!("the loop returns")
     }
 
     /// Phase 1: the grids of the multiresolution strategy, coarse to fine,
@@ -554,6 +585,75 @@ impl FlatRun<'_> {
             collocation: None,
         })
     }
+}
+
+/// The terms of `bad` with vehicle and true time, for messages:
+/// `UCAV1.envelope[17] (first derivative; UCAV1 at t = 20.4 s)`.
+pub fn describe_non_finite(bad: &[(String, &str)], p4: &Problem4, traj: &[Trajectory]) -> String {
+    let n_c = p4.discretization.collocation_intervals as f64;
+    let mut parts: Vec<String> = bad
+        .iter()
+        .take(6)
+        .map(|(label, what)| {
+            let veh = p4
+                .mission
+                .vehicles
+                .iter()
+                .position(|v| label.starts_with(&format!("{}.", v.name)));
+            let tau = label.rsplit_once('[').and_then(|(_, t)| {
+                let t = t.trim_end_matches(']');
+                match t.strip_prefix("tau=") {
+                    Some(x) => x.parse::<f64>().ok(),
+                    None => t.parse::<f64>().ok().map(|n| n / n_c),
+                }
+            });
+            let when = match (veh, tau) {
+                (Some(j), Some(tau)) => format!(
+                    "; {} at t = {:.1} s",
+                    p4.mission.vehicles[j].name,
+                    tau * traj[j].duration
+                ),
+                (Some(j), None) => format!("; {}", p4.mission.vehicles[j].name),
+                _ => String::new(),
+            };
+            format!("{label} ({what}{when})")
+        })
+        .collect();
+    if bad.len() > 6 {
+        parts.push(format!("and {} more", bad.len() - 6));
+    }
+    parts.join(", ")
+}
+
+/// The trajectories bent sideways: interior control points moved
+/// horizontally, perpendicular to the line IP -> AAR centre, by
+/// `0.5 % x amount` of its length times `sin(pi i / (m - 1))`, and up by
+/// `10 m x amount` the same way. Deterministic: a start that puts a term on
+/// a singular point (a norm at zero, an angle on its branch cut) leaves it.
+pub fn bend(p4: &Problem4, traj: &[Trajectory], amount: f64) -> Vec<Trajectory> {
+    traj.iter()
+        .zip(&p4.mission.vehicles)
+        .enumerate()
+        .map(|(j, (t, v))| {
+            let d = [v.aar_center[0] - v.ip[0], v.aar_center[1] - v.ip[1]];
+            let len = (d[0] * d[0] + d[1] * d[1]).sqrt().max(1.0);
+            let side = [-d[1] / len, d[0] / len];
+            // alternate sides per vehicle so that two crossing lines part
+            let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
+            let m = t.spline.control_points.len();
+            let mut t = t.clone();
+            for (i, p) in t.spline.control_points.iter_mut().enumerate() {
+                if i < 2 || i + 2 >= m {
+                    continue; // keep the boundary conditions' points
+                }
+                let w = (std::f64::consts::PI * i as f64 / (m - 1) as f64).sin();
+                p[0] += sign * 0.005 * amount * len * w * side[0];
+                p[1] += sign * 0.005 * amount * len * w * side[1];
+                p[2] += 10.0 * amount * w;
+            }
+            t
+        })
+        .collect()
 }
 
 /// Run the whole pipeline. `on_stage` is called before each solve with a
