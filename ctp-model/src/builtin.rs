@@ -29,22 +29,18 @@ pub fn mission_terms(ms: &Mission) -> TermSet {
         y: ms.area[1],
     }));
     t.vehicle.push(vehicle_term(Envelope::new(ms)));
-    if !ms.threats.is_empty() {
-        t.vehicle.push(vehicle_term(Threats {
-            zones: ms
-                .threats
-                .iter()
-                .map(|z| (format!("threat.{}", z.name), z.center, z.radius))
-                .collect(),
+    for z in &ms.threats {
+        t.vehicle.push(vehicle_term(Threat {
+            name: format!("threat.{}", z.name),
+            center: z.center,
+            radius: z.radius,
         }));
     }
-    if !ms.no_fly_zones.is_empty() {
+    for z in &ms.no_fly_zones {
         t.vehicle.push(vehicle_term(NoFly {
-            zones: ms
-                .no_fly_zones
-                .iter()
-                .map(|z| (format!("nofly.{}", z.name), z.center, z.radius))
-                .collect(),
+            name: format!("nofly.{}", z.name),
+            center: z.center,
+            radius: z.radius,
         }));
     }
     t.vehicle.push(vehicle_term(Initial::new(ms)));
@@ -170,61 +166,68 @@ fn squared_clearance<S: Scalar>(d: &[S], r: f64) -> S {
     (d2 - r * r) * (0.5 / r)
 }
 
-/// Hemispherical threats (eq 4): `|rho - c| >= R`, one row per threat.
+/// A hemispherical threat (eq 4): `|rho - c| >= R`. One term per threat,
+/// so that the NLP keeps a threat only near the trajectory (screening).
 #[derive(Clone, Debug)]
-pub struct Threats {
-    /// `(row name, centre (m), radius (m))`.
-    pub zones: Vec<(String, [f64; 3], f64)>,
+pub struct Threat {
+    /// Term and row name, `threat.{name}`.
+    pub name: String,
+    /// Centre, m.
+    pub center: [f64; 3],
+    /// Radius, m.
+    pub radius: f64,
 }
 
-impl VehicleTerm for Threats {
+impl VehicleTerm for Threat {
     type Inputs = Position;
     fn name(&self) -> &str {
-        "threats"
+        &self.name
     }
     fn kind(&self) -> Kind {
         Kind::Path
     }
     fn rows(&self, _j: usize) -> Vec<Row> {
-        self.zones
-            .iter()
-            .map(|(n, _, _)| Row::ge(n.clone(), 0.0, KM, "m"))
-            .collect()
+        vec![Row::ge(self.name.clone(), 0.0, KM, "m")]
     }
     fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
-        for (i, (_, c, r)) in self.zones.iter().enumerate() {
-            let d: [S; 3] = std::array::from_fn(|k| s.pos[k] - c[k]);
-            out.set(i, squared_clearance(&d, *r));
-        }
+        let d: [S; 3] = std::array::from_fn(|k| s.pos[k] - self.center[k]);
+        out.set(0, squared_clearance(&d, self.radius));
+    }
+    fn screen_distance(&self, _j: usize, s: &VehicleAt<f64>) -> f64 {
+        crate::problems::dist3(&s.pos, &self.center) - self.radius
     }
 }
 
-/// No-fly zones (eq 5, infinite vertical cylinders): `|(x, y) - c| >= R`.
+/// A no-fly zone (eq 5, an infinite vertical cylinder): `|(x, y) - c| >=
+/// R`. One term per zone.
 #[derive(Clone, Debug)]
 pub struct NoFly {
-    /// `(row name, centre (x, y) (m), radius (m))`.
-    pub zones: Vec<(String, [f64; 2], f64)>,
+    /// Term and row name, `nofly.{name}`.
+    pub name: String,
+    /// Centre (x, y), m.
+    pub center: [f64; 2],
+    /// Radius, m.
+    pub radius: f64,
 }
 
 impl VehicleTerm for NoFly {
     type Inputs = Position;
     fn name(&self) -> &str {
-        "nofly"
+        &self.name
     }
     fn kind(&self) -> Kind {
         Kind::Path
     }
     fn rows(&self, _j: usize) -> Vec<Row> {
-        self.zones
-            .iter()
-            .map(|(n, _, _)| Row::ge(n.clone(), 0.0, KM, "m"))
-            .collect()
+        vec![Row::ge(self.name.clone(), 0.0, KM, "m")]
     }
     fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
-        for (i, (_, c, r)) in self.zones.iter().enumerate() {
-            let d = [s.pos[0] - c[0], s.pos[1] - c[1]];
-            out.set(i, squared_clearance(&d, *r));
-        }
+        let d = [s.pos[0] - self.center[0], s.pos[1] - self.center[1]];
+        out.set(0, squared_clearance(&d, self.radius));
+    }
+    fn screen_distance(&self, _j: usize, s: &VehicleAt<f64>) -> f64 {
+        let (dx, dy) = (s.pos[0] - self.center[0], s.pos[1] - self.center[1]);
+        (dx * dx + dy * dy).sqrt() - self.radius
     }
 }
 

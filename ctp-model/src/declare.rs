@@ -616,6 +616,16 @@ pub trait VehicleTerm: Send + Sync + 'static {
     fn rows(&self, j: usize) -> Vec<Row>;
     /// The rows (SI units) at state `s` of vehicle `j`.
     fn eval<S: Scalar>(&self, j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>);
+    /// For screening a path term: a lower bound (m) on how far state `s`
+    /// is from making a row active (an obstacle: distance to its boundary).
+    /// The flat NLP leaves the term out at points where the start is
+    /// farther than the screening margin, and the pipeline re-checks after
+    /// each solve (like pairwise rows); the fine-grid check always
+    /// evaluates every term. Default `-inf`: always kept.
+    fn screen_distance(&self, j: usize, s: &VehicleAt<f64>) -> f64 {
+        let _ = (j, s);
+        f64::NEG_INFINITY
+    }
 }
 
 /// A term over two aircraft at a common true time t (pairwise: separation).
@@ -690,6 +700,8 @@ pub trait DynVehicleTerm: Send + Sync {
     ) -> Box<dyn Kernel>;
     /// Rows (SI) at a full state, masked to the term's inputs.
     fn values(&self, j: usize, s: &VehicleAt<f64>, out: &mut Vec<f64>);
+    /// See [`VehicleTerm::screen_distance`].
+    fn screen_distance(&self, j: usize, s: &VehicleAt<f64>) -> f64;
 }
 
 struct Declared<T>(Arc<T>);
@@ -739,6 +751,9 @@ impl<T: VehicleTerm> DynVehicleTerm for Declared<T> {
             },
             vars,
         ))
+    }
+    fn screen_distance(&self, j: usize, s: &VehicleAt<f64>) -> f64 {
+        self.0.screen_distance(j, s)
     }
     fn values(&self, j: usize, s: &VehicleAt<f64>, out: &mut Vec<f64>) {
         out.clear();

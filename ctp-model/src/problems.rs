@@ -127,6 +127,10 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
+    /// The full state (what declared terms read) at virtual time `tau`.
+    pub fn at(&self, tau: f64, g: f64) -> crate::declare::VehicleAt<f64> {
+        crate::declare::VehicleAt::from_flat(&self.spline.eval(tau), self.duration, tau, g)
+    }
     /// State and controls at virtual time `tau`.
     pub fn state(&self, tau: f64, g: f64) -> FlatState<f64> {
         flat_state(&self.spline.eval(tau), self.duration, g)
@@ -180,8 +184,10 @@ pub struct Problem4 {
     pub extra_points: Vec<Vec<(f64, usize)>>,
     /// Refinement points of pairwise terms.
     pub extra_pair_points: Vec<PairPoint>,
-    /// Pairwise rows are kept where the start is closer than the term's
-    /// reach plus `separation_margin` (m); default 3000 m.
+    /// Screening margin (m), default 3000 m: pairwise rows are kept where
+    /// the start is closer than the term's reach plus this margin, and path
+    /// terms that declare a screening distance (obstacles) where the start
+    /// is closer than this to their boundary. `inf` keeps every row.
     pub separation_margin: f64,
 }
 
@@ -427,6 +433,39 @@ impl Problem4 {
         rows
     }
 
+    /// The screened path rows `(vehicle, term, tau)` of a build around
+    /// `traj`: points where a path term that declares a screening distance
+    /// ([`crate::declare::VehicleTerm::screen_distance`]) is within
+    /// `margin` of becoming active. The pipeline compares this set after
+    /// each solve (with half the margin) with the one the NLP was built
+    /// with, and rebuilds when an obstacle came within reach.
+    pub fn screened_rows(&self, traj: &[Trajectory], margin: f64) -> Vec<(usize, usize, u64)> {
+        let mut out = Vec::new();
+        for j in 0..self.mission.vehicles.len() {
+            let points = self.path_points(j);
+            let states: Vec<_> = points
+                .iter()
+                .map(|&(tau, _)| traj[j].at(tau, self.mission.g))
+                .collect();
+            for (ti, term) in self.terms.vehicle.iter().enumerate() {
+                if term.kind() != Kind::Path || !term.applies(j) {
+                    continue;
+                }
+                for ((tau, which), st) in points.iter().zip(&states) {
+                    if which.is_some_and(|k| k != ti) {
+                        continue;
+                    }
+                    let d = term.screen_distance(j, st);
+                    if d > f64::NEG_INFINITY && d < margin {
+                        out.push((j, ti, tau.to_bits()));
+                    }
+                }
+            }
+        }
+        out.sort_unstable();
+        out
+    }
+
     /// Build the sparse NLP around `start` (which also sets the windows of
     /// the pairwise rows and the starting point).
     pub fn build(&self, start: &[Trajectory]) -> Result<Problem, ModelError> {
@@ -495,6 +534,10 @@ impl Problem4 {
                         for &(tau, which) in &points {
                             if which.is_some_and(|k| k != ti) {
                                 continue;
+                            }
+                            let d = term.screen_distance(j, &start[j].at(tau, ms.g));
+                            if d >= self.separation_margin {
+                                continue; // out of reach: screened
                             }
                             let tag = place_tag(tau, n_c);
                             let (basis, vars) = point_vars(j, tau);

@@ -524,14 +524,20 @@ impl FlatRun<'_> {
             let margin = self.p4.separation_margin;
             let had = self.p4.pair_rows(&self.last_start, margin);
             let near = self.p4.pair_rows(&self.traj, margin / 2.0);
-            let reach_new = near.iter().filter(|r| !had.contains(r)).count();
+            let had_obst = self.p4.screened_rows(&self.last_start, margin);
+            let near_obst = self.p4.screened_rows(&self.traj, margin / 2.0);
+            let reach_new = near.iter().filter(|r| !had.contains(r)).count()
+                + near_obst
+                    .iter()
+                    .filter(|r| had_obst.binary_search(r).is_err())
+                    .count();
             pending = new + new_pairs + reach_new > 0;
             if !pending {
                 break;
             }
             self.added += new + new_pairs;
             let describe = format!(
-                "refine: +{new} path points, +{new_pairs} pairwise points ({} in all), +{reach_new} pairwise rows in reach",
+                "refine: +{new} path points, +{new_pairs} pairwise points ({} in all), +{reach_new} screened rows in reach",
                 self.added
             );
             if self.stage("refine", describe, true)?.is_none() {
