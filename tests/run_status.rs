@@ -1,0 +1,88 @@
+//! A status tells the truth: a run cut by its time limit says so (never
+//! "converged"), every stage's status is in the summary, and a solution
+//! file records the terms it was solved with, which `ctp check` holds
+//! against the scenario's.
+
+use std::process::Output;
+
+mod common;
+use common::{ctp, tmp};
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+#[test]
+fn a_run_cut_by_its_time_limit_says_so() {
+    let o = ctp(&[
+        "solve",
+        "scenarios/scenario2.json",
+        "--quiet",
+        "--time-limit",
+        "0.05",
+    ]);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{t}");
+    assert!(t.contains("time limit"), "{t}");
+    let status = t.lines().find(|l| l.starts_with("status")).unwrap_or("");
+    assert!(
+        !status.contains("status                           converged"),
+        "{t}"
+    );
+}
+
+#[test]
+fn every_stage_appears_in_the_summary() {
+    let o = ctp(&["solve", "scenarios/scenario1.json", "--quiet"]);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{t}");
+    let stages = t.lines().find(|l| l.starts_with("stages")).unwrap();
+    for n in [
+        "grid N_c=25",
+        "grid N_c=50",
+        "grid N_c=100",
+        "refine N_c=100",
+    ] {
+        assert!(stages.contains(n), "{stages}");
+    }
+}
+
+#[test]
+fn check_refuses_a_file_solved_with_unknown_terms() {
+    let d = tmp("status", "terms");
+    let out = d.join("s1.json");
+    let o = ctp(&[
+        "solve",
+        "scenarios/scenario1.json",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let terms = v["terms"]
+        .as_array()
+        .expect("the file lists its terms")
+        .clone();
+    assert!(terms.iter().any(|t| t == "separation"));
+    assert!(terms.iter().any(|t| t == "threat.TH1"));
+    // the same file, solved (it says) with a term this scenario lacks
+    v["terms"]
+        .as_array_mut()
+        .unwrap()
+        .push("terrain_clearance".into());
+    let bad = d.join("bad.json");
+    std::fs::write(&bad, serde_json::to_string(&v).unwrap()).unwrap();
+    let o = ctp(&["check", "scenarios/scenario1.json", bad.to_str().unwrap()]);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{t}");
+    assert!(t.contains("`terrain_clearance`"), "{t}");
+    // the untouched file checks
+    let o = ctp(&["check", "scenarios/scenario1.json", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+}
