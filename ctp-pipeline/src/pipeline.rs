@@ -487,16 +487,40 @@ impl FlatRun<'_> {
     /// Phase 1: the grids of the multiresolution strategy, coarse to fine,
     /// each warm-started from the last solution.
     fn multiresolution(&mut self) -> Result<(), CtpError> {
-        for n_c in grids(&self.p4, self.opts.multiresolution) {
+        let grids = grids(&self.p4, self.opts.multiresolution);
+        let last = grids.len() - 1;
+        for (i, n_c) in grids.into_iter().enumerate() {
             self.p4.set_collocation(n_c);
-            if self
-                .stage("grid", format!("grid N_c = {n_c}"), false)?
-                .is_none()
-            {
+            let mut describe = format!("grid N_c = {n_c}");
+            if i == last && i > 0 && self.opts.refine {
+                // predict the refinement points of the final grid from the
+                // coarse solution: the rows it would need between the
+                // final grid's points go in before the final solve
+                let (new, new_pairs) = self.add_refinement_points();
+                self.added += new + new_pairs;
+                describe += &format!(" (+{new} path, +{new_pairs} pairwise points predicted)");
+            }
+            if self.stage("grid", describe, false)?.is_none() {
                 break;
             }
         }
         Ok(())
+    }
+
+    /// Add the refinement points of the current trajectories on the fine
+    /// grids of the current collocation grid; returns (path, pairwise).
+    fn add_refinement_points(&mut self) -> (usize, usize) {
+        let fine = 20 * self.p4.discretization.collocation_intervals;
+        let tol = self.opts.settings.feasibility_tol.max(1e-6);
+        let ms = &self.p4.mission;
+        let points = refinement_points(ms, &self.p4.terms, &self.traj, fine, tol);
+        let pairs = pair_refinement_points(ms, &self.p4.terms, &self.traj, fine, tol);
+        let new = points
+            .iter()
+            .enumerate()
+            .map(|(j, pts)| self.p4.add_points(j, pts))
+            .sum();
+        (new, self.p4.add_pair_points(&pairs))
     }
 
     /// Phase 2: after the last grid, add rows where the fine grids are
@@ -509,18 +533,11 @@ impl FlatRun<'_> {
         let tol = self.opts.settings.feasibility_tol.max(1e-6);
         let mut pending = false;
         for _ in 0..self.opts.max_refine_rounds {
-            let (mut new, mut new_pairs) = (0, 0);
-            if self.opts.refine {
-                let ms = &self.p4.mission;
-                let points = refinement_points(ms, &self.p4.terms, &self.traj, fine, tol);
-                let pairs = pair_refinement_points(ms, &self.p4.terms, &self.traj, fine, tol);
-                new = points
-                    .iter()
-                    .enumerate()
-                    .map(|(j, pts)| self.p4.add_points(j, pts))
-                    .sum();
-                new_pairs = self.p4.add_pair_points(&pairs);
-            }
+            let (new, new_pairs) = if self.opts.refine {
+                self.add_refinement_points()
+            } else {
+                (0, 0)
+            };
             let margin = self.p4.separation_margin;
             let had = self.p4.pair_rows(&self.last_start, margin);
             let near = self.p4.pair_rows(&self.traj, margin / 2.0);
