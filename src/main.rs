@@ -3,7 +3,7 @@
 //! 2 bad input or usage.
 
 use clap::{Parser, Subcommand};
-use ctp::output::file_terms;
+use ctp::output::{file_terms, objective_table};
 use ctp::output::{
     check_options, figures_table, load_solution, solution_file, summary, trajectories,
 };
@@ -357,6 +357,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 report.stages.len()
             );
             println!("{}", figures_table(&report.check));
+            println!("{}", objective_table(&report.check));
             print!("{}", summary(&report));
             if let Some(path) = out {
                 create_parent(&path)?;
