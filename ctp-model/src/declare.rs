@@ -46,8 +46,9 @@ use std::sync::Arc;
 ///
 /// `vel` and `acc` are true-time derivatives of the position; `a` and `b`
 /// are the smooth forms `n_h cos(mu)` and `n_h sin(mu)` (MODEL.md, bank
-/// limits). `n_h = sqrt(a^2 + b^2)` and `mu = atan2(b, a)` are not smooth
-/// at zero g: constrain `a`, `b` or `n_h^2` instead where zero g can occur.
+/// limits); [`VehicleAt::n_h`] `= sqrt(a^2 + b^2)` and [`VehicleAt::mu`]
+/// `= atan2(b, a)` are computed on demand and are not smooth at zero g:
+/// constrain `a`, `b` or `a^2 + b^2` instead where zero g can occur.
 #[derive(Clone, Copy, Debug)]
 pub struct VehicleAt<S> {
     /// True time t = tau T, s.
@@ -69,12 +70,8 @@ pub struct VehicleAt<S> {
     pub gamma: S,
     /// Heading psi from +x towards +y, rad.
     pub psi: S,
-    /// Bank angle mu, rad (not smooth at zero g).
-    pub mu: S,
     /// Longitudinal load factor n_x.
     pub n_x: S,
-    /// Normal load factor n_h (not smooth at zero g).
-    pub n_h: S,
     /// `n_h cos(mu)`.
     pub a: S,
     /// `n_h sin(mu)`.
@@ -95,9 +92,7 @@ impl<S: Scalar> VehicleAt<S> {
             v: n,
             gamma: n,
             psi: n,
-            mu: n,
             n_x: n,
-            n_h: n,
             a: n,
             b: n,
         }
@@ -123,9 +118,7 @@ impl<S: Scalar> VehicleAt<S> {
             v: st.v,
             gamma: st.gamma,
             psi: st.psi,
-            mu: smooth_atan2(st.b, st.a),
             n_x: st.n_x,
-            n_h: st.n_h(),
             a: st.a,
             b: st.b,
         }
@@ -155,66 +148,84 @@ impl<S: Scalar> VehicleAt<S> {
             v,
             gamma,
             psi,
-            mu: smooth_atan2(b, a),
             n_x,
-            n_h: (a * a + b * b).sqrt(),
             a,
             b,
         }
     }
 
+    /// Bank angle `mu = atan2(b, a)`, rad (not smooth at zero g).
+    pub fn mu(&self) -> S {
+        smooth_atan2(self.b, self.a)
+    }
+
+    /// Normal load factor `n_h = sqrt(a^2 + b^2)` (not smooth at zero g;
+    /// `a^2 + b^2` is).
+    pub fn n_h(&self) -> S {
+        (self.a * self.a + self.b * self.b).sqrt()
+    }
+
     /// Keep only the fields an input set provides (the rest NaN).
-    pub fn masked(self, inputs: Inputs) -> Self {
-        let mut m = Self::nan(self.tau);
-        if inputs.position_xy {
-            m.pos[0] = self.pos[0];
-            m.pos[1] = self.pos[1];
+    pub fn masked(mut self, inputs: Inputs) -> Self {
+        self.mask(inputs);
+        self
+    }
+
+    /// Set the fields an input set does not provide to NaN, in place.
+    pub fn mask(&mut self, inputs: Inputs) {
+        let n = S::from(f64::NAN);
+        if !inputs.position_xy {
+            self.pos[0] = n;
+            self.pos[1] = n;
         }
-        if inputs.position_h {
-            m.pos[2] = self.pos[2];
+        if !inputs.position_h {
+            self.pos[2] = n;
         }
-        if inputs.duration {
-            m.t = self.t;
-            m.duration = self.duration;
+        if !inputs.duration {
+            self.t = n;
+            self.duration = n;
         }
-        if inputs.velocity {
-            m.vel = self.vel;
-            m.v = self.v;
-            m.gamma = self.gamma;
-            m.psi = self.psi;
+        if !inputs.velocity {
+            self.vel = [n; 3];
+            self.v = n;
+            self.gamma = n;
+            self.psi = n;
         }
-        if inputs.acceleration {
-            m.acc = self.acc;
-            m.mu = self.mu;
-            m.n_x = self.n_x;
-            m.n_h = self.n_h;
-            m.a = self.a;
-            m.b = self.b;
+        if !inputs.acceleration {
+            self.acc = [n; 3];
+            self.n_x = n;
+            self.a = n;
+            self.b = n;
         }
-        m
     }
 }
 
 /// `atan2(y, x)` with finite first and second derivatives everywhere but
 /// the origin. (num-dual's `atan2` differentiates `atan(y / x)`, which is
-/// NaN on the y axis: motion due north.) Half-angle forms, picked by the
-/// sign of `x`: `2 atan(y / (r + x))` for `x >= 0`, `±pi - 2 atan(y /
-/// (r - x))` otherwise, with `r = |(x, y)|`; neither divides by a small
-/// number away from the origin.
+/// NaN on the y axis: motion due north.) By octant: `atan(y / x)` (plus or
+/// minus pi for `x < 0`) where `|x| >= |y|`, `±pi/2 - atan(x / y)`
+/// elsewhere, so that the division is never by the smaller component; the
+/// cost is num-dual's (one division, one `atan`). At the origin it returns
+/// 0 with zero derivatives.
 pub fn smooth_atan2<S: Scalar>(y: S, x: S) -> S {
-    let r = (x * x + y * y).sqrt();
-    if x.real() >= 0.0 {
-        if r.real() == 0.0 {
-            return y * 0.0; // atan2(0, 0) = 0, derivatives zero
-        }
-        (y / (r + x)).atan() * 2.0
-    } else {
-        let half = (y / (r - x)).atan() * 2.0;
-        if y.real() >= 0.0 {
-            -half + std::f64::consts::PI
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let (xr, yr) = (x.real(), y.real());
+    if xr == 0.0 && yr == 0.0 {
+        return y * 0.0;
+    }
+    if xr.abs() >= yr.abs() {
+        let base = (y / x).atan();
+        if xr > 0.0 {
+            base
+        } else if yr >= 0.0 {
+            base + PI
         } else {
-            -half - std::f64::consts::PI
+            base - PI
         }
+    } else if yr > 0.0 {
+        -(x / y).atan() + FRAC_PI_2
+    } else {
+        -(x / y).atan() - FRAC_PI_2
     }
 }
 
@@ -229,7 +240,7 @@ pub struct Inputs {
     pub duration: bool,
     /// vel, v, gamma, psi (implies T in the flat transcription).
     pub velocity: bool,
-    /// acc, mu, n_x, n_h, a, b (implies velocity and T).
+    /// acc, n_x, a, b (and so mu and n_h; implies velocity and T).
     pub acceleration: bool,
 }
 
@@ -316,7 +327,7 @@ impl<T: VehicleTerm, const K: usize> LinearTerm<13, K> for FlatAt<T, K> {
             d1: [f[3], f[4], f[5]],
             d2: [f[6], f[7], f[8]],
         };
-        let state = if inputs.velocity || inputs.acceleration {
+        let mut state = if inputs.velocity || inputs.acceleration {
             VehicleAt::from_flat(&pt, t_dur, self.tau, self.g)
         } else {
             let mut s = VehicleAt::nan(self.tau);
@@ -325,7 +336,7 @@ impl<T: VehicleTerm, const K: usize> LinearTerm<13, K> for FlatAt<T, K> {
             s.duration = t_dur;
             s
         };
-        let state = state.masked(inputs);
+        state.mask(inputs);
         let scales = &self.scales;
         let mut sink = |i: usize, v: S| out.set(i, v / scales[i]);
         self.term.eval(self.j, &state, &mut Out::new(&mut sink));
@@ -758,7 +769,8 @@ impl<T: VehicleTerm> DynVehicleTerm for Declared<T> {
     fn values(&self, j: usize, s: &VehicleAt<f64>, out: &mut Vec<f64>) {
         out.clear();
         out.resize(self.0.rows(j).len(), f64::NAN);
-        let m = s.masked(T::Inputs::INPUTS);
+        let mut m = *s;
+        m.mask(T::Inputs::INPUTS);
         let mut sink = |i: usize, v: f64| out[i] = v;
         self.0.eval(j, &m, &mut Out::new(&mut sink));
     }
@@ -783,8 +795,8 @@ impl<T: VehicleTerm> Term<10> for NodeAt<T> {
     fn eval<S: Scalar>(&self, x: &[S; 10], out: &mut Out<'_, S>) {
         let st: [S; 6] = std::array::from_fn(|i| x[i] * NODE_SCALE[i]);
         let u = [x[6], x[7], x[8]];
-        let s =
-            VehicleAt::from_node(&st, &u, x[9] * TIME, self.tau, self.g).masked(T::Inputs::INPUTS);
+        let mut s = VehicleAt::from_node(&st, &u, x[9] * TIME, self.tau, self.g);
+        s.mask(T::Inputs::INPUTS);
         let scales = &self.scales;
         let mut sink = |i: usize, v: S| out.set(i, v / scales[i]);
         self.term.eval(self.j, &s, &mut Out::new(&mut sink));
