@@ -11,6 +11,7 @@
 pub mod bspline;
 pub mod collocation;
 pub mod declare;
+pub mod expr;
 pub mod flatness;
 pub mod mission;
 pub mod problems;

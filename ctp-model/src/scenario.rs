@@ -514,6 +514,9 @@ pub struct Scenario {
     pub timing: Timing,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub paper: Option<PaperFigures>,
+    /// User terms: expression constraints and costs (`crate::expr`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub terms: Vec<crate::expr::TermSpec>,
 }
 
 /// serde_json's message without its trailing " at line L column C".
@@ -1123,6 +1126,12 @@ impl Validator {
                     self.finite_all(&format!("paper.{k}"), list);
                 }
             }
+        }
+
+        // User terms: each parses and compiles (crate::expr).
+        let names: Vec<&str> = s.vehicles.iter().map(|v| v.name.as_str()).collect();
+        for (i, e) in crate::expr::validate_specs(&s.terms, &names, s.gravity) {
+            self.invalid(format!("terms[{i}]"), e.to_string());
         }
     }
 }
