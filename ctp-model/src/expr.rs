@@ -1396,6 +1396,11 @@ pub fn compile_spec(spec: &TermSpec, vehicles: &[&str], g: f64) -> Result<Compil
         g,
     };
     let expr = Expr::new(&spec.expr, &cx).map_err(|e| e.named(name))?;
+    if let (Node::Const(c), true) = (&expr.root, expr.fields.is_empty()) {
+        return Err(bad(format!(
+            "the expression reads no state symbol (it is the constant {c})"
+        )));
+    }
     let row = if spec.kind.is_cost() {
         if spec.lower.is_some() || spec.upper.is_some() {
             return Err(bad(format!(

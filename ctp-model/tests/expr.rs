@@ -438,6 +438,17 @@ fn spec_rules() {
             "term 'bad name': name \"bad name\"",
         ),
         (
+            constraint("c", "2*pi + k", 0.0, ""),
+            "term 'c': unknown symbol 'k'",
+        ),
+        (
+            TermSpec {
+                constants: [("k".to_string(), 1.0)].into(),
+                ..constraint("c", "2*pi + k", 0.0, "")
+            },
+            "term 'c': the expression reads no state symbol (it is the constant 7.28",
+        ),
+        (
             TermSpec {
                 constants: [("v".to_string(), 1.0)].into(),
                 ..constraint("c", "v", 0.0, "")
@@ -562,7 +573,6 @@ fn the_input_set_follows_the_symbols() {
         ("n_h^2", InputClass::Motion, true, false),
         ("A*h + B", InputClass::Motion, true, false),
         ("ax*x", InputClass::Full, true, true),
-        ("7", InputClass::Position, false, true),
     ] {
         let consts = BTreeMap::new();
         let cx = Context {
@@ -803,4 +813,23 @@ fn evaluation_allocates_nothing() {
     }
     assert_eq!(allocs() - before, 0);
     assert!(v[0].is_finite() && h.iter().all(|x| x.is_finite()));
+}
+
+#[test]
+fn the_documented_example_is_a_valid_terms_section() {
+    let readme = std::fs::read_to_string(format!(
+        "{}/../scenarios/README.md",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let section = &readme[readme.find("## Expression terms").unwrap()..];
+    let start = section.find("```json\n").unwrap() + 8;
+    let end = start + section[start..].find("```").unwrap();
+    let block = section[start..end].trim();
+    let terms = block.strip_prefix("\"terms\": ").unwrap();
+    let sc = Scenario::from_json_str(&with_terms(terms)).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(sc.terms.len(), 4);
+    let set = term_set(&sc.terms, &Mission::from_scenario(&sc)).unwrap();
+    assert_eq!(set.vehicle.len(), 3);
+    assert_eq!(set.pair.len(), 1);
 }

@@ -10,4 +10,6 @@
 //! docstrings (`help(ctp)`).
 
 #[cfg(feature = "python")]
+mod expr_py;
+#[cfg(feature = "python")]
 mod py;

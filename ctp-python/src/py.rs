@@ -106,7 +106,7 @@ pub struct PyScenario {
 
 impl PyScenario {
     /// Apply `f` to a copy, validate, then keep it.
-    fn edit(
+    pub(crate) fn edit(
         &mut self,
         f: impl FnOnce(&mut Scenario) -> Result<(), RsScenarioError>,
     ) -> PyResult<()> {
@@ -291,6 +291,65 @@ impl PyScenario {
             t.position = position;
             Ok(())
         })
+    }
+
+    /// Append a constraint term (`scenarios/README.md`, "Expression
+    /// terms"): `constraint` is a `ctp.Constraint` (`s.v >= 150 + 0.02*s.h`),
+    /// `kind` `path`, `initial`, `terminal` or `pairwise`, `units` those of
+    /// the value and bounds (`""`, `m`, `m/s`, `s`, `rad`, `g`, ...; they set
+    /// the row's scale), `vehicles` the vehicles it applies to (default all),
+    /// `constants` named constants of the expression. Validates.
+    #[pyo3(signature = (name, constraint, kind="path", units="", vehicles=None, constants=None))]
+    fn add_constraint(
+        &mut self,
+        name: &str,
+        constraint: &Bound<'_, PyAny>,
+        kind: &str,
+        units: &str,
+        vehicles: Option<Vec<String>>,
+        constants: Option<std::collections::BTreeMap<String, f64>>,
+    ) -> PyResult<()> {
+        crate::expr_py::add_constraint(self, name, constraint, kind, units, vehicles, constants)
+    }
+
+    /// `add_constraint(name, constraint, kind="path", ...)`.
+    #[pyo3(signature = (name, constraint, units="", vehicles=None, constants=None))]
+    fn add_path_constraint(
+        &mut self,
+        name: &str,
+        constraint: &Bound<'_, PyAny>,
+        units: &str,
+        vehicles: Option<Vec<String>>,
+        constants: Option<std::collections::BTreeMap<String, f64>>,
+    ) -> PyResult<()> {
+        crate::expr_py::add_constraint(self, name, constraint, "path", units, vehicles, constants)
+    }
+
+    /// Append a cost term: `weight * mean over the mission of expr`
+    /// (`kind="running"`) or `weight * expr` at arrival (`kind="terminal"`);
+    /// `expr` a `ctp.Expr` or expression text. Validates.
+    #[pyo3(signature = (name, expr, kind="running", weight=1.0, vehicles=None, constants=None))]
+    fn add_cost(
+        &mut self,
+        name: &str,
+        expr: &Bound<'_, PyAny>,
+        kind: &str,
+        weight: f64,
+        vehicles: Option<Vec<String>>,
+        constants: Option<std::collections::BTreeMap<String, f64>>,
+    ) -> PyResult<()> {
+        crate::expr_py::add_cost(self, name, expr, kind, weight, vehicles, constants)
+    }
+
+    /// Remove the user term `name`.
+    fn remove_term(&mut self, name: &str) -> PyResult<()> {
+        crate::expr_py::remove_term(self, name)
+    }
+
+    /// The user terms, as dicts of the scenario file's `terms`.
+    #[getter]
+    fn terms<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.inner.terms)
     }
 
     fn __repr__(&self) -> String {
@@ -575,12 +634,19 @@ impl SolveResult {
 /// scenario's N_c / m. multiresolution=False solves only the final grid
 /// (`--no-multiresolution`); refine=False skips refinement (`--no-refine`).
 /// max_iter: iteration limit per NLP solve. tol: feasibility and optimality
-/// tolerance (default 1e-6). The GIL is released while solving.
+/// tolerance (default 1e-6). options: backend options as a dict
+/// (`{"mu_strategy": "adaptive"}` for Ipopt, `{"qp": "clarabel"}` for the
+/// SQP; values are passed as text, as `--option KEY=VALUE`).
+/// separation_margin: collision rows are kept where two aircraft come within
+/// safety radius + this (m; `float("inf")` keeps every row), as
+/// `--separation-margin`. time_limit: wall-time limit per NLP solve (s).
+/// The GIL is released while solving.
 /// Raises ScenarioError, ModelError, SolverError or UsageError.
 #[pyfunction]
 #[pyo3(signature = (scenario, solver="sqp", collocation=None, control_points=None,
                     multiresolution=true, refine=true, max_iter=300, tol=None,
-                    formulation="flat"))]
+                    formulation="flat", options=None, separation_margin=None,
+                    time_limit=None))]
 #[allow(clippy::too_many_arguments)]
 fn solve(
     py: Python<'_>,
@@ -593,6 +659,9 @@ fn solve(
     max_iter: usize,
     tol: Option<f64>,
     formulation: &str,
+    options: Option<&Bound<'_, PyDict>>,
+    separation_margin: Option<f64>,
+    time_limit: Option<f64>,
 ) -> PyResult<SolveResult> {
     let sc = scenario_arg(scenario)?;
     let mut opts = SolveOptions {
@@ -611,6 +680,7 @@ fn solve(
     if let Some(t) = tol {
         opts.settings = opts.settings.with_feasibility_tol(t).with_optimality_tol(t);
     }
+    crate::expr_py::solve_extras(&mut opts, options, separation_margin, time_limit)?;
     let report = py.detach(|| solve_pipeline(&sc, &opts)).map_err(py_err)?;
     Ok(SolveResult {
         report,
@@ -695,6 +765,7 @@ fn ctp_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SolverError", py.get_type::<SolverError>())?;
     m.add("UsageError", py.get_type::<UsageError>())?;
     m.add("OutputError", py.get_type::<OutputError>())?;
+    crate::expr_py::register(m)?;
     m.add("SAMPLES", SAMPLES)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
