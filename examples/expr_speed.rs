@@ -90,6 +90,7 @@ fn time(t: &Arc<dyn DynVehicleTerm>, iters: usize) -> f64 {
         Knots::new(8).basis_at(tau),
         tau,
         9.81,
+        1.0,
         std::array::from_fn(|i| i),
     );
     let mut x = [0.0; 13];

@@ -45,8 +45,8 @@
 //! not used, else [`Full`].
 
 use crate::declare::{
-    pair_term, smooth_atan2, vehicle_term, DynPairTerm, DynVehicleTerm, Full, InputSet, Kind,
-    Motion, PairTerm, Position, PositionTime, Row, TermSet, VehicleAt, VehicleTerm, Velocity,
+    pair_term, smooth_atan2, vehicle_term, Duration, DynPairTerm, DynVehicleTerm, Full, InputSet,
+    Kind, Motion, PairTerm, Position, PositionTime, Row, TermSet, VehicleAt, VehicleTerm, Velocity,
 };
 use crate::mission::Mission;
 use crate::scaling::{KM, SPEED, TIME};
@@ -1200,6 +1200,8 @@ pub enum InputClass {
     Motion,
     /// [`Full`]
     Full,
+    /// [`Duration`] (duration costs)
+    Duration,
 }
 
 // ---------------------------------------------------------------------------
@@ -1219,6 +1221,8 @@ pub enum TermKind {
     RunningCost,
     /// `weight * expr` at tau = 1.
     TerminalCost,
+    /// `weight * expr(T)`: reads the duration `T` only.
+    DurationCost,
     /// Between every pair of aircraft at common true times.
     Pairwise,
 }
@@ -1232,12 +1236,16 @@ impl TermKind {
             TermKind::Terminal => Kind::Terminal,
             TermKind::RunningCost => Kind::RunningCost,
             TermKind::TerminalCost => Kind::TerminalCost,
+            TermKind::DurationCost => Kind::DurationCost,
             TermKind::Pairwise => return None,
         })
     }
     /// A cost (weight, no bounds).
     pub fn is_cost(self) -> bool {
-        matches!(self, TermKind::RunningCost | TermKind::TerminalCost)
+        matches!(
+            self,
+            TermKind::RunningCost | TermKind::TerminalCost | TermKind::DurationCost
+        )
     }
     /// Name in files.
     pub fn name(self) -> &'static str {
@@ -1247,6 +1255,7 @@ impl TermKind {
             TermKind::Terminal => "terminal",
             TermKind::RunningCost => "running_cost",
             TermKind::TerminalCost => "terminal_cost",
+            TermKind::DurationCost => "duration_cost",
             TermKind::Pairwise => "pairwise",
         }
     }
@@ -1400,6 +1409,16 @@ pub fn compile_spec(spec: &TermSpec, vehicles: &[&str], g: f64) -> Result<Compil
         return Err(bad(format!(
             "the expression reads no state symbol (it is the constant {c})"
         )));
+    }
+    if spec.kind == TermKind::DurationCost
+        && expr
+            .fields()
+            .iter()
+            .any(|&(_, f)| f != Field::Duration && f != Field::Time)
+    {
+        return Err(bad(
+            "a duration_cost reads the duration T only (t = T there)".into(),
+        ));
     }
     let row = if spec.kind.is_cost() {
         if spec.lower.is_some() || spec.upper.is_some() {
@@ -1615,12 +1634,18 @@ pub fn declare_compiled(c: Compiled) -> TermHandle {
     if c.kind == TermKind::Pairwise {
         return TermHandle::Pair(pair_term(ExprPairTerm::new(c)));
     }
-    TermHandle::Vehicle(match c.expr.input_class() {
+    let class = if c.kind == TermKind::DurationCost {
+        InputClass::Duration
+    } else {
+        c.expr.input_class()
+    };
+    TermHandle::Vehicle(match class {
         InputClass::Position => vehicle_term(ExprTerm::<Position>::new(c)),
         InputClass::PositionTime => vehicle_term(ExprTerm::<PositionTime>::new(c)),
         InputClass::Velocity => vehicle_term(ExprTerm::<Velocity>::new(c)),
         InputClass::Motion => vehicle_term(ExprTerm::<Motion>::new(c)),
         InputClass::Full => vehicle_term(ExprTerm::<Full>::new(c)),
+        InputClass::Duration => vehicle_term(ExprTerm::<Duration>::new(c)),
     })
 }
 

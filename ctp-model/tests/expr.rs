@@ -2,6 +2,7 @@
 //! against central differences, bit-for-bit equality with the same terms
 //! written in Rust, scenario files with `terms`, no allocation.
 
+use ctp_autodiff::check::check_term;
 use ctp_autodiff::{Kernel, Out, Scalar};
 use ctp_model::bspline::Knots;
 use ctp_model::declare::{
@@ -143,61 +144,23 @@ fn node_point() -> [f64; 10] {
 }
 
 /// Worst relative error of the kernel's Jacobian and Hessian against
-/// central differences of its values and Jacobian.
+/// central differences (`ctp_autodiff::check::check_term`: each entry
+/// judged at its best step of a sweep); every entry must be finite.
 fn fd_check(k: &dyn Kernel, x: &[f64]) -> (f64, f64) {
-    let n = k.vars().len();
-    let m = k.outputs();
-    let w: Vec<f64> = (0..m).map(|i| 0.7 + 0.3 * i as f64).collect();
-    let mut out = vec![0.0; m];
-    let mut jac = vec![0.0; m * n];
-    k.jacobian(x, &mut out, &mut jac);
-    let mut hess = vec![0.0; n * (n + 1) / 2];
-    k.hessian_add(x, &w, &mut hess);
-    let hfull = |a: usize, b: usize| {
-        let (a, b) = if a >= b { (a, b) } else { (b, a) };
-        hess[a * (a + 1) / 2 + b]
-    };
-    let rel = |e: f64, f: f64| {
-        let r = (e - f).abs() / e.abs().max(1.0);
-        if r.is_nan() {
-            f64::INFINITY
-        } else {
-            r
-        }
-    };
-    let (mut ej, mut eh) = (0.0f64, 0.0f64);
-    let mut xp = x.to_vec();
-    for i in 0..n {
-        let vi = k.vars()[i];
-        let step = 1e-6 * x[vi].abs().max(1.0);
-        let (mut vp, mut vm) = (vec![0.0; m], vec![0.0; m]);
-        let (mut jp, mut jm) = (vec![0.0; m * n], vec![0.0; m * n]);
-        xp[vi] = x[vi] + step;
-        k.jacobian(&xp, &mut vp, &mut jp);
-        xp[vi] = x[vi] - step;
-        k.jacobian(&xp, &mut vm, &mut jm);
-        xp[vi] = x[vi];
-        for r in 0..m {
-            ej = ej.max(rel(jac[r * n + i], (vp[r] - vm[r]) / (2.0 * step)));
-        }
-        for a in 0..n {
-            let fd: f64 = (0..m)
-                .map(|r| w[r] * (jp[r * n + a] - jm[r * n + a]) / (2.0 * step))
-                .sum();
-            eh = eh.max(rel(hfull(a, i), fd));
-        }
-    }
-    (ej, eh)
+    let w: Vec<f64> = (0..k.outputs()).map(|i| 0.7 + 0.3 * i as f64).collect();
+    let rep = check_term(k, x, &w);
+    assert!(!rep.non_finite, "non-finite value or derivative: {rep:?}");
+    (rep.jacobian, rep.hessian)
 }
 
 fn flat_kernel(t: &Arc<dyn DynVehicleTerm>, tau: f64) -> Box<dyn Kernel> {
     let basis = Knots::new(8).basis_at(tau);
     // the point's four control points are variables 0..12 whatever the span
-    t.flat_kernel(0, basis, tau, 9.81, std::array::from_fn(|i| i))
+    t.flat_kernel(0, basis, tau, 9.81, 1.0, std::array::from_fn(|i| i))
 }
 
 fn node_kernel(t: &Arc<dyn DynVehicleTerm>, tau: f64) -> Box<dyn Kernel> {
-    t.node_kernel(0, tau, 9.81, std::array::from_fn(|i| i))
+    t.node_kernel(0, tau, 9.81, 1.0, std::array::from_fn(|i| i))
 }
 
 /// Pair layout of `DynPairTerm::flat_kernel`: earlier vehicle's four control
@@ -442,6 +405,10 @@ fn spec_rules() {
             "term 'c': unknown symbol 'k'",
         ),
         (
+            spec("late", TermKind::DurationCost, "T + h"),
+            "term 'late': a duration_cost reads the duration T only",
+        ),
+        (
             TermSpec {
                 constants: [("k".to_string(), 1.0)].into(),
                 ..constraint("c", "2*pi + k", 0.0, "")
@@ -508,6 +475,9 @@ fn scenario_terms_parse_validate_and_round_trip() {
 
     let set = term_set(&sc.terms, &Mission::from_scenario(&sc)).unwrap();
     assert_eq!(set.names(), ["speed_floor", "load", "sep"]);
+    let late = vehicle(declare1(&spec("late", TermKind::DurationCost, "T/100")));
+    assert_eq!(late.kind(), Kind::DurationCost);
+    assert!(!late.inputs().position_h && !late.inputs().velocity && late.inputs().duration);
     assert_eq!(set.vehicle[0].kind(), Kind::Path);
     assert_eq!(set.vehicle[1].kind(), Kind::RunningCost);
     assert_eq!(
@@ -605,6 +575,7 @@ fn vehicle_terms_match_finite_differences() {
         constraint("motion", "A*sin(0.5) - B*cos(0.5) + n_x*h/1000", 0.0, "g"),
         spec("load", TermKind::RunningCost, "n_h^2 + (v - 200)^2/1e4"),
         spec("end", TermKind::TerminalCost, "(h - 2000)^2/1e6 + T/100"),
+        spec("late", TermKind::DurationCost, "(T/100)^2 + exp(t/200)"),
     ];
     specs[5].weight = Some(0.01);
     for s in &specs {
