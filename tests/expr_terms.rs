@@ -48,8 +48,10 @@ fn expression_terms_solve_bit_for_bit_like_rust_terms() {
         TermSpec::path("speed_floor", "v - (150 + 0.02*h)", Some(0.0), None, "m/s"),
         TermSpec::cost("load", TermKind::RunningCost, "n_h^2", 0.01),
     ];
-    let mut by_expr = SolveOptions::default();
-    by_expr.terms = term_set(&specs, &mission).unwrap();
+    let by_expr = SolveOptions {
+        terms: term_set(&specs, &mission).unwrap(),
+        ..SolveOptions::default()
+    };
     let mut by_rust = SolveOptions::default();
     by_rust
         .terms

@@ -42,7 +42,12 @@
 //! The declared term reads only what the expression uses: positions only
 //! [`Position`]; with `t`/`T` [`PositionTime`]; with velocity symbols
 //! [`Velocity`]; with controls or accelerations [`Motion`] if `x`, `y` are
-//! not used, else [`Full`].
+//! not used, else [`Full`]; a `duration_cost` reads `T` only ([`Duration`]).
+//!
+//! ## From a scenario to a [`TermSet`]
+//! [`term_set`]`(&scenario.terms, &mission)` checks, compiles and declares
+//! every [`TermSpec`] of a scenario file; [`validate_specs`] is what
+//! `Scenario::validate` runs; [`declare`] does one term.
 
 use crate::declare::{
     pair_term, smooth_atan2, vehicle_term, Duration, DynPairTerm, DynVehicleTerm, Full, InputSet,

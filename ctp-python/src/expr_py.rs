@@ -396,7 +396,7 @@ pub(crate) fn add_constraint(
 }
 
 /// `Scenario.add_cost`: a running (integral over the mission, mean in
-/// virtual time) or terminal cost.
+/// virtual time), terminal or duration cost.
 pub(crate) fn add_cost(
     sc: &mut PyScenario,
     name: &str,
@@ -409,9 +409,10 @@ pub(crate) fn add_cost(
     let kind = match kind {
         "running" | "running_cost" => TermKind::RunningCost,
         "terminal" | "terminal_cost" => TermKind::TerminalCost,
+        "duration" | "duration_cost" => TermKind::DurationCost,
         k => {
             return Err(PyValueError::new_err(format!(
-                "kind {k:?} is not a cost kind (known: running, terminal)"
+                "kind {k:?} is not a cost kind (known: running, terminal, duration)"
             )))
         }
     };

@@ -51,6 +51,7 @@ fn py_err(e: RsError) -> PyErr {
         RsError::Scenario(_) => ScenarioError::new_err(msg),
         RsError::Solution(_) => SolutionError::new_err(msg),
         RsError::Model(_) => ModelError::new_err(msg),
+        RsError::NonFinite(_) => ModelError::new_err(msg),
         RsError::Solver(_) => SolverError::new_err(msg),
         RsError::Usage(_) => UsageError::new_err(msg),
         RsError::Io { .. } => OutputError::new_err(msg),
@@ -326,8 +327,9 @@ impl PyScenario {
     }
 
     /// Append a cost term: `weight * mean over the mission of expr`
-    /// (`kind="running"`) or `weight * expr` at arrival (`kind="terminal"`);
-    /// `expr` a `ctp.Expr` or expression text. Validates.
+    /// (`kind="running"`), `weight * expr` at arrival (`kind="terminal"`)
+    /// or of the duration only (`kind="duration"`, reads `T`); `expr` a
+    /// `ctp.Expr` or expression text. Validates.
     #[pyo3(signature = (name, expr, kind="running", weight=1.0, vehicles=None, constants=None))]
     fn add_cost(
         &mut self,

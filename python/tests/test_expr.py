@@ -136,6 +136,9 @@ def test_term_options_and_pairwise(sc, s):
     )
     sc.add_constraint("arrive_level", s.gamma == 0, kind="terminal", units="rad")
     sc.add_cost("late", s.T / 100, kind="terminal", weight=2.0)
+    sc.add_cost("slow", (s.T / 100) ** 2, kind="duration", weight=0.1)
+    with pytest.raises(ctp.ScenarioError, match="a duration_cost reads the duration T only"):
+        sc.add_cost("bad", s.T + s.h, kind="duration")
     a, b = ctp.pair()
     sep = (a.x - b.x) ** 2 + (a.y - b.y) ** 2 >= ctp.constant("d") ** 2
     assert sep.expr == "(a.x - b.x)^2 + (a.y - b.y)^2 - d^2"
@@ -152,6 +155,7 @@ def test_term_options_and_pairwise(sc, s):
     }
     assert t["arrive_level"]["lower"] == t["arrive_level"]["upper"] == 0.0
     assert t["late"] == {"name": "late", "kind": "terminal_cost", "expr": "T/100", "weight": 2.0}
+    assert t["slow"] == {"name": "slow", "kind": "duration_cost", "expr": "(T/100)^2", "weight": 0.1}
     assert t["sep"]["kind"] == "pairwise"
     assert ctp.Scenario.from_json(sc.to_json()) == sc
 
