@@ -3,10 +3,10 @@
 //! 2 bad input or usage.
 
 use clap::{Parser, Subcommand};
-use ctp::output::{file_terms, objective_table};
 use ctp::output::{
     check_options, figures_table, load_solution, solution_file, summary, trajectories,
 };
+use ctp::output::{file_terms, objective_table};
 use ctp::pipeline::{all_terms, solve_with, SolveOptions};
 use ctp::plot::{write_plots, PlotInput};
 use ctp::CtpError;

@@ -1367,6 +1367,20 @@ pub struct Compiled {
     pub vehicles: Option<Vec<bool>>,
 }
 
+/// Names of the built-in terms ([`crate::builtin`]), which user terms may
+/// not take (`threat.*` and `nofly.*` cannot be user names: no `.`).
+pub const RESERVED_TERM_NAMES: [&str; 9] = [
+    "area",
+    "envelope",
+    "initial",
+    "terminal",
+    "J_t",
+    "J_prd",
+    "J_dest",
+    "separation",
+    "timing",
+];
+
 fn valid_name(n: &str) -> bool {
     !n.is_empty()
         && n.bytes()
@@ -1381,6 +1395,12 @@ pub fn compile_spec(spec: &TermSpec, vehicles: &[&str], g: f64) -> Result<Compil
     if !valid_name(name) {
         return Err(bad(format!(
             "name {name:?} must be non-empty letters, digits, '_' or '-'"
+        )));
+    }
+    if RESERVED_TERM_NAMES.contains(&name) {
+        return Err(bad(format!(
+            "name '{name}' is a built-in term's (reserved: {})",
+            RESERVED_TERM_NAMES.join(", ")
         )));
     }
     let reserved = |c: &str| {

@@ -405,6 +405,10 @@ fn spec_rules() {
             "term 'c': unknown symbol 'k'",
         ),
         (
+            constraint("envelope", "v", 0.0, ""),
+            "term 'envelope': name 'envelope' is a built-in term's (reserved: area,",
+        ),
+        (
             spec("late", TermKind::DurationCost, "T + h"),
             "term 'late': a duration_cost reads the duration T only",
         ),
@@ -803,4 +807,22 @@ fn the_documented_example_is_a_valid_terms_section() {
     let set = term_set(&sc.terms, &Mission::from_scenario(&sc)).unwrap();
     assert_eq!(set.vehicle.len(), 3);
     assert_eq!(set.pair.len(), 1);
+}
+
+#[test]
+fn reserved_names_are_the_builtin_term_names() {
+    for name in ["scenario1", "scenario2"] {
+        let path = format!("{}/../scenarios/{name}.json", env!("CARGO_MANIFEST_DIR"));
+        let m = Mission::from_scenario(&Scenario::load(path).unwrap());
+        let mut builtin: Vec<String> = ctp_model::builtin::mission_terms(&m)
+            .names()
+            .into_iter()
+            .filter(|n| !n.contains('.'))
+            .collect();
+        builtin.sort();
+        builtin.dedup();
+        let mut reserved: Vec<String> = RESERVED_TERM_NAMES.iter().map(|s| s.to_string()).collect();
+        reserved.sort();
+        assert_eq!(builtin, reserved, "{name}");
+    }
 }
