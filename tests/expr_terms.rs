@@ -76,3 +76,40 @@ fn expression_terms_solve_bit_for_bit_like_rust_terms() {
         .fold(f64::NEG_INFINITY, f64::max);
     assert!(top <= 7500.0 + 0.1, "highest altitude {top} m");
 }
+
+/// The scenario file's `terms` reach the pipeline: verified with
+/// `pipeline::scenario_terms` returning `ctp_model::expr::term_set(&scenario.terms,
+/// mission)` (the lead's file; see the `expr` branch's report), ignored until
+/// then.
+#[test]
+#[ignore = "needs pipeline::scenario_terms to call ctp_model::expr::term_set"]
+fn scenario_file_terms_solve_like_rust_terms() {
+    let text = std::fs::read_to_string("scenarios/scenario1.json").unwrap();
+    let i = text.rfind('}').unwrap();
+    let text = format!(
+        "{},\n\"terms\": [{{\"name\": \"speed_floor\", \"kind\": \"path\", \"expr\": \"v - (150 + 0.02*h)\", \"lower\": 0, \"units\": \"m/s\"}}, {{\"name\": \"load\", \"kind\": \"running_cost\", \"expr\": \"n_h^2\", \"weight\": 0.01}}]\n}}",
+        text[..i].trim_end()
+    );
+    let with_terms = Scenario::from_json_str(&text).unwrap();
+    let plain = Scenario::load("scenarios/scenario1.json").unwrap();
+    let mut by_rust = SolveOptions::default();
+    by_rust
+        .terms
+        .vehicle
+        .push(vehicle_term(speed_floor::SpeedFloor));
+    by_rust.terms.vehicle.push(vehicle_term(Load));
+    let e = run(&with_terms, &SolveOptions::default());
+    let r = run(&plain, &by_rust);
+    assert_eq!(e.terms, r.terms);
+    assert_eq!(e.check.objective.to_bits(), r.check.objective.to_bits());
+    for (a, b) in e.trajectories.iter().zip(&r.trajectories) {
+        assert_eq!(a.spline.control_points, b.spline.control_points);
+    }
+    let rep = ctp::model::verify::check_terms(
+        &e.mission,
+        &ctp::pipeline::all_terms(&with_terms, &e.mission, &SolveOptions::default()).unwrap(),
+        &e.trajectories,
+        &ctp::model::verify::CheckOptions::for_mission(&e.mission),
+    );
+    assert!(rep.holds(), "{:?}", rep.violations);
+}
