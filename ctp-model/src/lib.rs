@@ -12,6 +12,7 @@ pub mod bspline;
 pub mod builtin;
 pub mod collocation;
 pub mod declare;
+pub mod expr;
 pub mod flatness;
 pub mod mission;
 pub mod problems;
