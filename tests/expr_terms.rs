@@ -30,7 +30,7 @@ impl VehicleTerm for Load {
         vec![Row::cost("load")]
     }
     fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
-        out.set(0, s.n_h.powi(2) * 0.01);
+        out.set(0, (s.a * s.a + s.b * s.b) * 0.01);
     }
 }
 
@@ -77,12 +77,9 @@ fn expression_terms_solve_bit_for_bit_like_rust_terms() {
     assert!(top <= 7500.0 + 0.1, "highest altitude {top} m");
 }
 
-/// The scenario file's `terms` reach the pipeline: verified with
-/// `pipeline::scenario_terms` returning `ctp_model::expr::term_set(&scenario.terms,
-/// mission)` (the lead's file; see the `expr` branch's report), ignored until
-/// then.
+/// The scenario file's `terms` reach the pipeline (`pipeline::scenario_terms`)
+/// and solve bit for bit like the same terms written in Rust.
 #[test]
-#[ignore = "needs pipeline::scenario_terms to call ctp_model::expr::term_set"]
 fn scenario_file_terms_solve_like_rust_terms() {
     let text = std::fs::read_to_string("scenarios/scenario1.json").unwrap();
     let i = text.rfind('}').unwrap();

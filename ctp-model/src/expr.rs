@@ -691,7 +691,7 @@ pub enum Field {
 impl Field {
     /// The field's value.
     #[inline]
-    pub fn get<S: Copy>(self, s: &VehicleAt<S>) -> S {
+    pub fn get<S: Scalar>(self, s: &VehicleAt<S>) -> S {
         match self {
             Field::Time => s.t,
             Field::Duration => s.duration,
@@ -704,9 +704,9 @@ impl Field {
             Field::V => s.v,
             Field::Gamma => s.gamma,
             Field::Psi => s.psi,
-            Field::Mu => s.mu,
+            Field::Mu => s.mu(),
             Field::Nx => s.n_x,
-            Field::Nh => s.n_h,
+            Field::Nh => s.n_h(),
             Field::Ax => s.acc[0],
             Field::Ay => s.acc[1],
             Field::Ah => s.acc[2],
@@ -900,7 +900,7 @@ trait Env<S> {
     fn get(&self, who: Who, f: Field) -> S;
 }
 
-impl<S: Copy> Env<S> for VehicleAt<S> {
+impl<S: Scalar> Env<S> for VehicleAt<S> {
     #[inline]
     fn get(&self, _who: Who, f: Field) -> S {
         f.get(self)
@@ -909,7 +909,7 @@ impl<S: Copy> Env<S> for VehicleAt<S> {
 
 struct PairEnv<'a, S>(&'a VehicleAt<S>, &'a VehicleAt<S>);
 
-impl<S: Copy> Env<S> for PairEnv<'_, S> {
+impl<S: Scalar> Env<S> for PairEnv<'_, S> {
     #[inline]
     fn get(&self, who: Who, f: Field) -> S {
         match who {
@@ -1060,6 +1060,17 @@ fn compile(ast: &Ast, cx: &Context<'_>) -> Result<Node, ExprError> {
                 (BinOp::Mul, x, Const(c)) | (BinOp::Mul, Const(c), x) => MulC(Box::new(x), c),
                 (BinOp::Div, x, Const(c)) => DivC(Box::new(x), c),
                 (BinOp::Div, Const(c), x) => CDiv(c, Box::new(x)),
+                // n_h^2 = A^2 + B^2: smooth at zero g, where n_h is not
+                (BinOp::Pow, Var(w, Field::Nh), Const(c)) if c == 2.0 => Add(
+                    Box::new(Mul(
+                        Box::new(Var(w, Field::BankA)),
+                        Box::new(Var(w, Field::BankA)),
+                    )),
+                    Box::new(Mul(
+                        Box::new(Var(w, Field::BankB)),
+                        Box::new(Var(w, Field::BankB)),
+                    )),
+                ),
                 (BinOp::Pow, x, Const(c)) => match as_powi(c) {
                     Some(n) => Powi(Box::new(x), n),
                     None => Powf(Box::new(x), c),

@@ -653,7 +653,7 @@ impl VehicleTerm for Load {
         vec![Row::cost("load")]
     }
     fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
-        out.set(0, s.n_h.powi(2) * 0.01);
+        out.set(0, (s.a * s.a + s.b * s.b) * 0.01);
     }
 }
 

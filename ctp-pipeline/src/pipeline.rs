@@ -235,8 +235,13 @@ pub fn user_terms(
 }
 
 /// The expression terms of a scenario file (`terms`).
-pub fn scenario_terms(_scenario: &Scenario, _mission: &Mission) -> Result<TermSet, CtpError> {
-    Ok(TermSet::default())
+pub fn scenario_terms(scenario: &Scenario, mission: &Mission) -> Result<TermSet, CtpError> {
+    ctp_model::expr::term_set(&scenario.terms, mission).map_err(|e| {
+        CtpError::Scenario(ctp_model::scenario::ScenarioError::Invalid {
+            path: "terms".into(),
+            message: e.to_string(),
+        })
+    })
 }
 
 /// Every term of a solve: the mission's built-in terms, then the user's.
