@@ -11,7 +11,9 @@
 //! println!("J = {}", report.check.objective);
 //! ```
 
-pub use ctp_pipeline::{autodiff, compare, error, generate, model, output, pipeline, solvers};
+pub use ctp_pipeline::{
+    autodiff, compare, error, generate, model, output, pipeline, solvers, suite,
+};
 
 pub mod bench;
 pub mod plot;

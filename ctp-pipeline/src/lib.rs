@@ -21,5 +21,6 @@ pub mod error;
 pub mod generate;
 pub mod output;
 pub mod pipeline;
+pub mod suite;
 
 pub use error::CtpError;
