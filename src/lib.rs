@@ -17,5 +17,6 @@ pub use ctp_pipeline::{
 
 pub mod bench;
 pub mod plot;
+pub mod suite_child;
 
 pub use ctp_pipeline::CtpError;

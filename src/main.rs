@@ -162,6 +162,27 @@ enum Cmd {
         #[arg(long = "case-regime", hide = true, default_value = "single")]
         case_regime: String,
     },
+    /// Benchmark suite: generated families and scenario files x backends,
+    /// each run in a fresh child process; results in DIR/results.jsonl
+    /// (resumable), reports DIR/report.{md,json}, DIR/profile-*.svg.
+    Suite {
+        /// Suite spec (JSON; see the README's "Benchmark suites").
+        #[arg(required_unless_present = "run_json")]
+        spec: Option<String>,
+        /// Output directory (results.jsonl, reports, profiles).
+        #[arg(long, required_unless_present = "run_json")]
+        out: Option<String>,
+        /// Runs at a time, each in its own single-threaded process
+        /// (default: the available cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Run nothing: rewrite the reports from DIR/results.jsonl.
+        #[arg(long = "report-only")]
+        report_only: bool,
+        /// Internal: solve one run (JSON) in this process and print its record.
+        #[arg(long = "run-json", hide = true)]
+        run_json: Option<String>,
+    },
     /// Write a generated scenario (N vehicles, obstacles from a seed).
     Generate {
         /// Number of vehicles.
@@ -517,6 +538,75 @@ fn run(cli: Cli) -> Result<(), Fail> {
             print!("{md}");
             if let Some(path) = out {
                 write_report(&path, &md, &rep)?;
+            }
+            Ok(())
+        }
+        Cmd::Suite {
+            spec,
+            out,
+            jobs,
+            report_only,
+            run_json,
+        } => {
+            if let Some(json) = run_json {
+                let run: ctp::suite::Run = serde_json::from_str(&json)
+                    .map_err(|e| CtpError::Usage(format!("--run-json: {e}")))?;
+                println!("{}", ctp::suite::run_one(&run).to_line());
+                return Ok(());
+            }
+            let (spec_path, out) = (spec.expect("clap"), out.expect("clap"));
+            let spec = ctp::suite::Spec::load(&spec_path)?;
+            let dir = std::path::PathBuf::from(&out);
+            if !report_only {
+                let jobs = jobs
+                    .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+                if jobs == 0 {
+                    return Err(Fail::Input(CtpError::Usage(
+                        "--jobs must be at least 1".into(),
+                    )));
+                }
+                let exe = ctp::suite_child::ChildExe::new();
+                let results = dir.join(ctp::suite::RESULTS_FILE);
+                let (done, _) = ctp::suite::load_records(&results)?;
+                let todo = ctp::suite::pending(&spec, &done).len();
+                eprintln!(
+                    "== suite {}: {} runs, {} already in {}, {todo} to run on {jobs} job(s)",
+                    spec.name,
+                    spec.runs.len(),
+                    spec.runs.len() - todo,
+                    results.display()
+                );
+                ctp::suite::run_parallel(
+                    &spec,
+                    &results,
+                    jobs,
+                    &|run| ctp::suite_child::run_in_child(&exe.path, run),
+                    &mut |k, n, r| {
+                        eprintln!(
+                            "== [{k}/{n}] {} / {}: {}{}, {} iterations, {:.2} s",
+                            r.case,
+                            r.backend,
+                            r.status,
+                            match r.check_holds {
+                                Some(false) => ", check fails",
+                                _ => "",
+                            },
+                            r.iterations,
+                            r.solve_time_s
+                        )
+                    },
+                )?;
+            }
+            let fin = ctp::suite::finish(&spec, &dir)?;
+            if fin.dropped > 0 || fin.unparsable > 0 {
+                eprintln!(
+                    "== dropped from results.jsonl: {} record(s) of other runs or settings, {} unparsable line(s)",
+                    fin.dropped, fin.unparsable
+                );
+            }
+            print!("{}", fin.report.backend_table());
+            for f in &fin.files {
+                println!("{}", f.display());
             }
             Ok(())
         }

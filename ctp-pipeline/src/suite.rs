@@ -1350,8 +1350,9 @@ pub fn profile_svg(p: &Profile, title: &str) -> String {
     let (l, r, t, b) = (70.0, 170.0, 40.0, 55.0);
     let (pw, ph) = (w - l - r, h - t - b);
     let xmax_log = (p.max_ratio * 1.25).log2().max(1.0).ceil();
-    let x = |tau: f64| l + pw * (tau.log2() / xmax_log).clamp(0.0, 1.0);
-    let y = |rho: f64| t + ph * (1.0 - rho);
+    let x = |tau: f64| l + 4.0 + (pw - 4.0) * (tau.log2() / xmax_log).clamp(0.0, 1.0);
+    // a little room above rho = 1 and right of tau = 1 so curves there stay visible
+    let y = |rho: f64| t + ph * (1.0 - rho / 1.04);
     let mut s = format!(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\" font-family=\"sans-serif\" font-size=\"13\">\n\
          <rect width=\"{w}\" height=\"{h}\" fill=\"white\"/>\n\
