@@ -11,3 +11,5 @@
 
 #[cfg(feature = "python")]
 mod py;
+#[cfg(feature = "python")]
+mod suite;

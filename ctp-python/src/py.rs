@@ -45,7 +45,7 @@ pyo3::create_exception!(ctp, OutputError, CtpError, "A file could not be written
 
 /// The Python exception for a ctp error; the message is its Display, i.e.
 /// what the CLI prints after `ctp: error: `.
-fn py_err(e: RsError) -> PyErr {
+pub(crate) fn py_err(e: RsError) -> PyErr {
     let msg = e.to_string();
     match e {
         RsError::Scenario(_) => ScenarioError::new_err(msg),
@@ -697,5 +697,6 @@ fn ctp_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("OutputError", py.get_type::<OutputError>())?;
     m.add("SAMPLES", SAMPLES)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    crate::suite::register(m)?;
     Ok(())
 }
