@@ -98,8 +98,14 @@ pub struct Run {
 impl Run {
     /// Fingerprint of everything that determines the result: a record with
     /// another fingerprint is not a result of this run (resumption).
+    /// A scenario file counts by its content (`scenario_hash`), not by how
+    /// its path was spelled.
     pub fn fingerprint(&self) -> String {
-        let text = serde_json::to_string(self).expect("runs serialize");
+        let mut run = self.clone();
+        if let Source::File { path } = &mut run.source {
+            path.clear();
+        }
+        let text = serde_json::to_string(&run).expect("runs serialize");
         format!("{:016x}", fnv1a64(text.as_bytes()))
     }
     /// The scenario of this run.
@@ -468,6 +474,8 @@ impl Spec {
                 base.join(&p)
             };
             let sc = Scenario::load(&full).map_err(|e| s.err("path", e))?;
+            // absolute: child processes and Dask workers may run elsewhere
+            let full = std::fs::canonicalize(&full).unwrap_or(full);
             let cname = match s.string("name")? {
                 Some(n) => n,
                 None => Path::new(&p)
@@ -522,6 +530,34 @@ impl Spec {
                         c.0
                     ),
                 ));
+            }
+        }
+        // settings a backend rejects are spec errors, not failed runs
+        for b in &backends {
+            let probe = Run {
+                case: String::new(),
+                backend: b.clone(),
+                source: Source::Generated {
+                    vehicles: 1,
+                    seed: 0,
+                },
+                collocation: None,
+                control_points: None,
+                settings: RunSettings {
+                    options: options.get(b).cloned().unwrap_or_default(),
+                    ..settings.clone()
+                },
+                scenario_hash: String::new(),
+            };
+            let o = options_of(&probe);
+            let checked = ctp_solvers::backend(b).and_then(|s| s.check_settings(&o.settings));
+            if let Err(e) = checked {
+                let field = if options.contains_key(b) {
+                    format!("settings.options.{b}")
+                } else {
+                    "settings".to_string()
+                };
+                return Err(spec_err(file, &field, e));
             }
         }
         let mut runs = Vec::new();
@@ -1093,8 +1129,9 @@ pub struct Report {
     pub profile_iterations: Profile,
     /// Per case.
     pub case_rows: Vec<CaseRow>,
-    /// The build of the records (of the first record).
-    pub build: Option<BuildInfo>,
+    /// The distinct builds of the records (more than one: the records were
+    /// made by differently built binaries or wheels).
+    pub builds: Vec<BuildInfo>,
 }
 
 impl Report {
@@ -1189,13 +1226,18 @@ impl Report {
                 .zip(grid)
                 .map(|(case, results)| CaseRow { case, results })
                 .collect(),
-            build: selected.iter().flatten().next().map(|r| r.build.clone()),
+            builds: selected.iter().flatten().fold(Vec::new(), |mut v, r| {
+                if !v.contains(&r.build) {
+                    v.push(r.build.clone());
+                }
+                v
+            }),
         }
     }
 
     /// The per-backend table (markdown).
     pub fn backend_table(&self) -> String {
-        let mut s = format!(
+        let mut s = String::from(
             "| backend | solved | solved % | SGM time s (all, unsolved at the limit) | SGM time s (solved by all) | mean iterations (solved by all) | failures |\n|---|---:|---:|---:|---:|---:|---|\n"
         );
         for r in &self.backend_rows {
@@ -1226,7 +1268,13 @@ impl Report {
     /// The markdown report.
     pub fn markdown(&self) -> String {
         let mut s = format!("# Benchmark suite `{}`\n\n", self.suite);
-        if let Some(b) = &self.build {
+        if self.builds.len() > 1 {
+            s += &format!(
+                "**The records come from {} different builds** (ctp version, Ipopt, debug): compare with care. ",
+                self.builds.len()
+            );
+        }
+        for b in &self.builds {
             s += &format!(
                 "ctp {}, Ipopt {}compiled in{}. ",
                 b.ctp_version,
@@ -1601,6 +1649,7 @@ mod tests {
         let base = r#""name": "t", "backends": ["sqp"]"#;
         let fam =
             r#""name": "g", "vehicles": 2, "seeds": 1, "collocation": 10, "control_points": 8"#;
+        let fam_list = format!("\"generated\": [{{{fam}}}]");
         let cases: Vec<(String, &str)> = vec![
             ("{".into(), "suite spec t.json: EOF"),
             (r#"{"backends": ["sqp"], "generated": []}"#.into(), "t.json: name: missing"),
@@ -1624,6 +1673,10 @@ mod tests {
             (
                 format!("{{{base}, \"settings\": {{\"options\": {{\"alm\": {{}}}}}}}}"),
                 "settings.options.alm: not one of the suite's backends",
+            ),
+            (
+                format!("{{{base}, {fam_list}, \"settings\": {{\"options\": {{\"sqp\": {{\"qp\": \"simplex\"}}}}}}}}"),
+                "settings.options.sqp: ",
             ),
             (
                 format!("{{{base}, \"generated\": [{{{fam}, \"vehicle\": 3}}]}}"),
@@ -1659,6 +1712,34 @@ mod tests {
             assert!(e.contains(want), "{text}\n  gave: {e}\n  want: {want}");
             assert!(e.starts_with("suite spec t.json: "), "{e}");
         }
+    }
+
+    #[test]
+    fn scenario_files_count_by_content_not_path_spelling() {
+        let spec = |base: &str, path: &str| {
+            Spec::parse(
+                &format!(
+                    r#"{{"name": "f", "backends": ["sqp"],
+                        "scenarios": [{{"path": "{path}", "collocation": [10, 20]}}]}}"#
+                ),
+                "f.json",
+                Path::new(base),
+            )
+            .unwrap()
+        };
+        let a = spec(".", "../scenarios/scenario1.json");
+        let b = spec("../scenarios", "scenario1.json");
+        assert_eq!(
+            a.cases(),
+            ["file/scenario1-nc10-m20", "file/scenario1-nc20-m20"]
+        );
+        assert_eq!(a.runs[0].fingerprint(), b.runs[0].fingerprint());
+        assert_ne!(a.runs[0].fingerprint(), a.runs[1].fingerprint());
+        match &a.runs[0].source {
+            Source::File { path } => assert!(Path::new(path).is_absolute(), "{path}"),
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(a.runs[0].control_points, None);
     }
 
     fn rec(case: &str, backend: &str, solved: bool, t: f64, it: usize) -> Record {
