@@ -15,7 +15,9 @@ solve in the worker process with the GIL released. Ipopt is not
 thread-safe: give the workers one thread each, e.g.
 ``LocalCluster(n_workers=2, threads_per_worker=1, processes=True)``.
 Workers must import the same ``ctp`` wheel and read scenario files at the
-same paths (generated families need no files). Dask is optional: it is
+same paths (generated families need no files). A task that fails (e.g. its
+worker died) is recorded with status ``crashed``, as the command records a
+dead child process. Dask is optional: it is
 imported only when a client is given.
 """
 
@@ -78,6 +80,11 @@ def run(spec, out, client=None, progress=False):
         from dask.distributed import as_completed
 
         futures = client.map(_task, todo, pure=False)
+        run_of = {fut.key: r for fut, r in zip(futures, todo)}
         for k, fut in enumerate(as_completed(futures), 1):
-            done(k, fut.result())
+            try:
+                line = fut.result()
+            except Exception as e:  # the task or its worker died: a result too
+                line = _failed(run_of[fut.key], "crashed", f"dask task failed: {e!r}")  # noqa: F821
+            done(k, line)
     return report(spec, out)

@@ -3,7 +3,7 @@
 //! `suite.py` next to this file, is compiled into the extension and
 //! registered as the submodule `ctp.suite` (importable, so Dask pickles its
 //! task function by reference); the functions below are its `_plan`,
-//! `_run`, `_append` and `_finish`.
+//! `_run`, `_failed`, `_append` and `_finish`.
 
 use crate::py::py_err;
 use ctp_pipeline::suite::{self, Record, Run, Spec};
@@ -45,6 +45,16 @@ fn run(py: Python<'_>, run: &str) -> PyResult<String> {
     Ok(py.detach(|| suite::run_one(&run).to_line()))
 }
 
+/// The record of a run that gave no result (e.g. its Dask task failed):
+/// `status` (`crashed`) and `message`, as `ctp suite` records a dead child.
+#[pyfunction]
+#[pyo3(name = "_failed")]
+fn failed(run: &str, status: &str, message: &str) -> PyResult<String> {
+    let run: Run = serde_json::from_str(run)
+        .map_err(|e| PyValueError::new_err(format!("not a suite run: {e}")))?;
+    Ok(Record::failed(&run, status, message).to_line())
+}
+
 /// Append a record (JSON line) to a results file.
 #[pyfunction]
 #[pyo3(name = "_append")]
@@ -76,6 +86,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     sub.add_function(wrap_pyfunction!(plan, &sub)?)?;
     sub.add_function(wrap_pyfunction!(run, &sub)?)?;
     sub.add_function(wrap_pyfunction!(append, &sub)?)?;
+    sub.add_function(wrap_pyfunction!(failed, &sub)?)?;
     sub.add_function(wrap_pyfunction!(finish, &sub)?)?;
     m.add("suite", &sub)?;
     Ok(())

@@ -130,3 +130,21 @@ def test_bad_spec_raises_the_commands_message(tmp_path):
         cli = subprocess.run([str(CLI), "suite", str(p), "--out", str(tmp_path / "o")], capture_output=True, text=True)
         assert cli.returncode == 2
         assert cli.stderr.strip() == f"ctp: error: {msg}"
+
+
+def test_a_failed_task_is_recorded_as_crashed(tmp_path):
+    spec = tmp_path / "s.json"
+    spec.write_text(json.dumps({
+        "name": "one", "backends": ["sqp"],
+        "generated": [{"name": "g", "vehicles": 1, "seeds": 1, "collocation": 10, "control_points": 8}],
+    }))
+    out = tmp_path / "out"
+    [run] = ctp.suite.pending(spec, out)
+    assert run["case"] == "g/n1-s1-nc10-m8" and run["backend"] == "sqp"
+    line = ctp.suite._failed(json.dumps(run), "crashed", "dask task failed: KilledWorker")
+    ctp.suite._append(str(out / "results.jsonl"), line)
+    assert ctp.suite.pending(spec, out) == []
+    rep = ctp.suite.report(spec, out)
+    row = rep["backend_rows"][0]
+    assert (row["solved"], row["failures"]) == (0, {"crashed": 1})
+    assert "KilledWorker" in (out / "report.md").read_text()
