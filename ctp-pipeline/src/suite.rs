@@ -732,8 +732,12 @@ impl Record {
     pub fn failure(&self) -> Option<String> {
         if self.solved {
             None
-        } else if self.status == "converged" {
+        } else if self.status == "converged" && self.check_holds == Some(false) {
             Some("check_fails".into())
+        } else if self.status == "converged" {
+            // converged and the check holds, but the pipeline does not count
+            // the run a success (SolveReport::success)
+            Some("unfinished".into())
         } else {
             Some(self.status.clone())
         }
@@ -1093,7 +1097,8 @@ pub struct BackendRow {
     /// Mean iterations over the cases every backend solved (NaN if none).
     pub mean_iterations_common: f64,
     /// Unsolved runs by status (`check_fails`: converged but the fine-grid
-    /// check fails; `missing`: no record).
+    /// check fails; `unfinished`: converged, the check holds, but the
+    /// pipeline does not count it a success; `missing`: no record).
     pub failures: BTreeMap<String, usize>,
 }
 
@@ -1314,7 +1319,7 @@ impl Report {
             );
         }
         s += "\nFigures: `profile-time.svg`, `profile-iterations.svg`.\n\n## Per case\n\n";
-        s += "| case | N_v | N_c | m | backend | status | check | iterations | time s | J | max violation |\n|---|---:|---:|---:|---|---|---|---:|---:|---:|---:|\n";
+        s += "| case | N_v | N_c | m | backend | solved | status | check | iterations | time s | J | max violation |\n|---|---:|---:|---:|---|---|---|---|---:|---:|---:|---:|\n";
         for row in &self.case_rows {
             for (k, r) in row.results.iter().enumerate() {
                 let first = k == 0;
@@ -1338,26 +1343,25 @@ impl Report {
                 match r {
                     None => {
                         s += &format!(
-                            "| {c} | {nv} | {nc} | {m} | {} | missing | | | | | |\n",
+                            "| {c} | {nv} | {nc} | {m} | {} | no | missing | | | | | |\n",
                             self.backends[k]
                         )
                     }
-                    Some(r) => {
-                        s += &format!(
-                            "| {c} | {nv} | {nc} | {m} | {} | {} | {} | {} | {:.3} | {} | {} |\n",
-                            r.backend,
-                            r.status,
-                            match r.check_holds {
-                                Some(true) => "holds",
-                                Some(false) => "fails",
-                                None => "-",
-                            },
-                            r.iterations,
-                            r.solve_time_s,
-                            r.objective.map_or("-".into(), |j| format!("{j:.6}")),
-                            r.max_violation.map_or("-".into(), |v| format!("{v:.1e}")),
-                        )
-                    }
+                    Some(r) => s += &format!(
+                        "| {c} | {nv} | {nc} | {m} | {} | {} | {} | {} | {} | {:.3} | {} | {} |\n",
+                        r.backend,
+                        if r.solved { "yes" } else { "no" },
+                        r.status,
+                        match r.check_holds {
+                            Some(true) => "holds",
+                            Some(false) => "fails",
+                            None => "-",
+                        },
+                        r.iterations,
+                        r.solve_time_s,
+                        r.objective.map_or("-".into(), |j| format!("{j:.6}")),
+                        r.max_violation.map_or("-".into(), |v| format!("{v:.1e}")),
+                    ),
                 }
             }
         }
@@ -1768,6 +1772,19 @@ mod tests {
         r.solve_time_s = t;
         r.iterations = it;
         r
+    }
+
+    #[test]
+    fn failure_labels() {
+        let mut r = rec("c", "sqp", true, 1.0, 1);
+        assert_eq!(r.failure(), None);
+        r.solved = false;
+        assert_eq!(r.failure().as_deref(), Some("unfinished"));
+        r.status = "converged".into();
+        r.check_holds = Some(false);
+        assert_eq!(r.failure().as_deref(), Some("check_fails"));
+        r.status = "time_limit".into();
+        assert_eq!(r.failure().as_deref(), Some("time_limit"));
     }
 
     #[test]
