@@ -1347,7 +1347,8 @@ impl Report {
                             self.backends[k]
                         )
                     }
-                    Some(r) => s += &format!(
+                    Some(r) => {
+                        s += &format!(
                         "| {c} | {nv} | {nc} | {m} | {} | {} | {} | {} | {} | {:.3} | {} | {} |\n",
                         r.backend,
                         if r.solved { "yes" } else { "no" },
@@ -1361,7 +1362,8 @@ impl Report {
                         r.solve_time_s,
                         r.objective.map_or("-".into(), |j| format!("{j:.6}")),
                         r.max_violation.map_or("-".into(), |v| format!("{v:.1e}")),
-                    ),
+                    )
+                    }
                 }
             }
         }
