@@ -11,9 +11,12 @@
 //! println!("J = {}", report.check.objective);
 //! ```
 
-pub use ctp_pipeline::{autodiff, compare, error, generate, model, output, pipeline, solvers};
+pub use ctp_pipeline::{
+    autodiff, compare, error, generate, model, output, pipeline, solvers, suite,
+};
 
 pub mod bench;
 pub mod plot;
+pub mod suite_child;
 
 pub use ctp_pipeline::CtpError;

@@ -13,3 +13,5 @@
 mod expr_py;
 #[cfg(feature = "python")]
 mod py;
+#[cfg(feature = "python")]
+mod suite;
