@@ -755,6 +755,7 @@ fn options_of(run: &Run) -> SolveOptions {
         control_points: run.control_points,
         multiresolution: run.settings.multiresolution,
         refine: run.settings.refine,
+        time_limit_s: run.settings.time_limit_s,
         ..SolveOptions::default()
     };
     let s = &run.settings;
@@ -825,7 +826,11 @@ fn run_inner(run: &Run) -> Result<Record, CtpError> {
         objective: finite(r.check.objective),
         max_violation: finite(r.check.max_violation),
         sizes: r.sizes,
-        message: String::new(),
+        message: if r.success() {
+            String::new()
+        } else {
+            r.verdict()
+        },
         time_limit_s: run.settings.time_limit_s,
         build: BuildInfo::current(),
     })
