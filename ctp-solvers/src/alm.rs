@@ -107,7 +107,9 @@
 //! ends without an acceptable point after meeting non-finite values.
 //!
 //! Options (`Settings::options`): `rho_init` (10), `rho_max` (1e12),
-//! `rho_factor` (10), `decrease_factor` (0.25), `inner_max_iter` (500).
+//! `rho_factor` (10, > 1), `decrease_factor` (0.25, in (0, 1]),
+//! `inner_max_iter` (500); the table is [`crate::options::ALM`], and an
+//! unknown key or a bad value is an error listing the known keys.
 //!
 //! The method is deterministic: no randomness, no threads, no hashing.
 
@@ -151,31 +153,14 @@ impl Params {
             decrease_factor: 0.25,
             inner_max_iter: 500,
         };
-        for (k, v) in &s.options {
-            let num = || {
-                v.trim()
-                    .parse::<f64>()
-                    .ok()
-                    .filter(|x| x.is_finite() && *x > 0.0)
-                    .ok_or_else(|| SolverError::InvalidSetting {
-                        name: "options",
-                        reason: format!("alm option `{k}` needs a positive number, got `{v}`"),
-                    })
-            };
-            match k.as_str() {
-                "rho_init" => p.rho_init = num()?,
-                "rho_max" => p.rho_max = num()?,
-                "rho_factor" => p.rho_factor = num()?.max(1.0 + 1e-9),
-                "decrease_factor" => p.decrease_factor = num()?.min(1.0),
-                "inner_max_iter" => p.inner_max_iter = num()? as usize,
-                _ => {
-                    return Err(SolverError::InvalidSetting {
-                        name: "options",
-                        reason: format!(
-                            "unknown alm option `{k}` (known: rho_init, rho_max, rho_factor, decrease_factor, inner_max_iter)"
-                        ),
-                    })
-                }
+        for (spec, v) in crate::options::parse("alm", &s.options)? {
+            match spec.name {
+                "rho_init" => p.rho_init = v.as_f64(),
+                "rho_max" => p.rho_max = v.as_f64(),
+                "rho_factor" => p.rho_factor = v.as_f64(),
+                "decrease_factor" => p.decrease_factor = v.as_f64(),
+                "inner_max_iter" => p.inner_max_iter = v.as_f64() as usize,
+                other => unreachable!("alm option table and parser disagree on `{other}`"),
             }
         }
         p.inner_max_iter = p.inner_max_iter.max(1);

@@ -459,26 +459,21 @@ impl Handle {
         }
     }
 
-    /// A pass-through option: integer, then number, then string.
-    fn option_text(&self, key: &str, val: &str) -> Result<(), SolverError> {
-        let v = val.trim();
-        if let Ok(i) = v.parse::<c_int>() {
-            // An integer literal may be meant for a Number option (`tol 1`).
-            if self.option(key, OptVal::Int(i)).is_ok()
-                || self.option(key, OptVal::Num(i as f64)).is_ok()
-            {
-                return Ok(());
-            }
-        } else if let Ok(f) = v.parse::<f64>() {
-            if self.option(key, OptVal::Num(f)).is_ok() {
-                return Ok(());
-            }
-        }
-        self.option(key, OptVal::Str(v))
-            .map_err(|_| SolverError::InvalidSetting {
-                name: "options",
-                reason: format!("Ipopt rejected option `{key}` = `{val}`"),
-            })
+    /// An option of [`crate::options::IPOPT`], already parsed, handed to
+    /// Ipopt with its declared type.
+    fn typed_option(
+        &self,
+        spec: &crate::options::Spec,
+        val: &crate::options::Value,
+    ) -> Result<(), SolverError> {
+        use crate::options::Value;
+        let v = match val {
+            Value::Int(i) => OptVal::Int(c_int::try_from(*i).unwrap_or(c_int::MAX)),
+            Value::Real(x) => OptVal::Num(*x),
+            Value::Text(t) => OptVal::Str(t),
+            Value::Bool(b) => OptVal::Str(if *b { "yes" } else { "no" }),
+        };
+        self.option(spec.name, v)
     }
 }
 
@@ -545,6 +540,11 @@ impl Solver for Ipopt {
         "ipopt"
     }
 
+    fn check_settings(&self, settings: &Settings) -> Result<(), SolverError> {
+        settings.validate()?;
+        crate::options::parse("ipopt", &settings.options).map(|_| ())
+    }
+
     fn solve(
         &self,
         nlp: &dyn Nlp,
@@ -552,6 +552,7 @@ impl Solver for Ipopt {
         warm: Option<&WarmStart>,
     ) -> Result<Outcome, SolverError> {
         settings.validate()?;
+        let user_options = crate::options::parse("ipopt", &settings.options)?;
         let start = Instant::now();
         let n = nlp.num_vars();
         let m = nlp.num_cons();
@@ -671,8 +672,8 @@ impl Solver for Ipopt {
             h.option("warm_start_mult_bound_push", OptVal::Num(1e-6))?;
             h.option("mu_init", OptVal::Num(1e-6))?;
         }
-        for (k, v) in &settings.options {
-            h.option_text(k, v)?;
+        for (spec, v) in &user_options {
+            h.typed_option(spec, v)?;
         }
         // SAFETY: valid handle and callback.
         unsafe { ffi::SetIntermediateCallback(h.0, Some(intermediate)) };

@@ -16,6 +16,7 @@
 pub mod api;
 pub mod dense;
 pub mod dual_qp;
+pub mod options;
 pub use api::*;
 pub use ctp_autodiff::{Nlp, Sparsity};
 

@@ -84,8 +84,9 @@
 //! default `dual`), `screening` (of the clarabel QP's rows),
 //! `second_order_correction`, `convexify` (`true`/`false`, default `true`),
 //! `line_search` (`filter`/`merit`, default `filter`), `penalty_init`
-//! (default 1), `penalty_max` (default 1e10). Unknown keys are ignored
-//! (options may be meant for another backend). The backend is deterministic
+//! (default 1), `penalty_max` (default 1e10); the table is
+//! [`crate::options::SQP`], and an unknown key or a bad value is an error
+//! listing the known keys. The backend is deterministic
 //! (no hashing, threads or randomness; clarabel runs single-threaded).
 
 // Dense and index-coupled numerical loops read clearer with indices.
@@ -154,28 +155,9 @@ struct Options {
     penalty_max: f64,
 }
 
-fn parse_bool(name: &'static str, v: &str) -> Result<bool, SolverError> {
-    match v.trim().to_ascii_lowercase().as_str() {
-        "true" | "yes" | "1" | "on" => Ok(true),
-        "false" | "no" | "0" | "off" => Ok(false),
-        _ => Err(SolverError::InvalidSetting {
-            name,
-            reason: format!("expected true/false, got `{v}`"),
-        }),
-    }
-}
-
-fn parse_pos(name: &'static str, v: &str) -> Result<f64, SolverError> {
-    match v.trim().parse::<f64>() {
-        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
-        _ => Err(SolverError::InvalidSetting {
-            name,
-            reason: format!("expected a positive finite number, got `{v}`"),
-        }),
-    }
-}
-
 impl Options {
+    /// The SQP's options through the shared table ([`crate::options::SQP`]):
+    /// an unknown key or a bad value is an error listing the known keys.
     fn parse(s: &Settings) -> Result<Self, SolverError> {
         let mut o = Options {
             dual_qp: true,
@@ -186,38 +168,16 @@ impl Options {
             penalty_init: 1.0,
             penalty_max: 1e10,
         };
-        for (k, v) in &s.options {
-            match k.as_str() {
-                "screening" => o.screening = parse_bool("screening", v)?,
-                "qp" => {
-                    o.dual_qp = match v.trim() {
-                        "dual" => true,
-                        "clarabel" => false,
-                        _ => {
-                            return Err(SolverError::InvalidSetting {
-                                name: "qp",
-                                reason: format!("expected `dual` or `clarabel`, got `{v}`"),
-                            })
-                        }
-                    }
-                }
-                "second_order_correction" => o.soc = parse_bool("second_order_correction", v)?,
-                "convexify" => o.convexify = parse_bool("convexify", v)?,
-                "line_search" => {
-                    o.filter = match v.trim() {
-                        "filter" => true,
-                        "merit" => false,
-                        _ => {
-                            return Err(SolverError::InvalidSetting {
-                                name: "line_search",
-                                reason: format!("expected `filter` or `merit`, got `{v}`"),
-                            })
-                        }
-                    }
-                }
-                "penalty_init" => o.penalty_init = parse_pos("penalty_init", v)?,
-                "penalty_max" => o.penalty_max = parse_pos("penalty_max", v)?,
-                _ => {}
+        for (spec, v) in crate::options::parse("sqp", &s.options)? {
+            match spec.name {
+                "screening" => o.screening = v.as_bool(),
+                "qp" => o.dual_qp = v.as_str() == "dual",
+                "second_order_correction" => o.soc = v.as_bool(),
+                "convexify" => o.convexify = v.as_bool(),
+                "line_search" => o.filter = v.as_str() == "filter",
+                "penalty_init" => o.penalty_init = v.as_f64(),
+                "penalty_max" => o.penalty_max = v.as_f64(),
+                other => unreachable!("sqp option table and parser disagree on `{other}`"),
             }
         }
         if o.penalty_max < o.penalty_init {

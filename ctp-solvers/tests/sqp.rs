@@ -634,7 +634,16 @@ fn invalid_settings_are_errors() {
         Settings::default().with_time_limit(-1.0),
         Settings::default().with_option("penalty_init", "-3"),
         Settings::default().with_option("screening", "maybe"),
+        // unknown keys and typos are errors too (they used to be ignored)
+        Settings::default().with_option("nonsense", "1"),
+        Settings::default().with_option("qpp", "dual"),
+        Settings::default().with_option("tol", "abc"),
     ] {
+        let e = Sqp.check_settings(&s).unwrap_err().to_string();
+        assert!(
+            e.contains("line_search") || s.options.is_empty(),
+            "lists the known keys: {e}"
+        );
         assert!(
             matches!(
                 Sqp.solve(&p, &s, None),

@@ -292,3 +292,17 @@ fn scenario1_coarse_grid() {
 fn scenario2_coarse_grid() {
     coarse_grid("scenario2");
 }
+
+#[test]
+fn check_settings_uses_the_option_table() {
+    assert!(Alm
+        .check_settings(&Settings::default().with_option("rho_factor", "2"))
+        .is_ok());
+    for (k, v) in [("rho_factor", "1"), ("inner_max_iter", "0"), ("qp", "dual")] {
+        let e = Alm
+            .check_settings(&Settings::default().with_option(k, v))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("rho_init"), "{k}={v}: {e}");
+    }
+}

@@ -320,3 +320,27 @@ fn scenario1_coarse_grid() {
     );
     assert_eq!(out.status, Status::Converged, "{}", out.message);
 }
+
+#[test]
+fn check_settings_rejects_unknown_and_mistyped_options_before_a_solve() {
+    for (k, v, needle) in [
+        ("nonsense", "1", "unknown ipopt option `nonsense`"),
+        ("tol", "abc", "expected real > 0"),
+        ("mu_strategy", "fast", "monotone|adaptive"),
+        ("max_iter", "1.5", "integer"),
+    ] {
+        let e = Ipopt
+            .check_settings(&Settings::default().with_option(k, v))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(needle), "{k}={v}: {e}");
+        assert!(e.contains("mu_strategy"), "lists the known keys: {e}");
+    }
+    // a typed integer literal for a Number option is passed as a number
+    let p = suite::problem("hs071").unwrap();
+    let s = Settings::default()
+        .with_option("tol", "1")
+        .with_option("sb", "yes");
+    assert!(Ipopt.check_settings(&s).is_ok());
+    assert!(Ipopt.solve(&p.problem, &s, None).is_ok());
+}

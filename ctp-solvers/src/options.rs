@@ -1,0 +1,898 @@
+//! Backend options (`Settings::options`): one table of known keys per
+//! backend and one policy for all of them.
+//!
+//! Every backend reads its `KEY=VALUE` pairs through [`parse`] with its own
+//! table ([`table`]): a key the table does not know, or a value of the wrong
+//! type or outside the allowed range, is a [`SolverError::InvalidSetting`]
+//! whose message lists every known key of that backend. Each backend's
+//! `check_settings` runs the same parse, so a bad option is reported before
+//! any problem is built (the CLI exits with code 2).
+//!
+//! The Ipopt table holds the options ctp itself sets plus a list of common
+//! Ipopt 3.11 options with their Ipopt types ([`IPOPT`]); an option that is
+//! not in it is rejected like an unknown SQP option, and every accepted value
+//! is handed to Ipopt with its declared type (integer, number or string).
+
+use crate::api::SolverError;
+
+/// The type and allowed values of an option.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Kind {
+    /// `true`/`false` (also `yes`/`no`, `1`/`0`, `on`/`off`).
+    Bool,
+    /// Ipopt's string options `yes`/`no` (also `true`/`false`); passed on
+    /// as the string `yes` or `no`.
+    YesNo,
+    /// A finite real number in `[min, max]`; `open_min` excludes `min`.
+    Real {
+        /// Lower end.
+        min: f64,
+        /// Upper end.
+        max: f64,
+        /// `min` itself is not allowed.
+        open_min: bool,
+    },
+    /// An integer in `[min, max]`.
+    Int {
+        /// Lower end.
+        min: i64,
+        /// Upper end.
+        max: i64,
+    },
+    /// One of a fixed list of words.
+    Choice(&'static [&'static str]),
+    /// Any non-empty text (e.g. a file name).
+    Text,
+}
+
+/// A real number > 0.
+const POS: Kind = Kind::Real {
+    min: 0.0,
+    max: f64::MAX,
+    open_min: true,
+};
+/// A real number >= 0.
+const NONNEG: Kind = Kind::Real {
+    min: 0.0,
+    max: f64::MAX,
+    open_min: false,
+};
+/// Any finite real number.
+const REAL: Kind = Kind::Real {
+    min: f64::MIN,
+    max: f64::MAX,
+    open_min: false,
+};
+/// An integer >= 0.
+const COUNT: Kind = Kind::Int {
+    min: 0,
+    max: i32::MAX as i64,
+};
+
+impl Kind {
+    /// How the allowed values read in messages and tables.
+    pub fn describe(&self) -> String {
+        match self {
+            Kind::Bool => "true|false".into(),
+            Kind::YesNo => "yes|no".into(),
+            Kind::Real { min, max, open_min } => {
+                let lo = if *min == f64::MIN { None } else { Some(*min) };
+                let hi = if *max == f64::MAX { None } else { Some(*max) };
+                match (lo, hi) {
+                    (None, None) => "real".into(),
+                    (Some(l), None) if *open_min => format!("real > {l}"),
+                    (Some(l), None) => format!("real >= {l}"),
+                    (Some(l), Some(h)) if *open_min => format!("real in ({l}, {h}]"),
+                    (Some(l), Some(h)) => format!("real in [{l}, {h}]"),
+                    (None, Some(h)) => format!("real <= {h}"),
+                }
+            }
+            Kind::Int { min, max } => {
+                if *max == i32::MAX as i64 {
+                    format!("integer >= {min}")
+                } else {
+                    format!("integer in [{min}, {max}]")
+                }
+            }
+            Kind::Choice(words) => words.join("|"),
+            Kind::Text => "text".into(),
+        }
+    }
+}
+
+/// One known option of a backend.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Spec {
+    /// Key.
+    pub name: &'static str,
+    /// Type and allowed values.
+    pub kind: Kind,
+    /// Default as text (`-` when the backend's own default applies).
+    pub default: &'static str,
+    /// One-line description.
+    pub doc: &'static str,
+}
+
+/// A parsed option value.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Value {
+    /// [`Kind::Bool`].
+    Bool(bool),
+    /// [`Kind::Real`].
+    Real(f64),
+    /// [`Kind::Int`].
+    Int(i64),
+    /// [`Kind::YesNo`] (`yes`/`no`), [`Kind::Choice`] and [`Kind::Text`].
+    Text(String),
+}
+
+impl Value {
+    /// The number of a real or integer value.
+    pub fn as_f64(&self) -> f64 {
+        match self {
+            Value::Real(x) => *x,
+            Value::Int(i) => *i as f64,
+            Value::Bool(b) => f64::from(u8::from(*b)),
+            Value::Text(_) => f64::NAN,
+        }
+    }
+    /// The flag of a boolean value.
+    pub fn as_bool(&self) -> bool {
+        match self {
+            Value::Bool(b) => *b,
+            Value::Text(t) => t == "yes",
+            other => other.as_f64() != 0.0,
+        }
+    }
+    /// The text of a word or text value.
+    pub fn as_str(&self) -> &str {
+        match self {
+            Value::Text(t) => t,
+            _ => "",
+        }
+    }
+}
+
+const fn spec(name: &'static str, kind: Kind, default: &'static str, doc: &'static str) -> Spec {
+    Spec {
+        name,
+        kind,
+        default,
+        doc,
+    }
+}
+
+/// Options of the built-in SQP (`sqp`).
+pub const SQP: &[Spec] = &[
+    spec(
+        "qp",
+        Kind::Choice(&["dual", "clarabel"]),
+        "dual",
+        "QP solver: the dense dual active-set method (clarabel's elastic QP when the linearization is inconsistent), or clarabel only",
+    ),
+    spec(
+        "screening",
+        Kind::Bool,
+        "true",
+        "give the clarabel QP only the rows that can be active (all rows are checked after each QP)",
+    ),
+    spec(
+        "second_order_correction",
+        Kind::Bool,
+        "true",
+        "second-order correction step when the filter rejects a full step",
+    ),
+    spec(
+        "convexify",
+        Kind::Bool,
+        "true",
+        "inertia correction of the exact Hessian (add a multiple of I until positive definite)",
+    ),
+    spec(
+        "line_search",
+        Kind::Choice(&["filter", "merit"]),
+        "filter",
+        "filter line search, or the exact-penalty (l1 merit) line search",
+    ),
+    spec("penalty_init", POS, "1", "initial exact-penalty parameter"),
+    spec(
+        "penalty_max",
+        POS,
+        "1e10",
+        "largest exact-penalty parameter (>= penalty_init)",
+    ),
+];
+
+/// Options of the augmented Lagrangian method (`alm`).
+pub const ALM: &[Spec] = &[
+    spec("rho_init", POS, "10", "initial penalty parameter"),
+    spec("rho_max", POS, "1e12", "largest penalty parameter"),
+    spec(
+        "rho_factor",
+        Kind::Real {
+            min: 1.0,
+            max: f64::MAX,
+            open_min: true,
+        },
+        "10",
+        "penalty growth factor when the violation does not fall enough",
+    ),
+    spec(
+        "decrease_factor",
+        Kind::Real {
+            min: 0.0,
+            max: 1.0,
+            open_min: true,
+        },
+        "0.25",
+        "required relative decrease of the violation per outer iteration",
+    ),
+    spec(
+        "inner_max_iter",
+        Kind::Int {
+            min: 1,
+            max: i32::MAX as i64,
+        },
+        "500",
+        "iteration limit of each bound-constrained inner solve",
+    ),
+];
+
+/// The Ipopt options ctp accepts (`ipopt`): the ones ctp sets itself
+/// (`tol`, `constr_viol_tol`, `max_iter`, `max_cpu_time`, `print_level`,
+/// `sb`, `nlp_lower_bound_inf`, `nlp_upper_bound_inf`, the warm-start
+/// options, `mu_init`; a value given here overrides ctp's) and common
+/// Ipopt 3.11 options, each with its Ipopt type. Defaults are Ipopt's.
+pub const IPOPT: &[Spec] = &[
+    // termination
+    spec(
+        "tol",
+        POS,
+        "settings",
+        "desired convergence tolerance (ctp sets optimality_tol)",
+    ),
+    spec(
+        "max_iter",
+        COUNT,
+        "settings",
+        "iteration limit (ctp sets max_iterations)",
+    ),
+    spec(
+        "max_cpu_time",
+        POS,
+        "settings",
+        "CPU-time limit in s (ctp sets time_limit_s)",
+    ),
+    spec(
+        "constr_viol_tol",
+        POS,
+        "settings",
+        "absolute constraint-violation tolerance (ctp sets feasibility_tol)",
+    ),
+    spec(
+        "dual_inf_tol",
+        POS,
+        "1",
+        "absolute dual-infeasibility tolerance",
+    ),
+    spec(
+        "compl_inf_tol",
+        POS,
+        "1e-4",
+        "absolute complementarity tolerance",
+    ),
+    spec(
+        "acceptable_tol",
+        POS,
+        "1e-6",
+        "'acceptable' convergence tolerance",
+    ),
+    spec(
+        "acceptable_iter",
+        COUNT,
+        "15",
+        "acceptable iterates in a row before stopping",
+    ),
+    spec(
+        "acceptable_constr_viol_tol",
+        POS,
+        "1e-2",
+        "'acceptable' constraint-violation tolerance",
+    ),
+    spec(
+        "acceptable_dual_inf_tol",
+        POS,
+        "1e10",
+        "'acceptable' dual-infeasibility tolerance",
+    ),
+    spec(
+        "acceptable_compl_inf_tol",
+        POS,
+        "1e-2",
+        "'acceptable' complementarity tolerance",
+    ),
+    spec(
+        "acceptable_obj_change_tol",
+        NONNEG,
+        "1e20",
+        "'acceptable' relative objective change",
+    ),
+    spec(
+        "diverging_iterates_tol",
+        POS,
+        "1e20",
+        "iterates above this are taken as diverging",
+    ),
+    // output
+    spec(
+        "print_level",
+        Kind::Int { min: 0, max: 12 },
+        "settings",
+        "output verbosity (ctp maps print_level 0/1/2 to 0/5/7)",
+    ),
+    spec(
+        "print_user_options",
+        Kind::YesNo,
+        "no",
+        "print the options set by the user",
+    ),
+    spec(
+        "print_options_documentation",
+        Kind::YesNo,
+        "no",
+        "print every Ipopt option",
+    ),
+    spec(
+        "print_frequency_iter",
+        Kind::Int {
+            min: 1,
+            max: i32::MAX as i64,
+        },
+        "1",
+        "print every n-th iteration",
+    ),
+    spec("output_file", Kind::Text, "-", "file for Ipopt's output"),
+    spec(
+        "file_print_level",
+        Kind::Int { min: 0, max: 12 },
+        "5",
+        "verbosity of output_file",
+    ),
+    spec(
+        "sb",
+        Kind::YesNo,
+        "yes",
+        "suppress Ipopt's banner (ctp sets yes)",
+    ),
+    // barrier parameter
+    spec(
+        "mu_strategy",
+        Kind::Choice(&["monotone", "adaptive"]),
+        "monotone",
+        "barrier-parameter update strategy",
+    ),
+    spec(
+        "mu_oracle",
+        Kind::Choice(&["probing", "loqo", "quality-function"]),
+        "quality-function",
+        "oracle of the adaptive strategy",
+    ),
+    spec(
+        "mu_init",
+        POS,
+        "0.1",
+        "initial barrier parameter (ctp sets 1e-6 on warm starts)",
+    ),
+    spec("mu_min", POS, "1e-11", "smallest barrier parameter"),
+    spec(
+        "mu_max",
+        POS,
+        "1e5",
+        "largest barrier parameter (adaptive strategy)",
+    ),
+    spec(
+        "mu_target",
+        NONNEG,
+        "0",
+        "target value of the barrier parameter",
+    ),
+    spec(
+        "barrier_tol_factor",
+        POS,
+        "10",
+        "factor of mu in the barrier stop test",
+    ),
+    spec(
+        "adaptive_mu_globalization",
+        Kind::Choice(&["kkt-error", "obj-constr-filter", "never-monotone-mode"]),
+        "obj-constr-filter",
+        "globalization of the adaptive strategy",
+    ),
+    spec(
+        "mehrotra_algorithm",
+        Kind::YesNo,
+        "no",
+        "Mehrotra's predictor-corrector (LPs/QPs)",
+    ),
+    // initialization
+    spec(
+        "bound_push",
+        POS,
+        "1e-2",
+        "minimum absolute distance of the start from the bounds",
+    ),
+    spec(
+        "bound_frac",
+        Kind::Real {
+            min: 0.0,
+            max: 0.5,
+            open_min: true,
+        },
+        "1e-2",
+        "minimum relative distance of the start from the bounds",
+    ),
+    spec("slack_bound_push", POS, "1e-2", "bound_push for slacks"),
+    spec(
+        "slack_bound_frac",
+        Kind::Real {
+            min: 0.0,
+            max: 0.5,
+            open_min: true,
+        },
+        "1e-2",
+        "bound_frac for slacks",
+    ),
+    spec(
+        "bound_relax_factor",
+        NONNEG,
+        "1e-8",
+        "relative relaxation of the bounds",
+    ),
+    spec(
+        "honor_original_bounds",
+        Kind::YesNo,
+        "yes",
+        "project the final point onto the original bounds",
+    ),
+    spec("bound_mult_init_val", POS, "1", "initial bound multipliers"),
+    spec(
+        "constr_mult_init_max",
+        NONNEG,
+        "1000",
+        "largest initial constraint multiplier",
+    ),
+    spec(
+        "warm_start_init_point",
+        Kind::YesNo,
+        "no",
+        "start from the given multipliers (ctp sets yes on warm starts)",
+    ),
+    spec(
+        "warm_start_bound_push",
+        POS,
+        "1e-3",
+        "bound_push on warm starts (ctp sets 1e-6)",
+    ),
+    spec(
+        "warm_start_bound_frac",
+        Kind::Real {
+            min: 0.0,
+            max: 0.5,
+            open_min: true,
+        },
+        "1e-3",
+        "bound_frac on warm starts",
+    ),
+    spec(
+        "warm_start_mult_bound_push",
+        POS,
+        "1e-3",
+        "push of the bound multipliers on warm starts (ctp sets 1e-6)",
+    ),
+    spec(
+        "warm_start_slack_bound_push",
+        POS,
+        "1e-3",
+        "slack_bound_push on warm starts",
+    ),
+    spec(
+        "warm_start_slack_bound_frac",
+        Kind::Real {
+            min: 0.0,
+            max: 0.5,
+            open_min: true,
+        },
+        "1e-3",
+        "slack_bound_frac on warm starts",
+    ),
+    // problem
+    spec(
+        "nlp_lower_bound_inf",
+        REAL,
+        "-1e19",
+        "lower bounds below this are -inf (ctp sets -1e19)",
+    ),
+    spec(
+        "nlp_upper_bound_inf",
+        REAL,
+        "1e19",
+        "upper bounds above this are +inf (ctp sets 1e19)",
+    ),
+    spec(
+        "fixed_variable_treatment",
+        Kind::Choice(&["make_parameter", "make_constraint", "relax_bounds"]),
+        "make_parameter",
+        "how variables with equal bounds are handled",
+    ),
+    spec(
+        "jac_c_constant",
+        Kind::YesNo,
+        "no",
+        "equality constraints are linear",
+    ),
+    spec(
+        "jac_d_constant",
+        Kind::YesNo,
+        "no",
+        "inequality constraints are linear",
+    ),
+    spec("hessian_constant", Kind::YesNo, "no", "the problem is a QP"),
+    spec(
+        "check_derivatives_for_naninf",
+        Kind::YesNo,
+        "no",
+        "check derivatives for NaN/inf",
+    ),
+    // scaling
+    spec(
+        "nlp_scaling_method",
+        Kind::Choice(&[
+            "none",
+            "user-scaling",
+            "gradient-based",
+            "equilibration-based",
+        ]),
+        "gradient-based",
+        "problem scaling",
+    ),
+    spec(
+        "nlp_scaling_max_gradient",
+        POS,
+        "100",
+        "largest gradient after gradient-based scaling",
+    ),
+    spec(
+        "obj_scaling_factor",
+        REAL,
+        "1",
+        "objective scaling factor (negative: maximize)",
+    ),
+    // Hessian
+    spec(
+        "hessian_approximation",
+        Kind::Choice(&["exact", "limited-memory"]),
+        "exact",
+        "exact Hessian or L-BFGS",
+    ),
+    spec("limited_memory_max_history", COUNT, "6", "L-BFGS memory"),
+    // line search
+    spec(
+        "line_search_method",
+        Kind::Choice(&["filter", "cg-penalty", "penalty"]),
+        "filter",
+        "globalization method",
+    ),
+    spec(
+        "alpha_for_y",
+        Kind::Choice(&[
+            "primal",
+            "bound-mult",
+            "min",
+            "max",
+            "full",
+            "min-dual-infeas",
+            "safer-min-dual-infeas",
+            "primal-and-full",
+            "dual-and-full",
+            "acceptor",
+        ]),
+        "primal",
+        "step size of the constraint multipliers",
+    ),
+    spec(
+        "recalc_y",
+        Kind::YesNo,
+        "no",
+        "recompute the constraint multipliers by least squares",
+    ),
+    spec(
+        "max_soc",
+        COUNT,
+        "4",
+        "largest number of second-order corrections",
+    ),
+    spec(
+        "watchdog_shortened_iter_trigger",
+        COUNT,
+        "10",
+        "shortened steps that trigger the watchdog",
+    ),
+    spec(
+        "accept_every_trial_step",
+        Kind::YesNo,
+        "no",
+        "accept every trial step (no line search)",
+    ),
+    spec(
+        "kappa_d",
+        NONNEG,
+        "1e-5",
+        "weight of the linear damping term",
+    ),
+    // restoration
+    spec(
+        "expect_infeasible_problem",
+        Kind::YesNo,
+        "no",
+        "enable heuristics for infeasible problems",
+    ),
+    spec(
+        "start_with_resto",
+        Kind::YesNo,
+        "no",
+        "start in the restoration phase",
+    ),
+    spec(
+        "required_infeasibility_reduction",
+        Kind::Real {
+            min: 0.0,
+            max: 1.0,
+            open_min: false,
+        },
+        "0.9",
+        "infeasibility reduction required by the restoration phase",
+    ),
+    // linear solver
+    spec(
+        "linear_solver",
+        Kind::Choice(&[
+            "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "wsmp", "mumps", "custom",
+        ]),
+        "mumps",
+        "linear solver (Debian's build has mumps only)",
+    ),
+    spec(
+        "mumps_mem_percent",
+        COUNT,
+        "1000",
+        "MUMPS working-space increase, percent",
+    ),
+    spec(
+        "mumps_pivtol",
+        Kind::Real {
+            min: 0.0,
+            max: 1.0,
+            open_min: false,
+        },
+        "1e-6",
+        "MUMPS pivot tolerance",
+    ),
+    spec(
+        "max_refinement_steps",
+        COUNT,
+        "10",
+        "largest number of iterative-refinement steps",
+    ),
+    spec(
+        "min_refinement_steps",
+        COUNT,
+        "1",
+        "smallest number of iterative-refinement steps",
+    ),
+    // checks
+    spec(
+        "derivative_test",
+        Kind::Choice(&["none", "first-order", "second-order", "only-second-order"]),
+        "none",
+        "finite-difference derivative test at the start",
+    ),
+    spec(
+        "derivative_test_tol",
+        POS,
+        "1e-4",
+        "relative tolerance of the derivative test",
+    ),
+];
+
+/// The option table of a backend (`sqp`, `alm`, `ipopt`; `None` otherwise).
+pub fn table(backend: &str) -> Option<&'static [Spec]> {
+    match backend {
+        "sqp" => Some(SQP),
+        "alm" => Some(ALM),
+        "ipopt" => Some(IPOPT),
+        _ => None,
+    }
+}
+
+/// The known keys of a table, comma-separated.
+pub fn known_keys(table: &[Spec]) -> String {
+    table.iter().map(|s| s.name).collect::<Vec<_>>().join(", ")
+}
+
+/// Parse one value against its spec.
+pub fn parse_value(spec: &Spec, raw: &str) -> Result<Value, String> {
+    let v = raw.trim();
+    let bad = || format!("expected {}, got `{raw}`", spec.kind.describe());
+    match spec.kind {
+        Kind::Bool | Kind::YesNo => {
+            let b = match v.to_ascii_lowercase().as_str() {
+                "true" | "yes" | "1" | "on" => true,
+                "false" | "no" | "0" | "off" => false,
+                _ => return Err(bad()),
+            };
+            Ok(if spec.kind == Kind::Bool {
+                Value::Bool(b)
+            } else {
+                Value::Text(if b { "yes" } else { "no" }.into())
+            })
+        }
+        Kind::Real { min, max, open_min } => match v.parse::<f64>() {
+            Ok(x) if x.is_finite() && x >= min && x <= max && !(open_min && x == min) => {
+                Ok(Value::Real(x))
+            }
+            _ => Err(bad()),
+        },
+        Kind::Int { min, max } => match v.parse::<i64>() {
+            Ok(i) if i >= min && i <= max => Ok(Value::Int(i)),
+            _ => Err(bad()),
+        },
+        Kind::Choice(words) => {
+            if words.contains(&v) {
+                Ok(Value::Text(v.to_string()))
+            } else {
+                Err(bad())
+            }
+        }
+        Kind::Text => {
+            if v.is_empty() || v.contains('\0') {
+                Err(bad())
+            } else {
+                Ok(Value::Text(v.to_string()))
+            }
+        }
+    }
+}
+
+/// Parse every `(key, value)` of `options` against `backend`'s table, in
+/// order (a later value of the same key wins when the caller applies them in
+/// order). An unknown key or a bad value is an error naming the key and
+/// listing the known keys.
+pub fn parse(
+    backend: &str,
+    options: &[(String, String)],
+) -> Result<Vec<(&'static Spec, Value)>, SolverError> {
+    let table = table(backend).ok_or_else(|| {
+        SolverError::Unavailable(format!("no option table for backend `{backend}`"))
+    })?;
+    options
+        .iter()
+        .map(|(k, v)| {
+            let key = k.trim();
+            let spec = table.iter().find(|s| s.name == key).ok_or_else(|| {
+                SolverError::InvalidSetting {
+                    name: "options",
+                    reason: format!(
+                        "unknown {backend} option `{key}` (known: {})",
+                        known_keys(table)
+                    ),
+                }
+            })?;
+            let value = parse_value(spec, v).map_err(|why| SolverError::InvalidSetting {
+                name: spec.name,
+                reason: format!(
+                    "{backend} option `{key}`: {why} (known {backend} options: {})",
+                    known_keys(table)
+                ),
+            })?;
+            Ok((spec, value))
+        })
+        .collect()
+}
+
+/// The option table of a backend as a markdown table (key, type and allowed
+/// values, default, meaning), as in the README.
+pub fn markdown(backend: &str) -> String {
+    let mut s = String::from("| key | values | default | meaning |\n|---|---|---|---|\n");
+    for o in table(backend).unwrap_or(&[]) {
+        s += &format!(
+            "| `{}` | {} | {} | {} |\n",
+            o.name,
+            o.kind.describe(),
+            o.default,
+            o.doc
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn opts(kv: &[(&str, &str)]) -> Vec<(String, String)> {
+        kv.iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect()
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_values_list_the_known_keys() {
+        for backend in ["sqp", "alm", "ipopt"] {
+            let e = parse(backend, &opts(&[("nonsense", "1")]))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("unknown") && e.contains("nonsense"), "{e}");
+            let first = table(backend).unwrap()[0].name;
+            assert!(e.contains(first), "{e} lists the known keys");
+        }
+        let e = parse("sqp", &opts(&[("qp", "qpoases")]))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("dual|clarabel") && e.contains("line_search"),
+            "{e}"
+        );
+        let e = parse("ipopt", &opts(&[("tol", "abc")]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("tol") && e.contains("real > 0"), "{e}");
+        assert!(parse("sqp", &opts(&[("qpp", "dual")])).is_err());
+        assert!(parse("alm", &opts(&[("inner_max_iter", "2.5")])).is_err());
+        assert!(parse("alm", &opts(&[("rho_factor", "1")])).is_err());
+        assert!(parse("ipopt", &opts(&[("print_level", "13")])).is_err());
+        assert!(parse("ipopt", &opts(&[("bound_frac", "0.7")])).is_err());
+        assert!(parse("ipopt", &opts(&[("tol", "inf")])).is_err());
+        assert!(parse("ipopt", &opts(&[("tol", "NaN")])).is_err());
+    }
+
+    #[test]
+    fn good_values_parse_with_their_types() {
+        let p = parse(
+            "ipopt",
+            &opts(&[
+                ("mu_strategy", "adaptive"),
+                ("max_iter", "4"),
+                ("tol", "1"),
+                ("sb", "true"),
+            ]),
+        )
+        .unwrap();
+        assert_eq!(p[0].1, Value::Text("adaptive".into()));
+        assert_eq!(p[1].1, Value::Int(4));
+        assert_eq!(p[2].1, Value::Real(1.0));
+        assert_eq!(p[3].1, Value::Text("yes".into()));
+        let p = parse(
+            "sqp",
+            &opts(&[("screening", "off"), ("penalty_max", "1e6")]),
+        )
+        .unwrap();
+        assert_eq!(p[0].1, Value::Bool(false));
+        assert_eq!(p[1].1.as_f64(), 1e6);
+    }
+
+    #[test]
+    fn tables_have_unique_documented_keys() {
+        for backend in ["sqp", "alm", "ipopt"] {
+            let t = table(backend).unwrap();
+            for (i, s) in t.iter().enumerate() {
+                assert!(!s.doc.is_empty() && !s.default.is_empty(), "{}", s.name);
+                assert!(
+                    t[..i].iter().all(|o| o.name != s.name),
+                    "duplicate {}",
+                    s.name
+                );
+            }
+            assert_eq!(markdown(backend).lines().count(), t.len() + 2);
+        }
+    }
+}
