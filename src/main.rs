@@ -263,6 +263,15 @@ fn run(cli: Cli) -> Result<(), Fail> {
             quiet,
         } => {
             let sc = load_scenario(&scenario)?;
+            // the size limits hold for command-line overrides too
+            if control_points.is_some() || collocation.is_some() {
+                let d = &sc.discretization;
+                let m = control_points.unwrap_or(d.control_points);
+                let n_c = collocation.unwrap_or(d.collocation_intervals);
+                sc.check_discretization(m, n_c).map_err(|e| {
+                    CtpError::Usage(format!("{} (from --control-points / --collocation)", e))
+                })?;
+            }
             let backend_options = parse_options(&option)?;
             let mut opts = SolveOptions {
                 formulation: formulation.parse()?,

@@ -36,6 +36,83 @@ pub const SAMPLES_ORDER: [&str; 6] = ["x", "y", "h", "v", "gamma", "psi"];
 /// The only B-spline degree implemented (cubic).
 pub const SUPPORTED_DEGREE: usize = 3;
 
+/// Fewest control points per vehicle when there are two or more vehicles:
+/// the collision terms read a window of 6 control points of the later
+/// vehicle (`terms::SEP_WINDOW`).
+pub const MIN_CONTROL_POINTS_WITH_COLLISIONS: usize = 6;
+
+/// Documented upper bounds on the sizes of a scenario (`scenarios/README.md`,
+/// "Limits"). Larger sizes are refused before anything is built, with the
+/// memory the NLP would need.
+pub mod limits {
+    /// Control points per vehicle.
+    pub const MAX_CONTROL_POINTS: usize = 500;
+    /// Collocation intervals N_c (the check samples 20 N_c points).
+    pub const MAX_COLLOCATION_INTERVALS: usize = 5000;
+    /// Vehicles.
+    pub const MAX_VEHICLES: usize = 64;
+    /// Entries of each of `threats`, `no_fly_zones`, `radars`, `targets`.
+    pub const MAX_OBSTACLES: usize = 200;
+    /// Rows of `weapon.samples`.
+    pub const MAX_WEAPON_SAMPLES: usize = 1000;
+    /// Largest estimated memory of the NLP (bytes): 4 GiB.
+    pub const MAX_NLP_BYTES: f64 = 4.0 * 1024.0 * 1024.0 * 1024.0;
+    /// Largest |coordinate| anywhere (m): 10 000 km.
+    pub const MAX_COORDINATE_M: f64 = 1e7;
+    /// Plausible gravity, m/s^2.
+    pub const GRAVITY: [f64; 2] = [0.1, 100.0];
+    /// Largest objective weight.
+    pub const MAX_WEIGHT: f64 = 1e6;
+    /// Largest speed limit, m/s.
+    pub const MAX_SPEED: f64 = 1e4;
+    /// Largest |load factor| limit, g.
+    pub const MAX_LOAD_FACTOR: f64 = 100.0;
+    /// Largest radar exponent c1.
+    pub const MAX_RADAR_EXPONENT: f64 = 10.0;
+    /// Largest |standard-normal sample|.
+    pub const MAX_SAMPLE: f64 = 10.0;
+    /// Lowest target height, m (the deepest point on Earth is about -11 km).
+    pub const MIN_TARGET_HEIGHT_M: f64 = -11_000.0;
+    /// Durations are bounded by this multiple of Gamma_j in Problem 4.
+    pub const DURATION_BOUND_GAMMAS: f64 = 10.0;
+}
+
+/// Estimated memory (bytes) of the NLP of `vehicles` aircraft with `m`
+/// control points on `n_c` collocation intervals with `obstacles` threats
+/// and no-fly zones, every collision row kept: row specifications, sparse
+/// Jacobian and Hessian, and the SQP's dense matrices in the variables.
+/// A rough upper estimate (within a factor of a few), computed in f64 so
+/// that absurd sizes do not overflow.
+pub fn estimated_nlp_bytes(vehicles: usize, m: usize, n_c: usize, obstacles: usize) -> f64 {
+    let nv = vehicles as f64;
+    let points = n_c as f64 + 1.0;
+    let n = nv * (3.0 * m as f64 + 1.0);
+    let path_rows = nv * points * (10.0 + obstacles as f64);
+    let pairs = nv * (nv - 1.0) / 2.0;
+    let sep_rows = pairs * points;
+    let rows = path_rows + sep_rows;
+    let jac = path_rows * 13.0 + sep_rows * 32.0;
+    let hess = path_rows * 91.0 / 10.0 + sep_rows * 528.0 / 4.0;
+    // per row: its name and spec (~150 B); per nonzero: value and index
+    // (16 B); per variable pair: the dense QP's matrices (~4 x 8 B)
+    rows * 150.0 + (jac + hess) * 16.0 + 32.0 * n * n + 8.0 * n * 6.0 * (3.0 * m as f64)
+}
+
+/// "12.3 GB", "45 MB" for messages.
+pub fn human_bytes(b: f64) -> String {
+    let units = ["B", "kB", "MB", "GB", "TB", "PB", "EB"];
+    let mut v = b;
+    let mut u = 0;
+    while v >= 1000.0 && u + 1 < units.len() {
+        v /= 1000.0;
+        u += 1;
+    }
+    if u + 1 == units.len() && v >= 1000.0 {
+        return format!("{b:.1e} B");
+    }
+    format!("{v:.1} {}", units[u])
+}
+
 /// Errors from reading or validating a scenario. Every validation message
 /// starts with the field path (e.g. `vehicles[1].target`) and names the value.
 #[derive(Debug, thiserror::Error)]
@@ -523,6 +600,12 @@ pub(crate) fn json_message(e: &serde_json::Error) -> String {
     full.strip_suffix(&suffix).unwrap_or(&full).to_string()
 }
 
+/// The text without a leading UTF-8 byte-order mark (editors on some
+/// systems write one; JSON readers must accept it).
+pub(crate) fn strip_bom(s: &str) -> &str {
+    s.strip_prefix('\u{feff}').unwrap_or(s)
+}
+
 fn json_error(origin: &str, e: &serde_json::Error) -> ScenarioError {
     ScenarioError::Json {
         origin: origin.to_string(),
@@ -541,11 +624,12 @@ impl Scenario {
     /// Parse without validating (for tools that want to report every
     /// problem via [`Scenario::validation_errors`]).
     pub fn from_json_str_unvalidated(s: &str) -> Result<Scenario, ScenarioError> {
-        serde_json::from_str(s).map_err(|e| json_error("<string>", &e))
+        serde_json::from_str(strip_bom(s)).map_err(|e| json_error("<string>", &e))
     }
 
     fn parse_with_origin(s: &str, origin: &str) -> Result<Scenario, ScenarioError> {
-        let sc: Scenario = serde_json::from_str(s).map_err(|e| json_error(origin, &e))?;
+        let sc: Scenario =
+            serde_json::from_str(strip_bom(s)).map_err(|e| json_error(origin, &e))?;
         sc.validate()?;
         Ok(sc)
     }
@@ -586,6 +670,72 @@ impl Scenario {
         let mut v = Validator::default();
         v.run(self);
         v.errors
+    }
+
+    /// Check a discretization (the scenario's, or a command-line override)
+    /// against the documented limits: at most
+    /// [`limits::MAX_CONTROL_POINTS`] control points, at most
+    /// [`limits::MAX_COLLOCATION_INTERVALS`] intervals, and an estimated NLP
+    /// memory ([`estimated_nlp_bytes`]) of at most [`limits::MAX_NLP_BYTES`];
+    /// at least 6 control points with two or more vehicles. The message
+    /// states the memory the NLP would need.
+    pub fn check_discretization(
+        &self,
+        control_points: usize,
+        collocation_intervals: usize,
+    ) -> Result<(), ScenarioError> {
+        let obstacles = self.threats.len() + self.no_fly_zones.len();
+        let bytes = estimated_nlp_bytes(
+            self.vehicles.len(),
+            control_points,
+            collocation_intervals,
+            obstacles,
+        );
+        let need = |what: &str, v: usize, max: usize| {
+            ScenarioError::Invalid {
+            path: format!("discretization.{what}"),
+            message: format!(
+                "{v} exceeds the limit of {max} (scenarios/README.md, Limits): with {} vehicles, {control_points} control points and {collocation_intervals} intervals the NLP would need about {} of memory",
+                self.vehicles.len(),
+                human_bytes(bytes)
+            ),
+        }
+        };
+        if control_points > limits::MAX_CONTROL_POINTS {
+            return Err(need(
+                "control_points",
+                control_points,
+                limits::MAX_CONTROL_POINTS,
+            ));
+        }
+        if collocation_intervals > limits::MAX_COLLOCATION_INTERVALS {
+            return Err(need(
+                "collocation_intervals",
+                collocation_intervals,
+                limits::MAX_COLLOCATION_INTERVALS,
+            ));
+        }
+        if self.vehicles.len() >= 2 && control_points < MIN_CONTROL_POINTS_WITH_COLLISIONS {
+            return Err(ScenarioError::Invalid {
+                path: "discretization.control_points".into(),
+                message: format!(
+                    "{control_points} is fewer than {MIN_CONTROL_POINTS_WITH_COLLISIONS}: with {} vehicles the collision terms need at least {MIN_CONTROL_POINTS_WITH_COLLISIONS} control points per vehicle",
+                    self.vehicles.len()
+                ),
+            });
+        }
+        if bytes > limits::MAX_NLP_BYTES && self.vehicles.len() <= limits::MAX_VEHICLES {
+            return Err(ScenarioError::Invalid {
+                path: "discretization".into(),
+                message: format!(
+                    "{} vehicles with {control_points} control points on {collocation_intervals} intervals would need about {} of memory, above the limit of {} (scenarios/README.md, Limits)",
+                    self.vehicles.len(),
+                    human_bytes(bytes),
+                    human_bytes(limits::MAX_NLP_BYTES)
+                ),
+            });
+        }
+        Ok(())
     }
 
     /// Index of the vehicle with this name.
@@ -741,6 +891,154 @@ impl Validator {
         true
     }
 
+    /// Coordinates (or lengths) finite and within the documented bound.
+    fn coords(&mut self, path: &str, values: &[f64]) -> bool {
+        if !self.finite_all(path, values) {
+            return false;
+        }
+        let mut ok = true;
+        for (i, &x) in values.iter().enumerate() {
+            if x.abs() > limits::MAX_COORDINATE_M {
+                let p = if values.len() == 1 {
+                    path.to_string()
+                } else {
+                    format!("{path}[{i}]")
+                };
+                self.push(ScenarioError::OutOfRange {
+                    path: p,
+                    value: x,
+                    what: "the plausible coordinates and lengths (m)".into(),
+                    min: -limits::MAX_COORDINATE_M,
+                    max: limits::MAX_COORDINATE_M,
+                });
+                ok = false;
+            }
+        }
+        ok
+    }
+
+    /// A finite value within a documented plausibility range.
+    /// Skipped when `path` already has an error (e.g. "must be positive").
+    fn within_limit(&mut self, path: &str, value: f64, what: &str, range: [f64; 2]) {
+        if self.errors.iter().any(|e| e.field_path() == Some(path)) {
+            return;
+        }
+        self.within(path, value, what, range, true);
+    }
+
+    /// A list no longer than its documented bound.
+    fn count(&mut self, path: &str, n: usize, max: usize, what: &str) {
+        if n > max {
+            self.invalid(
+                path,
+                format!("{n} {what} exceed the limit of {max} (scenarios/README.md, Limits)"),
+            );
+        }
+    }
+
+    /// Cross-checks of a scenario that passed every other rule: AAR boxes
+    /// inside the area, initial separation, arrival times reachable.
+    fn consistency(&mut self, s: &Scenario) {
+        let hw = s.weapon.aar_half_widths;
+        let mut t_range = Vec::with_capacity(s.vehicles.len());
+        for (j, v) in s.vehicles.iter().enumerate() {
+            let c = s.aar_center(j);
+            let p = format!("vehicles[{j}].attack_heading_deg");
+            for (axis, k, range) in [("area.x", 0, s.area.x), ("area.y", 1, s.area.y)] {
+                if c[k] + hw[k] < range[0] || c[k] - hw[k] > range[1] {
+                    self.invalid(
+                        p.clone(),
+                        format!(
+                            "the AAR box of {} ({:.0} +- {} m in {}, from target {} at release range {:.0} m on attack heading {} deg) lies outside {axis} [{}, {}]",
+                            v.name,
+                            c[k],
+                            hw[k],
+                            ["x", "y"][k],
+                            v.target,
+                            s.release_range(s.target_of(j).position[2]),
+                            v.attack_heading_deg,
+                            range[0],
+                            range[1]
+                        ),
+                    );
+                }
+            }
+            // duration bounds of Problem 4: the straight line at v_max to
+            // the nearest corner of the AAR box, and 10 Gamma
+            let ip = v.initial_position;
+            let dist =
+                ((ip[0] - c[0]).powi(2) + (ip[1] - c[1]).powi(2) + (ip[2] - c[2]).powi(2)).sqrt();
+            let reach = (dist - (hw[0] * hw[0] + hw[1] * hw[1] + hw[2] * hw[2]).sqrt()).max(0.0);
+            let lo = (reach / s.limits.v[1]).max(1.0);
+            let hi = limits::DURATION_BOUND_GAMMAS * s.gamma(j);
+            t_range.push([lo, hi]);
+            for (k, u) in s.vehicles.iter().enumerate().take(j) {
+                let q = u.initial_position;
+                let d = ((ip[0] - q[0]).powi(2) + (ip[1] - q[1]).powi(2) + (ip[2] - q[2]).powi(2))
+                    .sqrt();
+                if d < s.safety_radius {
+                    self.invalid(
+                        format!("vehicles[{j}].initial_position"),
+                        format!(
+                            "{} starts {d:.1} m from {} (vehicles[{k}]), closer than safety_radius {} m",
+                            v.name, u.name, s.safety_radius
+                        ),
+                    );
+                }
+            }
+        }
+        let fmt = |r: [f64; 2]| format!("[{:.1}, {:.1}] s", r[0], r[1]);
+        match &s.timing {
+            Timing::Simultaneous => {
+                let lo = t_range.iter().map(|r| r[0]).fold(f64::MIN, f64::max);
+                let hi = t_range.iter().map(|r| r[1]).fold(f64::MAX, f64::min);
+                if lo > hi {
+                    let jl = t_range.iter().position(|r| r[0] == lo).unwrap_or(0);
+                    let jh = t_range.iter().position(|r| r[1] == hi).unwrap_or(0);
+                    self.invalid(
+                        "timing.kind",
+                        format!(
+                            "simultaneous arrival is impossible: {} needs at least {lo:.1} s, {} may take at most {hi:.1} s ({} Gamma)",
+                            s.vehicles[jl].name,
+                            s.vehicles[jh].name,
+                            limits::DURATION_BOUND_GAMMAS
+                        ),
+                    );
+                }
+            }
+            Timing::Sequence {
+                interval_s, tight, ..
+            } => {
+                let order = s.arrival_order();
+                let mut r = t_range[order[0]];
+                for w in order.windows(2) {
+                    let b = t_range[w[1]];
+                    let shifted = if *tight {
+                        [r[0] + interval_s, r[1] + interval_s]
+                    } else {
+                        [r[0] + interval_s, f64::INFINITY]
+                    };
+                    let next = [shifted[0].max(b[0]), shifted[1].min(b[1])];
+                    if next[0] > next[1] {
+                        self.invalid(
+                            "timing.interval_s",
+                            format!(
+                                "{interval_s} s cannot be met: {} would arrive within {} after {}, but its duration is bounded to {} (at most {} Gamma)",
+                                s.vehicles[w[1]].name,
+                                fmt(shifted),
+                                s.vehicles[w[0]].name,
+                                fmt(b),
+                                limits::DURATION_BOUND_GAMMAS
+                            ),
+                        );
+                        return;
+                    }
+                    r = next;
+                }
+            }
+        }
+    }
+
     fn within(&mut self, path: &str, value: f64, what: &str, range: [f64; 2], ok: bool) {
         if ok && value.is_finite() && (value < range[0] || value > range[1]) {
             self.push(ScenarioError::OutOfRange {
@@ -779,11 +1077,25 @@ impl Validator {
             self.invalid("name", format!("{:?} is empty", s.name));
         }
         self.positive("gravity", s.gravity);
-        let area_x = self.pair("area.x", s.area.x, true);
-        let area_y = self.pair("area.y", s.area.y, true);
+        self.within_limit(
+            "gravity",
+            s.gravity,
+            "the plausible gravity (m/s^2)",
+            limits::GRAVITY,
+        );
+        let area_x = self.pair("area.x", s.area.x, true) && self.coords("area.x", &s.area.x);
+        let area_y = self.pair("area.y", s.area.y, true) && self.coords("area.y", &s.area.y);
         let l = &s.limits;
-        let lh = self.pair("limits.h", l.h, false);
+        let lh = self.pair("limits.h", l.h, false) && self.coords("limits.h", &l.h);
         let lv = self.pair("limits.v", l.v, false);
+        if lv {
+            self.within_limit(
+                "limits.v[1]",
+                l.v[1],
+                "the plausible speeds (m/s)",
+                [0.0, limits::MAX_SPEED],
+            );
+        }
         if lv && l.v[0] <= 0.0 {
             self.push(ScenarioError::NotPositive {
                 path: "limits.v[0]".into(),
@@ -815,29 +1127,87 @@ impl Validator {
         }
         let lnx = self.pair("limits.n_x", l.n_x, false);
         let lnh = self.pair("limits.n_h", l.n_h, false);
-        self.non_negative("weights.time", s.weights.time);
-        self.non_negative("weights.radar", s.weights.radar);
-        self.non_negative("weights.damage", s.weights.damage);
+        for (k, pair, ok) in [("n_x", l.n_x, lnx), ("n_h", l.n_h, lnh)] {
+            if ok {
+                for (i, &x) in pair.iter().enumerate() {
+                    self.within_limit(
+                        &format!("limits.{k}[{i}]"),
+                        x,
+                        "the plausible load factors (g)",
+                        [-limits::MAX_LOAD_FACTOR, limits::MAX_LOAD_FACTOR],
+                    );
+                }
+            }
+        }
+        for (k, w) in [
+            ("time", s.weights.time),
+            ("radar", s.weights.radar),
+            ("damage", s.weights.damage),
+        ] {
+            let path = format!("weights.{k}");
+            self.non_negative(&path, w);
+            self.within_limit(&path, w, "the allowed weights", [0.0, limits::MAX_WEIGHT]);
+        }
         self.positive("safety_radius", s.safety_radius);
+        if area_x && area_y && s.safety_radius.is_finite() {
+            let diag = (s.area.x[1] - s.area.x[0]).hypot(s.area.y[1] - s.area.y[0]);
+            if s.safety_radius >= diag {
+                self.invalid(
+                    "safety_radius",
+                    format!(
+                        "{} m is not smaller than the diagonal of the area ({diag:.0} m): no two vehicles could ever be that far apart",
+                        s.safety_radius
+                    ),
+                );
+            }
+        }
+        for (list, n) in [
+            ("threats", s.threats.len()),
+            ("no_fly_zones", s.no_fly_zones.len()),
+            ("radars", s.radars.len()),
+            ("targets", s.targets.len()),
+        ] {
+            self.count(list, n, limits::MAX_OBSTACLES, "entries");
+        }
+        self.count(
+            "vehicles",
+            s.vehicles.len(),
+            limits::MAX_VEHICLES,
+            "vehicles",
+        );
+        self.count(
+            "weapon.samples",
+            s.weapon.samples.len(),
+            limits::MAX_WEAPON_SAMPLES,
+            "samples",
+        );
 
         // Obstacles and radars.
         self.names("threats", s.threats.iter().map(|t| t.name.as_str()));
         for (i, t) in s.threats.iter().enumerate() {
-            self.finite_all(&format!("threats[{i}].center"), &t.center);
+            self.coords(&format!("threats[{i}].center"), &t.center);
             self.positive(&format!("threats[{i}].radius"), t.radius);
+            self.coords(&format!("threats[{i}].radius"), &[t.radius]);
         }
         self.names(
             "no_fly_zones",
             s.no_fly_zones.iter().map(|z| z.name.as_str()),
         );
         for (i, z) in s.no_fly_zones.iter().enumerate() {
-            self.finite_all(&format!("no_fly_zones[{i}].center"), &z.center);
+            self.coords(&format!("no_fly_zones[{i}].center"), &z.center);
             self.positive(&format!("no_fly_zones[{i}].radius"), z.radius);
+            self.coords(&format!("no_fly_zones[{i}].radius"), &[z.radius]);
         }
         self.names("radars", s.radars.iter().map(|r| r.name.as_str()));
         for (i, r) in s.radars.iter().enumerate() {
-            self.finite_all(&format!("radars[{i}].position"), &r.position);
+            self.coords(&format!("radars[{i}].position"), &r.position);
             self.positive(&format!("radars[{i}].c1"), r.c1);
+            self.within_limit(
+                &format!("radars[{i}].c1"),
+                r.c1,
+                "the allowed radar exponents",
+                [0.0, limits::MAX_RADAR_EXPONENT],
+            );
             self.positive(&format!("radars[{i}].c2"), r.c2);
             self.positive(&format!("radars[{i}].rcs"), r.rcs);
         }
@@ -902,13 +1272,47 @@ impl Validator {
                     ),
                 );
             }
-            self.finite_all(&format!("weapon.samples[{i}]"), row);
+            if self.finite_all(&format!("weapon.samples[{i}]"), row) {
+                if let Some((k, &x)) = row
+                    .iter()
+                    .enumerate()
+                    .find(|(_, x)| x.abs() > limits::MAX_SAMPLE)
+                {
+                    self.push(ScenarioError::OutOfRange {
+                        path: format!("weapon.samples[{i}][{k}]"),
+                        value: x,
+                        what: "the plausible standard-normal samples".into(),
+                        min: -limits::MAX_SAMPLE,
+                        max: limits::MAX_SAMPLE,
+                    });
+                }
+            }
         }
+        for (k, x) in [
+            ("lethal_radius", w.lethal_radius),
+            ("release_altitude", w.release_altitude),
+            ("release_sigma.x", w.release_sigma.x),
+            ("release_sigma.y", w.release_sigma.y),
+            ("release_sigma.h", w.release_sigma.h),
+        ] {
+            self.coords(&format!("weapon.{k}"), &[x]);
+        }
+        self.coords("weapon.aar_half_widths", &w.aar_half_widths);
 
         // Targets.
         self.names("targets", s.targets.iter().map(|t| t.name.as_str()));
         for (i, t) in s.targets.iter().enumerate() {
             let path = format!("targets[{i}].position");
+            if self.coords(&path, &t.position) && t.position[2] < limits::MIN_TARGET_HEIGHT_M {
+                self.invalid(
+                    format!("{path}[2]"),
+                    format!(
+                        "target height {} m is more than {} km below sea level (the deepest point on Earth is about 11 km down)",
+                        t.position[2],
+                        -limits::MIN_TARGET_HEIGHT_M / 1000.0
+                    ),
+                );
+            }
             if self.finite_all(&path, &t.position)
                 && w.release_altitude.is_finite()
                 && w.release_altitude <= t.position[2]
@@ -944,6 +1348,11 @@ impl Validator {
                     d.degree
                 ),
             );
+        }
+        if d.control_points >= d.degree + 1 {
+            if let Err(e) = s.check_discretization(d.control_points, d.collocation_intervals) {
+                self.push(e);
+            }
         }
         if d.collocation_intervals < 1 {
             self.invalid(
@@ -995,7 +1404,7 @@ impl Validator {
         for (j, v) in s.vehicles.iter().enumerate() {
             let p = format!("vehicles[{j}]");
             let pos_path = format!("{p}.initial_position");
-            let pos_ok = self.finite_all(&pos_path, &v.initial_position);
+            let pos_ok = self.coords(&pos_path, &v.initial_position);
             if pos_ok {
                 let ip = v.initial_position;
                 self.within(&format!("{pos_path}[0]"), ip[0], "area.x", s.area.x, area_x);
@@ -1110,6 +1519,12 @@ impl Validator {
                     ),
                 );
             }
+        }
+
+        // Geometry and timing that only make sense on an otherwise valid
+        // scenario (they use the AAR centres and Gamma).
+        if self.errors.is_empty() {
+            self.consistency(s);
         }
 
         // Paper figures (optional, informative): numbers must be finite.

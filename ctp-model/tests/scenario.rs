@@ -1,6 +1,6 @@
 //! Scenario and solution file tests: schema, validation rules, MODEL.md figures.
 
-use ctp_model::scenario::{deg2rad, Scenario, ScenarioError, Timing};
+use ctp_model::scenario::{deg2rad, Scenario, ScenarioError, Threat, Timing};
 use ctp_model::solution::{SolutionError, SolutionFile, VehicleSolution};
 use serde_json::{json, Value};
 
@@ -695,7 +695,19 @@ fn discretization_rules() {
     }
     let mut s = load("scenario1");
     s.discretization.multiresolution = vec![100];
+    s.discretization.control_points = 6;
+    s.validate().unwrap();
+    // 4 and 5 control points are a valid cubic B-spline but too few for the
+    // collision terms of two or more vehicles; one vehicle may use 4
+    for m in [4, 5] {
+        let mut s = load("scenario1");
+        s.discretization.control_points = m;
+        assert_contains(&val_err(&s), "collision terms need at least 6");
+        assert_contains(&val_err(&s), "discretization.control_points");
+    }
+    let mut s = load("scenario1");
     s.discretization.control_points = 4;
+    s.vehicles.truncate(1);
     s.validate().unwrap();
 }
 
@@ -1031,4 +1043,173 @@ fn solution_spline_rules() {
     let mut sol = sample_solution(&s);
     sol.vehicles[0].knots[4] = 0.01;
     sol.validate_against(&s).unwrap();
+}
+
+// ------------------------------------------- static consistency and limits
+
+#[test]
+fn impossible_missions_are_refused_naming_the_field() {
+    let cases: Vec<(&str, &str, ScenarioEdit)> = vec![
+        ("gravity", "plausible gravity", |s| s.gravity = 1e-300),
+        ("weights.radar", "allowed weights", |s| {
+            s.weights.radar = 1e300
+        }),
+        ("safety_radius", "diagonal of the area", |s| {
+            s.safety_radius = 1e7
+        }),
+        ("targets[0].position[2]", "below sea level", |s| {
+            s.targets[0].position[2] = -100_000.0
+        }),
+        (
+            "vehicles[0].attack_heading_deg",
+            "lies outside area.x",
+            |s| s.targets[0].position[0] = s.area.x[1] + 20_000.0,
+        ),
+        (
+            "vehicles[1].initial_position",
+            "closer than safety_radius",
+            |s| {
+                let p = s.vehicles[0].initial_position;
+                s.vehicles[1].initial_position = [p[0] + 100.0, p[1], p[2]];
+            },
+        ),
+        ("threats[0].center[0]", "plausible coordinates", |s| {
+            s.threats[0].center[0] = 1e12
+        }),
+        ("weapon.samples[3][2]", "standard-normal", |s| {
+            s.weapon.samples[3][2] = 1e6
+        }),
+        ("radars[0].c1", "radar exponents", |s| s.radars[0].c1 = 1e3),
+        ("limits.v[1]", "plausible speeds", |s| s.limits.v[1] = 1e9),
+        ("limits.n_h[1]", "load factors", |s| s.limits.n_h[1] = 1e9),
+        ("weapon.release_speed", "limits.v", |s| {
+            s.weapon.release_speed = 1000.0
+        }),
+        ("weapon.release_gamma_deg", "limits.gamma_deg", |s| {
+            s.weapon.release_gamma_deg = 89.5
+        }),
+        ("timing.kind", "simultaneous arrival is impossible", |s| {
+            // UCAV2 starts next to its AAR: 10 Gamma is short, UCAV1 is far
+            let c = s.aar_center(1);
+            s.vehicles[1].initial_position = [c[0], c[1] - 150.0, c[2]];
+        }),
+    ];
+    for (path, fragment, edit) in cases {
+        let mut s = load("scenario1");
+        edit(&mut s);
+        let e = s.validate().expect_err(path);
+        let msg = e.to_string();
+        assert_eq!(e.field_path(), Some(path), "{msg}");
+        assert_contains(&msg, fragment);
+    }
+    // sequence: an interval beyond the duration bounds (10 Gamma)
+    let mut s = load("scenario2");
+    if let Timing::Sequence { interval_s, .. } = &mut s.timing {
+        *interval_s = 1e6;
+    }
+    let msg = val_err(&s);
+    assert_contains(&msg, "timing.interval_s: 1000000 s cannot be met");
+    assert_contains(&msg, "10 Gamma");
+    // a loose sequence with the same interval cannot be met either
+    if let Timing::Sequence { tight, .. } = &mut s.timing {
+        *tight = false;
+    }
+    assert_contains(&val_err(&s), "timing.interval_s");
+}
+
+#[test]
+fn sizes_beyond_the_limits_state_the_memory_they_would_need() {
+    let mut s = load("scenario1");
+    s.discretization.control_points = 1 << 40;
+    let msg = val_err(&s);
+    assert_contains(
+        &msg,
+        "discretization.control_points: 1099511627776 exceeds the limit of 500",
+    );
+    assert_contains(&msg, "of memory");
+    let mut s = load("scenario1");
+    s.discretization.collocation_intervals = 1 << 32;
+    s.discretization.multiresolution = vec![1 << 32];
+    let msg = val_err(&s);
+    assert_contains(
+        &msg,
+        "discretization.collocation_intervals: 4294967296 exceeds the limit of 5000",
+    );
+    assert_contains(&msg, "81.1 TB of memory");
+    let mut s = load("scenario1");
+    s.discretization.collocation_intervals = 100_000;
+    s.discretization.multiresolution = vec![100_000];
+    assert_contains(&val_err(&s), "exceeds the limit of 5000");
+    let mut s = load("scenario1");
+    let v0 = s.vehicles[0].clone();
+    s.vehicles = (0..200)
+        .map(|i| {
+            let mut v = v0.clone();
+            v.name = format!("U{i}");
+            v
+        })
+        .collect();
+    assert_contains(
+        &val_err(&s),
+        "vehicles: 200 vehicles exceed the limit of 64",
+    );
+    let mut s = load("scenario1");
+    let row = s.weapon.samples[0].clone();
+    s.weapon.samples = vec![row; 5000];
+    assert_contains(
+        &val_err(&s),
+        "weapon.samples: 5000 samples exceed the limit of 1000",
+    );
+    let mut s = load("scenario1");
+    let t0 = s.threats[0].clone();
+    s.threats = (0..300)
+        .map(|i| Threat {
+            name: format!("X{i}"),
+            ..t0.clone()
+        })
+        .collect();
+    assert_contains(&val_err(&s), "threats: 300 entries exceed the limit of 200");
+    // within every per-size limit but too big together
+    let mut s = load("scenario1");
+    s.discretization.control_points = 500;
+    s.discretization.collocation_intervals = 5000;
+    s.discretization.multiresolution = vec![5000];
+    s.validate().unwrap(); // 2 vehicles: about 0.2 GB
+    let s = load("scenario1");
+    assert_contains(
+        &s.check_discretization(20, 6000).unwrap_err().to_string(),
+        "collocation_intervals: 6000 exceeds",
+    );
+    assert_contains(
+        &s.check_discretization(5, 100).unwrap_err().to_string(),
+        "collision terms need at least 6",
+    );
+    s.check_discretization(500, 5000).unwrap();
+    assert!(
+        ctp_model::scenario::estimated_nlp_bytes(64, 500, 5000, 400)
+            > ctp_model::scenario::limits::MAX_NLP_BYTES
+    );
+}
+
+#[test]
+fn utf8_byte_order_mark_is_accepted() {
+    let text = std::fs::read_to_string(bundled_path("scenario1")).unwrap();
+    let with_bom = format!("\u{feff}{text}");
+    assert_eq!(
+        Scenario::from_json_str(&with_bom).unwrap(),
+        load("scenario1")
+    );
+    let d = std::env::temp_dir().join(format!("ctp-bom-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let p = d.join("s.json");
+    std::fs::write(&p, with_bom.as_bytes()).unwrap();
+    assert_eq!(Scenario::load(&p).unwrap(), load("scenario1"));
+}
+
+#[test]
+fn collision_window_agrees_with_the_terms() {
+    assert_eq!(
+        ctp_model::scenario::MIN_CONTROL_POINTS_WITH_COLLISIONS,
+        ctp_model::terms::SEP_WINDOW
+    );
 }
