@@ -1349,7 +1349,7 @@ impl Validator {
                 ),
             );
         }
-        if d.control_points >= d.degree + 1 {
+        if d.control_points > d.degree {
             if let Err(e) = s.check_discretization(d.control_points, d.collocation_intervals) {
                 self.push(e);
             }
