@@ -4,7 +4,8 @@
 
 use clap::{Parser, Subcommand};
 use ctp::output::{
-    check_options, figures_table, load_solution, solution_file, summary, trajectories,
+    check_options, figures_table, hash_check, load_solution, solution_file_for, stage_histories,
+    summary, try_trajectories, HashCheck,
 };
 use ctp::pipeline::{solve_with, SolveOptions};
 use ctp::plot::{write_plots, PlotInput};
@@ -176,6 +177,10 @@ enum Cmd {
     },
 }
 
+/// Largest relative difference between a file's objective and the one
+/// recomputed from its trajectories that `ctp check` accepts.
+const OBJECTIVE_RTOL: f64 = 1e-6;
+
 enum Fail {
     /// Exit 1 with a message.
     NotSolved(String),
@@ -305,7 +310,9 @@ fn run(cli: Cli) -> Result<(), Fail> {
             print!("{}", summary(&report));
             if let Some(path) = out {
                 create_parent(&path)?;
-                solution_file(&report).save(&path).map_err(CtpError::from)?;
+                solution_file_for(&sc, &report)
+                    .save(&path)
+                    .map_err(CtpError::from)?;
                 println!("solution written to {path}");
             }
             if let Some(dir) = plots {
@@ -397,27 +404,29 @@ fn run(cli: Cli) -> Result<(), Fail> {
             let sc = load_scenario(&scenario)?;
             let sol = load_solution(&sc, &solution)?;
             let mission = Mission::from_scenario(&sc);
-            let traj = trajectories(&mission, &sol);
-            // the iteration history, when the file carries ctp's stages
-            let history: Vec<ctp_solvers::IterRecord> = sol
-                .extra
-                .get("stages")
-                .and_then(|v| {
-                    serde_json::from_value::<Vec<ctp::pipeline::StageReport>>(v.clone()).ok()
-                })
-                .map(|st| st.into_iter().flat_map(|s| s.history).collect())
-                .unwrap_or_default();
+            let traj = try_trajectories(&mission, &sol).map_err(CtpError::from)?;
+            if let HashCheck::Differs { file, scenario } = hash_check(&sc, &sol) {
+                eprintln!(
+                    "ctp: note: the solution was written for another scenario content (file {file}, scenario {scenario})"
+                );
+            }
+            // the iteration history of every stage, when the file has them
             let solver = sol
                 .extra
                 .get("solver")
                 .and_then(|v| v.as_str())
                 .unwrap_or("solver")
                 .to_string();
-            let histories = if history.is_empty() {
-                Vec::new()
-            } else {
-                vec![(solver, history)]
+            let histories = match stage_histories(&sol) {
+                Ok(stages) => vec![(solver, stages.into_iter().flatten().collect())],
+                Err(why) => {
+                    eprintln!("ctp: note: convergence.svg not drawn: {why}");
+                    Vec::new()
+                }
             };
+            if traj.len() < 2 {
+                eprintln!("ctp: note: separation.svg not drawn: the mission has one vehicle");
+            }
             let files = write_plots(
                 &PlotInput {
                     mission: &mission,
@@ -440,13 +449,33 @@ fn run(cli: Cli) -> Result<(), Fail> {
             let sc = load_scenario(&scenario)?;
             let sol = load_solution(&sc, &solution)?;
             let mission = Mission::from_scenario(&sc);
-            let traj = trajectories(&mission, &sol);
+            let traj = try_trajectories(&mission, &sol).map_err(CtpError::from)?;
             if collocation == Some(0) {
                 return Err(Fail::Input(CtpError::Usage(
                     "--collocation must be at least 1".into(),
                 )));
             }
             let rep = check(&mission, &traj, &check_options(&mission, &sol, collocation));
+            // what fails the check besides the trajectory conditions
+            let mut failures = Vec::new();
+            let objective_gap = (rep.objective - sol.objective).abs();
+            if !(objective_gap <= OBJECTIVE_RTOL * rep.objective.abs().max(1.0)) {
+                failures.push(format!(
+                    "objective: the file says {} but the trajectories give {} (difference {:.3e}, tolerance {OBJECTIVE_RTOL:.0e} relative)",
+                    sol.objective, rep.objective, objective_gap
+                ));
+            }
+            match hash_check(&sc, &sol) {
+                HashCheck::Matches => {}
+                HashCheck::Missing => eprintln!(
+                    "ctp: note: the solution file has no `{}` key, so it cannot say for which scenario content it was computed (checked against {scenario} as given)",
+                    ctp_model::solution::SCENARIO_HASH_KEY
+                ),
+                HashCheck::Differs { file, scenario: own } => failures.push(format!(
+                    "{}: the solution was computed for another content of scenario {:?} (file {file}, {scenario} is {own}): re-solve, or check against the scenario file it was solved for",
+                    ctp_model::solution::SCENARIO_HASH_KEY, sc.name
+                )),
+            }
             if json {
                 println!(
                     "{}",
@@ -455,9 +484,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             } else {
                 println!("{}", figures_table(&rep));
                 println!("objective J (recomputed)         {:.6}", rep.objective);
-                if (rep.objective - sol.objective).abs() > 1e-6 * rep.objective.abs().max(1.0) {
-                    println!("  note: the file says {:.6}", sol.objective);
-                }
+                println!("objective J (in the file)        {:.6}", sol.objective);
                 println!(
                     "minimum pairwise separation      {:.1} m",
                     rep.min_separation_m
@@ -471,16 +498,22 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     rep.max_integration_deviation_m, rep.integration_tolerance_m
                 );
             }
-            if rep.holds() {
+            if !rep.holds() {
+                failures.push(format!(
+                    "{} violated condition(s), worst:\n{}",
+                    rep.violations.len(),
+                    worst(&rep.violations, 8)
+                ));
+            }
+            if failures.is_empty() {
                 if !json {
                     println!("check holds");
                 }
                 Ok(())
             } else {
                 Err(Fail::NotSolved(format!(
-                    "check fails: {} violated condition(s), worst:\n{}",
-                    rep.violations.len(),
-                    worst(&rep.violations, 8)
+                    "check fails: {}",
+                    failures.join("\n  ")
                 )))
             }
         }

@@ -1071,6 +1071,32 @@ type Getter = fn(&IterRecord) -> f64;
 /// Smallest value shown on the log axes.
 const LOG_FLOOR: f64 = 1e-16;
 
+/// A history on the iteration axis of all its stages: a new stage starts
+/// at every record with `iter == 0` (its starting point); the iterations of
+/// stage s are counted on from the last iteration of stage s - 1, so the
+/// axis ends at the solve's total iteration count. Returns the stages'
+/// points `(x, record)` and the x of every stage boundary.
+pub fn stage_axis(h: &[IterRecord]) -> (Vec<Vec<(f64, &IterRecord)>>, Vec<f64>, usize) {
+    let mut stages: Vec<Vec<(f64, &IterRecord)>> = Vec::new();
+    let mut bounds = Vec::new();
+    let mut offset = 0usize;
+    let mut last = 0usize;
+    for (k, r) in h.iter().enumerate() {
+        if k == 0 || r.iter == 0 || r.iter < last {
+            if k > 0 {
+                offset += last;
+                bounds.push(offset as f64);
+            }
+            stages.push(Vec::new());
+        }
+        last = r.iter;
+        if let Some(st) = stages.last_mut() {
+            st.push(((offset + r.iter) as f64, r));
+        }
+    }
+    (stages, bounds, offset + last)
+}
+
 fn convergence(input: &PlotInput) -> Res<String> {
     let m = input.mission;
     let hist: Vec<(&String, &Vec<IterRecord>)> = input
@@ -1079,18 +1105,27 @@ fn convergence(input: &PlotInput) -> Res<String> {
         .filter(|(_, h)| !h.is_empty())
         .map(|(n, h)| (n, h))
         .collect();
-    let items: Vec<Item> = hist
+    let axes: Vec<_> = hist.iter().map(|(_, h)| stage_axis(h)).collect();
+    let mut items: Vec<Item> = hist
         .iter()
+        .zip(&axes)
         .enumerate()
-        .map(|(i, (n, h))| {
+        .map(|(i, ((n, _), (stages, _, total)))| {
+            let st = if stages.len() > 1 {
+                format!(", {} stages", stages.len())
+            } else {
+                String::new()
+            };
             item(
-                format!("{} ({} iterations)", n, h.len().saturating_sub(1)),
+                format!("{n} ({total} iterations{st})"),
                 Glyph::Line(color(i)),
             )
         })
         .collect();
-    let n_max = hist.iter().map(|(_, h)| h.len()).max().unwrap_or(1);
-    let x_hi = (n_max.saturating_sub(1)).max(1) as f64;
+    if axes.iter().any(|(_, b, _)| !b.is_empty()) {
+        items.push(item("stage boundary", Glyph::Dashed(LIMIT)));
+    }
+    let x_hi = axes.iter().map(|a| a.2).max().unwrap_or(1).max(1) as f64;
     let clamp = |v: f64| if v.is_finite() { v.max(LOG_FLOOR) } else { v };
     let mut buf = String::new();
     {
@@ -1129,14 +1164,26 @@ fn convergence(input: &PlotInput) -> Res<String> {
                 .bold_line_style(GRID)
                 .light_line_style(WHITE)
                 .draw()?;
-            for (i, (_, h)) in hist.iter().enumerate() {
-                let pts = h.iter().enumerate().map(|(k, r)| (k as f64, clamp(get(r))));
+            for (i, ((_, h), (stages, bounds, _))) in hist.iter().zip(&axes).enumerate() {
                 let col = color(i);
-                for seg in segments(pts) {
-                    chart.draw_series(LineSeries::new(seg.clone(), col.stroke_width(2)))?;
-                    // Iterates as dots while they stay apart.
-                    if h.len() <= 120 {
-                        chart.draw_series(seg.iter().map(|&q| Circle::new(q, 3, col.filled())))?;
+                for &b in bounds {
+                    chart.draw_series(std::iter::once(DashedPathElement::new(
+                        vec![(b, lo), (b, hi)],
+                        6,
+                        4,
+                        LIMIT.stroke_width(1),
+                    )))?;
+                }
+                for st in stages {
+                    let pts = st.iter().map(|&(x, r)| (x, clamp(get(r))));
+                    for seg in segments(pts) {
+                        chart.draw_series(LineSeries::new(seg.clone(), col.stroke_width(2)))?;
+                        // Iterates as dots while they stay apart.
+                        if h.len() <= 120 {
+                            chart.draw_series(
+                                seg.iter().map(|&q| Circle::new(q, 3, col.filled())),
+                            )?;
+                        }
                     }
                 }
             }

@@ -1,7 +1,9 @@
-//! Clamped uniform cubic B-splines (the flat outputs, eq 19 and MODEL.md).
+//! Clamped cubic B-splines (the flat outputs, eq 19 and MODEL.md).
 //!
-//! Knots `[0,0,0,0, 1/(m-3), ..., (m-4)/(m-3), 1,1,1,1]` for `m` control
-//! points. Everything is generic over the scalar so that the spline can be
+//! The problems use uniform knots `[0,0,0,0, 1/(m-3), ..., (m-4)/(m-3),
+//! 1,1,1,1]` for `m` control points ([`Knots::new`]); solution files may
+//! carry any clamped cubic knot vector ([`Knots::from_vec`], e.g. after an
+//! exact knot insertion), which evaluates the same way. Everything is generic over the scalar so that the spline can be
 //! evaluated — and differentiated — at a virtual time `tau` that is itself a
 //! dual number (collision terms at common true times).
 
@@ -10,11 +12,15 @@ use ctp_autodiff::Scalar;
 /// Spline degree (only cubic is implemented).
 pub const DEGREE: usize = 3;
 
-/// A clamped uniform cubic knot layout with `m` control points.
+/// A clamped cubic knot layout with `m` control points: uniform
+/// ([`Knots::new`]) or general ([`Knots::from_vec`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Knots {
     m: usize,
     knots: Vec<f64>,
+    /// `true` for [`Knots::new`]'s uniform layout (spans found by a
+    /// division instead of a search).
+    uniform: bool,
 }
 
 impl Knots {
@@ -34,7 +40,62 @@ impl Knots {
         }
         knots.extend([1.0; DEGREE + 1]);
         debug_assert_eq!(knots.len(), m + DEGREE + 1);
-        Self { m, knots }
+        Self {
+            m,
+            knots,
+            uniform: true,
+        }
+    }
+
+    /// A general clamped cubic knot vector on `[0, 1]`: at least 8 finite,
+    /// nondecreasing knots, the first 4 equal to 0 and the last 4 equal to
+    /// 1, interior knots strictly inside `(0, 1)` and repeated at most 3
+    /// times. The error names the first knot that breaks a rule.
+    pub fn from_vec(knots: Vec<f64>) -> Result<Self, String> {
+        let n = knots.len();
+        if n < 2 * (DEGREE + 1) {
+            return Err(format!(
+                "{n} knots, a clamped cubic B-spline needs at least {}",
+                2 * (DEGREE + 1)
+            ));
+        }
+        for (i, &k) in knots.iter().enumerate() {
+            if !k.is_finite() {
+                return Err(format!("knot {i} = {k} is not finite"));
+            }
+            if i > 0 && k < knots[i - 1] {
+                return Err(format!(
+                    "knot {i} = {k} is less than the previous knot {}",
+                    knots[i - 1]
+                ));
+            }
+        }
+        for i in 0..=DEGREE {
+            if knots[i] != 0.0 || knots[n - 1 - i] != 1.0 {
+                return Err(format!(
+                    "not clamped on [0, 1]: the first {0} knots must be 0 and the last {0} must be 1",
+                    DEGREE + 1
+                ));
+            }
+        }
+        let interior = &knots[DEGREE + 1..n - DEGREE - 1];
+        if let Some(k) = interior.iter().find(|&&k| k <= 0.0 || k >= 1.0) {
+            return Err(format!("interior knot {k} must lie strictly inside (0, 1)"));
+        }
+        if let Some(w) = interior.windows(DEGREE + 1).find(|w| w[0] == w[DEGREE]) {
+            return Err(format!(
+                "interior knot {} is repeated more than {DEGREE} times (the spline would be discontinuous)",
+                w[0]
+            ));
+        }
+        let m = n - DEGREE - 1;
+        let uniform = knots == Knots::new(m).knots;
+        Ok(Self { m, knots, uniform })
+    }
+
+    /// `true` for the uniform layout of [`Knots::new`].
+    pub fn is_uniform(&self) -> bool {
+        self.uniform
     }
 
     /// Number of control points.
@@ -54,13 +115,21 @@ impl Knots {
 
     /// Index of the first of the four control points that are nonzero on
     /// the span containing `tau` (clamped to `[0, 1]`; `tau = 1` belongs to
-    /// the last span). This equals the span number `0..m-3`.
+    /// the last span). For uniform knots this equals the span number
+    /// `0..m-3`; for general knots it is the `k` with
+    /// `knots[k+3] <= tau < knots[k+4]` (a non-empty span).
     pub fn span(&self, tau: f64) -> usize {
         let s = self.num_spans();
         if tau.is_nan() || tau <= 0.0 {
             return 0;
         }
-        ((tau * s as f64).floor() as usize).min(s - 1)
+        if self.uniform {
+            return ((tau * s as f64).floor() as usize).min(s - 1);
+        }
+        // knots[3..m] are the left ends of spans 0..m-3; the last one whose
+        // left end is <= tau (tau >= 1 falls in the last span)
+        let left = &self.knots[DEGREE..self.m];
+        (left.partition_point(|&u| u <= tau) - 1).min(s - 1)
     }
 
     /// Values and first and second derivatives (w.r.t. `tau`) of the four
@@ -220,12 +289,58 @@ pub struct Spline {
 }
 
 impl Spline {
-    /// A spline from control points (at least 4).
+    /// A spline from control points (at least 4) on uniform knots.
     pub fn new(control_points: Vec<[f64; 3]>) -> Self {
         Self {
             knots: Knots::new(control_points.len()),
             control_points,
         }
+    }
+
+    /// A spline on a general clamped cubic knot vector ([`Knots::from_vec`]);
+    /// `knots.len()` must be `control_points.len() + 4`.
+    pub fn with_knots(knots: Vec<f64>, control_points: Vec<[f64; 3]>) -> Result<Self, String> {
+        let knots = Knots::from_vec(knots)?;
+        if knots.num_control_points() != control_points.len() {
+            return Err(format!(
+                "{} knots need {} control points, got {}",
+                knots.as_slice().len(),
+                knots.num_control_points(),
+                control_points.len()
+            ));
+        }
+        Ok(Self {
+            knots,
+            control_points,
+        })
+    }
+
+    /// The same curve with the knot `u` (strictly inside `(0, 1)`) inserted
+    /// once (Boehm's algorithm): one more control point, identical
+    /// positions and derivatives everywhere.
+    pub fn insert_knot(&self, u: f64) -> Result<Self, String> {
+        if !(u > 0.0 && u < 1.0) {
+            return Err(format!("knot {u} must lie strictly inside (0, 1)"));
+        }
+        let t = self.knots.as_slice();
+        let k = self.knots.span(u) + DEGREE; // t[k] <= u < t[k+1]
+        let p = &self.control_points;
+        let mut q = Vec::with_capacity(p.len() + 1);
+        for i in 0..=p.len() {
+            if i + DEGREE <= k {
+                q.push(p[i]);
+            } else if i > k {
+                q.push(p[i - 1]);
+            } else {
+                let a = (u - t[i]) / (t[i + DEGREE] - t[i]);
+                q.push(std::array::from_fn(|c| {
+                    (1.0 - a) * p[i - 1][c] + a * p[i][c]
+                }));
+            }
+        }
+        let mut knots = t.to_vec();
+        knots.insert(k + 1, u);
+        Self::with_knots(knots, q)
     }
 
     /// Evaluate at `tau in [0, 1]` (clamped).
@@ -345,6 +460,56 @@ mod tests {
             assert!((q.d1[1] - 4000.0).abs() < 1e-8, "uniform speed");
             assert!(q.d2[2].abs() < 1e-7);
         }
+    }
+
+    #[test]
+    fn general_knots_validate_and_evaluate() {
+        let cps: Vec<[f64; 3]> = (0..9)
+            .map(|i| [i as f64 * 100.0, (i * i) as f64, (i as f64).cos()])
+            .collect();
+        let s = Spline::new(cps.clone());
+        // the uniform vector through from_vec is recognised and equal
+        let u = Knots::from_vec(s.knots.as_slice().to_vec()).unwrap();
+        assert!(u.is_uniform());
+        assert_eq!(u, s.knots);
+        // exact knot insertions (also a repeated and an existing knot)
+        let mut r = s.clone();
+        for &k in &[0.37, 0.37, 0.5, 0.9, 1.0 / 6.0, 0.001] {
+            r = r.insert_knot(k).unwrap();
+            assert!(!r.knots.is_uniform());
+        }
+        assert_eq!(r.control_points.len(), cps.len() + 6);
+        for i in 0..=400 {
+            let t = i as f64 / 400.0;
+            let (a, b) = (s.eval(t), r.eval(t));
+            for c in 0..3 {
+                assert!((a.p[c] - b.p[c]).abs() < 1e-9, "p at {t}");
+                assert!((a.d1[c] - b.d1[c]).abs() < 1e-7, "d1 at {t}");
+                assert!((a.d2[c] - b.d2[c]).abs() < 1e-5, "d2 at {t}");
+            }
+        }
+        // spans of a general vector: knots[k+3] <= tau < knots[k+4]
+        let k = Knots::from_vec(vec![0., 0., 0., 0., 0.2, 0.2, 0.7, 1., 1., 1., 1.]).unwrap();
+        assert_eq!(k.num_control_points(), 7);
+        assert_eq!(k.span(0.0), 0);
+        assert_eq!(k.span(0.1), 0);
+        assert_eq!(k.span(0.2), 2);
+        assert_eq!(k.span(0.69), 2);
+        assert_eq!(k.span(0.7), 3);
+        assert_eq!(k.span(1.0), 3);
+        assert_eq!(k.span(7.0), 3);
+        assert_eq!(k.span(f64::NAN), 0);
+        for bad in [
+            vec![0., 0., 0., 1., 1., 1., 1.],
+            vec![0., 0., 0., 0.1, 0.5, 1., 1., 1., 1.],
+            vec![0., 0., 0., 0., 0.5, 0.4, 1., 1., 1., 1.],
+            vec![0., 0., 0., 0., 0.5, 0.5, 0.5, 0.5, 1., 1., 1., 1.],
+            vec![0., 0., 0., 0., 0., 1., 1., 1., 1.],
+            vec![0., 0., 0., 0., f64::NAN, 1., 1., 1., 1.],
+        ] {
+            assert!(Knots::from_vec(bad.clone()).is_err(), "{bad:?}");
+        }
+        assert!(Spline::with_knots(k.as_slice().to_vec(), cps).is_err());
     }
 
     #[test]

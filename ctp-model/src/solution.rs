@@ -11,10 +11,15 @@
 //! vehicle (other tools may add figures); they are kept in `extra` and
 //! written back unchanged.
 
-use crate::scenario::{Scenario, SUPPORTED_DEGREE};
+use crate::bspline::Knots;
+use crate::scenario::{strip_bom, Scenario, SUPPORTED_DEGREE};
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
+
+/// Top-level key of the scenario content hash ([`Scenario::content_hash`])
+/// in solution files written by ctp.
+pub const SCENARIO_HASH_KEY: &str = "scenario_sha256";
 
 /// Errors from reading, writing or checking a solution file.
 #[derive(Debug, thiserror::Error)]
@@ -212,15 +217,32 @@ impl VehicleSolution {
                     format!("interior knot {k} must lie strictly inside (0, 1)"),
                 ));
             }
+            if i >= p + 1 + p && self.knots[i - p] == k {
+                return Err(invalid(
+                    format!("{path}.knots[{i}]"),
+                    format!(
+                        "interior knot {k} is repeated more than {p} times (the spline would be discontinuous)"
+                    ),
+                ));
+            }
         }
+        // the evaluator accepts exactly what the rules above accept
+        Knots::from_vec(self.knots.clone()).map_err(|why| invalid(format!("{path}.knots"), why))?;
         Ok(())
+    }
+
+    /// This vehicle's spline on its own knot vector (after
+    /// [`VehicleSolution::validate`]).
+    pub fn spline(&self) -> Result<crate::bspline::Spline, SolutionError> {
+        crate::bspline::Spline::with_knots(self.knots.clone(), self.control_points.clone())
+            .map_err(|why| invalid("knots", why))
     }
 }
 
 impl SolutionFile {
     /// Parse (no scenario check; see [`SolutionFile::validate_against`]).
     pub fn from_json_str(s: &str) -> Result<SolutionFile, SolutionError> {
-        serde_json::from_str(s).map_err(|e| json_error("<string>", &e))
+        serde_json::from_str(strip_bom(s)).map_err(|e| json_error("<string>", &e))
     }
 
     /// Read and parse a solution file.
@@ -230,7 +252,22 @@ impl SolutionFile {
             path: path.to_path_buf(),
             source,
         })?;
-        serde_json::from_str(&text).map_err(|e| json_error(&path.display().to_string(), &e))
+        serde_json::from_str(strip_bom(&text))
+            .map_err(|e| json_error(&path.display().to_string(), &e))
+    }
+
+    /// The scenario content hash the file was written for
+    /// ([`SCENARIO_HASH_KEY`], [`Scenario::content_hash`]), if it has one.
+    pub fn scenario_hash(&self) -> Option<&str> {
+        self.extra.get(SCENARIO_HASH_KEY).and_then(|v| v.as_str())
+    }
+
+    /// Record the content hash of the scenario this file solves.
+    pub fn set_scenario_hash(&mut self, scenario: &Scenario) {
+        self.extra.insert(
+            SCENARIO_HASH_KEY.into(),
+            serde_json::Value::String(scenario.content_hash()),
+        );
     }
 
     /// Pretty JSON; fails on non-finite numbers (JSON cannot hold them).

@@ -3,9 +3,10 @@
 use crate::pipeline::SolveReport;
 use ctp_model::bspline::Spline;
 use ctp_model::scenario::Scenario;
-use ctp_model::solution::{SolutionFile, VehicleSolution};
+use ctp_model::solution::{SolutionError, SolutionFile, VehicleSolution};
 use ctp_model::verify::{CheckOptions, CheckReport};
 use ctp_model::{Mission, Trajectory};
+use ctp_solvers::IterRecord;
 use serde_json::json;
 
 /// Samples per vehicle written with a solution.
@@ -39,7 +40,17 @@ pub fn samples(t: &Trajectory, g: f64, n: usize) -> serde_json::Value {
 }
 
 /// The interchange file of a pipeline result, with sampled states and
-/// controls, the figures and the iteration history as extra keys.
+/// controls, the figures and the iteration history as extra keys, and the
+/// content hash of the scenario it solves (`scenario_sha256`).
+pub fn solution_file_for(scenario: &Scenario, report: &SolveReport) -> SolutionFile {
+    let mut f = solution_file(report);
+    f.set_scenario_hash(scenario);
+    f
+}
+
+/// The interchange file of a pipeline result, with sampled states and
+/// controls, the figures and the iteration history as extra keys (no
+/// scenario hash: [`solution_file_for`] adds it).
 pub fn solution_file(report: &SolveReport) -> SolutionFile {
     let g = report.mission.g;
     let vehicles = report
@@ -92,22 +103,119 @@ pub fn solution_file(report: &SolveReport) -> SolutionFile {
     }
 }
 
-/// Trajectories of a solution file in the mission's vehicle order.
-pub fn trajectories(mission: &Mission, sol: &SolutionFile) -> Vec<Trajectory> {
+/// Trajectories of a solution file in the mission's vehicle order, each on
+/// the file's own knot vector (any clamped cubic vector, not only the
+/// uniform one ctp writes). The error names the vehicle whose name or knots
+/// do not fit (none after [`SolutionFile::validate_against`]).
+pub fn try_trajectories(
+    mission: &Mission,
+    sol: &SolutionFile,
+) -> Result<Vec<Trajectory>, SolutionError> {
     mission
         .vehicles
         .iter()
         .map(|v| {
-            let s = sol
-                .vehicle(&v.name)
-                .expect("validated against the scenario");
-            Trajectory {
+            let s = sol.vehicle(&v.name).ok_or_else(|| SolutionError::Invalid {
+                path: "vehicles".into(),
+                message: format!("no vehicle {:?}", v.name),
+            })?;
+            let spline: Spline = s.spline().map_err(|e| SolutionError::Invalid {
+                path: format!("vehicles[{}].knots", v.name),
+                message: e.to_string(),
+            })?;
+            Ok(Trajectory {
                 name: v.name.clone(),
                 duration: s.duration_s,
-                spline: Spline::new(s.control_points.clone()),
-            }
+                spline,
+            })
         })
         .collect()
+}
+
+/// [`try_trajectories`] of a file validated against the mission's scenario.
+///
+/// # Panics
+/// If the file was not validated ([`load_solution`] validates).
+pub fn trajectories(mission: &Mission, sol: &SolutionFile) -> Vec<Trajectory> {
+    try_trajectories(mission, sol).expect("solution validated against the scenario")
+}
+
+/// How a solution file's scenario hash compares with the scenario.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum HashCheck {
+    /// The file was written for exactly this scenario content.
+    Matches,
+    /// The file carries no hash (not written by ctp, or by an older ctp).
+    Missing,
+    /// The file was written for another scenario content.
+    Differs {
+        /// The file's hash.
+        file: String,
+        /// The scenario's hash.
+        scenario: String,
+    },
+}
+
+/// Compare the file's `scenario_sha256` with the scenario's content hash.
+pub fn hash_check(scenario: &Scenario, sol: &SolutionFile) -> HashCheck {
+    match sol.scenario_hash() {
+        None => HashCheck::Missing,
+        Some(h) => {
+            let own = scenario.content_hash();
+            if h == own {
+                HashCheck::Matches
+            } else {
+                HashCheck::Differs {
+                    file: h.to_string(),
+                    scenario: own,
+                }
+            }
+        }
+    }
+}
+
+/// The iteration histories of a solution file's stages (the `stages` key
+/// that `ctp solve` writes), one list per stage, read leniently: a number
+/// the writer could not store (NaN becomes JSON `null`, e.g. the ALM's
+/// iteration-0 dual infeasibility) reads as NaN. `Err` says why there is
+/// no history.
+pub fn stage_histories(sol: &SolutionFile) -> Result<Vec<Vec<IterRecord>>, String> {
+    let stages = sol
+        .extra
+        .get("stages")
+        .ok_or("the file has no `stages` key (not written by `ctp solve`)")?
+        .as_array()
+        .ok_or("`stages` is not a list")?;
+    let num =
+        |r: &serde_json::Value, k: &str| r.get(k).and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
+    let mut out = Vec::with_capacity(stages.len());
+    for (i, st) in stages.iter().enumerate() {
+        let h = st
+            .get("history")
+            .and_then(|h| h.as_array())
+            .ok_or_else(|| format!("stages[{i}] has no `history` list"))?;
+        let mut recs = Vec::with_capacity(h.len());
+        for (k, r) in h.iter().enumerate() {
+            let iter = r
+                .get("iter")
+                .and_then(|v| v.as_u64())
+                .ok_or_else(|| format!("stages[{i}].history[{k}] has no iteration number"))?;
+            recs.push(IterRecord {
+                iter: iter as usize,
+                objective: num(r, "objective"),
+                primal_infeasibility: num(r, "primal_infeasibility"),
+                dual_infeasibility: num(r, "dual_infeasibility"),
+                step_length: num(r, "step_length"),
+                penalty: num(r, "penalty"),
+                elapsed_s: num(r, "elapsed_s"),
+            });
+        }
+        out.push(recs);
+    }
+    if out.iter().all(|h| h.is_empty()) {
+        return Err("the file's stages carry no iteration records".into());
+    }
+    Ok(out)
 }
 
 /// Check options for a solution file: the scenario's grid, unless the file
