@@ -113,6 +113,22 @@ pub fn human_bytes(b: f64) -> String {
     format!("{v:.1} {}", units[u])
 }
 
+/// A number as `{}` prints it, unless that is longer than 16 characters
+/// (`1e-300` rather than 300 zeros): for messages.
+#[derive(Clone, Copy, Debug)]
+pub struct Num(pub f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let plain = format!("{}", self.0);
+        if plain.len() > 16 {
+            write!(f, "{:e}", self.0)
+        } else {
+            f.write_str(&plain)
+        }
+    }
+}
+
 /// Errors from reading or validating a scenario. Every validation message
 /// starts with the field path (e.g. `vehicles[1].target`) and names the value.
 #[derive(Debug, thiserror::Error)]
@@ -137,19 +153,19 @@ pub enum ScenarioError {
     #[error("cannot write scenario: {0}")]
     Serialize(String),
     /// A number that must be finite is NaN or infinite.
-    #[error("{path}: {value} is not finite")]
+    #[error("{path}: {} is not finite", Num(*value))]
     NotFinite { path: String, value: f64 },
     /// A `[min, max]` pair with min > max.
-    #[error("{path}: min {min} > max {max}")]
+    #[error("{path}: min {} > max {}", Num(*min), Num(*max))]
     MinAboveMax { path: String, min: f64, max: f64 },
     /// A value that must be > 0.
-    #[error("{path}: {value} must be positive")]
+    #[error("{path}: {} must be positive", Num(*value))]
     NotPositive { path: String, value: f64 },
     /// A value that must be >= 0.
-    #[error("{path}: {value} must not be negative")]
+    #[error("{path}: {} must not be negative", Num(*value))]
     Negative { path: String, value: f64 },
     /// A value outside an allowed interval.
-    #[error("{path}: {value} is outside {what} [{min}, {max}]")]
+    #[error("{path}: {} is outside {what} [{}, {}]", Num(*value), Num(*min), Num(*max))]
     OutOfRange {
         path: String,
         value: f64,
