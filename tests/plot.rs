@@ -295,24 +295,14 @@ fn render_solution_file() {
     let mission = Mission::from_scenario(&sc);
     let sol = ctp::output::load_solution(&sc, &sol_path).expect("solution loads");
     let traj = ctp::output::trajectories(&mission, &sol);
-    let stages: Vec<ctp::pipeline::StageReport> = sol
-        .extra
-        .get("stages")
-        .and_then(|v| serde_json::from_value(v.clone()).ok())
-        .unwrap_or_default();
+    let stages = ctp::output::stage_histories(&sol).unwrap_or_default();
     let solver = sol
         .extra
         .get("solver")
         .and_then(|v| v.as_str())
         .unwrap_or("solver")
         .to_string();
-    let hist = vec![(
-        solver,
-        stages
-            .into_iter()
-            .flat_map(|s| s.history)
-            .collect::<Vec<_>>(),
-    )];
+    let hist = vec![(solver, stages.into_iter().flatten().collect::<Vec<_>>())];
     let input = PlotInput {
         mission: &mission,
         trajectories: &traj,
@@ -320,4 +310,52 @@ fn render_solution_file() {
     };
     let written = write_plots(&input, Path::new(&out)).expect("plots written");
     assert!(written.len() >= 5);
+}
+
+/// Stages of one solve: the axis counts iterations like the solve (the sum
+/// of the stages' last iteration numbers), a boundary at each stage start,
+/// and a NaN (the ALM's iteration-0 dual infeasibility) is left out, not
+/// fatal.
+#[test]
+fn convergence_counts_the_solves_iterations_and_marks_stages() {
+    let rec = |iter: usize, d: f64| IterRecord {
+        iter,
+        objective: 1.0,
+        primal_infeasibility: 1.0 / (iter + 1) as f64,
+        dual_infeasibility: d,
+        step_length: 1.0,
+        penalty: 10.0,
+        elapsed_s: 0.0,
+    };
+    let h: Vec<IterRecord> = [
+        (0, f64::NAN),
+        (1, 1e-2),
+        (2, 1e-4),
+        (0, f64::NAN),
+        (1, 1e-5),
+    ]
+    .iter()
+    .map(|&(i, d)| rec(i, d))
+    .collect();
+    let (stages, bounds, total) = ctp::plot::stage_axis(&h);
+    assert_eq!(stages.len(), 2);
+    assert_eq!(bounds, vec![2.0]);
+    assert_eq!(total, 3);
+    assert_eq!(stages[1][1].0, 3.0);
+    let (mission, traj) = scenario1();
+    let hist = vec![("alm".to_string(), h)];
+    let dir = temp_dir("stages");
+    let written = write_plots(
+        &PlotInput {
+            mission: &mission,
+            trajectories: &traj,
+            histories: &hist,
+        },
+        &dir,
+    )
+    .unwrap();
+    assert!(written.iter().any(|p| p.ends_with("convergence.svg")));
+    let svg = read(&dir, "convergence.svg");
+    assert!(svg.contains("alm (3 iterations, 2 stages)"), "legend");
+    assert!(svg.contains("stage boundary"));
 }
