@@ -807,7 +807,7 @@ pub fn markdown(backend: &str) -> String {
         s += &format!(
             "| `{}` | {} | {} | {} |\n",
             o.name,
-            o.kind.describe(),
+            o.kind.describe().replace('|', "\\|"),
             o.default,
             o.doc
         );

@@ -1,0 +1,48 @@
+//! README's "Limits, options and exit codes" agrees with the code: the
+//! option table of every backend is the one `ctp_solvers::options` checks,
+//! and the size limits are the ones scenario validation enforces.
+
+use ctp_model::scenario::limits;
+
+fn readme() -> String {
+    std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap()
+}
+
+#[test]
+fn readme_lists_every_backends_options_as_checked() {
+    let r = readme();
+    let missing: Vec<String> = ["sqp", "alm", "ipopt"]
+        .iter()
+        .map(|b| (b, ctp_solvers::options::markdown(b)))
+        .filter(|(_, t)| !r.contains(t.as_str()))
+        .map(|(b, t)| format!("{b}:\n{t}"))
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "README.md lacks option tables; expected:\n{}",
+        missing.join("\n")
+    );
+}
+
+#[test]
+fn readme_and_scenario_readme_state_the_size_limits() {
+    let r = readme();
+    let s = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/README.md"))
+        .unwrap();
+    for (what, n) in [
+        ("control points per vehicle", limits::MAX_CONTROL_POINTS),
+        ("collocation intervals", limits::MAX_COLLOCATION_INTERVALS),
+        ("vehicles", limits::MAX_VEHICLES),
+        ("weapon samples", limits::MAX_WEAPON_SAMPLES),
+    ] {
+        let row = format!("| {what} | {n} |");
+        assert!(r.contains(&row), "README.md lacks `{row}`");
+        assert!(s.contains(&row), "scenarios/README.md lacks `{row}`");
+    }
+    let row = format!(
+        "| threats, no-fly zones, radars, targets (each) | {} |",
+        limits::MAX_OBSTACLES
+    );
+    assert!(r.contains(&row) && s.contains(&row), "{row}");
+    assert!(s.contains("at least 6 with two or more vehicles"));
+}
