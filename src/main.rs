@@ -459,7 +459,9 @@ fn run(cli: Cli) -> Result<(), Fail> {
             // what fails the check besides the trajectory conditions
             let mut failures = Vec::new();
             let objective_gap = (rep.objective - sol.objective).abs();
-            if !(objective_gap <= OBJECTIVE_RTOL * rep.objective.abs().max(1.0)) {
+            if objective_gap.is_nan()
+                || objective_gap > OBJECTIVE_RTOL * rep.objective.abs().max(1.0)
+            {
                 failures.push(format!(
                     "objective: the file says {} but the trajectories give {} (difference {:.3e}, tolerance {OBJECTIVE_RTOL:.0e} relative)",
                     sol.objective, rep.objective, objective_gap

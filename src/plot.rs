@@ -1075,8 +1075,8 @@ const LOG_FLOOR: f64 = 1e-16;
 /// at every record with `iter == 0` (its starting point); the iterations of
 /// stage s are counted on from the last iteration of stage s - 1, so the
 /// axis ends at the solve's total iteration count. Returns the stages'
-/// points `(x, record)` and the x of every stage boundary.
-pub fn stage_axis(h: &[IterRecord]) -> (Vec<Vec<(f64, &IterRecord)>>, Vec<f64>, usize) {
+/// points `(x, record)`, the x of every stage boundary and the total.
+pub fn stage_axis(h: &[IterRecord]) -> StageAxis<'_> {
     let mut stages: Vec<Vec<(f64, &IterRecord)>> = Vec::new();
     let mut bounds = Vec::new();
     let mut offset = 0usize;
@@ -1094,7 +1094,22 @@ pub fn stage_axis(h: &[IterRecord]) -> (Vec<Vec<(f64, &IterRecord)>>, Vec<f64>, 
             st.push(((offset + r.iter) as f64, r));
         }
     }
-    (stages, bounds, offset + last)
+    StageAxis {
+        stages,
+        boundaries: bounds,
+        total: offset + last,
+    }
+}
+
+/// A history laid out on the iteration axis of its stages ([`stage_axis`]).
+#[derive(Clone, Debug)]
+pub struct StageAxis<'a> {
+    /// Per stage, its records with their x on the axis.
+    pub stages: Vec<Vec<(f64, &'a IterRecord)>>,
+    /// x of the start of every stage after the first.
+    pub boundaries: Vec<f64>,
+    /// Iterations of all stages (the solve's count).
+    pub total: usize,
 }
 
 fn convergence(input: &PlotInput) -> Res<String> {
@@ -1110,9 +1125,10 @@ fn convergence(input: &PlotInput) -> Res<String> {
         .iter()
         .zip(&axes)
         .enumerate()
-        .map(|(i, ((n, _), (stages, _, total)))| {
-            let st = if stages.len() > 1 {
-                format!(", {} stages", stages.len())
+        .map(|(i, ((n, _), a))| {
+            let total = a.total;
+            let st = if a.stages.len() > 1 {
+                format!(", {} stages", a.stages.len())
             } else {
                 String::new()
             };
@@ -1122,10 +1138,10 @@ fn convergence(input: &PlotInput) -> Res<String> {
             )
         })
         .collect();
-    if axes.iter().any(|(_, b, _)| !b.is_empty()) {
+    if axes.iter().any(|a| !a.boundaries.is_empty()) {
         items.push(item("stage boundary", Glyph::Dashed(LIMIT)));
     }
-    let x_hi = axes.iter().map(|a| a.2).max().unwrap_or(1).max(1) as f64;
+    let x_hi = axes.iter().map(|a| a.total).max().unwrap_or(1).max(1) as f64;
     let clamp = |v: f64| if v.is_finite() { v.max(LOG_FLOOR) } else { v };
     let mut buf = String::new();
     {
@@ -1164,9 +1180,9 @@ fn convergence(input: &PlotInput) -> Res<String> {
                 .bold_line_style(GRID)
                 .light_line_style(WHITE)
                 .draw()?;
-            for (i, ((_, h), (stages, bounds, _))) in hist.iter().zip(&axes).enumerate() {
+            for (i, ((_, h), a)) in hist.iter().zip(&axes).enumerate() {
                 let col = color(i);
-                for &b in bounds {
+                for &b in &a.boundaries {
                     chart.draw_series(std::iter::once(DashedPathElement::new(
                         vec![(b, lo), (b, hi)],
                         6,
@@ -1174,7 +1190,7 @@ fn convergence(input: &PlotInput) -> Res<String> {
                         LIMIT.stroke_width(1),
                     )))?;
                 }
-                for st in stages {
+                for st in &a.stages {
                     let pts = st.iter().map(|&(x, r)| (x, clamp(get(r))));
                     for seg in segments(pts) {
                         chart.draw_series(LineSeries::new(seg.clone(), col.stroke_width(2)))?;

@@ -337,11 +337,11 @@ fn convergence_counts_the_solves_iterations_and_marks_stages() {
     .iter()
     .map(|&(i, d)| rec(i, d))
     .collect();
-    let (stages, bounds, total) = ctp::plot::stage_axis(&h);
-    assert_eq!(stages.len(), 2);
-    assert_eq!(bounds, vec![2.0]);
-    assert_eq!(total, 3);
-    assert_eq!(stages[1][1].0, 3.0);
+    let a = ctp::plot::stage_axis(&h);
+    assert_eq!(a.stages.len(), 2);
+    assert_eq!(a.boundaries, vec![2.0]);
+    assert_eq!(a.total, 3);
+    assert_eq!(a.stages[1][1].0, 3.0);
     let (mission, traj) = scenario1();
     let hist = vec![("alm".to_string(), h)];
     let dir = temp_dir("stages");
