@@ -58,9 +58,10 @@ enum Cmd {
         /// Iteration limit per NLP solve.
         #[arg(long = "max-iter", default_value_t = 300)]
         max_iter: usize,
-        /// Backend option KEY=VALUE, repeatable (Ipopt: any Ipopt option;
-        /// sqp: qp, screening, convexify, line_search, ...; see the docs of
-        /// each backend). A value a backend rejects is an error.
+        /// Backend option KEY=VALUE, repeatable: a key of the backend's
+        /// option table (README, "Limits, options and exit codes"; e.g. sqp:
+        /// qp, line_search; ipopt: mu_strategy, bound_push). An unknown key
+        /// or a bad value is an error listing the known keys (exit 2).
         #[arg(long = "option", value_name = "KEY=VALUE")]
         option: Vec<String>,
         /// Write the solution (interchange format + samples + history).
