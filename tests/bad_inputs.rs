@@ -104,3 +104,106 @@ fn every_bad_input_ends_with_its_exit_code_and_message() {
         failures.join("\n")
     );
 }
+
+/// splitmix64, for the deterministic mutations below.
+fn next(state: &mut u64) -> u64 {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Every leaf path of a JSON value.
+fn leaves(v: &Value, prefix: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
+    match v {
+        Value::Object(m) => m.iter().for_each(|(k, c)| {
+            prefix.push(k.clone());
+            leaves(c, prefix, out);
+            prefix.pop();
+        }),
+        Value::Array(a) => a.iter().enumerate().for_each(|(i, c)| {
+            prefix.push(i.to_string());
+            leaves(c, prefix, out);
+            prefix.pop();
+        }),
+        _ => out.push(prefix.clone()),
+    }
+}
+
+fn leaf<'a>(v: &'a mut Value, path: &[String]) -> &'a mut Value {
+    path.iter().fold(v, |cur, p| match cur {
+        Value::Array(a) => &mut a[p.parse::<usize>().unwrap()],
+        other => &mut other[p.as_str()],
+    })
+}
+
+/// The same files through the binary, mutated at random leaves: a scenario
+/// checked against the base solution, and the base solution checked against
+/// scenario 1. Exit 0, 1 or 2 and never a panic (exit 101) or a signal;
+/// exit 2 is one line.
+#[test]
+fn mutated_files_through_the_binary_never_panic() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let scenario: Value = serde_json::from_str(
+        &std::fs::read_to_string(format!("{root}/scenarios/scenario1.json")).unwrap(),
+    )
+    .unwrap();
+    let solution: Value = serde_json::from_str(
+        &std::fs::read_to_string(format!("{root}/{DIR}/base_solution.json")).unwrap(),
+    )
+    .unwrap();
+    let values = [
+        serde_json::json!(0),
+        serde_json::json!(-1),
+        serde_json::json!(1e-300),
+        serde_json::json!(1e300),
+        serde_json::json!(1u64 << 40),
+        serde_json::json!(0.5),
+        serde_json::json!(1e6),
+        serde_json::json!("x"),
+        Value::Null,
+        serde_json::json!([]),
+    ];
+    let dir = common::tmp("bad", "mutated");
+    let mut state = 12;
+    let mut codes = [0usize; 3];
+    for case in 0..60 {
+        let (mut v, is_solution) = if case % 2 == 0 {
+            (scenario.clone(), false)
+        } else {
+            (solution.clone(), true)
+        };
+        let mut all = Vec::new();
+        leaves(&v, &mut Vec::new(), &mut all);
+        for _ in 0..=(next(&mut state) % 3) {
+            let path = &all[(next(&mut state) % all.len() as u64) as usize];
+            *leaf(&mut v, path) = values[(next(&mut state) % values.len() as u64) as usize].clone();
+        }
+        let file = dir.join(format!("m{case}.json"));
+        std::fs::write(&file, v.to_string()).unwrap();
+        let f = file.to_str().unwrap();
+        let base = format!("{DIR}/base_solution.json");
+        let args: Vec<&str> = if is_solution {
+            vec!["check", "scenarios/scenario1.json", f]
+        } else {
+            vec!["check", f, &base]
+        };
+        let o = ctp(&args);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        let code = o.status.code();
+        assert!(
+            matches!(code, Some(0..=2)),
+            "ctp {}: exit {code:?}\n{stderr}",
+            args.join(" ")
+        );
+        assert!(!stderr.contains("panicked"), "{stderr}");
+        if code == Some(2) {
+            assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+        }
+        codes[code.unwrap() as usize] += 1;
+    }
+    eprintln!("exit codes 0, 1, 2: {codes:?}");
+    // most mutations are caught as bad input; some leave a checkable file
+    assert!(codes[2] > 20, "{codes:?}");
+}
