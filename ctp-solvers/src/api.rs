@@ -169,9 +169,9 @@ pub struct Settings {
     pub warm_start: bool,
     /// Hessian mode for SQP / ALM.
     pub hessian: HessianMode,
-    /// Backend-specific options passed through (e.g. Ipopt's
-    /// `("mu_strategy", "adaptive")`); values are parsed as int, then float,
-    /// else used as strings.
+    /// Backend-specific options (e.g. Ipopt's `("mu_strategy", "adaptive")`),
+    /// read through the backend's table in [`crate::options`]: an unknown key
+    /// or a bad value is an error from `check_settings` and `solve`.
     pub options: Vec<(String, String)>,
 }
 
