@@ -4,7 +4,8 @@
 
 use clap::{Parser, Subcommand};
 use ctp::output::{
-    check_options, figures_table, load_solution, solution_file, summary, trajectories,
+    check_options, figures_table, hash_check, load_solution, solution_file, stage_histories,
+    summary, try_trajectories, HashCheck,
 };
 use ctp::output::{file_terms, objective_table};
 use ctp::pipeline::{all_terms, solve_with, SolveOptions};
@@ -62,9 +63,10 @@ enum Cmd {
         /// left; a stage cut short makes the status say so).
         #[arg(long = "time-limit", default_value_t = 600.0)]
         time_limit: f64,
-        /// Backend option KEY=VALUE, repeatable (Ipopt: any Ipopt option;
-        /// sqp: qp, screening, convexify, line_search, ...; see the docs of
-        /// each backend). A value a backend rejects is an error.
+        /// Backend option KEY=VALUE, repeatable: a key of the backend's
+        /// option table (README, "Limits, options and exit codes"; e.g. sqp:
+        /// qp, line_search; ipopt: mu_strategy, bound_push). An unknown key
+        /// or a bad value is an error listing the known keys (exit 2).
         #[arg(long = "option", value_name = "KEY=VALUE")]
         option: Vec<String>,
         /// Write the solution (interchange format + samples + history).
@@ -204,6 +206,10 @@ enum Cmd {
         out: Option<String>,
     },
 }
+
+/// Largest relative difference between a file's objective and the one
+/// recomputed from its trajectories that `ctp check` accepts.
+const OBJECTIVE_RTOL: f64 = 1e-6;
 
 enum Fail {
     /// Exit 1 with a message.
@@ -476,27 +482,29 @@ fn run(cli: Cli) -> Result<(), Fail> {
             let sc = load_scenario(&scenario)?;
             let sol = load_solution(&sc, &solution)?;
             let mission = Mission::from_scenario(&sc);
-            let traj = trajectories(&mission, &sol);
-            // the iteration history, when the file carries ctp's stages
-            let history: Vec<ctp_solvers::IterRecord> = sol
-                .extra
-                .get("stages")
-                .and_then(|v| {
-                    serde_json::from_value::<Vec<ctp::pipeline::StageReport>>(v.clone()).ok()
-                })
-                .map(|st| st.into_iter().flat_map(|s| s.history).collect())
-                .unwrap_or_default();
+            let traj = try_trajectories(&mission, &sol).map_err(CtpError::from)?;
+            if let HashCheck::Differs { file, scenario } = hash_check(&sc, &sol) {
+                eprintln!(
+                    "ctp: note: the solution was written for another scenario content (file {file}, scenario {scenario})"
+                );
+            }
+            // the iteration history of every stage, when the file has them
             let solver = sol
                 .extra
                 .get("solver")
                 .and_then(|v| v.as_str())
                 .unwrap_or("solver")
                 .to_string();
-            let histories = if history.is_empty() {
-                Vec::new()
-            } else {
-                vec![(solver, history)]
+            let histories = match stage_histories(&sol) {
+                Ok(stages) => vec![(solver, stages.into_iter().flatten().collect())],
+                Err(why) => {
+                    eprintln!("ctp: note: convergence.svg not drawn: {why}");
+                    Vec::new()
+                }
             };
+            if traj.len() < 2 {
+                eprintln!("ctp: note: separation.svg not drawn: the mission has one vehicle");
+            }
             let files = write_plots(
                 &PlotInput {
                     mission: &mission,
@@ -519,7 +527,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             let sc = load_scenario(&scenario)?;
             let sol = load_solution(&sc, &solution)?;
             let mission = Mission::from_scenario(&sc);
-            let traj = trajectories(&mission, &sol);
+            let traj = try_trajectories(&mission, &sol).map_err(CtpError::from)?;
             if collocation == Some(0) {
                 return Err(Fail::Input(CtpError::Usage(
                     "--collocation must be at least 1".into(),
@@ -545,6 +553,28 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 &traj,
                 &check_options(&mission, &sol, collocation),
             );
+            // what fails the check besides the trajectory conditions
+            let mut failures = Vec::new();
+            let objective_gap = (rep.objective - sol.objective).abs();
+            if objective_gap.is_nan()
+                || objective_gap > OBJECTIVE_RTOL * rep.objective.abs().max(1.0)
+            {
+                failures.push(format!(
+                    "objective: the file says {} but the trajectories give {} (difference {:.3e}, tolerance {OBJECTIVE_RTOL:.0e} relative)",
+                    sol.objective, rep.objective, objective_gap
+                ));
+            }
+            match hash_check(&sc, &sol) {
+                HashCheck::Matches => {}
+                HashCheck::Missing => eprintln!(
+                    "ctp: note: the solution file has no `{}` key, so it cannot say for which scenario content it was computed (checked against {scenario} as given)",
+                    ctp_model::solution::SCENARIO_HASH_KEY
+                ),
+                HashCheck::Differs { file, scenario: own } => failures.push(format!(
+                    "{}: the solution was computed for another content of scenario {:?} (file {file}, {scenario} is {own}): re-solve, or check against the scenario file it was solved for",
+                    ctp_model::solution::SCENARIO_HASH_KEY, sc.name
+                )),
+            }
             if json {
                 println!(
                     "{}",
@@ -553,9 +583,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             } else {
                 println!("{}", figures_table(&rep));
                 println!("objective J (recomputed)         {:.6}", rep.objective);
-                if (rep.objective - sol.objective).abs() > 1e-6 * rep.objective.abs().max(1.0) {
-                    println!("  note: the file says {:.6}", sol.objective);
-                }
+                println!("objective J (in the file)        {:.6}", sol.objective);
                 println!(
                     "minimum pairwise separation      {:.1} m",
                     rep.min_separation_m
@@ -569,16 +597,22 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     rep.max_integration_deviation_m, rep.integration_tolerance_m
                 );
             }
-            if rep.holds() {
+            if !rep.holds() {
+                failures.push(format!(
+                    "{} violated condition(s), worst:\n{}",
+                    rep.violations.len(),
+                    worst(&rep.violations, 8)
+                ));
+            }
+            if failures.is_empty() {
                 if !json {
                     println!("check holds");
                 }
                 Ok(())
             } else {
                 Err(Fail::NotSolved(format!(
-                    "check fails: {} violated condition(s), worst:\n{}",
-                    rep.violations.len(),
-                    worst(&rep.violations, 8)
+                    "check fails: {}",
+                    failures.join("\n  ")
                 )))
             }
         }

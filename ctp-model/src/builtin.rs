@@ -8,8 +8,9 @@
 //! >= 0` (metres; equal to `|d| - R` to first order at the boundary), which
 //! is smooth everywhere, at zero distance too. Angle differences are
 //! `atan2(cross, dot)` through [`smooth_atan2`]; the bank limits are the
-//! smooth form `A sin(mu_hi) - B cos(mu_hi) >= 0`, `B cos(mu_lo) - A
-//! sin(mu_lo) >= 0`, and the normal load is bounded as `n_h^2 = A^2 + B^2`.
+//! smooth form `A sin(mu_hi) - B cos(mu_hi) >= 0` and
+//! `B cos(mu_lo) - A sin(mu_lo) >= 0`, and the normal load is bounded as
+//! `n_h^2 = A^2 + B^2`.
 
 use crate::declare::{
     durations_term, pair_term, smooth_atan2, vehicle_term, DurationsTerm, Kind, Motion, PairTerm,

@@ -1061,7 +1061,7 @@ fn compile(ast: &Ast, cx: &Context<'_>) -> Result<Node, ExprError> {
                 (BinOp::Div, x, Const(c)) => DivC(Box::new(x), c),
                 (BinOp::Div, Const(c), x) => CDiv(c, Box::new(x)),
                 // n_h^2 = A^2 + B^2: smooth at zero g, where n_h is not
-                (BinOp::Pow, Var(w, Field::Nh), Const(c)) if c == 2.0 => Add(
+                (BinOp::Pow, Var(w, Field::Nh), Const(2.0)) => Add(
                     Box::new(Mul(
                         Box::new(Var(w, Field::BankA)),
                         Box::new(Var(w, Field::BankA)),

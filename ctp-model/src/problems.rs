@@ -441,11 +441,11 @@ impl Problem4 {
     /// with, and rebuilds when an obstacle came within reach.
     pub fn screened_rows(&self, traj: &[Trajectory], margin: f64) -> Vec<(usize, usize, u64)> {
         let mut out = Vec::new();
-        for j in 0..self.mission.vehicles.len() {
+        for (j, tj) in traj.iter().enumerate().take(self.mission.vehicles.len()) {
             let points = self.path_points(j);
             let states: Vec<_> = points
                 .iter()
-                .map(|&(tau, _)| traj[j].at(tau, self.mission.g))
+                .map(|&(tau, _)| tj.at(tau, self.mission.g))
                 .collect();
             for (ti, term) in self.terms.vehicle.iter().enumerate() {
                 if term.kind() != Kind::Path || !term.applies(j) {

@@ -36,6 +36,99 @@ pub const SAMPLES_ORDER: [&str; 6] = ["x", "y", "h", "v", "gamma", "psi"];
 /// The only B-spline degree implemented (cubic).
 pub const SUPPORTED_DEGREE: usize = 3;
 
+/// Fewest control points per vehicle when there are two or more vehicles:
+/// the collision terms read a window of 6 control points of the later
+/// vehicle (`declare::SEP_WINDOW`).
+pub const MIN_CONTROL_POINTS_WITH_COLLISIONS: usize = 6;
+
+/// Documented upper bounds on the sizes of a scenario (`scenarios/README.md`,
+/// "Limits"). Larger sizes are refused before anything is built, with the
+/// memory the NLP would need.
+pub mod limits {
+    /// Control points per vehicle.
+    pub const MAX_CONTROL_POINTS: usize = 500;
+    /// Collocation intervals N_c (the check samples 20 N_c points).
+    pub const MAX_COLLOCATION_INTERVALS: usize = 5000;
+    /// Vehicles.
+    pub const MAX_VEHICLES: usize = 64;
+    /// Entries of each of `threats`, `no_fly_zones`, `radars`, `targets`.
+    pub const MAX_OBSTACLES: usize = 200;
+    /// Rows of `weapon.samples`.
+    pub const MAX_WEAPON_SAMPLES: usize = 1000;
+    /// Largest estimated memory of the NLP (bytes): 4 GiB.
+    pub const MAX_NLP_BYTES: f64 = 4.0 * 1024.0 * 1024.0 * 1024.0;
+    /// Largest |coordinate| anywhere (m): 10 000 km.
+    pub const MAX_COORDINATE_M: f64 = 1e7;
+    /// Plausible gravity, m/s^2.
+    pub const GRAVITY: [f64; 2] = [0.1, 100.0];
+    /// Largest objective weight.
+    pub const MAX_WEIGHT: f64 = 1e6;
+    /// Largest speed limit, m/s.
+    pub const MAX_SPEED: f64 = 1e4;
+    /// Largest |load factor| limit, g.
+    pub const MAX_LOAD_FACTOR: f64 = 100.0;
+    /// Largest radar exponent c1.
+    pub const MAX_RADAR_EXPONENT: f64 = 10.0;
+    /// Largest |standard-normal sample|.
+    pub const MAX_SAMPLE: f64 = 10.0;
+    /// Lowest target height, m (the deepest point on Earth is about -11 km).
+    pub const MIN_TARGET_HEIGHT_M: f64 = -11_000.0;
+    /// Durations are bounded by this multiple of Gamma_j in Problem 4.
+    pub const DURATION_BOUND_GAMMAS: f64 = 10.0;
+}
+
+/// Estimated memory (bytes) of the NLP of `vehicles` aircraft with `m`
+/// control points on `n_c` collocation intervals with `obstacles` threats
+/// and no-fly zones, every collision row kept: row specifications, sparse
+/// Jacobian and Hessian, and the SQP's dense matrices in the variables.
+/// A rough upper estimate (within a factor of a few), computed in f64 so
+/// that absurd sizes do not overflow.
+pub fn estimated_nlp_bytes(vehicles: usize, m: usize, n_c: usize, obstacles: usize) -> f64 {
+    let nv = vehicles as f64;
+    let points = n_c as f64 + 1.0;
+    let n = nv * (3.0 * m as f64 + 1.0);
+    let path_rows = nv * points * (10.0 + obstacles as f64);
+    let pairs = nv * (nv - 1.0) / 2.0;
+    let sep_rows = pairs * points;
+    let rows = path_rows + sep_rows;
+    let jac = path_rows * 13.0 + sep_rows * 32.0;
+    let hess = path_rows * 91.0 / 10.0 + sep_rows * 528.0 / 4.0;
+    // per row: its name and spec (~150 B); per nonzero: value and index
+    // (16 B); per variable pair: the dense QP's matrices (~4 x 8 B)
+    rows * 150.0 + (jac + hess) * 16.0 + 32.0 * n * n + 8.0 * n * 6.0 * (3.0 * m as f64)
+}
+
+/// "12.3 GB", "45 MB" for messages.
+pub fn human_bytes(b: f64) -> String {
+    let units = ["B", "kB", "MB", "GB", "TB", "PB", "EB"];
+    let mut v = b;
+    let mut u = 0;
+    while v >= 1000.0 && u + 1 < units.len() {
+        v /= 1000.0;
+        u += 1;
+    }
+    if u + 1 == units.len() && v >= 1000.0 {
+        return format!("{b:.1e} B");
+    }
+    format!("{v:.1} {}", units[u])
+}
+
+/// A number as `{}` prints it, unless that is longer than 16 characters
+/// (`1e-300` rather than 300 zeros): for messages.
+#[derive(Clone, Copy, Debug)]
+pub struct Num(pub f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let plain = format!("{}", self.0);
+        if plain.len() > 16 {
+            write!(f, "{:e}", self.0)
+        } else {
+            f.write_str(&plain)
+        }
+    }
+}
+
 /// Errors from reading or validating a scenario. Every validation message
 /// starts with the field path (e.g. `vehicles[1].target`) and names the value.
 #[derive(Debug, thiserror::Error)]
@@ -60,19 +153,19 @@ pub enum ScenarioError {
     #[error("cannot write scenario: {0}")]
     Serialize(String),
     /// A number that must be finite is NaN or infinite.
-    #[error("{path}: {value} is not finite")]
+    #[error("{path}: {} is not finite", Num(*value))]
     NotFinite { path: String, value: f64 },
     /// A `[min, max]` pair with min > max.
-    #[error("{path}: min {min} > max {max}")]
+    #[error("{path}: min {} > max {}", Num(*min), Num(*max))]
     MinAboveMax { path: String, min: f64, max: f64 },
     /// A value that must be > 0.
-    #[error("{path}: {value} must be positive")]
+    #[error("{path}: {} must be positive", Num(*value))]
     NotPositive { path: String, value: f64 },
     /// A value that must be >= 0.
-    #[error("{path}: {value} must not be negative")]
+    #[error("{path}: {} must not be negative", Num(*value))]
     Negative { path: String, value: f64 },
     /// A value outside an allowed interval.
-    #[error("{path}: {value} is outside {what} [{min}, {max}]")]
+    #[error("{path}: {} is outside {what} [{}, {}]", Num(*value), Num(*min), Num(*max))]
     OutOfRange {
         path: String,
         value: f64,
@@ -526,6 +619,12 @@ pub(crate) fn json_message(e: &serde_json::Error) -> String {
     full.strip_suffix(&suffix).unwrap_or(&full).to_string()
 }
 
+/// The text without a leading UTF-8 byte-order mark (editors on some
+/// systems write one; JSON readers must accept it).
+pub(crate) fn strip_bom(s: &str) -> &str {
+    s.strip_prefix('\u{feff}').unwrap_or(s)
+}
+
 fn json_error(origin: &str, e: &serde_json::Error) -> ScenarioError {
     ScenarioError::Json {
         origin: origin.to_string(),
@@ -544,11 +643,12 @@ impl Scenario {
     /// Parse without validating (for tools that want to report every
     /// problem via [`Scenario::validation_errors`]).
     pub fn from_json_str_unvalidated(s: &str) -> Result<Scenario, ScenarioError> {
-        serde_json::from_str(s).map_err(|e| json_error("<string>", &e))
+        serde_json::from_str(strip_bom(s)).map_err(|e| json_error("<string>", &e))
     }
 
     fn parse_with_origin(s: &str, origin: &str) -> Result<Scenario, ScenarioError> {
-        let sc: Scenario = serde_json::from_str(s).map_err(|e| json_error(origin, &e))?;
+        let sc: Scenario =
+            serde_json::from_str(strip_bom(s)).map_err(|e| json_error(origin, &e))?;
         sc.validate()?;
         Ok(sc)
     }
@@ -589,6 +689,72 @@ impl Scenario {
         let mut v = Validator::default();
         v.run(self);
         v.errors
+    }
+
+    /// Check a discretization (the scenario's, or a command-line override)
+    /// against the documented limits: at most
+    /// [`limits::MAX_CONTROL_POINTS`] control points, at most
+    /// [`limits::MAX_COLLOCATION_INTERVALS`] intervals, and an estimated NLP
+    /// memory ([`estimated_nlp_bytes`]) of at most [`limits::MAX_NLP_BYTES`];
+    /// at least 6 control points with two or more vehicles. The message
+    /// states the memory the NLP would need.
+    pub fn check_discretization(
+        &self,
+        control_points: usize,
+        collocation_intervals: usize,
+    ) -> Result<(), ScenarioError> {
+        let obstacles = self.threats.len() + self.no_fly_zones.len();
+        let bytes = estimated_nlp_bytes(
+            self.vehicles.len(),
+            control_points,
+            collocation_intervals,
+            obstacles,
+        );
+        let need = |what: &str, v: usize, max: usize| {
+            ScenarioError::Invalid {
+            path: format!("discretization.{what}"),
+            message: format!(
+                "{v} exceeds the limit of {max} (scenarios/README.md, Limits): with {} vehicles, {control_points} control points and {collocation_intervals} intervals the NLP would need about {} of memory",
+                self.vehicles.len(),
+                human_bytes(bytes)
+            ),
+        }
+        };
+        if control_points > limits::MAX_CONTROL_POINTS {
+            return Err(need(
+                "control_points",
+                control_points,
+                limits::MAX_CONTROL_POINTS,
+            ));
+        }
+        if collocation_intervals > limits::MAX_COLLOCATION_INTERVALS {
+            return Err(need(
+                "collocation_intervals",
+                collocation_intervals,
+                limits::MAX_COLLOCATION_INTERVALS,
+            ));
+        }
+        if self.vehicles.len() >= 2 && control_points < MIN_CONTROL_POINTS_WITH_COLLISIONS {
+            return Err(ScenarioError::Invalid {
+                path: "discretization.control_points".into(),
+                message: format!(
+                    "{control_points} is fewer than {MIN_CONTROL_POINTS_WITH_COLLISIONS}: with {} vehicles the collision terms need at least {MIN_CONTROL_POINTS_WITH_COLLISIONS} control points per vehicle",
+                    self.vehicles.len()
+                ),
+            });
+        }
+        if bytes > limits::MAX_NLP_BYTES && self.vehicles.len() <= limits::MAX_VEHICLES {
+            return Err(ScenarioError::Invalid {
+                path: "discretization".into(),
+                message: format!(
+                    "{} vehicles with {control_points} control points on {collocation_intervals} intervals would need about {} of memory, above the limit of {} (scenarios/README.md, Limits)",
+                    self.vehicles.len(),
+                    human_bytes(bytes),
+                    human_bytes(limits::MAX_NLP_BYTES)
+                ),
+            });
+        }
+        Ok(())
     }
 
     /// Index of the vehicle with this name.
@@ -744,6 +910,154 @@ impl Validator {
         true
     }
 
+    /// Coordinates (or lengths) finite and within the documented bound.
+    fn coords(&mut self, path: &str, values: &[f64]) -> bool {
+        if !self.finite_all(path, values) {
+            return false;
+        }
+        let mut ok = true;
+        for (i, &x) in values.iter().enumerate() {
+            if x.abs() > limits::MAX_COORDINATE_M {
+                let p = if values.len() == 1 {
+                    path.to_string()
+                } else {
+                    format!("{path}[{i}]")
+                };
+                self.push(ScenarioError::OutOfRange {
+                    path: p,
+                    value: x,
+                    what: "the plausible coordinates and lengths (m)".into(),
+                    min: -limits::MAX_COORDINATE_M,
+                    max: limits::MAX_COORDINATE_M,
+                });
+                ok = false;
+            }
+        }
+        ok
+    }
+
+    /// A finite value within a documented plausibility range.
+    /// Skipped when `path` already has an error (e.g. "must be positive").
+    fn within_limit(&mut self, path: &str, value: f64, what: &str, range: [f64; 2]) {
+        if self.errors.iter().any(|e| e.field_path() == Some(path)) {
+            return;
+        }
+        self.within(path, value, what, range, true);
+    }
+
+    /// A list no longer than its documented bound.
+    fn count(&mut self, path: &str, n: usize, max: usize, what: &str) {
+        if n > max {
+            self.invalid(
+                path,
+                format!("{n} {what} exceed the limit of {max} (scenarios/README.md, Limits)"),
+            );
+        }
+    }
+
+    /// Cross-checks of a scenario that passed every other rule: AAR boxes
+    /// inside the area, initial separation, arrival times reachable.
+    fn consistency(&mut self, s: &Scenario) {
+        let hw = s.weapon.aar_half_widths;
+        let mut t_range = Vec::with_capacity(s.vehicles.len());
+        for (j, v) in s.vehicles.iter().enumerate() {
+            let c = s.aar_center(j);
+            let p = format!("vehicles[{j}].attack_heading_deg");
+            for (axis, k, range) in [("area.x", 0, s.area.x), ("area.y", 1, s.area.y)] {
+                if c[k] + hw[k] < range[0] || c[k] - hw[k] > range[1] {
+                    self.invalid(
+                        p.clone(),
+                        format!(
+                            "the AAR box of {} ({:.0} +- {} m in {}, from target {} at release range {:.0} m on attack heading {} deg) lies outside {axis} [{}, {}]",
+                            v.name,
+                            c[k],
+                            hw[k],
+                            ["x", "y"][k],
+                            v.target,
+                            s.release_range(s.target_of(j).position[2]),
+                            v.attack_heading_deg,
+                            range[0],
+                            range[1]
+                        ),
+                    );
+                }
+            }
+            // duration bounds of Problem 4: the straight line at v_max to
+            // the nearest corner of the AAR box, and 10 Gamma
+            let ip = v.initial_position;
+            let dist =
+                ((ip[0] - c[0]).powi(2) + (ip[1] - c[1]).powi(2) + (ip[2] - c[2]).powi(2)).sqrt();
+            let reach = (dist - (hw[0] * hw[0] + hw[1] * hw[1] + hw[2] * hw[2]).sqrt()).max(0.0);
+            let lo = (reach / s.limits.v[1]).max(1.0);
+            let hi = limits::DURATION_BOUND_GAMMAS * s.gamma(j);
+            t_range.push([lo, hi]);
+            for (k, u) in s.vehicles.iter().enumerate().take(j) {
+                let q = u.initial_position;
+                let d = ((ip[0] - q[0]).powi(2) + (ip[1] - q[1]).powi(2) + (ip[2] - q[2]).powi(2))
+                    .sqrt();
+                if d < s.safety_radius {
+                    self.invalid(
+                        format!("vehicles[{j}].initial_position"),
+                        format!(
+                            "{} starts {d:.1} m from {} (vehicles[{k}]), closer than safety_radius {} m",
+                            v.name, u.name, s.safety_radius
+                        ),
+                    );
+                }
+            }
+        }
+        let fmt = |r: [f64; 2]| format!("[{:.1}, {:.1}] s", r[0], r[1]);
+        match &s.timing {
+            Timing::Simultaneous => {
+                let lo = t_range.iter().map(|r| r[0]).fold(f64::MIN, f64::max);
+                let hi = t_range.iter().map(|r| r[1]).fold(f64::MAX, f64::min);
+                if lo > hi {
+                    let jl = t_range.iter().position(|r| r[0] == lo).unwrap_or(0);
+                    let jh = t_range.iter().position(|r| r[1] == hi).unwrap_or(0);
+                    self.invalid(
+                        "timing.kind",
+                        format!(
+                            "simultaneous arrival is impossible: {} needs at least {lo:.1} s, {} may take at most {hi:.1} s ({} Gamma)",
+                            s.vehicles[jl].name,
+                            s.vehicles[jh].name,
+                            limits::DURATION_BOUND_GAMMAS
+                        ),
+                    );
+                }
+            }
+            Timing::Sequence {
+                interval_s, tight, ..
+            } => {
+                let order = s.arrival_order();
+                let mut r = t_range[order[0]];
+                for w in order.windows(2) {
+                    let b = t_range[w[1]];
+                    let shifted = if *tight {
+                        [r[0] + interval_s, r[1] + interval_s]
+                    } else {
+                        [r[0] + interval_s, f64::INFINITY]
+                    };
+                    let next = [shifted[0].max(b[0]), shifted[1].min(b[1])];
+                    if next[0] > next[1] {
+                        self.invalid(
+                            "timing.interval_s",
+                            format!(
+                                "{interval_s} s cannot be met: {} would arrive within {} after {}, but its duration is bounded to {} (at most {} Gamma)",
+                                s.vehicles[w[1]].name,
+                                fmt(shifted),
+                                s.vehicles[w[0]].name,
+                                fmt(b),
+                                limits::DURATION_BOUND_GAMMAS
+                            ),
+                        );
+                        return;
+                    }
+                    r = next;
+                }
+            }
+        }
+    }
+
     fn within(&mut self, path: &str, value: f64, what: &str, range: [f64; 2], ok: bool) {
         if ok && value.is_finite() && (value < range[0] || value > range[1]) {
             self.push(ScenarioError::OutOfRange {
@@ -782,11 +1096,25 @@ impl Validator {
             self.invalid("name", format!("{:?} is empty", s.name));
         }
         self.positive("gravity", s.gravity);
-        let area_x = self.pair("area.x", s.area.x, true);
-        let area_y = self.pair("area.y", s.area.y, true);
+        self.within_limit(
+            "gravity",
+            s.gravity,
+            "the plausible gravity (m/s^2)",
+            limits::GRAVITY,
+        );
+        let area_x = self.pair("area.x", s.area.x, true) && self.coords("area.x", &s.area.x);
+        let area_y = self.pair("area.y", s.area.y, true) && self.coords("area.y", &s.area.y);
         let l = &s.limits;
-        let lh = self.pair("limits.h", l.h, false);
+        let lh = self.pair("limits.h", l.h, false) && self.coords("limits.h", &l.h);
         let lv = self.pair("limits.v", l.v, false);
+        if lv {
+            self.within_limit(
+                "limits.v[1]",
+                l.v[1],
+                "the plausible speeds (m/s)",
+                [0.0, limits::MAX_SPEED],
+            );
+        }
         if lv && l.v[0] <= 0.0 {
             self.push(ScenarioError::NotPositive {
                 path: "limits.v[0]".into(),
@@ -818,29 +1146,87 @@ impl Validator {
         }
         let lnx = self.pair("limits.n_x", l.n_x, false);
         let lnh = self.pair("limits.n_h", l.n_h, false);
-        self.non_negative("weights.time", s.weights.time);
-        self.non_negative("weights.radar", s.weights.radar);
-        self.non_negative("weights.damage", s.weights.damage);
+        for (k, pair, ok) in [("n_x", l.n_x, lnx), ("n_h", l.n_h, lnh)] {
+            if ok {
+                for (i, &x) in pair.iter().enumerate() {
+                    self.within_limit(
+                        &format!("limits.{k}[{i}]"),
+                        x,
+                        "the plausible load factors (g)",
+                        [-limits::MAX_LOAD_FACTOR, limits::MAX_LOAD_FACTOR],
+                    );
+                }
+            }
+        }
+        for (k, w) in [
+            ("time", s.weights.time),
+            ("radar", s.weights.radar),
+            ("damage", s.weights.damage),
+        ] {
+            let path = format!("weights.{k}");
+            self.non_negative(&path, w);
+            self.within_limit(&path, w, "the allowed weights", [0.0, limits::MAX_WEIGHT]);
+        }
         self.positive("safety_radius", s.safety_radius);
+        if area_x && area_y && s.safety_radius.is_finite() {
+            let diag = (s.area.x[1] - s.area.x[0]).hypot(s.area.y[1] - s.area.y[0]);
+            if s.safety_radius >= diag {
+                self.invalid(
+                    "safety_radius",
+                    format!(
+                        "{} m is not smaller than the diagonal of the area ({diag:.0} m): no two vehicles could ever be that far apart",
+                        s.safety_radius
+                    ),
+                );
+            }
+        }
+        for (list, n) in [
+            ("threats", s.threats.len()),
+            ("no_fly_zones", s.no_fly_zones.len()),
+            ("radars", s.radars.len()),
+            ("targets", s.targets.len()),
+        ] {
+            self.count(list, n, limits::MAX_OBSTACLES, "entries");
+        }
+        self.count(
+            "vehicles",
+            s.vehicles.len(),
+            limits::MAX_VEHICLES,
+            "vehicles",
+        );
+        self.count(
+            "weapon.samples",
+            s.weapon.samples.len(),
+            limits::MAX_WEAPON_SAMPLES,
+            "samples",
+        );
 
         // Obstacles and radars.
         self.names("threats", s.threats.iter().map(|t| t.name.as_str()));
         for (i, t) in s.threats.iter().enumerate() {
-            self.finite_all(&format!("threats[{i}].center"), &t.center);
+            self.coords(&format!("threats[{i}].center"), &t.center);
             self.positive(&format!("threats[{i}].radius"), t.radius);
+            self.coords(&format!("threats[{i}].radius"), &[t.radius]);
         }
         self.names(
             "no_fly_zones",
             s.no_fly_zones.iter().map(|z| z.name.as_str()),
         );
         for (i, z) in s.no_fly_zones.iter().enumerate() {
-            self.finite_all(&format!("no_fly_zones[{i}].center"), &z.center);
+            self.coords(&format!("no_fly_zones[{i}].center"), &z.center);
             self.positive(&format!("no_fly_zones[{i}].radius"), z.radius);
+            self.coords(&format!("no_fly_zones[{i}].radius"), &[z.radius]);
         }
         self.names("radars", s.radars.iter().map(|r| r.name.as_str()));
         for (i, r) in s.radars.iter().enumerate() {
-            self.finite_all(&format!("radars[{i}].position"), &r.position);
+            self.coords(&format!("radars[{i}].position"), &r.position);
             self.positive(&format!("radars[{i}].c1"), r.c1);
+            self.within_limit(
+                &format!("radars[{i}].c1"),
+                r.c1,
+                "the allowed radar exponents",
+                [0.0, limits::MAX_RADAR_EXPONENT],
+            );
             self.positive(&format!("radars[{i}].c2"), r.c2);
             self.positive(&format!("radars[{i}].rcs"), r.rcs);
         }
@@ -905,13 +1291,47 @@ impl Validator {
                     ),
                 );
             }
-            self.finite_all(&format!("weapon.samples[{i}]"), row);
+            if self.finite_all(&format!("weapon.samples[{i}]"), row) {
+                if let Some((k, &x)) = row
+                    .iter()
+                    .enumerate()
+                    .find(|(_, x)| x.abs() > limits::MAX_SAMPLE)
+                {
+                    self.push(ScenarioError::OutOfRange {
+                        path: format!("weapon.samples[{i}][{k}]"),
+                        value: x,
+                        what: "the plausible standard-normal samples".into(),
+                        min: -limits::MAX_SAMPLE,
+                        max: limits::MAX_SAMPLE,
+                    });
+                }
+            }
         }
+        for (k, x) in [
+            ("lethal_radius", w.lethal_radius),
+            ("release_altitude", w.release_altitude),
+            ("release_sigma.x", w.release_sigma.x),
+            ("release_sigma.y", w.release_sigma.y),
+            ("release_sigma.h", w.release_sigma.h),
+        ] {
+            self.coords(&format!("weapon.{k}"), &[x]);
+        }
+        self.coords("weapon.aar_half_widths", &w.aar_half_widths);
 
         // Targets.
         self.names("targets", s.targets.iter().map(|t| t.name.as_str()));
         for (i, t) in s.targets.iter().enumerate() {
             let path = format!("targets[{i}].position");
+            if self.coords(&path, &t.position) && t.position[2] < limits::MIN_TARGET_HEIGHT_M {
+                self.invalid(
+                    format!("{path}[2]"),
+                    format!(
+                        "target height {} m is more than {} km below sea level (the deepest point on Earth is about 11 km down)",
+                        t.position[2],
+                        -limits::MIN_TARGET_HEIGHT_M / 1000.0
+                    ),
+                );
+            }
             if self.finite_all(&path, &t.position)
                 && w.release_altitude.is_finite()
                 && w.release_altitude <= t.position[2]
@@ -947,6 +1367,11 @@ impl Validator {
                     d.degree
                 ),
             );
+        }
+        if d.control_points > d.degree {
+            if let Err(e) = s.check_discretization(d.control_points, d.collocation_intervals) {
+                self.push(e);
+            }
         }
         if d.collocation_intervals < 1 {
             self.invalid(
@@ -998,7 +1423,7 @@ impl Validator {
         for (j, v) in s.vehicles.iter().enumerate() {
             let p = format!("vehicles[{j}]");
             let pos_path = format!("{p}.initial_position");
-            let pos_ok = self.finite_all(&pos_path, &v.initial_position);
+            let pos_ok = self.coords(&pos_path, &v.initial_position);
             if pos_ok {
                 let ip = v.initial_position;
                 self.within(&format!("{pos_path}[0]"), ip[0], "area.x", s.area.x, area_x);
@@ -1115,6 +1540,12 @@ impl Validator {
             }
         }
 
+        // Geometry and timing that only make sense on an otherwise valid
+        // scenario (they use the AAR centres and Gamma).
+        if self.errors.is_empty() {
+            self.consistency(s);
+        }
+
         // Paper figures (optional, informative): numbers must be finite.
         if let Some(paper) = &s.paper {
             for (k, list) in [
@@ -1133,5 +1564,109 @@ impl Validator {
         for (i, e) in crate::expr::validate_specs(&s.terms, &names, s.gravity) {
             self.invalid(format!("terms[{i}]"), e.to_string());
         }
+    }
+}
+
+impl Scenario {
+    /// Content hash of the scenario: `sha256:` and the hex SHA-256 of its
+    /// canonical JSON (the file schema, compact, keys in schema order)
+    /// without `description` and `paper`, which do not change the mission.
+    /// Formatting, key order, a byte-order mark or comments in `paper` do
+    /// not change it; any mission number does. Solution files written by
+    /// ctp store it as `scenario_sha256`, and `ctp check` compares it.
+    pub fn content_hash(&self) -> String {
+        let mut s = self.clone();
+        s.description = None;
+        s.paper = None;
+        // non-finite numbers cannot be serialised; hash their debug form
+        let text = serde_json::to_string(&s).unwrap_or_else(|_| format!("{s:?}"));
+        format!("sha256:{}", sha256_hex(text.as_bytes()))
+    }
+}
+
+/// SHA-256 (FIPS 180-4) of `data` as lowercase hex.
+pub fn sha256_hex(data: &[u8]) -> String {
+    const K: [u32; 64] = [
+        0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4,
+        0xab1c5ed5, 0xd807aa98, 0x12835b01, 0x243185be, 0x550c7dc3, 0x72be5d74, 0x80deb1fe,
+        0x9bdc06a7, 0xc19bf174, 0xe49b69c1, 0xefbe4786, 0x0fc19dc6, 0x240ca1cc, 0x2de92c6f,
+        0x4a7484aa, 0x5cb0a9dc, 0x76f988da, 0x983e5152, 0xa831c66d, 0xb00327c8, 0xbf597fc7,
+        0xc6e00bf3, 0xd5a79147, 0x06ca6351, 0x14292967, 0x27b70a85, 0x2e1b2138, 0x4d2c6dfc,
+        0x53380d13, 0x650a7354, 0x766a0abb, 0x81c2c92e, 0x92722c85, 0xa2bfe8a1, 0xa81a664b,
+        0xc24b8b70, 0xc76c51a3, 0xd192e819, 0xd6990624, 0xf40e3585, 0x106aa070, 0x19a4c116,
+        0x1e376c08, 0x2748774c, 0x34b0bcb5, 0x391c0cb3, 0x4ed8aa4a, 0x5b9cca4f, 0x682e6ff3,
+        0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7,
+        0xc67178f2,
+    ];
+    let mut h: [u32; 8] = [
+        0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a, 0x510e527f, 0x9b05688c, 0x1f83d9ab,
+        0x5be0cd19,
+    ];
+    let mut msg = data.to_vec();
+    let bits = (data.len() as u64).wrapping_mul(8);
+    msg.push(0x80);
+    while msg.len() % 64 != 56 {
+        msg.push(0);
+    }
+    msg.extend_from_slice(&bits.to_be_bytes());
+    for block in msg.chunks_exact(64) {
+        let mut w = [0u32; 64];
+        for (i, c) in block.chunks_exact(4).enumerate() {
+            w[i] = u32::from_be_bytes([c[0], c[1], c[2], c[3]]);
+        }
+        for i in 16..64 {
+            let s0 = w[i - 15].rotate_right(7) ^ w[i - 15].rotate_right(18) ^ (w[i - 15] >> 3);
+            let s1 = w[i - 2].rotate_right(17) ^ w[i - 2].rotate_right(19) ^ (w[i - 2] >> 10);
+            w[i] = w[i - 16]
+                .wrapping_add(s0)
+                .wrapping_add(w[i - 7])
+                .wrapping_add(s1);
+        }
+        let [mut a, mut b, mut c, mut d, mut e, mut f, mut g, mut hh] = h;
+        for i in 0..64 {
+            let s1 = e.rotate_right(6) ^ e.rotate_right(11) ^ e.rotate_right(25);
+            let ch = (e & f) ^ (!e & g);
+            let t1 = hh
+                .wrapping_add(s1)
+                .wrapping_add(ch)
+                .wrapping_add(K[i])
+                .wrapping_add(w[i]);
+            let s0 = a.rotate_right(2) ^ a.rotate_right(13) ^ a.rotate_right(22);
+            let maj = (a & b) ^ (a & c) ^ (b & c);
+            let t2 = s0.wrapping_add(maj);
+            hh = g;
+            g = f;
+            f = e;
+            e = d.wrapping_add(t1);
+            d = c;
+            c = b;
+            b = a;
+            a = t1.wrapping_add(t2);
+        }
+        for (x, y) in h.iter_mut().zip([a, b, c, d, e, f, g, hh]) {
+            *x = x.wrapping_add(y);
+        }
+    }
+    h.iter().map(|x| format!("{x:08x}")).collect()
+}
+
+#[cfg(test)]
+mod hash_tests {
+    use super::sha256_hex;
+
+    #[test]
+    fn sha256_test_vectors() {
+        assert_eq!(
+            sha256_hex(b""),
+            "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855"
+        );
+        assert_eq!(
+            sha256_hex(b"abc"),
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+        );
+        assert_eq!(
+            sha256_hex(b"abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"),
+            "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1"
+        );
     }
 }

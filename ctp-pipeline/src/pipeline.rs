@@ -170,6 +170,9 @@ pub struct SolveReport {
     pub formulation: Formulation,
     /// The names of the terms solved with (built-in and user), in order.
     pub terms: Vec<String>,
+    /// Content hash of the scenario solved (`Scenario::content_hash`),
+    /// written into solution files for `ctp check`.
+    pub scenario_hash: String,
     /// Collocation only: the raw node states and controls of the last
     /// solve (the trajectories are splines fitted to them).
     pub collocation: Option<CollocationSolution>,
@@ -257,6 +260,15 @@ pub fn all_terms(
 
 /// The mission of a scenario with the option overrides applied.
 pub fn mission(scenario: &Scenario, opts: &SolveOptions) -> Result<Mission, CtpError> {
+    // the size limits hold for overrides too
+    if opts.control_points.is_some() || opts.collocation.is_some() {
+        let d = &scenario.discretization;
+        let m = opts.control_points.unwrap_or(d.control_points);
+        let n_c = opts.collocation.unwrap_or(d.collocation_intervals);
+        scenario
+            .check_discretization(m, n_c)
+            .map_err(|e| CtpError::Usage(format!("{e} (from --control-points / --collocation)")))?;
+    }
     let mut mission = Mission::from_scenario(scenario);
     if let Some(m) = opts.control_points {
         mission.discretization.control_points = m;
@@ -421,6 +433,7 @@ struct FlatRun<'a> {
     last: Option<(Problem, Outcome)>,
     added: usize,
     exhausted: bool,
+    scenario_hash: String,
 }
 
 impl FlatRun<'_> {
@@ -610,6 +623,7 @@ impl FlatRun<'_> {
             ],
             formulation: Formulation::Flat,
             terms: self.p4.terms.names(),
+            scenario_hash: self.scenario_hash,
             collocation: None,
         })
     }
@@ -710,6 +724,7 @@ pub fn solve_with(
         last: None,
         added: 0,
         exhausted: false,
+        scenario_hash: scenario.content_hash(),
     };
     run.multiresolution()?;
     if !run.clock.limited {
@@ -790,6 +805,7 @@ fn solve_collocation(
         ],
         formulation: Formulation::Collocation,
         terms: cp.terms.names(),
+        scenario_hash: scenario.content_hash(),
         collocation: Some(sol),
     })
 }
