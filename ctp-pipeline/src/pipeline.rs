@@ -373,6 +373,7 @@ struct Clock {
     t0: Instant,
     limit_s: f64,
     limited: bool,
+    started: bool,
 }
 
 impl Clock {
@@ -381,19 +382,25 @@ impl Clock {
             t0: Instant::now(),
             limit_s,
             limited: false,
+            started: false,
         }
     }
     /// Settings for the next stage (its time limit cut to what is left),
     /// or `None` when nothing is left.
+    /// The first stage always runs (with at least a nanosecond), so that a
+    /// run has a result to report even under an absurd limit.
     fn stage_settings(&mut self, base: &Settings) -> Option<Settings> {
         let left = self.limit_s - self.t0.elapsed().as_secs_f64();
         if left <= 0.0 {
             self.limited = true;
-            return None;
+            if self.started {
+                return None;
+            }
         }
+        self.started = true;
         let mut s = base.clone();
         if left < s.time_limit_s {
-            s.time_limit_s = left;
+            s.time_limit_s = left.max(1e-9);
         }
         Some(s)
     }

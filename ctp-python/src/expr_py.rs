@@ -522,7 +522,9 @@ pub(crate) fn solve_extras(
                 "time_limit must be > 0 s, got {t}"
             )));
         }
-        opts.settings = std::mem::take(&mut opts.settings).with_time_limit(t);
+        // the whole run's limit, as `ctp solve --time-limit`: every stage
+        // gets what is left
+        opts.time_limit_s = t;
     }
     Ok(())
 }

@@ -641,7 +641,8 @@ impl SolveResult {
 /// SQP; values are passed as text, as `--option KEY=VALUE`).
 /// separation_margin: collision rows are kept where two aircraft come within
 /// safety radius + this (m; `float("inf")` keeps every row), as
-/// `--separation-margin`. time_limit: wall-time limit per NLP solve (s).
+/// `--separation-margin`. time_limit: wall-time limit of the whole run (s),
+/// as `--time-limit`.
 /// The GIL is released while solving.
 /// Raises ScenarioError, ModelError, SolverError or UsageError.
 #[pyfunction]
