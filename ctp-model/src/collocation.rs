@@ -41,7 +41,10 @@
 //! `v cos(gamma)`; both are far outside Table 1 and inactive at solutions.
 
 use crate::bspline::{Knots, Spline};
-use crate::declare::{row_name, Kind, NodePairPlace, TermSet, NODE_WINDOW};
+use crate::declare::{
+    add_duration_terms, pair_label, pair_row_specs, row_name, vehicle_row_specs, Kind,
+    NodePairPlace, TermSet, NODE_WINDOW,
+};
 use crate::mission::{Discretization, Mission};
 use crate::problems::{dist3, duration_bounds, ModelError, Problem4, Trajectory};
 use crate::scaling::{KM, SPEED, TIME};
@@ -439,17 +442,7 @@ impl CollocationProblem {
             };
             for term in self.terms.vehicle.iter().filter(|t| t.applies(j)) {
                 let rows = term.rows(j);
-                let specs = |place: Option<&str>| -> Vec<RowSpec> {
-                    rows.iter()
-                        .map(|r| {
-                            RowSpec::range(
-                                row_name(name, &r.name, place),
-                                r.lo / r.scale,
-                                r.hi / r.scale,
-                            )
-                        })
-                        .collect()
-                };
+                let specs = |place: Option<&str>| vehicle_row_specs(&rows, name, place);
                 let label = |place: Option<&str>| row_name(name, term.name(), place);
                 let tau = |n: usize| n as f64 / n_c as f64;
                 match term.kind() {
@@ -483,19 +476,7 @@ impl CollocationProblem {
             }
         }
         // mission-wide duration terms (timing, eq 8)
-        for term in &self.terms.durations {
-            for (bi, (vs, rows)) in term.blocks().into_iter().enumerate() {
-                let specs = rows
-                    .iter()
-                    .map(|r| RowSpec::range(r.name.clone(), r.lo / r.scale, r.hi / r.scale))
-                    .collect();
-                let label = rows
-                    .first()
-                    .map_or(term.name().to_string(), |r| r.name.clone());
-                let k = term.kernel(bi, [self.t_var(vs[0]), self.t_var(vs[1])]);
-                b.add_kernel_constraint(label, k, specs);
-            }
-        }
+        add_duration_terms(&mut b, &self.terms, |j| self.t_var(j));
         // pairwise terms at common true times (eq 7), every row
         let ranks = ms.timing.ranks(ms.vehicles.len());
         for term in &self.terms.pair {
@@ -505,12 +486,7 @@ impl CollocationProblem {
                         continue;
                     }
                     let (e, l) = if ranks[k] < ranks[j] { (k, j) } else { (j, k) };
-                    let pair = format!(
-                        "{}[{},{}]",
-                        term.name(),
-                        ms.vehicles[j].name,
-                        ms.vehicles[k].name
-                    );
+                    let pair = pair_label(term.name(), &ms.vehicles[j].name, &ms.vehicles[k].name);
                     let rows = term.rows(j, k);
                     let ratio = start.vehicles[e].duration_s / start.vehicles[l].duration_s;
                     for n in 0..=n_c {
@@ -529,17 +505,7 @@ impl CollocationProblem {
                             n_c,
                             first,
                         };
-                        let specs = rows
-                            .iter()
-                            .map(|r| {
-                                let nm = if r.name == term.name() {
-                                    format!("{pair}[{n}]")
-                                } else {
-                                    format!("{pair}.{}[{n}]", r.name)
-                                };
-                                RowSpec::range(nm, r.lo / r.scale, r.hi / r.scale)
-                            })
-                            .collect();
+                        let specs = pair_row_specs(&rows, term.name(), &pair, &n.to_string());
                         b.add_kernel_constraint(
                             format!("{pair}[{n}]"),
                             term.node_kernel(place, vars),

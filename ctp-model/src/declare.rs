@@ -39,7 +39,7 @@ use crate::bspline::{BasisAt, Knots, SplinePoint};
 use crate::flatness::{flat_state, FlatState};
 use crate::scaling::{KM, TIME};
 use crate::terms::spline_inputs;
-use ctp_autodiff::{Kernel, LinearBlock, LinearTerm, Out, Scalar, Term, TermBlock};
+use ctp_autodiff::{Kernel, LinearBlock, LinearTerm, Out, RowSpec, Scalar, Term, TermBlock};
 use std::sync::Arc;
 
 /// One aircraft's state and controls at one instant, SI units.
@@ -1187,6 +1187,70 @@ pub fn row_name(vehicle: &str, row: &str, place: Option<&str>) -> String {
     match place {
         Some(p) => format!("{vehicle}.{row}[{p}]"),
         None => format!("{vehicle}.{row}"),
+    }
+}
+
+/// The NLP row specs (scaled bounds) of a vehicle term's rows at one place
+/// (`None`: an initial or terminal term).
+pub fn vehicle_row_specs(rows: &[Row], vehicle: &str, place: Option<&str>) -> Vec<RowSpec> {
+    rows.iter()
+        .map(|r| {
+            RowSpec::range(
+                row_name(vehicle, &r.name, place),
+                r.lo / r.scale,
+                r.hi / r.scale,
+            )
+        })
+        .collect()
+}
+
+/// `{term}[{a},{b}]`: the name of a pairwise term's rows for one pair.
+pub fn pair_label(term: &str, a: &str, b: &str) -> String {
+    format!("{term}[{a},{b}]")
+}
+
+/// `{pair}[{tag}]` for a row named like its term, `{pair}.{row}[{tag}]`
+/// otherwise (`pair` from [`pair_label`], `tag` the place).
+pub fn pair_row_name(pair: &str, term: &str, row: &str, tag: &str) -> String {
+    if row == term {
+        format!("{pair}[{tag}]")
+    } else {
+        format!("{pair}.{row}[{tag}]")
+    }
+}
+
+/// The NLP row specs of a pairwise term's rows at one place.
+pub fn pair_row_specs(rows: &[Row], term: &str, pair: &str, tag: &str) -> Vec<RowSpec> {
+    rows.iter()
+        .map(|r| {
+            RowSpec::range(
+                pair_row_name(pair, term, &r.name, tag),
+                r.lo / r.scale,
+                r.hi / r.scale,
+            )
+        })
+        .collect()
+}
+
+/// Add every mission-wide duration term (timing, eq 8) of `terms` to `b`,
+/// on the duration variables `t_var(j)`: the same rows in every
+/// transcription.
+pub fn add_duration_terms(
+    b: &mut ctp_autodiff::ProblemBuilder,
+    terms: &TermSet,
+    t_var: impl Fn(usize) -> usize,
+) {
+    for term in &terms.durations {
+        for (bi, (vs, rows)) in term.blocks().into_iter().enumerate() {
+            let specs = rows
+                .iter()
+                .map(|r| RowSpec::range(r.name.clone(), r.lo / r.scale, r.hi / r.scale))
+                .collect();
+            let label = rows
+                .first()
+                .map_or(term.name().to_string(), |r| r.name.clone());
+            b.add_kernel_constraint(label, term.kernel(bi, [t_var(vs[0]), t_var(vs[1])]), specs);
+        }
     }
 }
 

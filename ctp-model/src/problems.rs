@@ -9,11 +9,14 @@
 //! the builder of the sparse NLP.
 
 use crate::bspline::{Knots, Spline, SplinePoint};
-use crate::declare::{place_tag, row_name, Kind, PairPlace, TermSet, SEP_WINDOW};
+use crate::declare::{
+    add_duration_terms, pair_label, pair_row_specs, place_tag, row_name, vehicle_row_specs, Kind,
+    PairPlace, TermSet, SEP_WINDOW,
+};
 use crate::flatness::{dynamics, flat_state, Controls, FlatState, State};
 use crate::mission::{Discretization, Mission};
 use crate::scaling::{KM, TIME};
-use ctp_autodiff::{BuildError, Problem, ProblemBuilder, RowSpec, VarSpec};
+use ctp_autodiff::{BuildError, Problem, ProblemBuilder, VarSpec};
 use thiserror::Error;
 
 /// Errors building the NLP.
@@ -517,17 +520,7 @@ impl Problem4 {
                     continue;
                 }
                 let rows = term.rows(j);
-                let specs = |place: Option<&str>| -> Vec<RowSpec> {
-                    rows.iter()
-                        .map(|r| {
-                            RowSpec::range(
-                                row_name(name, &r.name, place),
-                                r.lo / r.scale,
-                                r.hi / r.scale,
-                            )
-                        })
-                        .collect()
-                };
+                let specs = |place: Option<&str>| vehicle_row_specs(&rows, name, place);
                 let label = |place: Option<&str>| row_name(name, term.name(), place);
                 match term.kind() {
                     Kind::Path => {
@@ -573,22 +566,7 @@ impl Problem4 {
             }
         }
         // mission-wide duration terms (timing, eq 8)
-        for term in &self.terms.durations {
-            for (bi, (vs, rows)) in term.blocks().into_iter().enumerate() {
-                let specs = rows
-                    .iter()
-                    .map(|r| RowSpec::range(r.name.clone(), r.lo / r.scale, r.hi / r.scale))
-                    .collect();
-                let label = rows
-                    .first()
-                    .map_or(term.name().to_string(), |r| r.name.clone());
-                b.add_kernel_constraint(
-                    label,
-                    term.kernel(bi, [t_var(vs[0]), t_var(vs[1])]),
-                    specs,
-                );
-            }
-        }
+        add_duration_terms(&mut b, &self.terms, t_var);
         // pairwise terms at common true times (eq 7), within reach
         for p in self.pair_rows(start, self.separation_margin) {
             let term = &self.terms.pair[p.term];
@@ -611,24 +589,8 @@ impl Problem4 {
                 late_first: first,
             };
             let tag = place_tag(p.frac, n_c);
-            let pair = format!(
-                "{}[{},{}]",
-                term.name(),
-                ms.vehicles[p.j].name,
-                ms.vehicles[p.k].name
-            );
-            let specs = term
-                .rows(p.j, p.k)
-                .iter()
-                .map(|r| {
-                    let nm = if r.name == term.name() {
-                        format!("{pair}[{tag}]")
-                    } else {
-                        format!("{pair}.{}[{tag}]", r.name)
-                    };
-                    RowSpec::range(nm, r.lo / r.scale, r.hi / r.scale)
-                })
-                .collect();
+            let pair = pair_label(term.name(), &ms.vehicles[p.j].name, &ms.vehicles[p.k].name);
+            let specs = pair_row_specs(&term.rows(p.j, p.k), term.name(), &pair, &tag);
             b.add_kernel_constraint(
                 format!("{pair}[{tag}]"),
                 term.flat_kernel(place, vars),

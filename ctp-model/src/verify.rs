@@ -8,7 +8,9 @@
 //! derived from) in plain `f64` on the trajectories alone, on grids of its
 //! own, so it can check files that ctp did not write.
 
-use crate::declare::{place_tag, row_name, Kind, Row, TermSet, VehicleAt};
+use crate::declare::{
+    pair_label, pair_row_name, place_tag, row_name, Kind, Row, TermSet, VehicleAt,
+};
 use crate::flatness::{rk4_step, Controls, State};
 use crate::mission::Mission;
 use crate::problems::{dist3, PairPoint, Problem1, Trajectory};
@@ -272,17 +274,12 @@ pub fn check_terms(
                     term.values(j, k, &a, &b, &mut vals);
                     for (r, &x) in rows.iter().zip(&vals) {
                         let name = || {
-                            let base = format!(
-                                "{}[{},{}]",
+                            let pair = pair_label(
                                 term.name(),
-                                mission.vehicles[j].name,
-                                mission.vehicles[k].name
+                                &mission.vehicles[j].name,
+                                &mission.vehicles[k].name,
                             );
-                            if r.name == term.name() {
-                                format!("{base}[t={time:.2}s]")
-                            } else {
-                                format!("{base}.{}[t={time:.2}s]", r.name)
-                            }
+                            pair_row_name(&pair, term.name(), &r.name, &format!("t={time:.2}s"))
                         };
                         acc.row(name, x, r);
                     }
