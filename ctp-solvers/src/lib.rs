@@ -5,7 +5,9 @@
 //! * [`sqp`] — the built-in SQP (default): exact Hessian with inertia
 //!   correction or damped BFGS, QP subproblems by a dense dual active-set
 //!   method ([`dual_qp`]) with clarabel's elastic QP for inconsistent
-//!   linearizations, filter line search with an exact-penalty fallback.
+//!   linearizations, filter line search with an exact-penalty fallback;
+//!   for large problems sparse linear algebra ([`sparse`]: faer's sparse
+//!   Cholesky) and a sparse interior-point QP ([`ipm_qp`]).
 //! * `ipopt` — Ipopt 3.11 through FFI (cargo feature `ipopt`).
 //! * [`alm`] — augmented Lagrangian outer loop over a bound-constrained
 //!   inner solver.
@@ -16,6 +18,8 @@
 pub mod api;
 pub mod dense;
 pub mod dual_qp;
+pub mod ipm_qp;
+pub mod sparse;
 pub use api::*;
 pub use ctp_autodiff::{Nlp, Sparsity};
 

@@ -80,8 +80,22 @@
 //!   non-finite); [`Status::EvaluationError`] only when the starting point,
 //!   the current Hessian, or every backtracked point is non-finite.
 //!
+//! * **Linear algebra** (option `linear_algebra`, `dense`/`sparse`/`auto`,
+//!   default `auto` = sparse from 700 variables on): the dense path above,
+//!   or the sparse path for fleets: the Hessian of the Lagrangian is kept
+//!   on its numerical nonzeros (block diagonal per aircraft plus the pairs
+//!   whose separation rows carry a multiplier), the positive-definiteness
+//!   tests of the convexification and of the `delta I` schedule are sparse
+//!   Cholesky factorizations ([`crate::sparse`], faer, one symbolic analysis
+//!   per iteration), and the QP is solved by the sparse primal-dual
+//!   interior-point method of [`crate::ipm_qp`] over screened rows (radius
+//!   at most 0.1) with the same row generation as the clarabel QP, so that
+//!   its step is the full QP's; it falls back on the elastic QP like the
+//!   dual active-set method. Nothing of size `n x n` is formed.
+//!
 //! Backend-specific options (`Settings::options`): `qp` (`dual`/`clarabel`,
-//! default `dual`), `screening` (of the clarabel QP's rows),
+//! default `dual`; with sparse linear algebra `dual` means the sparse
+//! interior-point QP), `linear_algebra`, `screening` (of the clarabel QP's rows),
 //! `second_order_correction`, `convexify` (`true`/`false`, default `true`),
 //! `line_search` (`filter`/`merit`, default `filter`), `penalty_init`
 //! (default 1), `penalty_max` (default 1e10). Unknown keys are ignored
@@ -93,6 +107,7 @@
 
 use crate::api::*;
 use crate::dense::Cholesky;
+use crate::sparse::{SpSym, SparseChol};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -152,7 +167,27 @@ struct Options {
     filter: bool,
     penalty_init: f64,
     penalty_max: f64,
+    /// Linear algebra of the exact-Hessian model and its QP.
+    linalg: LinAlg,
 }
+
+/// Dense (dense Cholesky tests, dual active-set QP) or sparse (sparse
+/// Cholesky tests, sparse interior-point QP) linear algebra; `Auto` picks
+/// sparse from [`SPARSE_AUTO_N`] variables on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum LinAlg {
+    Dense,
+    Sparse,
+    Auto,
+}
+
+/// Largest screening radius of the sparse path (scaled units; the row
+/// generation adds the rows the step violates): rows far from their
+/// bounds would only fill the sparse factor.
+const SPARSE_MAX_RADIUS: f64 = 0.1;
+
+/// Variables from which `linear_algebra = auto` chooses the sparse path.
+const SPARSE_AUTO_N: usize = 700;
 
 fn parse_bool(name: &'static str, v: &str) -> Result<bool, SolverError> {
     match v.trim().to_ascii_lowercase().as_str() {
@@ -185,6 +220,7 @@ impl Options {
             filter: true,
             penalty_init: 1.0,
             penalty_max: 1e10,
+            linalg: LinAlg::Auto,
         };
         for (k, v) in &s.options {
             match k.as_str() {
@@ -211,6 +247,19 @@ impl Options {
                             return Err(SolverError::InvalidSetting {
                                 name: "line_search",
                                 reason: format!("expected `filter` or `merit`, got `{v}`"),
+                            })
+                        }
+                    }
+                }
+                "linear_algebra" => {
+                    o.linalg = match v.trim() {
+                        "dense" => LinAlg::Dense,
+                        "sparse" => LinAlg::Sparse,
+                        "auto" => LinAlg::Auto,
+                        _ => {
+                            return Err(SolverError::InvalidSetting {
+                                name: "linear_algebra",
+                                reason: format!("expected `dense`, `sparse` or `auto`, got `{v}`"),
                             })
                         }
                     }
@@ -426,8 +475,8 @@ fn cholesky_ok(a: &[f64], n: usize, delta: f64, min_pivot: f64, work: &mut Chole
 
 struct QpData<'a> {
     n: usize,
-    /// Dense positive definite Hessian (row-major).
-    h: &'a [f64],
+    /// Positive definite Hessian model.
+    h: &'a Model,
     grad: &'a [f64],
     /// Constraint constants per row (all rows; only selected ones are read).
     c: &'a [f64],
@@ -465,14 +514,7 @@ impl QpData<'_> {
             lin_viol += row_viol(v, self.gl[i], self.gu[i]);
         }
         let gd: f64 = self.grad.iter().zip(&d).map(|(a, b)| a * b).sum();
-        let mut dhd = 0.0;
-        for r in 0..n {
-            let mut s = 0.0;
-            for c in 0..n {
-                s += self.h[r * n + c] * d[c];
-            }
-            dhd += d[r] * s;
-        }
+        let dhd = self.h.quad(&d);
         QpSol {
             d,
             lambda,
@@ -522,13 +564,28 @@ fn solve_qp(
     let nv = n + ns;
     // P: upper triangle of H (nonzeros) in the d block.
     let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
-    for r in 0..n {
-        for c in r..n {
-            let v = q.h[r * n + c];
-            if v != 0.0 {
-                pi.push(r);
-                pj.push(c);
-                pv.push(v);
+    match q.h {
+        Model::Dense(h) => {
+            for r in 0..n {
+                for c in r..n {
+                    let v = h[r * n + c];
+                    if v != 0.0 {
+                        pi.push(r);
+                        pj.push(c);
+                        pv.push(v);
+                    }
+                }
+            }
+        }
+        Model::Sparse(h) => {
+            for c in 0..n {
+                for p in h.col_ptr[c]..h.col_ptr[c + 1] {
+                    if h.val[p] != 0.0 {
+                        pi.push(h.row_idx[p]);
+                        pj.push(c);
+                        pv.push(h.val[p]);
+                    }
+                }
             }
         }
     }
@@ -718,9 +775,68 @@ fn solve_qp(
 /// step is the elastic QP's step for any `nu >= |lambda|_inf`, and the
 /// caller raises `nu` to that.
 fn solve_qp_dual(q: &QpData<'_>, m: usize, print_level: u8) -> Option<QpSol> {
-    let n = q.n;
     let lo: Vec<f64> = q.gl.iter().zip(q.c).map(|(b, c)| b - c).collect();
     let hi: Vec<f64> = q.gu.iter().zip(q.c).map(|(b, c)| b - c).collect();
+    let (dl, du) = step_bounds(q);
+    let rows = crate::dual_qp::Rows {
+        ptr: &q.csr.ptr,
+        col: &q.csr.col,
+        src: &q.csr.src,
+        val: q.jac,
+        lo: &lo,
+        hi: &hi,
+    };
+    let Model::Dense(h) = q.h else {
+        return None;
+    };
+    let sol = match crate::dual_qp::solve(h, q.grad, &rows, &dl, &du) {
+        Ok(s) => s,
+        Err(e) => {
+            if print_level >= 2 {
+                eprintln!("sqp:   dual QP: {e:?}; elastic QP instead");
+            }
+            return None;
+        }
+    };
+    let z = true_bound_multipliers(q, sol.z);
+    Some(q.step(&sol.d, 0..m, sol.lambda, z, sol.iterations))
+}
+
+/// The QP by the sparse interior-point method of [`crate::ipm_qp`] over
+/// the rows `rows` (the caller adds omitted rows the step violates). `None`
+/// when it fails (then the elastic QP decides).
+fn solve_qp_ipm(q: &QpData<'_>, rows: &[usize], print_level: u8) -> Option<QpSol> {
+    let Model::Sparse(h) = q.h else {
+        return None;
+    };
+    let lo: Vec<f64> = q.gl.iter().zip(q.c).map(|(b, c)| b - c).collect();
+    let hi: Vec<f64> = q.gu.iter().zip(q.c).map(|(b, c)| b - c).collect();
+    let (dl, du) = step_bounds(q);
+    let qrows = crate::dual_qp::Rows {
+        ptr: &q.csr.ptr,
+        col: &q.csr.col,
+        src: &q.csr.src,
+        val: q.jac,
+        lo: &lo,
+        hi: &hi,
+    };
+    let sol = match crate::ipm_qp::solve(h, q.grad, &qrows, rows, &dl, &du) {
+        Ok(s) => s,
+        Err(e) => {
+            if print_level >= 2 {
+                eprintln!("sqp:   sparse IPM QP: {e:?}; elastic QP instead");
+            }
+            return None;
+        }
+    };
+    let z = true_bound_multipliers(q, sol.z);
+    Some(q.step(&sol.d, rows.iter().copied(), sol.lambda, z, sol.iterations))
+}
+
+/// Bounds of the step: `x_l <= x + d <= x_u` within the box
+/// `|d|_inf <= radius`; fixed variables `d_j = 0`.
+fn step_bounds(q: &QpData<'_>) -> (Vec<f64>, Vec<f64>) {
+    let n = q.n;
     let r = q.radius;
     let mut dl = vec![0.0; n];
     let mut du = vec![0.0; n];
@@ -731,26 +847,14 @@ fn solve_qp_dual(q: &QpData<'_>, m: usize, print_level: u8) -> Option<QpSol> {
         dl[j] = (q.xl[j] - q.x[j]).min(0.0).max(-r);
         du[j] = (q.xu[j] - q.x[j]).max(0.0).min(r);
     }
-    let rows = crate::dual_qp::Rows {
-        ptr: &q.csr.ptr,
-        col: &q.csr.col,
-        src: &q.csr.src,
-        val: q.jac,
-        lo: &lo,
-        hi: &hi,
-    };
-    let sol = match crate::dual_qp::solve(q.h, q.grad, &rows, &dl, &du) {
-        Ok(s) => s,
-        Err(e) => {
-            if print_level >= 2 {
-                eprintln!("sqp:   dual QP: {e:?}; elastic QP instead");
-            }
-            return None;
-        }
-    };
-    // Box sides are not bound multipliers.
-    let mut z = sol.z;
-    for j in 0..n {
+    (dl, du)
+}
+
+/// Bound multipliers with the step-box sides dropped (they are not bound
+/// multipliers).
+fn true_bound_multipliers(q: &QpData<'_>, mut z: Vec<f64>) -> Vec<f64> {
+    let r = q.radius;
+    for j in 0..q.n {
         let true_bound = q.xl[j] == q.xu[j]
             || (z[j] < 0.0 && (q.x[j] - q.xl[j]).max(0.0) <= r)
             || (z[j] > 0.0 && (q.xu[j] - q.x[j]).max(0.0) <= r);
@@ -758,7 +862,56 @@ fn solve_qp_dual(q: &QpData<'_>, m: usize, print_level: u8) -> Option<QpSol> {
             z[j] = 0.0;
         }
     }
-    Some(q.step(&sol.d, 0..m, sol.lambda, z, sol.iterations))
+    z
+}
+
+/// The positive definite Hessian model of one iteration: dense (row-major)
+/// or sparse (upper triangle).
+enum Model {
+    Dense(Vec<f64>),
+    Sparse(SpSym),
+}
+
+impl Default for Model {
+    fn default() -> Self {
+        Model::Dense(Vec::new())
+    }
+}
+
+impl Model {
+    fn quad(&self, d: &[f64]) -> f64 {
+        match self {
+            Model::Dense(h) => {
+                let n = d.len();
+                let mut dhd = 0.0;
+                for r in 0..n {
+                    let mut s = 0.0;
+                    for c in 0..n {
+                        s += h[r * n + c] * d[c];
+                    }
+                    dhd += d[r] * s;
+                }
+                dhd
+            }
+            Model::Sparse(h) => h.quad(d),
+        }
+    }
+    fn diag_max(&self, n: usize) -> f64 {
+        match self {
+            Model::Dense(h) => (0..n).map(|i| h[i * n + i].abs()).fold(0.0f64, f64::max),
+            Model::Sparse(h) => h.diag_max(),
+        }
+    }
+    fn shift(&mut self, n: usize, delta: f64) {
+        match self {
+            Model::Dense(h) => {
+                for i in 0..n {
+                    h[i * n + i] += delta;
+                }
+            }
+            Model::Sparse(h) => h.shift(delta),
+        }
+    }
 }
 
 // ---------------------------------------------------------------------------
@@ -1254,9 +1407,181 @@ impl<'a> SqpRun<'a> {
         })
     }
 
-    /// Rows entering the QP.
-    fn select_rows(&self) -> Vec<usize> {
+    /// The sparse Hessian model for this iteration, positive definite: the
+    /// steps of [`Self::exact_hessian`] on the numerical nonzeros of the
+    /// Hessian of the Lagrangian (rows without a multiplier add nothing, so
+    /// the pattern is block diagonal per aircraft plus the pairs with
+    /// active separation rows), each positive-definiteness test a sparse
+    /// Cholesky of one symbolic analysis.
+    fn exact_hessian_sparse(&mut self) -> Result<(SpSym, Reg), String> {
+        let n = self.n;
+        let hs = self.nlp.hessian_structure();
+        let mut vals = vec![0.0; hs.rows.len()];
+        let x = self.x.clone();
+        let lambda = self.lambda.clone();
+        self.ev.hessian(&x, &lambda, &mut vals);
+        if !all_finite(&vals) {
+            return Err("Hessian of the Lagrangian is not finite".into());
+        }
+        let nz = |k: &usize| vals[*k] != 0.0;
+        let mut h = SpSym::pattern(
+            n,
+            (0..vals.len()).filter(nz).map(|k| (hs.rows[k], hs.cols[k])),
+        );
+        for k in (0..vals.len()).filter(nz) {
+            let p = h.find(hs.rows[k], hs.cols[k]).expect("in pattern");
+            h.val[p] += vals[k];
+        }
+        let hmax = h.diag_max();
+        // positive definite with every eigenvalue above `min_eig` (the
+        // dense path's pivot floor)
+        let min_eig = 1e-12 * hmax.max(1.0);
+        let pd = |chol: &mut SparseChol, v: &[f64], delta: f64, pat: &SpSym| -> bool {
+            let mut t = v.to_vec();
+            for j in 0..n {
+                t[pat.diag_pos(j)] += delta - min_eig;
+            }
+            chol.factor(&t)
+        };
+        let mut chol = SparseChol::analyze(&h)?;
+        if pd(&mut chol, &h.val, 0.0, &h) {
+            return Ok((h, Reg::None));
+        }
+        let mut convex = None;
+        if self.opts.convexify {
+            let (gl, gu) = self.nlp.con_bounds();
+            let (xl, xu) = self.nlp.var_bounds();
+            let lmax = norm_inf(&self.lambda).max(norm_inf(&self.z)).max(1.0);
+            let thresh = 1e-6 * lmax;
+            let rows: Vec<usize> = (0..self.m)
+                .filter(|&i| is_eq(gl[i], gu[i]) || self.lambda[i].abs() > thresh)
+                .collect();
+            let vars: Vec<usize> = (0..n)
+                .filter(|&j| xl[j] == xu[j] || self.z[j].abs() > thresh)
+                .collect();
+            if !rows.is_empty() || !vars.is_empty() {
+                let csr = &self.csr;
+                let mut entries: Vec<(usize, usize)> = Vec::new();
+                for c in 0..n {
+                    for p in h.col_ptr[c]..h.col_ptr[c + 1] {
+                        entries.push((h.row_idx[p], c));
+                    }
+                }
+                for &i in &rows {
+                    for p in csr.ptr[i]..csr.ptr[i + 1] {
+                        for q in p..csr.ptr[i + 1] {
+                            entries.push((csr.col[p], csr.col[q]));
+                        }
+                    }
+                }
+                let mut u = SpSym::pattern(n, entries);
+                for c in 0..n {
+                    for p in h.col_ptr[c]..h.col_ptr[c + 1] {
+                        let pos = u.find(h.row_idx[p], c).expect("in pattern");
+                        u.val[pos] += h.val[p];
+                    }
+                }
+                let mut mm = vec![0.0; u.nnz()];
+                for &i in &rows {
+                    for p in csr.ptr[i]..csr.ptr[i + 1] {
+                        let vp = self.jac[csr.src[p]];
+                        for q in p..csr.ptr[i + 1] {
+                            let vq = self.jac[csr.src[q]];
+                            let (a, b) = (csr.col[p], csr.col[q]);
+                            let f = if p != q && a == b { 2.0 } else { 1.0 };
+                            mm[u.find(a, b).expect("in pattern")] += f * vp * vq;
+                        }
+                    }
+                }
+                for &j in &vars {
+                    mm[u.diag_pos(j)] += 1.0;
+                }
+                let mmax = (0..n).map(|j| mm[u.diag_pos(j)]).fold(0.0f64, f64::max);
+                h = u;
+                chol = SparseChol::analyze(&h)?;
+                if mmax > 0.0 {
+                    let scale = hmax.max(1e-8) / mmax;
+                    let mut trial = vec![0.0; h.nnz()];
+                    for k in -2..=6 {
+                        let rho = scale * 10f64.powi(k);
+                        for p in 0..trial.len() {
+                            trial[p] = h.val[p] + rho * mm[p];
+                        }
+                        if pd(&mut chol, &trial, 0.0, &h) {
+                            h.val.copy_from_slice(&trial);
+                            return Ok((
+                                h,
+                                Reg::Convex {
+                                    rho,
+                                    rows,
+                                    vars,
+                                    delta: 0.0,
+                                },
+                            ));
+                        }
+                    }
+                    // as in the dense path: keep a moderate rho
+                    let rho = scale * 100.0;
+                    for p in 0..mm.len() {
+                        h.val[p] += rho * mm[p];
+                    }
+                    convex = Some((rho, rows, vars));
+                }
+            }
+        }
+        let (mut delta, grow) = if self.delta_last == 0.0 {
+            (1e-4, 100.0)
+        } else {
+            ((self.delta_last / 3.0).max(1e-20), 8.0)
+        };
+        let mut failed = 0.0;
+        loop {
+            if pd(&mut chol, &h.val, delta, &h) {
+                break;
+            }
+            failed = delta;
+            delta *= grow;
+            if delta > 1e40 {
+                return Err("inertia correction failed (delta > 1e40)".into());
+            }
+        }
+        if failed > 0.0 {
+            for _ in 0..4 {
+                let mid = (failed * delta).sqrt();
+                if pd(&mut chol, &h.val, mid, &h) {
+                    delta = mid;
+                } else {
+                    failed = mid;
+                }
+            }
+        }
+        h.shift(delta);
+        self.delta_last = delta;
+        Ok((
+            h,
+            match convex {
+                Some((rho, rows, vars)) => Reg::Convex {
+                    rho,
+                    rows,
+                    vars,
+                    delta,
+                },
+                None => Reg::Delta(delta),
+            },
+        ))
+    }
+
+    /// Rows entering the QP. The sparse path always screens (its row
+    /// generation makes the result the full QP's),  with a radius of at
+    /// most [`SPARSE_MAX_RADIUS`].
+    fn select_rows(&self, sparse: bool) -> Vec<usize> {
         let (gl, gu) = self.nlp.con_bounds();
+        let radius = if sparse {
+            self.radius.min(SPARSE_MAX_RADIUS)
+        } else {
+            self.radius
+        };
+        let screening = self.opts.screening || sparse;
         // Interior-point multipliers of inactive rows are tiny, not zero.
         let lam_thresh = 1e-6 * norm_inf(&self.lambda).max(1.0);
         let mut rows = Vec::new();
@@ -1265,14 +1590,14 @@ impl<'a> SqpRun<'a> {
             if !lo.is_finite() && !hi.is_finite() {
                 continue;
             }
-            let take = !self.opts.screening
-                || !self.radius.is_finite()
+            let take = !screening
+                || !radius.is_finite()
                 || is_eq(lo, hi)
                 || self.lambda[i].abs() > lam_thresh
                 || row_viol(self.c[i], lo, hi) > 0.0
                 || {
                     let dist = (self.c[i] - lo).min(hi - self.c[i]);
-                    dist <= self.csr.row_norm1(i, &self.jac) * self.radius
+                    dist <= self.csr.row_norm1(i, &self.jac) * radius
                 };
             if take {
                 rows.push(i);
@@ -1285,7 +1610,7 @@ impl<'a> SqpRun<'a> {
     /// linearized step until none is (then the step solves the full QP).
     fn solve_qp_generated(
         &mut self,
-        h: &[f64],
+        h: &Model,
         c: &[f64],
         rows: &mut Vec<usize>,
         nu: f64,
@@ -1306,7 +1631,8 @@ impl<'a> SqpRun<'a> {
             xu,
             radius: self.tr_radius,
         };
-        if self.opts.dual_qp {
+        let sparse = matches!(h, Model::Sparse(_));
+        if self.opts.dual_qp && !sparse {
             self.qp_solves += 1;
             if let Some(sol) = solve_qp_dual(&data, self.m, self.settings.print_level) {
                 return Ok(sol);
@@ -1316,9 +1642,20 @@ impl<'a> SqpRun<'a> {
         for &i in rows.iter() {
             in_qp[i] = true;
         }
+        let mut ipm = self.opts.dual_qp && sparse;
         loop {
             self.qp_solves += 1;
-            let sol = solve_qp(&data, rows, nu, self.m, self.qp_accept_inaccurate)?;
+            let sol = if ipm {
+                match solve_qp_ipm(&data, rows, self.settings.print_level) {
+                    Some(s) => s,
+                    None => {
+                        ipm = false;
+                        continue;
+                    }
+                }
+            } else {
+                solve_qp(&data, rows, nu, self.m, self.qp_accept_inaccurate)?
+            };
             let mut added = 0;
             for i in 0..self.m {
                 if in_qp[i] || (!gl[i].is_finite() && !gu[i].is_finite()) {
@@ -1380,13 +1717,29 @@ impl<'a> SqpRun<'a> {
         }
 
         let bfgs = self.settings.hessian == HessianMode::DampedBfgs;
-        let mut bmat = vec![0.0; n * n];
-        for i in 0..n {
-            bmat[i * n + i] = 1.0;
+        let sparse = !bfgs
+            && match self.opts.linalg {
+                LinAlg::Dense => false,
+                LinAlg::Sparse => true,
+                LinAlg::Auto => n >= SPARSE_AUTO_N,
+            };
+        if self.settings.print_level >= 2 {
+            eprintln!(
+                "sqp: {} linear algebra",
+                if sparse { "sparse" } else { "dense" }
+            );
+        }
+        // Dense n x n buffers only where used.
+        let dense_n = if sparse { 0 } else { n };
+        let mut bmat = vec![0.0; if bfgs { n * n } else { 0 }];
+        if bfgs {
+            for i in 0..n {
+                bmat[i * n + i] = 1.0;
+            }
         }
         let mut bfgs_fresh = true;
-        let mut hbuf = Vec::new();
-        let mut work = Cholesky::new(n);
+        let mut hbuf = Model::default();
+        let mut work = Cholesky::new(dense_n);
         let mut infeas_count = 0usize;
         let mut tiny_count = 0usize;
         let mut ls_fail_count = 0usize;
@@ -1416,17 +1769,27 @@ impl<'a> SqpRun<'a> {
 
             // Hessian model.
             let reg = if bfgs {
-                hbuf.clone_from(&bmat);
+                hbuf = Model::Dense(bmat.clone());
                 Reg::None
             } else {
-                match self.exact_hessian(&mut hbuf, &mut work) {
-                    Ok(r) => {
+                let made = if sparse {
+                    self.exact_hessian_sparse()
+                        .map(|(h, r)| (Model::Sparse(h), r))
+                } else {
+                    let mut hd = match std::mem::take(&mut hbuf) {
+                        Model::Dense(v) => v,
+                        Model::Sparse(_) => Vec::new(),
+                    };
+                    self.exact_hessian(&mut hd, &mut work)
+                        .map(|r| (Model::Dense(hd), r))
+                };
+                match made {
+                    Ok((model, r)) => {
+                        hbuf = model;
                         if qp_retry > 0 {
-                            let hmax = (0..n).map(|i| hbuf[i * n + i].abs()).fold(0.0f64, f64::max);
+                            let hmax = hbuf.diag_max(n);
                             let delta = 1e-4 * hmax.max(1.0) * 100f64.powi(qp_retry as i32 - 1);
-                            for i in 0..n {
-                                hbuf[i * n + i] += delta;
-                            }
+                            hbuf.shift(n, delta);
                         }
                         r
                     }
@@ -1437,7 +1800,7 @@ impl<'a> SqpRun<'a> {
             // QP with penalty steering.
             let viol0 = self.viol_l1(&self.c);
             let lin_tol = 1e-2 * tol_feas;
-            let mut rows = self.select_rows();
+            let mut rows = self.select_rows(sparse);
             let c0 = self.c.clone();
             let h = std::mem::take(&mut hbuf);
             let qp_result = (|| -> Result<(QpSol, Vec<usize>), String> {

@@ -655,15 +655,22 @@ fn prints_without_panicking() {
 
 /// Every problem of the shared suite, with the expected outcome of the suite.
 fn run_suite(mode: HessianMode, qp: &str) {
+    run_suite_with(mode, qp, "auto");
+}
+
+fn run_suite_with(mode: HessianMode, qp: &str, linalg: &str) {
     let mut failures = Vec::new();
     for sp in ctp_solvers::suite::problems() {
-        let settings = Settings::default().with_hessian(mode).with_option("qp", qp);
+        let settings = Settings::default()
+            .with_hessian(mode)
+            .with_option("qp", qp)
+            .with_option("linear_algebra", linalg);
         let out = Sqp
             .solve(&sp.problem, &settings, None)
             .expect("solve returns an outcome");
         check_outcome_shape(&sp.problem, &out);
         eprintln!(
-            "suite {mode:?} qp={qp} {:<26} {:<18} {:>4} iterations  f = {:.10e}  viol = {:.1e}",
+            "suite {mode:?} qp={qp} linear_algebra={linalg} {:<26} {:<18} {:>4} iterations  f = {:.10e}  viol = {:.1e}",
             sp.name,
             out.status.to_string(),
             out.iterations,
@@ -697,6 +704,54 @@ fn suite_damped_bfgs() {
 fn suite_with_clarabel_qps_only() {
     run_suite(HessianMode::Exact, "clarabel");
     run_suite(HessianMode::DampedBfgs, "clarabel");
+}
+
+/// The sparse path (sparse Cholesky inertia tests, sparse interior-point
+/// QP with row generation) and the dense path on every suite problem.
+#[test]
+fn suite_sparse_linear_algebra() {
+    run_suite_with(HessianMode::Exact, "dual", "sparse");
+    run_suite_with(HessianMode::Exact, "dual", "dense");
+    run_suite_with(HessianMode::Exact, "clarabel", "sparse");
+}
+
+/// Sparse and dense paths reach the same point on the many-row problem and
+/// on hs071; the sparse path is deterministic.
+#[test]
+fn sparse_path_matches_dense_and_is_deterministic() {
+    for p in [hs071(), many_rows()] {
+        let sp = Settings::default().with_option("linear_algebra", "sparse");
+        let de = Settings::default().with_option("linear_algebra", "dense");
+        let a = solve(&p, &sp);
+        let b = solve(&p, &de);
+        assert_eq!(a.status, Status::Converged, "{}", a.message);
+        assert_eq!(b.status, Status::Converged, "{}", b.message);
+        assert!(
+            rel_close(a.objective, b.objective, 1e-6),
+            "{} vs {}",
+            a.objective,
+            b.objective
+        );
+        for j in 0..a.x.len() {
+            assert!(
+                (a.x[j] - b.x[j]).abs() < 1e-4 * (1.0 + b.x[j].abs()),
+                "x[{j}]"
+            );
+        }
+        let a2 = solve(&p, &sp);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&a.x), bits(&a2.x));
+        assert_eq!(bits(&a.lambda), bits(&a2.lambda));
+        assert_eq!(history_without_time(&a), history_without_time(&a2));
+    }
+    let err = Sqp
+        .solve(
+            &hs071(),
+            &Settings::default().with_option("linear_algebra", "banded"),
+            None,
+        )
+        .unwrap_err();
+    assert!(err.to_string().contains("linear_algebra"), "{err}");
 }
 
 #[test]
