@@ -1,5 +1,8 @@
 //! `ctp bench`: one reproducible performance report, measured in one run.
 //!
+//! Scenarios of (a)-(c): the bundled scenario files and, in the full run,
+//! generated fleets of 4 and 8 aircraft (single regime only).
+//!
 //! * (a) model build and one evaluation each of objective, gradient,
 //!   constraints, Jacobian and Hessian (median of several repetitions) at
 //!   N_c = 100, m = 20, with the problem sizes and the Hessian profile by
@@ -9,7 +12,8 @@
 //!   refinement) and the full pipeline;
 //! * (c) the CasADi + Ipopt peer `benches/peer/ctp_casadi.py` on the same
 //!   grid, when `python3 -c "import casadi"` works;
-//! * (d) scaling on generated scenarios ([`crate::generate`]), each case in
+//! * (d) scaling on generated scenarios ([`crate::generate`]; full run:
+//!   2-32 aircraft, N_c 25-200), each case in
 //!   a child process of this binary (`ctp bench --case-vehicles ...`) that
 //!   reports its own peak RSS (VmHWM of /proc/self/status), with power-law
 //!   exponents fitted by least squares on logs.
@@ -42,6 +46,9 @@ pub struct BenchOptions {
     pub solvers: Vec<String>,
     /// Scenario files of (a)-(c).
     pub scenarios: Vec<String>,
+    /// Generated fleets (vehicle counts, seed [`SCALING_SEED`]) added to
+    /// (a)-(c): single-regime solves and the CasADi peer on the same NLP.
+    pub fleets: Vec<usize>,
     /// Wall-time limit of every solve, s.
     pub time_limit_s: f64,
     /// Backend of (d) (`None`: the fastest converged one of (b)).
@@ -67,6 +74,7 @@ impl BenchOptions {
                 "scenarios/scenario1.json".into(),
                 "scenarios/scenario2.json".into(),
             ],
+            fleets: if quick { Vec::new() } else { vec![4, 8] },
             time_limit_s: if quick { 15.0 } else { 60.0 },
             scaling_solver: None,
             exe: std::env::current_exe().unwrap_or_else(|_| "ctp".into()),
@@ -104,7 +112,7 @@ impl BenchOptions {
         if self.quick {
             vec![2, 4]
         } else {
-            vec![2, 4, 8, 16]
+            vec![2, 4, 8, 16, 32]
         }
     }
     /// Grids of (d).
@@ -820,18 +828,28 @@ pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchRepo
         },
         ..BenchReport::default()
     };
-    let scs = o
-        .scenarios
+    // The children run a private copy of the binary: in a shared tree
+    // `target/release/ctp` can be rebuilt (with other features) mid-run.
+    let dir = std::env::temp_dir().join(format!("ctp-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| CtpError::Usage(format!("{}: {e}", dir.display())))?;
+    // Scenario files, then the generated fleets (written next to the copy
+    // of the binary; fleets get the single regime only).
+    let mut paths: Vec<(String, bool)> = o.scenarios.iter().map(|p| (p.clone(), false)).collect();
+    for &n_v in &o.fleets {
+        let path = dir.join(format!("fleet-{n_v}.json"));
+        std::fs::write(&path, crate::generate::generate_json(n_v, SCALING_SEED)?)
+            .map_err(|e| CtpError::Usage(format!("{}: {e}", path.display())))?;
+        paths.push((path.to_string_lossy().into_owned(), true));
+    }
+    let scs = paths
         .iter()
-        .map(Scenario::load)
+        .map(|(p, _)| Scenario::load(p))
         .collect::<Result<Vec<_>, _>>()?;
     for sc in &scs {
         progress(&format!("(a) {}: build and evaluations", sc.name));
         rep.evals.push(eval_row(sc, o.repetitions())?);
     }
-    // The children run a private copy of the binary: in a shared tree
-    // `target/release/ctp` can be rebuilt (with other features) mid-run.
-    let dir = std::env::temp_dir().join(format!("ctp-bench-{}", std::process::id()));
     let copy = dir.join("ctp");
     // /proc/self/exe is the running binary even if its path was replaced
     let src = if std::env::current_exe().ok().as_ref() == Some(&o.exe)
@@ -841,7 +859,7 @@ pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchRepo
     } else {
         o.exe.clone()
     };
-    let exe = match std::fs::create_dir_all(&dir).and_then(|_| std::fs::copy(&src, &copy)) {
+    let exe = match std::fs::copy(&src, &copy) {
         Ok(_) => copy.clone(),
         Err(_) => o.exe.clone(),
     };
@@ -850,9 +868,12 @@ pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchRepo
     } else {
         &[("single", true), ("pipeline", false)]
     };
-    for (sc, path) in scs.iter().zip(&o.scenarios) {
+    for (sc, (path, fleet)) in scs.iter().zip(&paths) {
         for solver in &o.solvers {
             for &(name, single) in regimes {
+                if *fleet && !single {
+                    continue;
+                }
                 progress(&format!("(b) {} / {solver} / {name}", sc.name));
                 let runs = if single { o.solve_repeats() } else { 1 };
                 let mut best: Option<SolveRow> = None;
@@ -877,7 +898,7 @@ pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchRepo
         }
     }
     if casadi_available(&o.python) {
-        for (sc, path) in scs.iter().zip(&o.scenarios) {
+        for (sc, (path, _)) in scs.iter().zip(&paths) {
             progress(&format!("(c) {}: CasADi peer", sc.name));
             let mut best: Option<PeerRow> = None;
             for _ in 0..o.solve_repeats() {
@@ -1111,6 +1132,17 @@ impl BenchReport {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn full_bench_covers_fleets_and_32_aircraft() {
+        let full = BenchOptions::new(false);
+        assert_eq!(full.fleets, vec![4, 8]);
+        assert_eq!(full.scaling_vehicles().last(), Some(&32));
+        assert_eq!(full.scaling_grids(), vec![25, 50, 100, 200]);
+        let quick = BenchOptions::new(true);
+        assert!(quick.fleets.is_empty());
+        assert_eq!(quick.scaling_vehicles(), vec![2, 4]);
+    }
 
     #[test]
     fn median_of_odd_and_even() {
