@@ -81,7 +81,7 @@
 //!   the current Hessian, or every backtracked point is non-finite.
 //!
 //! * **Linear algebra** (option `linear_algebra`, `dense`/`sparse`/`auto`,
-//!   default `auto` = sparse from 700 variables on): the dense path above,
+//!   default `auto` = sparse from 300 variables on): the dense path above,
 //!   or the sparse path for fleets: the Hessian of the Lagrangian is kept
 //!   on its numerical nonzeros (block diagonal per aircraft plus the pairs
 //!   whose separation rows carry a multiplier), the positive-definiteness
@@ -187,7 +187,7 @@ enum LinAlg {
 const SPARSE_MAX_RADIUS: f64 = 0.1;
 
 /// Variables from which `linear_algebra = auto` chooses the sparse path.
-const SPARSE_AUTO_N: usize = 700;
+const SPARSE_AUTO_N: usize = 300;
 
 fn parse_bool(name: &'static str, v: &str) -> Result<bool, SolverError> {
     match v.trim().to_ascii_lowercase().as_str() {
