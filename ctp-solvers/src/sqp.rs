@@ -89,7 +89,7 @@
 //!   Cholesky factorizations ([`crate::sparse`], faer, one symbolic analysis
 //!   per iteration), and the QP is solved by the sparse primal-dual
 //!   interior-point method of [`crate::ipm_qp`] over screened rows (radius
-//!   at most 0.1) with the same row generation as the clarabel QP, so that
+//!   at most 0.01) with the same row generation as the clarabel QP, so that
 //!   its step is the full QP's; it falls back on the elastic QP like the
 //!   dual active-set method. Nothing of size `n x n` is formed.
 //!
@@ -184,7 +184,7 @@ enum LinAlg {
 /// Largest screening radius of the sparse path (scaled units; the row
 /// generation adds the rows the step violates): rows far from their
 /// bounds would only fill the sparse factor.
-const SPARSE_MAX_RADIUS: f64 = 0.1;
+const SPARSE_MAX_RADIUS: f64 = 0.01;
 
 /// Variables from which `linear_algebra = auto` chooses the sparse path.
 const SPARSE_AUTO_N: usize = 300;
