@@ -81,7 +81,7 @@
 //!   the current Hessian, or every backtracked point is non-finite.
 //!
 //! * **Linear algebra** (option `linear_algebra`, `dense`/`sparse`/`auto`,
-//!   default `auto` = sparse from 300 variables on): the dense path above,
+//!   default `auto` = sparse from 900 variables on): the dense path above,
 //!   or the sparse path for fleets: the Hessian of the Lagrangian is kept
 //!   on its numerical nonzeros (block diagonal per aircraft plus the pairs
 //!   whose separation rows carry a multiplier), the positive-definiteness
@@ -187,7 +187,14 @@ enum LinAlg {
 const SPARSE_MAX_RADIUS: f64 = 0.01;
 
 /// Variables from which `linear_algebra = auto` chooses the sparse path.
-const SPARSE_AUTO_N: usize = 300;
+/// Its iterations are cheaper from about 300 variables on (8 aircraft,
+/// N_c = 100: 3.7x less CPU per iteration), but near the solution its
+/// interior-point QP steps are less exact than the dual active-set
+/// method's and the SQP can stall or need many more iterations (8
+/// aircraft: dense converges in 156 iterations, sparse is at the limit of
+/// 300): sparse is the default only where the dense path cannot finish in
+/// the time limit anyway (16 aircraft and more).
+const SPARSE_AUTO_N: usize = 900;
 
 fn parse_bool(name: &'static str, v: &str) -> Result<bool, SolverError> {
     match v.trim().to_ascii_lowercase().as_str() {
