@@ -168,7 +168,13 @@ pub const SQP: &[Spec] = &[
         "qp",
         Kind::Choice(&["dual", "clarabel"]),
         "dual",
-        "QP solver: the dense dual active-set method (clarabel's elastic QP when the linearization is inconsistent), or clarabel only",
+        "QP solver: the dense dual active-set method (clarabel's elastic QP when the linearization is inconsistent), or clarabel only; with sparse linear algebra `dual` means the sparse interior-point QP",
+    ),
+    spec(
+        "linear_algebra",
+        Kind::Choice(&["dense", "sparse", "auto"]),
+        "auto",
+        "dense (dense Cholesky tests, dual active-set QP) or sparse (sparse Cholesky tests, sparse interior-point QP) linear algebra; auto: sparse from 900 variables on",
     ),
     spec(
         "screening",
