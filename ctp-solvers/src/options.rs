@@ -171,12 +171,6 @@ pub const SQP: &[Spec] = &[
         "QP solver: the dense dual active-set method (clarabel's elastic QP when the linearization is inconsistent), or clarabel only; with sparse linear algebra `dual` means the sparse interior-point QP",
     ),
     spec(
-        "linear_algebra",
-        Kind::Choice(&["dense", "sparse", "auto"]),
-        "auto",
-        "dense (dense Cholesky tests, dual active-set QP) or sparse (sparse Cholesky tests, sparse interior-point QP) linear algebra; auto: sparse from 900 variables on",
-    ),
-    spec(
         "screening",
         Kind::Bool,
         "true",
@@ -206,6 +200,12 @@ pub const SQP: &[Spec] = &[
         POS,
         "1e10",
         "largest exact-penalty parameter (>= penalty_init)",
+    ),
+    spec(
+        "linear_algebra",
+        Kind::Choice(&["dense", "sparse", "auto"]),
+        "auto",
+        "dense (dense Cholesky tests, dual active-set QP) or sparse (sparse Cholesky tests, sparse interior-point QP) linear algebra; auto: sparse from 900 variables on",
     ),
 ];
 

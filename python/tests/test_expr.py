@@ -191,9 +191,11 @@ TINY = dict(collocation=10, control_points=8, multiresolution=False, refine=Fals
 
 
 def test_solve_options_reach_the_backend():
-    # the SQP ignores keys meant for other backends but checks its own
-    with pytest.raises(ctp.SolverError, match="expected `dual` or `clarabel`, got `bogus`"):
+    # a bad value or an unknown key is an error listing the known keys
+    with pytest.raises(ctp.SolverError, match=r"expected dual\|clarabel, got `bogus`"):
         ctp.solve(SC1, options={"qp": "bogus"}, max_iter=2, **TINY)
+    with pytest.raises(ctp.SolverError, match="unknown sqp option `nonsense`"):
+        ctp.solve(SC1, options={"nonsense": "1"}, max_iter=2, **TINY)
     r = ctp.solve(SC1, options={"qp": "clarabel"}, max_iter=2, **TINY)
     assert r.iterations <= 2
 
