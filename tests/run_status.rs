@@ -86,3 +86,49 @@ fn check_refuses_a_file_solved_with_unknown_terms() {
     let o = ctp(&["check", "scenarios/scenario1.json", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
 }
+
+/// A term that is not finite at ctp's start (and stays so when the start is
+/// bent) is reported with its rows, vehicle and time, not as a bare
+/// "evaluation error".
+#[test]
+fn a_non_finite_term_is_named_with_vehicle_and_time() {
+    use ctp::autodiff::{Out, Scalar};
+    use ctp::model::declare::{vehicle_term, Kind, Position, Row, VehicleAt, VehicleTerm};
+    struct Bad;
+    impl VehicleTerm for Bad {
+        type Inputs = Position;
+        fn name(&self) -> &str {
+            "bad"
+        }
+        fn kind(&self) -> Kind {
+            Kind::Path
+        }
+        fn rows(&self, _j: usize) -> Vec<Row> {
+            vec![Row::ge("bad", 0.0, 1000.0, "m")]
+        }
+        fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
+            // NaN west of x = 12 km, where both start lines begin
+            out.set(0, (s.pos[0] - 12000.0).sqrt());
+        }
+    }
+    let sc = ctp::model::scenario::Scenario::load("scenarios/scenario1.json").unwrap();
+    let mut opts = ctp::pipeline::SolveOptions::default();
+    opts.terms.vehicle.push(vehicle_term(Bad));
+    let mut lines = Vec::new();
+    let err = ctp::pipeline::solve_with(&sc, &opts, &mut |l| lines.push(l.to_string()))
+        .err()
+        .expect("no solve from a start that stays non-finite");
+    let e = err.to_string();
+    assert!(
+        e.contains("UCAV1.bad[0] (value; UCAV1 at t = 0.0 s)"),
+        "{e}"
+    );
+    assert!(e.contains("3 deterministic perturbations"), "{e}");
+    assert_eq!(
+        lines
+            .iter()
+            .filter(|l| l.contains("bending the start"))
+            .count(),
+        3
+    );
+}
