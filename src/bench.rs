@@ -494,6 +494,9 @@ pub struct BenchReport {
     pub peer: PeerSection,
     /// (d).
     pub scaling: ScalingSection,
+    /// (e) expression terms against the same terms in Rust.
+    #[serde(default)]
+    pub exprs: Vec<crate::bench_expr::ExprRow>,
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -828,6 +831,8 @@ pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchRepo
         },
         ..BenchReport::default()
     };
+    progress("(e) expression terms against Rust");
+    rep.exprs = crate::bench_expr::rows(if o.quick { 2_000 } else { 20_000 });
     // The children run a private copy of the binary: in a shared tree
     // `target/release/ctp` can be rebuilt (with other features) mid-run.
     let dir = std::env::temp_dir().join(format!("ctp-bench-{}", std::process::id()));
@@ -1085,6 +1090,19 @@ impl BenchReport {
                         "above"
                     },
                     r.objective_rel_diff
+                );
+            }
+        }
+        if !self.exprs.is_empty() {
+            s += "\n## (e) Expression terms against the same terms in Rust (flat kernel, Jacobian + Hessian, best of 5)\n\n| term | expression | expression ns | Rust ns | expression / Rust |\n|---|---|---:|---:|---:|\n";
+            for r in &self.exprs {
+                s += &format!(
+                    "| {} | `{}` | {:.0} | {:.0} | {:.2} |\n",
+                    r.term,
+                    r.expr,
+                    r.expr_ns,
+                    r.rust_ns,
+                    r.expr_ns / r.rust_ns
                 );
             }
         }

@@ -16,6 +16,7 @@ pub use ctp_pipeline::{
 };
 
 pub mod bench;
+pub mod bench_expr;
 pub mod plot;
 pub mod suite_child;
 

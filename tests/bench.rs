@@ -334,6 +334,12 @@ fn report_assembly_on_synthetic_numbers() {
             fits,
             errors: vec!["N_v 16, N_c 200: exit Some(1): boom".into()],
         },
+        exprs: vec![ctp::bench_expr::ExprRow {
+            term: "speed_floor".into(),
+            expr: "v - (150 + 0.02*h)".into(),
+            expr_ns: 440.0,
+            rust_ns: 400.0,
+        }],
     };
     let md = rep.markdown();
     for needle in [
@@ -347,6 +353,7 @@ fn report_assembly_on_synthetic_numbers() {
         "**s2: fastest ctp backend / CasADi = 0.50** (sqp, not converged,",
         "- time per iteration: grows as N_c^1.00 N_v^2.00 (R^2 1.00, 4 cases)",
         "failed case: N_v 16, N_c 200",
+        "| speed_floor | `v - (150 + 0.02*h)` | 440 | 400 | 1.10 |",
     ] {
         assert!(md.contains(needle), "missing `{needle}` in\n{md}");
     }

@@ -116,8 +116,7 @@ fn a_non_finite_term_is_named_with_vehicle_and_time() {
     opts.terms.vehicle.push(vehicle_term(Bad));
     let mut lines = Vec::new();
     let err = ctp::pipeline::solve_with(&sc, &opts, &mut |l| lines.push(l.to_string()))
-        .err()
-        .expect("no solve from a start that stays non-finite");
+        .expect_err("no solve from a start that stays non-finite");
     let e = err.to_string();
     assert!(
         e.contains("UCAV1.bad[0] (value; UCAV1 at t = 0.0 s)"),
