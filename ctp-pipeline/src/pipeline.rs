@@ -179,10 +179,13 @@ pub struct SolveReport {
 }
 
 impl SolveReport {
-    /// Every stage converged, refinement finished and the fine-grid check
-    /// holds.
+    /// Every stage converged and the fine-grid check holds (at its
+    /// tolerance, 1e-5 scaled). Refinement that stopped at its round limit
+    /// with violations left between the refinement tolerance (the
+    /// backend's feasibility tolerance) and the check's is said in the
+    /// [`SolveReport::verdict`], but the verified result stands.
     pub fn success(&self) -> bool {
-        self.status == Status::Converged && !self.refinement_exhausted && self.check.holds()
+        self.status == Status::Converged && self.check.holds()
     }
     /// Iterations over all stages.
     pub fn iterations(&self) -> usize {
@@ -214,7 +217,7 @@ impl SolveReport {
             s += ", run time limit reached";
         }
         if self.refinement_exhausted {
-            s += ", refinement stopped at its round limit";
+            s += ", refinement stopped at its round limit with fine-grid points still above the refinement tolerance";
         }
         s += if self.check.holds() {
             ", fine-grid check holds"
