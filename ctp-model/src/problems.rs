@@ -515,6 +515,11 @@ impl Problem4 {
         for (j, v) in ms.vehicles.iter().enumerate() {
             let name = &v.name;
             let points = self.path_points(j);
+            // the start's state at each path point, for screening
+            let states: Vec<_> = points
+                .iter()
+                .map(|&(tau, _)| start[j].at(tau, ms.g))
+                .collect();
             for (ti, term) in self.terms.vehicle.iter().enumerate() {
                 if !term.applies(j) {
                     continue;
@@ -524,11 +529,11 @@ impl Problem4 {
                 let label = |place: Option<&str>| row_name(name, term.name(), place);
                 match term.kind() {
                     Kind::Path => {
-                        for &(tau, which) in &points {
+                        for (&(tau, which), state) in points.iter().zip(&states) {
                             if which.is_some_and(|k| k != ti) {
                                 continue;
                             }
-                            let d = term.screen_distance(j, &start[j].at(tau, ms.g));
+                            let d = term.screen_distance(j, state);
                             if d >= self.separation_margin {
                                 continue; // out of reach: screened
                             }
