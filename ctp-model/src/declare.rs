@@ -337,9 +337,7 @@ impl<T: VehicleTerm, const K: usize> LinearTerm<13, K> for FlatAt<T, K> {
             s
         };
         state.mask(inputs);
-        let scales = &self.scales;
-        let mut sink = |i: usize, v: S| out.set(i, v / scales[i]);
-        self.term.eval(self.j, &state, &mut Out::new(&mut sink));
+        scaled(&self.scales, out, |o| self.term.eval(self.j, &state, o));
     }
 }
 
@@ -421,9 +419,7 @@ impl<T: VehicleTerm> LinearTerm<12, 3> for FlatPos<T> {
     fn eval<S: Scalar>(&self, u: &[S; 3], out: &mut Out<'_, S>) {
         let mut s = VehicleAt::nan(self.tau);
         s.pos = *u;
-        let scales = &self.scales;
-        let mut sink = |i: usize, v: S| out.set(i, v / scales[i]);
-        self.term.eval(self.j, &s, &mut Out::new(&mut sink));
+        scaled(&self.scales, out, |o| self.term.eval(self.j, &s, o));
     }
 }
 
@@ -457,6 +453,14 @@ impl InputSet for Position {
     }
 }
 
+/// Run `eval` (a declared term writing its rows in SI units) into `out` as
+/// the NLP's scaled rows: row `i` divided by `scales[i]`.
+#[inline]
+fn scaled<S: Scalar>(scales: &[f64], out: &mut Out<'_, S>, eval: impl FnOnce(&mut Out<'_, S>)) {
+    let mut sink = |i: usize, v: S| out.set(i, v / scales[i]);
+    eval(&mut Out::new(&mut sink));
+}
+
 /// The scales of a term's rows for vehicle `j`, read once per kernel.
 /// `factor` multiplies every row (the trapezoid weight of a running cost;
 /// 1 otherwise).
@@ -481,9 +485,7 @@ impl<T: VehicleTerm> Term<1> for FlatDur<T> {
         let mut s = VehicleAt::nan(1.0);
         s.duration = x[0] * TIME;
         s.t = s.duration;
-        let scales = &self.scales;
-        let mut sink = |i: usize, v: S| out.set(i, v / scales[i]);
-        self.term.eval(self.j, &s, &mut Out::new(&mut sink));
+        scaled(&self.scales, out, |o| self.term.eval(self.j, &s, o));
     }
 }
 
@@ -797,9 +799,7 @@ impl<T: VehicleTerm> Term<10> for NodeAt<T> {
         let u = [x[6], x[7], x[8]];
         let mut s = VehicleAt::from_node(&st, &u, x[9] * TIME, self.tau, self.g);
         s.mask(T::Inputs::INPUTS);
-        let scales = &self.scales;
-        let mut sink = |i: usize, v: S| out.set(i, v / scales[i]);
-        self.term.eval(self.j, &s, &mut Out::new(&mut sink));
+        scaled(&self.scales, out, |o| self.term.eval(self.j, &s, o));
     }
 }
 
@@ -965,9 +965,7 @@ impl<T: PairTerm> LinearTerm<32, 17> for FlatPair<T> {
             tau.real(),
         );
         let (a, b) = if p.j_early { (e, l) } else { (l, e) };
-        let scales = &self.scales;
-        let mut sink = |i: usize, v: S| out.set(i, v / scales[i]);
-        self.term.eval(&a, &b, &mut Out::new(&mut sink));
+        scaled(&self.scales, out, |o| self.term.eval(&a, &b, o));
     }
 }
 
@@ -1003,9 +1001,7 @@ impl<T: PairTerm> Term<17> for NodePair<T> {
             tau.real(),
         );
         let (a, b) = if p.j_early { (e, l) } else { (l, e) };
-        let scales = &self.scales;
-        let mut sink = |i: usize, v: S| out.set(i, v / scales[i]);
-        self.term.eval(&a, &b, &mut Out::new(&mut sink));
+        scaled(&self.scales, out, |o| self.term.eval(&a, &b, o));
     }
 }
 
@@ -1092,13 +1088,8 @@ impl<T: DurationsTerm> Term<2> for DurBlock<T> {
         self.scales.len()
     }
     fn eval<S: Scalar>(&self, x: &[S; 2], out: &mut Out<'_, S>) {
-        let scales = &self.scales;
-        let mut sink = |i: usize, v: S| out.set(i, v / scales[i]);
-        self.term.eval(
-            self.block,
-            [x[0] * TIME, x[1] * TIME],
-            &mut Out::new(&mut sink),
-        );
+        let t = [x[0] * TIME, x[1] * TIME];
+        scaled(&self.scales, out, |o| self.term.eval(self.block, t, o));
     }
 }
 
