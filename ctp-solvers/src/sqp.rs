@@ -189,13 +189,23 @@ const SPARSE_MAX_RADIUS: f64 = 0.01;
 
 /// Variables from which `linear_algebra = auto` chooses the sparse path.
 /// Its iterations are cheaper from about 300 variables on (8 aircraft,
-/// N_c = 100: 3.7x less CPU per iteration), but near the solution its
-/// interior-point QP steps are less exact than the dual active-set
-/// method's and the SQP can stall or need many more iterations (8
-/// aircraft: dense converges in 156 iterations, sparse is at the limit of
-/// 300): sparse is the default only where the dense path cannot finish in
-/// the time limit anyway (16 aircraft and more).
+/// N_c = 100: 3.7x less CPU per iteration). Its exact tail (the dual
+/// active-set QP from the first nearly feasible, nearly stationary iterate
+/// on) makes it converge where the interior-point QP alone stalled (4
+/// generated aircraft: 187 iterations against the dense path's 137; before,
+/// stalled after 221), but far from a solution the interior-point QP often
+/// declares the linearization inconsistent and the elastic QP's steps are
+/// short (8 generated aircraft from the generated start: stalled after 83
+/// iterations where the dense path converges in 188): sparse is the
+/// default only where the dense path cannot finish in the time limit anyway
+/// (16 aircraft and more).
 const SPARSE_AUTO_N: usize = 900;
+
+/// The sparse path switches to its exact tail ([`SqpRun::exact_tail`]) at
+/// the first iterate with a violation at most `TAIL_VIOL` and a scaled
+/// stationarity at most `TAIL_STAT`.
+const TAIL_VIOL: f64 = 1e-6;
+const TAIL_STAT: f64 = 1e-2;
 
 impl Options {
     /// The SQP's options through the shared table ([`crate::options::SQP`]):
@@ -1007,6 +1017,11 @@ struct SqpRun<'a> {
     qp_accept_inaccurate: bool,
     /// KKT measures of the current iterate and multipliers, from `record`.
     kkt_cache: Option<Kkt>,
+    /// The sparse path's exact tail: from the first nearly feasible,
+    /// nearly stationary iterate on, the QP is solved by the dual
+    /// active-set method (exact on degenerate faces) instead of the
+    /// interior-point method.
+    exact_tail: bool,
 }
 
 impl<'a> SqpRun<'a> {
@@ -1061,6 +1076,7 @@ impl<'a> SqpRun<'a> {
             qp_solves: 0,
             qp_accept_inaccurate: false,
             kkt_cache: None,
+            exact_tail: false,
             tr_radius: f64::INFINITY,
             filter: Vec::new(),
             theta_max: f64::INFINITY,
@@ -1266,16 +1282,7 @@ impl<'a> SqpRun<'a> {
         }
         let mut convex = None;
         if self.opts.convexify {
-            let (gl, gu) = self.nlp.con_bounds();
-            let (xl, xu) = self.nlp.var_bounds();
-            let lmax = norm_inf(&self.lambda).max(norm_inf(&self.z)).max(1.0);
-            let thresh = 1e-6 * lmax;
-            let rows: Vec<usize> = (0..self.m)
-                .filter(|&i| is_eq(gl[i], gu[i]) || self.lambda[i].abs() > thresh)
-                .collect();
-            let vars: Vec<usize> = (0..n)
-                .filter(|&j| xl[j] == xu[j] || self.z[j].abs() > thresh)
-                .collect();
+            let (rows, vars) = self.convexify_set();
             if !rows.is_empty() || !vars.is_empty() {
                 let mut mm = vec![0.0; n * n];
                 for &i in &rows {
@@ -1368,6 +1375,24 @@ impl<'a> SqpRun<'a> {
         })
     }
 
+    /// The rows and variables whose gradients the convexification adds
+    /// (`rho J_A'J_A + rho I_V`): equalities and fixed variables, and sides
+    /// with a multiplier. (Adding the weakly active sides too was measured
+    /// worse: 8 generated aircraft went from 188 iterations to the limit.)
+    fn convexify_set(&self) -> (Vec<usize>, Vec<usize>) {
+        let (gl, gu) = self.nlp.con_bounds();
+        let (xl, xu) = self.nlp.var_bounds();
+        let lmax = norm_inf(&self.lambda).max(norm_inf(&self.z)).max(1.0);
+        let thresh = 1e-6 * lmax;
+        let rows = (0..self.m)
+            .filter(|&i| is_eq(gl[i], gu[i]) || self.lambda[i].abs() > thresh)
+            .collect();
+        let vars = (0..self.n)
+            .filter(|&j| xl[j] == xu[j] || self.z[j].abs() > thresh)
+            .collect();
+        (rows, vars)
+    }
+
     /// The sparse Hessian model for this iteration, positive definite: the
     /// steps of [`Self::exact_hessian`] on the numerical nonzeros of the
     /// Hessian of the Lagrangian (rows without a multiplier add nothing, so
@@ -1410,16 +1435,7 @@ impl<'a> SqpRun<'a> {
         }
         let mut convex = None;
         if self.opts.convexify {
-            let (gl, gu) = self.nlp.con_bounds();
-            let (xl, xu) = self.nlp.var_bounds();
-            let lmax = norm_inf(&self.lambda).max(norm_inf(&self.z)).max(1.0);
-            let thresh = 1e-6 * lmax;
-            let rows: Vec<usize> = (0..self.m)
-                .filter(|&i| is_eq(gl[i], gu[i]) || self.lambda[i].abs() > thresh)
-                .collect();
-            let vars: Vec<usize> = (0..n)
-                .filter(|&j| xl[j] == xu[j] || self.z[j].abs() > thresh)
-                .collect();
+            let (rows, vars) = self.convexify_set();
             if !rows.is_empty() || !vars.is_empty() {
                 let csr = &self.csr;
                 let mut entries: Vec<(usize, usize)> = Vec::new();
@@ -1593,9 +1609,20 @@ impl<'a> SqpRun<'a> {
             radius: self.tr_radius,
         };
         let sparse = matches!(h, Model::Sparse(_));
-        if self.opts.dual_qp && !sparse {
+        if self.opts.dual_qp && (!sparse || self.exact_tail) {
             self.qp_solves += 1;
-            if let Some(sol) = solve_qp_dual(&data, self.m, self.settings.print_level) {
+            let sol = match h {
+                Model::Sparse(hs) => {
+                    let dense = Model::Dense(hs.to_dense());
+                    solve_qp_dual(
+                        &QpData { h: &dense, ..data },
+                        self.m,
+                        self.settings.print_level,
+                    )
+                }
+                Model::Dense(_) => solve_qp_dual(&data, self.m, self.settings.print_level),
+            };
+            if let Some(sol) = sol {
                 return Ok(sol);
             }
         }
@@ -1716,6 +1743,17 @@ impl<'a> SqpRun<'a> {
             };
             if self.converged(&k) {
                 return self.finish(Status::Converged, iter, "KKT conditions satisfied".into());
+            }
+            if sparse
+                && self.opts.dual_qp
+                && !self.exact_tail
+                && k.viol <= TAIL_VIOL
+                && k.stat_scaled <= TAIL_STAT
+            {
+                self.exact_tail = true;
+                if self.settings.print_level >= 2 {
+                    eprintln!("sqp:   exact tail: the dual active-set QP from here on");
+                }
             }
             if iter >= self.settings.max_iterations {
                 return self.finish(

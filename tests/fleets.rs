@@ -1,0 +1,76 @@
+//! Fleets: the SQP's sparse path (sparse Cholesky inertia tests, sparse
+//! interior-point QP) finishes with its exact tail (the dual active-set QP
+//! once the iterate is nearly feasible and stationary) and reaches the
+//! dense path's optimum on a generated fleet; before the exact tail it
+//! stalled there with a stationarity of 2.6e-3.
+
+use std::process::Output;
+
+mod common;
+use common::{ctp, tmp};
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn line<'a>(t: &'a str, key: &str) -> &'a str {
+    t.lines()
+        .find(|l| l.starts_with(key))
+        .unwrap_or_else(|| panic!("no `{key}` line in\n{t}"))
+}
+
+fn objective(t: &str) -> f64 {
+    line(t, "objective J")
+        .split_whitespace()
+        .last()
+        .unwrap()
+        .parse()
+        .unwrap()
+}
+
+#[test]
+fn the_sparse_path_converges_on_a_generated_fleet_like_the_dense_one() {
+    let d = tmp("fleets", "g4");
+    let sc = d.join("g4.json");
+    let sc = sc.to_str().unwrap();
+    let g = ctp(&["generate", "--vehicles", "4", "--seed", "1", "--out", sc]);
+    assert!(g.status.success(), "{}", text(&g));
+    let solve = |la: &str| {
+        let o = ctp(&[
+            "solve",
+            sc,
+            "--no-multiresolution",
+            "--no-refine",
+            "--collocation",
+            "100",
+            "--control-points",
+            "20",
+            "--quiet",
+            "--option",
+            &format!("linear_algebra={la}"),
+        ]);
+        text(&o)
+    };
+    let sparse = solve("sparse");
+    let dense = solve("dense");
+    for t in [&sparse, &dense] {
+        let stages = line(t, "stages");
+        assert!(
+            stages.starts_with("stages") && stages.contains("grid N_c=100: converged"),
+            "{t}"
+        );
+        assert!(
+            !stages.contains("stalled") && !stages.contains("limit"),
+            "{t}"
+        );
+    }
+    let (a, b) = (objective(&sparse), objective(&dense));
+    assert!(
+        (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
+        "sparse J {a} vs dense J {b}"
+    );
+}
