@@ -370,19 +370,40 @@ fn integration_deviation(p1: &Problem1, t: &Trajectory, g: f64, step: f64) -> f6
 /// The worst point of every run of consecutive grid points whose worst
 /// violation exceeds `tol`: indices into `worst`.
 fn worst_of_runs(worst: &[f64], tol: f64) -> Vec<usize> {
+    // (first index, worst index, its value) of the current run
     let mut out = Vec::new();
-    let mut best: Option<(usize, f64)> = None;
+    let mut run: Option<(usize, usize, f64)> = None;
+    let close = |out: &mut Vec<usize>, first: usize, bi: usize, end: usize| {
+        // the worst point, and the midpoints between it and the
+        // unviolated points on either side: one round quarters the gap
+        // instead of halving it (the bulge of a cubic between rows
+        // shrinks about 16 times per halving)
+        let lo = first.saturating_sub(1);
+        let (a, b) = ((lo + bi) / 2, (bi + end) / 2);
+        if a != bi && a != lo {
+            out.push(a);
+        }
+        out.push(bi);
+        if b != bi && b != end {
+            out.push(b);
+        }
+    };
     for (i, &w) in worst.iter().enumerate() {
         if w > tol {
-            if best.is_none_or(|(_, b)| w > b) {
-                best = Some((i, w));
+            match &mut run {
+                None => run = Some((i, i, w)),
+                Some((_, bi, bw)) if w > *bw => {
+                    *bi = i;
+                    *bw = w;
+                }
+                _ => {}
             }
-        } else if let Some((bi, _)) = best.take() {
-            out.push(bi);
+        } else if let Some((first, bi, _)) = run.take() {
+            close(&mut out, first, bi, i);
         }
     }
-    if let Some((bi, _)) = best {
-        out.push(bi);
+    if let Some((first, bi, _)) = run {
+        close(&mut out, first, bi, worst.len() - 1);
     }
     out
 }
@@ -482,4 +503,37 @@ pub fn pair_refinement_points(
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::worst_of_runs;
+
+    #[test]
+    fn each_violated_run_gives_its_worst_point_and_the_quarter_points() {
+        let tol = 1e-6;
+        // run 3..=9 worst at 6 (unviolated 2 and 10): 4, 6, 8
+        let mut w = vec![0.0; 16];
+        for (i, v) in [
+            (3, 1e-3),
+            (4, 2e-3),
+            (5, 4e-3),
+            (6, 5e-3),
+            (7, 3e-3),
+            (8, 1e-3),
+            (9, 1e-4),
+        ] {
+            w[i] = v;
+        }
+        // a run of one point: itself only
+        w[13] = 1e-2;
+        assert_eq!(worst_of_runs(&w, tol), vec![4, 6, 8, 13]);
+        // a run reaching the end of the grid
+        let mut e = vec![0.0; 8];
+        e[5] = 1e-3;
+        e[6] = 2e-3;
+        e[7] = 3e-3;
+        assert_eq!(worst_of_runs(&e, tol), vec![5, 7]);
+        assert!(worst_of_runs(&[0.0, 1e-7, 0.0], tol).is_empty());
+    }
 }
