@@ -49,6 +49,11 @@ enum Cmd {
         /// Solve only the final grid (no coarse-to-fine warm starts).
         #[arg(long = "no-multiresolution")]
         no_multiresolution: bool,
+        /// Iteration budget of each coarse grid (its solution only starts
+        /// the next grid; a coarse grid at its budget is said in the status
+        /// but does not decide it)
+        #[arg(long = "coarse-max-iter", default_value_t = 100)]
+        coarse_max_iter: usize,
         /// Do not add constraint points where the 20x fine grid is violated.
         #[arg(long = "no-refine")]
         no_refine: bool,
@@ -78,6 +83,10 @@ enum Cmd {
         /// No iteration table.
         #[arg(long)]
         quiet: bool,
+        /// Backend print level: 0 silent, 1 iteration table (default), 2 and 3
+        /// per-iteration diagnostics (QP, Hessian modification, line search)
+        #[arg(long = "print-level")]
+        print_level: Option<u8>,
     },
     /// Every backend on every scenario from the same start and tolerances.
     Compare {
@@ -340,6 +349,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             collocation,
             control_points,
             no_multiresolution,
+            coarse_max_iter,
             no_refine,
             separation_margin,
             max_iter,
@@ -348,6 +358,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             out,
             plots,
             quiet,
+            print_level,
         } => {
             let sc = load_scenario(&scenario)?;
             let backend_options = parse_options(&option)?;
@@ -357,6 +368,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 collocation,
                 control_points,
                 multiresolution: !no_multiresolution,
+                coarse_max_iterations: coarse_max_iter,
                 refine: !no_refine,
                 separation_margin,
                 time_limit_s: time_limit,
@@ -365,7 +377,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             opts.settings = opts
                 .settings
                 .with_max_iterations(max_iter)
-                .with_print_level(if quiet { 0 } else { 1 });
+                .with_print_level(print_level.unwrap_or(if quiet { 0 } else { 1 }));
             for (k, v) in backend_options {
                 opts.settings = opts.settings.with_option(k, v);
             }

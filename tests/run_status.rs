@@ -131,3 +131,32 @@ fn a_non_finite_term_is_named_with_vehicle_and_time() {
         3
     );
 }
+
+/// A coarse grid only starts the next one: stopped at its iteration budget
+/// it is said in the status, and the run's status is the final grid's and
+/// the refinement's.
+#[test]
+fn a_coarse_grid_at_its_budget_is_said_and_does_not_decide() {
+    let o = ctp(&[
+        "solve",
+        "scenarios/scenario2.json",
+        "--quiet",
+        "--coarse-max-iter",
+        "20",
+    ]);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{t}");
+    let status = t.lines().find(|l| l.starts_with("status")).unwrap();
+    assert!(status.contains("converged;"), "{status}");
+    assert!(
+        status.contains("coarse grids stopped at their warm-start budget")
+            && status.contains("stage 1 (grid N_c=25): iteration limit (20 it)"),
+        "{status}"
+    );
+    let stages = t.lines().find(|l| l.starts_with("stages")).unwrap();
+    assert!(
+        stages.contains("grid N_c=25: iteration limit (20 it)"),
+        "{stages}"
+    );
+    assert!(stages.contains("grid N_c=100: converged"), "{stages}");
+}

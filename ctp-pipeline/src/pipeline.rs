@@ -72,6 +72,15 @@ pub struct SolveOptions {
     pub refine: bool,
     /// Limit of refinement rounds.
     pub max_refine_rounds: usize,
+    /// A coarse grid's solve only makes the next grid's start: it stops at
+    /// this many iterations, or when its violation is within
+    /// `settings.feasibility_tol` and its scaled stationarity within
+    /// `coarse_optimality_tol`. A coarse grid's status is reported but does
+    /// not decide the run's (the final grid's and the refinement's do).
+    pub coarse_max_iterations: usize,
+    /// Optimality tolerance of the coarse grids (at least
+    /// `settings.optimality_tol`).
+    pub coarse_optimality_tol: f64,
     /// Pairwise rows are kept where two aircraft come closer than the
     /// term's reach (d_safe) plus `separation_margin` (m) at the start of a
     /// solve (re-checked after each solve); `f64::INFINITY` keeps every row.
@@ -97,6 +106,8 @@ impl Default for SolveOptions {
             multiresolution: true,
             refine: true,
             max_refine_rounds: 8,
+            coarse_max_iterations: 100,
+            coarse_optimality_tol: 1e-4,
             separation_margin: 3000.0,
             time_limit_s: 600.0,
             terms: TermSet::default(),
@@ -137,6 +148,11 @@ pub struct StageReport {
     pub message: String,
     /// Iteration history.
     pub history: Vec<IterRecord>,
+    /// A coarse grid of the multiresolution strategy, solved to its budget
+    /// and tolerance only as the next grid's start: its status does not
+    /// decide the run's.
+    #[serde(default)]
+    pub warm_start_only: bool,
 }
 
 /// The result of the pipeline.
@@ -195,23 +211,35 @@ impl SolveReport {
     /// not converge, refinement left unfinished, and the check.
     pub fn verdict(&self) -> String {
         let mut s = self.status.to_string();
-        let bad: Vec<String> = self
-            .stages
-            .iter()
-            .enumerate()
-            .filter(|(_, st)| st.status != Status::Converged)
-            .map(|(i, st)| {
-                format!(
-                    "stage {} ({} N_c={}): {}",
-                    i + 1,
-                    st.kind,
-                    st.collocation_intervals,
-                    st.status
-                )
-            })
-            .collect();
+        let deciding = self.stages.iter().any(|st| !st.warm_start_only);
+        let not_converged = |warm: bool| -> Vec<String> {
+            self.stages
+                .iter()
+                .enumerate()
+                .filter(|(_, st)| st.status != Status::Converged)
+                .filter(|(_, st)| (deciding && st.warm_start_only) == warm)
+                .map(|(i, st)| {
+                    format!(
+                        "stage {} ({} N_c={}): {} ({} it)",
+                        i + 1,
+                        st.kind,
+                        st.collocation_intervals,
+                        st.status,
+                        st.iterations
+                    )
+                })
+                .collect()
+        };
+        let bad = not_converged(false);
         if !bad.is_empty() {
             s += &format!(" [{}]", bad.join("; "));
+        }
+        let coarse = not_converged(true);
+        if !coarse.is_empty() {
+            s += &format!(
+                "; coarse grids stopped at their warm-start budget or tolerance [{}]",
+                coarse.join("; ")
+            );
         }
         if self.time_limited {
             s += ", run time limit reached";
@@ -350,6 +378,7 @@ fn stage_report(kind: &str, n_c: usize, extra: usize, nlp: &Problem, out: &Outco
         ],
         message: out.message.clone(),
         history: out.history.clone(),
+        warm_start_only: false,
     }
 }
 
@@ -420,8 +449,16 @@ impl Clock {
 /// The status of a run: converged only when every stage converged, else
 /// the first stage's status that is not; a run cut by the time limit
 /// before its stages were all solved says `time limit`.
+/// The run's status: the first stage that did not converge, of the stages
+/// that decide (the final grid and the refinement; a coarse grid only when
+/// the run never got past it).
 fn run_status(stages: &[StageReport], time_limited: bool) -> Status {
-    match stages.iter().find(|s| s.status != Status::Converged) {
+    let deciding = stages.iter().any(|s| !s.warm_start_only);
+    match stages
+        .iter()
+        .filter(|s| !deciding || !s.warm_start_only)
+        .find(|s| s.status != Status::Converged)
+    {
         Some(s) => s.status,
         None if time_limited => Status::TimeLimit,
         None => Status::Converged,
@@ -449,11 +486,21 @@ struct FlatRun<'a> {
 impl FlatRun<'_> {
     /// One NLP solve around the current trajectories; `None` when the
     /// time limit left nothing for it.
-    fn stage(&mut self, kind: &str, describe: String, warm: bool) -> Result<Option<()>, CtpError> {
+    fn stage(
+        &mut self,
+        kind: &str,
+        describe: String,
+        warm: bool,
+        coarse: bool,
+    ) -> Result<Option<()>, CtpError> {
         let Some(mut settings) = self.clock.stage_settings(&self.opts.settings) else {
             (self.on_stage)(&format!("{kind}: skipped, the run's time limit is spent"));
             return Ok(None);
         };
+        if coarse {
+            settings.max_iterations = settings.max_iterations.min(self.opts.coarse_max_iterations);
+            settings.optimality_tol = settings.optimality_tol.max(self.opts.coarse_optimality_tol);
+        }
         let nlp = self.build_finite(&describe)?;
         (self.on_stage)(&format!(
             "{describe}: {} variables, {} constraints",
@@ -476,8 +523,9 @@ impl FlatRun<'_> {
             out.message += &format!("; {}", describe_non_finite(&bad, &self.p4, &traj));
         }
         let n_c = self.p4.discretization.collocation_intervals;
-        self.stages
-            .push(stage_report(kind, n_c, self.added, &nlp, &out));
+        let mut report = stage_report(kind, n_c, self.added, &nlp, &out);
+        report.warm_start_only = coarse;
+        self.stages.push(report);
         self.last_start = self.traj.clone();
         if out.x.iter().all(|v| v.is_finite()) {
             self.traj = self.p4.decode(&out.x);
@@ -528,7 +576,7 @@ impl FlatRun<'_> {
                 self.added += new + new_pairs;
                 describe += &format!(" (+{new} path, +{new_pairs} pairwise points predicted)");
             }
-            if self.stage("grid", describe, false)?.is_none() {
+            if self.stage("grid", describe, false, i < last)?.is_none() {
                 break;
             }
         }
@@ -585,7 +633,7 @@ impl FlatRun<'_> {
                 "refine: +{new} path points, +{new_pairs} pairwise points ({} in all), +{reach_new} screened rows in reach",
                 self.added
             );
-            if self.stage("refine", describe, true)?.is_none() {
+            if self.stage("refine", describe, true, false)?.is_none() {
                 return Ok(());
             }
         }
