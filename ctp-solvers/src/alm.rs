@@ -117,6 +117,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::api::*;
+use crate::sparse::{SpSym, SparseChol};
 use ctp_autodiff::Nlp;
 use std::time::Instant;
 
@@ -238,8 +239,6 @@ struct Cache {
     rows: Vec<Vec<(usize, usize)>>,
     jac_rows: Vec<usize>,
     jac_cols: Vec<usize>,
-    hess_rows: Vec<usize>,
-    hess_cols: Vec<usize>,
     /// Current point and its data: constraint values, `psi` (without its
     /// constant), objective gradient, `grad psi = grad f + J^T yhat`,
     /// Jacobian values, multiplier estimate `yhat`.
@@ -253,12 +252,31 @@ struct Cache {
     /// Trial point and its constraint values.
     xt: Vec<f64>,
     gt: Vec<f64>,
-    /// Sparse Hessian values; dense generalized Hessian of `psi`
-    /// (row-major, full); Cholesky factor of the free block (row-major,
-    /// `k x k` in the first `k*k` entries).
+    /// Hessian values as the NLP returns them; the Hessian of the
+    /// Lagrangian `H_L` as a [`SpSym`] (its structure plus the diagonal)
+    /// and the position in it of each entry of `hv`.
     hv: Vec<f64>,
-    h: Vec<f64>,
-    chol: Vec<f64>,
+    hl: SpSym,
+    hl_pos: Vec<usize>,
+    /// Generalized Hessian `M` of the current pass (pattern: `H_L`, the
+    /// clique of every row, the diagonal; non-free variables get an
+    /// identity row and column); position in `mm` of each entry of `hl`;
+    /// values handed to the factorization (`mm` plus the shift).
+    mm: SpSym,
+    hl_in_mm: Vec<usize>,
+    mv: Vec<f64>,
+    /// The rows' distinct column sets (sorted, duplicates merged): each
+    /// set's columns, the positions in `mm` of its upper-triangle clique
+    /// (`(a, b)` for `a <= b` in the set, row by row), the set of each row
+    /// and, for each Jacobian entry of a row (same order as `rows`), the
+    /// slot of its column in the set; scratch for one row's merged values.
+    set_cols: Vec<Vec<usize>>,
+    set_pos: Vec<Vec<u32>>,
+    row_set: Vec<usize>,
+    row_slot: Vec<Vec<usize>>,
+    u: Vec<f64>,
+    /// Symbolic analysis of `mm` (once per solve) and the numeric factor.
+    chol: SparseChol,
     /// Newton direction; scratch vector.
     d: Vec<f64>,
     w: Vec<f64>,
@@ -291,54 +309,8 @@ fn project(v: f64, lo: f64, hi: f64) -> f64 {
     v.max(lo).min(hi)
 }
 
-/// In-place dense Cholesky `A = L L^T` of the leading `k x k` row-major block
-/// of `a` (lower triangle read and overwritten). False if a pivot is not
-/// positive (relative to `dmax`, the largest diagonal magnitude) or not
-/// finite.
-fn cholesky(a: &mut [f64], k: usize, dmax: f64) -> bool {
-    let tiny = 1e-14 * dmax.max(f64::MIN_POSITIVE);
-    for j in 0..k {
-        let mut s = a[j * k + j];
-        for p in 0..j {
-            s -= a[j * k + p] * a[j * k + p];
-        }
-        if !(s > tiny && s.is_finite()) {
-            return false;
-        }
-        let ljj = s.sqrt();
-        a[j * k + j] = ljj;
-        for i in (j + 1)..k {
-            let mut s = a[i * k + j];
-            for p in 0..j {
-                s -= a[i * k + p] * a[j * k + p];
-            }
-            a[i * k + j] = s / ljj;
-        }
-    }
-    true
-}
-
-/// Solve `L L^T v = b` in place (`b` overwritten by `v`) with the factor of
-/// [`cholesky`].
-fn chol_solve(l: &[f64], k: usize, b: &mut [f64]) {
-    for i in 0..k {
-        let mut s = b[i];
-        for p in 0..i {
-            s -= l[i * k + p] * b[p];
-        }
-        b[i] = s / l[i * k + i];
-    }
-    for i in (0..k).rev() {
-        let mut s = b[i];
-        for p in (i + 1)..k {
-            s -= l[p * k + i] * b[p];
-        }
-        b[i] = s / l[i * k + i];
-    }
-}
-
 impl Cache {
-    fn new(nlp: &dyn Nlp) -> Self {
+    fn new(nlp: &dyn Nlp) -> Result<Self, SolverError> {
         let n = nlp.num_vars();
         let m = nlp.num_cons();
         let (xl, xu) = nlp.var_bounds();
@@ -349,13 +321,79 @@ impl Cache {
         for k in 0..js.nnz() {
             rows[js.rows[k]].push((js.cols[k], k));
         }
+        // H_L on its own pattern.
+        let hl = SpSym::pattern(n, hs.rows.iter().copied().zip(hs.cols.iter().copied()));
+        let hl_pos: Vec<usize> = (0..hs.nnz())
+            .map(|k| hl.find(hs.rows[k], hs.cols[k]).expect("in pattern"))
+            .collect();
+        // Distinct column sets of the rows (many rows share one, e.g. the
+        // same constraint at several points of one spline span), so the
+        // cliques are generated and stored once per set.
+        let mut set_of: std::collections::BTreeMap<Vec<usize>, usize> = Default::default();
+        let mut set_cols: Vec<Vec<usize>> = Vec::new();
+        let mut row_set = vec![0usize; m];
+        let mut row_slot = vec![Vec::new(); m];
+        for i in 0..m {
+            let mut cols: Vec<usize> = rows[i].iter().map(|&(c, _)| c).collect();
+            cols.sort_unstable();
+            cols.dedup();
+            row_slot[i] = rows[i]
+                .iter()
+                .map(|&(c, _)| cols.binary_search(&c).expect("own column"))
+                .collect();
+            let next = set_cols.len();
+            let id = *set_of.entry(cols.clone()).or_insert(next);
+            if id == next {
+                set_cols.push(cols);
+            }
+            row_set[i] = id;
+        }
+        let mut pat: Vec<(usize, usize)> = (0..n)
+            .flat_map(|c| (hl.col_ptr[c]..hl.col_ptr[c + 1]).map(move |p| (p, c)))
+            .map(|(p, c)| (hl.row_idx[p], c))
+            .collect();
+        for cols in &set_cols {
+            for (a, &ca) in cols.iter().enumerate() {
+                for &cb in &cols[a..] {
+                    pat.push((ca, cb));
+                }
+            }
+        }
+        let mm = SpSym::pattern(n, pat);
+        if mm.nnz() >= u32::MAX as usize {
+            return Err(SolverError::Internal {
+                backend: "alm",
+                reason: format!("generalized Hessian too large ({} entries)", mm.nnz()),
+            });
+        }
+        let hl_in_mm: Vec<usize> = (0..n)
+            .flat_map(|c| (hl.col_ptr[c]..hl.col_ptr[c + 1]).map(move |p| (p, c)))
+            .map(|(p, c)| mm.find(hl.row_idx[p], c).expect("in pattern"))
+            .collect();
+        let set_pos: Vec<Vec<u32>> = set_cols
+            .iter()
+            .map(|cols| {
+                let mut v = Vec::with_capacity(cols.len() * (cols.len() + 1) / 2);
+                for (a, &ca) in cols.iter().enumerate() {
+                    for &cb in &cols[a..] {
+                        v.push(mm.find(ca, cb).expect("in pattern") as u32);
+                    }
+                }
+                v
+            })
+            .collect();
+        let umax = set_cols.iter().map(|c| c.len()).max().unwrap_or(0);
+        let chol = SparseChol::analyze(&mm).map_err(|reason| SolverError::Internal {
+            backend: "alm",
+            reason,
+        })?;
         let x: Vec<f64> = nlp
             .initial_point()
             .iter()
             .enumerate()
             .map(|(i, &v)| project(v, xl[i], xu[i]))
             .collect();
-        Cache {
+        Ok(Cache {
             n,
             m,
             xl: xl.to_vec(),
@@ -365,8 +403,6 @@ impl Cache {
             rows,
             jac_rows: js.rows.clone(),
             jac_cols: js.cols.clone(),
-            hess_rows: hs.rows.clone(),
-            hess_cols: hs.cols.clone(),
             xt: x.clone(),
             x,
             g: vec![0.0; m],
@@ -377,8 +413,17 @@ impl Cache {
             yhat: vec![0.0; m],
             gt: vec![0.0; m],
             hv: vec![0.0; hs.nnz()],
-            h: vec![0.0; n * n],
-            chol: vec![0.0; n * n],
+            hl,
+            hl_pos,
+            mv: vec![0.0; mm.nnz()],
+            mm,
+            hl_in_mm,
+            set_cols,
+            set_pos,
+            row_set,
+            row_slot,
+            u: vec![0.0; umax],
+            chol,
             d: vec![0.0; n],
             w: vec![0.0; n],
             free: Vec::with_capacity(n),
@@ -394,7 +439,7 @@ impl Cache {
             inner_iters: 0,
             debug: false,
             n_active: 0,
-        }
+        })
     }
 
     /// `psi(x) - f(x) + sum_i y_i^2 / (2 rho)`, i.e. the penalty part
@@ -452,21 +497,63 @@ impl Cache {
         finite(&self.grad) && finite(&self.jac)
     }
 
-    /// Dense Hessian of the Lagrangian `H_L(x, yhat)` into `h` (needs
-    /// `eval_grad` first); the Gauss–Newton terms of the generalized Hessian
-    /// are added per step in [`Cache::newton_dir`]. False if non-finite.
+    /// Sparse Hessian of the Lagrangian `H_L(x, yhat)` into `hl` (needs
+    /// `eval_grad` first; repeated structure entries are summed); the
+    /// Gauss–Newton terms of the generalized Hessian are added per step in
+    /// [`Cache::newton_dir`]. False if non-finite.
     fn eval_hess(&mut self, ev: &mut Ev<'_>) -> bool {
-        let n = self.n;
         ev.hess(&self.x, &self.yhat, &mut self.hv);
-        self.h.fill(0.0);
-        for k in 0..self.hv.len() {
-            let (r, c, v) = (self.hess_rows[k], self.hess_cols[k], self.hv[k]);
-            self.h[r * n + c] += v;
-            if r != c {
-                self.h[c * n + r] += v;
+        self.hl.val.fill(0.0);
+        for (k, &p) in self.hl_pos.iter().enumerate() {
+            self.hl.val[p] += self.hv[k];
+        }
+        finite(&self.hl.val)
+    }
+
+    /// The generalized Hessian of the current pass into `mm`: `H_L` plus
+    /// `rho J_i' J_i` for the rows with a bound in `bnd`, with an identity
+    /// row and column for every non-free variable (no shift yet).
+    fn assemble(&mut self, rho: f64) {
+        let mm = &mut self.mm;
+        mm.val.fill(0.0);
+        for (q, &p) in self.hl_in_mm.iter().enumerate() {
+            mm.val[p] += self.hl.val[q];
+        }
+        for i in 0..self.m {
+            if self.bnd[i].is_nan() {
+                continue;
+            }
+            let set = self.row_set[i];
+            let l = self.set_cols[set].len();
+            // The row's values merged per distinct column (a column may
+            // appear twice in a row), so the clique of the set is the
+            // outer product u u': an off-diagonal upper entry (a < b) stands
+            // for both (a, b) and (b, a) and gets u_a u_b once.
+            let u = &mut self.u[..l];
+            u.fill(0.0);
+            for (e, &(_, ka)) in self.rows[i].iter().enumerate() {
+                u[self.row_slot[i][e]] += self.jac[ka];
+            }
+            let pos = &self.set_pos[set];
+            let mut e = 0;
+            for a in 0..l {
+                let va = rho * u[a];
+                for b in a..l {
+                    mm.val[pos[e] as usize] += va * u[b];
+                    e += 1;
+                }
             }
         }
-        finite(&self.h)
+        // Non-free variables: identity rows and columns.
+        for c in 0..self.n {
+            let free_c = self.is_free[c];
+            for p in mm.col_ptr[c]..mm.col_ptr[c + 1] {
+                let r = mm.row_idx[p];
+                if !free_c || !self.is_free[r] {
+                    mm.val[p] = if r == c { 1.0 } else { 0.0 };
+                }
+            }
+        }
     }
 
     /// `||x - P(x - grad)||_inf` for the gradient in `grad` (at a multiplier
@@ -518,7 +605,7 @@ impl Cache {
             };
         }
         for i in 0..n {
-            self.diag[i] = self.h[i * n + i];
+            self.diag[i] = self.hl.val[self.hl.diag_pos(i)];
         }
         self.n_active = 0;
         for i in 0..m {
@@ -530,7 +617,6 @@ impl Cache {
             }
         }
         self.free.clear();
-        let mut dmax: f64 = 0.0;
         for i in 0..n {
             let at_lo = self.x[i] <= self.xl[i] + eps && self.grad[i] > 0.0;
             let at_hi = self.x[i] >= self.xu[i] - eps && self.grad[i] < 0.0;
@@ -539,16 +625,16 @@ impl Cache {
             if self.is_free[i] {
                 self.pos[i] = self.free.len();
                 self.free.push(i);
-                dmax = dmax.max(hii.abs());
             } else {
                 self.pos[i] = usize::MAX;
                 self.d[i] = -self.grad[i] / if hii > 1e-8 { hii } else { 1.0 };
             }
         }
-        let k = self.free.len();
         for &i in &self.free {
             self.d[i] = 0.0;
         }
+        // The model reads `dn` in full n-space: zero off the free set.
+        self.dn.fill(0.0);
         let mut q_cur = 0.0;
         // Later passes start from the shift that worked in the previous one.
         let mut tau_pass = 0.0;
@@ -557,36 +643,15 @@ impl Cache {
             self.passes = pass + 1;
             let mut tau = tau_pass;
             let mut tries = usize::from(tau > 0.0);
+            self.assemble(rho);
             loop {
-                self.chol[..k * k].fill(0.0);
-                for (a, &i) in self.free.iter().enumerate() {
-                    let src = &self.h[i * n..i * n + n];
-                    let dst = &mut self.chol[a * k..a * k + k];
-                    for (b, &j) in self.free.iter().enumerate() {
-                        dst[b] = src[j];
-                    }
-                    dst[a] += tau;
-                }
-                for i in 0..m {
-                    if self.bnd[i].is_nan() {
-                        continue;
-                    }
-                    let row = &self.rows[i];
-                    for &(a, ka) in row {
-                        let pa = self.pos[a];
-                        if pa == usize::MAX {
-                            continue;
-                        }
-                        let va = rho * self.jac[ka];
-                        for &(b, kb) in row {
-                            let pb = self.pos[b];
-                            if pb != usize::MAX {
-                                self.chol[pa * k + pb] += va * self.jac[kb];
-                            }
-                        }
+                self.mv.copy_from_slice(&self.mm.val);
+                if tau > 0.0 {
+                    for &i in &self.free {
+                        self.mv[self.mm.diag_pos(i)] += tau;
                     }
                 }
-                if cholesky(&mut self.chol, k, dmax + tau) {
+                if self.chol.factor(&self.mv) {
                     break;
                 }
                 tries += 1;
@@ -615,9 +680,10 @@ impl Cache {
             }
             self.tau = tau;
             tau_pass = tau;
-            // Right-hand side -(grad f + rho J_A^T (s_A - b_A)) on F.
-            for (a, &i) in self.free.iter().enumerate() {
-                self.w[a] = -self.gf[i];
+            // Right-hand side -(grad f + rho J_A^T (s_A - b_A)) on F, in
+            // n-space with zeros off F (identity rows there: stays zero).
+            for i in 0..n {
+                self.w[i] = if self.is_free[i] { -self.gf[i] } else { 0.0 };
             }
             for i in 0..m {
                 if self.bnd[i].is_nan() {
@@ -625,14 +691,13 @@ impl Cache {
                 }
                 let c = rho * (self.sh[i] - self.bnd[i]);
                 for &(a, ka) in &self.rows[i] {
-                    let pa = self.pos[a];
-                    if pa != usize::MAX {
-                        self.w[pa] -= c * self.jac[ka];
+                    if self.is_free[a] {
+                        self.w[a] -= c * self.jac[ka];
                     }
                 }
             }
-            chol_solve(&self.chol, k, &mut self.w[..k]);
-            if !finite(&self.w[..k]) {
+            self.chol.solve(&mut self.w);
+            if !finite(&self.w) {
                 return false;
             }
             // Damped step of the model from the current d_F towards the
@@ -641,8 +706,8 @@ impl Cache {
             let mut t = 1.0;
             let mut took = false;
             for _ in 0..30 {
-                for (a, &i) in self.free.iter().enumerate() {
-                    self.dn[i] = self.d[i] + t * (self.w[a] - self.d[i]);
+                for &i in &self.free {
+                    self.dn[i] = self.d[i] + t * (self.w[i] - self.d[i]);
                 }
                 let qn = self.model(rho, tau);
                 if qn < q_cur {
@@ -699,22 +764,13 @@ impl Cache {
         true
     }
 
-    /// The step model of [`Cache::newton_dir`] at `dn` (free part; `sh`,
-    /// `h`, `pos` current), minus its value at 0.
+    /// The step model of [`Cache::newton_dir`] at `dn` (zero off the free
+    /// set; `sh`, `hl`, `pos` current), minus its value at 0.
     fn model(&self, rho: f64, tau: f64) -> f64 {
-        let n = self.n;
-        let mut q = 0.0;
+        let mut q = 0.5 * self.hl.quad(&self.dn);
         for &i in &self.free {
             let di = self.dn[i];
-            if di == 0.0 {
-                continue;
-            }
-            let row = &self.h[i * n..i * n + n];
-            let mut hd = tau * di;
-            for &j in &self.free {
-                hd += row[j] * self.dn[j];
-            }
-            q += self.gf[i] * di + 0.5 * di * hd;
+            q += self.gf[i] * di + 0.5 * tau * di * di;
         }
         for i in 0..self.m {
             let s0 = self.sh[i];
@@ -986,7 +1042,7 @@ impl Solver for Alm {
             nlp,
             stats: EvalStats::default(),
         };
-        let mut c = Cache::new(nlp);
+        let mut c = Cache::new(nlp)?;
         c.debug = settings.print_level >= 2;
         let (n, m) = (c.n, c.m);
 
