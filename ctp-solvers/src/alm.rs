@@ -50,9 +50,14 @@
 //! `H = H_L(x, yhat) + rho sum_{i active} grad g_i grad g_i^T` (the
 //! Hessian of the Lagrangian from [`Nlp::hessian_values`] with `sigma = 1`,
 //! `lambda = yhat`, plus the Gauss–Newton terms of the rows whose shifted
-//! value `s_i` lies outside its interval; equality rows always). The problems
-//! of this project are small (`n <= ~500`) and `H` is formed dense. Each
-//! inner iteration (Bertsekas' projected Newton method):
+//! value `s_i` lies outside its interval; equality rows always). `H` is
+//! sparse ([`crate::sparse::SpSym`], upper triangle): its pattern is that of
+//! `H_L` plus the clique of every row (any row can become active) plus the
+//! diagonal, built once per solve (the cliques once per distinct column set
+//! of the rows), with one symbolic analysis (AMD ordering) per solve; every
+//! factorization re-assembles the values on that pattern and runs faer's
+//! sequential sparse Cholesky ([`crate::sparse::SparseChol`]). Each inner
+//! iteration (Bertsekas' projected Newton method):
 //!
 //! 1. `eps = min(1e-3, ||x - P(x - grad psi)||_inf)`; the active set holds
 //!    the variables within `eps` of a bound whose gradient points outward;
@@ -62,20 +67,21 @@
 //!    quadratic model `q(d) = grad f . d + 1/2 d^T (H_L + tau I) d +
 //!    sum_i rho/2 dist(s_i + J_i d, [l_i, u_i])^2` (rows linearized inside
 //!    the distance): starting from `d = 0` and the rows active at `x`, each
-//!    pass solves the quadratic piece of the current row set by a dense
+//!    pass solves the quadratic piece of the current row set by a sparse
 //!    Cholesky factorization (its matrix is the generalized Hessian above
-//!    plus the rows the model has switched on), moves towards that solution
-//!    with backtracking on `q` (so `q` decreases monotonically and cannot
-//!    cycle) and recomputes the row set from `s + J d`; at most
+//!    with the current row set, the variables outside `F` given identity
+//!    rows and columns), moves towards that solution with backtracking on
+//!    `q` (so `q` decreases monotonically and cannot cycle) and recomputes
+//!    the row set from `s + J d`; at most
 //!    [`MODEL_PASSES`] passes. The first pass is the plain generalized Newton
 //!    step; the later ones anticipate the rows the step switches on or off.
 //!    Without them Newton's method zig-zagged across the kinks of `psi` on
 //!    the trajectory NLPs (the active rows alternating between two sets and
 //!    every other step cut to a few percent). `tau >= 0` is the first shift
 //!    of Ipopt's inertia-correction schedule (0, then 1e-4 or a third of the
-//!    last shift, then x100 / x8) for which the factorization succeeds; if
-//!    the model still does not decrease, the scaled steepest-descent
-//!    direction is used.
+//!    last shift, then x100 / x8) for which the factorization succeeds (no
+//!    non-positive pivot); if the model still does not decrease, the scaled
+//!    steepest-descent direction is used.
 //! 3. Projected Armijo search along the arc `x(a) = P(x + a d)`:
 //!    `psi(x(a)) <= psi(x) + 1e-4 grad psi . (x(a) - x)`, halving `a`
 //!    (quartering it after non-finite values). Decreases at the rounding
@@ -87,8 +93,10 @@
 //! Stops when the projected gradient is below the inner tolerance. Away from
 //! the kinks of `psi` (rows changing between active and inactive) this is
 //! Newton's method on a smooth function, so the inner solves converge
-//! quadratically once the active rows settle. All buffers (dense Hessian,
-//! Cholesky factor, trial point, Jacobian values, ...) live in one cache
+//! quadratically once the active rows settle. All buffers (sparse Hessian of
+//! the Lagrangian, generalized Hessian pattern and values, symbolic and
+//! numeric Cholesky factor, trial point, Jacobian values, ...; nothing
+//! `n x n` dense) live in one cache
 //! allocated once per solve and reused by every inner iteration.
 //!
 //! # Reporting
@@ -585,7 +593,7 @@ impl Cache {
     /// `x`, the first pass is the plain generalized Newton step; the later
     /// ones anticipate the rows the step switches on or off, which otherwise
     /// makes Newton's method zig-zag across the kinks of `psi`. `tau >= 0` is
-    /// the first shift of Ipopt's schedule for which the dense Cholesky
+    /// the first shift of Ipopt's schedule for which the sparse Cholesky
     /// factorization succeeds. Returns false if no shift up to 1e40 works
     /// (then `d` is the scaled steepest-descent direction).
     fn newton_dir(&mut self, y: &[f64], rho: f64) -> bool {
@@ -1044,6 +1052,16 @@ impl Solver for Alm {
         };
         let mut c = Cache::new(nlp)?;
         c.debug = settings.print_level >= 2;
+        if c.debug {
+            println!(
+                "alm: n {}, m {}, generalized Hessian pattern {} entries ({} distinct row column sets), Cholesky factor {} entries",
+                c.n,
+                c.m,
+                c.mm.nnz(),
+                c.set_cols.len(),
+                c.chol.len_l()
+            );
+        }
         let (n, m) = (c.n, c.m);
 
         let mut y = vec![0.0; m];
