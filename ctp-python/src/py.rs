@@ -507,7 +507,9 @@ impl SolveResult {
     /// `kind` (`grid` or `refine`), `collocation_intervals`,
     /// `extra_points`, `variables`, `constraints`, `status`, `iterations`,
     /// `objective`, `max_violation`, `solve_time_s`, `eval_time_s`,
-    /// `evaluations`, `message` and `history` (that stage's records).
+    /// `evaluations`, `message`, `history` (that stage's records) and
+    /// `warm_start_only` (a coarse grid: its status does not decide the
+    /// run's).
     #[getter]
     fn stages<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         to_py(py, &self.report.stages)
@@ -635,7 +637,8 @@ impl SolveResult {
 /// collocation baseline), as `--formulation`. collocation / control_points: override the
 /// scenario's N_c / m. multiresolution=False solves only the final grid
 /// (`--no-multiresolution`); refine=False skips refinement (`--no-refine`).
-/// max_iter: iteration limit per NLP solve. tol: feasibility and optimality
+/// coarse_max_iter: iteration budget of each coarse grid (default 100), as
+/// `--coarse-max-iter`. max_iter: iteration limit per NLP solve. tol: feasibility and optimality
 /// tolerance (default 1e-6). options: backend options as a dict
 /// (`{"mu_strategy": "adaptive"}` for Ipopt, `{"qp": "clarabel"}` for the
 /// SQP; values are passed as text, as `--option KEY=VALUE`).
@@ -649,7 +652,7 @@ impl SolveResult {
 #[pyo3(signature = (scenario, solver="sqp", collocation=None, control_points=None,
                     multiresolution=true, refine=true, max_iter=300, tol=None,
                     formulation="flat", options=None, separation_margin=None,
-                    time_limit=None))]
+                    time_limit=None, coarse_max_iter=100))]
 #[allow(clippy::too_many_arguments)]
 fn solve(
     py: Python<'_>,
@@ -665,6 +668,7 @@ fn solve(
     options: Option<&Bound<'_, PyDict>>,
     separation_margin: Option<f64>,
     time_limit: Option<f64>,
+    coarse_max_iter: usize,
 ) -> PyResult<SolveResult> {
     let sc = scenario_arg(scenario)?;
     let mut opts = SolveOptions {
@@ -673,6 +677,7 @@ fn solve(
         collocation,
         control_points,
         multiresolution,
+        coarse_max_iterations: coarse_max_iter,
         refine,
         ..SolveOptions::default()
     };

@@ -193,13 +193,18 @@ const SPARSE_MAX_RADIUS: f64 = 0.01;
 /// active-set QP from the first nearly feasible, nearly stationary iterate
 /// on) makes it converge where the interior-point QP alone stalled (4
 /// generated aircraft: 187 iterations against the dense path's 137; before,
-/// stalled after 221), but far from a solution the interior-point QP often
-/// declares the linearization inconsistent and the elastic QP's steps are
-/// short (8 generated aircraft from the generated start: stalled after 83
-/// iterations where the dense path converges in 188): sparse is the
-/// default only where the dense path cannot finish in the time limit anyway
-/// (16 aircraft and more).
-const SPARSE_AUTO_N: usize = 900;
+/// stalled after 221), but away from the solution it takes more and shorter
+/// steps than the dense path and, from the generated start, often declares
+/// the linearization inconsistent (then the elastic QP's steps are short).
+/// Measured on generated fleets (seed 1, m = 20): 8 aircraft, N_c = 100,
+/// single grid: sparse stalled after 83 iterations, dense converged in 188;
+/// 16 aircraft, N_c = 25: sparse at the 300-iteration limit, dense converged
+/// in 124; 16 aircraft, default pipeline to N_c = 100: sparse not finished
+/// in 500 s, dense converged and verified in 192 s. So `auto` keeps the
+/// dense path through 16 aircraft (976 variables) and takes the sparse one
+/// from 20 aircraft on, where the dense path's O(n^2) active-set updates
+/// and O(n^3) factorizations cannot finish in the time limit.
+const SPARSE_AUTO_N: usize = 1200;
 
 /// The sparse path switches to its exact tail ([`SqpRun::exact_tail`]) at
 /// the first iterate with a violation at most `TAIL_VIOL` and a scaled

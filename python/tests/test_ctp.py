@@ -422,3 +422,14 @@ def test_check_bad_solution_raises_the_cli_message(scenario1, cli, cli_solution,
     d["vehicles"][0]["duration_s"] *= 0.5
     rep = ctp.check(scenario1, d)
     assert rep["holds"] is False and rep["violations"]
+
+
+def test_a_coarse_grid_budget_is_reported_and_does_not_decide(scenario1):
+    # as `ctp solve --coarse-max-iter 5`: the first coarse grid stops at its
+    # budget, which its stage says; the run's status is the final grid's
+    r = ctp.solve(scenario1, coarse_max_iter=5)
+    first = r.stages[0]
+    assert first["warm_start_only"] is True and first["iterations"] == 5
+    assert first["status"] == "iteration_limit"
+    assert not any(s["warm_start_only"] for s in r.stages if s["kind"] == "refine")
+    assert r.status == "converged" and r.success is True
