@@ -31,8 +31,13 @@ use crate::sparse::{SpSym, SparseChol};
 
 /// Most interior-point iterations.
 const MAX_ITER: u32 = 100;
-/// Relative tolerance of the residuals and of the complementarity.
-const TOL: f64 = 1e-10;
+/// Relative tolerance of the residuals and of the complementarity. The
+/// scale includes the largest multiplier, which the SQP's penalty steering
+/// can make 1e5 or more: at 1e-10 the steps were off by up to 1% of their
+/// length against the dual active-set method's (16 generated aircraft,
+/// N_c = 25), enough to turn the SQP into a walk of short steps (300+
+/// iterations); at 1e-13 it converges in 137 (the dense path: 124).
+const TOL: f64 = 1e-13;
 /// Residuals within this factor of [`TOL`] are accepted when the method
 /// stalls (roundoff).
 const ACCEPT: f64 = 100.0;

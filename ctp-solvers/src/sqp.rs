@@ -188,23 +188,17 @@ enum LinAlg {
 const SPARSE_MAX_RADIUS: f64 = 0.01;
 
 /// Variables from which `linear_algebra = auto` chooses the sparse path.
-/// Its iterations are cheaper from about 300 variables on (8 aircraft,
-/// N_c = 100: 3.7x less CPU per iteration). Its exact tail (the dual
-/// active-set QP from the first nearly feasible, nearly stationary iterate
-/// on) makes it converge where the interior-point QP alone stalled (4
-/// generated aircraft: 187 iterations against the dense path's 137; before,
-/// stalled after 221), but away from the solution it takes more and shorter
-/// steps than the dense path and, from the generated start, often declares
-/// the linearization inconsistent (then the elastic QP's steps are short).
-/// Measured on generated fleets (seed 1, m = 20): 8 aircraft, N_c = 100,
-/// single grid: sparse stalled after 83 iterations, dense converged in 188;
-/// 16 aircraft, N_c = 25: sparse at the 300-iteration limit, dense converged
-/// in 124; 16 aircraft, default pipeline to N_c = 100: sparse not finished
-/// in 500 s, dense converged and verified in 192 s. So `auto` keeps the
-/// dense path through 16 aircraft (976 variables) and takes the sparse one
-/// from 20 aircraft on, where the dense path's O(n^2) active-set updates
-/// and O(n^3) factorizations cannot finish in the time limit.
-const SPARSE_AUTO_N: usize = 1200;
+/// Its iterations are cheaper from about 300 variables on; its exact tail
+/// (the dual active-set QP from the first nearly feasible, nearly
+/// stationary iterate on) makes it converge where the interior-point QP
+/// alone stalled, and the interior-point tolerance of 1e-13 keeps its steps
+/// as exact as the dense path's. Measured on generated fleets (seed 1,
+/// m = 20, one other solve running): 8 aircraft, N_c = 100, one solve:
+/// sparse 200 + 9 iterations in 15.0 s, dense 188 + 10 in 12.0 s; 16
+/// aircraft, default pipeline to N_c = 100: sparse converged and verified
+/// in 140 s, dense in 192 s (the same J). So `auto` takes the sparse path
+/// from 16 aircraft (976 variables) on.
+const SPARSE_AUTO_N: usize = 900;
 
 /// The sparse path switches to its exact tail ([`SqpRun::exact_tail`]) at
 /// the first iterate with a violation at most `TAIL_VIOL` and a scaled
