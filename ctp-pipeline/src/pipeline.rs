@@ -446,12 +446,11 @@ impl Clock {
     }
 }
 
-/// The status of a run: converged only when every stage converged, else
-/// the first stage's status that is not; a run cut by the time limit
-/// before its stages were all solved says `time limit`.
-/// The run's status: the first stage that did not converge, of the stages
-/// that decide (the final grid and the refinement; a coarse grid only when
-/// the run never got past it).
+/// The status of a run: converged only when every stage that decides
+/// converged (the final grid and the refinement; a coarse grid only when
+/// the run never got past it), else the first such stage's status that is
+/// not; a run cut by the time limit before its stages were all solved says
+/// `time limit`.
 fn run_status(stages: &[StageReport], time_limited: bool) -> Status {
     let deciding = stages.iter().any(|s| !s.warm_start_only);
     match stages
