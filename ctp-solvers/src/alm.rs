@@ -71,7 +71,10 @@
 //!    Cholesky factorization (its matrix is the generalized Hessian above
 //!    with the current row set, the variables outside `F` given identity
 //!    rows and columns), moves towards that solution with backtracking on
-//!    `q` (so `q` decreases monotonically and cannot cycle) and recomputes
+//!    `q` (so `q` decreases monotonically and cannot cycle; along the
+//!    segment `q` is a quadratic plus one distance term per row, whose
+//!    linearized values and slopes are computed once per pass, so a trial
+//!    costs O(m)) and recomputes
 //!    the row set from `s + J d`; at most
 //!    [`MODEL_PASSES`] passes. The first pass is the plain generalized Newton
 //!    step; the later ones anticipate the rows the step switches on or off.
@@ -298,6 +301,14 @@ struct Cache {
     bnd: Vec<f64>,
     /// Trial direction of the step model.
     dn: Vec<f64>,
+    /// The step model along one pass's segment `d + t (w - d)`: the
+    /// direction `w - d` on the free set, `H_L d` (scratch), and per row
+    /// the linearized value at `d` and its slope (so each backtracking
+    /// trial costs O(m), not a walk over the rows' nonzeros).
+    seg: Vec<f64>,
+    hd: Vec<f64>,
+    row_at: Vec<f64>,
+    row_slope: Vec<f64>,
     diag: Vec<f64>,
     pos: Vec<usize>,
     passes: usize,
@@ -438,6 +449,10 @@ impl Cache {
             is_free: vec![true; n],
             sh: vec![0.0; m],
             dn: vec![0.0; n],
+            seg: vec![0.0; n],
+            hd: vec![0.0; n],
+            row_at: vec![0.0; m],
+            row_slope: vec![0.0; m],
             bnd: vec![f64::NAN; m],
             diag: vec![0.0; n],
             pos: vec![0; n],
@@ -711,13 +726,11 @@ impl Cache {
             // Damped step of the model from the current d_F towards the
             // minimizer of the current piece: q decreases monotonically, so
             // the passes cannot cycle and the final d has q(d) < q(0).
+            let line = self.model_line(rho, tau);
             let mut t = 1.0;
             let mut took = false;
             for _ in 0..30 {
-                for &i in &self.free {
-                    self.dn[i] = self.d[i] + t * (self.w[i] - self.d[i]);
-                }
-                let qn = self.model(rho, tau);
+                let qn = self.model_at(&line, rho, t);
                 if qn < q_cur {
                     q_cur = qn;
                     took = true;
@@ -729,7 +742,8 @@ impl Cache {
                 break;
             }
             for &i in &self.free {
-                self.d[i] = self.dn[i];
+                self.d[i] += t * self.seg[i];
+                self.dn[i] = self.d[i];
             }
             // The rows the model puts outside their intervals at d.
             let mut changed = false;
@@ -772,25 +786,53 @@ impl Cache {
         true
     }
 
-    /// The step model of [`Cache::newton_dir`] at `dn` (zero off the free
-    /// set; `sh`, `hl`, `pos` current), minus its value at 0.
-    fn model(&self, rho: f64, tau: f64) -> f64 {
-        let mut q = 0.5 * self.hl.quad(&self.dn);
+    /// The step model of [`Cache::newton_dir`] (minus its value at 0) on
+    /// the segment `d + t (w - d)` of the free set, as
+    /// `q(t) = c0 + c1 t + c2 t^2 + sum_i rho/2 dist(a_i + t b_i, [l_i, u_i])^2
+    /// - sum_i rho/2 dist(s_i, [l_i, u_i])^2`: returns `[c0, c1, c2, const]`
+    /// and leaves `a_i`, `b_i` in `row_at`, `row_slope` and `w - d` in
+    /// `seg`. [`Cache::model_at`] evaluates it.
+    fn model_line(&mut self, rho: f64, tau: f64) -> [f64; 4] {
+        self.dn.fill(0.0);
+        self.seg.fill(0.0);
         for &i in &self.free {
-            let di = self.dn[i];
-            q += self.gf[i] * di + 0.5 * tau * di * di;
+            self.dn[i] = self.d[i];
+            self.seg[i] = self.w[i] - self.d[i];
         }
+        self.hl.mul(&self.dn, &mut self.hd);
+        let (mut c0, mut c1, mut c2) = (0.0, 0.0, 0.5 * self.hl.quad(&self.seg));
+        for &i in &self.free {
+            let (di, ei) = (self.dn[i], self.seg[i]);
+            c0 += self.gf[i] * di + 0.5 * di * self.hd[i] + 0.5 * tau * di * di;
+            c1 += self.gf[i] * ei + ei * self.hd[i] + tau * di * ei;
+            c2 += 0.5 * tau * ei * ei;
+        }
+        let mut base = 0.0;
         for i in 0..self.m {
             let s0 = self.sh[i];
-            let mut r = s0;
-            for &(a, ka) in &self.rows[i] {
-                if self.pos[a] != usize::MAX {
-                    r += self.jac[ka] * self.dn[a];
+            let (mut a, mut b) = (s0, 0.0);
+            for &(c, kc) in &self.rows[i] {
+                if self.pos[c] != usize::MAX {
+                    a += self.jac[kc] * self.dn[c];
+                    b += self.jac[kc] * self.seg[c];
                 }
             }
-            let d1 = r - project(r, self.gl[i], self.gu[i]);
+            self.row_at[i] = a;
+            self.row_slope[i] = b;
             let d0 = s0 - project(s0, self.gl[i], self.gu[i]);
-            q += 0.5 * rho * (d1 * d1 - d0 * d0);
+            base += 0.5 * rho * d0 * d0;
+        }
+        [c0, c1, c2, base]
+    }
+
+    /// The step model at `d + t (w - d)`, from [`Cache::model_line`].
+    fn model_at(&self, line: &[f64; 4], rho: f64, t: f64) -> f64 {
+        let [c0, c1, c2, base] = *line;
+        let mut q = c0 + t * (c1 + t * c2) - base;
+        for i in 0..self.m {
+            let r = self.row_at[i] + t * self.row_slope[i];
+            let d1 = r - project(r, self.gl[i], self.gu[i]);
+            q += 0.5 * rho * d1 * d1;
         }
         q
     }
