@@ -1021,6 +1021,10 @@ struct SqpRun<'a> {
     /// active-set method (exact on degenerate faces) instead of the
     /// interior-point method.
     exact_tail: bool,
+    /// In the exact tail, the dense copy of this iteration's (sparse)
+    /// Hessian model, made once per iteration for every QP it solves
+    /// (steering, second-order corrections).
+    tail_dense: Option<Model>,
 }
 
 impl<'a> SqpRun<'a> {
@@ -1076,6 +1080,7 @@ impl<'a> SqpRun<'a> {
             qp_accept_inaccurate: false,
             kkt_cache: None,
             exact_tail: false,
+            tail_dense: None,
             tr_radius: f64::INFINITY,
             filter: Vec::new(),
             theta_max: f64::INFINITY,
@@ -1610,16 +1615,13 @@ impl<'a> SqpRun<'a> {
         let sparse = matches!(h, Model::Sparse(_));
         if self.opts.dual_qp && (!sparse || self.exact_tail) {
             self.qp_solves += 1;
-            let sol = match h {
-                Model::Sparse(hs) => {
-                    let dense = Model::Dense(hs.to_dense());
-                    solve_qp_dual(
-                        &QpData { h: &dense, ..data },
-                        self.m,
-                        self.settings.print_level,
-                    )
-                }
-                Model::Dense(_) => solve_qp_dual(&data, self.m, self.settings.print_level),
+            let sol = match (h, &self.tail_dense) {
+                (Model::Sparse(_), Some(dense)) => solve_qp_dual(
+                    &QpData { h: dense, ..data },
+                    self.m,
+                    self.settings.print_level,
+                ),
+                _ => solve_qp_dual(&data, self.m, self.settings.print_level),
             };
             if let Some(sol) = sol {
                 return Ok(sol);
@@ -1793,6 +1795,11 @@ impl<'a> SqpRun<'a> {
                     }
                     Err(e) => return self.finish(Status::EvaluationError, iter, e),
                 }
+            };
+
+            self.tail_dense = match &hbuf {
+                Model::Sparse(hs) if self.exact_tail => Some(Model::Dense(hs.to_dense())),
+                _ => None,
             };
 
             // QP with penalty steering.
