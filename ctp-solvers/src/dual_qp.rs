@@ -26,8 +26,9 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::dense::Cholesky;
+use faer::linalg::matmul::matmul;
 use faer::linalg::triangular_inverse::invert_lower_triangular;
-use faer::{Mat, Par};
+use faer::{Accum, Mat, MatMut, MatRef, Par};
 
 /// The rows: entry `k` of row `i` (`k` in `ptr[i]..ptr[i+1]`) is
 /// `val[src[k]]` in column `col[k]`; `lo`/`hi` bound `a_i'd`.
@@ -113,6 +114,8 @@ struct Work<'a> {
     eq: Vec<bool>,
     /// `J_2 v` of the last addition (kept to reuse its allocation).
     scratch: Vec<f64>,
+    /// `-beta v` of the last addition (the same).
+    vbuf: Vec<f64>,
 }
 
 impl Work<'_> {
@@ -125,13 +128,20 @@ impl Work<'_> {
         let n = self.n;
         match c {
             Con::Row(i, s) => {
-                out.fill(0.0);
-                for k in self.rows.ptr[i]..self.rows.ptr[i + 1] {
-                    let (col, v) = (self.rows.col[k], s * self.rows.val[self.rows.src[k]]);
-                    // out_k += v * J[col, k] for every column k
-                    for (o, jc) in out.iter_mut().zip(self.j[col..].iter().step_by(n)) {
-                        *o += v * jc;
+                // out_k = s * sum_p v_p J[col_p, k]: column by column of J
+                // (contiguous), the row's few entries gathered in each
+                let (p0, p1) = (self.rows.ptr[i], self.rows.ptr[i + 1]);
+                let (col, src, val) = (
+                    &self.rows.col[p0..p1],
+                    &self.rows.src[p0..p1],
+                    self.rows.val,
+                );
+                for (o, jk) in out.iter_mut().zip(self.j.chunks_exact(n)) {
+                    let mut acc = 0.0;
+                    for (&c, &e) in col.iter().zip(src) {
+                        acc += val[e] * jk[c];
                     }
+                    *o = s * acc;
                 }
             }
             Con::Var(jv, s) => {
@@ -184,16 +194,20 @@ impl Work<'_> {
                 .zip(&self.j[q * n..q * n + n])
                 .map(|(zi, ji)| zi - alpha * ji),
         );
-        for k in q..n {
-            let vk = if k == q { v0 } else { d[k] };
-            if vk == 0.0 {
-                continue;
-            }
-            let f = beta * vk;
-            for (jk, wi) in self.j[k * n..k * n + n].iter_mut().zip(&wv) {
-                *jk -= f * wi;
-            }
-        }
+        // J_2 <- J_2 - w (beta v)' (a rank-one update of the trailing
+        // columns)
+        let v = &mut self.vbuf;
+        v.clear();
+        v.push(-beta * v0);
+        v.extend(d[q + 1..].iter().map(|dk| -beta * dk));
+        matmul(
+            MatMut::from_column_major_slice_mut(&mut self.j[q * n..], n, n - q),
+            Accum::Add,
+            MatRef::from_column_major_slice(&wv, n, 1),
+            MatRef::from_row_major_slice(v, 1, n - q),
+            1.0,
+            Par::Seq,
+        );
         self.scratch = wv;
         d[q] = alpha;
         self.r[q * n..q * n + q + 1].copy_from_slice(&d[..=q]);
@@ -294,6 +308,7 @@ pub fn solve(
         u: Vec::new(),
         eq: Vec::new(),
         scratch: Vec::with_capacity(n),
+        vbuf: Vec::with_capacity(n),
     };
     let norms: Vec<f64> = (0..m).map(|i| rows.norm2(i)).collect();
     let mut d = vec![0.0; n];
@@ -518,24 +533,23 @@ pub fn solve(
 fn step_dirs(w: &Work<'_>, d: &[f64], z: &mut [f64], r: &mut [f64]) -> f64 {
     let n = w.n;
     let q = w.q();
-    z.fill(0.0);
-    let mut zn = 0.0;
-    for k in q..n {
-        let c = d[k];
-        if c == 0.0 {
-            continue;
+    let zn = d[q..].iter().map(|c| c * c).sum();
+    matmul(
+        MatMut::from_column_major_slice_mut(z, n, 1),
+        Accum::Replace,
+        MatRef::from_column_major_slice(&w.j[q * n..], n, n - q),
+        MatRef::from_column_major_slice(&d[q..], n - q, 1),
+        1.0,
+        Par::Seq,
+    );
+    // R r = d_1 by columns of R (contiguous)
+    r[..q].copy_from_slice(&d[..q]);
+    for k in (0..q).rev() {
+        let rk = r[k] / w.r[k * n + k];
+        r[k] = rk;
+        for (ri, rik) in r[..k].iter_mut().zip(&w.r[k * n..k * n + k]) {
+            *ri -= rik * rk;
         }
-        zn += c * c;
-        for (zi, jk) in z.iter_mut().zip(&w.j[k * n..k * n + n]) {
-            *zi += c * jk;
-        }
-    }
-    for i in (0..q).rev() {
-        let mut s = d[i];
-        for k in i + 1..q {
-            s -= w.r[k * n + i] * r[k];
-        }
-        r[i] = s / w.r[i * n + i];
     }
     zn
 }
