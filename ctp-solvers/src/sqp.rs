@@ -187,6 +187,17 @@ enum LinAlg {
 /// bounds would only fill the sparse factor.
 const SPARSE_MAX_RADIUS: f64 = 0.01;
 
+/// Screening radius of the first iteration (scaled units), before any
+/// step has set it to three times the last step. Row generation adds every
+/// omitted row the step violates, so the QP solved is the full one; the
+/// radius only decides how much the first QP starts with. With every row
+/// (an infinite radius), the first iteration of a generated 8-aircraft
+/// solve with every obstacle row kept (29619 rows; its linearization is
+/// inconsistent, so the elastic QP is clarabel's) took 6.8 s of 15.3; with
+/// radius 1 (or 3) it takes 1.5 s, with the same step and the same 147
+/// iterations.
+const INITIAL_SCREENING_RADIUS: f64 = 1.0;
+
 /// Variables from which `linear_algebra = auto` chooses the sparse path.
 /// Its iterations are cheaper from about 300 variables on; its exact tail
 /// (the dual active-set QP from the first nearly feasible, nearly
@@ -524,12 +535,21 @@ fn solve_qp(
     accept_inaccurate: bool,
 ) -> Result<QpSol, String> {
     let n = q.n;
-    // Slack layout: equality rows get two slacks, inequality rows one.
+    // Slack layout: the rows violated at d = 0 are elastic (equality rows
+    // get two slacks, inequality rows one); the others stay hard, which
+    // d = 0 satisfies, so the QP is feasible and its step decreases the
+    // model of the l1 merit. (Slacks on every row made the KKT system
+    // of clarabel several times larger: a generated 4-aircraft solve
+    // with every obstacle row spent about a third of its time in it.)
     let mut slack0 = Vec::with_capacity(rows.len());
     let mut ns = 0usize;
     for &i in rows {
-        slack0.push(n + ns);
-        ns += if is_eq(q.gl[i], q.gu[i]) { 2 } else { 1 };
+        if row_viol(q.c[i], q.gl[i], q.gu[i]) > 0.0 {
+            slack0.push(n + ns);
+            ns += if is_eq(q.gl[i], q.gu[i]) { 2 } else { 1 };
+        } else {
+            slack0.push(usize::MAX);
+        }
     }
     let nv = n + ns;
     // P: upper triangle of H (nonzeros) in the d block.
@@ -583,12 +603,14 @@ fn solve_qp(
     for (a, &i) in rows.iter().enumerate() {
         if is_eq(q.gl[i], q.gu[i]) {
             push_row(&mut ai, &mut aj, &mut av, nrow, i, 1.0);
-            ai.push(nrow);
-            aj.push(slack0[a]);
-            av.push(-1.0);
-            ai.push(nrow);
-            aj.push(slack0[a] + 1);
-            av.push(1.0);
+            if slack0[a] != usize::MAX {
+                ai.push(nrow);
+                aj.push(slack0[a]);
+                av.push(-1.0);
+                ai.push(nrow);
+                aj.push(slack0[a] + 1);
+                av.push(1.0);
+            }
             b.push(q.gl[i] - q.c[i]);
             eq_row[a] = nrow;
             nrow += 1;
@@ -616,9 +638,11 @@ fn solve_qp(
         if q.gl[i].is_finite() {
             // c + J d + t >= gl  <=>  -J d - t <= c - gl
             push_row(&mut ai, &mut aj, &mut av, nrow, i, -1.0);
-            ai.push(nrow);
-            aj.push(slack0[a]);
-            av.push(-1.0);
+            if slack0[a] != usize::MAX {
+                ai.push(nrow);
+                aj.push(slack0[a]);
+                av.push(-1.0);
+            }
             b.push(q.c[i] - q.gl[i]);
             lo_row[a] = nrow;
             nrow += 1;
@@ -626,9 +650,11 @@ fn solve_qp(
         if q.gu[i].is_finite() {
             // c + J d - t <= gu  <=>  J d - t <= gu - c
             push_row(&mut ai, &mut aj, &mut av, nrow, i, 1.0);
-            ai.push(nrow);
-            aj.push(slack0[a]);
-            av.push(-1.0);
+            if slack0[a] != usize::MAX {
+                ai.push(nrow);
+                aj.push(slack0[a]);
+                av.push(-1.0);
+            }
             b.push(q.gu[i] - q.c[i]);
             hi_row[a] = nrow;
             nrow += 1;
@@ -1002,7 +1028,8 @@ struct SqpRun<'a> {
     z: Vec<f64>,
     nu: f64,
     history: Vec<IterRecord>,
-    /// Screening radius (infinite: all rows).
+    /// Screening radius (infinite: all rows; [`INITIAL_SCREENING_RADIUS`]
+    /// before the first step).
     radius: f64,
     delta_last: f64,
     qp_solves: usize,
@@ -1074,7 +1101,7 @@ impl<'a> SqpRun<'a> {
             z,
             nu,
             history: Vec::new(),
-            radius: f64::INFINITY,
+            radius: INITIAL_SCREENING_RADIUS,
             delta_last: 0.0,
             qp_solves: 0,
             qp_accept_inaccurate: false,
@@ -2069,10 +2096,11 @@ impl<'a> SqpRun<'a> {
                         let mut c_k = ct.clone();
                         let mut viol_k = vt;
                         for _ in 0..MAX_SOC {
-                            let mut csoc = self.c.clone();
-                            for &i in &rows {
-                                csoc[i] = c_k[i] - self.csr.row_dot(i, &self.jac, &d_k);
-                            }
+                            // (every row: the screened-out ones are checked
+                            // by the row generation with these constants)
+                            let csoc: Vec<f64> = (0..m)
+                                .map(|i| c_k[i] - self.csr.row_dot(i, &self.jac, &d_k))
+                                .collect();
                             let mut rows_soc = rows.clone();
                             let h = std::mem::take(&mut hbuf);
                             let soc = self.solve_qp_generated(&h, &csoc, &mut rows_soc, self.nu);
