@@ -211,13 +211,12 @@ impl SolveReport {
     /// not converge, refinement left unfinished, and the check.
     pub fn verdict(&self) -> String {
         let mut s = self.status.to_string();
-        let deciding = self.stages.iter().any(|st| !st.warm_start_only);
         let not_converged = |warm: bool| -> Vec<String> {
             self.stages
                 .iter()
                 .enumerate()
                 .filter(|(_, st)| st.status != Status::Converged)
-                .filter(|(_, st)| (deciding && st.warm_start_only) == warm)
+                .filter(|(_, st)| decides(&self.stages, st) != warm)
                 .map(|(i, st)| {
                     format!(
                         "stage {} ({} N_c={}): {} ({} it)",
@@ -446,16 +445,21 @@ impl Clock {
     }
 }
 
+/// Whether `stage` decides the run's status: every stage but a coarse grid
+/// (`warm_start_only`), and a coarse grid too when no other stage ran.
+fn decides(stages: &[StageReport], stage: &StageReport) -> bool {
+    !stage.warm_start_only || stages.iter().all(|s| s.warm_start_only)
+}
+
 /// The status of a run: converged only when every stage that decides
 /// converged (the final grid and the refinement; a coarse grid only when
 /// the run never got past it), else the first such stage's status that is
 /// not; a run cut by the time limit before its stages were all solved says
 /// `time limit`.
 fn run_status(stages: &[StageReport], time_limited: bool) -> Status {
-    let deciding = stages.iter().any(|s| !s.warm_start_only);
     match stages
         .iter()
-        .filter(|s| !deciding || !s.warm_start_only)
+        .filter(|s| decides(stages, s))
         .find(|s| s.status != Status::Converged)
     {
         Some(s) => s.status,
