@@ -207,8 +207,9 @@ const INITIAL_SCREENING_RADIUS: f64 = 1.0;
 /// m = 20, one other solve running): 8 aircraft, N_c = 100, one solve:
 /// sparse 200 + 9 iterations in 15.0 s, dense 188 + 10 in 12.0 s; 16
 /// aircraft, default pipeline to N_c = 100: sparse converged and verified
-/// in 140 s, dense in 192 s (the same J). So `auto` takes the sparse path
-/// from 16 aircraft (976 variables) on.
+/// in 140 s, dense in 192 s (the same J; after the dual active-set QP's
+/// faster updates, on a quiet machine: 131 s and 173 s). So `auto` takes
+/// the sparse path from 16 aircraft (976 variables) on.
 const SPARSE_AUTO_N: usize = 900;
 
 /// The sparse path switches to its exact tail ([`SqpRun::exact_tail`]) at
