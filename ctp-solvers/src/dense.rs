@@ -3,7 +3,7 @@
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
-use faer::{Mat, Par};
+use faer::{Mat, Par, Side};
 
 /// A reusable `L L'` factorization of a dense symmetric `n x n` matrix.
 pub struct Cholesky {
@@ -59,6 +59,99 @@ impl Cholesky {
     }
 }
 
+/// Make the dense symmetric `h` (row-major `n x n`) positive definite by
+/// raising its eigenvalues below `floor` to `max(|lambda|, floor)`, in the
+/// eigenvectors' directions only: every other direction keeps its exact
+/// curvature, where a diagonal shift `delta I` perturbs all of them.
+/// The eigendecompositions (faer, sequential) are per connected block of
+/// the nonzero pattern (the SQP's Hessian is block diagonal per aircraft
+/// but for the pairs with active separation rows), and only for blocks
+/// whose Cholesky fails. Returns the number of eigenvalues raised and the
+/// largest amount added (0 when `h` was positive definite).
+pub fn modify_eigen(h: &mut [f64], n: usize, floor: f64) -> (usize, f64) {
+    assert_eq!(h.len(), n * n);
+    // connected blocks (union-find over the nonzeros)
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn root(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    for r in 0..n {
+        for c in r + 1..n {
+            if h[r * n + c] != 0.0 || h[c * n + r] != 0.0 {
+                let (a, b) = (root(&mut parent, r), root(&mut parent, c));
+                if a != b {
+                    parent[a.max(b)] = a.min(b);
+                }
+            }
+        }
+    }
+    let mut blocks: Vec<Vec<usize>> = Vec::new();
+    let mut block_of = vec![usize::MAX; n];
+    for i in 0..n {
+        let r = root(&mut parent, i);
+        if block_of[r] == usize::MAX {
+            block_of[r] = blocks.len();
+            blocks.push(Vec::new());
+        }
+        blocks[block_of[r]].push(i);
+    }
+    let (mut count, mut added) = (0usize, 0.0f64);
+    for idx in &blocks {
+        let k = idx.len();
+        let a = Mat::<f64>::from_fn(k, k, |i, j| h[idx[i] * n + idx[j]]);
+        let mut chol = Cholesky::new(k);
+        let flat: Vec<f64> = (0..k * k).map(|p| a[(p / k, p % k)]).collect();
+        if chol.factor(&flat, 0.0, floor) {
+            continue;
+        }
+        let Ok(e) = a.self_adjoint_eigen(Side::Lower) else {
+            // (no convergence: a shift of the block by its most negative
+            // Gershgorin bound instead)
+            let shift = (0..k)
+                .map(|i| {
+                    let off: f64 = (0..k).filter(|&j| j != i).map(|j| a[(i, j)].abs()).sum();
+                    floor - (a[(i, i)] - off)
+                })
+                .fold(0.0f64, f64::max);
+            for &i in idx {
+                h[i * n + i] += shift;
+            }
+            count += k;
+            added = added.max(shift);
+            continue;
+        };
+        let (u, lam) = (e.U(), e.S());
+        for q in 0..k {
+            let l = lam[q];
+            if l >= floor {
+                break; // ascending
+            }
+            let add = l.abs().max(floor) - l;
+            count += 1;
+            added = added.max(add);
+            for (i, &gi) in idx.iter().enumerate() {
+                let ui = add * u[(i, q)];
+                for (j, &gj) in idx.iter().enumerate() {
+                    h[gi * n + gj] += ui * u[(j, q)];
+                }
+            }
+        }
+    }
+    // exact symmetry (the rank-one terms are symmetric up to roundoff)
+    for r in 0..n {
+        for c in r + 1..n {
+            let v = 0.5 * (h[r * n + c] + h[c * n + r]);
+            h[r * n + c] = v;
+            h[c * n + r] = v;
+        }
+    }
+    (count, added)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -80,5 +173,23 @@ mod tests {
         assert!(!c2.factor(&b, 0.0, 1e-12));
         assert!(c2.factor(&b, 1.5, 1e-12));
         assert!(!c2.factor(&[1.0, 0.0, 0.0, f64::NAN], 0.0, 1e-12));
+    }
+
+    #[test]
+    fn eigen_modification_keeps_positive_directions() {
+        // two blocks: [[1, 2], [2, 1]] (eigenvalues 3, -1) and [4]
+        let mut h = vec![1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 4.0];
+        let (count, added) = modify_eigen(&mut h, 3, 1e-8);
+        assert_eq!(count, 1);
+        assert!((added - 2.0).abs() < 1e-12);
+        // -1 becomes 1 along (1, -1)/sqrt 2: [[2, 1], [1, 2]]; 4 untouched
+        let want = [2.0, 1.0, 0.0, 1.0, 2.0, 0.0, 0.0, 0.0, 4.0];
+        for (a, b) in h.iter().zip(&want) {
+            assert!((a - b).abs() < 1e-12, "{h:?}");
+        }
+        // positive definite input: unchanged
+        let mut p = want.to_vec();
+        assert_eq!(modify_eigen(&mut p, 3, 1e-8), (0, 0.0));
+        assert_eq!(p, want.to_vec());
     }
 }

@@ -72,6 +72,9 @@ pub struct DualQpSol {
     pub z: Vec<f64>,
     /// Constraint additions and deletions.
     pub iterations: u32,
+    /// The active inequalities at the solution, in the order they were
+    /// added (the `warm` argument of the next [`solve`]).
+    pub active: Vec<Con>,
 }
 
 /// Why [`solve`] gave up.
@@ -91,9 +94,11 @@ pub enum DualQpError {
 /// Violated constraints kept from one scan over all rows.
 const CANDIDATES: usize = 1024;
 
-/// One constraint of the active set: `sign * a'd >= b`.
+/// One constraint of the active set: `sign * a'd >= b`. [`DualQpSol`]
+/// lists the active inequalities; passed back to [`solve`] they warm-start
+/// the next QP.
 #[derive(Clone, Copy, Debug, PartialEq)]
-enum Con {
+pub enum Con {
     /// Row `i`, sign +1 (lower side) or -1 (upper side).
     Row(usize, f64),
     /// Variable `j`, sign +1 (lower bound) or -1 (upper bound).
@@ -116,6 +121,9 @@ struct Work<'a> {
     scratch: Vec<f64>,
     /// `-beta v` of the last addition (the same).
     vbuf: Vec<f64>,
+    /// Whether row `i` / variable `j` has a side in the active set.
+    in_row: Vec<bool>,
+    in_var: Vec<bool>,
 }
 
 impl Work<'_> {
@@ -214,7 +222,22 @@ impl Work<'_> {
         self.act.push(c);
         self.u.push(u);
         self.eq.push(eq);
+        self.mark(c, true);
         true
+    }
+
+    fn mark(&mut self, c: Con, on: bool) {
+        match c {
+            Con::Row(i, _) => self.in_row[i] = on,
+            Con::Var(j, _) => self.in_var[j] = on,
+        }
+    }
+
+    fn is_active(&self, c: Con) -> bool {
+        match c {
+            Con::Row(i, _) => self.in_row[i],
+            Con::Var(j, _) => self.in_var[j],
+        }
     }
 
     /// Remove the active constraint at position `k`.
@@ -242,20 +265,30 @@ impl Work<'_> {
                 self.rotate_cols_j(col, col + 1, cs, sn);
             }
         }
-        self.act.remove(k);
+        let c = self.act.remove(k);
         self.u.remove(k);
         self.eq.remove(k);
+        self.mark(c, false);
     }
 }
 
 /// Solve the QP. `h` is the dense row-major `n x n` Hessian, `dl`/`du` the
 /// bounds of `d` (infinite where absent; `dl_j == du_j` fixes `d_j`).
+///
+/// `warm` (possibly empty) is a guess of the active inequalities, e.g. the
+/// [`DualQpSol::active`] of the previous SQP iteration's QP. They are made
+/// active first (the minimizer on their face, multipliers of either sign),
+/// the one with the most negative multiplier is dropped until the point is
+/// dual feasible, and the method goes on from there: the solution is the
+/// same QP's, and when the guess is close it saves the additions and
+/// deletions a cold start makes on its way from the unconstrained minimum.
 pub fn solve(
     h: &[f64],
     g: &[f64],
     rows: &Rows<'_>,
     dl: &[f64],
     du: &[f64],
+    warm: &[Con],
 ) -> Result<DualQpSol, DualQpError> {
     let n = g.len();
     let m = rows.len();
@@ -309,6 +342,8 @@ pub fn solve(
         eq: Vec::new(),
         scratch: Vec::with_capacity(n),
         vbuf: Vec::with_capacity(n),
+        in_row: vec![false; m],
+        in_var: vec![false; n],
     };
     let norms: Vec<f64> = (0..m).map(|i| rows.norm2(i)).collect();
     let mut d = vec![0.0; n];
@@ -351,8 +386,6 @@ pub fn solve(
             eqs.push(Con::Var(jv, 1.0));
         }
     }
-    let mut in_act_row = vec![false; m];
-    let mut in_act_var = vec![false; n];
     for c0 in eqs {
         let mut c = c0;
         let mut s = w.normal_dot(c, &x) - b_of(c);
@@ -384,11 +417,11 @@ pub fn solve(
         if !w.add(c, t, true, &mut d, &z) {
             return Err(DualQpError::Infeasible);
         }
-        match c {
-            Con::Row(i, _) => in_act_row[i] = true,
-            Con::Var(j, _) => in_act_var[j] = true,
-        }
         iterations += 1;
+    }
+
+    if !warm.is_empty() {
+        iterations += warm_start(&mut w, warm, &b_of, &norms, g, &mut x);
     }
 
     loop {
@@ -402,10 +435,7 @@ pub fn solve(
         // rows per active-set change.
         let mut best = None;
         while let Some(c) = cand.pop() {
-            let active = match c {
-                Con::Row(i, _) => in_act_row[i],
-                Con::Var(j, _) => in_act_var[j],
-            };
+            let active = w.is_active(c);
             let s = w.normal_dot(c, &x) - b_of(c);
             if !active && s < -1e-11 * (1.0 + b_of(c).abs()) {
                 best = Some((c, s));
@@ -415,7 +445,7 @@ pub fn solve(
         if best.is_none() {
             scan.clear();
             for i in 0..m {
-                if in_act_row[i] || norms[i] == 0.0 {
+                if w.in_row[i] || norms[i] == 0.0 {
                     continue;
                 }
                 let v = rows.dot(i, &x);
@@ -427,7 +457,7 @@ pub fn solve(
                 }
             }
             for jv in 0..n {
-                if in_act_var[jv] {
+                if w.in_var[jv] {
                     continue;
                 }
                 let v = x[jv];
@@ -491,17 +521,9 @@ pub fn solve(
                 if !w.add(p, u_p, false, &mut d, &z) {
                     return Err(DualQpError::Infeasible);
                 }
-                match p {
-                    Con::Row(i, _) => in_act_row[i] = true,
-                    Con::Var(j, _) => in_act_var[j] = true,
-                }
                 break;
             }
             // drop the blocking constraint and continue with p
-            match w.act[kdrop] {
-                Con::Row(i, _) => in_act_row[i] = false,
-                Con::Var(j, _) => in_act_var[j] = false,
-            }
             w.drop(kdrop);
             // (stays negative but for roundoff: the partial step is shorter
             // than the full one)
@@ -520,12 +542,116 @@ pub fn solve(
             Con::Var(j, s) => zb[j] = -s * w.u[k],
         }
     }
+    let active = (0..w.q()).filter(|&k| !w.eq[k]).map(|k| w.act[k]).collect();
     Ok(DualQpSol {
         d: x,
         lambda,
         z: zb,
         iterations,
+        active,
     })
+}
+
+/// The warm start of [`solve`]: after the equalities, make the guessed
+/// inequalities `warm` active (skipping those that no longer exist, are
+/// already active or are nearly dependent on the active set), then drop
+/// the one with the most negative multiplier and recompute the minimizer
+/// on the face of the rest, until no multiplier is negative: the invariant
+/// of the method (the minimizer on the active face, dual feasible).
+/// Returns the active-set changes made.
+fn warm_start(
+    w: &mut Work<'_>,
+    warm: &[Con],
+    b_of: &dyn Fn(Con) -> f64,
+    norms: &[f64],
+    g: &[f64],
+    x: &mut [f64],
+) -> u32 {
+    let n = w.n;
+    let m = norms.len();
+    let mut d = vec![0.0; n];
+    let mut z = vec![0.0; n];
+    let mut rdir = vec![0.0; n];
+    let mut changes = 0u32;
+    for &c in warm {
+        let valid = match c {
+            Con::Row(i, _) => i < m && norms[i] > 0.0,
+            Con::Var(j, _) => j < n,
+        };
+        if !valid || w.is_active(c) || !b_of(c).is_finite() || w.q() == n {
+            continue;
+        }
+        w.jt_normal(c, &mut d);
+        let q = w.q();
+        let sigma = d[q..].iter().map(|v| v * v).sum::<f64>().sqrt();
+        let scale = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        // (a nearly dependent guess would make R ill-conditioned; the main
+        // loop adds it if the QP needs it)
+        if scale == 0.0 || sigma <= 1e-6 * scale {
+            continue;
+        }
+        let zn = step_dirs(w, &d, &mut z, &mut rdir);
+        // the step onto the constraint's face, with a multiplier of either
+        // sign
+        let t = -(w.normal_dot(c, x) - b_of(c)) / zn;
+        for (xi, zi) in x.iter_mut().zip(&z) {
+            *xi += t * zi;
+        }
+        for k in 0..q {
+            w.u[k] -= t * rdir[k];
+        }
+        if w.add(c, t, false, &mut d, &z) {
+            changes += 1;
+        }
+    }
+    loop {
+        let worst = (0..w.q())
+            .filter(|&k| !w.eq[k] && w.u[k] < 0.0)
+            .min_by(|&a, &b| w.u[a].total_cmp(&w.u[b]));
+        let Some(k) = worst else {
+            return changes;
+        };
+        w.drop(k);
+        changes += 1;
+        face_minimizer(w, b_of, g, x);
+    }
+}
+
+/// The minimizer of the QP on the face `N'x = b` of the active set and its
+/// multipliers (`H x + g = N u`): with `H^{-1} = J J'` and `L^{-1} N = Q_1 R`,
+/// `x = J_1 R^{-T} b - J_2 J_2' g` and `u = R^{-1} (R^{-T} b + J_1' g)`.
+fn face_minimizer(w: &mut Work<'_>, b_of: &dyn Fn(Con) -> f64, g: &[f64], x: &mut [f64]) {
+    let n = w.n;
+    let q = w.q();
+    // c = J' g
+    let c: Vec<f64> =
+        w.j.chunks_exact(n)
+            .map(|jk| jk.iter().zip(g).map(|(a, b)| a * b).sum())
+            .collect();
+    // R' y = b (column k of R holds R[..=k, k])
+    let mut y = vec![0.0; q];
+    for k in 0..q {
+        let col = &w.r[k * n..k * n + k];
+        let s: f64 = col.iter().zip(&y[..k]).map(|(a, b)| a * b).sum();
+        y[k] = (b_of(w.act[k]) - s) / w.r[k * n + k];
+    }
+    x.fill(0.0);
+    for (k, jk) in w.j.chunks_exact(n).enumerate() {
+        let f = if k < q { y[k] } else { -c[k] };
+        for (xi, v) in x.iter_mut().zip(jk) {
+            *xi += f * v;
+        }
+    }
+    // R u = y + J_1' g
+    let mut u: Vec<f64> = (0..q).map(|k| y[k] + c[k]).collect();
+    for k in (0..q).rev() {
+        let uk = u[k] / w.r[k * n + k];
+        u[k] = uk;
+        for (ui, rik) in u[..k].iter_mut().zip(&w.r[k * n..k * n + k]) {
+            *ui -= rik * uk;
+        }
+    }
+    w.u.copy_from_slice(&u);
 }
 
 /// Primal direction `z = J_2 d_2` and dual direction `r = R^{-1} d_1`;
@@ -707,6 +833,7 @@ mod tests {
     fn random_qps_match_clarabel_and_satisfy_kkt() {
         let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
         let mut solved = 0;
+        let mut warm_saved = 0u32;
         for case in 0..60 {
             let n = 3 + case % 9;
             let m = 2 + (case * 7) % 25;
@@ -766,7 +893,37 @@ mod tests {
                 .collect();
             let s = sparse(&a);
             let rows = s.rows(&lo, &hi);
-            let sol = solve(&h, &g, &rows, &dl, &du).expect("feasible QP");
+            let sol = solve(&h, &g, &rows, &dl, &du, &[]).expect("feasible QP");
+            // warm starts from the right active set and from a wrong guess
+            // (random sides of random rows and variables) solve the same QP
+            let exact = solve(&h, &g, &rows, &dl, &du, &sol.active).expect("warm");
+            let mut guess: Vec<Con> = Vec::new();
+            for k in 0..a.len() + n {
+                let (take, sign) = (rng.next() > 0.3, rng.next().signum());
+                if take && k < a.len() {
+                    guess.push(Con::Row(k, sign));
+                } else if take {
+                    guess.push(Con::Var(k - a.len(), sign));
+                }
+            }
+            let wrong = solve(&h, &g, &rows, &dl, &du, &guess).expect("warm from a guess");
+            for other in [&exact, &wrong] {
+                let dev = other
+                    .d
+                    .iter()
+                    .zip(&sol.d)
+                    .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
+                assert!(dev < 1e-7, "warm start moved the solution by {dev}");
+            }
+            let eqs = lo.iter().zip(&hi).filter(|(l, h)| l == h).count() as u32;
+            assert!(
+                exact.iterations <= eqs + sol.active.len() as u32,
+                "warm start from the solution's active set: {} changes for {} + {}",
+                exact.iterations,
+                eqs,
+                sol.active.len()
+            );
+            warm_saved += sol.iterations - exact.iterations.min(sol.iterations);
             // KKT: stationarity, feasibility, sign and complementarity
             let mut res: Vec<f64> = (0..n)
                 .map(|r| g[r] + (0..n).map(|c| h[r * n + c] * sol.d[c]).sum::<f64>() + sol.z[r])
@@ -792,6 +949,7 @@ mod tests {
             }
         }
         assert!(solved >= 50, "clarabel solved only {solved} references");
+        assert!(warm_saved > 0, "warm starts never saved a change");
     }
 
     #[test]
@@ -804,12 +962,12 @@ mod tests {
         let inf = [f64::INFINITY; 2];
         let ninf = [f64::NEG_INFINITY; 2];
         assert_eq!(
-            solve(&h, &g, &rows, &ninf, &inf).unwrap_err(),
+            solve(&h, &g, &rows, &ninf, &inf, &[]).unwrap_err(),
             DualQpError::Infeasible
         );
         let hn = vec![1.0, 0.0, 0.0, -1.0];
         assert_eq!(
-            solve(&hn, &g, &rows, &ninf, &inf).unwrap_err(),
+            solve(&hn, &g, &rows, &ninf, &inf, &[]).unwrap_err(),
             DualQpError::NotConvex
         );
     }
@@ -823,7 +981,7 @@ mod tests {
         let rows = s.rows(&lo, &hi);
         let inf = [f64::INFINITY; 2];
         let ninf = [f64::NEG_INFINITY; 2];
-        let sol = solve(&h, &g, &rows, &ninf, &inf).unwrap();
+        let sol = solve(&h, &g, &rows, &ninf, &inf, &[]).unwrap();
         // min (x-1)^2 + (y-2.5)^2 on x + y = 1: x = -0.25, y = 1.25
         assert!((sol.d[0] + 0.25).abs() < 1e-12 && (sol.d[1] - 1.25).abs() < 1e-12);
     }

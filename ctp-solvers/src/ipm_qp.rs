@@ -628,6 +628,7 @@ pub fn solve(
         lambda,
         z,
         iterations,
+        active: Vec::new(),
     })
 }
 
@@ -783,7 +784,7 @@ mod tests {
             };
             let all: Vec<usize> = (0..m).collect();
             let a = solve(&h, &g, &rows, &all, &dl, &du);
-            let b = crate::dual_qp::solve(&h.to_dense(), &g, &rows, &dl, &du);
+            let b = crate::dual_qp::solve(&h.to_dense(), &g, &rows, &dl, &du, &[]);
             let (a, b) = match (a, b) {
                 (Ok(a), Ok(b)) => (a, b),
                 (Err(_), Err(DualQpError::Infeasible)) => continue,

@@ -183,10 +183,16 @@ pub const SQP: &[Spec] = &[
         "second-order correction step when the filter rejects a full step",
     ),
     spec(
+        "hessian_modification",
+        Kind::Choice(&["eigen", "shift"]),
+        "eigen",
+        "how the dense path makes an indefinite exact Hessian positive definite: eigen raises the eigenvalues below a floor (1e-8 of the largest diagonal) to their absolute value, per connected block, leaving every other direction exact; shift adds rho J_A'J_A (option convexify) and delta I; the sparse path always shifts",
+    ),
+    spec(
         "convexify",
         Kind::Bool,
         "true",
-        "inertia correction of the exact Hessian (add a multiple of I until positive definite)",
+        "with hessian_modification = shift: add rho J_A'J_A over the active rows before the diagonal shift",
     ),
     spec(
         "line_search",

@@ -164,6 +164,9 @@ struct Options {
     dual_qp: bool,
     screening: bool,
     soc: bool,
+    /// Dense path: eigenvalue modification of an indefinite Hessian (else
+    /// the `rho J_A'J_A` convexification and the diagonal shift).
+    eigen: bool,
     convexify: bool,
     filter: bool,
     penalty_init: f64,
@@ -226,6 +229,7 @@ impl Options {
             dual_qp: true,
             screening: true,
             soc: true,
+            eigen: true,
             convexify: true,
             filter: true,
             penalty_init: 1.0,
@@ -238,6 +242,7 @@ impl Options {
                 "qp" => o.dual_qp = v.as_str() == "dual",
                 "second_order_correction" => o.soc = v.as_bool(),
                 "convexify" => o.convexify = v.as_bool(),
+                "hessian_modification" => o.eigen = v.as_str() == "eigen",
                 "line_search" => o.filter = v.as_str() == "filter",
                 "penalty_init" => o.penalty_init = v.as_f64(),
                 "penalty_max" => o.penalty_max = v.as_f64(),
@@ -771,7 +776,15 @@ fn solve_qp(
 /// the method fails): then the elastic QP decides. When it succeeds its
 /// step is the elastic QP's step for any `nu >= |lambda|_inf`, and the
 /// caller raises `nu` to that.
-fn solve_qp_dual(q: &QpData<'_>, m: usize, print_level: u8) -> Option<QpSol> {
+///
+/// `warm` is the active set of the last dual QP of this solve (the method
+/// starts from it); the solution's active set is returned for the next.
+fn solve_qp_dual(
+    q: &QpData<'_>,
+    m: usize,
+    print_level: u8,
+    warm: &[crate::dual_qp::Con],
+) -> Option<(QpSol, Vec<crate::dual_qp::Con>)> {
     let lo: Vec<f64> = q.gl.iter().zip(q.c).map(|(b, c)| b - c).collect();
     let hi: Vec<f64> = q.gu.iter().zip(q.c).map(|(b, c)| b - c).collect();
     let (dl, du) = step_bounds(q);
@@ -786,7 +799,7 @@ fn solve_qp_dual(q: &QpData<'_>, m: usize, print_level: u8) -> Option<QpSol> {
     let Model::Dense(h) = q.h else {
         return None;
     };
-    let sol = match crate::dual_qp::solve(h, q.grad, &rows, &dl, &du) {
+    let sol = match crate::dual_qp::solve(h, q.grad, &rows, &dl, &du, warm) {
         Ok(s) => s,
         Err(e) => {
             if print_level >= 2 {
@@ -796,7 +809,10 @@ fn solve_qp_dual(q: &QpData<'_>, m: usize, print_level: u8) -> Option<QpSol> {
         }
     };
     let z = true_bound_multipliers(q, sol.z);
-    Some(q.step(&sol.d, 0..m, sol.lambda, z, sol.iterations))
+    Some((
+        q.step(&sol.d, 0..m, sol.lambda, z, sol.iterations),
+        sol.active,
+    ))
 }
 
 /// The QP by the sparse interior-point method of [`crate::ipm_qp`] over
@@ -993,6 +1009,9 @@ enum Reg {
     None,
     /// `H + delta I`.
     Delta(f64),
+    /// Eigenvalues raised, by at most `added`
+    /// ([`crate::dense::modify_eigen`]).
+    Eigen { added: f64 },
     /// `H + rho (J_A'J_A + sum_{j in V} e_j e_j') + delta I`.
     Convex {
         rho: f64,
@@ -1053,6 +1072,8 @@ struct SqpRun<'a> {
     /// Hessian model, made once per iteration for every QP it solves
     /// (steering, second-order corrections).
     tail_dense: Option<Model>,
+    /// Active set of the last dual active-set QP (its next QP starts there).
+    qp_active: Vec<crate::dual_qp::Con>,
 }
 
 impl<'a> SqpRun<'a> {
@@ -1109,6 +1130,7 @@ impl<'a> SqpRun<'a> {
             kkt_cache: None,
             exact_tail: false,
             tail_dense: None,
+            qp_active: Vec::new(),
             tr_radius: f64::INFINITY,
             filter: Vec::new(),
             theta_max: f64::INFINITY,
@@ -1203,6 +1225,7 @@ impl<'a> SqpRun<'a> {
             let lg = match reg {
                 Reg::None => "-".to_string(),
                 Reg::Delta(d) => format!("{:.1}", d.log10()),
+                Reg::Eigen { added, .. } => format!("e{:.1}", added.log10()),
                 Reg::Convex { rho, delta, .. } => {
                     if *delta > 0.0 {
                         format!("{:.1}c", delta.log10())
@@ -1279,7 +1302,17 @@ impl<'a> SqpRun<'a> {
     /// The dense Hessian model for this iteration, positive definite.
     ///
     /// 1. The exact Hessian of the Lagrangian if its Cholesky succeeds.
-    /// 2. Otherwise (exact mode, option `convexify`) `H + rho * J_A'J_A`,
+    /// 2. Otherwise, by default (option `hessian_modification = eigen`), its
+    ///    eigenvalues below `1e-8` of the largest diagonal are raised to
+    ///    their absolute value ([`crate::dense::modify_eigen`]): the
+    ///    directions of positive curvature keep the exact Hessian, so the
+    ///    QP step is Newton's on them. Measured against steps 2-3 below
+    ///    (default pipeline): scenario 1 125 -> 77 iterations, scenario 2
+    ///    203 -> 82 (same J); the `rho J_A'J_A` term distorts the QP where
+    ///    its set `A` is not the QP's active set, and with the eigenvalue
+    ///    modification it only cost iterations (125 / 193 with both).
+    /// 3. Otherwise (`hessian_modification = shift`, option `convexify`)
+    ///    `H + rho * J_A'J_A`,
     ///    with `A` the equality rows, the rows and bounds with a nonzero
     ///    multiplier, and the fixed variables, for increasing `rho`: on the
     ///    affine set `J_A d = const` this adds a constant to the QP objective,
@@ -1287,7 +1320,7 @@ impl<'a> SqpRun<'a> {
     ///    original QP (fast local convergence where the reduced Hessian is
     ///    positive definite but `H` is not); the multipliers are corrected
     ///    afterwards.
-    /// 3. Otherwise `H + delta I`, with Ipopt's schedule for `delta`.
+    /// 4. Otherwise `H + delta I`, with Ipopt's schedule for `delta`.
     fn exact_hessian(&mut self, hbuf: &mut Vec<f64>, work: &mut Cholesky) -> Result<Reg, String> {
         let n = self.n;
         let hs = self.nlp.hessian_structure();
@@ -1311,6 +1344,14 @@ impl<'a> SqpRun<'a> {
         let min_pivot = 1e-12 * hmax.max(1.0);
         if cholesky_ok(hbuf, n, 0.0, min_pivot, work) {
             return Ok(Reg::None);
+        }
+        if self.opts.eigen {
+            // (a floor of 1e-6 or more of the largest diagonal raised true
+            // small curvatures too, and the SQP went from 77 / 82 iterations
+            // on the bundled scenarios to 574 / 1075)
+            let floor = 1e-8 * hmax.max(1.0);
+            let (_, added) = crate::dense::modify_eigen(hbuf, n, floor);
+            return Ok(Reg::Eigen { added });
         }
         let mut convex = None;
         if self.opts.convexify {
@@ -1643,15 +1684,20 @@ impl<'a> SqpRun<'a> {
         let sparse = matches!(h, Model::Sparse(_));
         if self.opts.dual_qp && (!sparse || self.exact_tail) {
             self.qp_solves += 1;
+            let pl = self.settings.print_level;
+            // (the eigenvalue-modified Hessian leaves flat directions
+            // nearly free, and a cold start from the unconstrained minimum
+            // made 1300 active-set changes per QP on scenario 2; from the
+            // last QP's active set the pipeline took 0.71 s instead of 1.44)
+            let warm = &self.qp_active[..];
             let sol = match (h, &self.tail_dense) {
-                (Model::Sparse(_), Some(dense)) => solve_qp_dual(
-                    &QpData { h: dense, ..data },
-                    self.m,
-                    self.settings.print_level,
-                ),
-                _ => solve_qp_dual(&data, self.m, self.settings.print_level),
+                (Model::Sparse(_), Some(dense)) => {
+                    solve_qp_dual(&QpData { h: dense, ..data }, self.m, pl, warm)
+                }
+                _ => solve_qp_dual(&data, self.m, pl, warm),
             };
-            if let Some(sol) = sol {
+            if let Some((sol, active)) = sol {
+                self.qp_active = active;
                 return Ok(sol);
             }
         }
