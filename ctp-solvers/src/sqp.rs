@@ -3,7 +3,12 @@
 //! A line-search SQP method with elastic (Sl1QP-style) convex QP subproblems:
 //!
 //! * **Hessian** ([`HessianMode::Exact`]): the exact Hessian of the
-//!   Lagrangian `H`. If its dense Cholesky fails, first
+//!   Lagrangian `H`. If its dense Cholesky fails, by default (option
+//!   `hessian_modification = eigen`, dense path) its eigenvalues below
+//!   `1e-8` of the largest diagonal are raised to their absolute value, per
+//!   connected block of its pattern ([`crate::dense::modify_eigen`]): the
+//!   directions of positive curvature keep their exact curvature. With
+//!   `hessian_modification = shift` (and always on the sparse path), first
 //!   `H + rho * (J_A'J_A + sum_{j in V} e_j e_j')` is tried for increasing
 //!   `rho`, with `A` the equality rows and the rows carrying a multiplier and
 //!   `V` the fixed variables and bounds carrying a multiplier: on the active
@@ -22,16 +27,18 @@
 //!   box), by the dense dual active-set method of [`crate::dual_qp`]
 //!   (Goldfarb-Idnani): exact, over every row, and cheap where thousands of
 //!   rows are inactive, because a row that never becomes violated costs one
-//!   sparse dot product per active-set change. Its step is the step of the
+//!   sparse dot product per active-set change; each QP starts from the
+//!   last one's active set. Its step is the step of the
 //!   elastic QP below for every `nu >= |lambda|_inf`, and `nu` is raised to
 //!   that. When the linearization is inconsistent (or the method fails) the
 //!   step comes from the elastic QP
 //!   `min 1/2 d'Hd + g'd + nu * sum(t)` subject to the linearized rows relaxed
-//!   by nonnegative elastic slacks `t` (one per inequality row, two per
-//!   equality row; equalities in clarabel's zero cone) and the hard bounds,
-//!   solved by clarabel: the iterates stay inside the bounds, so `d = 0`
-//!   with large slacks is feasible and that QP is feasible and bounded at
-//!   every iterate, and its value is the l1-penalty model. Option
+//!   by nonnegative elastic slacks `t` on the rows violated at `d = 0` (one
+//!   per inequality row, two per equality row; equalities in clarabel's
+//!   zero cone), the other rows and the bounds hard, solved by clarabel: the
+//!   iterates stay inside the bounds, so `d = 0` with the slacks at the
+//!   violations is feasible and that QP is feasible and bounded at every
+//!   iterate, and its value is the l1-penalty model. Option
 //!   `qp = clarabel` uses the elastic QP only. Rows and bounds with an
 //!   infinite side skip that side; fixed variables (`x_l == x_u`) are
 //!   equalities `d_j = 0`.
@@ -58,7 +65,7 @@
 //!   also `nu >= 1.1 ||lambda_QP||_inf`. `nu` never decreases.
 //! * **Row screening**: only rows that are equalities, violated, carry a
 //!   multiplier, or lie within `||J_i||_1 * r` of a bound (`r` = three times
-//!   the last QP step; all rows at iteration 0) enter the QP. After each QP
+//!   the last QP step; 1 at iteration 0) enter the QP. After each QP
 //!   every omitted row is checked against the linearization at the step;
 //!   violated ones are added and the QP re-solved, so the reduced QP has the
 //!   solution of the full QP. Merit, filter and convergence test always use
@@ -81,7 +88,7 @@
 //!   the current Hessian, or every backtracked point is non-finite.
 //!
 //! * **Linear algebra** (option `linear_algebra`, `dense`/`sparse`/`auto`,
-//!   default `auto` = sparse from 900 variables on): the dense path above,
+//!   default `auto` = sparse from 1000 variables on): the dense path above,
 //!   or the sparse path for fleets: the Hessian of the Lagrangian is kept
 //!   on its numerical nonzeros (block diagonal per aircraft plus the pairs
 //!   whose separation rows carry a multiplier), the positive-definiteness
@@ -211,9 +218,15 @@ const INITIAL_SCREENING_RADIUS: f64 = 1.0;
 /// sparse 200 + 9 iterations in 15.0 s, dense 188 + 10 in 12.0 s; 16
 /// aircraft, default pipeline to N_c = 100: sparse converged and verified
 /// in 140 s, dense in 192 s (the same J; after the dual active-set QP's
-/// faster updates, on a quiet machine: 131 s and 173 s). So `auto` takes
-/// the sparse path from 16 aircraft (976 variables) on.
-const SPARSE_AUTO_N: usize = 900;
+/// faster updates, on a quiet machine: 131 s and 173 s). With the dense
+/// path's eigenvalue modification and warm-started QPs the dense path
+/// takes 98 s (183 iterations, J 3.106129 against the sparse path's 434
+/// iterations and J 3.106048); the same modification on the sparse path
+/// (its interior-point QP) led the 16-aircraft pipeline to a worse local
+/// optimum (J 3.58) and was left out. So `auto` takes the dense path up to
+/// 16 aircraft (976 variables) and the sparse one from 1000 variables on
+/// (17 aircraft at m = 20; not measured between 16 and 32).
+const SPARSE_AUTO_N: usize = 1000;
 
 /// The sparse path switches to its exact tail ([`SqpRun::exact_tail`]) at
 /// the first iterate with a violation at most `TAIL_VIOL` and a scaled
