@@ -197,14 +197,17 @@ def test_solve_options_reach_the_backend():
     with pytest.raises(ctp.SolverError, match="unknown sqp option `nonsense`"):
         ctp.solve(SC1, options={"nonsense": "1"}, max_iter=2, **TINY)
     r = ctp.solve(SC1, options={"qp": "clarabel"}, max_iter=2, **TINY)
-    assert r.iterations <= 2
+    # max_iter bounds every NLP solve; without refinement only the re-solves
+    # for screened rows that came within reach may follow the grid
+    assert all(st["iterations"] <= 2 for st in r.stages)
+    assert all(st["kind"] == "refine" and st["extra_points"] == 0 for st in r.stages[1:])
 
 
 def test_solve_time_limit_and_separation_margin():
     r = ctp.solve(SC1, time_limit=1e-9, **TINY)
     assert r.status == "time_limit"
     r = ctp.solve(SC1, separation_margin=float("inf"), max_iter=2, **TINY)
-    assert r.iterations <= 2
+    assert all(st["iterations"] <= 2 for st in r.stages)
     with pytest.raises(ValueError, match="separation_margin"):
         ctp.solve(SC1, separation_margin=-1.0, **TINY)
     with pytest.raises(ValueError, match="time_limit"):
