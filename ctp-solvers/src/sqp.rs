@@ -220,8 +220,9 @@ const INITIAL_SCREENING_RADIUS: f64 = 1.0;
 /// in 140 s, dense in 192 s (the same J; after the dual active-set QP's
 /// faster updates, on a quiet machine: 131 s and 173 s). With the dense
 /// path's eigenvalue modification and warm-started QPs the dense path
-/// takes 98 s (183 iterations, J 3.106129 against the sparse path's 434
-/// iterations and J 3.106048); the same modification on the sparse path
+/// takes 98 s (183 iterations, J 3.106129) against the sparse path's
+/// 111 s (412 iterations, J 3.106048, its exact tail's QPs warm-started as
+/// well; 131 s before); the same modification on the sparse path
 /// (its interior-point QP) led the 16-aircraft pipeline to a worse local
 /// optimum (J 3.58) and was left out. So `auto` takes the dense path up to
 /// 16 aircraft (976 variables) and the sparse one from 1000 variables on
