@@ -644,14 +644,20 @@ fn face_minimizer(w: &mut Work<'_>, b_of: &dyn Fn(Con) -> f64, g: &[f64], x: &mu
     }
     // R u = y + J_1' g
     let mut u: Vec<f64> = (0..q).map(|k| y[k] + c[k]).collect();
-    for k in (0..q).rev() {
-        let uk = u[k] / w.r[k * n + k];
-        u[k] = uk;
-        for (ui, rik) in u[..k].iter_mut().zip(&w.r[k * n..k * n + k]) {
-            *ui -= rik * uk;
+    r_solve(w, &mut u);
+    w.u.copy_from_slice(&u);
+}
+
+/// `R x = b` in place on `v[..q]`, by columns of `R` (contiguous).
+fn r_solve(w: &Work<'_>, v: &mut [f64]) {
+    let n = w.n;
+    for k in (0..w.q()).rev() {
+        let vk = v[k] / w.r[k * n + k];
+        v[k] = vk;
+        for (vi, rik) in v[..k].iter_mut().zip(&w.r[k * n..k * n + k]) {
+            *vi -= rik * vk;
         }
     }
-    w.u.copy_from_slice(&u);
 }
 
 /// Primal direction `z = J_2 d_2` and dual direction `r = R^{-1} d_1`;
@@ -668,15 +674,8 @@ fn step_dirs(w: &Work<'_>, d: &[f64], z: &mut [f64], r: &mut [f64]) -> f64 {
         1.0,
         Par::Seq,
     );
-    // R r = d_1 by columns of R (contiguous)
     r[..q].copy_from_slice(&d[..q]);
-    for k in (0..q).rev() {
-        let rk = r[k] / w.r[k * n + k];
-        r[k] = rk;
-        for (ri, rik) in r[..k].iter_mut().zip(&w.r[k * n..k * n + k]) {
-            *ri -= rik * rk;
-        }
-    }
+    r_solve(w, r);
     zn
 }
 
