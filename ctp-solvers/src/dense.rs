@@ -3,7 +3,7 @@
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
-use faer::{Mat, Par, Side};
+use faer::{Mat, MatRef, Par, Side};
 
 /// A reusable `L L'` factorization of a dense symmetric `n x n` matrix.
 pub struct Cholesky {
@@ -102,19 +102,19 @@ pub fn modify_eigen(h: &mut [f64], n: usize, floor: f64) -> (usize, f64) {
     let (mut count, mut added) = (0usize, 0.0f64);
     for idx in &blocks {
         let k = idx.len();
-        let a = Mat::<f64>::from_fn(k, k, |i, j| h[idx[i] * n + idx[j]]);
+        // the block, row-major
+        let a: Vec<f64> = (0..k * k).map(|p| h[idx[p / k] * n + idx[p % k]]).collect();
         let mut chol = Cholesky::new(k);
-        let flat: Vec<f64> = (0..k * k).map(|p| a[(p / k, p % k)]).collect();
-        if chol.factor(&flat, 0.0, floor) {
+        if chol.factor(&a, 0.0, floor) {
             continue;
         }
-        let Ok(e) = a.self_adjoint_eigen(Side::Lower) else {
+        let Ok(e) = MatRef::from_row_major_slice(&a, k, k).self_adjoint_eigen(Side::Lower) else {
             // (no convergence: a shift of the block by its most negative
             // Gershgorin bound instead)
             let shift = (0..k)
                 .map(|i| {
-                    let off: f64 = (0..k).filter(|&j| j != i).map(|j| a[(i, j)].abs()).sum();
-                    floor - (a[(i, i)] - off)
+                    let off: f64 = (0..k).filter(|&j| j != i).map(|j| a[i * k + j].abs()).sum();
+                    floor - (a[i * k + i] - off)
                 })
                 .fold(0.0f64, f64::max);
             for &i in idx {
