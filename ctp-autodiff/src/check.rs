@@ -178,6 +178,11 @@ pub fn check_term(kernel: &dyn Kernel, x: &[f64], w: &[f64]) -> TermReport {
     kernel.jacobian(x, &mut val, &mut jac);
     let mut hess = vec![0.0; n * (n + 1) / 2];
     kernel.hessian_add(x, w, &mut hess);
+    if kernel.linear() {
+        // The problem uses a zero Hessian for a term declared linear: that
+        // is what the differences are held to.
+        hess.fill(0.0);
+    }
     let finite = |v: &[f64]| v.iter().all(|e| e.is_finite());
     rep.non_finite = !(finite(&val) && finite(&jac) && finite(&hess));
     let h_at = |a: usize, b: usize| {

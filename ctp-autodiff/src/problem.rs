@@ -382,7 +382,11 @@ impl ProblemBuilder {
             .obj
             .into_iter()
             .map(|(kernel, label)| {
-                let hess_map = map_block(kernel.vars(), &mut hess);
+                let hess_map = if kernel.linear() {
+                    Vec::new()
+                } else {
+                    map_block(kernel.vars(), &mut hess)
+                };
                 ObjBlock {
                     kernel,
                     label,
@@ -409,7 +413,11 @@ impl ProblemBuilder {
                         jac.cols.push(v);
                     }
                 }
-                let hess_map = map_block(kernel.vars(), &mut hess);
+                let hess_map = if kernel.linear() {
+                    Vec::new()
+                } else {
+                    map_block(kernel.vars(), &mut hess)
+                };
                 ConBlock {
                     kernel,
                     label,
@@ -654,7 +662,7 @@ impl Nlp for Problem {
         let tri = self.max_vars * (self.max_vars + 1) / 2;
         with_scratch(tri, |h| {
             if sigma != 0.0 {
-                for b in &self.obj {
+                for b in self.obj.iter().filter(|b| !b.hess_map.is_empty()) {
                     let len = b.hess_map.len();
                     h[..len].fill(0.0);
                     b.kernel.hessian_add(x, &[sigma], &mut h[..len]);
@@ -663,7 +671,7 @@ impl Nlp for Problem {
                     }
                 }
             }
-            for b in &self.cons {
+            for b in self.cons.iter().filter(|b| !b.hess_map.is_empty()) {
                 let w = &lambda[b.row0..b.row0 + b.kernel.outputs()];
                 if w.iter().all(|&l| l == 0.0) {
                     continue;

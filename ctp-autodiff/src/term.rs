@@ -45,6 +45,14 @@ pub trait Term<const N: usize>: Send + Sync + 'static {
     fn outputs(&self) -> usize;
     /// Evaluate the rows at the local variables `x`.
     fn eval<S: Scalar>(&self, x: &[S; N], out: &mut Out<'_, S>);
+    /// Whether every row is affine in `x`: the term then adds no entries to
+    /// the Hessian structure of the problem and is skipped when the
+    /// Hessian is evaluated (a term that reads two aircraft's variables
+    /// would otherwise couple their Hessian blocks). [`crate::check_term`]
+    /// holds a term that says so to a zero Hessian.
+    fn linear(&self) -> bool {
+        false
+    }
 }
 
 /// The object-safe face of a term with its variables bound: what the
@@ -62,6 +70,10 @@ pub trait Kernel: Send + Sync {
     /// Dense lower triangle (row-major packed: (0,0),(1,0),(1,1),(2,0),...)
     /// of the Hessian of `sum_k w[k] * row_k`, **added** into `hess`.
     fn hessian_add(&self, x: &[f64], w: &[f64], hess: &mut [f64]);
+    /// Every row is affine ([`Term::linear`]): no Hessian entries.
+    fn linear(&self) -> bool {
+        false
+    }
 }
 
 /// A [`Term`] bound to the global variables it reads.
@@ -84,6 +96,10 @@ impl<T: Term<N>, const N: usize> TermBlock<T, N> {
 impl<T: Term<N>, const N: usize> Kernel for TermBlock<T, N> {
     fn vars(&self) -> &[usize] {
         &self.vars
+    }
+
+    fn linear(&self) -> bool {
+        self.term.linear()
     }
 
     fn outputs(&self) -> usize {

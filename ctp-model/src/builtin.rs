@@ -561,4 +561,7 @@ impl DurationsTerm for TimingRows {
     fn eval<S: Scalar>(&self, _block: usize, t: [S; 2], out: &mut Out<'_, S>) {
         out.set(0, t[1] - t[0]);
     }
+    fn linear(&self) -> bool {
+        true
+    }
 }

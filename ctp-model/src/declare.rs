@@ -673,6 +673,12 @@ pub trait DurationsTerm: Send + Sync + 'static {
     fn blocks(&self) -> Vec<([usize; 2], Vec<Row>)>;
     /// The rows of block `b` at durations `t` (s).
     fn eval<S: Scalar>(&self, block: usize, t: [S; 2], out: &mut Out<'_, S>);
+    /// Every row is affine in the durations ([`Term::linear`]: no Hessian
+    /// entries couple the two aircraft; the derivative checks hold the term
+    /// to it).
+    fn linear(&self) -> bool {
+        false
+    }
 }
 
 // ---------------------------------------------------------------------------
@@ -1090,6 +1096,9 @@ impl<T: DurationsTerm> Term<2> for DurBlock<T> {
     fn eval<S: Scalar>(&self, x: &[S; 2], out: &mut Out<'_, S>) {
         let t = [x[0] * TIME, x[1] * TIME];
         scaled(&self.scales, out, |o| self.term.eval(self.block, t, o));
+    }
+    fn linear(&self) -> bool {
+        self.term.linear()
     }
 }
 
