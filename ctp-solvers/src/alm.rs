@@ -80,11 +80,24 @@
 //!    step; the later ones anticipate the rows the step switches on or off.
 //!    Without them Newton's method zig-zagged across the kinks of `psi` on
 //!    the trajectory NLPs (the active rows alternating between two sets and
-//!    every other step cut to a few percent). `tau >= 0` is the first shift
-//!    of Ipopt's inertia-correction schedule (0, then 1e-4 or a third of the
-//!    last shift, then x100 / x8) for which the factorization succeeds (no
-//!    non-positive pivot); if the model still does not decrease, the scaled
-//!    steepest-descent direction is used.
+//!    every other step cut to a few percent). By default
+//!    (`hessian_modification = eigen`) `H_L` is made positive definite first,
+//!    once per inner iteration: each connected block of its nonzeros whose
+//!    Cholesky fails gets its eigenvalues below `1e-8` of the largest
+//!    diagonal raised to their absolute value ([`crate::dense::modify_eigen`],
+//!    as in the SQP backend), so every direction of positive curvature keeps
+//!    its exact curvature. For that, the pattern of `H_L` holds every entry
+//!    of each connected block of its structure (per aircraft, joined by
+//!    pairwise terms; terms declared linear, such as the timing rows, add no
+//!    entries); a block of more than [`EIGEN_BLOCK_MAX`] variables leaves the
+//!    shift alone. Measured (2026-12-17, one N_c = 25 solve, the quick
+//!    bench): scenario 1 668 -> 147 inner iterations, 1.7 -> 1.0 s; scenario
+//!    2 8.8 -> 1.9 s (its J 0.5317 -> 0.5326, a neighbouring local optimum).
+//!    Then (and with `hessian_modification = shift` alone) `tau >= 0` is the
+//!    first shift of Ipopt's inertia-correction schedule (0, then 1e-4 or a
+//!    third of the last shift, then x100 / x8) for which the factorization
+//!    succeeds (no non-positive pivot); if the model still does not
+//!    decrease, the scaled steepest-descent direction is used.
 //! 3. Projected Armijo search along the arc `x(a) = P(x + a d)`:
 //!    `psi(x(a)) <= psi(x) + 1e-4 grad psi . (x(a) - x)`, halving `a`
 //!    (quartering it after non-finite values). Decreases at the rounding
@@ -119,7 +132,8 @@
 //!
 //! Options (`Settings::options`): `rho_init` (10), `rho_max` (1e12),
 //! `rho_factor` (10, > 1), `decrease_factor` (0.25, in (0, 1]),
-//! `inner_max_iter` (500); the table is [`crate::options::ALM`], and an
+//! `inner_max_iter` (500), `hessian_modification` (`eigen`, or `shift`);
+//! the table is [`crate::options::ALM`], and an
 //! unknown key or a bad value is an error listing the known keys.
 //!
 //! The method is deterministic: no randomness, no threads, no hashing.
@@ -143,6 +157,44 @@ const FEAS_TARGET: f64 = 0.1;
 /// Most active-set passes of the step model in [`Cache::newton_dir`].
 const MODEL_PASSES: usize = 15;
 
+/// Largest connected block of the Hessian of the Lagrangian for the
+/// eigenvalue modification (its dense eigendecomposition costs about
+/// `9 k^3`); a larger block leaves the shift `tau I` alone.
+const EIGEN_BLOCK_MAX: usize = 400;
+
+/// The connected blocks of a symmetric pattern on `n` variables (each
+/// sorted; in order of their smallest variable).
+fn connected_blocks(
+    n: usize,
+    entries: impl IntoIterator<Item = (usize, usize)>,
+) -> Vec<Vec<usize>> {
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn root(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    for (r, c) in entries {
+        let (a, b) = (root(&mut parent, r), root(&mut parent, c));
+        if a != b {
+            parent[a.max(b)] = a.min(b);
+        }
+    }
+    let mut blocks: Vec<Vec<usize>> = Vec::new();
+    let mut block_of = vec![usize::MAX; n];
+    for i in 0..n {
+        let r = root(&mut parent, i);
+        if block_of[r] == usize::MAX {
+            block_of[r] = blocks.len();
+            blocks.push(Vec::new());
+        }
+        blocks[block_of[r]].push(i);
+    }
+    blocks
+}
+
 /// The augmented-Lagrangian backend.
 pub struct Alm;
 
@@ -154,6 +206,8 @@ struct Params {
     rho_factor: f64,
     decrease_factor: f64,
     inner_max_iter: usize,
+    /// `hessian_modification = eigen` (else `shift`).
+    eigen: bool,
 }
 
 impl Params {
@@ -164,6 +218,7 @@ impl Params {
             rho_factor: 10.0,
             decrease_factor: 0.25,
             inner_max_iter: 500,
+            eigen: true,
         };
         for (spec, v) in crate::options::parse("alm", &s.options)? {
             match spec.name {
@@ -172,6 +227,7 @@ impl Params {
                 "rho_factor" => p.rho_factor = v.as_f64(),
                 "decrease_factor" => p.decrease_factor = v.as_f64(),
                 "inner_max_iter" => p.inner_max_iter = v.as_f64() as usize,
+                "hessian_modification" => p.eigen = v.as_str() == "eigen",
                 other => unreachable!("alm option table and parser disagree on `{other}`"),
             }
         }
@@ -269,6 +325,18 @@ struct Cache {
     hv: Vec<f64>,
     hl: SpSym,
     hl_pos: Vec<usize>,
+    /// Eigenvalue modification of `H_L` (`hessian_modification = eigen`;
+    /// empty when off): the connected blocks of the structure of `H_L`
+    /// (whose pattern in `hl` is then every entry of each block, so the
+    /// modified matrix fits it), for each block the position in `hl.val` of
+    /// each of its `k x k` entries (row-major, both triangles) and one
+    /// dense scratch block; eigenvalues raised at the last evaluation and
+    /// the most added.
+    eig_blocks: Vec<Vec<usize>>,
+    eig_pos: Vec<Vec<usize>>,
+    eig_a: Vec<f64>,
+    eig_count: usize,
+    eig_added: f64,
     /// Generalized Hessian `M` of the current pass (pattern: `H_L`, the
     /// clique of every row, the diagonal; non-free variables get an
     /// identity row and column); position in `mm` of each entry of `hl`;
@@ -317,6 +385,9 @@ struct Cache {
     /// Shift used for the current direction.
     tau: f64,
     inner_iters: usize,
+    /// Model passes and sparse factorizations over the solve (print level 2).
+    passes_total: usize,
+    factors: usize,
     /// Print one line per inner iteration (print level 2).
     debug: bool,
     /// Rows in the generalized Hessian at the last inner iteration.
@@ -329,7 +400,7 @@ fn project(v: f64, lo: f64, hi: f64) -> f64 {
 }
 
 impl Cache {
-    fn new(nlp: &dyn Nlp) -> Result<Self, SolverError> {
+    fn new(nlp: &dyn Nlp, eigen: bool) -> Result<Self, SolverError> {
         let n = nlp.num_vars();
         let m = nlp.num_cons();
         let (xl, xu) = nlp.var_bounds();
@@ -340,8 +411,40 @@ impl Cache {
         for k in 0..js.nnz() {
             rows[js.rows[k]].push((js.cols[k], k));
         }
-        // H_L on its own pattern.
-        let hl = SpSym::pattern(n, hs.rows.iter().copied().zip(hs.cols.iter().copied()));
+        // H_L on its own pattern, or on the dense blocks of it (eigenvalue
+        // modification).
+        let hs_entries = || hs.rows.iter().copied().zip(hs.cols.iter().copied());
+        let eig_blocks = if eigen {
+            connected_blocks(n, hs_entries())
+        } else {
+            Vec::new()
+        };
+        let eig_blocks = if eig_blocks.iter().any(|b| b.len() > EIGEN_BLOCK_MAX) {
+            Vec::new()
+        } else {
+            eig_blocks
+        };
+        let hl = if eig_blocks.is_empty() {
+            SpSym::pattern(n, hs_entries())
+        } else {
+            SpSym::pattern(
+                n,
+                eig_blocks
+                    .iter()
+                    .flat_map(|b| b.iter().flat_map(|&r| b.iter().map(move |&c| (r, c))))
+                    .filter(|&(r, c)| r <= c),
+            )
+        };
+        let eig_pos: Vec<Vec<usize>> = eig_blocks
+            .iter()
+            .map(|b| {
+                b.iter()
+                    .flat_map(|&r| b.iter().map(move |&c| (r, c)))
+                    .map(|(r, c)| hl.find(r, c).expect("in pattern"))
+                    .collect()
+            })
+            .collect();
+        let kmax = eig_blocks.iter().map(|b| b.len()).max().unwrap_or(0);
         let hl_pos: Vec<usize> = (0..hs.nnz())
             .map(|k| hl.find(hs.rows[k], hs.cols[k]).expect("in pattern"))
             .collect();
@@ -434,6 +537,11 @@ impl Cache {
             hv: vec![0.0; hs.nnz()],
             hl,
             hl_pos,
+            eig_blocks,
+            eig_pos,
+            eig_a: vec![0.0; kmax * kmax],
+            eig_count: 0,
+            eig_added: 0.0,
             mv: vec![0.0; mm.nnz()],
             mm,
             hl_in_mm,
@@ -460,6 +568,8 @@ impl Cache {
             tau_last: 0.0,
             tau: 0.0,
             inner_iters: 0,
+            passes_total: 0,
+            factors: 0,
             debug: false,
             n_active: 0,
         })
@@ -530,7 +640,44 @@ impl Cache {
         for (k, &p) in self.hl_pos.iter().enumerate() {
             self.hl.val[p] += self.hv[k];
         }
-        finite(&self.hl.val)
+        if !finite(&self.hl.val) {
+            return false;
+        }
+        self.modify_eigen();
+        true
+    }
+
+    /// `hessian_modification = eigen`: every connected block of the
+    /// nonzeros of `H_L` (within a block of its structure; e.g. aircraft
+    /// whose separation rows carry no multiplier fall apart) whose Cholesky
+    /// fails gets its eigenvalues below `1e-8` of the largest diagonal
+    /// raised to their absolute value ([`crate::dense::modify_eigen`]), so
+    /// the step model is convex and every direction of positive curvature
+    /// keeps its exact curvature (a shift `tau I` perturbs them all).
+    fn modify_eigen(&mut self) {
+        self.eig_count = 0;
+        self.eig_added = 0.0;
+        if self.eig_blocks.is_empty() {
+            return;
+        }
+        let hmax = self.hl.diag_max();
+        let floor = 1e-8 * hmax.max(1.0);
+        for (b, pos) in self.eig_pos.iter().enumerate() {
+            let k = self.eig_blocks[b].len();
+            let a = &mut self.eig_a[..k * k];
+            for (e, &p) in pos.iter().enumerate() {
+                a[e] = self.hl.val[p];
+            }
+            let (c, add) = crate::dense::modify_eigen(a, k, floor);
+            if c == 0 {
+                continue;
+            }
+            self.eig_count += c;
+            self.eig_added = self.eig_added.max(add);
+            for (e, &p) in pos.iter().enumerate() {
+                self.hl.val[p] = a[e];
+            }
+        }
     }
 
     /// The generalized Hessian of the current pass into `mm`: `H_L` plus
@@ -674,6 +821,7 @@ impl Cache {
                         self.mv[self.mm.diag_pos(i)] += tau;
                     }
                 }
+                self.factors += 1;
                 if self.chol.factor(&self.mv) {
                     break;
                 }
@@ -876,6 +1024,7 @@ impl Cache {
                 );
             }
             let mut newton = self.newton_dir(y, rho);
+            self.passes_total += self.passes;
             // Projected Armijo search along the arc x(a) = P(x + a d): the
             // decrease must be at least 1e-4 of the linear prediction
             // grad . (x(a) - x) (negative for the projected Newton
@@ -940,7 +1089,7 @@ impl Cache {
             self.inner_iters += 1;
             if self.debug {
                 println!(
-                    "    inner {:5}  psi {:+.10e}  pg {:.2e}  free {}/{}  rows {} -> {} ({} passes)  tau {:.1e}  alpha {:.2e}{}",
+                    "    inner {:5}  psi {:+.10e}  pg {:.2e}  free {}/{}  rows {} -> {} ({} passes)  eig {} (+{:.1e})  tau {:.1e}  alpha {:.2e}{}",
                     self.inner_iters,
                     self.psi,
                     pg,
@@ -954,6 +1103,8 @@ impl Cache {
                         })
                         .count(),
                     self.passes,
+                    self.eig_count,
+                    self.eig_added,
                     self.tau,
                     alpha,
                     if newton { "" } else { "  (gradient)" }
@@ -1092,16 +1243,25 @@ impl Solver for Alm {
             nlp,
             stats: EvalStats::default(),
         };
-        let mut c = Cache::new(nlp)?;
+        let mut c = Cache::new(nlp, params.eigen)?;
         c.debug = settings.print_level >= 2;
         if c.debug {
             println!(
-                "alm: n {}, m {}, generalized Hessian pattern {} entries ({} distinct row column sets), Cholesky factor {} entries",
+                "alm: n {}, m {}, generalized Hessian pattern {} entries ({} distinct row column sets), Cholesky factor {} entries, {}",
                 c.n,
                 c.m,
                 c.mm.nnz(),
                 c.set_cols.len(),
-                c.chol.len_l()
+                c.chol.len_l(),
+                if c.eig_blocks.is_empty() {
+                    "shift tau I".to_string()
+                } else {
+                    format!(
+                        "eigenvalue modification on {} block(s) of the Hessian of the Lagrangian (largest {})",
+                        c.eig_blocks.len(),
+                        c.eig_blocks.iter().map(|b| b.len()).max().unwrap_or(0)
+                    )
+                }
             );
         }
         let (n, m) = (c.n, c.m);
@@ -1211,8 +1371,14 @@ impl Solver for Alm {
                 });
                 if settings.print_level > 0 {
                     println!(
-                        "alm {k:4}  f {f:+.8e}  viol {viol:.2e}  V {v:.2e}  pg {pg:.2e}  rho {rho:.1e}  omega {omega:.1e}  inner {:?} ({} total)",
-                        inner, c.inner_iters
+                        "alm {k:4}  f {f:+.8e}  viol {viol:.2e}  V {v:.2e}  pg {pg:.2e}  rho {rho:.1e}  omega {omega:.1e}  inner {:?} ({} total{})",
+                        inner,
+                        c.inner_iters,
+                        if c.debug {
+                            format!(", {} model passes, {} factorizations", c.passes_total, c.factors)
+                        } else {
+                            String::new()
+                        }
                     );
                 }
                 let s_d = c.s_d(&y);

@@ -103,50 +103,71 @@ pub fn modify_eigen(h: &mut [f64], n: usize, floor: f64) -> (usize, f64) {
     for idx in &blocks {
         let k = idx.len();
         // the block, row-major
-        let a: Vec<f64> = (0..k * k).map(|p| h[idx[p / k] * n + idx[p % k]]).collect();
-        let mut chol = Cholesky::new(k);
-        if chol.factor(&a, 0.0, floor) {
+        let mut a: Vec<f64> = (0..k * k).map(|p| h[idx[p / k] * n + idx[p % k]]).collect();
+        let (c, add) = modify_block(&mut a, k, floor, &mut Cholesky::new(k));
+        if c == 0 {
             continue;
         }
-        let Ok(e) = MatRef::from_row_major_slice(&a, k, k).self_adjoint_eigen(Side::Lower) else {
-            // (no convergence: a shift of the block by its most negative
-            // Gershgorin bound instead)
-            let shift = (0..k)
-                .map(|i| {
-                    let off: f64 = (0..k).filter(|&j| j != i).map(|j| a[i * k + j].abs()).sum();
-                    floor - (a[i * k + i] - off)
-                })
-                .fold(0.0f64, f64::max);
-            for &i in idx {
-                h[i * n + i] += shift;
+        count += c;
+        added = added.max(add);
+        for (i, &gi) in idx.iter().enumerate() {
+            for (j, &gj) in idx.iter().enumerate() {
+                h[gi * n + gj] = a[i * k + j];
             }
-            count += k;
-            added = added.max(shift);
-            continue;
-        };
-        let (u, lam) = (e.U(), e.S());
-        for q in 0..k {
-            let l = lam[q];
-            if l >= floor {
-                break; // ascending
-            }
-            let add = l.abs().max(floor) - l;
-            count += 1;
-            added = added.max(add);
-            for (i, &gi) in idx.iter().enumerate() {
-                let ui = add * u[(i, q)];
-                for (j, &gj) in idx.iter().enumerate() {
-                    h[gi * n + gj] += ui * u[(j, q)];
-                }
+        }
+    }
+    (count, added)
+}
+
+/// One block of [`modify_eigen`]: the dense symmetric `a` (row-major
+/// `k x k`, both triangles) is left as it is if its Cholesky (in `chol`, of
+/// dimension `k`) has every pivot above `floor`; otherwise its eigenvalues
+/// below `floor` are raised to `max(|lambda|, floor)` along their
+/// eigenvectors (faer, sequential), and `a` is made exactly symmetric.
+/// Returns the number of eigenvalues raised and the largest amount added.
+pub fn modify_block(a: &mut [f64], k: usize, floor: f64, chol: &mut Cholesky) -> (usize, f64) {
+    assert_eq!(a.len(), k * k);
+    assert_eq!(chol.dim(), k);
+    if chol.factor(a, 0.0, floor) {
+        return (0, 0.0);
+    }
+    let (mut count, mut added) = (0usize, 0.0f64);
+    let Ok(e) = MatRef::from_row_major_slice(a, k, k).self_adjoint_eigen(Side::Lower) else {
+        // (no convergence: a shift of the block by its most negative
+        // Gershgorin bound instead)
+        let shift = (0..k)
+            .map(|i| {
+                let off: f64 = (0..k).filter(|&j| j != i).map(|j| a[i * k + j].abs()).sum();
+                floor - (a[i * k + i] - off)
+            })
+            .fold(0.0f64, f64::max);
+        for i in 0..k {
+            a[i * k + i] += shift;
+        }
+        return (k, shift);
+    };
+    let (u, lam) = (e.U(), e.S());
+    for q in 0..k {
+        let l = lam[q];
+        if l >= floor {
+            break; // ascending
+        }
+        let add = l.abs().max(floor) - l;
+        count += 1;
+        added = added.max(add);
+        for i in 0..k {
+            let ui = add * u[(i, q)];
+            for j in 0..k {
+                a[i * k + j] += ui * u[(j, q)];
             }
         }
     }
     // exact symmetry (the rank-one terms are symmetric up to roundoff)
-    for r in 0..n {
-        for c in r + 1..n {
-            let v = 0.5 * (h[r * n + c] + h[c * n + r]);
-            h[r * n + c] = v;
-            h[c * n + r] = v;
+    for r in 0..k {
+        for c in r + 1..k {
+            let v = 0.5 * (a[r * k + c] + a[c * k + r]);
+            a[r * k + c] = v;
+            a[c * k + r] = v;
         }
     }
     (count, added)
