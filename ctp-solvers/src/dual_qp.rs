@@ -240,8 +240,9 @@ impl Work<'_> {
         }
     }
 
-    /// Remove the active constraint at position `k`.
-    fn drop(&mut self, k: usize) {
+    /// Remove the active constraint at position `k`; `jtv` (empty, or
+    /// `J' v` for some `v`) is kept equal to `J' v` through the rotations.
+    fn drop(&mut self, k: usize, jtv: &mut [f64]) {
         let n = self.n;
         let q = self.q();
         // remove column k of R (shift the later columns left)
@@ -263,6 +264,11 @@ impl Work<'_> {
                 }
                 self.r[col * n + col + 1] = 0.0;
                 self.rotate_cols_j(col, col + 1, cs, sn);
+                if !jtv.is_empty() {
+                    let (p, t) = (jtv[col], jtv[col + 1]);
+                    jtv[col] = cs * p + sn * t;
+                    jtv[col + 1] = -sn * p + cs * t;
+                }
             }
         }
         let c = self.act.remove(k);
@@ -524,7 +530,7 @@ pub fn solve(
                 break;
             }
             // drop the blocking constraint and continue with p
-            w.drop(kdrop);
+            w.drop(kdrop, &mut []);
             // (stays negative but for roundoff: the partial step is shorter
             // than the full one)
             s_p = (w.normal_dot(p, &x) - b_of(p)).min(0.0);
@@ -553,12 +559,20 @@ pub fn solve(
 }
 
 /// The warm start of [`solve`]: after the equalities, make the guessed
-/// inequalities `warm` active (skipping those that no longer exist, are
-/// already active or are nearly dependent on the active set), then drop
-/// the one with the most negative multiplier and recompute the minimizer
-/// on the face of the rest, until no multiplier is negative: the invariant
-/// of the method (the minimizer on the active face, dual feasible).
-/// Returns the active-set changes made.
+/// inequalities `warm` active all at once ([`add_block`]; skipping those
+/// that no longer exist, repeat, are already active or are nearly
+/// dependent on the active set), then drop the one with the most negative
+/// multiplier and recompute the minimizer on the face of the rest, until no
+/// multiplier is negative: the invariant of the method (the minimizer on
+/// the active face, dual feasible). Returns the active-set changes made
+/// (each guess added counts as one).
+///
+/// Adding the guesses one Householder update at a time cost `O(n^2)` each
+/// at BLAS-2 speed, and at 16 aircraft (`n` = 976, about 600 guesses) it
+/// was most of each QP. Tried and dropped: dropping every negative
+/// multiplier at once and factoring the rest again (up to three rounds):
+/// on 16 aircraft, N_c = 25, the main loop then added back 1000-1800
+/// constraints per early QP and the solve went from 50 to 59 s.
 fn warm_start(
     w: &mut Work<'_>,
     warm: &[Con],
@@ -569,51 +583,179 @@ fn warm_start(
 ) -> u32 {
     let n = w.n;
     let m = norms.len();
-    let mut d = vec![0.0; n];
-    let mut z = vec![0.0; n];
-    let mut rdir = vec![0.0; n];
-    let mut changes = 0u32;
-    for &c in warm {
-        let valid = match c {
-            Con::Row(i, _) => i < m && norms[i] > 0.0,
-            Con::Var(j, _) => j < n,
-        };
-        if !valid || w.is_active(c) || !b_of(c).is_finite() || w.q() == n {
-            continue;
-        }
-        w.jt_normal(c, &mut d);
-        let q = w.q();
-        let sigma = d[q..].iter().map(|v| v * v).sum::<f64>().sqrt();
-        let scale = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        // (a nearly dependent guess would make R ill-conditioned; the main
-        // loop adds it if the QP needs it)
-        if scale == 0.0 || sigma <= 1e-6 * scale {
-            continue;
-        }
-        let zn = step_dirs(w, &d, &mut z, &mut rdir);
-        // the step onto the constraint's face, with a multiplier of either
-        // sign
-        let t = -(w.normal_dot(c, x) - b_of(c)) / zn;
-        for (xi, zi) in x.iter_mut().zip(&z) {
-            *xi += t * zi;
-        }
-        for k in 0..q {
-            w.u[k] -= t * rdir[k];
-        }
-        if w.add(c, t, false, &mut d, &z) {
-            changes += 1;
-        }
-    }
+    let mut seen_row = vec![false; m];
+    let mut seen_var = vec![false; n];
+    let guess: Vec<Con> = warm
+        .iter()
+        .copied()
+        .filter(|&c| {
+            let fresh = match c {
+                Con::Row(i, _) => {
+                    i < m && norms[i] > 0.0 && !std::mem::replace(&mut seen_row[i], true)
+                }
+                Con::Var(j, _) => j < n && !std::mem::replace(&mut seen_var[j], true),
+            };
+            fresh && !w.is_active(c) && b_of(c).is_finite()
+        })
+        .collect();
+    let mut changes = add_block(w, &guess) as u32;
+    // the multipliers on each face from J'g, which the drops rotate along
+    // with J (O(q^2) per drop); the minimizer itself once at the end
+    let mut c = jt_vec(w, g);
+    face_multipliers(w, b_of, &c);
     loop {
         let worst = (0..w.q())
             .filter(|&k| !w.eq[k] && w.u[k] < 0.0)
             .min_by(|&a, &b| w.u[a].total_cmp(&w.u[b]));
         let Some(k) = worst else {
+            face_minimizer(w, b_of, g, x);
             return changes;
         };
-        w.drop(k);
+        w.drop(k, &mut c);
         changes += 1;
-        face_minimizer(w, b_of, g, x);
+        face_multipliers(w, b_of, &c);
+    }
+}
+
+/// Add the constraints `cons` (inactive, distinct) to the active set at
+/// once, by blocks (BLAS-3) instead of one Householder update each: with
+/// `D = J' N` for their normals `N`, its trailing rows `D_2 = Q_2 [R_22; 0]`
+/// (faer's blocked QR), `R <- [[R_11, D_1], [0, R_22]]` and `J_2 <- J_2
+/// Q_2`. A constraint nearly dependent on those before it (`|R_jj| <= 1e-6
+/// max |D_j|`, the test of the one-at-a-time warm start) is left out and
+/// the rest factored again (removing a dependent column leaves the others'
+/// `R_jj` as they were); the main loop adds it if the QP needs it. The
+/// multipliers of the new constraints are left at 0: the caller computes
+/// the face minimizer. Returns the number added.
+fn add_block(w: &mut Work<'_>, cons: &[Con]) -> usize {
+    use faer::linalg::householder::{
+        apply_block_householder_sequence_on_the_right_in_place_scratch,
+        apply_block_householder_sequence_on_the_right_in_place_with_conj,
+    };
+    use faer::linalg::qr::no_pivoting::factor as qr;
+    use faer::Conj;
+    let n = w.n;
+    let q = w.q();
+    let mut cons: Vec<Con> = cons.to_vec();
+    cons.truncate(n - q);
+    if cons.is_empty() {
+        return 0;
+    }
+    // D = J' N, streaming J once (column k of J against every normal:
+    // one gather per normal entry from a column in cache, where J' n_c
+    // one constraint at a time gathers from all of J for each); the
+    // normals' entries (sign included) gathered first
+    let mut ptr = Vec::with_capacity(cons.len() + 1);
+    let (mut cols, mut vals) = (Vec::new(), Vec::new());
+    ptr.push(0);
+    for &c in &cons {
+        match c {
+            Con::Row(i, s) => {
+                for p in w.rows.ptr[i]..w.rows.ptr[i + 1] {
+                    cols.push(w.rows.col[p]);
+                    vals.push(s * w.rows.val[w.rows.src[p]]);
+                }
+            }
+            Con::Var(jv, s) => {
+                cols.push(jv);
+                vals.push(s);
+            }
+        }
+        ptr.push(cols.len());
+    }
+    let nc = cons.len();
+    // (row-major first, so each column of J writes one contiguous row)
+    let mut dt = vec![0.0; n * nc];
+    for (jk, row) in w.j.chunks_exact(n).zip(dt.chunks_exact_mut(nc)) {
+        for (ci, o) in row.iter_mut().enumerate() {
+            let (a, b) = (ptr[ci], ptr[ci + 1]);
+            *o = cols[a..b]
+                .iter()
+                .zip(&vals[a..b])
+                .map(|(&c, &v)| v * jk[c])
+                .sum();
+        }
+    }
+    let mut d_all = vec![0.0; n * nc];
+    for (kk, row) in dt.chunks_exact(nc).enumerate() {
+        for (ci, &v) in row.iter().enumerate() {
+            d_all[ci * n + kk] = v;
+        }
+    }
+    loop {
+        let k = cons.len();
+        if k == 0 {
+            return 0;
+        }
+        let p = n - q;
+        let mut d2 = Mat::<f64>::zeros(p, k);
+        for c in 0..k {
+            for r in 0..p {
+                d2[(r, c)] = d_all[c * n + q + r];
+            }
+        }
+        let bs = qr::recommended_block_size::<f64>(p, k);
+        let size = p.min(k);
+        let mut hf = Mat::<f64>::zeros(bs, size);
+        let req = qr::qr_in_place_scratch::<f64>(p, k, bs, Par::Seq, Default::default())
+            .or(apply_block_householder_sequence_on_the_right_in_place_scratch::<f64>(p, bs, n));
+        let mut buf = faer::dyn_stack::MemBuffer::new(req);
+        let stack = faer::dyn_stack::MemStack::new(&mut buf);
+        qr::qr_in_place(
+            d2.as_mut(),
+            hf.as_mut(),
+            Par::Seq,
+            stack,
+            Default::default(),
+        );
+        // dependent columns: drop them and factor the rest again
+        let dependent: Vec<usize> = (0..k)
+            .filter(|&c| {
+                let scale = d_all[c * n..c * n + n]
+                    .iter()
+                    .fold(0.0f64, |a, v| a.max(v.abs()));
+                let rjj = if c < size { d2[(c, c)].abs() } else { 0.0 };
+                scale == 0.0 || rjj <= 1e-6 * scale
+            })
+            .collect();
+        if !dependent.is_empty() {
+            let mut keep_c = Vec::with_capacity(k);
+            let mut keep_d = Vec::with_capacity(d_all.len());
+            for c in 0..k {
+                if dependent.binary_search(&c).is_err() {
+                    keep_c.push(cons[c]);
+                    keep_d.extend_from_slice(&d_all[c * n..c * n + n]);
+                }
+            }
+            cons = keep_c;
+            d_all = keep_d;
+            continue;
+        }
+        // J_2 <- J_2 Q_2
+        let stack = faer::dyn_stack::MemStack::new(&mut buf);
+        apply_block_householder_sequence_on_the_right_in_place_with_conj(
+            d2.as_ref(),
+            hf.as_ref(),
+            Conj::No,
+            MatMut::from_column_major_slice_mut(&mut w.j[q * n..], n, p),
+            Par::Seq,
+            stack,
+        );
+        // R's new columns: D_1 above, R_22 below
+        for c in 0..k {
+            let dst = (q + c) * n;
+            w.r[dst..dst + q].copy_from_slice(&d_all[c * n..c * n + q]);
+            for r in 0..=c {
+                w.r[dst + q + r] = d2[(r, c)];
+            }
+        }
+        for &c in &cons {
+            w.act.push(c);
+            w.u.push(0.0);
+            w.eq.push(false);
+            w.mark(c, true);
+        }
+        return k;
     }
 }
 
@@ -623,18 +765,8 @@ fn warm_start(
 fn face_minimizer(w: &mut Work<'_>, b_of: &dyn Fn(Con) -> f64, g: &[f64], x: &mut [f64]) {
     let n = w.n;
     let q = w.q();
-    // c = J' g
-    let c: Vec<f64> =
-        w.j.chunks_exact(n)
-            .map(|jk| jk.iter().zip(g).map(|(a, b)| a * b).sum())
-            .collect();
-    // R' y = b (column k of R holds R[..=k, k])
-    let mut y = vec![0.0; q];
-    for k in 0..q {
-        let col = &w.r[k * n..k * n + k];
-        let s: f64 = col.iter().zip(&y[..k]).map(|(a, b)| a * b).sum();
-        y[k] = (b_of(w.act[k]) - s) / w.r[k * n + k];
-    }
+    let c = jt_vec(w, g);
+    let y = face_multipliers(w, b_of, &c);
     x.fill(0.0);
     for (k, jk) in w.j.chunks_exact(n).enumerate() {
         let f = if k < q { y[k] } else { -c[k] };
@@ -642,10 +774,31 @@ fn face_minimizer(w: &mut Work<'_>, b_of: &dyn Fn(Con) -> f64, g: &[f64], x: &mu
             *xi += f * v;
         }
     }
-    // R u = y + J_1' g
+}
+
+/// `J' v`.
+fn jt_vec(w: &Work<'_>, v: &[f64]) -> Vec<f64> {
+    w.j.chunks_exact(w.n)
+        .map(|jk| jk.iter().zip(v).map(|(a, b)| a * b).sum())
+        .collect()
+}
+
+/// The multipliers of [`face_minimizer`] into `w.u`, from `c = J' g`:
+/// `R' y = b`, `R u = y + c_1`. Returns `y`.
+fn face_multipliers(w: &mut Work<'_>, b_of: &dyn Fn(Con) -> f64, c: &[f64]) -> Vec<f64> {
+    let n = w.n;
+    let q = w.q();
+    // R' y = b (column k of R holds R[..=k, k])
+    let mut y = vec![0.0; q];
+    for k in 0..q {
+        let col = &w.r[k * n..k * n + k];
+        let s: f64 = col.iter().zip(&y[..k]).map(|(a, b)| a * b).sum();
+        y[k] = (b_of(w.act[k]) - s) / w.r[k * n + k];
+    }
     let mut u: Vec<f64> = (0..q).map(|k| y[k] + c[k]).collect();
     r_solve(w, &mut u);
     w.u.copy_from_slice(&u);
+    y
 }
 
 /// `R x = b` in place on `v[..q]`, by columns of `R` (contiguous).
