@@ -885,8 +885,13 @@ pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchRepo
                 for _ in 0..runs {
                     let row = run_child_solve(o, &exe, path, solver, name)?;
                     if let Some(b) = &best {
-                        if b.objective.to_bits() != row.objective.to_bits()
-                            || b.iterations != row.iterations
+                        // (a run the time limit cut stops wherever the
+                        // clock says: only complete runs must agree)
+                        let cut = |r: &SolveRow| r.status == Status::TimeLimit;
+                        if !cut(b)
+                            && !cut(&row)
+                            && (b.objective.to_bits() != row.objective.to_bits()
+                                || b.iterations != row.iterations)
                         {
                             return Err(CtpError::Usage(format!(
                                 "{} / {solver}: repeated solves differ (J {} vs {}, {} vs {} iterations): not deterministic",
