@@ -162,39 +162,6 @@ const MODEL_PASSES: usize = 15;
 /// `9 k^3`); a larger block leaves the shift `tau I` alone.
 const EIGEN_BLOCK_MAX: usize = 400;
 
-/// The connected blocks of a symmetric pattern on `n` variables (each
-/// sorted; in order of their smallest variable).
-fn connected_blocks(
-    n: usize,
-    entries: impl IntoIterator<Item = (usize, usize)>,
-) -> Vec<Vec<usize>> {
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn root(p: &mut [usize], mut i: usize) -> usize {
-        while p[i] != i {
-            p[i] = p[p[i]];
-            i = p[i];
-        }
-        i
-    }
-    for (r, c) in entries {
-        let (a, b) = (root(&mut parent, r), root(&mut parent, c));
-        if a != b {
-            parent[a.max(b)] = a.min(b);
-        }
-    }
-    let mut blocks: Vec<Vec<usize>> = Vec::new();
-    let mut block_of = vec![usize::MAX; n];
-    for i in 0..n {
-        let r = root(&mut parent, i);
-        if block_of[r] == usize::MAX {
-            block_of[r] = blocks.len();
-            blocks.push(Vec::new());
-        }
-        blocks[block_of[r]].push(i);
-    }
-    blocks
-}
-
 /// The augmented-Lagrangian backend.
 pub struct Alm;
 
@@ -415,7 +382,7 @@ impl Cache {
         // modification).
         let hs_entries = || hs.rows.iter().copied().zip(hs.cols.iter().copied());
         let eig_blocks = if eigen {
-            connected_blocks(n, hs_entries())
+            crate::dense::connected_blocks(n, hs_entries())
         } else {
             Vec::new()
         };

@@ -70,35 +70,13 @@ impl Cholesky {
 /// largest amount added (0 when `h` was positive definite).
 pub fn modify_eigen(h: &mut [f64], n: usize, floor: f64) -> (usize, f64) {
     assert_eq!(h.len(), n * n);
-    // connected blocks (union-find over the nonzeros)
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn root(p: &mut [usize], mut i: usize) -> usize {
-        while p[i] != i {
-            p[i] = p[p[i]];
-            i = p[i];
-        }
-        i
-    }
-    for r in 0..n {
-        for c in r + 1..n {
-            if h[r * n + c] != 0.0 || h[c * n + r] != 0.0 {
-                let (a, b) = (root(&mut parent, r), root(&mut parent, c));
-                if a != b {
-                    parent[a.max(b)] = a.min(b);
-                }
-            }
-        }
-    }
-    let mut blocks: Vec<Vec<usize>> = Vec::new();
-    let mut block_of = vec![usize::MAX; n];
-    for i in 0..n {
-        let r = root(&mut parent, i);
-        if block_of[r] == usize::MAX {
-            block_of[r] = blocks.len();
-            blocks.push(Vec::new());
-        }
-        blocks[block_of[r]].push(i);
-    }
+    // connected blocks of the nonzeros
+    let blocks = connected_blocks(
+        n,
+        (0..n)
+            .flat_map(|r| (r + 1..n).map(move |c| (r, c)))
+            .filter(|&(r, c)| h[r * n + c] != 0.0 || h[c * n + r] != 0.0),
+    );
     let (mut count, mut added) = (0usize, 0.0f64);
     for idx in &blocks {
         let k = idx.len();
@@ -117,6 +95,39 @@ pub fn modify_eigen(h: &mut [f64], n: usize, floor: f64) -> (usize, f64) {
         }
     }
     (count, added)
+}
+
+/// The connected blocks of a symmetric pattern on `n` variables (each
+/// sorted; in order of their smallest variable).
+pub fn connected_blocks(
+    n: usize,
+    entries: impl IntoIterator<Item = (usize, usize)>,
+) -> Vec<Vec<usize>> {
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn root(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    for (r, c) in entries {
+        let (a, b) = (root(&mut parent, r), root(&mut parent, c));
+        if a != b {
+            parent[a.max(b)] = a.min(b);
+        }
+    }
+    let mut blocks: Vec<Vec<usize>> = Vec::new();
+    let mut block_of = vec![usize::MAX; n];
+    for i in 0..n {
+        let r = root(&mut parent, i);
+        if block_of[r] == usize::MAX {
+            block_of[r] = blocks.len();
+            blocks.push(Vec::new());
+        }
+        blocks[block_of[r]].push(i);
+    }
+    blocks
 }
 
 /// One block of [`modify_eigen`]: the dense symmetric `a` (row-major
