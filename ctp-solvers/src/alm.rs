@@ -90,9 +90,10 @@
 //!    of each connected block of its structure (per aircraft, joined by
 //!    pairwise terms; terms declared linear, such as the timing rows, add no
 //!    entries); a block of more than [`EIGEN_BLOCK_MAX`] variables leaves the
-//!    shift alone. Measured (2026-12-17, one N_c = 25 solve, the quick
-//!    bench): scenario 1 668 -> 147 inner iterations, 1.7 -> 1.0 s; scenario
-//!    2 8.8 -> 1.9 s (its J 0.5317 -> 0.5326, a neighbouring local optimum).
+//!    shift alone. Measured (2026-12-17, one N_c = 25 solve of the peer's
+//!    NLP each, `ctp solve`, against `shift`): scenario 1 668 -> 147 inner
+//!    iterations in its first stage, 1.71 -> 0.98 s; scenario 2 8.80 ->
+//!    2.00 s (its J 0.5317 -> 0.5326, a neighbouring local optimum).
 //!    Then (and with `hessian_modification = shift` alone) `tau >= 0` is the
 //!    first shift of Ipopt's inertia-correction schedule (0, then 1e-4 or a
 //!    third of the last shift, then x100 / x8) for which the factorization

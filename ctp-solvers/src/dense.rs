@@ -82,7 +82,7 @@ pub fn modify_eigen(h: &mut [f64], n: usize, floor: f64) -> (usize, f64) {
         let k = idx.len();
         // the block, row-major
         let mut a: Vec<f64> = (0..k * k).map(|p| h[idx[p / k] * n + idx[p % k]]).collect();
-        let (c, add) = modify_block(&mut a, k, floor, &mut Cholesky::new(k));
+        let (c, add) = modify_block(&mut a, k, floor);
         if c == 0 {
             continue;
         }
@@ -131,15 +131,14 @@ pub fn connected_blocks(
 }
 
 /// One block of [`modify_eigen`]: the dense symmetric `a` (row-major
-/// `k x k`, both triangles) is left as it is if its Cholesky (in `chol`, of
-/// dimension `k`) has every pivot above `floor`; otherwise its eigenvalues
+/// `k x k`, both triangles) is left as it is if its Cholesky has every
+/// pivot above `floor`; otherwise its eigenvalues
 /// below `floor` are raised to `max(|lambda|, floor)` along their
 /// eigenvectors (faer, sequential), and `a` is made exactly symmetric.
 /// Returns the number of eigenvalues raised and the largest amount added.
-pub fn modify_block(a: &mut [f64], k: usize, floor: f64, chol: &mut Cholesky) -> (usize, f64) {
+fn modify_block(a: &mut [f64], k: usize, floor: f64) -> (usize, f64) {
     assert_eq!(a.len(), k * k);
-    assert_eq!(chol.dim(), k);
-    if chol.factor(a, 0.0, floor) {
+    if Cholesky::new(k).factor(a, 0.0, floor) {
         return (0, 0.0);
     }
     let (mut count, mut added) = (0usize, 0.0f64);

@@ -636,8 +636,7 @@ fn add_block(w: &mut Work<'_>, cons: &[Con]) -> usize {
     use faer::Conj;
     let n = w.n;
     let q = w.q();
-    let mut cons: Vec<Con> = cons.to_vec();
-    cons.truncate(n - q);
+    let cons = &cons[..cons.len().min(n - q)];
     if cons.is_empty() {
         return 0;
     }
@@ -648,7 +647,7 @@ fn add_block(w: &mut Work<'_>, cons: &[Con]) -> usize {
     let mut ptr = Vec::with_capacity(cons.len() + 1);
     let (mut cols, mut vals) = (Vec::new(), Vec::new());
     ptr.push(0);
-    for &c in &cons {
+    for &c in cons {
         match c {
             Con::Row(i, s) => {
                 for p in w.rows.ptr[i]..w.rows.ptr[i + 1] {
@@ -663,8 +662,9 @@ fn add_block(w: &mut Work<'_>, cons: &[Con]) -> usize {
         }
         ptr.push(cols.len());
     }
+    // D row-major (each column of J writes one contiguous row of D); the
+    // constraints still in play are the columns `keep`
     let nc = cons.len();
-    // (row-major first, so each column of J writes one contiguous row)
     let mut dt = vec![0.0; n * nc];
     for (jk, row) in w.j.chunks_exact(n).zip(dt.chunks_exact_mut(nc)) {
         for (ci, o) in row.iter_mut().enumerate() {
@@ -676,27 +676,28 @@ fn add_block(w: &mut Work<'_>, cons: &[Con]) -> usize {
                 .sum();
         }
     }
-    let mut d_all = vec![0.0; n * nc];
-    for (kk, row) in dt.chunks_exact(nc).enumerate() {
-        for (ci, &v) in row.iter().enumerate() {
-            d_all[ci * n + kk] = v;
+    let mut scale = vec![0.0f64; nc];
+    for row in dt.chunks_exact(nc) {
+        for (s, &v) in scale.iter_mut().zip(row) {
+            *s = s.max(v.abs());
         }
     }
+    let mut keep: Vec<usize> = (0..nc).collect();
+    let p = n - q;
     loop {
-        let k = cons.len();
+        // (k <= p: `cons` was cut to the free dimensions)
+        let k = keep.len();
         if k == 0 {
             return 0;
         }
-        let p = n - q;
         let mut d2 = Mat::<f64>::zeros(p, k);
-        for c in 0..k {
+        for (c, &ci) in keep.iter().enumerate() {
             for r in 0..p {
-                d2[(r, c)] = d_all[c * n + q + r];
+                d2[(r, c)] = dt[(q + r) * nc + ci];
             }
         }
         let bs = qr::recommended_block_size::<f64>(p, k);
-        let size = p.min(k);
-        let mut hf = Mat::<f64>::zeros(bs, size);
+        let mut hf = Mat::<f64>::zeros(bs, k);
         let req = qr::qr_in_place_scratch::<f64>(p, k, bs, Par::Seq, Default::default())
             .or(apply_block_householder_sequence_on_the_right_in_place_scratch::<f64>(p, bs, n));
         let mut buf = faer::dyn_stack::MemBuffer::new(req);
@@ -709,26 +710,14 @@ fn add_block(w: &mut Work<'_>, cons: &[Con]) -> usize {
             Default::default(),
         );
         // dependent columns: drop them and factor the rest again
-        let dependent: Vec<usize> = (0..k)
-            .filter(|&c| {
-                let scale = d_all[c * n..c * n + n]
-                    .iter()
-                    .fold(0.0f64, |a, v| a.max(v.abs()));
-                let rjj = if c < size { d2[(c, c)].abs() } else { 0.0 };
-                scale == 0.0 || rjj <= 1e-6 * scale
-            })
-            .collect();
-        if !dependent.is_empty() {
-            let mut keep_c = Vec::with_capacity(k);
-            let mut keep_d = Vec::with_capacity(d_all.len());
-            for c in 0..k {
-                if dependent.binary_search(&c).is_err() {
-                    keep_c.push(cons[c]);
-                    keep_d.extend_from_slice(&d_all[c * n..c * n + n]);
-                }
-            }
-            cons = keep_c;
-            d_all = keep_d;
+        let before = keep.len();
+        let mut c = 0;
+        keep.retain(|&ci| {
+            let rjj = d2[(c, c)].abs();
+            c += 1;
+            !(scale[ci] == 0.0 || rjj <= 1e-6 * scale[ci])
+        });
+        if keep.len() < before {
             continue;
         }
         // J_2 <- J_2 Q_2
@@ -742,14 +731,17 @@ fn add_block(w: &mut Work<'_>, cons: &[Con]) -> usize {
             stack,
         );
         // R's new columns: D_1 above, R_22 below
-        for c in 0..k {
+        for (c, &ci) in keep.iter().enumerate() {
             let dst = (q + c) * n;
-            w.r[dst..dst + q].copy_from_slice(&d_all[c * n..c * n + q]);
+            for r in 0..q {
+                w.r[dst + r] = dt[r * nc + ci];
+            }
             for r in 0..=c {
                 w.r[dst + q + r] = d2[(r, c)];
             }
         }
-        for &c in &cons {
+        for &ci in &keep {
+            let c = cons[ci];
             w.act.push(c);
             w.u.push(0.0);
             w.eq.push(false);
