@@ -4,9 +4,11 @@
 //! NLP, the collocation baseline, the fine-grid check and refinement are
 //! derived from these declarations.
 //!
-//! Distance rows use the squared form of MODEL.md, `(|d|^2 - R^2) / (2 R)
-//! >= 0` (metres; equal to `|d| - R` to first order at the boundary), which
-//! is smooth everywhere, at zero distance too. Angle differences are
+//! Distance rows are `|d| - R >= 0` (metres) wherever `|d| >= R / 2` and a
+//! C^2 continuation in `|d|^2` inside ([`clearance`]), so they are smooth
+//! everywhere, at zero distance too. (MODEL.md's squared form `(|d|^2 -
+//! R^2) / (2 R)` is smooth too, but its curvature along `d` slowed Ipopt
+//! 3.7x on scenario 1: 173 against 47 iterations.) Angle differences are
 //! `atan2(cross, dot)` through [`smooth_atan2`]; the bank limits are the
 //! smooth form `A sin(mu_hi) - B cos(mu_hi) >= 0` and
 //! `B cos(mu_lo) - A sin(mu_lo) >= 0`, and the normal load is bounded as
@@ -158,13 +160,25 @@ impl VehicleTerm for Envelope {
     }
 }
 
-/// `(|d|^2 - R^2) / (2 R)` (m): the squared-form distance row.
-fn squared_clearance<S: Scalar>(d: &[S], r: f64) -> S {
-    let mut d2 = S::from(0.0);
+/// The distance row `|d| - R` (m) wherever `|d| >= R / 2`, so on the whole
+/// feasible side and near the boundary it is the plain distance, with no
+/// curvature along `d`. Inside `R / 2` it continues as the second-order
+/// Taylor polynomial of `sqrt` in `s = |d|^2` about `s_0 = R^2 / 4`: the row
+/// is C^2 in `d`, increasing in `s`, and finite with finite derivatives at
+/// `d = 0` (MODEL.md's degenerate geometry), where `sqrt` is not.
+fn clearance<S: Scalar>(d: &[S], r: f64) -> S {
+    let mut s = S::from(0.0);
     for &c in d {
-        d2 += c * c;
+        s += c * c;
     }
-    (d2 - r * r) * (0.5 / r)
+    let r0 = 0.5 * r;
+    let s0 = r0 * r0;
+    if s.real() >= s0 {
+        s.sqrt() - r
+    } else {
+        let ds = s - s0;
+        ds * (0.5 / r0) - ds * ds * (0.125 / (s0 * r0)) + (r0 - r)
+    }
 }
 
 /// A hemispherical threat (eq 4): `|rho - c| >= R`. One term per threat,
@@ -192,7 +206,7 @@ impl VehicleTerm for Threat {
     }
     fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
         let d: [S; 3] = std::array::from_fn(|k| s.pos[k] - self.center[k]);
-        out.set(0, squared_clearance(&d, self.radius));
+        out.set(0, clearance(&d, self.radius));
     }
     fn screen_distance(&self, _j: usize, s: &VehicleAt<f64>) -> f64 {
         crate::problems::dist3(&s.pos, &self.center) - self.radius
@@ -224,7 +238,7 @@ impl VehicleTerm for NoFly {
     }
     fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
         let d = [s.pos[0] - self.center[0], s.pos[1] - self.center[1]];
-        out.set(0, squared_clearance(&d, self.radius));
+        out.set(0, clearance(&d, self.radius));
     }
     fn screen_distance(&self, _j: usize, s: &VehicleAt<f64>) -> f64 {
         let (dx, dy) = (s.pos[0] - self.center[0], s.pos[1] - self.center[1]);
@@ -489,7 +503,7 @@ impl VehicleTerm for DamageCost {
 }
 
 /// Collision avoidance (eq 7) at common true times:
-/// `|rho_j(t) - rho_k(t)| >= d_safe` in the squared form.
+/// `|rho_j(t) - rho_k(t)| >= d_safe` through [`clearance`].
 #[derive(Clone, Debug)]
 pub struct Separation {
     /// d_safe, m.
@@ -508,7 +522,7 @@ impl PairTerm for Separation {
     }
     fn eval<S: Scalar>(&self, a: &VehicleAt<S>, b: &VehicleAt<S>, out: &mut Out<'_, S>) {
         let d: [S; 3] = std::array::from_fn(|c| a.pos[c] - b.pos[c]);
-        out.set(0, squared_clearance(&d, self.d_safe));
+        out.set(0, clearance(&d, self.d_safe));
     }
 }
 
@@ -563,5 +577,57 @@ impl DurationsTerm for TimingRows {
     }
     fn linear(&self) -> bool {
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::clearance;
+    use num_dual::{second_derivative, Dual2_64};
+
+    /// The row along the ray `d = t u` (`|u| = 1`) with its first and
+    /// second derivatives in `t`.
+    fn along(t: f64, u: [f64; 3], r: f64) -> (f64, f64, f64) {
+        second_derivative(
+            |t: Dual2_64| {
+                let d: [Dual2_64; 3] = std::array::from_fn(|c| t * u[c]);
+                clearance(&d, r)
+            },
+            t,
+        )
+    }
+
+    #[test]
+    fn clearance_is_the_distance_outside_half_the_radius_and_c2_inside() {
+        let r = 2000.0;
+        let n = (1.0f64 + 4.0 + 9.0).sqrt();
+        let u = [1.0 / n, -2.0 / n, 3.0 / n];
+        // outside R/2: exactly |d| - R, no curvature along d
+        for &t in &[1000.0, 1500.0, 2000.0, 2500.0, 1e5] {
+            let (v, d1, d2) = along(t, u, r);
+            assert!((v - (t - r)).abs() <= 1e-12 * t, "value at {t}: {v}");
+            assert!(
+                (d1 - 1.0).abs() < 1e-12 && d2.abs() < 1e-15,
+                "{t}: {d1} {d2}"
+            );
+        }
+        // the switch at R/2 is C^2: value, slope and curvature agree from both sides
+        let (t0, h) = (1000.0, 1e-6);
+        let (a, b) = (along(t0 - h, u, r), along(t0 + h, u, r));
+        assert!(
+            (a.0 - b.0).abs() < 3.0 * h && (a.1 - b.1).abs() < 1e-8,
+            "{a:?} {b:?}"
+        );
+        assert!((a.2 - b.2).abs() < 1e-8, "curvature {a:?} {b:?}");
+        // inside: increasing in |d|, finite with finite derivatives at d = 0
+        let mut last = f64::NEG_INFINITY;
+        for i in 0..=100 {
+            let (v, d1, d2) = along(10.0 * i as f64, u, r);
+            assert!(v.is_finite() && d1.is_finite() && d2.is_finite());
+            assert!(v > last && d1 >= 0.0, "not increasing at {}", 10 * i);
+            last = v;
+        }
+        let (v0, d10, _) = along(0.0, u, r);
+        assert!((v0 - (0.375 * 0.5 * r - r)).abs() < 1e-9 && d10 == 0.0);
     }
 }

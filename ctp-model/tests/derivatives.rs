@@ -287,7 +287,7 @@ fn pairwise_terms_differentiate_through_both_durations_in_both_transcriptions() 
 #[test]
 fn distance_terms_are_smooth_at_the_obstacle_centres() {
     // a spline point exactly on a threat's and a no-fly zone's centre: the
-    // squared-form rows are finite with finite derivatives there
+    // distance rows (their inner, polynomial part) are finite with finite derivatives there
     let mut rng = Lcg(9);
     let mission = scenario("scenario1");
     let terms = mission_terms(&mission);

@@ -361,6 +361,12 @@ pub const IPOPT: &[Spec] = &[
         "print every Ipopt option",
     ),
     spec(
+        "print_timing_statistics",
+        Kind::YesNo,
+        "no",
+        "print where Ipopt spent its time (function evaluations, linear solver)",
+    ),
+    spec(
         "print_frequency_iter",
         Kind::Int {
             min: 1,
