@@ -160,8 +160,13 @@ const MODEL_PASSES: usize = 15;
 
 /// Largest connected block of the Hessian of the Lagrangian for the
 /// eigenvalue modification (its dense eigendecomposition costs about
-/// `9 k^3`); a larger block leaves the shift `tau I` alone.
-const EIGEN_BLOCK_MAX: usize = 400;
+/// `9 k^3`); a larger block leaves the shift `tau I` alone. Measured
+/// 2026-12-17 on 8 generated aircraft (one N_c = 100 solve of the peer
+/// NLP, one block of 488 variables): 400 (shift) stopped at the 60 s limit,
+/// 1000 (eigen) converged in 17.4 s, 7 outer iterations, the SQP's J. On 16
+/// aircraft at N_c = 25 (976 variables) both stopped at a 150 s limit,
+/// after 4 (eigen) and 5 (shift) outer iterations.
+const EIGEN_BLOCK_MAX: usize = 1000;
 
 /// The augmented-Lagrangian backend.
 pub struct Alm;

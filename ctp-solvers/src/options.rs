@@ -252,7 +252,7 @@ pub const ALM: &[Spec] = &[
         "hessian_modification",
         Kind::Choice(&["eigen", "shift"]),
         "eigen",
-        "how the inner Newton step makes an indefinite Hessian of the Lagrangian positive definite: eigen raises the eigenvalues below a floor (1e-8 of the largest diagonal) to their absolute value, per connected block of its structure (blocks of up to 400 variables; a larger one leaves the shift alone), leaving every other direction exact; shift adds tau I to the generalized Hessian (Ipopt's schedule)",
+        "how the inner Newton step makes an indefinite Hessian of the Lagrangian positive definite: eigen raises the eigenvalues below a floor (1e-8 of the largest diagonal) to their absolute value, per connected block of its structure (blocks of up to 1000 variables; a larger one leaves the shift alone), leaving every other direction exact; shift adds tau I to the generalized Hessian (Ipopt's schedule)",
     ),
 ];
 
