@@ -1758,65 +1758,26 @@ impl<'a> SqpRun<'a> {
         }
     }
 
+    /// The SQP loop, phase by phase: convergence and limits, the Hessian
+    /// model, the QP with penalty steering, the line search (filter or l1
+    /// merit, second-order corrections), the step.
     fn run(mut self) -> Result<Outcome, SolverError> {
+        if !self.start_point() {
+            return self.finish(
+                Status::EvaluationError,
+                0,
+                "non-finite function or derivative values at the starting point".into(),
+            );
+        }
         let n = self.n;
         let m = self.m;
         let tol_feas = self.settings.feasibility_tol;
-        let js = self.nlp.jacobian_structure();
-        {
-            let x = self.x.clone();
-            let (mut f, mut c, mut g, mut j) =
-                (0.0, vec![0.0; m], vec![0.0; n], vec![0.0; self.jac.len()]);
-            let ok = self.eval_point(&x, &mut f, &mut c, &mut g, &mut j);
-            self.f = f;
-            self.c = c;
-            self.grad = g;
-            self.jac = j;
-            if !ok {
-                self.record(0, 0.0, &Reg::None);
-                return self.finish(
-                    Status::EvaluationError,
-                    0,
-                    "non-finite function or derivative values at the starting point".into(),
-                );
-            }
-        }
-        self.record(0, 0.0, &Reg::None);
-        let theta0 = self.viol_l1(&self.c);
-        self.theta_max = 1e4 * theta0.max(1.0);
-        self.theta_min = 1e-4 * theta0.max(1.0);
-        if self.settings.print_level >= 2 {
-            eprintln!(
-                "sqp: n = {n}, m = {m}, nnz(J) = {}, nnz(H) = {}",
-                js.nnz(),
-                self.nlp.hessian_structure().nnz()
-            );
-        }
-
         let bfgs = self.settings.hessian == HessianMode::DampedBfgs;
-        let sparse = !bfgs
-            && match self.opts.linalg {
-                LinAlg::Dense => false,
-                LinAlg::Sparse => true,
-                LinAlg::Auto => n >= SPARSE_AUTO_N,
-            };
-        if self.settings.print_level >= 2 {
-            eprintln!(
-                "sqp: {} linear algebra",
-                if sparse { "sparse" } else { "dense" }
-            );
-        }
+        let sparse = self.sparse_linalg(bfgs);
         // Dense n x n buffers only where used.
-        let dense_n = if sparse { 0 } else { n };
-        let mut bmat = vec![0.0; if bfgs { n * n } else { 0 }];
-        if bfgs {
-            for i in 0..n {
-                bmat[i * n + i] = 1.0;
-            }
-        }
-        let mut bfgs_fresh = true;
+        let mut quasi = Bfgs::identity(if bfgs { n } else { 0 });
         let mut hbuf = Model::default();
-        let mut work = Cholesky::new(dense_n);
+        let mut work = Cholesky::new(if sparse { 0 } else { n });
         let mut infeas_count = 0usize;
         let mut tiny_count = 0usize;
         let mut ls_fail_count = 0usize;
@@ -1825,7 +1786,7 @@ impl<'a> SqpRun<'a> {
 
         loop {
             // Convergence with the current multipliers (measured by `record`
-            // when the iterate has not changed since).
+            // when the iterate has not changed since), and the limits.
             let k = match self.kkt_cache.take() {
                 Some(k) => k,
                 None => self.kkt(&self.lambda, &self.z),
@@ -1833,17 +1794,7 @@ impl<'a> SqpRun<'a> {
             if self.converged(&k) {
                 return self.finish(Status::Converged, iter, "KKT conditions satisfied".into());
             }
-            if sparse
-                && self.opts.dual_qp
-                && !self.exact_tail
-                && k.viol <= TAIL_VIOL
-                && k.stat_scaled <= TAIL_STAT
-            {
-                self.exact_tail = true;
-                if self.settings.print_level >= 2 {
-                    eprintln!("sqp:   exact tail: the dual active-set QP from here on");
-                }
-            }
+            self.enter_exact_tail(sparse, &k);
             if iter >= self.settings.max_iterations {
                 return self.finish(
                     Status::IterationLimit,
@@ -1857,34 +1808,14 @@ impl<'a> SqpRun<'a> {
 
             // Hessian model.
             let reg = if bfgs {
-                hbuf = Model::Dense(bmat.clone());
+                hbuf = Model::Dense(quasi.b.clone());
                 Reg::None
             } else {
-                let made = if sparse {
-                    self.exact_hessian_sparse()
-                        .map(|(h, r)| (Model::Sparse(h), r))
-                } else {
-                    let mut hd = match std::mem::take(&mut hbuf) {
-                        Model::Dense(v) => v,
-                        Model::Sparse(_) => Vec::new(),
-                    };
-                    self.exact_hessian(&mut hd, &mut work)
-                        .map(|r| (Model::Dense(hd), r))
-                };
-                match made {
-                    Ok((model, r)) => {
-                        hbuf = model;
-                        if qp_retry > 0 {
-                            let hmax = hbuf.diag_max(n);
-                            let delta = 1e-4 * hmax.max(1.0) * 100f64.powi(qp_retry as i32 - 1);
-                            hbuf.shift(n, delta);
-                        }
-                        r
-                    }
+                match self.hessian_model(sparse, &mut hbuf, &mut work, qp_retry) {
+                    Ok(r) => r,
                     Err(e) => return self.finish(Status::EvaluationError, iter, e),
                 }
             };
-
             self.tail_dense = match &hbuf {
                 Model::Sparse(hs) if self.exact_tail => Some(Model::Dense(hs.to_dense())),
                 _ => None,
@@ -1892,84 +1823,16 @@ impl<'a> SqpRun<'a> {
 
             // QP with penalty steering.
             let viol0 = self.viol_l1(&self.c);
-            let lin_tol = 1e-2 * tol_feas;
-            let mut rows = self.select_rows(sparse);
-            let c0 = self.c.clone();
+            let rows = self.select_rows(sparse);
             let h = std::mem::take(&mut hbuf);
-            let qp_result = (|| -> Result<(QpSol, Vec<usize>), String> {
-                let mut sol = self.solve_qp_generated(&h, &c0, &mut rows, self.nu)?;
-                infeas_count = if sol.lin_viol > lin_tol {
-                    let nu_inf = (self.nu * 1e4)
-                        .max(1e6)
-                        .min(self.opts.penalty_max.max(self.nu) * 100.0);
-                    let mut rows_inf = rows.clone();
-                    // The steering QPs only refine the step: if one fails
-                    // (clarabel can struggle with the very large slack
-                    // weights), keep the step we have.
-                    let Ok(sol_inf) = self.solve_qp_generated(&h, &c0, &mut rows_inf, nu_inf)
-                    else {
-                        return Ok((sol, rows));
-                    };
-                    let dec_inf = (viol0 - sol_inf.lin_viol).max(0.0);
-                    // Inconsistent linearization and no first-order decrease
-                    // of the violation possible: a candidate infeasible
-                    // stationary point.
-                    let candidate = sol_inf.lin_viol > lin_tol && dec_inf <= 1e-8 * viol0.max(1.0);
-                    {
-                        let consistent = sol_inf.lin_viol <= lin_tol;
-                        let mut tries = 0;
-                        loop {
-                            let dec = viol0 - sol.lin_viol;
-                            let good = if consistent {
-                                sol.lin_viol <= lin_tol
-                            } else {
-                                dec >= 0.1 * dec_inf - 1e-12 * viol0.max(1.0)
-                            };
-                            if good {
-                                break;
-                            }
-                            if tries >= 4 || self.nu >= self.opts.penalty_max {
-                                if !consistent || sol_inf.lin_viol < sol.lin_viol {
-                                    // Fall back on the feasibility-biased step.
-                                    self.nu = self.nu.max(nu_inf.min(self.opts.penalty_max));
-                                    let mut rows_f = rows_inf.clone();
-                                    if let Ok(sf) =
-                                        self.solve_qp_generated(&h, &c0, &mut rows_f, self.nu)
-                                    {
-                                        sol = sf;
-                                        rows = rows_f;
-                                    }
-                                }
-                                break;
-                            }
-                            tries += 1;
-                            self.nu = (self.nu * 10.0).min(self.opts.penalty_max);
-                            let mut rows_t = rows.clone();
-                            match self.solve_qp_generated(&h, &c0, &mut rows_t, self.nu) {
-                                Ok(st) => {
-                                    sol = st;
-                                    rows = rows_t;
-                                }
-                                Err(_) => break,
-                            }
-                        }
-                    }
-                    if candidate {
-                        infeas_count + 1
-                    } else {
-                        0
-                    }
-                } else {
-                    0
-                };
-                Ok((sol, rows))
-            })();
+            let qp_result = self.steered_qp(&h, rows, viol0, infeas_count);
             hbuf = h;
-            let (sol, rows) = match qp_result {
-                Ok(s) => {
+            let (mut sol, rows) = match qp_result {
+                Ok((sol, rows, count)) => {
+                    infeas_count = count;
                     qp_retry = 0;
                     self.qp_accept_inaccurate = false;
-                    s
+                    (sol, rows)
                 }
                 Err(e) => {
                     if !bfgs && qp_retry < 3 {
@@ -1981,13 +1844,9 @@ impl<'a> SqpRun<'a> {
                         }
                         continue;
                     }
-                    if bfgs && !bfgs_fresh {
+                    if bfgs && !quasi.fresh {
                         // Reset the quasi-Newton matrix once and retry.
-                        bmat.fill(0.0);
-                        for i in 0..n {
-                            bmat[i * n + i] = 1.0;
-                        }
-                        bfgs_fresh = true;
+                        quasi.reset();
                         continue;
                     }
                     return self.finish(
@@ -1997,36 +1856,7 @@ impl<'a> SqpRun<'a> {
                     );
                 }
             };
-            let mut sol = sol;
-            if let Reg::Convex {
-                rho,
-                rows: crow,
-                vars: cvar,
-                ..
-            } = &reg
-            {
-                // Undo the shift of the multipliers caused by the added
-                // rho * J_A'J_A term: lambda_i += rho * J_i d, z_j += rho * d_j.
-                // Only rows / bounds active at the QP solution: for those the
-                // added term is constant on the active face.
-                let (gl, gu) = self.nlp.con_bounds();
-                let (xl, xu) = self.nlp.var_bounds();
-                let near =
-                    |v: f64, b: f64| b.is_finite() && (v - b).abs() <= 1e-8 * (1.0 + b.abs());
-                for &i in crow {
-                    let jd = self.csr.row_dot(i, &self.jac, &sol.d);
-                    let v = self.c[i] + jd;
-                    if near(v, gl[i]) || near(v, gu[i]) {
-                        sol.lambda[i] += rho * jd;
-                    }
-                }
-                for &j in cvar {
-                    let v = self.x[j] + sol.d[j];
-                    if near(v, xl[j]) || near(v, xu[j]) {
-                        sol.z[j] += rho * sol.d[j];
-                    }
-                }
-            }
+            self.unshift_multipliers(&reg, &mut sol);
             self.nu = self
                 .nu
                 .max((1.1 * norm_inf(&sol.lambda)).min(self.opts.penalty_max));
@@ -2034,29 +1864,7 @@ impl<'a> SqpRun<'a> {
             // Convergence with the QP multipliers at the current point.
             let kq = self.kkt(&sol.lambda, &sol.z);
             if self.settings.print_level >= 2 {
-                eprintln!(
-                    "sqp:   KKT with QP multipliers: viol {:.2e}, stationarity {:.2e} (scaled {:.2e}), complementarity {:.2e}, s_d {:.2e}, box {:.2e}",
-                    kq.viol, kq.stat, kq.stat_scaled, kq.compl, kq.s_d, self.tr_radius
-                );
-                let (gl, gu) = self.nlp.con_bounds();
-                let mut w = (0, 0.0);
-                for i in 0..m {
-                    let gap = if sol.lambda[i] > 0.0 {
-                        gu[i] - self.c[i]
-                    } else {
-                        self.c[i] - gl[i]
-                    };
-                    let v = sol.lambda[i].abs() * if gap.is_finite() { gap.abs() } else { 1.0 };
-                    if v > w.1 {
-                        w = (i, v);
-                    }
-                }
-                let i = w.0;
-                eprintln!(
-                    "sqp:   worst complementarity row {} ({}): lambda {:.3e}, g {:.6e} in [{:.3e}, {:.3e}], J d {:.3e}, prev lambda {:.3e}",
-                    i, self.nlp.con_name(i), sol.lambda[i], self.c[i], gl[i], gu[i],
-                    self.csr.row_dot(i, &self.jac, &sol.d), self.lambda[i]
-                );
+                self.print_qp_kkt(&kq, &sol);
             }
             if self.converged(&kq) {
                 self.lambda = sol.lambda;
@@ -2076,181 +1884,10 @@ impl<'a> SqpRun<'a> {
                 );
             }
 
-            // Line search: filter (Waechter-Biegler) or l1 merit, with
-            // second-order corrections; the l1 merit test is the fallback
-            // when the filter search fails.
-            let d = sol.d.clone();
-            let dnorm = norm_inf(&d);
-            let xnorm = norm_inf(&self.x);
-            let phi0 = self.f + self.nu * viol0;
-            let mut dphi = sol.gd + self.nu * (sol.lin_viol - viol0);
-            if dphi >= 0.0 || dphi.is_nan() {
-                dphi = -0.5 * sol.dhd.max(0.0);
-            }
-            let tiny = dnorm <= 1e-14 * (1.0 + xnorm);
-            let mut accepted: Option<Trial> = None;
-            let mut nonfinite_seen = false;
-            let modes: &[LsMode] = if self.opts.filter {
-                &[LsMode::Filter, LsMode::Merit]
-            } else {
-                &[LsMode::Merit]
-            };
-            let mut used_test = None;
-            for &mode in modes {
-                let test = LsTest {
-                    mode,
-                    f0: self.f,
-                    th0: viol0,
-                    gd: sol.gd,
-                    phi0,
-                    dphi,
-                    nu: self.nu,
-                    theta_max: self.theta_max,
-                    theta_min: self.theta_min,
-                    tiny,
-                };
-                let mut xt = vec![0.0; n];
-                let mut ct = vec![0.0; m];
-                let mut alpha = 1.0;
-                let mut first = true;
-                while alpha >= 1e-12 {
-                    for j in 0..n {
-                        xt[j] = self.x[j] + alpha * d[j];
-                    }
-                    let ft = self.ev.objective(&xt);
-                    self.ev.constraints(&xt, &mut ct);
-                    if !ft.is_finite() || !all_finite(&ct) {
-                        nonfinite_seen = true;
-                        alpha *= 0.5;
-                        first = false;
-                        continue;
-                    }
-                    let vt = self.viol_l1(&ct);
-                    if self.settings.print_level >= 3 {
-                        let (gl, gu) = self.nlp.con_bounds();
-                        let (mut worst, mut wv) = (0, 0.0);
-                        let mut nviol = 0;
-                        for i in 0..m {
-                            let v = row_viol(ct[i], gl[i], gu[i]);
-                            if v > 0.0 {
-                                nviol += 1;
-                            }
-                            if v > wv {
-                                (worst, wv) = (i, v);
-                            }
-                        }
-                        eprintln!(
-                            "sqp:     {mode:?} alpha {alpha:.3e}: f {ft:.10e} viol {vt:.3e} merit {:.10e} (phi0 {phi0:.10e}, slope {dphi:.3e}); {nviol} rows violated, worst {} by {wv:.2e}",
-                            ft + self.nu * vt,
-                            self.nlp.con_name(worst)
-                        );
-                    }
-                    if test.accepts(&self.filter, ft, vt, alpha) {
-                        accepted = Some((xt.clone(), ft, ct.clone(), alpha, false));
-                        break;
-                    }
-                    if first && self.opts.soc && vt >= viol0 && vt > 0.0 {
-                        // Second-order corrections (up to MAX_SOC, as Ipopt):
-                        // re-linearize the rows at the last trial point,
-                        // c_soc = c(x + d_k) - J d_k, and solve the QP again.
-                        let mut d_k = d.clone();
-                        let mut c_k = ct.clone();
-                        let mut viol_k = vt;
-                        for _ in 0..MAX_SOC {
-                            // (every row: the screened-out ones are checked
-                            // by the row generation with these constants)
-                            let csoc: Vec<f64> = (0..m)
-                                .map(|i| c_k[i] - self.csr.row_dot(i, &self.jac, &d_k))
-                                .collect();
-                            let mut rows_soc = rows.clone();
-                            let h = std::mem::take(&mut hbuf);
-                            let soc = self.solve_qp_generated(&h, &csoc, &mut rows_soc, self.nu);
-                            hbuf = h;
-                            let Ok(soc) = soc else { break };
-                            let xs: Vec<f64> = (0..n).map(|j| self.x[j] + soc.d[j]).collect();
-                            let fs = self.ev.objective(&xs);
-                            let mut cs = vec![0.0; m];
-                            self.ev.constraints(&xs, &mut cs);
-                            if !fs.is_finite() || !all_finite(&cs) {
-                                break;
-                            }
-                            let vs = self.viol_l1(&cs);
-                            if self.settings.print_level >= 3 {
-                                eprintln!(
-                                    "sqp:     SOC: |d_soc - d| = {:.3e}: f {fs:.10e} viol {vs:.3e} merit {:.10e}",
-                                    (0..n).map(|j| (soc.d[j] - d[j]).abs()).fold(0.0f64, f64::max),
-                                    fs + self.nu * vs
-                                );
-                            }
-                            if test.accepts(&self.filter, fs, vs, 1.0) {
-                                if self.settings.print_level >= 2 {
-                                    eprintln!("sqp:   second-order correction accepted");
-                                }
-                                accepted = Some((xs, fs, cs, 1.0, true));
-                                break;
-                            }
-                            if vs > 0.99 * viol_k {
-                                break;
-                            }
-                            viol_k = vs;
-                            d_k = soc.d;
-                            c_k = cs;
-                        }
-                        if accepted.is_some() {
-                            break;
-                        }
-                    }
-                    first = false;
-                    alpha *= 0.5;
-                }
-                if accepted.is_some() {
-                    used_test = Some(test);
-                    break;
-                }
-            }
-            // Accept: evaluate derivatives (backtrack further if they are non-finite).
-            let mut new_point = None;
-            if let (Some((mut xa, mut fa, mut ca, mut aa, _)), Some(test)) = (accepted, &used_test)
-            {
-                loop {
-                    let mut ga = vec![0.0; n];
-                    let mut ja = vec![0.0; self.jac.len()];
-                    self.ev.gradient(&xa, &mut ga);
-                    self.ev.jacobian(&xa, &mut ja);
-                    if all_finite(&ga) && all_finite(&ja) {
-                        new_point = Some((xa, fa, ca, ga, ja, aa));
-                        break;
-                    }
-                    nonfinite_seen = true;
-                    // Backtrack along d from the current point.
-                    aa *= 0.5;
-                    let mut found = false;
-                    while aa >= 1e-12 {
-                        xa = (0..n).map(|j| self.x[j] + aa * d[j]).collect();
-                        fa = self.ev.objective(&xa);
-                        self.ev.constraints(&xa, &mut ca);
-                        if fa.is_finite()
-                            && all_finite(&ca)
-                            && test.accepts(&self.filter, fa, self.viol_l1(&ca), aa)
-                        {
-                            found = true;
-                            break;
-                        }
-                        aa *= 0.5;
-                    }
-                    if !found {
-                        break;
-                    }
-                }
-            }
-            if let (Some((_, fa, _, _, _, aa)), Some(test)) = (&new_point, &used_test) {
-                if test.augments_filter(*fa, *aa) {
-                    self.filter
-                        .push(((1.0 - GAMMA_THETA) * viol0, self.f - GAMMA_F * viol0));
-                }
-            }
-            let Some((xa, fa, ca, ga, ja, aa)) = new_point else {
-                if nonfinite_seen {
+            // Line search, and the derivatives at the accepted point.
+            let ls = self.line_search(&sol, &rows, viol0, &mut hbuf);
+            let Some(acc) = ls.accepted else {
+                if ls.nonfinite_seen {
                     self.lambda = sol.lambda;
                     self.z = sol.z;
                     return self.finish(
@@ -2260,12 +1897,8 @@ impl<'a> SqpRun<'a> {
                     );
                 }
                 ls_fail_count += 1;
-                if bfgs && !bfgs_fresh {
-                    bmat.fill(0.0);
-                    for i in 0..n {
-                        bmat[i * n + i] = 1.0;
-                    }
-                    bfgs_fresh = true;
+                if bfgs && !quasi.fresh {
+                    quasi.reset();
                     continue;
                 }
                 if kq.viol > tol_feas && (self.nu >= self.opts.penalty_max || infeas_count > 0) {
@@ -2288,72 +1921,46 @@ impl<'a> SqpRun<'a> {
                     Status::Stalled,
                     iter,
                     format!(
-                        "line search failed (|d| = {dnorm:.3e}, merit slope {dphi:.3e}, violation {:.3e}, stationarity {:.3e})",
-                        kq.viol, kq.stat_scaled
+                        "line search failed (|d| = {:.3e}, merit slope {:.3e}, violation {:.3e}, stationarity {:.3e})",
+                        ls.dnorm, ls.dphi, kq.viol, kq.stat_scaled
                     ),
                 );
             };
             ls_fail_count = 0;
 
-            // BFGS update (Powell damping) with the new multipliers.
+            // The step.
             if bfgs {
-                let mut jl_old = vec![0.0; n];
-                let mut jl_new = vec![0.0; n];
-                jt_mul(&js.rows, &js.cols, &self.jac, &sol.lambda, &mut jl_old);
-                jt_mul(&js.rows, &js.cols, &ja, &sol.lambda, &mut jl_new);
-                let s: Vec<f64> = (0..n).map(|j| xa[j] - self.x[j]).collect();
-                let y: Vec<f64> = (0..n)
-                    .map(|j| ga[j] + jl_new[j] - self.grad[j] - jl_old[j])
-                    .collect();
-                damped_bfgs_update(&mut bmat, n, &s, &y, &mut bfgs_fresh);
+                self.bfgs_update(&mut quasi, &sol.lambda, &acc);
             }
-
             let step_norm = (0..n)
-                .map(|j| (xa[j] - self.x[j]).abs())
+                .map(|j| (acc.x[j] - self.x[j]).abs())
                 .fold(0.0f64, f64::max);
-            if step_norm <= 1e-14 * (1.0 + xnorm) {
+            if step_norm <= 1e-14 * (1.0 + ls.xnorm) {
                 tiny_count += 1;
             } else {
                 tiny_count = 0;
             }
-            // Step-size box: after a backtracking line search, limit the next
-            // QP step to twice the accepted one (weak curvature of the
-            // convexified model otherwise yields long steps that are cut back
-            // again); widen it after full steps that reach it.
-            if aa < 1.0 {
-                self.tr_radius = (2.0 * aa * dnorm)
-                    .max(0.25 * self.tr_radius.min(dnorm))
-                    .max(1e-8 * (1.0 + xnorm));
-            } else if dnorm >= 0.5 * self.tr_radius {
-                self.tr_radius *= 2.0;
-                if self.tr_radius > 1e3 * (1.0 + xnorm) {
-                    self.tr_radius = f64::INFINITY;
-                }
-            }
-            self.radius = if self.opts.screening {
-                (3.0 * dnorm).max(1e-6 * (1.0 + xnorm))
-            } else {
-                f64::INFINITY
-            };
-            self.x = xa;
-            self.f = fa;
-            self.c = ca;
-            self.grad = ga;
-            self.jac = ja;
+            self.update_radii(acc.alpha, ls.dnorm, ls.xnorm);
+            self.x = acc.x;
+            self.f = acc.f;
+            self.c = acc.c;
+            self.grad = acc.grad;
+            self.jac = acc.jac;
             self.lambda = sol.lambda;
             self.z = sol.z;
             iter += 1;
             if self.settings.print_level >= 2 {
                 eprintln!(
-                    "sqp:   QP rows {}/{} (ZeroCone + NonnegativeCone), {} clarabel iterations, |d| = {dnorm:.3e}, lin. violation {:.3e} -> {:.3e}",
+                    "sqp:   QP rows {}/{} (ZeroCone + NonnegativeCone), {} clarabel iterations, |d| = {:.3e}, lin. violation {:.3e} -> {:.3e}",
                     rows.len(),
                     m,
                     sol.iterations,
+                    ls.dnorm,
                     viol0,
                     sol.lin_viol
                 );
             }
-            self.record(iter, aa, &reg);
+            self.record(iter, acc.alpha, &reg);
             if tiny_count >= 3 {
                 let k = self.kkt(&self.lambda, &self.z);
                 if self.converged(&k) {
@@ -2370,6 +1977,546 @@ impl<'a> SqpRun<'a> {
             }
         }
     }
+
+    /// Phase 0: the functions and derivatives at the starting point and
+    /// the filter's bounds; `false` if a value is not finite.
+    fn start_point(&mut self) -> bool {
+        let x = self.x.clone();
+        let (mut f, mut c, mut g, mut j) = (
+            0.0,
+            vec![0.0; self.m],
+            vec![0.0; self.n],
+            vec![0.0; self.jac.len()],
+        );
+        let ok = self.eval_point(&x, &mut f, &mut c, &mut g, &mut j);
+        self.f = f;
+        self.c = c;
+        self.grad = g;
+        self.jac = j;
+        self.record(0, 0.0, &Reg::None);
+        if !ok {
+            return false;
+        }
+        let theta0 = self.viol_l1(&self.c);
+        self.theta_max = 1e4 * theta0.max(1.0);
+        self.theta_min = 1e-4 * theta0.max(1.0);
+        if self.settings.print_level >= 2 {
+            eprintln!(
+                "sqp: n = {}, m = {}, nnz(J) = {}, nnz(H) = {}",
+                self.n,
+                self.m,
+                self.nlp.jacobian_structure().nnz(),
+                self.nlp.hessian_structure().nnz()
+            );
+        }
+        true
+    }
+
+    /// Sparse or dense linear algebra (option `linalg`; the quasi-Newton
+    /// matrix is dense).
+    fn sparse_linalg(&self, bfgs: bool) -> bool {
+        let sparse = !bfgs
+            && match self.opts.linalg {
+                LinAlg::Dense => false,
+                LinAlg::Sparse => true,
+                LinAlg::Auto => self.n >= SPARSE_AUTO_N,
+            };
+        if self.settings.print_level >= 2 {
+            eprintln!(
+                "sqp: {} linear algebra",
+                if sparse { "sparse" } else { "dense" }
+            );
+        }
+        sparse
+    }
+
+    /// The sparse path's exact tail starts at the first nearly feasible,
+    /// nearly stationary iterate.
+    fn enter_exact_tail(&mut self, sparse: bool, k: &Kkt) {
+        if sparse
+            && self.opts.dual_qp
+            && !self.exact_tail
+            && k.viol <= TAIL_VIOL
+            && k.stat_scaled <= TAIL_STAT
+        {
+            self.exact_tail = true;
+            if self.settings.print_level >= 2 {
+                eprintln!("sqp:   exact tail: the dual active-set QP from here on");
+            }
+        }
+    }
+
+    /// The exact Hessian model of this iteration (sparse or dense, made
+    /// positive definite), shifted further after `qp_retry` failed QPs.
+    fn hessian_model(
+        &mut self,
+        sparse: bool,
+        hbuf: &mut Model,
+        work: &mut Cholesky,
+        qp_retry: usize,
+    ) -> Result<Reg, String> {
+        let (model, r) = if sparse {
+            self.exact_hessian_sparse()
+                .map(|(h, r)| (Model::Sparse(h), r))?
+        } else {
+            let mut hd = match std::mem::take(hbuf) {
+                Model::Dense(v) => v,
+                Model::Sparse(_) => Vec::new(),
+            };
+            let r = self.exact_hessian(&mut hd, work)?;
+            (Model::Dense(hd), r)
+        };
+        *hbuf = model;
+        if qp_retry > 0 {
+            let hmax = hbuf.diag_max(self.n);
+            let delta = 1e-4 * hmax.max(1.0) * 100f64.powi(qp_retry as i32 - 1);
+            hbuf.shift(self.n, delta);
+        }
+        Ok(r)
+    }
+
+    /// The QP with penalty steering: if the linearization cannot be met,
+    /// a feasibility-biased QP (large penalty) says how much violation
+    /// can be removed, and the penalty rises until the step removes a
+    /// tenth of it. Returns the step, its rows and the new count of
+    /// candidate infeasible stationary points (`infeas_count` unchanged
+    /// when a steering QP fails).
+    fn steered_qp(
+        &mut self,
+        h: &Model,
+        mut rows: Vec<usize>,
+        viol0: f64,
+        infeas_count: usize,
+    ) -> Result<(QpSol, Vec<usize>, usize), String> {
+        let lin_tol = 1e-2 * self.settings.feasibility_tol;
+        let c0 = self.c.clone();
+        let mut sol = self.solve_qp_generated(h, &c0, &mut rows, self.nu)?;
+        if sol.lin_viol <= lin_tol {
+            return Ok((sol, rows, 0));
+        }
+        let nu_inf = (self.nu * 1e4)
+            .max(1e6)
+            .min(self.opts.penalty_max.max(self.nu) * 100.0);
+        let mut rows_inf = rows.clone();
+        // The steering QPs only refine the step: if one fails (clarabel
+        // can struggle with the very large slack weights), keep the step
+        // we have.
+        let Ok(sol_inf) = self.solve_qp_generated(h, &c0, &mut rows_inf, nu_inf) else {
+            return Ok((sol, rows, infeas_count));
+        };
+        let dec_inf = (viol0 - sol_inf.lin_viol).max(0.0);
+        // Inconsistent linearization and no first-order decrease of the
+        // violation possible: a candidate infeasible stationary point.
+        let candidate = sol_inf.lin_viol > lin_tol && dec_inf <= 1e-8 * viol0.max(1.0);
+        let consistent = sol_inf.lin_viol <= lin_tol;
+        let mut tries = 0;
+        loop {
+            let dec = viol0 - sol.lin_viol;
+            let good = if consistent {
+                sol.lin_viol <= lin_tol
+            } else {
+                dec >= 0.1 * dec_inf - 1e-12 * viol0.max(1.0)
+            };
+            if good {
+                break;
+            }
+            if tries >= 4 || self.nu >= self.opts.penalty_max {
+                if !consistent || sol_inf.lin_viol < sol.lin_viol {
+                    // Fall back on the feasibility-biased step.
+                    self.nu = self.nu.max(nu_inf.min(self.opts.penalty_max));
+                    let mut rows_f = rows_inf.clone();
+                    if let Ok(sf) = self.solve_qp_generated(h, &c0, &mut rows_f, self.nu) {
+                        sol = sf;
+                        rows = rows_f;
+                    }
+                }
+                break;
+            }
+            tries += 1;
+            self.nu = (self.nu * 10.0).min(self.opts.penalty_max);
+            let mut rows_t = rows.clone();
+            match self.solve_qp_generated(h, &c0, &mut rows_t, self.nu) {
+                Ok(st) => {
+                    sol = st;
+                    rows = rows_t;
+                }
+                Err(_) => break,
+            }
+        }
+        Ok((sol, rows, if candidate { infeas_count + 1 } else { 0 }))
+    }
+
+    /// Undo the shift of the multipliers caused by the added `rho J_A'J_A`
+    /// term: `lambda_i += rho J_i d`, `z_j += rho d_j`, for the rows and
+    /// bounds active at the QP solution only (on the active face the added
+    /// term is constant).
+    fn unshift_multipliers(&self, reg: &Reg, sol: &mut QpSol) {
+        let Reg::Convex {
+            rho,
+            rows: crow,
+            vars: cvar,
+            ..
+        } = reg
+        else {
+            return;
+        };
+        let (gl, gu) = self.nlp.con_bounds();
+        let (xl, xu) = self.nlp.var_bounds();
+        let near = |v: f64, b: f64| b.is_finite() && (v - b).abs() <= 1e-8 * (1.0 + b.abs());
+        for &i in crow {
+            let jd = self.csr.row_dot(i, &self.jac, &sol.d);
+            let v = self.c[i] + jd;
+            if near(v, gl[i]) || near(v, gu[i]) {
+                sol.lambda[i] += rho * jd;
+            }
+        }
+        for &j in cvar {
+            let v = self.x[j] + sol.d[j];
+            if near(v, xl[j]) || near(v, xu[j]) {
+                sol.z[j] += rho * sol.d[j];
+            }
+        }
+    }
+
+    /// `print_level >= 2`: the KKT measures with the QP's multipliers and
+    /// the row of worst complementarity.
+    fn print_qp_kkt(&self, kq: &Kkt, sol: &QpSol) {
+        eprintln!(
+            "sqp:   KKT with QP multipliers: viol {:.2e}, stationarity {:.2e} (scaled {:.2e}), complementarity {:.2e}, s_d {:.2e}, box {:.2e}",
+            kq.viol, kq.stat, kq.stat_scaled, kq.compl, kq.s_d, self.tr_radius
+        );
+        let (gl, gu) = self.nlp.con_bounds();
+        let mut w = (0, 0.0);
+        for i in 0..self.m {
+            let gap = if sol.lambda[i] > 0.0 {
+                gu[i] - self.c[i]
+            } else {
+                self.c[i] - gl[i]
+            };
+            let v = sol.lambda[i].abs() * if gap.is_finite() { gap.abs() } else { 1.0 };
+            if v > w.1 {
+                w = (i, v);
+            }
+        }
+        let i = w.0;
+        eprintln!(
+            "sqp:   worst complementarity row {} ({}): lambda {:.3e}, g {:.6e} in [{:.3e}, {:.3e}], J d {:.3e}, prev lambda {:.3e}",
+            i, self.nlp.con_name(i), sol.lambda[i], self.c[i], gl[i], gu[i],
+            self.csr.row_dot(i, &self.jac, &sol.d), self.lambda[i]
+        );
+    }
+
+    /// Line search along the QP step: filter (Waechter-Biegler) or l1
+    /// merit, with second-order corrections; the l1 merit test is the
+    /// fallback when the filter search fails. Then the derivatives at the
+    /// accepted point (backtracking further if they are non-finite) and
+    /// the filter's new entry.
+    fn line_search(&mut self, sol: &QpSol, rows: &[usize], viol0: f64, hbuf: &mut Model) -> Search {
+        let n = self.n;
+        let m = self.m;
+        let d = sol.d.clone();
+        let dnorm = norm_inf(&d);
+        let xnorm = norm_inf(&self.x);
+        let phi0 = self.f + self.nu * viol0;
+        let mut dphi = sol.gd + self.nu * (sol.lin_viol - viol0);
+        if dphi >= 0.0 || dphi.is_nan() {
+            dphi = -0.5 * sol.dhd.max(0.0);
+        }
+        let tiny = dnorm <= 1e-14 * (1.0 + xnorm);
+        let mut accepted: Option<Trial> = None;
+        let mut nonfinite_seen = false;
+        let modes: &[LsMode] = if self.opts.filter {
+            &[LsMode::Filter, LsMode::Merit]
+        } else {
+            &[LsMode::Merit]
+        };
+        let mut used_test = None;
+        for &mode in modes {
+            let test = LsTest {
+                mode,
+                f0: self.f,
+                th0: viol0,
+                gd: sol.gd,
+                phi0,
+                dphi,
+                nu: self.nu,
+                theta_max: self.theta_max,
+                theta_min: self.theta_min,
+                tiny,
+            };
+            let mut xt = vec![0.0; n];
+            let mut ct = vec![0.0; m];
+            let mut alpha = 1.0;
+            let mut first = true;
+            while alpha >= 1e-12 {
+                for j in 0..n {
+                    xt[j] = self.x[j] + alpha * d[j];
+                }
+                let ft = self.ev.objective(&xt);
+                self.ev.constraints(&xt, &mut ct);
+                if !ft.is_finite() || !all_finite(&ct) {
+                    nonfinite_seen = true;
+                    alpha *= 0.5;
+                    first = false;
+                    continue;
+                }
+                let vt = self.viol_l1(&ct);
+                if self.settings.print_level >= 3 {
+                    self.print_trial(mode, alpha, ft, &ct, vt, phi0, dphi);
+                }
+                if test.accepts(&self.filter, ft, vt, alpha) {
+                    accepted = Some((xt.clone(), ft, ct.clone(), alpha, false));
+                    break;
+                }
+                if first && self.opts.soc && vt >= viol0 && vt > 0.0 {
+                    accepted = self.second_order_corrections(&test, sol, rows, &ct, vt, hbuf);
+                    if accepted.is_some() {
+                        break;
+                    }
+                }
+                first = false;
+                alpha *= 0.5;
+            }
+            if accepted.is_some() {
+                used_test = Some(test);
+                break;
+            }
+        }
+        // Accept: evaluate derivatives (backtrack further if they are non-finite).
+        let mut new_point = None;
+        if let (Some((mut xa, mut fa, mut ca, mut aa, _)), Some(test)) = (accepted, &used_test) {
+            loop {
+                let mut ga = vec![0.0; n];
+                let mut ja = vec![0.0; self.jac.len()];
+                self.ev.gradient(&xa, &mut ga);
+                self.ev.jacobian(&xa, &mut ja);
+                if all_finite(&ga) && all_finite(&ja) {
+                    new_point = Some(Accepted {
+                        x: xa,
+                        f: fa,
+                        c: ca,
+                        grad: ga,
+                        jac: ja,
+                        alpha: aa,
+                    });
+                    break;
+                }
+                nonfinite_seen = true;
+                // Backtrack along d from the current point.
+                aa *= 0.5;
+                let mut found = false;
+                while aa >= 1e-12 {
+                    xa = (0..n).map(|j| self.x[j] + aa * d[j]).collect();
+                    fa = self.ev.objective(&xa);
+                    self.ev.constraints(&xa, &mut ca);
+                    if fa.is_finite()
+                        && all_finite(&ca)
+                        && test.accepts(&self.filter, fa, self.viol_l1(&ca), aa)
+                    {
+                        found = true;
+                        break;
+                    }
+                    aa *= 0.5;
+                }
+                if !found {
+                    break;
+                }
+            }
+        }
+        if let (Some(a), Some(test)) = (&new_point, &used_test) {
+            if test.augments_filter(a.f, a.alpha) {
+                self.filter
+                    .push(((1.0 - GAMMA_THETA) * viol0, self.f - GAMMA_F * viol0));
+            }
+        }
+        Search {
+            accepted: new_point,
+            nonfinite_seen,
+            dnorm,
+            dphi,
+            xnorm,
+        }
+    }
+
+    /// Second-order corrections (up to [`MAX_SOC`], as Ipopt) of the full
+    /// step that `test` rejected at `(ct, vt)`: re-linearize the rows at
+    /// the last trial point, `c_soc = c(x + d_k) - J d_k`, and solve the QP
+    /// again.
+    fn second_order_corrections(
+        &mut self,
+        test: &LsTest,
+        sol: &QpSol,
+        rows: &[usize],
+        ct: &[f64],
+        vt: f64,
+        hbuf: &mut Model,
+    ) -> Option<Trial> {
+        let (n, m) = (self.n, self.m);
+        let d = &sol.d;
+        let mut d_k = d.clone();
+        let mut c_k = ct.to_vec();
+        let mut viol_k = vt;
+        for _ in 0..MAX_SOC {
+            // (every row: the screened-out ones are checked by the row
+            // generation with these constants)
+            let csoc: Vec<f64> = (0..m)
+                .map(|i| c_k[i] - self.csr.row_dot(i, &self.jac, &d_k))
+                .collect();
+            let mut rows_soc = rows.to_vec();
+            let h = std::mem::take(hbuf);
+            let soc = self.solve_qp_generated(&h, &csoc, &mut rows_soc, self.nu);
+            *hbuf = h;
+            let Ok(soc) = soc else { break };
+            let xs: Vec<f64> = (0..n).map(|j| self.x[j] + soc.d[j]).collect();
+            let fs = self.ev.objective(&xs);
+            let mut cs = vec![0.0; m];
+            self.ev.constraints(&xs, &mut cs);
+            if !fs.is_finite() || !all_finite(&cs) {
+                break;
+            }
+            let vs = self.viol_l1(&cs);
+            if self.settings.print_level >= 3 {
+                eprintln!(
+                    "sqp:     SOC: |d_soc - d| = {:.3e}: f {fs:.10e} viol {vs:.3e} merit {:.10e}",
+                    (0..n)
+                        .map(|j| (soc.d[j] - d[j]).abs())
+                        .fold(0.0f64, f64::max),
+                    fs + self.nu * vs
+                );
+            }
+            if test.accepts(&self.filter, fs, vs, 1.0) {
+                if self.settings.print_level >= 2 {
+                    eprintln!("sqp:   second-order correction accepted");
+                }
+                return Some((xs, fs, cs, 1.0, true));
+            }
+            if vs > 0.99 * viol_k {
+                break;
+            }
+            viol_k = vs;
+            d_k = soc.d;
+            c_k = cs;
+        }
+        None
+    }
+
+    /// `print_level >= 3`: one trial point of the line search.
+    #[allow(clippy::too_many_arguments)]
+    fn print_trial(
+        &self,
+        mode: LsMode,
+        alpha: f64,
+        ft: f64,
+        ct: &[f64],
+        vt: f64,
+        phi0: f64,
+        dphi: f64,
+    ) {
+        let (gl, gu) = self.nlp.con_bounds();
+        let (mut worst, mut wv) = (0, 0.0);
+        let mut nviol = 0;
+        for i in 0..self.m {
+            let v = row_viol(ct[i], gl[i], gu[i]);
+            if v > 0.0 {
+                nviol += 1;
+            }
+            if v > wv {
+                (worst, wv) = (i, v);
+            }
+        }
+        eprintln!(
+            "sqp:     {mode:?} alpha {alpha:.3e}: f {ft:.10e} viol {vt:.3e} merit {:.10e} (phi0 {phi0:.10e}, slope {dphi:.3e}); {nviol} rows violated, worst {} by {wv:.2e}",
+            ft + self.nu * vt,
+            self.nlp.con_name(worst)
+        );
+    }
+
+    /// Powell-damped BFGS update with the new multipliers.
+    fn bfgs_update(&self, quasi: &mut Bfgs, lambda: &[f64], acc: &Accepted) {
+        let n = self.n;
+        let js = self.nlp.jacobian_structure();
+        let mut jl_old = vec![0.0; n];
+        let mut jl_new = vec![0.0; n];
+        jt_mul(&js.rows, &js.cols, &self.jac, lambda, &mut jl_old);
+        jt_mul(&js.rows, &js.cols, &acc.jac, lambda, &mut jl_new);
+        let s: Vec<f64> = (0..n).map(|j| acc.x[j] - self.x[j]).collect();
+        let y: Vec<f64> = (0..n)
+            .map(|j| acc.grad[j] + jl_new[j] - self.grad[j] - jl_old[j])
+            .collect();
+        damped_bfgs_update(&mut quasi.b, n, &s, &y, &mut quasi.fresh);
+    }
+
+    /// The step-size box and the screening radius after a step of length
+    /// `alpha` along `d` (`dnorm = |d|_inf`).
+    fn update_radii(&mut self, alpha: f64, dnorm: f64, xnorm: f64) {
+        // After a backtracking line search, limit the next QP step to
+        // twice the accepted one (weak curvature of the convexified model
+        // otherwise yields long steps that are cut back again); widen it
+        // after full steps that reach it.
+        if alpha < 1.0 {
+            self.tr_radius = (2.0 * alpha * dnorm)
+                .max(0.25 * self.tr_radius.min(dnorm))
+                .max(1e-8 * (1.0 + xnorm));
+        } else if dnorm >= 0.5 * self.tr_radius {
+            self.tr_radius *= 2.0;
+            if self.tr_radius > 1e3 * (1.0 + xnorm) {
+                self.tr_radius = f64::INFINITY;
+            }
+        }
+        self.radius = if self.opts.screening {
+            (3.0 * dnorm).max(1e-6 * (1.0 + xnorm))
+        } else {
+            f64::INFINITY
+        };
+    }
+}
+
+/// The dense damped-BFGS matrix (row-major `n x n`) and whether it is the
+/// identity it started from.
+struct Bfgs {
+    n: usize,
+    b: Vec<f64>,
+    fresh: bool,
+}
+
+impl Bfgs {
+    fn identity(n: usize) -> Self {
+        let mut q = Bfgs {
+            n,
+            b: vec![0.0; n * n],
+            fresh: true,
+        };
+        q.reset();
+        q
+    }
+    fn reset(&mut self) {
+        self.b.fill(0.0);
+        for i in 0..self.n {
+            self.b[i * self.n + i] = 1.0;
+        }
+        self.fresh = true;
+    }
+}
+
+/// A point the line search accepted, with its derivatives.
+struct Accepted {
+    x: Vec<f64>,
+    f: f64,
+    c: Vec<f64>,
+    grad: Vec<f64>,
+    jac: Vec<f64>,
+    alpha: f64,
+}
+
+/// The line search's result.
+struct Search {
+    accepted: Option<Accepted>,
+    /// A trial point had non-finite values.
+    nonfinite_seen: bool,
+    /// `|d|_inf` of the QP step, `|x|_inf`, the merit slope.
+    dnorm: f64,
+    xnorm: f64,
+    dphi: f64,
 }
 
 /// Powell-damped BFGS update of the dense `b` (row-major, `n x n`).
