@@ -142,7 +142,7 @@ fn a_coarse_grid_at_its_budget_is_said_and_does_not_decide() {
         "scenarios/scenario2.json",
         "--quiet",
         "--coarse-max-iter",
-        "20",
+        "10",
     ]);
     let t = text(&o);
     assert_eq!(o.status.code(), Some(0), "{t}");
@@ -150,12 +150,12 @@ fn a_coarse_grid_at_its_budget_is_said_and_does_not_decide() {
     assert!(status.contains("converged;"), "{status}");
     assert!(
         status.contains("coarse grids stopped at their warm-start budget")
-            && status.contains("stage 1 (grid N_c=25): iteration limit (20 it)"),
+            && status.contains("stage 1 (grid N_c=25): iteration limit (10 it)"),
         "{status}"
     );
     let stages = t.lines().find(|l| l.starts_with("stages")).unwrap();
     assert!(
-        stages.contains("grid N_c=25: iteration limit (20 it)"),
+        stages.contains("grid N_c=25: iteration limit (10 it)"),
         "{stages}"
     );
     assert!(stages.contains("grid N_c=100: converged"), "{stages}");

@@ -74,13 +74,20 @@ pub struct SolveOptions {
     pub max_refine_rounds: usize,
     /// A coarse grid's solve only makes the next grid's start: it stops at
     /// this many iterations, or when its violation is within
-    /// `settings.feasibility_tol` and its scaled stationarity within
+    /// `coarse_feasibility_tol` and its scaled stationarity within
     /// `coarse_optimality_tol`. A coarse grid's status is reported but does
     /// not decide the run's (the final grid's and the refinement's do).
     pub coarse_max_iterations: usize,
     /// Optimality tolerance of the coarse grids (at least
     /// `settings.optimality_tol`).
     pub coarse_optimality_tol: f64,
+    /// Feasibility tolerance of the coarse grids, scaled units (at least
+    /// `settings.feasibility_tol`). Default 1e-2: on scenario 2 (SQP) the
+    /// N_c = 25 grid spent 32 of its 50 iterations between violations of
+    /// 6e-3 and 8e-7, creeping along the active set, and the default
+    /// pipeline took 93 iterations in all; with 1e-2, 45 and the same J
+    /// (scenario 1: 66 -> 53).
+    pub coarse_feasibility_tol: f64,
     /// Pairwise rows are kept where two aircraft come closer than the
     /// term's reach (d_safe) plus `separation_margin` (m) at the start of a
     /// solve (re-checked after each solve); `f64::INFINITY` keeps every row.
@@ -108,6 +115,7 @@ impl Default for SolveOptions {
             max_refine_rounds: 8,
             coarse_max_iterations: 100,
             coarse_optimality_tol: 1e-4,
+            coarse_feasibility_tol: 1e-2,
             separation_margin: 3000.0,
             time_limit_s: 600.0,
             terms: TermSet::default(),
@@ -503,6 +511,9 @@ impl FlatRun<'_> {
         if coarse {
             settings.max_iterations = settings.max_iterations.min(self.opts.coarse_max_iterations);
             settings.optimality_tol = settings.optimality_tol.max(self.opts.coarse_optimality_tol);
+            settings.feasibility_tol = settings
+                .feasibility_tol
+                .max(self.opts.coarse_feasibility_tol);
         }
         let nlp = self.build_finite(&describe)?;
         (self.on_stage)(&format!(
