@@ -389,22 +389,71 @@ fn stage_report(kind: &str, n_c: usize, extra: usize, nlp: &Problem, out: &Outco
     }
 }
 
-/// Multipliers of `prev` mapped by row name onto `next` (0 for new rows).
-fn carry_multipliers(prev: &Problem, out: &Outcome, next: &Problem) -> WarmStart {
-    let by_name: HashMap<&str, f64> = prev
+/// Multipliers of `prev` (solved on `n_prev` collocation intervals) carried
+/// onto `next` (on `n_next`). A row without a grid index (`initial.x`,
+/// `timing[..]`, a refinement row `[tau=..]`) takes the multiplier of the
+/// row of the same name. A row on the grid, `name[k]` (tau or common time
+/// `k / n_next`), takes the multiplier of `name` interpolated linearly at
+/// `k n_prev / n_next` between the previous grid's points (a point missing
+/// there, such as a screened row, counts as 0), times `n_prev / n_next`:
+/// a grid's multipliers sample a measure along tau, so twice the points
+/// carry half of it each. New rows get 0; the bound multipliers are kept.
+fn carry_multipliers(
+    prev: &Problem,
+    out: &Outcome,
+    n_prev: usize,
+    next: &Problem,
+    n_next: usize,
+) -> WarmStart {
+    let mut by_name: HashMap<&str, f64> = HashMap::new();
+    let mut by_grid: HashMap<&str, Vec<f64>> = HashMap::new();
+    for (r, &l) in prev.row_specs().iter().zip(&out.lambda) {
+        match on_grid(&r.name) {
+            Some((base, k)) if k <= n_prev => {
+                by_grid.entry(base).or_insert_with(|| vec![0.0; n_prev + 1])[k] = l;
+            }
+            _ => {
+                by_name.insert(r.name.as_str(), l);
+            }
+        }
+    }
+    let lambda = next
         .row_specs()
         .iter()
-        .zip(&out.lambda)
-        .map(|(r, &l)| (r.name.as_str(), l))
+        .map(|r| match on_grid(&r.name) {
+            Some((base, k)) if k <= n_next => by_grid
+                .get(base)
+                .map_or(0.0, |v| carry_on_grid(v, k, n_next)),
+            _ => by_name.get(r.name.as_str()).copied().unwrap_or(0.0),
+        })
         .collect();
     WarmStart {
-        lambda: next
-            .row_specs()
-            .iter()
-            .map(|r| by_name.get(r.name.as_str()).copied().unwrap_or(0.0))
-            .collect(),
+        lambda,
         z: out.z.clone(),
     }
+}
+
+/// `("name", k)` for a row `name[k]` on the grid.
+fn on_grid(name: &str) -> Option<(&str, usize)> {
+    let head = name.strip_suffix(']')?;
+    let (base, k) = head.rsplit_once('[')?;
+    k.parse().ok().map(|k| (base, k))
+}
+
+/// The multiplier of point `k` of a grid of `n_next` intervals from those
+/// of the same row on the previous grid, `v[0..=n_prev]`: linear
+/// interpolation at `k n_prev / n_next`, times `n_prev / n_next`.
+fn carry_on_grid(v: &[f64], k: usize, n_next: usize) -> f64 {
+    let n_prev = v.len() - 1;
+    if n_prev == n_next {
+        return v[k];
+    }
+    let ratio = n_prev as f64 / n_next as f64;
+    let at = k as f64 * ratio;
+    let lo = (at.floor() as usize).min(n_prev);
+    let hi = (lo + 1).min(n_prev);
+    let w = at - lo as f64;
+    ratio * ((1.0 - w) * v[lo] + w * v[hi])
 }
 
 /// The run's clock: what is left of the time limit for the next stage.
@@ -488,7 +537,8 @@ struct FlatRun<'a> {
     /// The start of the last solve (where its pairwise rows were chosen).
     last_start: Vec<Trajectory>,
     stages: Vec<StageReport>,
-    last: Option<(Problem, Outcome)>,
+    /// The last solve's NLP and outcome, and its collocation intervals.
+    last: Option<(Problem, Outcome, usize)>,
     added: usize,
     exhausted: bool,
     scenario_hash: String,
@@ -521,10 +571,11 @@ impl FlatRun<'_> {
             nlp.num_vars(),
             nlp.num_cons()
         ));
+        let n_c = self.p4.discretization.collocation_intervals;
         let warm = if warm {
             self.last
                 .as_ref()
-                .map(|(prev, out)| carry_multipliers(prev, out, &nlp))
+                .map(|(prev, out, n_prev)| carry_multipliers(prev, out, *n_prev, &nlp, n_c))
         } else {
             None
         };
@@ -536,7 +587,6 @@ impl FlatRun<'_> {
             let traj = self.p4.decode(&out.x);
             out.message += &format!("; {}", describe_non_finite(&bad, &self.p4, &traj));
         }
-        let n_c = self.p4.discretization.collocation_intervals;
         let mut report = stage_report(kind, n_c, self.added, &nlp, &out);
         report.warm_start_only = coarse;
         self.stages.push(report);
@@ -544,7 +594,7 @@ impl FlatRun<'_> {
         if out.x.iter().all(|v| v.is_finite()) {
             self.traj = self.p4.decode(&out.x);
         }
-        self.last = Some((nlp, out));
+        self.last = Some((nlp, out, n_c));
         Ok(Some(()))
     }
 
@@ -575,7 +625,8 @@ impl FlatRun<'_> {
     }
 
     /// Phase 1: the grids of the multiresolution strategy, coarse to fine,
-    /// each warm-started from the last solution.
+    /// each warm-started from the last solution and its multipliers
+    /// ([`carry_multipliers`]).
     fn multiresolution(&mut self) -> Result<(), CtpError> {
         let grids = grids(&self.p4, self.opts.multiresolution);
         let last = grids.len() - 1;
@@ -590,7 +641,9 @@ impl FlatRun<'_> {
                 self.added += new + new_pairs;
                 describe += &format!(" (+{new} path, +{new_pairs} pairwise points predicted)");
             }
-            if self.stage("grid", describe, false, i < last)?.is_none() {
+            // every grid after the first starts from the last one's
+            // multipliers, carried onto the new grid
+            if self.stage("grid", describe, i > 0, i < last)?.is_none() {
                 break;
             }
         }
@@ -672,7 +725,7 @@ impl FlatRun<'_> {
         let mut copt = CheckOptions::for_mission(&mission);
         copt.collocation_intervals = self.p4.discretization.collocation_intervals;
         let check = check_terms(&mission, &self.p4.terms, &self.traj, &copt);
-        let (nlp, _) = self.last.ok_or_else(|| {
+        let (nlp, _, _) = self.last.ok_or_else(|| {
             CtpError::Usage("the time limit left no time for a first solve".into())
         })?;
         let time_limited = self.clock.limited;
@@ -885,4 +938,41 @@ fn solve_collocation(
 /// [`solve_with`] without progress output.
 pub fn solve(scenario: &Scenario, opts: &SolveOptions) -> Result<SolveReport, CtpError> {
     solve_with(scenario, opts, &mut |_| {})
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{carry_on_grid, on_grid};
+
+    #[test]
+    fn grid_rows_are_recognized_by_their_index() {
+        assert_eq!(on_grid("UCAV2.n_h[17]"), Some(("UCAV2.n_h", 17)));
+        assert_eq!(
+            on_grid("separation[UCAV1,UCAV2][3]"),
+            Some(("separation[UCAV1,UCAV2]", 3))
+        );
+        assert_eq!(on_grid("UCAV1.n_h[tau=0.176500]"), None);
+        assert_eq!(on_grid("timing[UCAV1,UCAV2]"), None);
+        assert_eq!(on_grid("UCAV1.initial.x"), None);
+    }
+
+    #[test]
+    fn multipliers_are_interpolated_and_spread_over_the_finer_grid() {
+        // 2 intervals -> 4: the shared points keep half their multiplier,
+        // the new midpoints half the mean of their neighbours
+        let v = [1.0, 3.0, 0.0];
+        let got: Vec<f64> = (0..=4).map(|k| carry_on_grid(&v, k, 4)).collect();
+        assert_eq!(got, vec![0.5, 1.0, 1.5, 0.75, 0.0]);
+        // the same grid: unchanged
+        assert_eq!(carry_on_grid(&v, 1, 2), 3.0);
+        // 4 -> 2 (coarser): the shared points, twice the multiplier
+        let w = [1.0, 0.0, 2.0, 0.0, 4.0];
+        let got: Vec<f64> = (0..=2).map(|k| carry_on_grid(&w, k, 2)).collect();
+        assert_eq!(got, vec![2.0, 4.0, 8.0]);
+        // the total is kept, up to the end points, when the profile is smooth
+        let v: Vec<f64> = (0..=25).map(|i| (i as f64 / 25.0).sin()).collect();
+        let a: f64 = v.iter().sum::<f64>();
+        let b: f64 = (0..=100).map(|k| carry_on_grid(&v, k, 100)).sum();
+        assert!((a - b).abs() < 0.05 * a, "{a} {b}");
+    }
 }
