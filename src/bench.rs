@@ -1080,7 +1080,7 @@ impl BenchReport {
                     if r.objective_no_worse { "yes" } else { "no" }
                 );
             }
-            s += "\nFor the Ipopt backend (the same iterations as the peer) the evaluation ratio compares the derivative code alone; the rest of its time is Ipopt's own (Debian's Ipopt 3.11 with MUMPS 5.5, the peer's is the Ipopt 3.14 and MUMPS 5.8 bundled with CasADi).\n";
+            s += "\nFor the Ipopt backend (the same algorithm as the peer, on rows equal to the peer's wherever |d| >= R/2; the iteration counts above say how far the two Ipopt versions agree) the evaluation ratio compares the derivative code per solve; the rest of its time is Ipopt's own (Debian's Ipopt 3.11 with MUMPS 5.5, the peer's is the Ipopt 3.14 and MUMPS 5.8 bundled with CasADi).\n";
             s += "\n";
             for r in fastest_ratios(&self.peer.ratios) {
                 s += &format!(
