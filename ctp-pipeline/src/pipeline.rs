@@ -86,7 +86,8 @@ pub struct SolveOptions {
     /// N_c = 25 grid spent 32 of its 50 iterations between violations of
     /// 6e-3 and 8e-7, creeping along the active set, and the default
     /// pipeline took 93 iterations in all; with 1e-2, 45 and the same J
-    /// (scenario 1: 66 -> 53).
+    /// (scenario 1: 66 -> 53; both measured before the multipliers were
+    /// carried across grids).
     pub coarse_feasibility_tol: f64,
     /// Pairwise rows are kept where two aircraft come closer than the
     /// term's reach (d_safe) plus `separation_margin` (m) at the start of a
