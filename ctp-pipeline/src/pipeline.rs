@@ -443,12 +443,10 @@ fn on_grid(name: &str) -> Option<(&str, usize)> {
 
 /// The multiplier of point `k` of a grid of `n_next` intervals from those
 /// of the same row on the previous grid, `v[0..=n_prev]`: linear
-/// interpolation at `k n_prev / n_next`, times `n_prev / n_next`.
+/// interpolation at `k n_prev / n_next`, times `n_prev / n_next` (on the
+/// same grid exactly `v[k]`).
 fn carry_on_grid(v: &[f64], k: usize, n_next: usize) -> f64 {
     let n_prev = v.len() - 1;
-    if n_prev == n_next {
-        return v[k];
-    }
     let ratio = n_prev as f64 / n_next as f64;
     let at = k as f64 * ratio;
     let lo = (at.floor() as usize).min(n_prev);
