@@ -65,6 +65,9 @@ pub mod limits {
     pub const MAX_WEIGHT: f64 = 1e6;
     /// Largest speed limit, m/s.
     pub const MAX_SPEED: f64 = 1e4;
+    /// Smallest positive v_min (`limits.v[0]`), m/s: Gamma_j divides by
+    /// it (a v_min of 5e-324 made Gamma infinite).
+    pub const MIN_SPEED: f64 = 1.0;
     /// Largest |load factor| limit, g.
     pub const MAX_LOAD_FACTOR: f64 = 100.0;
     /// Largest radar exponent c1.
@@ -1120,6 +1123,13 @@ impl Validator {
                 path: "limits.v[0]".into(),
                 value: l.v[0],
             });
+        } else if lv {
+            self.within_limit(
+                "limits.v[0]",
+                l.v[0],
+                "the plausible speeds (m/s)",
+                [limits::MIN_SPEED, limits::MAX_SPEED],
+            );
         }
         let lg = self.pair("limits.gamma_deg", l.gamma_deg, false);
         if lg {

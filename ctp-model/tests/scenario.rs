@@ -410,6 +410,11 @@ fn non_positive_quantities_are_errors() {
         ("limits.v[0]: 0 must be positive", |s| {
             s.limits.v = [0.0, 300.0]
         }),
+        // (found by the fuzz test: Gamma_j = d / v_min was infinite)
+        (
+            "limits.v[0]: 5e-324 is outside the plausible speeds (m/s) [1, 10000]",
+            |s| s.limits.v = [5e-324, 300.0],
+        ),
         (
             "weapon.release_sigma.gamma_deg: -0.2 must not be negative",
             |s| s.weapon.release_sigma.gamma_deg = -0.2,
