@@ -45,7 +45,8 @@ impl Rows<'_> {
     fn len(&self) -> usize {
         self.lo.len()
     }
-    fn dot(&self, i: usize, x: &[f64]) -> f64 {
+    /// `a_i'x`.
+    pub fn dot(&self, i: usize, x: &[f64]) -> f64 {
         let mut s = 0.0;
         for k in self.ptr[i]..self.ptr[i + 1] {
             s += self.val[self.src[k]] * x[self.col[k]];
@@ -296,6 +297,34 @@ pub fn solve(
     du: &[f64],
     warm: &[Con],
 ) -> Result<DualQpSol, DualQpError> {
+    solve_probed(h, g, rows, dl, du, warm, &[]).map(|(sol, _, _)| sol)
+}
+
+/// A sparse vector `a` (columns and values) whose image `J_2' a` under the
+/// final factorization [`solve_probed`] returns.
+#[derive(Clone, Debug, Default)]
+pub struct Probe {
+    pub cols: Vec<usize>,
+    pub vals: Vec<f64>,
+}
+
+/// [`solve`], and for each probe `a` the vector `J' a` at the solution
+/// (`J = L^{-T} Q`, `J J' = H^{-1}`), whose last `n - q` entries (`q` the
+/// active constraints, equalities included) are `J_2' a`: with `M = J_2
+/// J_2'` the inverse of `H` on the null space of the active normals, the
+/// solution moves by `-M a t` when `t a` is added to `g` and the active set
+/// stays, so `(J_2' a)'(J_2' b) = a' M b` is the sensitivity
+/// [`crate::block_qp`] needs for its coupling rows, and `|J' a|^2 = a'
+/// H^{-1} a` bounds it.
+pub fn solve_probed(
+    h: &[f64],
+    g: &[f64],
+    rows: &Rows<'_>,
+    dl: &[f64],
+    du: &[f64],
+    warm: &[Con],
+    probes: &[Probe],
+) -> Result<(DualQpSol, Vec<Vec<f64>>, usize), DualQpError> {
     let n = g.len();
     let m = rows.len();
     if h.iter().chain(g).any(|v| !v.is_finite())
@@ -549,13 +578,26 @@ pub fn solve(
         }
     }
     let active = (0..w.q()).filter(|&k| !w.eq[k]).map(|k| w.act[k]).collect();
-    Ok(DualQpSol {
-        d: x,
-        lambda,
-        z: zb,
-        iterations,
-        active,
-    })
+    let q = w.q();
+    let images = probes
+        .iter()
+        .map(|a| {
+            w.j.chunks_exact(n)
+                .map(|jk| a.cols.iter().zip(&a.vals).map(|(&c, v)| v * jk[c]).sum())
+                .collect()
+        })
+        .collect();
+    Ok((
+        DualQpSol {
+            d: x,
+            lambda,
+            z: zb,
+            iterations,
+            active,
+        },
+        images,
+        q,
+    ))
 }
 
 /// The warm start of [`solve`]: after the equalities, make the guessed

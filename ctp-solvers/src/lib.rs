@@ -4,7 +4,8 @@
 //!
 //! * [`sqp`] — the built-in SQP (default): exact Hessian with inertia
 //!   correction or damped BFGS, QP subproblems by a dense dual active-set
-//!   method ([`dual_qp`]) with clarabel's elastic QP for inconsistent
+//!   method ([`dual_qp`], block by block on fleets: [`block_qp`]) with
+//!   clarabel's elastic QP for inconsistent
 //!   linearizations, filter line search with an exact-penalty fallback;
 //!   for large problems sparse linear algebra ([`sparse`]: faer's sparse
 //!   Cholesky) and a sparse interior-point QP ([`ipm_qp`]).
@@ -16,6 +17,7 @@
 //! type, and are selected by name with [`backend`].
 
 pub mod api;
+pub mod block_qp;
 pub mod dense;
 pub mod dual_qp;
 pub mod ipm_qp;

@@ -213,6 +213,12 @@ pub const SQP: &[Spec] = &[
         "auto",
         "dense (dense Cholesky tests, dual active-set QP) or sparse (sparse Cholesky tests, sparse interior-point QP, the dual active-set QP in the tail) linear algebra; auto: sparse from 1000 variables on",
     ),
+    spec(
+        "qp_blocks",
+        Kind::Bool,
+        "true",
+        "solve the dual active-set QP block by block where the Hessian is block diagonal (per aircraft), tied by a dual Newton method on the equality rows across blocks, from 200 variables on (the solution is the same QP's)",
+    ),
 ];
 
 /// Options of the augmented Lagrangian method (`alm`).

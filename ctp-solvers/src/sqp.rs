@@ -28,7 +28,12 @@
 //!   (Goldfarb-Idnani): exact, over every row, and cheap where thousands of
 //!   rows are inactive, because a row that never becomes violated costs one
 //!   sparse dot product per active-set change; each QP starts from the
-//!   last one's active set. Its step is the step of the
+//!   last one's active set (the first QP of a warm-started solve from the
+//!   rows and bounds whose warm multipliers are nonzero). On fleets (from
+//!   200 variables, option `qp_blocks`) the same QP is solved block by
+//!   block where the Hessian is block diagonal, the blocks tied by a dual
+//!   Newton method on the timing rows ([`crate::block_qp`]; the dense
+//!   method when it does not converge in a few steps). Its step is the step of the
 //!   elastic QP below for every `nu >= |lambda|_inf`, and `nu` is raised to
 //!   that. When the linearization is inconsistent (or the method fails) the
 //!   step comes from the elastic QP
@@ -169,6 +174,8 @@ struct Options {
     /// QP solver: the dense dual active-set method first (clarabel's elastic
     /// QP when its linearization is inconsistent), or clarabel only.
     dual_qp: bool,
+    /// The dual QP block by block ([`crate::block_qp`]).
+    qp_blocks: bool,
     screening: bool,
     soc: bool,
     /// Dense path: eigenvalue modification of an indefinite Hessian (else
@@ -241,6 +248,7 @@ impl Options {
     fn parse(s: &Settings) -> Result<Self, SolverError> {
         let mut o = Options {
             dual_qp: true,
+            qp_blocks: true,
             screening: true,
             soc: true,
             eigen: true,
@@ -254,6 +262,7 @@ impl Options {
             match spec.name {
                 "screening" => o.screening = v.as_bool(),
                 "qp" => o.dual_qp = v.as_str() == "dual",
+                "qp_blocks" => o.qp_blocks = v.as_bool(),
                 "second_order_correction" => o.soc = v.as_bool(),
                 "convexify" => o.convexify = v.as_bool(),
                 "hessian_modification" => o.eigen = v.as_str() == "eigen",
@@ -798,6 +807,8 @@ fn solve_qp_dual(
     m: usize,
     print_level: u8,
     warm: &[crate::dual_qp::Con],
+    blocks: bool,
+    lambda0: &[f64],
 ) -> Option<(QpSol, Vec<crate::dual_qp::Con>)> {
     let lo: Vec<f64> = q.gl.iter().zip(q.c).map(|(b, c)| b - c).collect();
     let hi: Vec<f64> = q.gu.iter().zip(q.c).map(|(b, c)| b - c).collect();
@@ -813,7 +824,12 @@ fn solve_qp_dual(
     let Model::Dense(h) = q.h else {
         return None;
     };
-    let sol = match crate::dual_qp::solve(h, q.grad, &rows, &dl, &du, warm) {
+    let sol = if blocks {
+        crate::block_qp::solve(h, q.grad, &rows, &dl, &du, warm, lambda0)
+    } else {
+        crate::dual_qp::solve(h, q.grad, &rows, &dl, &du, warm)
+    };
+    let sol = match sol {
         Ok(s) => s,
         Err(e) => {
             if print_level >= 2 {
@@ -827,6 +843,37 @@ fn solve_qp_dual(
         q.step(&sol.d, 0..m, sol.lambda, z, sol.iterations),
         sol.active,
     ))
+}
+
+/// The first dual QP's active-set guess from warm-start multipliers (a
+/// pipeline stage carries the last stage's): the inequality rows and the
+/// bounds whose multiplier is above `1e-6` of the largest, on the side its
+/// sign says (the convention of [`crate::dual_qp::DualQpSol`]). Without it
+/// every stage's first QP started from the unconstrained minimum: on 16
+/// aircraft, N_c = 100, 9500-15000 active-set changes and 3-4 s each,
+/// against about 740 changes and 0.15 s from the last QP's active set.
+fn active_guess(nlp: &dyn Nlp, w: &WarmStart) -> Vec<crate::dual_qp::Con> {
+    use crate::dual_qp::Con;
+    let (gl, gu) = nlp.con_bounds();
+    let (xl, xu) = nlp.var_bounds();
+    let big = norm_inf(&w.lambda).max(norm_inf(&w.z));
+    if !big.is_finite() || big == 0.0 {
+        return Vec::new();
+    }
+    let thresh = 1e-6 * big;
+    let side = |v: f64| if v > 0.0 { -1.0 } else { 1.0 };
+    let rows = w
+        .lambda
+        .iter()
+        .enumerate()
+        .filter(|&(i, v)| i < gl.len() && !is_eq(gl[i], gu[i]) && v.abs() > thresh);
+    let vars =
+        w.z.iter()
+            .enumerate()
+            .filter(|&(j, v)| j < xl.len() && xl[j] != xu[j] && v.abs() > thresh);
+    rows.map(|(i, &v)| Con::Row(i, side(v)))
+        .chain(vars.map(|(j, &v)| Con::Var(j, side(v))))
+        .collect()
 }
 
 /// The QP by the sparse interior-point method of [`crate::ipm_qp`] over
@@ -1112,6 +1159,7 @@ impl<'a> SqpRun<'a> {
             Some(w) => (w.lambda.clone(), w.z.clone()),
             None => (vec![0.0; m], vec![0.0; n]),
         };
+        let qp_active = warm.map_or_else(Vec::new, |w| active_guess(nlp, w));
         let nu = opts
             .penalty_init
             .max(1.1 * norm_inf(&lambda))
@@ -1144,7 +1192,7 @@ impl<'a> SqpRun<'a> {
             kkt_cache: None,
             exact_tail: false,
             tail_dense: None,
-            qp_active: Vec::new(),
+            qp_active,
             tr_radius: f64::INFINITY,
             filter: Vec::new(),
             theta_max: f64::INFINITY,
@@ -1704,11 +1752,13 @@ impl<'a> SqpRun<'a> {
             // made 1300 active-set changes per QP on scenario 2; from the
             // last QP's active set the pipeline took 0.71 s instead of 1.44)
             let warm = &self.qp_active[..];
+            let blocks = self.opts.qp_blocks;
+            let lam = &self.lambda[..];
             let sol = match (h, &self.tail_dense) {
                 (Model::Sparse(_), Some(dense)) => {
-                    solve_qp_dual(&QpData { h: dense, ..data }, self.m, pl, warm)
+                    solve_qp_dual(&QpData { h: dense, ..data }, self.m, pl, warm, blocks, lam)
                 }
-                _ => solve_qp_dual(&data, self.m, pl, warm),
+                _ => solve_qp_dual(&data, self.m, pl, warm, blocks, lam),
             };
             if let Some((sol, active)) = sol {
                 self.qp_active = active;
