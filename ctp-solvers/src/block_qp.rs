@@ -38,17 +38,19 @@
 //!   coupling equalities and the left-out rows (inactive, multiplier 0)
 //!   make the KKT conditions of the whole QP: the solution is the dense
 //!   method's, up to roundoff.
-//! * When the dual Newton method does not converge within [`NEWTON_MAX`]
-//!   steps (or `S` is singular with a residual left), the dense method
-//!   solves the whole QP, so the answer never depends on the
-//!   decomposition succeeding. The budget is small on purpose: far from
-//!   the solution the blocks' active sets change with every step and the
-//!   dual function has kinks close together (on 16 aircraft, 50 steps
-//!   crept along them without converging), while in the SQP's tail the
-//!   coupling multipliers start at the last QP's (`lambda0`) and one or two
-//!   steps end it. On a generated 16-aircraft fleet (N_c = 100, default
-//!   pipeline) 75 of 99 QPs were solved by blocks and the SQP's QPs took
-//!   15 s instead of 30.
+//! * When the dual Newton method does not converge within its budget
+//!   ([`Partition::newton_budget`]: about half the dense solve's cost in
+//!   block solves) or `S` is singular with a residual left, the dense
+//!   method solves the whole QP, so the answer never depends on the
+//!   decomposition succeeding. Far from the solution the blocks' active
+//!   sets change with nearly every step and the dual function has kinks
+//!   close together, so the steps there are short; in the SQP's tail the
+//!   coupling multipliers start at the last QP's (`lambda0`) and one or
+//!   two steps end it. On a generated 16-aircraft fleet (N_c = 100,
+//!   default pipeline) every QP was solved by blocks (39 of 95 in one
+//!   step, 70 in at most three, one in 99), against 75 of 99 with a budget
+//!   of 6 steps; the pipeline took 6.9 s against 19.9 s (budget 6) and
+//!   34.6 s (the dense method).
 
 // Index-coupled loops over rows, blocks and multipliers read clearer with
 // indices.
@@ -61,9 +63,10 @@ use crate::dual_qp::{self, Con, DualQpError, DualQpSol, Probe, Rows};
 /// factorization is cheap and the decomposition not worth its setup).
 pub const MIN_VARS: usize = 200;
 
-/// Dual Newton steps per partition before the dense method takes over
-/// (see the module documentation).
-const NEWTON_MAX: usize = 6;
+/// Bounds of the dual Newton steps per partition before the dense method
+/// takes over ([`Partition::newton_budget`]).
+const NEWTON_MIN: usize = 10;
+const NEWTON_MAX: usize = 200;
 
 /// A block's QP solution at some coupling multipliers: the solution, its
 /// value, and `J' a` of each coupling row's piece `a` on the block, whose
@@ -410,6 +413,18 @@ impl Partition {
         Ok((sols, phi, r))
     }
 
+    /// Dual Newton steps before the dense method takes over: half of `n^3
+    /// / sum_b k_b^3`, the dense factorization's cost in block
+    /// factorizations (`N^2` for `N` equal blocks), within [`NEWTON_MIN`]
+    /// and [`NEWTON_MAX`]. A step costs one QP per block, warm-started, so
+    /// a budget that runs out costs about half a dense solve more.
+    fn newton_budget(&self) -> usize {
+        let cube = |k: usize| (k as f64).powi(3);
+        let blocks: f64 = self.blocks.iter().map(|b| cube(b.vars.len())).sum();
+        let ratio = cube(self.n) / blocks.max(1.0);
+        ((0.5 * ratio) as usize).clamp(NEWTON_MIN, NEWTON_MAX)
+    }
+
     /// Whether the residuals `r` meet the coupling rows to roundoff.
     fn converged(&self, r: &[f64], sols: &[BlockSol]) -> bool {
         // scale: |c| plus the sum of |a_p d_p| over the row's entries
@@ -449,7 +464,7 @@ impl Partition {
         let mut cur = self.evaluate(rows.val, &y)?;
         let mut changes = cur.0.iter().map(|s| s.sol.iterations).sum::<u32>();
         let mut mu = 0.0f64;
-        for _ in 0..NEWTON_MAX {
+        for _ in 0..self.newton_budget() {
             for (b, s) in self.blocks.iter_mut().zip(&cur.0) {
                 b.warm = s.sol.active.clone();
             }
