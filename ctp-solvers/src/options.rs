@@ -211,7 +211,7 @@ pub const SQP: &[Spec] = &[
         "linear_algebra",
         Kind::Choice(&["dense", "sparse", "auto"]),
         "auto",
-        "dense (dense Cholesky tests, dual active-set QP) or sparse (sparse Cholesky tests, sparse interior-point QP, the dual active-set QP in the tail) linear algebra; auto: sparse from 1000 variables on",
+        "dense (dense Cholesky tests, dual active-set QP) or sparse (sparse Cholesky tests, sparse interior-point QP, the dual active-set QP in the tail) linear algebra; auto: sparse from 4000 variables on",
     ),
     spec(
         "qp_blocks",

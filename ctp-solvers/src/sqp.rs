@@ -93,7 +93,7 @@
 //!   the current Hessian, or every backtracked point is non-finite.
 //!
 //! * **Linear algebra** (option `linear_algebra`, `dense`/`sparse`/`auto`,
-//!   default `auto` = sparse from 1000 variables on): the dense path above,
+//!   default `auto` = sparse from 4000 variables on): the dense path above,
 //!   or the sparse path for fleets: the Hessian of the Lagrangian is kept
 //!   on its numerical nonzeros (block diagonal per aircraft plus the pairs
 //!   whose separation rows carry a multiplier), the positive-definiteness
@@ -231,10 +231,15 @@ const INITIAL_SCREENING_RADIUS: f64 = 1.0;
 /// 111 s (412 iterations, J 3.106048, its exact tail's QPs warm-started as
 /// well; 131 s before); the same modification on the sparse path
 /// (its interior-point QP) led the 16-aircraft pipeline to a worse local
-/// optimum (J 3.58) and was left out. So `auto` takes the dense path up to
-/// 16 aircraft (976 variables) and the sparse one from 1000 variables on
-/// (17 aircraft at m = 20; not measured between 16 and 32).
-const SPARSE_AUTO_N: usize = 1000;
+/// optimum (J 3.58) and was left out. Since the dual QP goes block by
+/// block ([`crate::block_qp`]) and a warm-started solve's first QP starts
+/// from the warm multipliers' active set, the dense path takes 7-9 s on 16
+/// aircraft and 75.8 s on 32 (1952 variables, default pipeline, verified,
+/// J 6.067826), where the sparse path had not finished the N_c = 100 grid
+/// after 450 s. So `auto` takes the dense path up to 4000 variables (65
+/// aircraft at m = 20; measured up to 32; the dense Hessian of 4000
+/// variables takes 128 MB).
+const SPARSE_AUTO_N: usize = 4000;
 
 /// The sparse path switches to its exact tail ([`SqpRun::exact_tail`]) at
 /// the first iterate with a violation at most `TAIL_VIOL` and a scaled
@@ -2001,7 +2006,7 @@ impl<'a> SqpRun<'a> {
             iter += 1;
             if self.settings.print_level >= 2 {
                 eprintln!(
-                    "sqp:   QP rows {}/{} (ZeroCone + NonnegativeCone), {} clarabel iterations, |d| = {:.3e}, lin. violation {:.3e} -> {:.3e}",
+                    "sqp:   QP rows {}/{}, {} QP iterations (active-set changes, or interior-point / clarabel iterations), |d| = {:.3e}, lin. violation {:.3e} -> {:.3e}",
                     rows.len(),
                     m,
                     sol.iterations,
