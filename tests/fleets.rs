@@ -74,3 +74,46 @@ fn the_sparse_path_converges_on_a_generated_fleet_like_the_dense_one() {
         "sparse J {a} vs dense J {b}"
     );
 }
+
+#[test]
+fn the_block_by_block_qp_gives_the_dense_qps_optimum_on_a_fleet() {
+    // 4 aircraft (244 variables, above block_qp::MIN_VARS): the same solve
+    // with the dual QP block by block (default) and as one dense QP
+    let d = tmp("fleets", "g4-blocks");
+    let sc = d.join("g4.json");
+    let sc = sc.to_str().unwrap();
+    let g = ctp(&["generate", "--vehicles", "4", "--seed", "1", "--out", sc]);
+    assert!(g.status.success(), "{}", text(&g));
+    let solve = |blocks: &str| {
+        let o = ctp(&[
+            "solve",
+            sc,
+            "--no-multiresolution",
+            "--collocation",
+            "50",
+            "--control-points",
+            "20",
+            "--print-level",
+            "2",
+            "--option",
+            &format!("qp_blocks={blocks}"),
+        ]);
+        text(&o)
+    };
+    let on = solve("true");
+    let off = solve("false");
+    let by_blocks = on.matches("dual QP solved block by block").count();
+    assert!(by_blocks >= 5, "{by_blocks} QPs by blocks\n{on}");
+    assert!(!off.contains("block by block"), "{off}");
+    for t in [&on, &off] {
+        assert!(
+            line(t, "status").contains("converged, fine-grid check holds"),
+            "{t}"
+        );
+    }
+    let (a, b) = (objective(&on), objective(&off));
+    assert!(
+        (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
+        "by blocks J {a} vs dense J {b}"
+    );
+}

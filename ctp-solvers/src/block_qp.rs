@@ -168,7 +168,7 @@ pub fn solve(
 
 /// [`solve`], and whether the blocks solved it (`false`: the dense
 /// method).
-fn solve_traced(
+pub fn solve_traced(
     h: &[f64],
     g: &[f64],
     rows: &Rows<'_>,

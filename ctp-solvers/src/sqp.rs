@@ -830,7 +830,12 @@ fn solve_qp_dual(
         return None;
     };
     let sol = if blocks {
-        crate::block_qp::solve(h, q.grad, &rows, &dl, &du, warm, lambda0)
+        let (sol, by_blocks) =
+            crate::block_qp::solve_traced(h, q.grad, &rows, &dl, &du, warm, lambda0);
+        if by_blocks && print_level >= 2 {
+            eprintln!("sqp:   dual QP solved block by block");
+        }
+        sol
     } else {
         crate::dual_qp::solve(h, q.grad, &rows, &dl, &du, warm)
     };
