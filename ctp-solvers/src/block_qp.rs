@@ -180,7 +180,16 @@ pub fn solve_traced(
     let n = g.len();
     let m = rows.lo.len();
     let dense = || (dual_qp::solve(h, g, rows, dl, du, warm), false);
-    if n < MIN_VARS || h.len() != n * n || h.iter().any(|v| !v.is_finite()) {
+    // (non-finite data: the dense method reports it)
+    let finite = h.iter().chain(g).chain(rows.val).all(|v| v.is_finite())
+        && !rows
+            .lo
+            .iter()
+            .chain(rows.hi)
+            .chain(dl)
+            .chain(du)
+            .any(|v| v.is_nan());
+    if n < MIN_VARS || h.len() != n * n || !finite {
         return dense();
     }
     // the Hessian's pattern, then the warm start's rows across blocks
@@ -791,6 +800,16 @@ mod tests {
         let (s, used) = solve_traced(&q.h, &q.g, &q.rows(), &q.dl, &q.du, &[], &[]);
         assert!(!used);
         assert!(q.kkt(&s.unwrap()) < 1e-8);
+    }
+
+    #[test]
+    fn non_finite_data_is_reported() {
+        let mut q = Qp::new(13, 8, 30, 2);
+        let last = q.val.len() - 1;
+        q.val[last] = f64::NAN; // a separation row across blocks
+        let (s, used) = solve_traced(&q.h, &q.g, &q.rows(), &q.dl, &q.du, &[], &[]);
+        assert_eq!(s.unwrap_err(), DualQpError::NonFinite);
+        assert!(!used);
     }
 
     #[test]

@@ -504,6 +504,10 @@ struct QpData<'a> {
     xu: &'a [f64],
     /// Step-size box `|d|_inf <= radius` (infinite: none).
     radius: f64,
+    /// Seconds left of the solve's time limit (clarabel's time limit: one
+    /// elastic QP of 32 aircraft with every separation row kept ran for
+    /// minutes past the solve's 60 s).
+    time_left: f64,
 }
 
 impl QpData<'_> {
@@ -749,6 +753,7 @@ fn solve_qp(
         .tol_feas(1e-10)
         .tol_ktratio(1e-8)
         .max_threads(1)
+        .time_limit(q.time_left)
         .build()
         .map_err(|e| format!("clarabel settings: {e}"))?;
     let mut solver = DefaultSolver::new(&p, &qv, &a, &b, &cones, settings)
@@ -1752,6 +1757,7 @@ impl<'a> SqpRun<'a> {
             xl,
             xu,
             radius: self.tr_radius,
+            time_left: (self.settings.time_limit_s - self.elapsed()).max(1e-3),
         };
         let sparse = matches!(h, Model::Sparse(_));
         if self.opts.dual_qp && (!sparse || self.exact_tail) {
