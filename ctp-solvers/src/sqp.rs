@@ -1742,6 +1742,11 @@ impl<'a> SqpRun<'a> {
         rows: &mut Vec<usize>,
         nu: f64,
     ) -> Result<QpSol, String> {
+        // (no QP past the time limit: each of the steering QPs would take
+        // at least one factorization; the loop then stops at the limit)
+        if self.elapsed() > self.settings.time_limit_s {
+            return Err("time limit reached".into());
+        }
         let (gl, gu) = self.nlp.con_bounds();
         let (xl, xu) = self.nlp.var_bounds();
         let data = QpData {
