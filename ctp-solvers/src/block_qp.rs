@@ -181,14 +181,7 @@ pub fn solve_traced(
     let m = rows.lo.len();
     let dense = || (dual_qp::solve(h, g, rows, dl, du, warm), false);
     // (non-finite data: the dense method reports it)
-    let finite = h.iter().chain(g).chain(rows.val).all(|v| v.is_finite())
-        && !rows
-            .lo
-            .iter()
-            .chain(rows.hi)
-            .chain(dl)
-            .chain(du)
-            .any(|v| v.is_nan());
+    let finite = dual_qp::finite_data(h, g, rows, dl, du);
     if n < MIN_VARS || h.len() != n * n || !finite {
         return dense();
     }

@@ -300,6 +300,19 @@ pub fn solve(
     solve_probed(h, g, rows, dl, du, warm, &[]).map(|(sol, _, _)| sol)
 }
 
+/// Whether the QP's data are usable: `h`, `g` and the row values finite,
+/// no bound NaN (infinite bounds are absent sides).
+pub(crate) fn finite_data(h: &[f64], g: &[f64], rows: &Rows<'_>, dl: &[f64], du: &[f64]) -> bool {
+    h.iter().chain(g).chain(rows.val).all(|v| v.is_finite())
+        && !rows
+            .lo
+            .iter()
+            .chain(rows.hi)
+            .chain(dl)
+            .chain(du)
+            .any(|v| v.is_nan())
+}
+
 /// A sparse vector `a` (columns and values) whose image `J_2' a` under the
 /// final factorization [`solve_probed`] returns.
 #[derive(Clone, Debug, Default)]
@@ -327,16 +340,7 @@ pub fn solve_probed(
 ) -> Result<(DualQpSol, Vec<Vec<f64>>, usize), DualQpError> {
     let n = g.len();
     let m = rows.len();
-    if h.iter().chain(g).any(|v| !v.is_finite())
-        || rows.val.iter().any(|v| !v.is_finite())
-        || rows
-            .lo
-            .iter()
-            .chain(rows.hi)
-            .chain(dl)
-            .chain(du)
-            .any(|v| v.is_nan())
-    {
+    if !finite_data(h, g, rows, dl, du) {
         return Err(DualQpError::NonFinite);
     }
     // H = L L', J = L^{-T} (column k of J is row k of L^{-1}).
