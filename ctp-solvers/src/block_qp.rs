@@ -78,6 +78,30 @@ struct BlockSol {
     q: usize,
 }
 
+/// Every block's QP at some coupling multipliers `y`: the solutions, the
+/// dual function, the coupling residuals `r` and their scales (`1 + |c|`
+/// plus the sum of `|a_p d_p|` over the row's entries).
+struct Eval {
+    sols: Vec<BlockSol>,
+    phi: f64,
+    r: Vec<f64>,
+    scale: Vec<f64>,
+}
+
+impl Eval {
+    /// Whether the residuals meet the coupling rows to roundoff.
+    fn converged(&self) -> bool {
+        self.r
+            .iter()
+            .zip(&self.scale)
+            .all(|(ri, s)| ri.abs() <= 1e-11 * s)
+    }
+
+    fn rmax(&self) -> f64 {
+        self.r.iter().fold(0.0f64, |a, v| a.max(v.abs()))
+    }
+}
+
 /// One block: its variables, its rows (those reading only its variables),
 /// the pieces of the coupling equalities on it, and its last solution.
 struct Block {
@@ -153,22 +177,9 @@ impl Block {
 /// Solve the QP of [`crate::dual_qp::solve`] (same arguments, same
 /// solution) block by block where its structure allows; see the module
 /// documentation. `lambda0` (possibly empty) guesses the rows'
-/// multipliers: the coupling equalities' start there.
+/// multipliers: the coupling equalities' start there. Also says whether
+/// the blocks solved it (`false`: the dense method).
 pub fn solve(
-    h: &[f64],
-    g: &[f64],
-    rows: &Rows<'_>,
-    dl: &[f64],
-    du: &[f64],
-    warm: &[Con],
-    lambda0: &[f64],
-) -> Result<DualQpSol, DualQpError> {
-    solve_traced(h, g, rows, dl, du, warm, lambda0).0
-}
-
-/// [`solve`], and whether the blocks solved it (`false`: the dense
-/// method).
-pub fn solve_traced(
     h: &[f64],
     g: &[f64],
     rows: &Rows<'_>,
@@ -316,6 +327,7 @@ impl Partition {
         // rows: inside one block (a row with no entries goes to block 0),
         // or across blocks
         let mut row_block = vec![usize::MAX; m];
+        let mut row_local = vec![usize::MAX; m];
         let mut coupling = Vec::new();
         let mut deferred = Vec::new();
         for i in 0..m {
@@ -325,6 +337,7 @@ impl Partition {
             if cols.iter().all(|&c| block_of[c] == b0) {
                 let b = &mut blocks[b0];
                 row_block[i] = b0;
+                row_local[i] = b.rows.len();
                 b.rows.push(i);
                 for p in p0..p1 {
                     b.col.push(local[rows.col[p]]);
@@ -356,12 +369,6 @@ impl Partition {
             return None;
         }
         // each block's part of the warm start, in its order
-        let mut row_local = vec![usize::MAX; m];
-        for b in &blocks {
-            for (k, &i) in b.rows.iter().enumerate() {
-                row_local[i] = k;
-            }
-        }
         for &c in warm {
             match c {
                 Con::Row(i, s) if i < m && row_block[i] != usize::MAX => {
@@ -382,13 +389,8 @@ impl Partition {
         })
     }
 
-    /// Every block's QP at `y`: the solutions (or the first error), the
-    /// dual function and the coupling residuals.
-    fn evaluate(
-        &self,
-        val: &[f64],
-        y: &[f64],
-    ) -> Result<(Vec<BlockSol>, f64, Vec<f64>), DualQpError> {
+    /// Every block's QP at `y` (or the first error).
+    fn evaluate(&self, val: &[f64], y: &[f64]) -> Result<Eval, DualQpError> {
         let sols = self
             .blocks
             .iter()
@@ -396,15 +398,18 @@ impl Partition {
             .collect::<Result<Vec<_>, _>>()?;
         let mut phi = 0.0;
         let mut r: Vec<f64> = self.coupling.iter().map(|&(_, c)| -c).collect();
+        let mut scale: Vec<f64> = self.coupling.iter().map(|&(_, c)| 1.0 + c.abs()).collect();
         for (b, bs) in self.blocks.iter().zip(&sols) {
             phi += bs.value;
             for (&ci, p) in b.coupling.iter().zip(&b.probes) {
-                r[ci] += p
-                    .cols
-                    .iter()
-                    .zip(&p.vals)
-                    .map(|(&c, v)| v * bs.sol.d[c])
-                    .sum::<f64>();
+                let (mut dot, mut abs) = (0.0, 0.0);
+                for (&c, v) in p.cols.iter().zip(&p.vals) {
+                    let t = v * bs.sol.d[c];
+                    dot += t;
+                    abs += t.abs();
+                }
+                r[ci] += dot;
+                scale[ci] += abs;
             }
         }
         phi -= y
@@ -412,7 +417,12 @@ impl Partition {
             .zip(&self.coupling)
             .map(|(yi, &(_, c))| yi * c)
             .sum::<f64>();
-        Ok((sols, phi, r))
+        Ok(Eval {
+            sols,
+            phi,
+            r,
+            scale,
+        })
     }
 
     /// Dual Newton steps before the dense method takes over: half of `n^3
@@ -425,23 +435,6 @@ impl Partition {
         let blocks: f64 = self.blocks.iter().map(|b| cube(b.vars.len())).sum();
         let ratio = cube(self.n) / blocks.max(1.0);
         ((0.5 * ratio) as usize).clamp(NEWTON_MIN, NEWTON_MAX)
-    }
-
-    /// Whether the residuals `r` meet the coupling rows to roundoff.
-    fn converged(&self, r: &[f64], sols: &[BlockSol]) -> bool {
-        // scale: |c| plus the sum of |a_p d_p| over the row's entries
-        let mut scale: Vec<f64> = self.coupling.iter().map(|&(_, c)| 1.0 + c.abs()).collect();
-        for (b, bs) in self.blocks.iter().zip(sols) {
-            for (&ci, p) in b.coupling.iter().zip(&b.probes) {
-                scale[ci] += p
-                    .cols
-                    .iter()
-                    .zip(&p.vals)
-                    .map(|(&c, v)| (v * bs.sol.d[c]).abs())
-                    .sum::<f64>();
-            }
-        }
-        r.iter().zip(&scale).all(|(ri, s)| ri.abs() <= 1e-11 * s)
     }
 
     /// The dual Newton method on the coupling equalities' multipliers,
@@ -464,26 +457,23 @@ impl Partition {
     ) -> Result<Option<DualQpSol>, DualQpError> {
         let mut y = y0;
         let mut cur = self.evaluate(rows.val, &y)?;
-        let mut changes = cur.0.iter().map(|s| s.sol.iterations).sum::<u32>();
+        let mut changes = cur.sols.iter().map(|s| s.sol.iterations).sum::<u32>();
         let mut mu = 0.0f64;
         for _ in 0..self.newton_budget() {
-            for (b, s) in self.blocks.iter_mut().zip(&cur.0) {
+            for (b, s) in self.blocks.iter_mut().zip(&cur.sols) {
                 b.warm = s.sol.active.clone();
             }
-            let (sols, phi, r) = &cur;
-            if self.converged(r, sols) {
-                return Ok(Some(self.assemble(sols, &y, changes)));
+            if cur.converged() {
+                return Ok(Some(self.assemble(&cur.sols, &y, changes)));
             }
-            let Some(dy) = self.newton_step(sols, r, mu) else {
+            let Some(dy) = self.newton_step(&cur.sols, &cur.r, mu) else {
                 return Ok(None);
             };
             let yt: Vec<f64> = y.iter().zip(&dy).map(|(a, b)| a + b).collect();
             let trial = self.evaluate(rows.val, &yt)?;
-            changes += trial.0.iter().map(|s| s.sol.iterations).sum::<u32>();
-            let rmax = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            let rtmax = trial.2.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            let rise = trial.1 - phi;
-            if rise > 1e-14 * phi.abs() || rtmax <= 0.1 * rmax {
+            changes += trial.sols.iter().map(|s| s.sol.iterations).sum::<u32>();
+            let rise = trial.phi - cur.phi;
+            if rise > 1e-14 * cur.phi.abs() || trial.rmax() <= 0.1 * cur.rmax() {
                 y = yt;
                 cur = trial;
                 mu = if mu <= 1e-10 { 0.0 } else { mu * 0.1 };
@@ -736,11 +726,11 @@ mod tests {
             let q = Qp::new(seed * 7919, 8, 30, 6);
             let rows = q.rows();
             let dense = dual_qp::solve(&q.h, &q.g, &rows, &q.dl, &q.du, &[]).unwrap();
-            let (cold, _) = solve_traced(&q.h, &q.g, &rows, &q.dl, &q.du, &[], &[]);
+            let (cold, _) = solve(&q.h, &q.g, &rows, &q.dl, &q.du, &[], &[]);
             let cold = cold.unwrap();
             // warm: the dense solution's active set and multipliers, as the
             // SQP passes the last QP's
-            let (warm, used_warm) = solve_traced(
+            let (warm, used_warm) = solve(
                 &q.h,
                 &q.g,
                 &rows,
@@ -779,7 +769,7 @@ mod tests {
     fn small_or_coupled_qps_go_dense() {
         // below MIN_VARS
         let q = Qp::new(3, 4, 30, 2);
-        let (s, used) = solve_traced(&q.h, &q.g, &q.rows(), &q.dl, &q.du, &[], &[]);
+        let (s, used) = solve(&q.h, &q.g, &q.rows(), &q.dl, &q.du, &[], &[]);
         assert!(!used);
         assert!(q.kkt(&s.unwrap()) < 1e-8);
         // one block: couple every block's Hessian to the next
@@ -790,7 +780,7 @@ mod tests {
             q.h[i * n + j] = 1e-3;
             q.h[j * n + i] = 1e-3;
         }
-        let (s, used) = solve_traced(&q.h, &q.g, &q.rows(), &q.dl, &q.du, &[], &[]);
+        let (s, used) = solve(&q.h, &q.g, &q.rows(), &q.dl, &q.du, &[], &[]);
         assert!(!used);
         assert!(q.kkt(&s.unwrap()) < 1e-8);
     }
@@ -800,7 +790,7 @@ mod tests {
         let mut q = Qp::new(13, 8, 30, 2);
         let last = q.val.len() - 1;
         q.val[last] = f64::NAN; // a separation row across blocks
-        let (s, used) = solve_traced(&q.h, &q.g, &q.rows(), &q.dl, &q.du, &[], &[]);
+        let (s, used) = solve(&q.h, &q.g, &q.rows(), &q.dl, &q.du, &[], &[]);
         assert_eq!(s.unwrap_err(), DualQpError::NonFinite);
         assert!(!used);
     }
@@ -813,7 +803,7 @@ mod tests {
             q.dl[j] = -0.005;
             q.du[j] = 0.005;
         }
-        let (s, used) = solve_traced(&q.h, &q.g, &q.rows(), &q.dl, &q.du, &[], &[]);
+        let (s, used) = solve(&q.h, &q.g, &q.rows(), &q.dl, &q.du, &[], &[]);
         assert_eq!(s.unwrap_err(), DualQpError::Infeasible);
         assert!(used);
     }

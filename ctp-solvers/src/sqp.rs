@@ -33,7 +33,8 @@
 //!   200 variables, option `qp_blocks`) the same QP is solved block by
 //!   block where the Hessian is block diagonal, the blocks tied by a dual
 //!   Newton method on the timing rows ([`crate::block_qp`]; the dense
-//!   method when it does not converge in a few steps). Its step is the step of the
+//!   method when it does not converge within its budget). Its step is the
+//!   step of the
 //!   elastic QP below for every `nu >= |lambda|_inf`, and `nu` is raised to
 //!   that. When the linearization is inconsistent (or the method fails) the
 //!   step comes from the elastic QP
@@ -835,8 +836,7 @@ fn solve_qp_dual(
         return None;
     };
     let sol = if blocks {
-        let (sol, by_blocks) =
-            crate::block_qp::solve_traced(h, q.grad, &rows, &dl, &du, warm, lambda0);
+        let (sol, by_blocks) = crate::block_qp::solve(h, q.grad, &rows, &dl, &du, warm, lambda0);
         if by_blocks && print_level >= 2 {
             eprintln!("sqp:   dual QP solved block by block");
         }
