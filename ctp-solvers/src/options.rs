@@ -399,7 +399,7 @@ pub const IPOPT: &[Spec] = &[
         "mu_strategy",
         Kind::Choice(&["monotone", "adaptive"]),
         "monotone",
-        "barrier-parameter update strategy",
+        "barrier-parameter update strategy (ctp sets adaptive on cold starts)",
     ),
     spec(
         "mu_oracle",
@@ -696,6 +696,12 @@ pub const IPOPT: &[Spec] = &[
         COUNT,
         "1000",
         "MUMPS working-space increase, percent",
+    ),
+    spec(
+        "mumps_pivot_order",
+        Kind::Int { min: 0, max: 7 },
+        "3",
+        "MUMPS fill-reducing ordering: 0 AMD, 2 AMF, 3 SCOTCH, 4 PORD, 5 METIS, 6 QAMD, 7 automatic (Ipopt's default; ctp sets 3)",
     ),
     spec(
         "mumps_pivtol",
