@@ -219,6 +219,12 @@ pub const SQP: &[Spec] = &[
         "true",
         "solve the dual active-set QP block by block where the Hessian is block diagonal (per aircraft), tied by a dual Newton method on the equality rows across blocks, from 200 variables on (the solution is the same QP's)",
     ),
+    spec(
+        "cold_qp",
+        Kind::Choice(&["ipm", "dual"]),
+        "ipm",
+        "dense path, from 1000 variables on: the QP that has no active set to start from (the first of a cold start) by the sparse interior-point method, whose active set starts the dual active-set QPs after it, or by the dual active-set method from the unconstrained minimum",
+    ),
 ];
 
 /// Options of the augmented Lagrangian method (`alm`).

@@ -177,6 +177,9 @@ struct Options {
     dual_qp: bool,
     /// The dual QP block by block ([`crate::block_qp`]).
     qp_blocks: bool,
+    /// Dense path, from [`COLD_IPM_MIN_VARS`]: a QP without an active set
+    /// to start from by the sparse interior-point method.
+    cold_ipm: bool,
     screening: bool,
     soc: bool,
     /// Dense path: eigenvalue modification of an indefinite Hessian (else
@@ -241,6 +244,9 @@ const INITIAL_SCREENING_RADIUS: f64 = 1.0;
 /// aircraft at m = 20; measured up to 32; the dense Hessian of 4000
 /// variables takes 128 MB).
 const SPARSE_AUTO_N: usize = 4000;
+/// Dense path: from this many variables a QP without an active set to
+/// start from goes to the sparse interior-point method (option `cold_qp`).
+const COLD_IPM_MIN_VARS: usize = 1000;
 
 /// The sparse path switches to its exact tail ([`SqpRun::exact_tail`]) at
 /// the first iterate with a violation at most `TAIL_VIOL` and a scaled
@@ -255,6 +261,7 @@ impl Options {
         let mut o = Options {
             dual_qp: true,
             qp_blocks: true,
+            cold_ipm: true,
             screening: true,
             soc: true,
             eigen: true,
@@ -269,6 +276,7 @@ impl Options {
                 "screening" => o.screening = v.as_bool(),
                 "qp" => o.dual_qp = v.as_str() == "dual",
                 "qp_blocks" => o.qp_blocks = v.as_bool(),
+                "cold_qp" => o.cold_ipm = v.as_str() == "ipm",
                 "second_order_correction" => o.soc = v.as_bool(),
                 "convexify" => o.convexify = v.as_bool(),
                 "hessian_modification" => o.eigen = v.as_str() == "eigen",
@@ -868,24 +876,39 @@ fn solve_qp_dual(
 /// aircraft, N_c = 100, 9500-15000 active-set changes and 3-4 s each,
 /// against about 740 changes and 0.15 s from the last QP's active set.
 fn active_guess(nlp: &dyn Nlp, w: &WarmStart) -> Vec<crate::dual_qp::Con> {
-    use crate::dual_qp::Con;
     let (gl, gu) = nlp.con_bounds();
     let (xl, xu) = nlp.var_bounds();
-    let big = norm_inf(&w.lambda).max(norm_inf(&w.z));
+    active_sides(gl, gu, xl, xu, &w.lambda, &w.z, 1e-6)
+}
+
+/// The inequality rows and the bounds whose multiplier is above `rel` of
+/// the largest, on the side its sign says (the convention of
+/// [`crate::dual_qp::DualQpSol`]): an active set to start the dual
+/// active-set method from.
+fn active_sides(
+    gl: &[f64],
+    gu: &[f64],
+    xl: &[f64],
+    xu: &[f64],
+    lambda: &[f64],
+    z: &[f64],
+    rel: f64,
+) -> Vec<crate::dual_qp::Con> {
+    use crate::dual_qp::Con;
+    let big = norm_inf(lambda).max(norm_inf(z));
     if !big.is_finite() || big == 0.0 {
         return Vec::new();
     }
-    let thresh = 1e-6 * big;
+    let thresh = rel * big;
     let side = |v: f64| if v > 0.0 { -1.0 } else { 1.0 };
-    let rows = w
-        .lambda
+    let rows = lambda
         .iter()
         .enumerate()
         .filter(|&(i, v)| i < gl.len() && !is_eq(gl[i], gu[i]) && v.abs() > thresh);
-    let vars =
-        w.z.iter()
-            .enumerate()
-            .filter(|&(j, v)| j < xl.len() && xl[j] != xu[j] && v.abs() > thresh);
+    let vars = z
+        .iter()
+        .enumerate()
+        .filter(|&(j, v)| j < xl.len() && xl[j] != xu[j] && v.abs() > thresh);
     rows.map(|(i, &v)| Con::Row(i, side(v)))
         .chain(vars.map(|(j, &v)| Con::Var(j, side(v))))
         .collect()
@@ -1733,6 +1756,95 @@ impl<'a> SqpRun<'a> {
         rows
     }
 
+    /// Whether this QP goes to the interior-point method on the dense
+    /// path: no active set to start from (the first QP of a cold start),
+    /// from [`COLD_IPM_MIN_VARS`] variables on. From the unconstrained
+    /// minimum the dual active-set method walks to the solution one row at a
+    /// time at `O(n^2)` each: 6400 changes and 25 s on 32 generated
+    /// aircraft (N_c = 50), where the blocks cannot help because the
+    /// crossing straight-line start violates separation rows between most
+    /// pairs.
+    fn cold_ipm_qp(&self) -> bool {
+        self.opts.cold_ipm && self.n >= COLD_IPM_MIN_VARS && self.qp_active.is_empty()
+    }
+
+    /// The QP by the sparse interior-point method on the sparse pattern of
+    /// the dense model `h`, over `rows` plus the omitted rows its step
+    /// violates; its active set (the sides with nonzero multipliers) starts
+    /// the next dual active-set QP. `None` when it fails (the caller goes
+    /// on with the dual active-set method); with the number of QPs solved.
+    #[allow(clippy::type_complexity)]
+    fn solve_cold_qp_ipm(
+        &self,
+        h: &Model,
+        data: &QpData<'_>,
+        rows: &mut Vec<usize>,
+    ) -> (Option<(QpSol, Vec<crate::dual_qp::Con>)>, usize) {
+        let Model::Dense(hd) = h else {
+            return (None, 0);
+        };
+        let n = self.n;
+        let nz = (0..n).flat_map(|c| (0..=c).map(move |r| (r, c)));
+        let mut sp = SpSym::pattern(n, nz.filter(|&(r, c)| hd[r * n + c] != 0.0));
+        for c in 0..n {
+            for p in sp.col_ptr[c]..sp.col_ptr[c + 1] {
+                sp.val[p] = hd[sp.row_idx[p] * n + c];
+            }
+        }
+        let model = Model::Sparse(sp);
+        let q = QpData { h: &model, ..*data };
+        let (gl, gu) = self.nlp.con_bounds();
+        let mut in_qp = vec![false; self.m];
+        for &i in rows.iter() {
+            in_qp[i] = true;
+        }
+        let mut solves = 0;
+        loop {
+            solves += 1;
+            let Some(sol) = solve_qp_ipm(&q, rows, self.settings.print_level) else {
+                return (None, solves);
+            };
+            if self.add_violated(&mut in_qp, gl, gu, data.c, &sol.d) == 0 {
+                if self.settings.print_level >= 2 {
+                    eprintln!("sqp:   cold QP by the sparse interior-point method");
+                }
+                let (xl, xu) = self.nlp.var_bounds();
+                let active = active_sides(gl, gu, xl, xu, &sol.lambda, &sol.z, 0.0);
+                return (Some((sol, active)), solves);
+            }
+            rows.clear();
+            rows.extend((0..self.m).filter(|&i| in_qp[i]));
+        }
+    }
+
+    /// Mark the rows outside the QP (`in_qp` false) that the linearized
+    /// step `d` violates; their number.
+    fn add_violated(
+        &self,
+        in_qp: &mut [bool],
+        gl: &[f64],
+        gu: &[f64],
+        c: &[f64],
+        d: &[f64],
+    ) -> usize {
+        let mut added = 0;
+        for i in 0..self.m {
+            if in_qp[i] || (!gl[i].is_finite() && !gu[i].is_finite()) {
+                continue;
+            }
+            let v = c[i] + self.csr.row_dot(i, &self.jac, d);
+            let tol = 1e-12 * (1.0 + v.abs());
+            if row_viol(v, gl[i], gu[i]) > tol {
+                in_qp[i] = true;
+                added += 1;
+            }
+        }
+        if added > 0 && self.settings.print_level >= 2 {
+            eprintln!("sqp:   screening: {added} omitted rows violated by the step, re-solving");
+        }
+        added
+    }
+
     /// Solve the QP over `rows`, adding omitted rows violated by the
     /// linearized step until none is (then the step solves the full QP).
     fn solve_qp_generated(
@@ -1765,6 +1877,14 @@ impl<'a> SqpRun<'a> {
             time_left: (self.settings.time_limit_s - self.elapsed()).max(1e-3),
         };
         let sparse = matches!(h, Model::Sparse(_));
+        if self.opts.dual_qp && !sparse && self.cold_ipm_qp() {
+            let (sol, solves) = self.solve_cold_qp_ipm(h, &data, rows);
+            self.qp_solves += solves;
+            if let Some((sol, active)) = sol {
+                self.qp_active = active;
+                return Ok(sol);
+            }
+        }
         if self.opts.dual_qp && (!sparse || self.exact_tail) {
             self.qp_solves += 1;
             let pl = self.settings.print_level;
@@ -1804,25 +1924,8 @@ impl<'a> SqpRun<'a> {
             } else {
                 solve_qp(&data, rows, nu, self.m, self.qp_accept_inaccurate)?
             };
-            let mut added = 0;
-            for i in 0..self.m {
-                if in_qp[i] || (!gl[i].is_finite() && !gu[i].is_finite()) {
-                    continue;
-                }
-                let v = c[i] + self.csr.row_dot(i, &self.jac, &sol.d);
-                let tol = 1e-12 * (1.0 + v.abs());
-                if row_viol(v, gl[i], gu[i]) > tol {
-                    in_qp[i] = true;
-                    added += 1;
-                }
-            }
-            if added == 0 {
+            if self.add_violated(&mut in_qp, gl, gu, c, &sol.d) == 0 {
                 return Ok(sol);
-            }
-            if self.settings.print_level >= 2 {
-                eprintln!(
-                    "sqp:   screening: {added} omitted rows violated by the step, re-solving"
-                );
             }
             rows.clear();
             rows.extend((0..self.m).filter(|&i| in_qp[i]));
