@@ -13,7 +13,9 @@
 //! * (c) the CasADi + Ipopt peer `benches/peer/ctp_casadi.py` on the same
 //!   grid, when `python3 -c "import casadi"` works;
 //! * (d) scaling on generated scenarios ([`crate::generate`]; full run:
-//!   2-32 aircraft, N_c 25-200), each case in
+//!   2-32 aircraft, N_c 25-200) in two regimes: every separation row (the
+//!   peer's NLP) and the rows of the pairs within reach (the default
+//!   separation margin, as `ctp solve` builds the problem), each case in
 //!   a child process of this binary (`ctp bench --case-vehicles ...`) that
 //!   reports its own peak RSS (VmHWM of /proc/self/status), with power-law
 //!   exponents fitted by least squares on logs.
@@ -275,6 +277,10 @@ pub struct CaseRecord {
     pub vehicles: usize,
     /// N_c.
     pub collocation: usize,
+    /// Separation rows of the pairs within reach only (the default margin)
+    /// instead of every row.
+    #[serde(default)]
+    pub within_reach: bool,
     /// Backend.
     pub solver: String,
     /// Status.
@@ -374,10 +380,38 @@ pub struct ScalingSection {
     pub solver: String,
     /// Cases (failed child processes are left out and named in `errors`).
     pub cases: Vec<CaseRecord>,
-    /// Fits of time per iteration, total time, nonzeros and peak RSS.
+    /// Fits of time per iteration, total time, nonzeros and peak RSS over
+    /// the cases with every separation row.
     pub fits: Vec<PowerFit>,
+    /// The same fits over the cases with the pairs within reach.
+    #[serde(default)]
+    pub fits_within_reach: Vec<PowerFit>,
     /// Cases that did not produce a record.
     pub errors: Vec<String>,
+}
+
+impl ScalingSection {
+    /// The fits of each regime from its cases.
+    pub fn set_fits(&mut self) {
+        let of = |wr: bool| -> Vec<CaseRecord> {
+            self.cases
+                .iter()
+                .filter(|c| c.within_reach == wr)
+                .cloned()
+                .collect()
+        };
+        self.fits = scaling_fits(&of(false));
+        self.fits_within_reach = scaling_fits(&of(true));
+    }
+}
+
+/// What the separation rows of a scaling case are.
+pub fn separation_label(within_reach: bool) -> &'static str {
+    if within_reach {
+        "pairs within reach"
+    } else {
+        "every separation row"
+    }
 }
 
 /// The fits of a set of cases (only cases with iterations for times).
@@ -705,17 +739,20 @@ pub fn run_case(
     collocation: usize,
     solver: &str,
     time_limit_s: f64,
+    within_reach: bool,
 ) -> Result<CaseRecord, CtpError> {
     let sc = crate::generate::generate(vehicles, SCALING_SEED)?;
     let rss_start_kb = peak_rss_kb();
-    let r = solve(
-        &sc,
-        &regime_options(solver, true, collocation, time_limit_s),
-    )?;
+    let mut opts = regime_options(solver, true, collocation, time_limit_s);
+    if within_reach {
+        opts.separation_margin = SolveOptions::default().separation_margin;
+    }
+    let r = solve(&sc, &opts)?;
     let row = SolveRow::from_report(&sc.name, "single", &r);
     Ok(CaseRecord {
         vehicles,
         collocation,
+        within_reach,
         solver: solver.to_string(),
         status: r.status,
         iterations: row.iterations,
@@ -733,21 +770,26 @@ fn run_child_case(
     solver: &str,
     n_v: usize,
     n_c: usize,
+    within_reach: bool,
 ) -> Result<CaseRecord, String> {
     let (nv, nc, limit) = (n_v.to_string(), n_c.to_string(), o.time_limit_s.to_string());
+    let mut args = vec![
+        "--case-vehicles",
+        &nv,
+        "--case-collocation",
+        &nc,
+        "--case-solver",
+        solver,
+        "--time-limit",
+        &limit,
+    ];
+    if within_reach {
+        args.push("--case-within-reach");
+    }
     run_child(
         exe,
-        &[
-            "--case-vehicles",
-            &nv,
-            "--case-collocation",
-            &nc,
-            "--case-solver",
-            solver,
-            "--time-limit",
-            &limit,
-        ],
-        &format!("N_v {n_v}, N_c {n_c}"),
+        &args,
+        &format!("N_v {n_v}, N_c {n_c}, {}", separation_label(within_reach)),
     )
 }
 
@@ -950,17 +992,22 @@ pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchRepo
         best.map_or_else(|| o.solvers[0].clone(), |(_, s)| s.to_string())
     });
     rep.scaling.solver = scaling_solver.clone();
-    for &n_v in &o.scaling_vehicles() {
-        for &n_c in &o.scaling_grids() {
-            progress(&format!("(d) {scaling_solver}: N_v = {n_v}, N_c = {n_c}"));
-            match run_child_case(o, &exe, &scaling_solver, n_v, n_c) {
-                Ok(c) => rep.scaling.cases.push(c),
-                Err(e) => rep.scaling.errors.push(e),
+    for within_reach in [false, true] {
+        for &n_v in &o.scaling_vehicles() {
+            for &n_c in &o.scaling_grids() {
+                progress(&format!(
+                    "(d) {scaling_solver}: N_v = {n_v}, N_c = {n_c}, {}",
+                    separation_label(within_reach)
+                ));
+                match run_child_case(o, &exe, &scaling_solver, n_v, n_c, within_reach) {
+                    Ok(c) => rep.scaling.cases.push(c),
+                    Err(e) => rep.scaling.errors.push(e),
+                }
             }
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
-    rep.scaling.fits = scaling_fits(&rep.scaling.cases);
+    rep.scaling.set_fits();
     rep.meta.load_end = load_average();
     rep.meta.total_s = t0.elapsed().as_secs_f64();
     Ok(rep)
@@ -1113,13 +1160,14 @@ impl BenchReport {
         }
         let sc = &self.scaling;
         s += &format!(
-            "\n## (d) Scaling on generated scenarios (`ctp generate --seed {SCALING_SEED}`, {} single solve, m = {CONTROL_POINTS}, each case in a child process)\n\n",
+            "\n## (d) Scaling on generated scenarios (`ctp generate --seed {SCALING_SEED}`, {} single solve, m = {CONTROL_POINTS}, each case in a child process)\n\nTwo regimes: every separation row (the peer's NLP of (b) and (c)), and the rows of the pairs within reach (the default separation margin of 3000 m at the straight-line start, with the rows of pairs that come within reach later added by a re-screening stage, as `ctp solve` builds the problem).\n\n",
             sc.solver
         );
-        s += "| N_v | N_c | status | iterations | total s | ms / iteration | eval share | variables | rows | Jacobian nnz | Hessian nnz | peak RSS MB |\n|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+        s += "| separation rows | N_v | N_c | status | iterations | total s | ms / iteration | eval share | variables | rows | Jacobian nnz | Hessian nnz | peak RSS MB |\n|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
         for c in &sc.cases {
             s += &format!(
-                "| {} | {} | {} | {} | {:.2} | {:.1} | {:.0}% | {} | {} | {} | {} | {:.1} |\n",
+                "| {} | {} | {} | {} | {} | {:.2} | {:.1} | {:.0}% | {} | {} | {} | {} | {:.1} |\n",
+                separation_label(c.within_reach),
                 c.vehicles,
                 c.collocation,
                 c.status,
@@ -1137,16 +1185,22 @@ impl BenchReport {
         for e in &sc.errors {
             s += &format!("\nfailed case: {e}\n");
         }
-        s += "\nCases stopped by the time limit still give a valid time per iteration. Growth (least squares on logs over every case with iterations, y ~ N_c^a N_v^b):\n\n";
-        for f in &sc.fits {
-            s += &format!(
-                "- {}: grows as N_c^{} N_v^{} (R^2 {:.2}, {} cases)\n",
-                f.quantity,
-                exp(f.exponent_nc),
-                exp(f.exponent_nv),
-                f.r2,
-                f.points
-            );
+        s += "\nCases stopped by the time limit still give a valid time per iteration. Growth (least squares on logs over every case of the regime with iterations, y ~ N_c^a N_v^b):\n";
+        for (wr, fits) in [(false, &sc.fits), (true, &sc.fits_within_reach)] {
+            if fits.is_empty() {
+                continue;
+            }
+            s += &format!("\n{}:\n\n", separation_label(wr));
+            for f in fits {
+                s += &format!(
+                    "- {}: grows as N_c^{} N_v^{} (R^2 {:.2}, {} cases)\n",
+                    f.quantity,
+                    exp(f.exponent_nc),
+                    exp(f.exponent_nv),
+                    f.r2,
+                    f.points
+                );
+            }
         }
         s
     }

@@ -172,6 +172,10 @@ enum Cmd {
         /// Internal: backend of the scaling case.
         #[arg(long = "case-solver", hide = true, default_value = "sqp")]
         case_solver: String,
+        /// Internal: the scaling case keeps the separation rows of the
+        /// pairs within reach only (the default margin).
+        #[arg(long = "case-within-reach", hide = true)]
+        case_within_reach: bool,
         /// Internal: run one (b) solve of this scenario file (with
         /// --case-solver, --case-collocation, --case-regime) and print its
         /// JSON record.
@@ -637,6 +641,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             case_vehicles,
             case_collocation,
             case_solver,
+            case_within_reach,
             case_scenario,
             case_regime,
         } => {
@@ -656,8 +661,13 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 return Ok(());
             }
             if let Some(n_v) = case_vehicles {
-                let rec =
-                    ctp::bench::run_case(n_v, case_collocation, &case_solver, o.time_limit_s)?;
+                let rec = ctp::bench::run_case(
+                    n_v,
+                    case_collocation,
+                    &case_solver,
+                    o.time_limit_s,
+                    case_within_reach,
+                )?;
                 println!("{}", serde_json::to_string(&rec).expect("serializes"));
                 return Ok(());
             }

@@ -136,6 +136,40 @@ fn bench_case_child_reports_a_record() {
     assert!(rec.peak_rss_kb >= rec.rss_start_kb && rec.rss_start_kb > 0);
     // 2 vehicles x (3 coordinates x 20 control points + T)
     assert_eq!(rec.sizes[0], 122);
+    assert!(!rec.within_reach);
+}
+
+#[test]
+fn bench_case_child_keeps_the_pairs_within_reach() {
+    let args = |reach: bool| {
+        let mut a = vec![
+            "bench",
+            "--case-vehicles",
+            "4",
+            "--case-collocation",
+            "10",
+            "--case-solver",
+            "sqp",
+            "--time-limit",
+            "60",
+        ];
+        if reach {
+            a.push("--case-within-reach");
+        }
+        let out = ok(&ctp(&a));
+        serde_json::from_str::<CaseRecord>(out.trim()).unwrap()
+    };
+    let (every, reach) = (args(false), args(true));
+    assert!(!every.within_reach && reach.within_reach);
+    assert!(every.status.is_success() && reach.status.is_success());
+    // the same variables; the far pairs' separation rows left out
+    assert_eq!(every.sizes[0], reach.sizes[0]);
+    assert!(
+        reach.sizes[1] < every.sizes[1],
+        "{:?} {:?}",
+        reach.sizes,
+        every.sizes
+    );
 }
 
 #[test]
@@ -205,6 +239,7 @@ fn case(n_v: usize, n_c: usize) -> CaseRecord {
     CaseRecord {
         vehicles: n_v,
         collocation: n_c,
+        within_reach: false,
         solver: "ipopt".into(),
         status: Status::Converged,
         iterations,
@@ -330,8 +365,9 @@ fn report_assembly_on_synthetic_numbers() {
         },
         scaling: ScalingSection {
             solver: "ipopt".into(),
-            cases,
+            cases: cases.clone(),
             fits,
+            fits_within_reach: Vec::new(),
             errors: vec!["N_v 16, N_c 200: exit Some(1): boom".into()],
         },
         exprs: vec![ctp::bench_expr::ExprRow {
@@ -341,9 +377,26 @@ fn report_assembly_on_synthetic_numbers() {
             rust_ns: 400.0,
         }],
     };
+    // the pairs within reach: time per iteration 1e-4 N_c N_v^1.2, fitted
+    // apart from the cases with every row
+    let mut rep = rep;
+    for mut c in cases {
+        c.within_reach = true;
+        c.solve_s = 1e-4 * c.collocation as f64 * (c.vehicles as f64).powf(1.2) * 50.0;
+        rep.scaling.cases.push(c);
+    }
+    rep.scaling.set_fits();
+    let every = &rep.scaling.fits[0];
+    assert_eq!(every.quantity, "time per iteration");
+    assert!((every.exponent_nv.unwrap() - 2.0).abs() < 1e-9, "{every:?}");
+    let reach = &rep.scaling.fits_within_reach[0];
+    assert!((reach.exponent_nv.unwrap() - 1.2).abs() < 1e-9, "{reach:?}");
     let md = rep.markdown();
     for needle in [
         "# ctp bench --quick",
+        "| every separation row | 2 | 25 | converged |",
+        "| pairs within reach | 4 | 50 | converged |",
+        "pairs within reach:\n\n- time per iteration: grows as N_c^1.00 N_v^1.20 (R^2 1.00, 4 cases)",
         "load average 4.50 / 4.00 / 3.50",
         "Only ratios within this one run are meaningful",
         "| s1 | 122 | 3162 | 30000 | 1335 | 3 | 500.000 |",
