@@ -669,6 +669,12 @@ impl Solver for Ipopt {
         // SCOTCH's ordering: MUMPS's automatic choice makes each
         // factorization of these KKT systems 1.5-2x slower.
         h.option("mumps_pivot_order", OptVal::Int(3))?;
+        // The Hessian of the Lagrangian is indefinite in most iterations
+        // (scenario 2: 133 of 166). Raising the regularization by 3x
+        // instead of 8x per failed inertia test regularizes less: 36 / 57 /
+        // 40 / 72 iterations instead of 46 / 60 / 82 / 93 on the single
+        // solves of scenarios 1, 2 and 4 and 8 generated aircraft.
+        h.option("perturb_inc_fact", OptVal::Num(3.0))?;
         if warm.is_some() {
             h.option("warm_start_init_point", OptVal::Str("yes"))?;
             h.option("warm_start_bound_push", OptVal::Num(1e-6))?;

@@ -704,6 +704,16 @@ pub const IPOPT: &[Spec] = &[
         "MUMPS working-space increase, percent",
     ),
     spec(
+        "perturb_inc_fact",
+        Kind::Real {
+            min: 1.0,
+            max: f64::INFINITY,
+            open_min: true,
+        },
+        "3",
+        "growth factor of the Hessian regularization while the inertia is wrong (Ipopt's default 8; ctp sets 3)",
+    ),
+    spec(
         "mumps_pivot_order",
         Kind::Int { min: 0, max: 7 },
         "3",
