@@ -117,3 +117,74 @@ fn the_block_by_block_qp_gives_the_dense_qps_optimum_on_a_fleet() {
         "by blocks J {a} vs dense J {b}"
     );
 }
+
+#[test]
+fn the_cold_qp_by_interior_point_solves_the_same_first_qp() {
+    // 17 aircraft: 1037 variables, above the dense path's cold-QP
+    // threshold (1000). The first QP of the cold start by the sparse
+    // interior-point method (default) or by the dual active-set method from
+    // the unconstrained minimum is the same QP: the same step length and
+    // the same first iterate to the IPM's tolerance. (The paths after it
+    // differ: the penalty steering reads the multipliers.)
+    let d = tmp("fleets", "g17-cold");
+    let sc = d.join("g17.json");
+    let sc = sc.to_str().unwrap();
+    let g = ctp(&["generate", "--vehicles", "17", "--seed", "1", "--out", sc]);
+    assert!(g.status.success(), "{}", text(&g));
+    let solve = |cold: &str| {
+        let o = ctp(&[
+            "solve",
+            sc,
+            "--no-multiresolution",
+            "--no-refine",
+            "--collocation",
+            "10",
+            "--control-points",
+            "20",
+            "--max-iter",
+            "1",
+            "--print-level",
+            "2",
+            "--option",
+            &format!("cold_qp={cold}"),
+        ]);
+        text(&o)
+    };
+    let ipm = solve("ipm");
+    let dual = solve("dual");
+    let msg = "cold QP by the sparse interior-point method";
+    assert!(ipm.contains("sqp: n = 1037"), "{ipm}");
+    // only the first QP: every stage after the first is warm-started
+    assert_eq!(ipm.matches(msg).count(), 1, "{ipm}");
+    assert!(!dual.contains(msg), "{dual}");
+    let first = |t: &str| -> (f64, f64) {
+        let row = t
+            .lines()
+            .find(|l| l.split_whitespace().next() == Some("1"))
+            .unwrap_or_else(|| panic!("no iteration 1 in\n{t}"));
+        let f: f64 = row.split_whitespace().nth(1).unwrap().parse().unwrap();
+        let qp = line_containing(t, "sqp:   QP rows");
+        let dn: f64 = qp
+            .split("|d| = ")
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        (f, dn)
+    };
+    let ((fa, da), (fb, db)) = (first(&ipm), first(&dual));
+    assert!(
+        (fa - fb).abs() <= 1e-5 * fb.abs(),
+        "J after the first step: {fa} vs {fb}"
+    );
+    assert!((da - db).abs() <= 1e-3 * db, "|d|: {da} vs {db}");
+}
+
+fn line_containing<'a>(t: &'a str, key: &str) -> &'a str {
+    t.lines()
+        .find(|l| l.contains(key))
+        .unwrap_or_else(|| panic!("no `{key}` line in\n{t}"))
+}
