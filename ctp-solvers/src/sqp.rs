@@ -1761,9 +1761,9 @@ impl<'a> SqpRun<'a> {
     /// from [`COLD_IPM_MIN_VARS`] variables on. From the unconstrained
     /// minimum the dual active-set method walks to the solution one row at a
     /// time at `O(n^2)` each: 6400 changes and 25 s on 32 generated
-    /// aircraft (N_c = 50), where the blocks cannot help because the
-    /// crossing straight-line start violates separation rows between most
-    /// pairs.
+    /// aircraft (N_c = 50), where the block-by-block method fell back to
+    /// the dense one. On 8 and 16 aircraft the interior-point start made
+    /// the solves slower (other paths), hence the threshold.
     fn cold_ipm_qp(&self) -> bool {
         self.opts.cold_ipm && self.n >= COLD_IPM_MIN_VARS && self.qp_active.is_empty()
     }
