@@ -17,6 +17,25 @@ fn text(o: &Output) -> String {
     )
 }
 
+/// The generated fleet of `n` aircraft (seed 1) in a scratch directory of
+/// its own: the scenario file's path.
+fn generated(n: usize, name: &str) -> String {
+    let d = tmp("fleets", name);
+    let sc = d.join(format!("g{n}.json"));
+    let sc = sc.to_str().unwrap().to_string();
+    let g = ctp(&[
+        "generate",
+        "--vehicles",
+        &n.to_string(),
+        "--seed",
+        "1",
+        "--out",
+        &sc,
+    ]);
+    assert!(g.status.success(), "{}", text(&g));
+    sc
+}
+
 fn line<'a>(t: &'a str, key: &str) -> &'a str {
     t.lines()
         .find(|l| l.starts_with(key))
@@ -34,11 +53,8 @@ fn objective(t: &str) -> f64 {
 
 #[test]
 fn the_sparse_path_converges_on_a_generated_fleet_like_the_dense_one() {
-    let d = tmp("fleets", "g4");
-    let sc = d.join("g4.json");
-    let sc = sc.to_str().unwrap();
-    let g = ctp(&["generate", "--vehicles", "4", "--seed", "1", "--out", sc]);
-    assert!(g.status.success(), "{}", text(&g));
+    let sc = generated(4, "g4");
+    let sc = sc.as_str();
     let solve = |la: &str| {
         let o = ctp(&[
             "solve",
@@ -79,11 +95,8 @@ fn the_sparse_path_converges_on_a_generated_fleet_like_the_dense_one() {
 fn the_block_by_block_qp_gives_the_dense_qps_optimum_on_a_fleet() {
     // 4 aircraft (244 variables, above block_qp::MIN_VARS): the same solve
     // with the dual QP block by block (default) and as one dense QP
-    let d = tmp("fleets", "g4-blocks");
-    let sc = d.join("g4.json");
-    let sc = sc.to_str().unwrap();
-    let g = ctp(&["generate", "--vehicles", "4", "--seed", "1", "--out", sc]);
-    assert!(g.status.success(), "{}", text(&g));
+    let sc = generated(4, "g4-blocks");
+    let sc = sc.as_str();
     let solve = |blocks: &str| {
         let o = ctp(&[
             "solve",
@@ -126,11 +139,8 @@ fn the_cold_qp_by_interior_point_solves_the_same_first_qp() {
     // the unconstrained minimum is the same QP: the same step length and
     // the same first iterate to the IPM's tolerance. (The paths after it
     // differ: the penalty steering reads the multipliers.)
-    let d = tmp("fleets", "g17-cold");
-    let sc = d.join("g17.json");
-    let sc = sc.to_str().unwrap();
-    let g = ctp(&["generate", "--vehicles", "17", "--seed", "1", "--out", sc]);
-    assert!(g.status.success(), "{}", text(&g));
+    let sc = generated(17, "g17-cold");
+    let sc = sc.as_str();
     let solve = |cold: &str| {
         let o = ctp(&[
             "solve",

@@ -707,7 +707,7 @@ pub const IPOPT: &[Spec] = &[
         "perturb_inc_fact",
         Kind::Real {
             min: 1.0,
-            max: f64::INFINITY,
+            max: f64::MAX,
             open_min: true,
         },
         "3",
