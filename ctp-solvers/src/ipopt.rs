@@ -666,9 +666,6 @@ impl Solver for Ipopt {
         h.option("max_cpu_time", OptVal::Num(settings.time_limit_s))?;
         h.option("nlp_lower_bound_inf", OptVal::Num(-IPOPT_INF))?;
         h.option("nlp_upper_bound_inf", OptVal::Num(IPOPT_INF))?;
-        // SCOTCH's ordering: MUMPS's automatic choice makes each
-        // factorization of these KKT systems 1.5-2x slower.
-        h.option("mumps_pivot_order", OptVal::Int(3))?;
         // The Hessian of the Lagrangian is indefinite in most iterations
         // (scenario 2: 133 of 166). Raising the regularization by 3x
         // instead of 8x per failed inertia test regularizes less: 36 / 57 /

@@ -716,8 +716,8 @@ pub const IPOPT: &[Spec] = &[
     spec(
         "mumps_pivot_order",
         Kind::Int { min: 0, max: 7 },
-        "3",
-        "MUMPS fill-reducing ordering: 0 AMD, 2 AMF, 3 SCOTCH, 4 PORD, 5 METIS, 6 QAMD, 7 automatic (Ipopt's default; ctp sets 3)",
+        "7",
+        "MUMPS fill-reducing ordering: 0 AMD, 2 AMF, 3 SCOTCH, 4 PORD, 5 METIS, 6 QAMD, 7 automatic. 3 factors 1.5-2x faster here, but SCOTCH's random state lives in the process, so a solve's result then depends on the solves before it in the same process",
     ),
     spec(
         "mumps_pivtol",
