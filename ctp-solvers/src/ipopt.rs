@@ -670,7 +670,9 @@ impl Solver for Ipopt {
         // (scenario 2: 133 of 166). Raising the regularization by 3x
         // instead of 8x per failed inertia test regularizes less: 36 / 57 /
         // 40 / 72 iterations instead of 46 / 60 / 82 / 93 on the single
-        // solves of scenarios 1, 2 and 4 and 8 generated aircraft.
+        // solves of scenarios 1, 2 and 4 and 8 generated aircraft
+        // (measured with MUMPS's SCOTCH ordering; the default ordering
+        // may differ by a few).
         h.option("perturb_inc_fact", OptVal::Num(3.0))?;
         if warm.is_some() {
             h.option("warm_start_init_point", OptVal::Str("yes"))?;

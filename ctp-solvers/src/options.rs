@@ -717,7 +717,7 @@ pub const IPOPT: &[Spec] = &[
         "mumps_pivot_order",
         Kind::Int { min: 0, max: 7 },
         "7",
-        "MUMPS fill-reducing ordering: 0 AMD, 2 AMF, 3 SCOTCH, 4 PORD, 5 METIS, 6 QAMD, 7 automatic. 3 factors 1.5-2x faster here, but SCOTCH's random state lives in the process, so a solve's result then depends on the solves before it in the same process",
+        "MUMPS fill-reducing ordering: 0 AMD, 2 AMF, 3 SCOTCH, 4 PORD, 5 METIS, 6 QAMD, 7 automatic. 3 factors 1.5-2x faster here, but with it a solve's result differed in-process (Python suite) from the command's, presumably SCOTCH's random state carried between solves",
     ),
     spec(
         "mumps_pivtol",
