@@ -29,6 +29,9 @@ mod term;
 
 pub use nlp::{Nlp, Sparsity};
 pub use problem::{BuildError, Problem, ProblemBuilder, RowSpec, VarSpec};
-pub use term::{Composed, Kernel, LinearBlock, LinearTerm, Out, Scalar, Term, TermBlock};
+pub use term::{
+    dual_hessian_u, second_order, Composed, Kernel, LinearBlock, LinearTerm, Out, Scalar,
+    SecondOrder, Term, TermBlock,
+};
 
 pub use num_dual;

@@ -182,6 +182,100 @@ pub trait LinearTerm<const N: usize, const K: usize>: Send + Sync + 'static {
     }
     /// Evaluate the rows at the inputs `u`.
     fn eval<S: Scalar>(&self, u: &[S; K], out: &mut Out<'_, S>);
+    /// Optionally, the weighted Hessian with respect to `u`,
+    /// `hu += sum_i w_i d^2 row_i / du^2`, by a term that knows a cheaper
+    /// way than dual numbers of size `K` (typically a second-order chain
+    /// rule through a few intermediate quantities, with [`second_order`]
+    /// for the pieces). Returns `false` (the default) to let the framework
+    /// use dual numbers ([`dual_hessian_u`]); a term that returns `true`
+    /// must give the same matrix to rounding, which its tests check
+    /// against [`dual_hessian_u`].
+    fn hessian_u(&self, u: &[f64; K], w: &[f64], hu: &mut [[f64; K]; K]) -> bool {
+        let _ = (u, w, hu);
+        false
+    }
+}
+
+/// `hu += sum_i w_i d^2 row_i / du^2` of a [`LinearTerm`] by dual numbers of
+/// size `K` (what [`LinearBlock`] does unless the term gives
+/// [`LinearTerm::hessian_u`]). Returns whether any row had second
+/// derivatives.
+pub fn dual_hessian_u<T: LinearTerm<N, K>, const N: usize, const K: usize>(
+    term: &T,
+    u0: &[f64; K],
+    w: &[f64],
+    hu: &mut [[f64; K]; K],
+) -> bool {
+    let u: [Dual2SVec64<K>; K] = std::array::from_fn(|k| Dual2SVec64::from_re(u0[k]).derivative(k));
+    let mut any = false;
+    let mut sink = |i: usize, v: Dual2SVec64<K>| {
+        let wi = w[i];
+        if wi == 0.0 {
+            return;
+        }
+        if let Derivative(Some(h)) = &v.v2 {
+            any = true;
+            for (p, row) in hu.iter_mut().enumerate() {
+                for (q, e) in row.iter_mut().enumerate() {
+                    *e += wi * h[(p, q)];
+                }
+            }
+        }
+    };
+    term.eval(&u, &mut Out::new(&mut sink));
+    any
+}
+
+/// Value, gradient and Hessian of one row with respect to `M` inputs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SecondOrder<const M: usize> {
+    /// Value.
+    pub value: f64,
+    /// Gradient.
+    pub grad: [f64; M],
+    /// Hessian (symmetric, full).
+    pub hess: [[f64; M]; M],
+}
+
+impl<const M: usize> Default for SecondOrder<M> {
+    fn default() -> Self {
+        Self {
+            value: 0.0,
+            grad: [0.0; M],
+            hess: [[0.0; M]; M],
+        }
+    }
+}
+
+/// Evaluates `f` at `z` with dual numbers of size `M` and hands each row's
+/// [`SecondOrder`] to `row(i, ..)`: the pieces of a second-order chain rule
+/// ([`LinearTerm::hessian_u`]) without touching the dual-number types.
+pub fn second_order<const M: usize>(
+    z: &[f64; M],
+    f: impl FnOnce(&[Dual2SVec64<M>; M], &mut Out<'_, Dual2SVec64<M>>),
+    mut row: impl FnMut(usize, &SecondOrder<M>),
+) {
+    let zd: [Dual2SVec64<M>; M] = std::array::from_fn(|k| Dual2SVec64::from_re(z[k]).derivative(k));
+    let mut sink = |i: usize, v: Dual2SVec64<M>| {
+        let mut r = SecondOrder::<M> {
+            value: v.re,
+            ..SecondOrder::default()
+        };
+        if let Derivative(Some(g)) = &v.v1 {
+            for (k, e) in r.grad.iter_mut().enumerate() {
+                *e = g[k];
+            }
+        }
+        if let Derivative(Some(h)) = &v.v2 {
+            for (p, hrow) in r.hess.iter_mut().enumerate() {
+                for (q, e) in hrow.iter_mut().enumerate() {
+                    *e = h[(p, q)];
+                }
+            }
+        }
+        row(i, &r);
+    };
+    f(&zd, &mut Out::new(&mut sink));
 }
 
 /// A [`LinearTerm`] seen as an ordinary [`Term`] of its `N` variables
@@ -297,26 +391,10 @@ impl<T: LinearTerm<N, K>, const N: usize, const K: usize> Kernel for LinearBlock
 
     fn hessian_add(&self, x: &[f64], w: &[f64], hess: &mut [f64]) {
         let (map, u0) = self.map_at(x);
-        let u: [Dual2SVec64<K>; K] =
-            std::array::from_fn(|k| Dual2SVec64::from_re(u0[k]).derivative(k));
         // Weighted Hessian with respect to u, then A' H_u A.
         let mut hu = [[0.0; K]; K];
-        let mut any = false;
-        let mut sink = |i: usize, v: Dual2SVec64<K>| {
-            let wi = w[i];
-            if wi == 0.0 {
-                return;
-            }
-            if let Derivative(Some(h)) = &v.v2 {
-                any = true;
-                for (p, row) in hu.iter_mut().enumerate() {
-                    for (q, e) in row.iter_mut().enumerate() {
-                        *e += wi * h[(p, q)];
-                    }
-                }
-            }
-        };
-        self.term.eval(&u, &mut Out::new(&mut sink));
+        let any =
+            self.term.hessian_u(&u0, w, &mut hu) || dual_hessian_u(&self.term, &u0, w, &mut hu);
         if !any {
             return;
         }

@@ -39,7 +39,10 @@ use crate::bspline::{BasisAt, Knots, SplinePoint};
 use crate::flatness::{flat_state, FlatState};
 use crate::scaling::{KM, TIME};
 use crate::terms::spline_inputs;
-use ctp_autodiff::{Kernel, LinearBlock, LinearTerm, Out, RowSpec, Scalar, Term, TermBlock};
+use ctp_autodiff::{
+    second_order, Kernel, LinearBlock, LinearTerm, Out, RowSpec, Scalar, SecondOrder, Term,
+    TermBlock,
+};
 use std::sync::Arc;
 
 /// One aircraft's state and controls at one instant, SI units.
@@ -961,14 +964,142 @@ impl<T: PairTerm> LinearTerm<32, 17> for FlatPair<T> {
                 *q += u[5 + 3 * i + c] * *ni;
             }
         }
-        let pl = pl.map(|v| v * KM);
-        let (e, l) = pair_states(
-            [u[0], u[1], u[2]],
-            u[3] * TIME,
-            pl,
-            u[4] * TIME,
-            p.frac,
+        self.rows_at(
+            &[u[0], u[1], u[2], u[3], pl[0], pl[1], pl[2], u[4]],
             tau.real(),
+            out,
+        );
+    }
+    /// The term reads 8 of the 17 inputs' functions: `z = [p_early (3),
+    /// T_early, p_late (3, km), T_late]`. Its Hessian in `z` (dual numbers
+    /// of size 8 instead of 17) and the derivatives of `p_late(T_e, T_l,
+    /// control points)` give the Hessian in `u` by the chain rule:
+    /// `H_u = J' H_z J + sum_c (df/dp_late,c) d^2 p_late,c / du^2`.
+    fn hessian_u(&self, u: &[f64; 17], w: &[f64], hu: &mut [[f64; 17]; 17]) -> bool {
+        let p = &self.place;
+        let tau = u[3] / u[4] * p.frac;
+        let span = self.late_span(tau);
+        // The basis of the later vehicle's span in (T_e, T_l).
+        let mut basis = [SecondOrder::<2>::default(); 4];
+        second_order(
+            &[u[3], u[4]],
+            |t, out| {
+                let tau = t[0] / t[1] * p.frac;
+                for (i, n) in p.late_knots.basis_values(span, tau).into_iter().enumerate() {
+                    out.set(i, n);
+                }
+            },
+            |i, r| basis[i] = *r,
+        );
+        // p_late,c = sum_i N_i cp_ic: value and (T_e, T_l) derivatives.
+        let mut late = [SecondOrder::<2>::default(); 3];
+        for (i, b) in basis.iter().enumerate() {
+            for (c, l) in late.iter_mut().enumerate() {
+                let cp = u[5 + 3 * i + c];
+                l.value += b.value * cp;
+                for a in 0..2 {
+                    l.grad[a] += b.grad[a] * cp;
+                    for e in 0..2 {
+                        l.hess[a][e] += b.hess[a][e] * cp;
+                    }
+                }
+            }
+        }
+        let z = [
+            u[0],
+            u[1],
+            u[2],
+            u[3],
+            late[0].value,
+            late[1].value,
+            late[2].value,
+            u[4],
+        ];
+        let (mut gz, mut hz) = ([0.0; 8], [[0.0; 8]; 8]);
+        second_order(
+            &z,
+            |z, out| self.rows_at(z, tau, out),
+            |i, r| {
+                let wi = w[i];
+                if wi == 0.0 {
+                    return;
+                }
+                for a in 0..8 {
+                    gz[a] += wi * r.grad[a];
+                    for e in 0..8 {
+                        hz[a][e] += wi * r.hess[a][e];
+                    }
+                }
+            },
+        );
+        // J = dz/du (8 x 17).
+        let mut jz = [[0.0; 17]; 8];
+        for c in 0..3 {
+            jz[c][c] = 1.0;
+            jz[4 + c][3] = late[c].grad[0];
+            jz[4 + c][4] = late[c].grad[1];
+            for (i, b) in basis.iter().enumerate() {
+                jz[4 + c][5 + 3 * i + c] = b.value;
+            }
+        }
+        jz[3][3] = 1.0;
+        jz[7][4] = 1.0;
+        // J' H_z J.
+        let mut t = [[0.0; 17]; 8];
+        for (a, trow) in t.iter_mut().enumerate() {
+            for (e, &h) in hz[a].iter().enumerate() {
+                if h != 0.0 {
+                    for (q, tq) in trow.iter_mut().enumerate() {
+                        *tq += h * jz[e][q];
+                    }
+                }
+            }
+        }
+        for (a, jrow) in jz.iter().enumerate() {
+            for (pp, &j) in jrow.iter().enumerate() {
+                if j != 0.0 {
+                    for (q, h) in hu[pp].iter_mut().enumerate() {
+                        *h += j * t[a][q];
+                    }
+                }
+            }
+        }
+        // The curvature of p_late: in (T_e, T_l), and across (T, control point).
+        for (c, l) in late.iter().enumerate() {
+            let g = gz[4 + c];
+            if g == 0.0 {
+                continue;
+            }
+            for a in 0..2 {
+                for e in 0..2 {
+                    hu[3 + a][3 + e] += g * l.hess[a][e];
+                }
+            }
+            for (i, b) in basis.iter().enumerate() {
+                let k = 5 + 3 * i + c;
+                for a in 0..2 {
+                    hu[3 + a][k] += g * b.grad[a];
+                    hu[k][3 + a] += g * b.grad[a];
+                }
+            }
+        }
+        true
+    }
+}
+
+impl<T: PairTerm> FlatPair<T> {
+    /// The rows at `z = [p_early (3), T_early, p_late (3, km), T_late]`
+    /// (scaled units), the later vehicle at virtual time `tau_late`.
+    fn rows_at<S: Scalar>(&self, z: &[S; 8], tau_late: f64, out: &mut Out<'_, S>) {
+        let p = &self.place;
+        let pl = [z[4], z[5], z[6]].map(|v| v * KM);
+        let (e, l) = pair_states(
+            [z[0], z[1], z[2]],
+            z[3] * TIME,
+            pl,
+            z[7] * TIME,
+            p.frac,
+            tau_late,
         );
         let (a, b) = if p.j_early { (e, l) } else { (l, e) };
         scaled(&self.scales, out, |o| self.term.eval(&a, &b, o));
@@ -1262,5 +1393,117 @@ pub fn place_tag(tau: f64, n_c: usize) -> String {
         format!("{}", k.round() as usize)
     } else {
         format!("tau={tau:.6}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::builtin::Separation;
+    use crate::problems::window_for;
+    use ctp_autodiff::dual_hessian_u;
+
+    /// A pairwise term that reads everything a pair term may read (both
+    /// positions, the common time and both durations), nonlinearly, with
+    /// two rows.
+    struct Everything;
+    impl PairTerm for Everything {
+        fn name(&self) -> &str {
+            "everything"
+        }
+        fn rows(&self, _j: usize, _k: usize) -> Vec<Row> {
+            vec![Row::ge("a", 0.0, KM, "m"), Row::ge("b", 0.0, 1.0, "-")]
+        }
+        fn eval<S: Scalar>(&self, a: &VehicleAt<S>, b: &VehicleAt<S>, out: &mut Out<'_, S>) {
+            let d: [S; 3] = std::array::from_fn(|c| a.pos[c] - b.pos[c]);
+            let s = d[0] * d[0] + d[1] * d[1] * 2.0 + d[2] * d[2];
+            out.set(
+                0,
+                s.sqrt() * (a.t / a.duration).sin() + b.duration * d[0] * 1e-3,
+            );
+            out.set(
+                1,
+                (b.t / b.duration).powi(2) * a.pos[2] * 1e-3 + (a.duration * b.duration).ln(),
+            );
+        }
+    }
+
+    fn pseudo(k: &mut u64) -> f64 {
+        *k = k
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*k >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// The chain-rule Hessian of the flat pairwise kernel equals the one by
+    /// dual numbers of all 17 inputs, to rounding, on every span of the
+    /// later vehicle's window, both ways round.
+    fn chain_rule_matches_dual_numbers<T: PairTerm>(term: T) {
+        let term = Arc::new(term);
+        let scales: Vec<f64> = term.rows(0, 1).iter().map(|r| r.scale).collect();
+        let knots = Knots::new(20);
+        let mut seed = 7;
+        for &(frac, ratio) in &[
+            (0.3, 0.93),
+            (0.71, 0.88),
+            (1.0, 0.95),
+            (0.05, 1.0),
+            (0.5, 0.97),
+        ] {
+            for j_early in [true, false] {
+                let place = PairPlace {
+                    pair: (0, 1),
+                    j_early,
+                    early: knots.basis_at(frac),
+                    frac,
+                    late_knots: knots.clone(),
+                    late_first: window_for(&knots, frac * ratio),
+                };
+                let pair = FlatPair {
+                    term: term.clone(),
+                    place,
+                    scales: scales.clone(),
+                };
+                for _ in 0..4 {
+                    let mut u = [0.0; 17];
+                    for v in u.iter_mut().take(3) {
+                        *v = 10.0 + pseudo(&mut seed);
+                    }
+                    u[3] = 4.5;
+                    u[4] = 4.5 / ratio * (1.0 + 0.02 * (pseudo(&mut seed) - 0.5));
+                    for v in u.iter_mut().skip(5) {
+                        *v = 10.5 + pseudo(&mut seed);
+                    }
+                    let w: Vec<f64> = (0..scales.len()).map(|_| pseudo(&mut seed) - 0.3).collect();
+                    let (mut fast, mut dual) = ([[0.0; 17]; 17], [[0.0; 17]; 17]);
+                    assert!(pair.hessian_u(&u, &w, &mut fast));
+                    dual_hessian_u(&pair, &u, &w, &mut dual);
+                    let big = dual.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+                    assert!(big > 0.0);
+                    for p in 0..17 {
+                        for q in 0..17 {
+                            let e = (fast[p][q] - dual[p][q]).abs();
+                            assert!(
+                                e <= 1e-12 * big,
+                                "{} frac {frac} j_early {j_early}: H[{p}][{q}] {} against {} (largest {big})",
+                                term.name(),
+                                fast[p][q],
+                                dual[p][q]
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_flat_pair_chain_rule_matches_dual_numbers_for_separation() {
+        chain_rule_matches_dual_numbers(Separation { d_safe: 2000.0 });
+    }
+
+    #[test]
+    fn the_flat_pair_chain_rule_matches_dual_numbers_for_a_term_reading_times_and_durations() {
+        chain_rule_matches_dual_numbers(Everything);
     }
 }
