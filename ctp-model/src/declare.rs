@@ -1024,10 +1024,10 @@ impl<T: PairTerm> LinearTerm<32, 17> for FlatPair<T> {
                 if wi == 0.0 {
                     return;
                 }
-                for a in 0..8 {
-                    gz[a] += wi * r.grad[a];
-                    for e in 0..8 {
-                        hz[a][e] += wi * r.hess[a][e];
+                for (a, (g, hrow)) in gz.iter_mut().zip(hz.iter_mut()).enumerate() {
+                    *g += wi * r.grad[a];
+                    for (h, &v) in hrow.iter_mut().zip(&r.hess[a]) {
+                        *h += wi * v;
                     }
                 }
             },
