@@ -31,6 +31,12 @@
 //! * Ipopt with MUMPS is not thread-safe: every solve holds a process-wide
 //!   mutex from `CreateIpoptProblem` to `FreeIpoptProblem`, so the backend can
 //!   be used from many threads (solves are then serialized).
+//! * MUMPS's SCOTCH ordering draws from SCOTCH's random generator, whose
+//!   state lives in the process: without a reset a solve's iterates differed
+//!   in the last bits from the same solve run first in a fresh process
+//!   (tests/ipopt_determinism.rs). Under the mutex, each solve first calls
+//!   `SCOTCH_randomReset` (build.rs links libscotch when it finds it), so a
+//!   solve does not depend on the solves before it.
 
 use crate::api::*;
 use ctp_autodiff::Nlp;
@@ -162,6 +168,24 @@ mod ffi {
             user_data: UserDataPtr,
         ) -> c_int;
     }
+
+    // SCOTCH (linked by build.rs when found; Debian's MUMPS orders with it).
+    #[cfg(ctp_scotch)]
+    extern "C" {
+        pub fn SCOTCH_randomReset();
+    }
+}
+
+/// Resets SCOTCH's random generator to its initial state, so that MUMPS's
+/// SCOTCH ordering of this solve does not depend on the solves before it.
+/// Callers hold `IPOPT_LOCK`.
+fn reset_scotch_random() {
+    // SAFETY: no arguments, no result; under IPOPT_LOCK no other solve is
+    // ordering at the same time.
+    #[cfg(ctp_scotch)]
+    unsafe {
+        ffi::SCOTCH_randomReset()
+    };
 }
 
 /// Serializes every Ipopt solve in the process (MUMPS is not thread-safe).
@@ -666,6 +690,15 @@ impl Solver for Ipopt {
         h.option("max_cpu_time", OptVal::Num(settings.time_limit_s))?;
         h.option("nlp_lower_bound_inf", OptVal::Num(-IPOPT_INF))?;
         h.option("nlp_upper_bound_inf", OptVal::Num(IPOPT_INF))?;
+        // SCOTCH's ordering: MUMPS's automatic choice makes each
+        // factorization of these KKT systems 1.5-2x slower. Its random
+        // state is reset before each solve (below).
+        h.option("mumps_pivot_order", OptVal::Int(3))?;
+        // MUMPS's working space: Ipopt asks for 1000 % more than MUMPS's
+        // estimate, and filling those pages took about a sixth of the
+        // solve on scenario 2 (every row: 2.18 -> 1.81 s with 100 %). When
+        // the space runs short, Ipopt raises it and factors again.
+        h.option("mumps_mem_percent", OptVal::Int(100))?;
         // The Hessian of the Lagrangian is indefinite in most iterations
         // (scenario 2: 133 of 166). Raising the regularization by 3x
         // instead of 8x per failed inertia test regularizes less: 36 / 57 /
@@ -692,6 +725,7 @@ impl Solver for Ipopt {
         // SAFETY: valid handle and callback.
         unsafe { ffi::SetIntermediateCallback(h.0, Some(intermediate)) };
 
+        reset_scotch_random();
         // SAFETY: buffers have the sizes Ipopt expects; `ctx` outlives the
         // call and is only accessed through `user_data` during it.
         let code = unsafe {

@@ -700,8 +700,8 @@ pub const IPOPT: &[Spec] = &[
     spec(
         "mumps_mem_percent",
         COUNT,
-        "1000",
-        "MUMPS working-space increase, percent",
+        "100",
+        "MUMPS working-space increase, percent (Ipopt's default 1000; ctp sets 100, and Ipopt raises it when the space runs short)",
     ),
     spec(
         "perturb_inc_fact",
@@ -716,8 +716,8 @@ pub const IPOPT: &[Spec] = &[
     spec(
         "mumps_pivot_order",
         Kind::Int { min: 0, max: 7 },
-        "7",
-        "MUMPS fill-reducing ordering: 0 AMD, 2 AMF, 3 SCOTCH, 4 PORD, 5 METIS, 6 QAMD, 7 automatic. 3 factors 1.5-2x faster here, but with it a solve's result differed in-process (Python suite) from the command's, presumably SCOTCH's random state carried between solves",
+        "3",
+        "MUMPS fill-reducing ordering: 0 AMD, 2 AMF, 3 SCOTCH, 4 PORD, 5 METIS, 6 QAMD, 7 automatic (Ipopt's default; ctp sets 3: 1.5-2x faster factorizations here; SCOTCH's random state is reset before each solve)",
     ),
     spec(
         "mumps_pivtol",
