@@ -198,3 +198,38 @@ fn line_containing<'a>(t: &'a str, key: &str) -> &'a str {
         .find(|l| l.contains(key))
         .unwrap_or_else(|| panic!("no `{key}` line in\n{t}"))
 }
+
+#[test]
+fn an_inconsistent_first_qp_is_not_solved_again_by_each_steering_qp() {
+    // 17 aircraft with every separation row at N_c = 25: the linearization
+    // at the straight-line start is inconsistent. The interior-point
+    // method says so once; the dual active-set method is not asked again,
+    // and the steering QPs (other penalties) go to the elastic QP directly:
+    // the plain QP does not depend on the penalty.
+    let sc = generated(17, "g17-inconsistent");
+    let o = ctp(&[
+        "solve",
+        &sc,
+        "--no-multiresolution",
+        "--no-refine",
+        "--collocation",
+        "25",
+        "--separation-margin",
+        "inf",
+        "--max-iter",
+        "1",
+        "--print-level",
+        "2",
+    ]);
+    let t = text(&o);
+    assert!(t.contains("sqp: n = 1037"), "{t}");
+    assert_eq!(
+        t.matches("sparse IPM QP: Infeasible").count(),
+        1,
+        "the plain QP is tried once:\n{t}"
+    );
+    assert!(!t.contains("dual QP: Infeasible"), "{t}");
+    let qp = line_containing(&t, "sqp:   QP rows");
+    assert!(qp.contains("lin. violation"), "{qp}");
+    assert!(t.contains("iteration limit after 1 iterations"), "{t}");
+}

@@ -121,6 +121,7 @@
 
 use crate::api::*;
 use crate::dense::Cholesky;
+use crate::dual_qp::DualQpError;
 use crate::sparse::{SpSym, SparseChol};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -551,6 +552,7 @@ impl QpData<'_> {
             gd,
             dhd,
             iterations,
+            elastic: false,
         }
     }
 }
@@ -568,6 +570,8 @@ struct QpSol {
     /// `d'Hd`.
     dhd: f64,
     iterations: u32,
+    /// The step of the elastic QP (clarabel), not of the plain QP.
+    elastic: bool,
 }
 
 fn is_eq(lo: f64, hi: f64) -> bool {
@@ -809,7 +813,9 @@ fn solve_qp(
             z[j] += zz[xhi_row[j]];
         }
     }
-    Ok(q.step(&sol.x[..n], rows.iter().copied(), lambda, z, sol.iterations))
+    let mut step = q.step(&sol.x[..n], rows.iter().copied(), lambda, z, sol.iterations);
+    step.elastic = true;
+    Ok(step)
 }
 
 /// The QP without elastic slacks by the dual active-set method, over every
@@ -915,11 +921,11 @@ fn active_sides(
 }
 
 /// The QP by the sparse interior-point method of [`crate::ipm_qp`] over
-/// the rows `rows` (the caller adds omitted rows the step violates). `None`
-/// when it fails (then the elastic QP decides).
-fn solve_qp_ipm(q: &QpData<'_>, rows: &[usize], print_level: u8) -> Option<QpSol> {
+/// the rows `rows` (the caller adds omitted rows the step violates). An
+/// error when it fails (then the elastic QP decides).
+fn solve_qp_ipm(q: &QpData<'_>, rows: &[usize], print_level: u8) -> Result<QpSol, DualQpError> {
     let Model::Sparse(h) = q.h else {
-        return None;
+        return Err(DualQpError::NotConvex);
     };
     let lo: Vec<f64> = q.gl.iter().zip(q.c).map(|(b, c)| b - c).collect();
     let hi: Vec<f64> = q.gu.iter().zip(q.c).map(|(b, c)| b - c).collect();
@@ -932,17 +938,13 @@ fn solve_qp_ipm(q: &QpData<'_>, rows: &[usize], print_level: u8) -> Option<QpSol
         lo: &lo,
         hi: &hi,
     };
-    let sol = match crate::ipm_qp::solve(h, q.grad, &qrows, rows, &dl, &du) {
-        Ok(s) => s,
-        Err(e) => {
-            if print_level >= 2 {
-                eprintln!("sqp:   sparse IPM QP: {e:?}; elastic QP instead");
-            }
-            return None;
+    let sol = crate::ipm_qp::solve(h, q.grad, &qrows, rows, &dl, &du).inspect_err(|e| {
+        if print_level >= 2 {
+            eprintln!("sqp:   sparse IPM QP: {e:?}; elastic QP instead");
         }
-    };
+    })?;
     let z = true_bound_multipliers(q, sol.z);
-    Some(q.step(&sol.d, rows.iter().copied(), sol.lambda, z, sol.iterations))
+    Ok(q.step(&sol.d, rows.iter().copied(), sol.lambda, z, sol.iterations))
 }
 
 /// Bounds of the step: `x_l <= x + d <= x_u` within the box
@@ -1771,17 +1773,21 @@ impl<'a> SqpRun<'a> {
     /// The QP by the sparse interior-point method on the sparse pattern of
     /// the dense model `h`, over `rows` plus the omitted rows its step
     /// violates; its active set (the sides with nonzero multipliers) starts
-    /// the next dual active-set QP. `None` when it fails (the caller goes
-    /// on with the dual active-set method); with the number of QPs solved.
+    /// the next dual active-set QP. An error when it fails (the caller goes
+    /// on with the dual active-set method, or, when the QP is infeasible,
+    /// with the elastic QP); with the number of QPs solved.
     #[allow(clippy::type_complexity)]
     fn solve_cold_qp_ipm(
         &self,
         h: &Model,
         data: &QpData<'_>,
         rows: &mut Vec<usize>,
-    ) -> (Option<(QpSol, Vec<crate::dual_qp::Con>)>, usize) {
+    ) -> (
+        Result<(QpSol, Vec<crate::dual_qp::Con>), DualQpError>,
+        usize,
+    ) {
         let Model::Dense(hd) = h else {
-            return (None, 0);
+            return (Err(DualQpError::NotConvex), 0);
         };
         let n = self.n;
         let nz = (0..n).flat_map(|c| (0..=c).map(move |r| (r, c)));
@@ -1801,8 +1807,9 @@ impl<'a> SqpRun<'a> {
         let mut solves = 0;
         loop {
             solves += 1;
-            let Some(sol) = solve_qp_ipm(&q, rows, self.settings.print_level) else {
-                return (None, solves);
+            let sol = match solve_qp_ipm(&q, rows, self.settings.print_level) {
+                Ok(s) => s,
+                Err(e) => return (Err(e), solves),
             };
             if self.add_violated(&mut in_qp, gl, gu, data.c, &sol.d) == 0 {
                 if self.settings.print_level >= 2 {
@@ -1810,7 +1817,7 @@ impl<'a> SqpRun<'a> {
                 }
                 let (xl, xu) = self.nlp.var_bounds();
                 let active = active_sides(gl, gu, xl, xu, &sol.lambda, &sol.z, 0.0);
-                return (Some((sol, active)), solves);
+                return (Ok((sol, active)), solves);
             }
             rows.clear();
             rows.extend((0..self.m).filter(|&i| in_qp[i]));
@@ -1847,12 +1854,16 @@ impl<'a> SqpRun<'a> {
 
     /// Solve the QP over `rows`, adding omitted rows violated by the
     /// linearized step until none is (then the step solves the full QP).
+    /// `try_plain`: try the plain QP (no elastic slacks) first; the
+    /// steering QPs of an iterate whose plain QP was inconsistent skip it
+    /// (it does not depend on the penalty).
     fn solve_qp_generated(
         &mut self,
         h: &Model,
         c: &[f64],
         rows: &mut Vec<usize>,
         nu: f64,
+        try_plain: bool,
     ) -> Result<QpSol, String> {
         // (no QP past the time limit: each of the steering QPs would take
         // at least one factorization; the loop then stops at the limit)
@@ -1877,15 +1888,23 @@ impl<'a> SqpRun<'a> {
             time_left: (self.settings.time_limit_s - self.elapsed()).max(1e-3),
         };
         let sparse = matches!(h, Model::Sparse(_));
-        if self.opts.dual_qp && !sparse && self.cold_ipm_qp() {
+        let mut plain = self.opts.dual_qp && try_plain;
+        if plain && !sparse && self.cold_ipm_qp() {
             let (sol, solves) = self.solve_cold_qp_ipm(h, &data, rows);
             self.qp_solves += solves;
-            if let Some((sol, active)) = sol {
-                self.qp_active = active;
-                return Ok(sol);
+            match sol {
+                Ok((sol, active)) => {
+                    self.qp_active = active;
+                    return Ok(sol);
+                }
+                // (the dual active-set method would only say so again: on
+                // 32 generated aircraft with every separation row, after
+                // more than 30 s)
+                Err(DualQpError::Infeasible) => plain = false,
+                Err(_) => {}
             }
         }
-        if self.opts.dual_qp && (!sparse || self.exact_tail) {
+        if plain && (!sparse || self.exact_tail) {
             self.qp_solves += 1;
             let pl = self.settings.print_level;
             // (the eigenvalue-modified Hessian leaves flat directions
@@ -1910,13 +1929,13 @@ impl<'a> SqpRun<'a> {
         for &i in rows.iter() {
             in_qp[i] = true;
         }
-        let mut ipm = self.opts.dual_qp && sparse;
+        let mut ipm = plain && sparse;
         loop {
             self.qp_solves += 1;
             let sol = if ipm {
                 match solve_qp_ipm(&data, rows, self.settings.print_level) {
-                    Some(s) => s,
-                    None => {
+                    Ok(s) => s,
+                    Err(_) => {
                         ipm = false;
                         continue;
                     }
@@ -2264,10 +2283,13 @@ impl<'a> SqpRun<'a> {
     ) -> Result<(QpSol, Vec<usize>, usize), String> {
         let lin_tol = 1e-2 * self.settings.feasibility_tol;
         let c0 = self.c.clone();
-        let mut sol = self.solve_qp_generated(h, &c0, &mut rows, self.nu)?;
+        let mut sol = self.solve_qp_generated(h, &c0, &mut rows, self.nu, true)?;
         if sol.lin_viol <= lin_tol {
             return Ok((sol, rows, 0));
         }
+        // The plain QP does not depend on the penalty: when it was
+        // inconsistent here, the steering QPs go to the elastic QP directly.
+        let plain = !sol.elastic;
         let nu_inf = (self.nu * 1e4)
             .max(1e6)
             .min(self.opts.penalty_max.max(self.nu) * 100.0);
@@ -2275,7 +2297,7 @@ impl<'a> SqpRun<'a> {
         // The steering QPs only refine the step: if one fails (clarabel
         // can struggle with the very large slack weights), keep the step
         // we have.
-        let Ok(sol_inf) = self.solve_qp_generated(h, &c0, &mut rows_inf, nu_inf) else {
+        let Ok(sol_inf) = self.solve_qp_generated(h, &c0, &mut rows_inf, nu_inf, plain) else {
             return Ok((sol, rows, infeas_count));
         };
         let dec_inf = (viol0 - sol_inf.lin_viol).max(0.0);
@@ -2299,7 +2321,7 @@ impl<'a> SqpRun<'a> {
                     // Fall back on the feasibility-biased step.
                     self.nu = self.nu.max(nu_inf.min(self.opts.penalty_max));
                     let mut rows_f = rows_inf.clone();
-                    if let Ok(sf) = self.solve_qp_generated(h, &c0, &mut rows_f, self.nu) {
+                    if let Ok(sf) = self.solve_qp_generated(h, &c0, &mut rows_f, self.nu, plain) {
                         sol = sf;
                         rows = rows_f;
                     }
@@ -2309,7 +2331,7 @@ impl<'a> SqpRun<'a> {
             tries += 1;
             self.nu = (self.nu * 10.0).min(self.opts.penalty_max);
             let mut rows_t = rows.clone();
-            match self.solve_qp_generated(h, &c0, &mut rows_t, self.nu) {
+            match self.solve_qp_generated(h, &c0, &mut rows_t, self.nu, plain) {
                 Ok(st) => {
                     sol = st;
                     rows = rows_t;
@@ -2538,7 +2560,7 @@ impl<'a> SqpRun<'a> {
                 .collect();
             let mut rows_soc = rows.to_vec();
             let h = std::mem::take(hbuf);
-            let soc = self.solve_qp_generated(&h, &csoc, &mut rows_soc, self.nu);
+            let soc = self.solve_qp_generated(&h, &csoc, &mut rows_soc, self.nu, true);
             *hbuf = h;
             let Ok(soc) = soc else { break };
             let xs: Vec<f64> = (0..n).map(|j| self.x[j] + soc.d[j]).collect();
