@@ -160,3 +160,76 @@ fn a_coarse_grid_at_its_budget_is_said_and_does_not_decide() {
     );
     assert!(stages.contains("grid N_c=100: converged"), "{stages}");
 }
+
+/// A term whose value and first derivative are finite at ctp's start but
+/// whose second derivative is not (`1e308 (x - x_0)^2` at the initial point
+/// x_0, which no bend moves; zero elsewhere): values and first derivatives are
+/// checked before each solve, second derivatives only when the solver stops
+/// at its start. The SQP evaluates second derivatives only for rows with a
+/// multiplier, and this row (>= -1 m) never gets one: it solves and checks.
+/// Ipopt evaluates every row's: its stop at the start leads to the full
+/// check, three bends, and an error naming the second derivative.
+#[test]
+fn a_term_with_a_non_finite_second_derivative_at_the_start() {
+    use ctp::autodiff::{Out, Scalar};
+    use ctp::model::declare::{vehicle_term, Kind, Position, Row, VehicleAt, VehicleTerm};
+    struct Cusp;
+    impl VehicleTerm for Cusp {
+        type Inputs = Position;
+        fn name(&self) -> &str {
+            "cusp"
+        }
+        fn kind(&self) -> Kind {
+            Kind::Path
+        }
+        fn rows(&self, _j: usize) -> Vec<Row> {
+            vec![Row::ge("cusp", -1.0, 1000.0, "m")]
+        }
+        fn eval<S: Scalar>(&self, j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
+            // the initial points of scenario 1's aircraft: value and slope
+            // 0 there, curvature 2e308 = inf
+            let u = s.pos[0] - [10000.0, 17000.0][j];
+            out.set(
+                0,
+                if s.tau == 0.0 {
+                    u * (u * 1e308)
+                } else {
+                    u * 0.0
+                },
+            );
+        }
+    }
+    let sc = ctp::model::scenario::Scenario::load("scenarios/scenario1.json").unwrap();
+    let mut opts = ctp::pipeline::SolveOptions {
+        collocation: Some(25),
+        multiresolution: false,
+        ..Default::default()
+    };
+    opts.terms.vehicle.push(vehicle_term(Cusp));
+    let mut lines = Vec::new();
+    let r = ctp::pipeline::solve_with(&sc, &opts, &mut |l| lines.push(l.to_string())).unwrap();
+    assert!(r.success(), "{}", r.verdict());
+    assert!(
+        !lines.iter().any(|l| l.contains("bending the start")),
+        "{lines:?}"
+    );
+    if cfg!(feature = "ipopt") {
+        opts.solver = "ipopt".into();
+        let mut lines = Vec::new();
+        let err = ctp::pipeline::solve_with(&sc, &opts, &mut |l| lines.push(l.to_string()))
+            .expect_err("Ipopt needs every row's second derivatives");
+        let e = err.to_string();
+        assert!(
+            e.contains("cusp[0] (second derivative; UCAV1 at t = 0.0 s)"),
+            "{e}"
+        );
+        assert_eq!(
+            lines
+                .iter()
+                .filter(|l| l.contains("bending the start"))
+                .count(),
+            3,
+            "{lines:?}"
+        );
+    }
+}

@@ -536,6 +536,18 @@ impl Problem {
     /// weights 1) is not finite at `x`, with what failed: for error
     /// messages that name the rows, and for recovering from a bad start.
     pub fn non_finite_terms(&self, x: &[f64]) -> Vec<(String, &'static str)> {
+        self.non_finite(x, true)
+    }
+
+    /// [`Problem::non_finite_terms`] for values and first derivatives only:
+    /// a Hessian of every row (all weights 1) costs several times the
+    /// Jacobian, and far more than the Hessian a solver evaluates (rows
+    /// without a multiplier are skipped there).
+    pub fn non_finite_first_order(&self, x: &[f64]) -> Vec<(String, &'static str)> {
+        self.non_finite(x, false)
+    }
+
+    fn non_finite(&self, x: &[f64], second: bool) -> Vec<(String, &'static str)> {
         let mut bad = Vec::new();
         let mut val = vec![0.0; self.max_out.max(1)];
         let mut jac = vec![0.0; self.max_out.max(1) * self.max_vars.max(1)];
@@ -553,6 +565,8 @@ impl Problem {
                 Some("value")
             } else if jac[..m * n].iter().any(|v| !v.is_finite()) {
                 Some("first derivative")
+            } else if !second {
+                None
             } else {
                 let hl = &mut h[..n * (n + 1) / 2];
                 hl.fill(0.0);

@@ -564,22 +564,43 @@ impl FlatRun<'_> {
                 .feasibility_tol
                 .max(self.opts.coarse_feasibility_tol);
         }
-        let nlp = self.build_finite(&describe)?;
-        (self.on_stage)(&format!(
-            "{describe}: {} variables, {} constraints",
-            nlp.num_vars(),
-            nlp.num_cons()
-        ));
-        let n_c = self.p4.discretization.collocation_intervals;
-        let warm = if warm {
-            self.last
-                .as_ref()
-                .map(|(prev, out, n_prev)| carry_multipliers(prev, out, *n_prev, &nlp, n_c))
-        } else {
-            None
+        // Values and first derivatives are checked before the solve. The
+        // second derivatives of every row (all weights 1) cost several
+        // times a solver's Hessian, which skips rows without a multiplier
+        // (scenario 1's pipeline: 7 % of its time): they are checked when
+        // the solver stops at its start on non-finite values, and then the
+        // stage is built again from the full check (bent if needed) and
+        // solved again.
+        let mut full_check = false;
+        let (nlp, n_c, mut out) = loop {
+            let nlp = self.build_finite(&describe, full_check)?;
+            if !full_check {
+                (self.on_stage)(&format!(
+                    "{describe}: {} variables, {} constraints",
+                    nlp.num_vars(),
+                    nlp.num_cons()
+                ));
+            }
+            let n_c = self.p4.discretization.collocation_intervals;
+            let warm = if warm {
+                self.last
+                    .as_ref()
+                    .map(|(prev, out, n_prev)| carry_multipliers(prev, out, *n_prev, &nlp, n_c))
+            } else {
+                None
+            };
+            settings.warm_start = warm.is_some();
+            let out = self.solver.solve(&nlp, &settings, warm.as_ref())?;
+            if !full_check
+                && out.status == Status::EvaluationError
+                && out.iterations == 0
+                && !nlp.non_finite_terms(nlp.initial_point()).is_empty()
+            {
+                full_check = true;
+                continue;
+            }
+            break (nlp, n_c, out);
         };
-        settings.warm_start = warm.is_some();
-        let mut out = self.solver.solve(&nlp, &settings, warm.as_ref())?;
         self.clock.record(&out);
         if out.status == Status::EvaluationError && out.x.len() == nlp.num_vars() {
             let bad = nlp.non_finite_terms(&out.x);
@@ -598,13 +619,18 @@ impl FlatRun<'_> {
     }
 
     /// Build the NLP around the current trajectories, making sure that
-    /// every term is finite with finite derivatives at the start: if not,
-    /// the start is bent deterministically (up to three times, further each
-    /// time) and the offending terms are named if that does not help.
-    fn build_finite(&mut self, describe: &str) -> Result<Problem, CtpError> {
+    /// every term is finite with finite first derivatives (and second ones,
+    /// with `second`) at the start: if not, the start is bent
+    /// deterministically (up to three times, further each time) and the
+    /// offending terms are named if that does not help.
+    fn build_finite(&mut self, describe: &str, second: bool) -> Result<Problem, CtpError> {
         for attempt in 0..=3 {
             let nlp = self.p4.build(&self.traj)?;
-            let bad = nlp.non_finite_terms(nlp.initial_point());
+            let bad = if second {
+                nlp.non_finite_terms(nlp.initial_point())
+            } else {
+                nlp.non_finite_first_order(nlp.initial_point())
+            };
             if bad.is_empty() {
                 return Ok(nlp);
             }
