@@ -8,7 +8,10 @@
 //! * Settings: `tol ← optimality_tol`, `constr_viol_tol ← feasibility_tol`,
 //!   `max_iter ← max_iterations`, `max_cpu_time ← time_limit_s` (the
 //!   intermediate callback also stops on *wall* time), `print_level` 0/1/2 →
-//!   Ipopt 0/5/7, always `sb yes` (no banner). A warm start sets
+//!   Ipopt 0/5/7, always `sb yes` (no banner). ctp's own defaults, each
+//!   measured on the bundled and generated scenarios (comments at the
+//!   calls): `mumps_pivot_order 3` (SCOTCH), `mumps_mem_percent 100`,
+//!   `perturb_inc_fact 3`, and `mu_strategy adaptive` on cold starts. A warm start sets
 //!   `warm_start_init_point yes` with the given `lambda` and `z`, and small
 //!   `warm_start_bound_push`, `warm_start_mult_bound_push` and `mu_init`
 //!   (1e-6 each) so that a point near the solution is not pushed away; any
