@@ -30,8 +30,8 @@ mod term;
 pub use nlp::{Nlp, Sparsity};
 pub use problem::{BuildError, Problem, ProblemBuilder, RowSpec, VarSpec};
 pub use term::{
-    dual_hessian_u, second_order, Composed, Kernel, LinearBlock, LinearTerm, Out, Scalar,
-    SecondOrder, Term, TermBlock,
+    dual_hessian, dual_hessian_u, second_order, Composed, Kernel, LinearBlock, LinearTerm, Out,
+    Scalar, SecondOrder, Term, TermBlock,
 };
 
 pub use num_dual;

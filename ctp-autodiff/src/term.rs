@@ -53,6 +53,46 @@ pub trait Term<const N: usize>: Send + Sync + 'static {
     fn linear(&self) -> bool {
         false
     }
+    /// Optionally, the weighted Hessian `h += sum_i w_i d^2 row_i / dx^2`
+    /// (full, symmetric) by a term that knows a cheaper way than dual
+    /// numbers of size `N` (e.g. rows that are sums of functions of a few
+    /// variables each, with [`second_order`] for the pieces). Returns
+    /// `false` (the default) to let the framework use dual numbers
+    /// ([`dual_hessian`]); a term that returns `true` must give the same
+    /// matrix to rounding, which its tests check against [`dual_hessian`].
+    fn hessian(&self, x: &[f64; N], w: &[f64], h: &mut [[f64; N]; N]) -> bool {
+        let _ = (x, w, h);
+        false
+    }
+}
+
+/// `h += sum_i w_i d^2 row_i / dx^2` of a [`Term`] by dual numbers of size
+/// `N` (what [`TermBlock`] does unless the term gives [`Term::hessian`]).
+/// Returns whether any row had second derivatives.
+pub fn dual_hessian<T: Term<N>, const N: usize>(
+    term: &T,
+    x0: &[f64; N],
+    w: &[f64],
+    h: &mut [[f64; N]; N],
+) -> bool {
+    let x: [Dual2SVec64<N>; N] = std::array::from_fn(|i| Dual2SVec64::from_re(x0[i]).derivative(i));
+    let mut any = false;
+    let mut sink = |i: usize, v: Dual2SVec64<N>| {
+        let wi = w[i];
+        if wi == 0.0 {
+            return;
+        }
+        if let Derivative(Some(m)) = &v.v2 {
+            any = true;
+            for (a, row) in h.iter_mut().enumerate() {
+                for (b, e) in row.iter_mut().enumerate() {
+                    *e += wi * m[(a, b)];
+                }
+            }
+        }
+    };
+    term.eval(&x, &mut Out::new(&mut sink));
+    any
 }
 
 /// The object-safe face of a term with its variables bound: what the
@@ -127,24 +167,38 @@ impl<T: Term<N>, const N: usize> Kernel for TermBlock<T, N> {
     }
 
     fn hessian_add(&self, x: &[f64], w: &[f64], hess: &mut [f64]) {
-        let local: [Dual2SVec64<N>; N] =
-            std::array::from_fn(|i| Dual2SVec64::from_re(x[self.vars[i]]).derivative(i));
-        let mut sink = |i: usize, v: Dual2SVec64<N>| {
-            let wi = w[i];
-            if wi == 0.0 {
-                return;
-            }
-            if let Derivative(Some(h)) = &v.v2 {
-                let mut k = 0;
-                for a in 0..N {
-                    for b in 0..=a {
-                        hess[k] += wi * h[(a, b)];
-                        k += 1;
+        let local: [f64; N] = std::array::from_fn(|i| x[self.vars[i]]);
+        let mut h = [[0.0; N]; N];
+        if !self.term.hessian(&local, w, &mut h) {
+            // (the lower triangle straight from the dual numbers: no N x N
+            // copy on the common path)
+            let xd: [Dual2SVec64<N>; N] =
+                std::array::from_fn(|i| Dual2SVec64::from_re(local[i]).derivative(i));
+            let mut sink = |i: usize, v: Dual2SVec64<N>| {
+                let wi = w[i];
+                if wi == 0.0 {
+                    return;
+                }
+                if let Derivative(Some(m)) = &v.v2 {
+                    let mut k = 0;
+                    for a in 0..N {
+                        for b in 0..=a {
+                            hess[k] += wi * m[(a, b)];
+                            k += 1;
+                        }
                     }
                 }
+            };
+            self.term.eval(&xd, &mut Out::new(&mut sink));
+            return;
+        }
+        let mut k = 0;
+        for (a, row) in h.iter().enumerate() {
+            for &v in &row[..=a] {
+                hess[k] += v;
+                k += 1;
             }
-        };
-        self.term.eval(&local, &mut Out::new(&mut sink));
+        }
     }
 }
 

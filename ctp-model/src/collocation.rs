@@ -48,7 +48,7 @@ use crate::declare::{
 use crate::mission::{Discretization, Mission};
 use crate::problems::{dist3, duration_bounds, ModelError, Problem4, Trajectory};
 use crate::scaling::{KM, SPEED, TIME};
-use ctp_autodiff::{Out, Problem, ProblemBuilder, RowSpec, Scalar, Term, VarSpec};
+use ctp_autodiff::{second_order, Out, Problem, ProblemBuilder, RowSpec, Scalar, Term, VarSpec};
 use serde::{Deserialize, Serialize};
 
 /// Variables per node: 6 states and 3 controls.
@@ -107,6 +107,39 @@ impl Term<19> for DefectTerm {
             let d = (s1[i] - s0[i]) - t * (f0[i] + f1[i]) * (0.5 * self.h);
             out.set(i, d / STATE_SCALE[i]);
         }
+    }
+    /// The rows are `linear - t (F(z_n) + F(z_{n+1}))` with `t` the
+    /// duration and `F` the weighted dynamics of one node's 9 variables:
+    /// the Hessian has the blocks `-t H_F(z_n)`, `-t H_F(z_{n+1})` and their
+    /// `(z, T)` borders `-TIME grad F`, nothing between the two nodes.
+    /// Dual numbers of size 9, twice, instead of 19.
+    fn hessian(&self, x: &[f64; 19], w: &[f64], h: &mut [[f64; 19]; 19]) -> bool {
+        let t = x[18] * TIME;
+        let coef: [f64; 6] = std::array::from_fn(|i| w[i] * 0.5 * self.h / STATE_SCALE[i]);
+        for node in [0, 9] {
+            let z: [f64; 9] = std::array::from_fn(|k| x[node + k]);
+            second_order(
+                &z,
+                |z, out| {
+                    let f = dynamics_s(&si_state(&z[0..6]), &[z[6], z[7], z[8]], self.g);
+                    let mut s = f[0] * coef[0];
+                    for i in 1..6 {
+                        s += f[i] * coef[i];
+                    }
+                    out.set(0, s);
+                },
+                |_, r| {
+                    for a in 0..9 {
+                        for b in 0..9 {
+                            h[node + a][node + b] -= t * r.hess[a][b];
+                        }
+                        h[node + a][18] -= TIME * r.grad[a];
+                        h[18][node + a] -= TIME * r.grad[a];
+                    }
+                },
+            );
+        }
+        true
     }
 }
 
@@ -693,6 +726,57 @@ mod tests {
             for c in 0..3 {
                 assert!((d1[c] - p.d1[c]).abs() < 1e-6 * p.d1[c].abs().max(1.0));
                 assert!((d2[c] - p.d2[c]).abs() < 1e-6 * p.d2[c].abs().max(1.0));
+            }
+        }
+    }
+
+    /// The defect's Hessian by its node blocks equals the one by dual
+    /// numbers of all 19 variables, to rounding.
+    #[test]
+    fn the_defect_hessian_by_node_blocks_matches_dual_numbers() {
+        let mut seed = 11u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let term = DefectTerm { h: 0.01, g: 9.81 };
+        for _ in 0..20 {
+            // scaled node variables: km, 100 m/s, rad, g; T in 100 s
+            let node = |next: &mut dyn FnMut() -> f64| -> [f64; 9] {
+                [
+                    10.0 * next(),
+                    10.0 * next(),
+                    1.0 + 5.0 * next(),
+                    1.5 + next(),
+                    0.6 * (next() - 0.5),
+                    6.0 * (next() - 0.5),
+                    1.0 + next() - 0.5,
+                    0.4 * (next() - 0.5),
+                    next() - 0.5,
+                ]
+            };
+            let (a, b) = (node(&mut next), node(&mut next));
+            let mut x = [0.0; 19];
+            x[..9].copy_from_slice(&a);
+            x[9..18].copy_from_slice(&b);
+            x[18] = 1.0 + next();
+            let w: Vec<f64> = (0..6).map(|_| next() - 0.4).collect();
+            let (mut fast, mut dual) = ([[0.0; 19]; 19], [[0.0; 19]; 19]);
+            assert!(term.hessian(&x, &w, &mut fast));
+            ctp_autodiff::dual_hessian(&term, &x, &w, &mut dual);
+            let big = dual.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+            assert!(big > 0.0);
+            for p in 0..19 {
+                for q in 0..19 {
+                    assert!(
+                        (fast[p][q] - dual[p][q]).abs() <= 1e-12 * big,
+                        "H[{p}][{q}]: {} against {} (largest {big})",
+                        fast[p][q],
+                        dual[p][q]
+                    );
+                }
             }
         }
     }
