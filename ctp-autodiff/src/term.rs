@@ -75,9 +75,20 @@ pub fn dual_hessian<T: Term<N>, const N: usize>(
     w: &[f64],
     h: &mut [[f64; N]; N],
 ) -> bool {
-    let x: [Dual2SVec64<N>; N] = std::array::from_fn(|i| Dual2SVec64::from_re(x0[i]).derivative(i));
+    weighted_dual_hessian(x0, w, h, |x, out| term.eval(x, out))
+}
+
+/// `h += sum_i w_i d^2 row_i / dx^2` of the rows `eval` writes, by dual
+/// numbers of size `K` at `x0`; whether any row had second derivatives.
+fn weighted_dual_hessian<const K: usize>(
+    x0: &[f64; K],
+    w: &[f64],
+    h: &mut [[f64; K]; K],
+    eval: impl FnOnce(&[Dual2SVec64<K>; K], &mut Out<'_, Dual2SVec64<K>>),
+) -> bool {
+    let x: [Dual2SVec64<K>; K] = std::array::from_fn(|i| Dual2SVec64::from_re(x0[i]).derivative(i));
     let mut any = false;
-    let mut sink = |i: usize, v: Dual2SVec64<N>| {
+    let mut sink = |i: usize, v: Dual2SVec64<K>| {
         let wi = w[i];
         if wi == 0.0 {
             return;
@@ -91,7 +102,7 @@ pub fn dual_hessian<T: Term<N>, const N: usize>(
             }
         }
     };
-    term.eval(&x, &mut Out::new(&mut sink));
+    eval(&x, &mut Out::new(&mut sink));
     any
 }
 
@@ -260,24 +271,7 @@ pub fn dual_hessian_u<T: LinearTerm<N, K>, const N: usize, const K: usize>(
     w: &[f64],
     hu: &mut [[f64; K]; K],
 ) -> bool {
-    let u: [Dual2SVec64<K>; K] = std::array::from_fn(|k| Dual2SVec64::from_re(u0[k]).derivative(k));
-    let mut any = false;
-    let mut sink = |i: usize, v: Dual2SVec64<K>| {
-        let wi = w[i];
-        if wi == 0.0 {
-            return;
-        }
-        if let Derivative(Some(h)) = &v.v2 {
-            any = true;
-            for (p, row) in hu.iter_mut().enumerate() {
-                for (q, e) in row.iter_mut().enumerate() {
-                    *e += wi * h[(p, q)];
-                }
-            }
-        }
-    };
-    term.eval(&u, &mut Out::new(&mut sink));
-    any
+    weighted_dual_hessian(u0, w, hu, |u, out| term.eval(u, out))
 }
 
 /// Value, gradient and Hessian of one row with respect to `M` inputs.
