@@ -36,6 +36,15 @@ fn generated(n: usize, name: &str) -> String {
     sc
 }
 
+/// `ctp solve SC --no-multiresolution --collocation N_C EXTRA...`: one grid
+/// of a generated fleet; stdout and stderr.
+fn solve_grid(sc: &str, n_c: usize, extra: &[&str]) -> String {
+    let n_c = n_c.to_string();
+    let mut args = vec!["solve", sc, "--no-multiresolution", "--collocation", &n_c];
+    args.extend_from_slice(extra);
+    text(&ctp(&args))
+}
+
 fn line<'a>(t: &'a str, key: &str) -> &'a str {
     t.lines()
         .find(|l| l.starts_with(key))
@@ -56,20 +65,16 @@ fn the_sparse_path_converges_on_a_generated_fleet_like_the_dense_one() {
     let sc = generated(4, "g4");
     let sc = sc.as_str();
     let solve = |la: &str| {
-        let o = ctp(&[
-            "solve",
-            sc,
-            "--no-multiresolution",
+        let la = format!("linear_algebra={la}");
+        let extra = [
             "--no-refine",
-            "--collocation",
-            "100",
             "--control-points",
             "20",
             "--quiet",
             "--option",
-            &format!("linear_algebra={la}"),
-        ]);
-        text(&o)
+            &la,
+        ];
+        solve_grid(sc, 100, &extra)
     };
     let sparse = solve("sparse");
     let dense = solve("dense");
@@ -98,20 +103,16 @@ fn the_block_by_block_qp_gives_the_dense_qps_optimum_on_a_fleet() {
     let sc = generated(4, "g4-blocks");
     let sc = sc.as_str();
     let solve = |blocks: &str| {
-        let o = ctp(&[
-            "solve",
-            sc,
-            "--no-multiresolution",
-            "--collocation",
-            "50",
+        let blocks = format!("qp_blocks={blocks}");
+        let extra = [
             "--control-points",
             "20",
             "--print-level",
             "2",
             "--option",
-            &format!("qp_blocks={blocks}"),
-        ]);
-        text(&o)
+            &blocks,
+        ];
+        solve_grid(sc, 50, &extra)
     };
     let on = solve("true");
     let off = solve("false");
@@ -142,13 +143,9 @@ fn the_cold_qp_by_interior_point_solves_the_same_first_qp() {
     let sc = generated(17, "g17-cold");
     let sc = sc.as_str();
     let solve = |cold: &str| {
-        let o = ctp(&[
-            "solve",
-            sc,
-            "--no-multiresolution",
+        let cold = format!("cold_qp={cold}");
+        let extra = [
             "--no-refine",
-            "--collocation",
-            "10",
             "--control-points",
             "20",
             "--max-iter",
@@ -156,9 +153,9 @@ fn the_cold_qp_by_interior_point_solves_the_same_first_qp() {
             "--print-level",
             "2",
             "--option",
-            &format!("cold_qp={cold}"),
-        ]);
-        text(&o)
+            &cold,
+        ];
+        solve_grid(sc, 10, &extra)
     };
     let ipm = solve("ipm");
     let dual = solve("dual");
@@ -207,21 +204,16 @@ fn an_inconsistent_first_qp_is_not_solved_again_by_each_steering_qp() {
     // and the steering QPs (other penalties) go to the elastic QP directly:
     // the plain QP does not depend on the penalty.
     let sc = generated(17, "g17-inconsistent");
-    let o = ctp(&[
-        "solve",
-        &sc,
-        "--no-multiresolution",
+    let extra = [
         "--no-refine",
-        "--collocation",
-        "25",
         "--separation-margin",
         "inf",
         "--max-iter",
         "1",
         "--print-level",
         "2",
-    ]);
-    let t = text(&o);
+    ];
+    let t = solve_grid(&sc, 25, &extra);
     assert!(t.contains("sqp: n = 1037"), "{t}");
     assert_eq!(
         t.matches("sparse IPM QP: Infeasible").count(),
