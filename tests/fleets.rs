@@ -190,6 +190,57 @@ fn the_cold_qp_by_interior_point_solves_the_same_first_qp() {
     assert!((da - db).abs() <= 1e-3 * db, "|d|: {da} vs {db}");
 }
 
+#[test]
+fn the_elastic_step_stays_within_its_bound() {
+    // The same inconsistent start: the elastic QP's step is bounded by
+    // `elastic_step_bound` (default 1 in the scaled variables). Unbounded
+    // it is 9.4 and the violation after it 751 (60 with the bound).
+    let sc = generated(17, "g17-elastic-bound");
+    let first = |bound: Option<&str>| -> (f64, f64) {
+        let opt = bound.map(|b| format!("elastic_step_bound={b}"));
+        let mut extra = vec![
+            "--no-refine",
+            "--separation-margin",
+            "inf",
+            "--max-iter",
+            "1",
+            "--print-level",
+            "2",
+        ];
+        if let Some(o) = &opt {
+            extra.extend(["--option", o.as_str()]);
+        }
+        let t = solve_grid(&sc, 25, &extra);
+        assert!(t.contains("sparse IPM QP: Infeasible"), "{t}");
+        let qp = line_containing(&t, "sqp:   QP rows");
+        let dn: f64 = qp
+            .split("|d| = ")
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        let row = t
+            .lines()
+            .find(|l| l.split_whitespace().next() == Some("1"))
+            .unwrap_or_else(|| panic!("no iteration 1 in\n{t}"));
+        let viol: f64 = row.split_whitespace().nth(2).unwrap().parse().unwrap();
+        (dn, viol)
+    };
+    let (d_default, v_default) = first(None);
+    let (d_half, _) = first(Some("0.5"));
+    let (d_free, v_free) = first(Some("1e6"));
+    assert!(d_default <= 1.0 + 1e-9, "|d| = {d_default}");
+    assert!(d_half <= 0.5 + 1e-9, "|d| = {d_half}");
+    assert!(
+        d_free > 2.0,
+        "unbounded, the step is longer: |d| = {d_free}"
+    );
+    assert!(v_default < v_free, "violation {v_default} vs {v_free}");
+}
+
 fn line_containing<'a>(t: &'a str, key: &str) -> &'a str {
     t.lines()
         .find(|l| l.contains(key))

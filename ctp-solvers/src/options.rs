@@ -208,6 +208,12 @@ pub const SQP: &[Spec] = &[
         "largest exact-penalty parameter (>= penalty_init)",
     ),
     spec(
+        "elastic_step_bound",
+        POS,
+        "1",
+        "bound on the infinity norm of the elastic QP's step (the QP of an inconsistent linearization), in the NLP's scaled variables (ctp's models: km for positions, 100 s for durations); a large value leaves only the line search's step bound",
+    ),
+    spec(
         "linear_algebra",
         Kind::Choice(&["dense", "sparse", "auto"]),
         "auto",

@@ -111,7 +111,8 @@
 //! interior-point QP), `linear_algebra`, `screening` (of the clarabel QP's rows),
 //! `second_order_correction`, `convexify` (`true`/`false`, default `true`),
 //! `line_search` (`filter`/`merit`, default `filter`), `penalty_init`
-//! (default 1), `penalty_max` (default 1e10); the table is
+//! (default 1), `penalty_max` (default 1e10), `elastic_step_bound`
+//! (default 1, in the scaled variables); the table is
 //! [`crate::options::SQP`], and an unknown key or a bad value is an error
 //! listing the known keys. The backend is deterministic
 //! (no hashing, threads or randomness; clarabel runs single-threaded).
@@ -190,6 +191,24 @@ struct Options {
     filter: bool,
     penalty_init: f64,
     penalty_max: f64,
+    /// Bound on `|d|_inf` (scaled variables: km, 100 s) of the elastic
+    /// QP's step (option `elastic_step_bound`), on top of the line
+    /// search's step bound. The elastic QP is the one of an inconsistent
+    /// linearization (or of a plain QP the other methods could not solve),
+    /// and its step is the least trustworthy. On 32 generated aircraft with
+    /// every separation row (N_c = 25, m = 20) the first one, unbounded,
+    /// moved the control points by 8.6 scaled units and took the largest
+    /// violation from 2.3 to 1650 (the filter accepts up to 1e4 times the
+    /// start's); each QP after it factored a matrix dense in all 1952
+    /// variables, and the solve made 2 iterations in 60 s. With the bound
+    /// 1 it made 245 iterations in a 90 s limit. Bounds 0.5 / 1 / 2 / none,
+    /// one run each, every separation row, single solves: 8 aircraft at
+    /// N_c = 100 converge in 41 / 25 / 55 / 27 iterations (3.8 / 1.8 / 4.3
+    /// / 7.1 s); 16 aircraft at N_c = 25 in 125 / 94 / 130 / 82 (10.8 /
+    /// 7.5 / 16.0 / 8.4 s, J within 0.9 %). The bundled scenarios (single
+    /// solves and pipelines), 4 aircraft and the default pipeline on 16
+    /// gave the same iterations and J with the bound 1 as without.
+    elastic_radius: f64,
     /// Linear algebra of the exact-Hessian model and its QP.
     linalg: LinAlg,
 }
@@ -270,6 +289,7 @@ impl Options {
             filter: true,
             penalty_init: 1.0,
             penalty_max: 1e10,
+            elastic_radius: 1.0,
             linalg: LinAlg::Auto,
         };
         for (spec, v) in crate::options::parse("sqp", &s.options)? {
@@ -284,6 +304,7 @@ impl Options {
                 "line_search" => o.filter = v.as_str() == "filter",
                 "penalty_init" => o.penalty_init = v.as_f64(),
                 "penalty_max" => o.penalty_max = v.as_f64(),
+                "elastic_step_bound" => o.elastic_radius = v.as_f64(),
                 "linear_algebra" => {
                     o.linalg = match v.as_str() {
                         "dense" => LinAlg::Dense,
@@ -498,6 +519,7 @@ fn cholesky_ok(a: &[f64], n: usize, delta: f64, min_pivot: f64, work: &mut Chole
 // ---------------------------------------------------------------------------
 // The QP subproblem.
 
+#[derive(Clone, Copy)]
 struct QpData<'a> {
     n: usize,
     /// Positive definite Hessian model.
@@ -1941,7 +1963,13 @@ impl<'a> SqpRun<'a> {
                     }
                 }
             } else {
-                solve_qp(&data, rows, nu, self.m, self.qp_accept_inaccurate)?
+                // (the elastic QP's step within its own bound: see
+                // `Options::elastic_radius`)
+                let elastic = QpData {
+                    radius: data.radius.min(self.opts.elastic_radius),
+                    ..data
+                };
+                solve_qp(&elastic, rows, nu, self.m, self.qp_accept_inaccurate)?
             };
             if self.add_violated(&mut in_qp, gl, gu, c, &sol.d) == 0 {
                 return Ok(sol);
