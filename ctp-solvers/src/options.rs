@@ -723,7 +723,7 @@ pub const IPOPT: &[Spec] = &[
         "mumps_pivot_order",
         Kind::Int { min: 0, max: 7 },
         "3",
-        "MUMPS fill-reducing ordering: 0 AMD, 2 AMF, 3 SCOTCH, 4 PORD, 5 METIS, 6 QAMD, 7 automatic (Ipopt's default; ctp sets 3: 1.5-2x faster factorizations here; SCOTCH's random state is reset before each solve)",
+        "MUMPS fill-reducing ordering: 0 AMD, 2 AMF, 3 SCOTCH, 4 PORD, 5 METIS, 6 QAMD, 7 automatic (Ipopt's default; ctp sets 3: single solves at N_c = 100 1.8-3x faster, small cases of 2-3 aircraft at N_c 25-50 up to 1.6x slower; SCOTCH's random state is reset before each solve)",
     ),
     spec(
         "mumps_pivtol",
