@@ -39,6 +39,7 @@ use crate::bspline::{BasisAt, Knots, SplinePoint};
 use crate::flatness::{flat_state, FlatState};
 use crate::scaling::{KM, TIME};
 use crate::terms::spline_inputs;
+use ctp_autodiff::num_dual::Dual2SVec64;
 use ctp_autodiff::{
     second_order, Kernel, LinearBlock, LinearTerm, Out, RowSpec, Scalar, SecondOrder, Term,
     TermBlock,
@@ -903,6 +904,122 @@ fn pair_states<S: Scalar>(
     (e, l)
 }
 
+/// The later vehicle's position in a pairwise kernel, `p_late = sum_i
+/// N_i(T_e, T_l) P_i`: the weights `N_i` with their derivatives in the two
+/// durations, and the offsets of the points `P_i` (3 coordinates each) in
+/// the kernel's inputs.
+struct LatePoints<const L: usize> {
+    weights: [SecondOrder<2>; L],
+    offsets: [usize; L],
+}
+
+/// The weighted Hessian in a pairwise kernel's inputs `u` by a second-order
+/// chain rule. A pairwise term reads 8 functions of the inputs:
+/// `z = [p_early (u[0..3]), T_early (u[3]), p_late (3, km), T_late
+/// (u[tl])]`, with `p_late` given by `late`. `rows` evaluates the rows at
+/// `z` (dual numbers of size 8 instead of the kernel's size), and
+/// `H_u = J' H_z J + sum_c (df/dp_late,c) d^2 p_late,c / du^2`
+/// is added to `hu`.
+fn pair_chain_hessian<const U: usize, const L: usize>(
+    u: &[f64; U],
+    tl: usize,
+    late: &LatePoints<L>,
+    w: &[f64],
+    rows: impl FnOnce(&[Dual2SVec64<8>; 8], &mut Out<'_, Dual2SVec64<8>>),
+    hu: &mut [[f64; U]; U],
+) {
+    let durations = [3, tl];
+    // p_late,c: value and (T_e, T_l) derivatives.
+    let mut pl = [SecondOrder::<2>::default(); 3];
+    for (b, &off) in late.weights.iter().zip(&late.offsets) {
+        for (c, l) in pl.iter_mut().enumerate() {
+            let cp = u[off + c];
+            l.value += b.value * cp;
+            for a in 0..2 {
+                l.grad[a] += b.grad[a] * cp;
+                for e in 0..2 {
+                    l.hess[a][e] += b.hess[a][e] * cp;
+                }
+            }
+        }
+    }
+    let z = [
+        u[0],
+        u[1],
+        u[2],
+        u[3],
+        pl[0].value,
+        pl[1].value,
+        pl[2].value,
+        u[tl],
+    ];
+    let (mut gz, mut hz) = ([0.0; 8], [[0.0; 8]; 8]);
+    second_order(&z, rows, |i, r| {
+        let wi = w[i];
+        if wi == 0.0 {
+            return;
+        }
+        for (a, (g, hrow)) in gz.iter_mut().zip(hz.iter_mut()).enumerate() {
+            *g += wi * r.grad[a];
+            for (h, &v) in hrow.iter_mut().zip(&r.hess[a]) {
+                *h += wi * v;
+            }
+        }
+    });
+    // J = dz/du (8 x U).
+    let mut jz = [[0.0; U]; 8];
+    for c in 0..3 {
+        jz[c][c] = 1.0;
+        for (a, &t) in durations.iter().enumerate() {
+            jz[4 + c][t] = pl[c].grad[a];
+        }
+        for (b, &off) in late.weights.iter().zip(&late.offsets) {
+            jz[4 + c][off + c] = b.value;
+        }
+    }
+    jz[3][3] = 1.0;
+    jz[7][tl] = 1.0;
+    // J' H_z J.
+    let mut t = [[0.0; U]; 8];
+    for (a, trow) in t.iter_mut().enumerate() {
+        for (e, &h) in hz[a].iter().enumerate() {
+            if h != 0.0 {
+                for (q, tq) in trow.iter_mut().enumerate() {
+                    *tq += h * jz[e][q];
+                }
+            }
+        }
+    }
+    for (a, jrow) in jz.iter().enumerate() {
+        for (pp, &j) in jrow.iter().enumerate() {
+            if j != 0.0 {
+                for (q, h) in hu[pp].iter_mut().enumerate() {
+                    *h += j * t[a][q];
+                }
+            }
+        }
+    }
+    // The curvature of p_late: in (T_e, T_l), and across (T, point).
+    for (c, l) in pl.iter().enumerate() {
+        let g = gz[4 + c];
+        if g == 0.0 {
+            continue;
+        }
+        for (a, &ta) in durations.iter().enumerate() {
+            for (e, &te) in durations.iter().enumerate() {
+                hu[ta][te] += g * l.hess[a][e];
+            }
+        }
+        for (b, &off) in late.weights.iter().zip(&late.offsets) {
+            let k = off + c;
+            for (a, &ta) in durations.iter().enumerate() {
+                hu[ta][k] += g * b.grad[a];
+                hu[k][ta] += g * b.grad[a];
+            }
+        }
+    }
+}
+
 /// The flat pairwise kernel: see [`DynPairTerm::flat_kernel`]. Local
 /// variables: 0..12 the earlier vehicle's four control points at `frac`,
 /// 12 `T_early`, 13..31 six consecutive control points of the later
@@ -980,7 +1097,7 @@ impl<T: PairTerm> LinearTerm<32, 17> for FlatPair<T> {
         let tau = u[3] / u[4] * p.frac;
         let span = self.late_span(tau);
         // The basis of the later vehicle's span in (T_e, T_l).
-        let mut basis = [SecondOrder::<2>::default(); 4];
+        let mut weights = [SecondOrder::<2>::default(); 4];
         second_order(
             &[u[3], u[4]],
             |t, out| {
@@ -989,100 +1106,13 @@ impl<T: PairTerm> LinearTerm<32, 17> for FlatPair<T> {
                     out.set(i, n);
                 }
             },
-            |i, r| basis[i] = *r,
+            |i, r| weights[i] = *r,
         );
-        // p_late,c = sum_i N_i cp_ic: value and (T_e, T_l) derivatives.
-        let mut late = [SecondOrder::<2>::default(); 3];
-        for (i, b) in basis.iter().enumerate() {
-            for (c, l) in late.iter_mut().enumerate() {
-                let cp = u[5 + 3 * i + c];
-                l.value += b.value * cp;
-                for a in 0..2 {
-                    l.grad[a] += b.grad[a] * cp;
-                    for e in 0..2 {
-                        l.hess[a][e] += b.hess[a][e] * cp;
-                    }
-                }
-            }
-        }
-        let z = [
-            u[0],
-            u[1],
-            u[2],
-            u[3],
-            late[0].value,
-            late[1].value,
-            late[2].value,
-            u[4],
-        ];
-        let (mut gz, mut hz) = ([0.0; 8], [[0.0; 8]; 8]);
-        second_order(
-            &z,
-            |z, out| self.rows_at(z, tau, out),
-            |i, r| {
-                let wi = w[i];
-                if wi == 0.0 {
-                    return;
-                }
-                for (a, (g, hrow)) in gz.iter_mut().zip(hz.iter_mut()).enumerate() {
-                    *g += wi * r.grad[a];
-                    for (h, &v) in hrow.iter_mut().zip(&r.hess[a]) {
-                        *h += wi * v;
-                    }
-                }
-            },
-        );
-        // J = dz/du (8 x 17).
-        let mut jz = [[0.0; 17]; 8];
-        for c in 0..3 {
-            jz[c][c] = 1.0;
-            jz[4 + c][3] = late[c].grad[0];
-            jz[4 + c][4] = late[c].grad[1];
-            for (i, b) in basis.iter().enumerate() {
-                jz[4 + c][5 + 3 * i + c] = b.value;
-            }
-        }
-        jz[3][3] = 1.0;
-        jz[7][4] = 1.0;
-        // J' H_z J.
-        let mut t = [[0.0; 17]; 8];
-        for (a, trow) in t.iter_mut().enumerate() {
-            for (e, &h) in hz[a].iter().enumerate() {
-                if h != 0.0 {
-                    for (q, tq) in trow.iter_mut().enumerate() {
-                        *tq += h * jz[e][q];
-                    }
-                }
-            }
-        }
-        for (a, jrow) in jz.iter().enumerate() {
-            for (pp, &j) in jrow.iter().enumerate() {
-                if j != 0.0 {
-                    for (q, h) in hu[pp].iter_mut().enumerate() {
-                        *h += j * t[a][q];
-                    }
-                }
-            }
-        }
-        // The curvature of p_late: in (T_e, T_l), and across (T, control point).
-        for (c, l) in late.iter().enumerate() {
-            let g = gz[4 + c];
-            if g == 0.0 {
-                continue;
-            }
-            for a in 0..2 {
-                for e in 0..2 {
-                    hu[3 + a][3 + e] += g * l.hess[a][e];
-                }
-            }
-            for (i, b) in basis.iter().enumerate() {
-                let k = 5 + 3 * i + c;
-                for a in 0..2 {
-                    hu[3 + a][k] += g * b.grad[a];
-                    hu[k][3 + a] += g * b.grad[a];
-                }
-            }
-        }
+        let late = LatePoints {
+            weights,
+            offsets: [5, 8, 11, 14],
+        };
+        pair_chain_hessian(u, 4, &late, w, |z, out| self.rows_at(z, tau, out), hu);
         true
     }
 }
@@ -1139,6 +1169,45 @@ impl<T: PairTerm> Term<17> for NodePair<T> {
         );
         let (a, b) = if p.j_early { (e, l) } else { (l, e) };
         scaled(&self.scales, out, |o| self.term.eval(&a, &b, o));
+    }
+    /// By the chain rule of [`pair_chain_hessian`]: the later vehicle's
+    /// position is the linear interpolation of two of its nodes, with a
+    /// weight that depends on both durations (dual numbers of size 8 and 2
+    /// instead of 17).
+    fn hessian(&self, x: &[f64; 17], w: &[f64], h: &mut [[f64; 17]; 17]) -> bool {
+        let p = &self.place;
+        let tau = x[3] / x[16] * p.frac;
+        let s = tau * p.n_c as f64 - p.first as f64;
+        let q = (s.floor().max(0.0) as usize).min(NODE_WINDOW - 2);
+        let mut weights = [SecondOrder::<2>::default(); 2];
+        second_order(
+            &[x[3], x[16]],
+            |t, out| {
+                let s = t[0] / t[1] * p.frac * p.n_c as f64 - p.first as f64;
+                let w = s - q as f64;
+                out.set(0, -w + 1.0);
+                out.set(1, w);
+            },
+            |i, r| weights[i] = *r,
+        );
+        let late = LatePoints {
+            weights,
+            offsets: [4 + 3 * q, 7 + 3 * q],
+        };
+        let rows = |z: &[Dual2SVec64<8>; 8], out: &mut Out<'_, Dual2SVec64<8>>| {
+            let (e, l) = pair_states(
+                [z[0] * KM, z[1] * KM, z[2] * KM],
+                z[3] * TIME,
+                [z[4] * KM, z[5] * KM, z[6] * KM],
+                z[7] * TIME,
+                p.frac,
+                tau,
+            );
+            let (a, b) = if p.j_early { (e, l) } else { (l, e) };
+            scaled(&self.scales, out, |o| self.term.eval(&a, &b, o));
+        };
+        pair_chain_hessian(x, 16, &late, w, rows, h);
+        true
     }
 }
 
@@ -1495,6 +1564,75 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The same for the collocation pairwise kernel: its chain-rule
+    /// Hessian equals the one by dual numbers of all 17 variables, with
+    /// the later vehicle inside its node window and beyond it.
+    fn node_chain_rule_matches_dual_numbers<T: PairTerm>(term: T) {
+        let term = Arc::new(term);
+        let scales: Vec<f64> = term.rows(0, 1).iter().map(|r| r.scale).collect();
+        let n_c = 20;
+        let mut seed = 11;
+        for &(frac, ratio) in &[
+            (0.3, 0.93),
+            (0.7, 0.88),
+            (1.0, 0.95),
+            (0.05, 1.0),
+            (0.5, 1.04),
+        ] {
+            for j_early in [true, false] {
+                let first = crate::collocation::node_window_for(n_c, frac * ratio);
+                let place = NodePairPlace {
+                    pair: (0, 1),
+                    j_early,
+                    frac,
+                    n_c,
+                    first,
+                };
+                let pair = NodePair {
+                    term: term.clone(),
+                    place,
+                    scales: scales.clone(),
+                };
+                for _ in 0..4 {
+                    let mut x = [0.0; 17];
+                    for v in x.iter_mut() {
+                        *v = 10.0 + pseudo(&mut seed);
+                    }
+                    x[3] = 4.5;
+                    x[16] = 4.5 / ratio * (1.0 + 0.1 * (pseudo(&mut seed) - 0.5));
+                    let w: Vec<f64> = (0..scales.len()).map(|_| pseudo(&mut seed) - 0.3).collect();
+                    let (mut fast, mut dual) = ([[0.0; 17]; 17], [[0.0; 17]; 17]);
+                    assert!(pair.hessian(&x, &w, &mut fast));
+                    ctp_autodiff::dual_hessian(&pair, &x, &w, &mut dual);
+                    let big = dual.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+                    assert!(big > 0.0);
+                    for p in 0..17 {
+                        for q in 0..17 {
+                            let e = (fast[p][q] - dual[p][q]).abs();
+                            assert!(
+                                e <= 1e-12 * big,
+                                "{} frac {frac} j_early {j_early}: H[{p}][{q}] {} against {} (largest {big})",
+                                term.name(),
+                                fast[p][q],
+                                dual[p][q]
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_node_pair_chain_rule_matches_dual_numbers_for_separation() {
+        node_chain_rule_matches_dual_numbers(Separation { d_safe: 2000.0 });
+    }
+
+    #[test]
+    fn the_node_pair_chain_rule_matches_dual_numbers_for_a_term_reading_times_and_durations() {
+        node_chain_rule_matches_dual_numbers(Everything);
     }
 
     #[test]
