@@ -241,6 +241,52 @@ fn the_elastic_step_stays_within_its_bound() {
     assert!(v_default < v_free, "violation {v_default} vs {v_free}");
 }
 
+#[test]
+fn a_stationary_infeasible_iterate_takes_a_feasibility_step() {
+    // Scenario 1's default pipeline: one iterate is stationary within the
+    // tolerance but not yet feasible. Its feasibility step (the QP without
+    // the objective) ends the stage sooner; without it the SQP went on
+    // moving along the constraints (57 iterations against 47 today).
+    let run = |steps: &str| {
+        let opt = format!("feasibility_steps={steps}");
+        let args = [
+            "solve",
+            "scenarios/scenario1.json",
+            "--print-level",
+            "2",
+            "--option",
+            opt.as_str(),
+        ];
+        text(&ctp(&args))
+    };
+    let (with, without) = (run("true"), run("false"));
+    let key = "sqp:   feasibility step: stationary within tolerance";
+    assert!(with.contains(key), "{with}");
+    assert!(!without.contains(key), "{without}");
+    for t in [&with, &without] {
+        assert!(
+            line(t, "status").contains("converged, fine-grid check holds"),
+            "{t}"
+        );
+    }
+    let iterations = |t: &str| -> usize {
+        line(t, "iterations")
+            .split_whitespace()
+            .last()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    assert!(
+        iterations(&with) < iterations(&without),
+        "{} against {} iterations",
+        iterations(&with),
+        iterations(&without)
+    );
+    let (a, b) = (objective(&with), objective(&without));
+    assert!((a - b).abs() <= 1e-5 * b, "J {a} against {b}");
+}
+
 fn line_containing<'a>(t: &'a str, key: &str) -> &'a str {
     t.lines()
         .find(|l| l.contains(key))

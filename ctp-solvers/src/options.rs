@@ -208,6 +208,12 @@ pub const SQP: &[Spec] = &[
         "largest exact-penalty parameter (>= penalty_init)",
     ),
     spec(
+        "feasibility_steps",
+        Kind::Bool,
+        "true",
+        "at an iterate that is stationary and complementary within the tolerances but not feasible (violation at most 1e-2), solve the QP without the objective's gradient (the shortest step onto the linearized constraints in the Hessian's norm) and keep the last multipliers",
+    ),
+    spec(
         "elastic_step_bound",
         POS,
         "1",

@@ -209,6 +209,9 @@ struct Options {
     /// solves and pipelines), 4 aircraft and the default pipeline on 16
     /// gave the same iterations and J with the bound 1 as without.
     elastic_radius: f64,
+    /// Feasibility steps at stationary but infeasible iterates
+    /// ([`SqpRun::feasibility_step`]).
+    feasibility_steps: bool,
     /// Linear algebra of the exact-Hessian model and its QP.
     linalg: LinAlg,
 }
@@ -272,6 +275,9 @@ const COLD_IPM_MIN_VARS: usize = 1000;
 /// the first iterate with a violation at most `TAIL_VIOL` and a scaled
 /// stationarity at most `TAIL_STAT`.
 const TAIL_VIOL: f64 = 1e-6;
+/// Largest violation at which a stationary iterate takes a feasibility
+/// step ([`SqpRun::feasibility_step`]).
+const FEASIBILITY_STEP_MAX_VIOL: f64 = 1e-2;
 const TAIL_STAT: f64 = 1e-2;
 
 impl Options {
@@ -290,6 +296,7 @@ impl Options {
             penalty_init: 1.0,
             penalty_max: 1e10,
             elastic_radius: 1.0,
+            feasibility_steps: true,
             linalg: LinAlg::Auto,
         };
         for (spec, v) in crate::options::parse("sqp", &s.options)? {
@@ -305,6 +312,7 @@ impl Options {
                 "penalty_init" => o.penalty_init = v.as_f64(),
                 "penalty_max" => o.penalty_max = v.as_f64(),
                 "elastic_step_bound" => o.elastic_radius = v.as_f64(),
+                "feasibility_steps" => o.feasibility_steps = v.as_bool(),
                 "linear_algebra" => {
                     o.linalg = match v.as_str() {
                         "dense" => LinAlg::Dense,
@@ -2042,11 +2050,17 @@ impl<'a> SqpRun<'a> {
                 _ => None,
             };
 
-            // QP with penalty steering.
+            // QP with penalty steering (without the objective's gradient
+            // for a feasibility step).
+            let feasibility_step = !bfgs && self.feasibility_step(&k);
             let viol0 = self.viol_l1(&self.c);
             let rows = self.select_rows(sparse);
             let h = std::mem::take(&mut hbuf);
+            let grad = feasibility_step.then(|| std::mem::replace(&mut self.grad, vec![0.0; n]));
             let qp_result = self.steered_qp(&h, rows, viol0, infeas_count);
+            if let Some(g) = grad {
+                self.grad = g;
+            }
             hbuf = h;
             let (mut sol, rows) = match qp_result {
                 Ok((sol, rows, count)) => {
@@ -2077,6 +2091,15 @@ impl<'a> SqpRun<'a> {
                     );
                 }
             };
+            if feasibility_step {
+                sol.gd = self.grad.iter().zip(&sol.d).map(|(a, b)| a * b).sum();
+                if self.settings.print_level >= 2 {
+                    eprintln!(
+                        "sqp:   feasibility step: stationary within tolerance (scaled {:.3e}), violation {:.3e}",
+                        k.stat_scaled, k.viol
+                    );
+                }
+            }
             self.unshift_multipliers(&reg, &mut sol);
             self.nu = self
                 .nu
@@ -2087,12 +2110,12 @@ impl<'a> SqpRun<'a> {
             if self.settings.print_level >= 2 {
                 self.print_qp_kkt(&kq, &sol);
             }
-            if self.converged(&kq) {
+            if !feasibility_step && self.converged(&kq) {
                 self.lambda = sol.lambda;
                 self.z = sol.z;
                 return self.finish(Status::Converged, iter, "KKT conditions satisfied".into());
             }
-            if kq.viol > tol_feas && infeas_count >= 3 {
+            if !feasibility_step && kq.viol > tol_feas && infeas_count >= 3 {
                 self.lambda = sol.lambda;
                 self.z = sol.z;
                 return self.finish(
@@ -2167,8 +2190,12 @@ impl<'a> SqpRun<'a> {
             self.c = acc.c;
             self.grad = acc.grad;
             self.jac = acc.jac;
-            self.lambda = sol.lambda;
-            self.z = sol.z;
+            // (a feasibility step's multipliers are those of a QP without
+            // the objective: the last ones stay)
+            if !feasibility_step {
+                self.lambda = sol.lambda;
+                self.z = sol.z;
+            }
             iter += 1;
             if self.settings.print_level >= 2 {
                 eprintln!(
@@ -2249,6 +2276,28 @@ impl<'a> SqpRun<'a> {
             );
         }
         sparse
+    }
+
+    /// Whether this iteration takes a feasibility step (option
+    /// `feasibility_steps`): the QP without the objective's gradient (the
+    /// `H`-shortest step onto the linearized constraints), its multipliers
+    /// not kept. At an iterate that is stationary and complementary within
+    /// the tolerances but not feasible (violation at most
+    /// [`FEASIBILITY_STEP_MAX_VIOL`]), the objective's part of an SQP step
+    /// can only gain what the optimality tolerance calls nothing, while it
+    /// moves along the constraints' curvature and keeps the violation up.
+    /// On 32 generated aircraft (N_c = 25, pairs within reach) the
+    /// iterates were stationary within 1e-6 from iteration 87 on, and the
+    /// violation stayed at 1e-4 - 2e-4 for 150 more iterations: steps of
+    /// 0.05 along a nearly flat valley (one aircraft's whole path rising by
+    /// about 100 m per 100 iterations).
+    fn feasibility_step(&self, k: &Kkt) -> bool {
+        let tol = self.settings.optimality_tol;
+        self.opts.feasibility_steps
+            && k.viol > self.settings.feasibility_tol
+            && k.viol <= FEASIBILITY_STEP_MAX_VIOL
+            && k.stat_scaled <= tol
+            && k.compl <= tol * k.s_d
     }
 
     /// The sparse path's exact tail starts at the first nearly feasible,
