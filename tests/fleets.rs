@@ -164,24 +164,7 @@ fn the_cold_qp_by_interior_point_solves_the_same_first_qp() {
     // only the first QP: every stage after the first is warm-started
     assert_eq!(ipm.matches(msg).count(), 1, "{ipm}");
     assert!(!dual.contains(msg), "{dual}");
-    let first = |t: &str| -> (f64, f64) {
-        let row = t
-            .lines()
-            .find(|l| l.split_whitespace().next() == Some("1"))
-            .unwrap_or_else(|| panic!("no iteration 1 in\n{t}"));
-        let f: f64 = row.split_whitespace().nth(1).unwrap().parse().unwrap();
-        let qp = line_containing(t, "sqp:   QP rows");
-        let dn: f64 = qp
-            .split("|d| = ")
-            .nth(1)
-            .unwrap()
-            .split(',')
-            .next()
-            .unwrap()
-            .parse()
-            .unwrap();
-        (f, dn)
-    };
+    let first = |t: &str| -> (f64, f64) { (first_iterate(t, 1), first_step_norm(t)) };
     let ((fa, da), (fb, db)) = (first(&ipm), first(&dual));
     assert!(
         (fa - fb).abs() <= 1e-5 * fb.abs(),
@@ -212,22 +195,7 @@ fn the_elastic_step_stays_within_its_bound() {
         }
         let t = solve_grid(&sc, 25, &extra);
         assert!(t.contains("sparse IPM QP: Infeasible"), "{t}");
-        let qp = line_containing(&t, "sqp:   QP rows");
-        let dn: f64 = qp
-            .split("|d| = ")
-            .nth(1)
-            .unwrap()
-            .split(',')
-            .next()
-            .unwrap()
-            .parse()
-            .unwrap();
-        let row = t
-            .lines()
-            .find(|l| l.split_whitespace().next() == Some("1"))
-            .unwrap_or_else(|| panic!("no iteration 1 in\n{t}"));
-        let viol: f64 = row.split_whitespace().nth(2).unwrap().parse().unwrap();
-        (dn, viol)
+        (first_step_norm(&t), first_iterate(&t, 2))
     };
     let (d_default, v_default) = first(None);
     let (d_half, _) = first(Some("0.5"));
@@ -285,6 +253,29 @@ fn a_stationary_infeasible_iterate_takes_a_feasibility_step() {
     );
     let (a, b) = (objective(&with), objective(&without));
     assert!((a - b).abs() <= 1e-5 * b, "J {a} against {b}");
+}
+
+/// Column `col` (1: objective, 2: violation) of iteration 1's row of the
+/// iteration table.
+fn first_iterate(t: &str, col: usize) -> f64 {
+    let row = t
+        .lines()
+        .find(|l| l.split_whitespace().next() == Some("1"))
+        .unwrap_or_else(|| panic!("no iteration 1 in\n{t}"));
+    row.split_whitespace().nth(col).unwrap().parse().unwrap()
+}
+
+/// `|d|` of the first QP step (print level 2).
+fn first_step_norm(t: &str) -> f64 {
+    let qp = line_containing(t, "sqp:   QP rows");
+    qp.split("|d| = ")
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap()
 }
 
 fn line_containing<'a>(t: &'a str, key: &str) -> &'a str {

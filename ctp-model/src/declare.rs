@@ -1504,6 +1504,23 @@ mod tests {
         (*k >> 11) as f64 / (1u64 << 53) as f64
     }
 
+    /// `fast` equals `dual` to 1e-12 of the largest entry (not all zero).
+    fn assert_same_hessian(fast: &[[f64; 17]; 17], dual: &[[f64; 17]; 17], what: &str) {
+        let big = dual.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(big > 0.0, "{what}: zero Hessian");
+        for p in 0..17 {
+            for q in 0..17 {
+                let e = (fast[p][q] - dual[p][q]).abs();
+                assert!(
+                    e <= 1e-12 * big,
+                    "{what}: H[{p}][{q}] {} against {} (largest {big})",
+                    fast[p][q],
+                    dual[p][q]
+                );
+            }
+        }
+    }
+
     /// The chain-rule Hessian of the flat pairwise kernel equals the one by
     /// dual numbers of all 17 inputs, to rounding, on every span of the
     /// later vehicle's window, both ways round.
@@ -1547,20 +1564,8 @@ mod tests {
                     let (mut fast, mut dual) = ([[0.0; 17]; 17], [[0.0; 17]; 17]);
                     assert!(pair.hessian_u(&u, &w, &mut fast));
                     dual_hessian_u(&pair, &u, &w, &mut dual);
-                    let big = dual.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-                    assert!(big > 0.0);
-                    for p in 0..17 {
-                        for q in 0..17 {
-                            let e = (fast[p][q] - dual[p][q]).abs();
-                            assert!(
-                                e <= 1e-12 * big,
-                                "{} frac {frac} j_early {j_early}: H[{p}][{q}] {} against {} (largest {big})",
-                                term.name(),
-                                fast[p][q],
-                                dual[p][q]
-                            );
-                        }
-                    }
+                    let what = format!("{} frac {frac} j_early {j_early}", term.name());
+                    assert_same_hessian(&fast, &dual, &what);
                 }
             }
         }
@@ -1606,20 +1611,8 @@ mod tests {
                     let (mut fast, mut dual) = ([[0.0; 17]; 17], [[0.0; 17]; 17]);
                     assert!(pair.hessian(&x, &w, &mut fast));
                     ctp_autodiff::dual_hessian(&pair, &x, &w, &mut dual);
-                    let big = dual.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-                    assert!(big > 0.0);
-                    for p in 0..17 {
-                        for q in 0..17 {
-                            let e = (fast[p][q] - dual[p][q]).abs();
-                            assert!(
-                                e <= 1e-12 * big,
-                                "{} frac {frac} j_early {j_early}: H[{p}][{q}] {} against {} (largest {big})",
-                                term.name(),
-                                fast[p][q],
-                                dual[p][q]
-                            );
-                        }
-                    }
+                    let what = format!("{} frac {frac} j_early {j_early}", term.name());
+                    assert_same_hessian(&fast, &dual, &what);
                 }
             }
         }
