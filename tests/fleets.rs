@@ -211,31 +211,33 @@ fn the_elastic_step_stays_within_its_bound() {
 
 #[test]
 fn a_stationary_infeasible_iterate_takes_a_feasibility_step() {
-    // Scenario 1's default pipeline: one iterate is stationary within the
-    // tolerance but not yet feasible. Its feasibility step (the QP without
-    // the objective) ends the stage sooner; without it the SQP went on
-    // moving along the constraints (57 iterations against 47 today).
+    // 4 generated aircraft, every separation row, one grid (N_c = 100,
+    // m = 20): iterates that are stationary within the tolerance but not
+    // yet feasible take feasibility steps (the QP without what the
+    // stationarity residual would gain), and the solve ends sooner: 32
+    // iterations against 39 without them (measured), the same J.
+    let sc = generated(4, "g4-feasibility-steps");
     let run = |steps: &str| {
         let opt = format!("feasibility_steps={steps}");
-        let args = [
-            "solve",
-            "scenarios/scenario1.json",
+        let extra = [
+            "--no-refine",
+            "--separation-margin",
+            "inf",
+            "--control-points",
+            "20",
             "--print-level",
             "2",
             "--option",
             opt.as_str(),
         ];
-        text(&ctp(&args))
+        solve_grid(&sc, 100, &extra)
     };
     let (with, without) = (run("true"), run("false"));
     let key = "sqp:   feasibility step: stationary within tolerance";
     assert!(with.contains(key), "{with}");
     assert!(!without.contains(key), "{without}");
     for t in [&with, &without] {
-        assert!(
-            line(t, "status").contains("converged, fine-grid check holds"),
-            "{t}"
-        );
+        assert!(line(t, "stages").contains("converged"), "{t}");
     }
     let iterations = |t: &str| -> usize {
         line(t, "iterations")

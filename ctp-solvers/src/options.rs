@@ -211,7 +211,7 @@ pub const SQP: &[Spec] = &[
         "feasibility_steps",
         Kind::Bool,
         "true",
-        "at an iterate that is stationary and complementary within the tolerances but not feasible (violation at most 1e-2), solve the QP without the objective's gradient (the shortest step onto the linearized constraints in the Hessian's norm) and keep the last multipliers",
+        "at an iterate that is stationary and complementary within the tolerances but not feasible (violation at most 1e-2), solve the QP with the objective's gradient less the stationarity residual, -(J'lambda + z): a step that corrects the violation and leaves out what the residual would gain",
     ),
     spec(
         "elastic_step_bound",

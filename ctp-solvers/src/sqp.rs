@@ -2056,7 +2056,12 @@ impl<'a> SqpRun<'a> {
             let viol0 = self.viol_l1(&self.c);
             let rows = self.select_rows(sparse);
             let h = std::mem::take(&mut hbuf);
-            let grad = feasibility_step.then(|| std::mem::replace(&mut self.grad, vec![0.0; n]));
+            let grad = if feasibility_step {
+                let g = self.stationary_gradient();
+                Some(std::mem::replace(&mut self.grad, g))
+            } else {
+                None
+            };
             let qp_result = self.steered_qp(&h, rows, viol0, infeas_count);
             if let Some(g) = grad {
                 self.grad = g;
@@ -2110,12 +2115,12 @@ impl<'a> SqpRun<'a> {
             if self.settings.print_level >= 2 {
                 self.print_qp_kkt(&kq, &sol);
             }
-            if !feasibility_step && self.converged(&kq) {
+            if self.converged(&kq) {
                 self.lambda = sol.lambda;
                 self.z = sol.z;
                 return self.finish(Status::Converged, iter, "KKT conditions satisfied".into());
             }
-            if !feasibility_step && kq.viol > tol_feas && infeas_count >= 3 {
+            if kq.viol > tol_feas && infeas_count >= 3 {
                 self.lambda = sol.lambda;
                 self.z = sol.z;
                 return self.finish(
@@ -2190,12 +2195,8 @@ impl<'a> SqpRun<'a> {
             self.c = acc.c;
             self.grad = acc.grad;
             self.jac = acc.jac;
-            // (a feasibility step's multipliers are those of a QP without
-            // the objective: the last ones stay)
-            if !feasibility_step {
-                self.lambda = sol.lambda;
-                self.z = sol.z;
-            }
+            self.lambda = sol.lambda;
+            self.z = sol.z;
             iter += 1;
             if self.settings.print_level >= 2 {
                 eprintln!(
@@ -2278,19 +2279,38 @@ impl<'a> SqpRun<'a> {
         sparse
     }
 
+    /// The objective's gradient less the stationarity residual at the
+    /// current multipliers, `g - (g + J'lambda + z) = -(J'lambda + z)`: a
+    /// QP with it has the current multipliers as its own at `d = 0` when
+    /// the point is feasible, so its active set is the last QP's and the
+    /// dual active-set method starts where it ends.
+    fn stationary_gradient(&self) -> Vec<f64> {
+        let js = self.nlp.jacobian_structure();
+        let mut r = vec![0.0; self.n];
+        jt_mul(&js.rows, &js.cols, &self.jac, &self.lambda, &mut r);
+        for (rj, zj) in r.iter_mut().zip(&self.z) {
+            *rj = -(*rj + zj);
+        }
+        r
+    }
+
     /// Whether this iteration takes a feasibility step (option
-    /// `feasibility_steps`): the QP without the objective's gradient (the
-    /// `H`-shortest step onto the linearized constraints), its multipliers
-    /// not kept. At an iterate that is stationary and complementary within
-    /// the tolerances but not feasible (violation at most
-    /// [`FEASIBILITY_STEP_MAX_VIOL`]), the objective's part of an SQP step
-    /// can only gain what the optimality tolerance calls nothing, while it
-    /// moves along the constraints' curvature and keeps the violation up.
-    /// On 32 generated aircraft (N_c = 25, pairs within reach) the
-    /// iterates were stationary within 1e-6 from iteration 87 on, and the
-    /// violation stayed at 1e-4 - 2e-4 for 150 more iterations: steps of
-    /// 0.05 along a nearly flat valley (one aircraft's whole path rising by
-    /// about 100 m per 100 iterations).
+    /// `feasibility_steps`): the QP with the gradient of
+    /// [`Self::stationary_gradient`] instead of the objective's, whose step
+    /// corrects the violation and leaves out what the stationarity
+    /// residual would gain. At an iterate that is stationary and
+    /// complementary within the tolerances but not feasible (violation at
+    /// most [`FEASIBILITY_STEP_MAX_VIOL`]), the objective's part of an SQP
+    /// step can only gain what the optimality tolerance calls nothing,
+    /// while it moves along the constraints' curvature and keeps the
+    /// violation up. On 32 generated aircraft (N_c = 25, pairs within
+    /// reach) the iterates were stationary within 1e-6 from iteration 87
+    /// on, and the violation stayed at 1e-4 - 2e-4 for 150 more
+    /// iterations: steps of 0.05 along a nearly flat valley (one
+    /// aircraft's whole path rising by about 100 m per 100 iterations).
+    /// (With the gradient zero instead, the QP started far from the last
+    /// active set: 100 000 - 136 000 active-set changes per feasibility
+    /// step on 16 aircraft.)
     fn feasibility_step(&self, k: &Kkt) -> bool {
         let tol = self.settings.optimality_tol;
         self.opts.feasibility_steps
