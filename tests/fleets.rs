@@ -181,15 +181,7 @@ fn the_elastic_step_stays_within_its_bound() {
     let sc = generated(17, "g17-elastic-bound");
     let first = |bound: Option<&str>| -> (f64, f64) {
         let opt = bound.map(|b| format!("elastic_step_bound={b}"));
-        let mut extra = vec![
-            "--no-refine",
-            "--separation-margin",
-            "inf",
-            "--max-iter",
-            "1",
-            "--print-level",
-            "2",
-        ];
+        let mut extra = FIRST_ITERATE_EVERY_ROW.to_vec();
         if let Some(o) = &opt {
             extra.extend(["--option", o.as_str()]);
         }
@@ -257,6 +249,17 @@ fn a_stationary_infeasible_iterate_takes_a_feasibility_step() {
     assert!((a - b).abs() <= 1e-5 * b, "J {a} against {b}");
 }
 
+/// One iteration with every separation row, its QP diagnostics printed.
+const FIRST_ITERATE_EVERY_ROW: [&str; 7] = [
+    "--no-refine",
+    "--separation-margin",
+    "inf",
+    "--max-iter",
+    "1",
+    "--print-level",
+    "2",
+];
+
 /// Column `col` (1: objective, 2: violation) of iteration 1's row of the
 /// iteration table.
 fn first_iterate(t: &str, col: usize) -> f64 {
@@ -294,16 +297,7 @@ fn an_inconsistent_first_qp_is_not_solved_again_by_each_steering_qp() {
     // and the steering QPs (other penalties) go to the elastic QP directly:
     // the plain QP does not depend on the penalty.
     let sc = generated(17, "g17-inconsistent");
-    let extra = [
-        "--no-refine",
-        "--separation-margin",
-        "inf",
-        "--max-iter",
-        "1",
-        "--print-level",
-        "2",
-    ];
-    let t = solve_grid(&sc, 25, &extra);
+    let t = solve_grid(&sc, 25, &FIRST_ITERATE_EVERY_ROW);
     assert!(t.contains("sqp: n = 1037"), "{t}");
     assert_eq!(
         t.matches("sparse IPM QP: Infeasible").count(),
