@@ -275,10 +275,10 @@ const COLD_IPM_MIN_VARS: usize = 1000;
 /// the first iterate with a violation at most `TAIL_VIOL` and a scaled
 /// stationarity at most `TAIL_STAT`.
 const TAIL_VIOL: f64 = 1e-6;
+const TAIL_STAT: f64 = 1e-2;
 /// Largest violation at which a stationary iterate takes a feasibility
 /// step ([`SqpRun::feasibility_step`]).
 const FEASIBILITY_STEP_MAX_VIOL: f64 = 1e-2;
-const TAIL_STAT: f64 = 1e-2;
 
 impl Options {
     /// The SQP's options through the shared table ([`crate::options::SQP`]):
@@ -1279,12 +1279,18 @@ impl<'a> SqpRun<'a> {
         (0..self.m).map(|i| row_viol(c[i], gl[i], gu[i])).sum()
     }
 
+    /// `J' lambda` at the current point.
+    fn jt_times(&self, lambda: &[f64]) -> Vec<f64> {
+        let js = self.nlp.jacobian_structure();
+        let mut r = vec![0.0; self.n];
+        jt_mul(&js.rows, &js.cols, &self.jac, lambda, &mut r);
+        r
+    }
+
     /// KKT measures at the current point for multipliers `lambda`, `z`.
     fn kkt(&self, lambda: &[f64], z: &[f64]) -> Kkt {
         let nlp = self.nlp;
-        let js = nlp.jacobian_structure();
-        let mut r = vec![0.0; self.n];
-        jt_mul(&js.rows, &js.cols, &self.jac, lambda, &mut r);
+        let mut r = self.jt_times(lambda);
         for j in 0..self.n {
             r[j] += self.grad[j] + z[j];
         }
@@ -2050,8 +2056,8 @@ impl<'a> SqpRun<'a> {
                 _ => None,
             };
 
-            // QP with penalty steering (without the objective's gradient
-            // for a feasibility step).
+            // QP with penalty steering (a feasibility step's with the
+            // gradient of `stationary_gradient` in place of the objective's).
             let feasibility_step = !bfgs && self.feasibility_step(&k);
             let viol0 = self.viol_l1(&self.c);
             let rows = self.select_rows(sparse);
@@ -2285,9 +2291,7 @@ impl<'a> SqpRun<'a> {
     /// the point is feasible, so its active set is the last QP's and the
     /// dual active-set method starts where it ends.
     fn stationary_gradient(&self) -> Vec<f64> {
-        let js = self.nlp.jacobian_structure();
-        let mut r = vec![0.0; self.n];
-        jt_mul(&js.rows, &js.cols, &self.jac, &self.lambda, &mut r);
+        let mut r = self.jt_times(&self.lambda);
         for (rj, zj) in r.iter_mut().zip(&self.z) {
             *rj = -(*rj + zj);
         }
