@@ -734,13 +734,9 @@ mod tests {
     /// numbers of all 19 variables, to rounding.
     #[test]
     fn the_defect_hessian_by_node_blocks_matches_dual_numbers() {
+        use crate::declare::tests::{assert_same_hessian, pseudo};
         let mut seed = 11u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = || pseudo(&mut seed);
         let term = DefectTerm { h: 0.01, g: 9.81 };
         for _ in 0..20 {
             // scaled node variables: km, 100 m/s, rad, g; T in 100 s
@@ -766,18 +762,7 @@ mod tests {
             let (mut fast, mut dual) = ([[0.0; 19]; 19], [[0.0; 19]; 19]);
             assert!(term.hessian(&x, &w, &mut fast));
             ctp_autodiff::dual_hessian(&term, &x, &w, &mut dual);
-            let big = dual.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-            assert!(big > 0.0);
-            for p in 0..19 {
-                for q in 0..19 {
-                    assert!(
-                        (fast[p][q] - dual[p][q]).abs() <= 1e-12 * big,
-                        "H[{p}][{q}]: {} against {} (largest {big})",
-                        fast[p][q],
-                        dual[p][q]
-                    );
-                }
-            }
+            assert_same_hessian(&fast, &dual, "defect");
         }
     }
 }

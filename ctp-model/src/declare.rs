@@ -1466,7 +1466,7 @@ pub fn place_tag(tau: f64, n_c: usize) -> String {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::builtin::Separation;
     use crate::problems::window_for;
@@ -1497,7 +1497,8 @@ mod tests {
         }
     }
 
-    fn pseudo(k: &mut u64) -> f64 {
+    /// A pseudo-random number in [0, 1) (a linear congruential step).
+    pub(crate) fn pseudo(k: &mut u64) -> f64 {
         *k = k
             .wrapping_mul(6364136223846793005)
             .wrapping_add(1442695040888963407);
@@ -1505,11 +1506,15 @@ mod tests {
     }
 
     /// `fast` equals `dual` to 1e-12 of the largest entry (not all zero).
-    fn assert_same_hessian(fast: &[[f64; 17]; 17], dual: &[[f64; 17]; 17], what: &str) {
+    pub(crate) fn assert_same_hessian<const N: usize>(
+        fast: &[[f64; N]; N],
+        dual: &[[f64; N]; N],
+        what: &str,
+    ) {
         let big = dual.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
         assert!(big > 0.0, "{what}: zero Hessian");
-        for p in 0..17 {
-            for q in 0..17 {
+        for p in 0..N {
+            for q in 0..N {
                 let e = (fast[p][q] - dual[p][q]).abs();
                 assert!(
                     e <= 1e-12 * big,
