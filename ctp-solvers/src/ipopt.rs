@@ -172,6 +172,16 @@ mod ffi {
         ) -> c_int;
     }
 
+    // glibc's allocator tuning (`mallopt(3)`).
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    extern "C" {
+        pub fn mallopt(param: c_int, value: c_int) -> c_int;
+    }
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    pub const M_TRIM_THRESHOLD: c_int = -1;
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    pub const M_MMAP_MAX: c_int = -4;
+
     // SCOTCH (linked by build.rs when found; Debian's MUMPS orders with it).
     #[cfg(ctp_scotch)]
     extern "C" {
@@ -189,6 +199,47 @@ fn reset_scotch_random() {
     unsafe {
         ffi::SCOTCH_randomReset()
     };
+}
+
+/// While alive (one solve, under `IPOPT_LOCK`), glibc's `malloc` serves
+/// every request from its heap and keeps freed memory: `M_MMAP_MAX 0`,
+/// `M_TRIM_THRESHOLD` 1 GiB; dropped, the two return to glibc's defaults
+/// (65536 and 128 KiB; the trim threshold then stays fixed instead of
+/// following the largest mapping freed).
+///
+/// MUMPS allocates its factor and working space afresh for every
+/// factorization (tens of MB at N_c = 100) and frees them after: with
+/// glibc's defaults each is a new mapping whose pages the kernel zeroes
+/// again on first touch. On the 8-aircraft single solve of `ctp bench`
+/// (every separation row, 72 iterations, about 200 factorizations) that
+/// was 2.4-3.0 s of system time in 20-27 s; with the heap kept it is
+/// 0.2 s (one run each of several, this machine; the wall times vary by
+/// 20 % between runs). The same setting for the whole process made the
+/// ALM's solve of that case 15-20 % slower, hence only for Ipopt's solves.
+struct KeepFreedMemory;
+
+impl KeepFreedMemory {
+    fn new() -> Self {
+        // SAFETY: mallopt only changes allocator parameters; it is
+        // thread-safe in glibc.
+        #[cfg(all(target_os = "linux", target_env = "gnu"))]
+        unsafe {
+            ffi::mallopt(ffi::M_MMAP_MAX, 0);
+            ffi::mallopt(ffi::M_TRIM_THRESHOLD, 1 << 30);
+        }
+        KeepFreedMemory
+    }
+}
+
+impl Drop for KeepFreedMemory {
+    fn drop(&mut self) {
+        // SAFETY: as in `new`.
+        #[cfg(all(target_os = "linux", target_env = "gnu"))]
+        unsafe {
+            ffi::mallopt(ffi::M_MMAP_MAX, 65536);
+            ffi::mallopt(ffi::M_TRIM_THRESHOLD, 128 * 1024);
+        }
+    }
 }
 
 /// Serializes every Ipopt solve in the process (MUMPS is not thread-safe).
@@ -651,6 +702,7 @@ impl Solver for Ipopt {
         let nh = to_c_index(hess.nnz(), "Hessian nonzeros")?;
 
         let _guard = IPOPT_LOCK.lock().unwrap_or_else(|e| e.into_inner());
+        let _keep = KeepFreedMemory::new();
         // SAFETY: the arrays are valid for the given sizes (Ipopt copies them).
         let raw = unsafe {
             ffi::CreateIpoptProblem(
