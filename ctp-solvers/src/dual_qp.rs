@@ -300,10 +300,18 @@ pub fn solve(
     solve_probed(h, g, rows, dl, du, warm, &[]).map(|(sol, _, _)| sol)
 }
 
-/// Whether the QP's data are usable: `h`, `g` and the row values finite,
+/// Whether the QP's data are usable: `h`, `g` and the rows' values finite,
 /// no bound NaN (infinite bounds are absent sides).
+///
+/// Only the values the rows read are checked: `rows.val` is the whole
+/// Jacobian's value array, and a block of [`crate::block_qp`] reads a
+/// small part of it. Checking all of it in every block solve took 17 % of
+/// a 32-aircraft solve within reach at N_c = 200 (797 330 values, 32
+/// blocks, up to 200 dual Newton steps per QP; perf, one run).
 pub(crate) fn finite_data(h: &[f64], g: &[f64], rows: &Rows<'_>, dl: &[f64], du: &[f64]) -> bool {
-    h.iter().chain(g).chain(rows.val).all(|v| v.is_finite())
+    let read = &rows.src[..rows.ptr[rows.len()]];
+    h.iter().chain(g).all(|v| v.is_finite())
+        && read.iter().all(|&k| rows.val[k].is_finite())
         && !rows
             .lo
             .iter()
@@ -1159,6 +1167,39 @@ mod tests {
         assert_eq!(
             solve(&hn, &g, &rows, &ninf, &inf, &[]).unwrap_err(),
             DualQpError::NotConvex
+        );
+    }
+
+    /// Only the values the rows read must be finite (a block's rows read
+    /// a part of the whole Jacobian's value array).
+    #[test]
+    fn only_the_values_read_are_checked() {
+        let h = vec![1.0, 0.0, 0.0, 1.0];
+        let g = vec![-1.0, 0.0];
+        let (ptr, col, src) = ([0, 1], [0], [1]);
+        let (lo, hi) = ([f64::NEG_INFINITY], [0.5]);
+        let inf = [f64::INFINITY; 2];
+        let ninf = [f64::NEG_INFINITY; 2];
+        let unread_nan = [f64::NAN, 1.0];
+        let rows = |val| Rows {
+            ptr: &ptr,
+            col: &col,
+            src: &src,
+            val,
+            lo: &lo,
+            hi: &hi,
+        };
+        // d_0 <= 0.5 binds: d = (0.5, 0)
+        let sol = solve(&h, &g, &rows(&unread_nan), &ninf, &inf, &[]).unwrap();
+        assert!(
+            (sol.d[0] - 0.5).abs() < 1e-12 && sol.d[1] == 0.0,
+            "{:?}",
+            sol.d
+        );
+        let read_nan = [1.0, f64::NAN];
+        assert_eq!(
+            solve(&h, &g, &rows(&read_nan), &ninf, &inf, &[]).unwrap_err(),
+            DualQpError::NonFinite
         );
     }
 
