@@ -207,7 +207,9 @@ fn a_stationary_infeasible_iterate_takes_a_feasibility_step() {
     // m = 20): iterates that are stationary within the tolerance but not
     // yet feasible take feasibility steps (the QP without what the
     // stationarity residual would gain), and the solve ends sooner: 32
-    // iterations against 39 without them (measured), the same J.
+    // iterations against 39 without them (measured), the same J. (With
+    // the convexification near feasibility, option `convexify`, both take
+    // 25 iterations on this case: the test turns it off to see the steps.)
     let sc = generated(4, "g4-feasibility-steps");
     let run = |steps: &str| {
         let opt = format!("feasibility_steps={steps}");
@@ -221,6 +223,8 @@ fn a_stationary_infeasible_iterate_takes_a_feasibility_step() {
             "2",
             "--option",
             opt.as_str(),
+            "--option",
+            "convexify=false",
         ];
         solve_grid(&sc, 100, &extra)
     };

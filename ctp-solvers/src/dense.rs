@@ -70,13 +70,7 @@ impl Cholesky {
 /// largest amount added (0 when `h` was positive definite).
 pub fn modify_eigen(h: &mut [f64], n: usize, floor: f64) -> (usize, f64) {
     assert_eq!(h.len(), n * n);
-    // connected blocks of the nonzeros
-    let blocks = connected_blocks(
-        n,
-        (0..n)
-            .flat_map(|r| (r + 1..n).map(move |c| (r, c)))
-            .filter(|&(r, c)| h[r * n + c] != 0.0 || h[c * n + r] != 0.0),
-    );
+    let blocks = pattern_blocks(h, n);
     let (mut count, mut added) = (0usize, 0.0f64);
     for idx in &blocks {
         let k = idx.len();
@@ -95,6 +89,102 @@ pub fn modify_eigen(h: &mut [f64], n: usize, floor: f64) -> (usize, f64) {
         }
     }
     (count, added)
+}
+
+/// Make the blocks of the dense symmetric `h` (row-major `n x n`) whose
+/// Cholesky fails positive definite by adding `rho M_b`, where `M_b` sums
+/// `a a'` over the `normals` (sparse rows: columns, values) that lie
+/// entirely in the block and the unit vectors of the `unit` variables in
+/// it. `rho` is the smallest of `scale_b 10^k`, `k = -2..=4`, `scale_b`
+/// the block's largest diagonal over `M_b`'s, that makes every such block
+/// pass the Cholesky test with pivots above `min_pivot` (the largest over
+/// the blocks: a larger `rho` keeps a block positive definite). On the
+/// null space of the normals the curvature stays exact, so a QP whose
+/// active rows are these normals has the exact Hessian's step.
+///
+/// Returns `rho` and the indices of the normals and unit variables used,
+/// or `None` with `h` unchanged when some failing block has no normal or
+/// is not positive definite for any `rho` of the sweep.
+pub fn convexify_blocks(
+    h: &mut [f64],
+    n: usize,
+    min_pivot: f64,
+    normals: &[(Vec<usize>, Vec<f64>)],
+    unit: &[usize],
+) -> Option<(f64, Vec<usize>, Vec<usize>)> {
+    assert_eq!(h.len(), n * n);
+    let blocks = pattern_blocks(h, n);
+    let mut block_of = vec![0usize; n];
+    for (b, idx) in blocks.iter().enumerate() {
+        for &i in idx {
+            block_of[i] = b;
+        }
+    }
+    // (block, its M_b, its rho) of the failing blocks
+    let mut fixes: Vec<(usize, Vec<f64>, f64)> = Vec::new();
+    let (mut used_normals, mut used_unit) = (Vec::new(), Vec::new());
+    for (b, idx) in blocks.iter().enumerate() {
+        let k = idx.len();
+        let a: Vec<f64> = (0..k * k).map(|p| h[idx[p / k] * n + idx[p % k]]).collect();
+        let mut chol = Cholesky::new(k);
+        if chol.factor(&a, 0.0, min_pivot) {
+            continue;
+        }
+        let local = |j: usize| idx.binary_search(&j).expect("in its block");
+        let mut m = vec![0.0; k * k];
+        for (r, (cols, vals)) in normals.iter().enumerate() {
+            if cols.is_empty() || cols.iter().any(|&c| block_of[c] != b) {
+                continue;
+            }
+            used_normals.push(r);
+            for (&ci, &vi) in cols.iter().zip(vals) {
+                for (&cj, &vj) in cols.iter().zip(vals) {
+                    m[local(ci) * k + local(cj)] += vi * vj;
+                }
+            }
+        }
+        for &j in unit.iter().filter(|&&j| block_of[j] == b) {
+            used_unit.push(j);
+            m[local(j) * k + local(j)] += 1.0;
+        }
+        let mmax = (0..k).map(|i| m[i * k + i]).fold(0.0f64, f64::max);
+        if mmax <= 0.0 {
+            return None;
+        }
+        let hmax = (0..k).map(|i| a[i * k + i].abs()).fold(0.0f64, f64::max);
+        let scale = hmax.max(1e-8) / mmax;
+        let mut trial = vec![0.0; k * k];
+        let rho = (-2..=4).map(|e| scale * 10f64.powi(e)).find(|&rho| {
+            for p in 0..k * k {
+                trial[p] = a[p] + rho * m[p];
+            }
+            chol.factor(&trial, 0.0, min_pivot)
+        })?;
+        fixes.push((b, m, rho));
+    }
+    let rho = fixes.iter().map(|f| f.2).fold(0.0f64, f64::max);
+    for (b, m, _) in &fixes {
+        let idx = &blocks[*b];
+        let k = idx.len();
+        for (i, &gi) in idx.iter().enumerate() {
+            for (j, &gj) in idx.iter().enumerate() {
+                h[gi * n + gj] += rho * m[i * k + j];
+            }
+        }
+    }
+    used_normals.sort_unstable();
+    used_unit.sort_unstable();
+    Some((rho, used_normals, used_unit))
+}
+
+/// The connected blocks of the nonzeros of the dense symmetric `h`.
+fn pattern_blocks(h: &[f64], n: usize) -> Vec<Vec<usize>> {
+    connected_blocks(
+        n,
+        (0..n)
+            .flat_map(|r| (r + 1..n).map(move |c| (r, c)))
+            .filter(|&(r, c)| h[r * n + c] != 0.0 || h[c * n + r] != 0.0),
+    )
 }
 
 /// The connected blocks of a symmetric pattern on `n` variables (each
@@ -204,6 +294,39 @@ mod tests {
         assert!(!c2.factor(&b, 0.0, 1e-12));
         assert!(c2.factor(&b, 1.5, 1e-12));
         assert!(!c2.factor(&[1.0, 0.0, 0.0, f64::NAN], 0.0, 1e-12));
+    }
+
+    #[test]
+    fn convexification_adds_rho_a_a_on_the_failing_blocks_only() {
+        // blocks {0, 1}: [[1, 0.5], [0.5, -1]] (indefinite) and {2}: [4]
+        let h0 = vec![1.0, 0.5, 0.0, 0.5, -1.0, 0.0, 0.0, 0.0, 4.0];
+        let mut h = h0.clone();
+        // normal 0 = e_1 (pins the negative direction), normal 1 reads
+        // both blocks (left out), normal 2 = e_2 (a positive block)
+        let normals = vec![
+            (vec![1], vec![1.0]),
+            (vec![0, 2], vec![1.0, 1.0]),
+            (vec![2], vec![2.0]),
+        ];
+        let (rho, used, unit) = convexify_blocks(&mut h, 3, 1e-12, &normals, &[]).unwrap();
+        assert_eq!((used, unit), (vec![0], vec![]));
+        // the sweep scale * 10^k (scale = max diagonal 1 / 1): the first
+        // rho above 1.25 (-1 - 0.25 / 1 + rho > 0) is 10
+        assert_eq!(rho, 10.0);
+        let want = [1.0, 0.5, 0.0, 0.5, 9.0, 0.0, 0.0, 0.0, 4.0];
+        assert_eq!(h, want.to_vec());
+        assert!(Cholesky::new(3).factor(&h, 0.0, 1e-12));
+        // a normal along the positive direction cannot fix the block: None,
+        // and h unchanged
+        let mut h = h0.clone();
+        let along = vec![(vec![0], vec![1.0])];
+        assert!(convexify_blocks(&mut h, 3, 1e-12, &along, &[]).is_none());
+        assert_eq!(h, h0);
+        // a bound (unit vector) works like a normal
+        let mut h = h0.clone();
+        let (rho, used, unit) = convexify_blocks(&mut h, 3, 1e-12, &[], &[1]).unwrap();
+        assert_eq!((rho, used, unit), (10.0, vec![], vec![1]));
+        assert_eq!(h, want.to_vec());
     }
 
     #[test]

@@ -186,13 +186,13 @@ pub const SQP: &[Spec] = &[
         "hessian_modification",
         Kind::Choice(&["eigen", "shift"]),
         "eigen",
-        "how the dense path makes an indefinite exact Hessian positive definite: eigen raises the eigenvalues below a floor (1e-8 of the largest diagonal) to their absolute value, per connected block, leaving every other direction exact; shift adds rho J_A'J_A (option convexify) and delta I; the sparse path always shifts",
+        "how the dense path makes an indefinite exact Hessian positive definite: eigen raises the eigenvalues below a floor (1e-8 of the largest diagonal) to their absolute value, per connected block, leaving every other direction exact (near feasibility, l1 violation up to 1e-2, the blocks that rho J_A'J_A makes positive definite take that instead, with convexify); shift adds rho J_A'J_A (option convexify) and delta I; the sparse path always shifts",
     ),
     spec(
         "convexify",
         Kind::Bool,
         "true",
-        "with hessian_modification = shift: add rho J_A'J_A over the active rows before the diagonal shift",
+        "add rho J_A'J_A over the active rows: with hessian_modification = shift before the diagonal shift; with eigen on the blocks that are not positive definite, at iterates with an l1 violation up to 1e-2 (the eigenvalue modification where that fails)",
     ),
     spec(
         "line_search",

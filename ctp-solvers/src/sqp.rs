@@ -279,6 +279,22 @@ const TAIL_STAT: f64 = 1e-2;
 /// Largest violation at which a stationary iterate takes a feasibility
 /// step ([`SqpRun::feasibility_step`]).
 const FEASIBILITY_STEP_MAX_VIOL: f64 = 1e-2;
+/// Dense path: up to this l1 violation an indefinite exact Hessian is
+/// first convexified by `rho J_A'J_A` on its failing blocks
+/// ([`crate::dense::convexify_blocks`], the rows active in the last QP);
+/// the eigenvalue modification takes the blocks where that fails and the
+/// iterates farther from feasibility (where the active set is still
+/// moving). The QP's step is then the exact Hessian's on the active face,
+/// where the eigenvalue modification also changes the curvature along the
+/// face. On the CI suite (12 generated cases, 2-3 aircraft, N_c 25-50,
+/// m = 12, default pipeline) the SQP took 419 iterations in all instead of
+/// 603 (every case fewer or the same, the same J but one 0.02 % higher);
+/// with the convexification at every iterate 460, up to 1e-1 444, up to
+/// 1e-3 462. Single solves at N_c = 100 (m = 20, every row): 4 aircraft 32
+/// -> 25 iterations, 8 aircraft 25 -> 21; the default pipeline on 16
+/// aircraft 80 -> 69 (the same J); scenarios 1 and 2 and 32 aircraft
+/// (default pipeline, every row at N_c = 25) unchanged. One run each.
+const CONVEXIFY_MAX_VIOL: f64 = 1e-2;
 
 impl Options {
     /// The SQP's options through the shared table ([`crate::options::SQP`]):
@@ -1466,7 +1482,13 @@ impl<'a> SqpRun<'a> {
     ///    (default pipeline): scenario 1 125 -> 77 iterations, scenario 2
     ///    203 -> 82 (same J); the `rho J_A'J_A` term distorts the QP where
     ///    its set `A` is not the QP's active set, and with the eigenvalue
-    ///    modification it only cost iterations (125 / 193 with both).
+    ///    modification it only cost iterations (125 / 193 with both, the
+    ///    whole matrix at every iterate). Near feasibility
+    ///    ([`CONVEXIFY_MAX_VIOL`], option `convexify`), where `A` has
+    ///    settled, the blocks that are not positive definite first get
+    ///    `rho J_A'J_A` from their own rows of `A`
+    ///    ([`crate::dense::convexify_blocks`]); the eigenvalue modification
+    ///    takes over when some block stays indefinite.
     /// 3. Otherwise (`hessian_modification = shift`, option `convexify`)
     ///    `H + rho * J_A'J_A`,
     ///    with `A` the equality rows, the rows and bounds with a nonzero
@@ -1502,6 +1524,32 @@ impl<'a> SqpRun<'a> {
             return Ok(Reg::None);
         }
         if self.opts.eigen {
+            // Near feasibility, first `rho J_A'J_A` on the blocks that are
+            // not positive definite (the curvature on the active rows'
+            // null space stays exact; `CONVEXIFY_MAX_VIOL`).
+            if self.opts.convexify && self.viol_l1(&self.c) <= CONVEXIFY_MAX_VIOL {
+                let (rows, vars) = self.convexify_set();
+                let normals: Vec<(Vec<usize>, Vec<f64>)> = rows
+                    .iter()
+                    .map(|&i| {
+                        let (a, b) = (self.csr.ptr[i], self.csr.ptr[i + 1]);
+                        (
+                            self.csr.col[a..b].to_vec(),
+                            (a..b).map(|p| self.jac[self.csr.src[p]]).collect(),
+                        )
+                    })
+                    .collect();
+                if let Some((rho, used, uvars)) =
+                    crate::dense::convexify_blocks(hbuf, n, min_pivot, &normals, &vars)
+                {
+                    return Ok(Reg::Convex {
+                        rho,
+                        rows: used.into_iter().map(|r| rows[r]).collect(),
+                        vars: uvars,
+                        delta: 0.0,
+                    });
+                }
+            }
             // (a floor of 1e-6 or more of the largest diagonal raised true
             // small curvatures too, and the SQP went from 77 / 82 iterations
             // on the bundled scenarios to 574 / 1075)
