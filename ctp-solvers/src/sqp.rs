@@ -292,7 +292,8 @@ const FEASIBILITY_STEP_MAX_VIOL: f64 = 1e-2;
 /// with the convexification at every iterate 460, up to 1e-1 444, up to
 /// 1e-3 462. Single solves at N_c = 100 (m = 20, every row): 4 aircraft 32
 /// -> 25 iterations, 8 aircraft 25 -> 21; the default pipeline on 16
-/// aircraft 80 -> 69 (the same J); scenarios 1 and 2 and 32 aircraft
+/// aircraft 80 -> 69 (the same J); 32 aircraft within reach at N_c = 200
+/// 105 -> 82 (J 6.067364 -> 6.067363); scenarios 1 and 2 and 32 aircraft
 /// (default pipeline, every row at N_c = 25) unchanged. One run each.
 const CONVEXIFY_MAX_VIOL: f64 = 1e-2;
 
@@ -1855,7 +1856,7 @@ impl<'a> SqpRun<'a> {
     }
 
     /// Keep of `rows` those within reach of the elastic QP's step box
-    /// `|d|_inf <= radius` ([`Self::within_reach`], with a margin of 1 %):
+    /// `|d|_inf <= radius` ([`within_reach`], with a margin of 1 %):
     /// the others can be neither active nor violated, and leaving them out
     /// changes nothing of the QP's solution but its cost. The rows dropped
     /// are unmarked in `in_qp` (the row generation checks them as usual).
