@@ -214,8 +214,10 @@ fn reset_scotch_random() {
 /// (every separation row, 72 iterations, about 200 factorizations) that
 /// was 2.4-3.0 s of system time in 20-27 s; with the heap kept it is
 /// 0.2 s (one run each of several, this machine; the wall times vary by
-/// 20 % between runs). The same setting for the whole process made the
-/// ALM's solve of that case 15-20 % slower, hence only for Ipopt's solves.
+/// 20 % between runs). A similar setting for the whole process
+/// (`GLIBC_TUNABLES` with an mmap threshold of 256 MB and a trim threshold
+/// of 1 GiB) made the ALM's solve of that case 15-20 % slower (two runs
+/// each), hence only for Ipopt's solves.
 struct KeepFreedMemory;
 
 impl KeepFreedMemory {
