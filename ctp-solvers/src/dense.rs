@@ -73,22 +73,33 @@ pub fn modify_eigen(h: &mut [f64], n: usize, floor: f64) -> (usize, f64) {
     let blocks = pattern_blocks(h, n);
     let (mut count, mut added) = (0usize, 0.0f64);
     for idx in &blocks {
-        let k = idx.len();
-        // the block, row-major
-        let mut a: Vec<f64> = (0..k * k).map(|p| h[idx[p / k] * n + idx[p % k]]).collect();
-        let (c, add) = modify_block(&mut a, k, floor);
+        let mut a = gather_block(h, n, idx);
+        let (c, add) = modify_block(&mut a, idx.len(), floor);
         if c == 0 {
             continue;
         }
         count += c;
         added = added.max(add);
-        for (i, &gi) in idx.iter().enumerate() {
-            for (j, &gj) in idx.iter().enumerate() {
-                h[gi * n + gj] = a[i * k + j];
-            }
-        }
+        scatter_block(h, n, idx, &a, |_, v| v);
     }
     (count, added)
+}
+
+/// The block `idx` of the dense `h` (row-major `n x n`), row-major.
+fn gather_block(h: &[f64], n: usize, idx: &[usize]) -> Vec<f64> {
+    let k = idx.len();
+    (0..k * k).map(|p| h[idx[p / k] * n + idx[p % k]]).collect()
+}
+
+/// Write the block `a` (row-major, of `idx`) back into `h`: each entry
+/// becomes `f(old, a_ij)`.
+fn scatter_block(h: &mut [f64], n: usize, idx: &[usize], a: &[f64], f: impl Fn(f64, f64) -> f64) {
+    let k = idx.len();
+    for (i, &gi) in idx.iter().enumerate() {
+        for (j, &gj) in idx.iter().enumerate() {
+            h[gi * n + gj] = f(h[gi * n + gj], a[i * k + j]);
+        }
+    }
 }
 
 /// Make the blocks of the dense symmetric `h` (row-major `n x n`) whose
@@ -120,22 +131,29 @@ pub fn convexify_blocks(
             block_of[i] = b;
         }
     }
+    // the normals of each block (in their order), once for all blocks
+    let mut normals_of: Vec<Vec<usize>> = vec![Vec::new(); blocks.len()];
+    for (r, (cols, _)) in normals.iter().enumerate() {
+        if let Some(&c0) = cols.first() {
+            if cols.iter().all(|&c| block_of[c] == block_of[c0]) {
+                normals_of[block_of[c0]].push(r);
+            }
+        }
+    }
     // (block, its M_b, its rho) of the failing blocks
     let mut fixes: Vec<(usize, Vec<f64>, f64)> = Vec::new();
     let (mut used_normals, mut used_unit) = (Vec::new(), Vec::new());
     for (b, idx) in blocks.iter().enumerate() {
         let k = idx.len();
-        let a: Vec<f64> = (0..k * k).map(|p| h[idx[p / k] * n + idx[p % k]]).collect();
+        let a = gather_block(h, n, idx);
         let mut chol = Cholesky::new(k);
         if chol.factor(&a, 0.0, min_pivot) {
             continue;
         }
         let local = |j: usize| idx.binary_search(&j).expect("in its block");
         let mut m = vec![0.0; k * k];
-        for (r, (cols, vals)) in normals.iter().enumerate() {
-            if cols.is_empty() || cols.iter().any(|&c| block_of[c] != b) {
-                continue;
-            }
+        for &r in &normals_of[b] {
+            let (cols, vals) = &normals[r];
             used_normals.push(r);
             for (&ci, &vi) in cols.iter().zip(vals) {
                 for (&cj, &vj) in cols.iter().zip(vals) {
@@ -164,13 +182,7 @@ pub fn convexify_blocks(
     }
     let rho = fixes.iter().map(|f| f.2).fold(0.0f64, f64::max);
     for (b, m, _) in &fixes {
-        let idx = &blocks[*b];
-        let k = idx.len();
-        for (i, &gi) in idx.iter().enumerate() {
-            for (j, &gj) in idx.iter().enumerate() {
-                h[gi * n + gj] += rho * m[i * k + j];
-            }
-        }
+        scatter_block(h, n, &blocks[*b], m, |old, mij| old + rho * mij);
     }
     used_normals.sort_unstable();
     used_unit.sort_unstable();
