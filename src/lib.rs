@@ -21,3 +21,12 @@ pub mod plot;
 pub mod suite_child;
 
 pub use ctp_pipeline::CtpError;
+
+/// The backends this build of `ctp` knows by name: the built-in ones
+/// ([`solvers::Registry::builtin`]) and the external adapter crates compiled
+/// in by cargo features (each also known by name when its feature is off,
+/// with the reason it is missing). The CLI, the bench and suites look
+/// backends up here.
+pub fn registry() -> solvers::Registry {
+    solvers::Registry::builtin()
+}

@@ -122,7 +122,7 @@ pub fn compare_formulations(
         return Err(CtpError::Usage("--repeat must be at least 1".into()));
     }
     for s in solvers {
-        ctp_solvers::backend(s)?;
+        base.registry.get(s)?;
     }
     let mut rows = Vec::new();
     for sc in scenarios {

@@ -16,7 +16,7 @@ use ctp_model::verify::{
     check_terms, pair_refinement_points, refinement_points, CheckOptions, CheckReport,
 };
 use ctp_model::{Mission, Problem1, Problem4, Trajectory};
-use ctp_solvers::{backend, IterRecord, Outcome, Settings, Solver, Status, WarmStart};
+use ctp_solvers::{IterRecord, Outcome, Settings, Solver, Status, WarmStart};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::time::Instant;
@@ -102,6 +102,10 @@ pub struct SolveOptions {
     pub terms: TermSet,
     /// Backend settings.
     pub settings: Settings,
+    /// Where `solver` is looked up: the built-in backends by default; a
+    /// caller registers its own ([`ctp_solvers::Registry::register`]) to run
+    /// them through the whole pipeline.
+    pub registry: ctp_solvers::Registry,
 }
 
 impl Default for SolveOptions {
@@ -121,6 +125,7 @@ impl Default for SolveOptions {
             time_limit_s: 600.0,
             terms: TermSet::default(),
             settings: Settings::default().with_max_iterations(300),
+            registry: ctp_solvers::Registry::builtin(),
         }
     }
 }
@@ -527,7 +532,7 @@ fn run_status(stages: &[StageReport], time_limited: bool) -> Status {
 /// The state of a flat run between its phases.
 struct FlatRun<'a> {
     opts: &'a SolveOptions,
-    solver: Box<dyn Solver>,
+    solver: std::sync::Arc<dyn Solver>,
     p4: Problem4,
     clock: Clock,
     on_stage: &'a mut dyn FnMut(&str),
@@ -855,7 +860,7 @@ pub fn solve_with(
     opts: &SolveOptions,
     on_stage: &mut dyn FnMut(&str),
 ) -> Result<SolveReport, CtpError> {
-    let solver = backend(&opts.solver)?;
+    let solver = opts.registry.get(&opts.solver)?;
     solver.check_settings(&opts.settings)?;
     if opts.formulation == Formulation::Collocation {
         return solve_collocation(scenario, opts, solver, on_stage);
@@ -893,7 +898,7 @@ pub fn solve_with(
 fn solve_collocation(
     scenario: &Scenario,
     opts: &SolveOptions,
-    solver: Box<dyn Solver>,
+    solver: std::sync::Arc<dyn Solver>,
     on_stage: &mut dyn FnMut(&str),
 ) -> Result<SolveReport, CtpError> {
     let p4 = problem4(scenario, opts)?;

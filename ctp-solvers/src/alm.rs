@@ -1470,6 +1470,7 @@ impl Solver for Alm {
             history,
             stats: ev.stats,
             message,
+            counters: Default::default(),
         })
     }
 }

@@ -112,6 +112,11 @@ pub struct Outcome {
     pub stats: EvalStats,
     /// Free-form message from the backend (e.g. why it stalled).
     pub message: String,
+    /// Backend-specific per-solve counters by name (for example the SQP's
+    /// `elastic_qps` or `feasibility_steps`); empty when a backend keeps
+    /// none. Tests and reports read these, never log text.
+    #[serde(default)]
+    pub counters: std::collections::BTreeMap<String, u64>,
 }
 
 /// Errors a backend can return before or instead of solving.
@@ -286,34 +291,18 @@ pub trait Solver: Send + Sync {
     }
 }
 
-/// Names of all backends, compiled in or not.
+/// Names of the built-in backends, compiled in or not.
 pub const BACKENDS: &[&str] = &["sqp", "ipopt", "alm"];
 
-/// The backend called `name`, or an error saying why it is not available.
-pub fn backend(name: &str) -> Result<Box<dyn Solver>, SolverError> {
-    match name {
-        "sqp" => Ok(Box::new(crate::sqp::Sqp)),
-        "alm" => Ok(Box::new(crate::alm::Alm)),
-        #[cfg(feature = "ipopt")]
-        "ipopt" => Ok(Box::new(crate::ipopt::Ipopt)),
-        #[cfg(not(feature = "ipopt"))]
-        "ipopt" => Err(SolverError::Unavailable(
-            "solver `ipopt` is not compiled in: rebuild with `--features ipopt` (needs Debian's coinor-libipopt-dev)".into(),
-        )),
-        other => Err(SolverError::Unavailable(format!(
-            "unknown solver `{other}` (known: {})",
-            BACKENDS.join(", ")
-        ))),
-    }
+/// The built-in backend called `name` ([`crate::Registry::builtin`]), or an
+/// error saying why it is not available.
+pub fn backend(name: &str) -> Result<std::sync::Arc<dyn Solver>, SolverError> {
+    crate::Registry::builtin().get(name)
 }
 
-/// Names of the backends compiled into this build.
+/// Names of the built-in backends compiled into this build.
 pub fn available_backends() -> Vec<&'static str> {
-    BACKENDS
-        .iter()
-        .copied()
-        .filter(|n| backend(n).is_ok())
-        .collect()
+    crate::Registry::builtin().names()
 }
 
 /// Largest violation of `g_l <= g <= g_u` and `x_l <= x <= x_u`.

@@ -877,6 +877,7 @@ impl Solver for Ipopt {
             history: ctx.history,
             stats: ctx.stats,
             message: format!("Ipopt: {name} ({code}){note}"),
+            counters: Default::default(),
         })
     }
 }

@@ -22,9 +22,11 @@ pub mod dense;
 pub mod dual_qp;
 pub mod ipm_qp;
 pub mod options;
+pub mod registry;
 pub mod sparse;
 pub use api::*;
 pub use ctp_autodiff::{Nlp, Sparsity};
+pub use registry::Registry;
 
 pub mod alm;
 #[cfg(feature = "ipopt")]

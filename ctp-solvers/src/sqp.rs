@@ -1469,6 +1469,7 @@ impl<'a> SqpRun<'a> {
             history: self.history,
             stats: self.ev.stats,
             message,
+            counters: Default::default(),
         })
     }
 

@@ -893,6 +893,7 @@ mod tests {
             history: vec![],
             stats: Default::default(),
             message: String::new(),
+            counters: Default::default(),
         }
     }
 
