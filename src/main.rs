@@ -16,6 +16,8 @@ use ctp_model::verify::check_terms;
 use ctp_model::Mission;
 use std::process::ExitCode;
 
+mod replan_cli;
+
 #[derive(Parser)]
 #[command(
     name = "ctp",
@@ -87,6 +89,50 @@ enum Cmd {
         /// per-iteration diagnostics (QP, Hessian modification, line search)
         #[arg(long = "print-level")]
         print_level: Option<u8>,
+        /// Warm start: a solution file of this scenario (its trajectories,
+        /// and its multipliers by row name when it has them); the coarse
+        /// grids are skipped.
+        #[arg(long)]
+        init: Option<String>,
+    },
+    /// Re-plan the rest of a mission in flight: every aircraft from its
+    /// planned (or measured) state at --at, after the events, warm-started
+    /// from the plan's remainder, verified like any solve.
+    Replan {
+        /// The scenario the plan was solved for.
+        scenario: String,
+        /// The plan (a solution file of the scenario).
+        plan: String,
+        /// Time into the plan, s (before the first release).
+        #[arg(long)]
+        at: f64,
+        /// An event file (one event object or an array), repeatable:
+        /// threat, no_fly_zone, target_moved, aircraft_lost, timing,
+        /// measured_state.
+        #[arg(long = "event", value_name = "EVENT.json")]
+        event: Vec<String>,
+        /// Backend.
+        #[arg(long, default_value = "sqp")]
+        solver: String,
+        /// Time limit of the re-plan, s.
+        #[arg(long = "time-limit", default_value_t = 60.0)]
+        time_limit: f64,
+        /// Backend option KEY=VALUE, repeatable.
+        #[arg(long = "option", value_name = "KEY=VALUE")]
+        option: Vec<String>,
+        /// Write the new plan (with its `replan` record).
+        #[arg(long)]
+        out: Option<String>,
+        /// Write the re-plan's derived scenario (what `ctp check --parent`
+        /// re-derives).
+        #[arg(long = "scenario-out")]
+        scenario_out: Option<String>,
+        /// Write SVG figures of the new plan to this directory.
+        #[arg(long)]
+        plots: Option<String>,
+        /// No stage lines.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Every backend on every scenario from the same start and tolerances.
     Compare {
@@ -143,6 +189,11 @@ enum Cmd {
         /// scenario's).
         #[arg(long)]
         collocation: Option<usize>,
+        /// The parent plan of a re-planned file: the re-plan's scenario is
+        /// re-derived from it and the file's `replan` record, and the
+        /// junction is checked.
+        #[arg(long)]
+        parent: Option<String>,
     },
     /// Performance report: evaluations, solves per backend, the CasADi
     /// peer, scaling on generated scenarios (markdown + JSON).
@@ -363,19 +414,22 @@ fn run(cli: Cli) -> Result<(), Fail> {
             plots,
             quiet,
             print_level,
+            init,
         } => {
             let sc = load_scenario(&scenario)?;
+            let init = init.map(|p| replan_cli::load_init(&sc, &p)).transpose()?;
             let backend_options = parse_options(&option)?;
             let mut opts = SolveOptions {
                 formulation: formulation.parse()?,
                 solver,
                 collocation,
                 control_points,
-                multiresolution: !no_multiresolution,
                 coarse_max_iterations: coarse_max_iter,
                 refine: !no_refine,
                 separation_margin,
                 time_limit_s: time_limit,
+                multiresolution: !no_multiresolution && init.is_none(),
+                init,
                 ..SolveOptions::default()
             };
             opts.settings = opts
@@ -429,6 +483,119 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 Err(Fail::NotSolved(format!(
                     "not solved: {}; worst violations on the fine grid:\n{}",
                     report.verdict(),
+                    worst(&report.check.violations, 5)
+                )))
+            }
+        }
+        Cmd::Replan {
+            scenario,
+            plan,
+            at,
+            event,
+            solver,
+            time_limit,
+            option,
+            out,
+            scenario_out,
+            plots,
+            quiet,
+        } => {
+            let t0 = std::time::Instant::now();
+            let sc = load_scenario(&scenario)?;
+            let (sha, parent, multipliers) = replan_cli::load_parent(&sc, &plan)?;
+            let events = replan_cli::load_events(&event)?;
+            let derived =
+                ctp::replan::derive(&sc, &parent, multipliers.as_ref(), &sha, at, &events)?;
+            let mut opts = SolveOptions {
+                solver,
+                time_limit_s: time_limit,
+                ..SolveOptions::default()
+            };
+            for (k, v) in parse_options(&option)? {
+                opts.settings = opts.settings.with_option(k, v);
+            }
+            if let Some(p) = &scenario_out {
+                create_parent(p)?;
+                let text = derived.scenario.to_json_string().map_err(CtpError::from)?;
+                std::fs::write(p, text).map_err(|source| CtpError::Io {
+                    path: p.clone(),
+                    source,
+                })?;
+            }
+            let rr = ctp::replan::replan(derived, &opts, &mut |line| {
+                if !quiet {
+                    eprintln!("== {line}");
+                }
+            })?;
+            let report = &rr.report;
+            let parent_holds = rr.parent_remainder.holds();
+            println!(
+                "{} re-planned at t = {at} s after {} event(s) with {}: {} stage(s), {} iterations, {:.3} s of solves, {:.3} s in all",
+                sc.name,
+                events.len(),
+                report.solver,
+                report.stages.len(),
+                report.iterations(),
+                report.solve_time_s,
+                t0.elapsed().as_secs_f64()
+            );
+            if parent_holds {
+                println!(
+                    "the parent's remainder meets the new mission (the re-plan improves on it)"
+                );
+            } else {
+                println!(
+                    "the parent's remainder no longer meets the new mission ({} violated condition(s)), worst:\n{}",
+                    rr.parent_remainder.violations.len(),
+                    worst(&rr.parent_remainder.violations, 3)
+                );
+            }
+            println!("{}", figures_table(&report.check));
+            print!("{}", summary(report));
+            println!(
+                "junction with the parent (rel.)  position {:.1e}, velocity {:.1e}, acceleration {:.1e}",
+                rr.junction.position, rr.junction.velocity, rr.junction.acceleration
+            );
+            if let Some(path) = out {
+                create_parent(&path)?;
+                let mut file = solution_file(report);
+                file.extra.insert(
+                    "replan".into(),
+                    serde_json::to_value(&rr.replan.record).expect("records serialize"),
+                );
+                file.extra.insert(
+                    "junction".into(),
+                    serde_json::to_value(&rr.junction).expect("reports serialize"),
+                );
+                file.extra.insert(
+                    "parent_remainder_holds".into(),
+                    serde_json::Value::Bool(parent_holds),
+                );
+                file.save(&path).map_err(CtpError::from)?;
+                println!("re-plan written to {path}");
+            }
+            if let Some(dir) = plots {
+                let history: Vec<_> = report
+                    .stages
+                    .iter()
+                    .flat_map(|s| s.history.iter().cloned())
+                    .collect();
+                write_plots(
+                    &PlotInput {
+                        mission: &report.mission,
+                        trajectories: &report.trajectories,
+                        histories: &[(report.solver.clone(), history)],
+                    },
+                    std::path::Path::new(&dir),
+                )?;
+            }
+            if report.success() {
+                Ok(())
+            } else {
+                Err(Fail::NotSolved(format!(
+                    "re-plan not solved: {}; the parent plan is unchanged on disk and its remainder {}; worst violations on the fine grid:\n{}",
+                    report.verdict(),
+                    if parent_holds { "still meets the new mission" } else { "does NOT meet the new mission" },
                     worst(&report.check.violations, 5)
                 )))
             }
@@ -539,8 +706,10 @@ fn run(cli: Cli) -> Result<(), Fail> {
             solution,
             json,
             collocation,
+            parent,
         } => {
             let sc = load_scenario(&scenario)?;
+            let (sc, junction) = replan_cli::scenario_for_check(sc, &solution, parent.as_deref())?;
             let sol = load_solution(&sc, &solution)?;
             let mission = Mission::from_scenario(&sc);
             let traj = try_trajectories(&mission, &sol).map_err(CtpError::from)?;
@@ -612,6 +781,21 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     "forward-integration deviation    {:.3e} m (tolerance {} m)",
                     rep.max_integration_deviation_m, rep.integration_tolerance_m
                 );
+            }
+            if let Some(j) = &junction {
+                if !json {
+                    println!(
+                        "junction with the parent (rel.)  position {:.1e}, velocity {:.1e}, acceleration {:.1e} (tolerance {:.0e})",
+                        j.position, j.velocity, j.acceleration, replan_cli::JUNCTION_RTOL
+                    );
+                }
+                if j.max().is_nan() || j.max() > replan_cli::JUNCTION_RTOL {
+                    failures.push(format!(
+                        "junction: the re-plan of {} starts {:.1e} (relative) away from its parent's state",
+                        j.worst_vehicle,
+                        j.max()
+                    ));
+                }
             }
             if !rep.holds() {
                 failures.push(format!(

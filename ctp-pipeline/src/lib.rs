@@ -21,6 +21,7 @@ pub mod error;
 pub mod generate;
 pub mod output;
 pub mod pipeline;
+pub mod replan;
 pub mod suite;
 
 pub use error::CtpError;

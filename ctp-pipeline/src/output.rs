@@ -94,6 +94,12 @@ pub fn solution_file(report: &SolveReport) -> SolutionFile {
         ctp_model::solution::SCENARIO_HASH_KEY.into(),
         json!(report.scenario_hash),
     );
+    // the final NLP's nonzero multipliers by row name: a warm start for
+    // `ctp solve --init` and `ctp replan`
+    extra.insert(
+        "multipliers".into(),
+        serde_json::to_value(&report.multipliers).unwrap_or_default(),
+    );
     SolutionFile {
         scenario: report.mission.name.clone(),
         objective: report.check.objective,

@@ -106,6 +106,70 @@ pub struct SolveOptions {
     /// caller registers its own ([`ctp_solvers::Registry::register`]) to run
     /// them through the whole pipeline.
     pub registry: ctp_solvers::Registry,
+    /// Start from these trajectories (and their multipliers by row name)
+    /// instead of the straight-line guess: a warm start from an earlier
+    /// solution or from a re-plan's remainder ([`crate::replan`]). The
+    /// refinement points the start needs on the first grid are added
+    /// before its first solve.
+    pub init: Option<Init>,
+}
+
+/// A warm start of the pipeline: trajectories in the mission's vehicle
+/// order, on the scenario's control points, and optionally the
+/// multipliers of an earlier solve by row name.
+#[derive(Clone, Debug)]
+pub struct Init {
+    /// One per vehicle, in the mission's order.
+    pub trajectories: Vec<Trajectory>,
+    /// Multipliers by row name, on their collocation grid.
+    pub multipliers: Option<Multipliers>,
+}
+
+/// The constraint multipliers of a solve by row name (the sign of
+/// [`ctp_solvers::Outcome::lambda`]: Lagrangian `f + lambda^T g`, in the
+/// NLP's scaled rows), with the collocation grid the rows sample. Rows
+/// whose multiplier is exactly zero are left out.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Multipliers {
+    /// Collocation intervals of the rows `name[k]`.
+    pub collocation_intervals: usize,
+    /// `(row name, multiplier)`, in the NLP's row order.
+    pub rows: Vec<(String, f64)>,
+}
+
+impl Multipliers {
+    /// The nonzero multipliers of `out` on the rows of `nlp`.
+    pub fn of(nlp: &Problem, out: &Outcome, n_c: usize) -> Self {
+        Self {
+            collocation_intervals: n_c,
+            rows: nlp
+                .row_specs()
+                .iter()
+                .zip(&out.lambda)
+                .filter(|(_, l)| **l != 0.0)
+                .map(|(r, l)| (r.name.clone(), *l))
+                .collect(),
+        }
+    }
+
+    /// The multipliers of one named row family on its grid: `base` is a
+    /// row name without its `[k]` (e.g. `UCAV1.n_h`); `None` when no row of
+    /// that name carries a multiplier.
+    pub fn grid(&self, base: &str) -> Option<Vec<f64>> {
+        let mut v = vec![0.0; self.collocation_intervals + 1];
+        let mut any = false;
+        for (name, l) in &self.rows {
+            if let Some((b, k)) = on_grid(name) {
+                if b == base && k < v.len() {
+                    v[k] = *l;
+                    any = true;
+                }
+            } else if name == base {
+                return Some(vec![*l]);
+            }
+        }
+        any.then_some(v)
+    }
 }
 
 impl Default for SolveOptions {
@@ -126,6 +190,7 @@ impl Default for SolveOptions {
             terms: TermSet::default(),
             settings: Settings::default().with_max_iterations(300),
             registry: ctp_solvers::Registry::builtin(),
+            init: None,
         }
     }
 }
@@ -206,6 +271,9 @@ pub struct SolveReport {
     /// Collocation only: the raw node states and controls of the last
     /// solve (the trajectories are splines fitted to them).
     pub collocation: Option<CollocationSolution>,
+    /// The final NLP's multipliers by row name (a warm start for a later
+    /// solve: [`Init::multipliers`]).
+    pub multipliers: Multipliers,
 }
 
 impl SolveReport {
@@ -411,15 +479,32 @@ fn carry_multipliers(
     next: &Problem,
     n_next: usize,
 ) -> WarmStart {
+    let rows = prev
+        .row_specs()
+        .iter()
+        .zip(&out.lambda)
+        .map(|(r, &l)| (r.name.as_str(), l));
+    carry_named(rows, n_prev, next, n_next, out.z.clone())
+}
+
+/// [`carry_multipliers`] from multipliers by row name (`rows`, on a grid of
+/// `n_prev` intervals) and the bound multipliers `z`.
+fn carry_named<'a>(
+    rows: impl Iterator<Item = (&'a str, f64)>,
+    n_prev: usize,
+    next: &Problem,
+    n_next: usize,
+    z: Vec<f64>,
+) -> WarmStart {
     let mut by_name: HashMap<&str, f64> = HashMap::new();
     let mut by_grid: HashMap<&str, Vec<f64>> = HashMap::new();
-    for (r, &l) in prev.row_specs().iter().zip(&out.lambda) {
-        match on_grid(&r.name) {
+    for (name, l) in rows {
+        match on_grid(name) {
             Some((base, k)) if k <= n_prev => {
                 by_grid.entry(base).or_insert_with(|| vec![0.0; n_prev + 1])[k] = l;
             }
             _ => {
-                by_name.insert(r.name.as_str(), l);
+                by_name.insert(name, l);
             }
         }
     }
@@ -433,10 +518,7 @@ fn carry_multipliers(
             _ => by_name.get(r.name.as_str()).copied().unwrap_or(0.0),
         })
         .collect();
-    WarmStart {
-        lambda,
-        z: out.z.clone(),
-    }
+    WarmStart { lambda, z }
 }
 
 /// `("name", k)` for a row `name[k]` on the grid.
@@ -587,12 +669,24 @@ impl FlatRun<'_> {
                 ));
             }
             let n_c = self.p4.discretization.collocation_intervals;
-            let warm = if warm {
-                self.last
-                    .as_ref()
-                    .map(|(prev, out, n_prev)| carry_multipliers(prev, out, *n_prev, &nlp, n_c))
-            } else {
-                None
+            let warm = match (&self.last, self.opts.init.as_ref()) {
+                (Some((prev, out, n_prev)), _) if warm => {
+                    Some(carry_multipliers(prev, out, *n_prev, &nlp, n_c))
+                }
+                (
+                    None,
+                    Some(Init {
+                        multipliers: Some(m),
+                        ..
+                    }),
+                ) => Some(carry_named(
+                    m.rows.iter().map(|(n, l)| (n.as_str(), *l)),
+                    m.collocation_intervals,
+                    &nlp,
+                    n_c,
+                    vec![0.0; nlp.num_vars()],
+                )),
+                _ => None,
             };
             settings.warm_start = warm.is_some();
             let out = self.solver.solve(&nlp, &settings, warm.as_ref())?;
@@ -663,7 +757,7 @@ impl FlatRun<'_> {
         for (i, n_c) in grids.into_iter().enumerate() {
             self.p4.set_collocation(n_c);
             let mut describe = format!("grid N_c = {n_c}");
-            if i == last && i > 0 && self.opts.refine {
+            if i == last && (i > 0 || self.opts.init.is_some()) && self.opts.refine {
                 // predict the refinement points of the final grid from the
                 // coarse solution: the rows it would need between the
                 // final grid's points go in before the final solve
@@ -755,9 +849,10 @@ impl FlatRun<'_> {
         let mut copt = CheckOptions::for_mission(&mission);
         copt.collocation_intervals = self.p4.discretization.collocation_intervals;
         let check = check_terms(&mission, &self.p4.terms, &self.traj, &copt);
-        let (nlp, _, _) = self.last.ok_or_else(|| {
+        let (nlp, out, n_c) = self.last.ok_or_else(|| {
             CtpError::Usage("the time limit left no time for a first solve".into())
         })?;
+        let multipliers = Multipliers::of(&nlp, &out, n_c);
         let time_limited = self.clock.limited;
         Ok(SolveReport {
             mission,
@@ -780,6 +875,7 @@ impl FlatRun<'_> {
             terms: self.p4.terms.names(),
             scenario_hash: self.scenario_hash,
             collocation: None,
+            multipliers,
         })
     }
 }
@@ -853,6 +949,44 @@ pub fn bend(p4: &Problem4, traj: &[Trajectory], amount: f64) -> Vec<Trajectory> 
         .collect()
 }
 
+/// The start of a warm run: `init` in the mission's vehicle order, each on
+/// the problem's uniform knots with its control points (a spline on other
+/// knots or with another count is re-fitted by least squares to 8 m
+/// samples of its positions).
+fn start_of(p4: &Problem4, init: &[Trajectory]) -> Result<Vec<Trajectory>, CtpError> {
+    let m = p4.knots().num_control_points();
+    let uniform = ctp_model::bspline::Knots::new(m);
+    p4.mission
+        .vehicles
+        .iter()
+        .map(|v| {
+            let t = init.iter().find(|t| t.name == v.name).ok_or_else(|| {
+                CtpError::Usage(format!(
+                    "the warm start has no trajectory of vehicle {}",
+                    v.name
+                ))
+            })?;
+            if !(t.duration.is_finite() && t.duration > 0.0) {
+                return Err(CtpError::Usage(format!(
+                    "the warm start's duration of {} is {} s: it must be positive and finite",
+                    v.name, t.duration
+                )));
+            }
+            if t.spline.knots == uniform {
+                return Ok(t.clone());
+            }
+            let n = 8 * m;
+            let taus: Vec<f64> = (0..n).map(|i| i as f64 / (n - 1) as f64).collect();
+            let pts: Vec<[f64; 3]> = taus.iter().map(|&u| t.spline.eval(u).p).collect();
+            Ok(Trajectory {
+                name: t.name.clone(),
+                duration: t.duration,
+                spline: ctp_model::bspline::Spline::fit(&taus, &pts, m),
+            })
+        })
+        .collect()
+}
+
 /// Run the whole pipeline. `on_stage` is called before each solve with a
 /// one-line description (for progress output).
 pub fn solve_with(
@@ -863,10 +997,18 @@ pub fn solve_with(
     let solver = opts.registry.get(&opts.solver)?;
     solver.check_settings(&opts.settings)?;
     if opts.formulation == Formulation::Collocation {
+        if opts.init.is_some() {
+            return Err(CtpError::Usage(
+                "a warm start (init) is taken by the flat formulation only".into(),
+            ));
+        }
         return solve_collocation(scenario, opts, solver, on_stage);
     }
     let p4 = problem4(scenario, opts)?;
-    let traj = p4.initial_guess();
+    let traj = match &opts.init {
+        Some(init) => start_of(&p4, &init.trajectories)?,
+        None => p4.initial_guess(),
+    };
     let mut run = FlatRun {
         opts,
         solver,
@@ -939,8 +1081,9 @@ fn solve_collocation(
     let mut copt = CheckOptions::for_mission(&mission);
     copt.collocation_intervals = cp.n_c();
     let check = check_terms(&mission, &cp.terms, &traj, &copt);
-    let (nlp, _) = last
+    let (nlp, out) = last
         .ok_or_else(|| CtpError::Usage("the time limit left no time for a first solve".into()))?;
+    let multipliers = Multipliers::of(&nlp, &out, cp.n_c());
     Ok(SolveReport {
         mission,
         solver: opts.solver.clone(),
@@ -962,6 +1105,7 @@ fn solve_collocation(
         terms: cp.terms.names(),
         scenario_hash: scenario.content_hash(),
         collocation: Some(sol),
+        multipliers,
     })
 }
 

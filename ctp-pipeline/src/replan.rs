@@ -1,0 +1,671 @@
+//! Re-planning in flight: the remaining trajectories of every aircraft from
+//! where the aircraft are at `t = at`, after events (a pop-up threat or
+//! no-fly zone, a target moved, an aircraft lost, new timing, a measured
+//! state off the plan).
+//!
+//! The paper closes on "real-time cooperative trajectory planning" under
+//! "uncertain factors in the true battlefield environment". A re-plan here
+//! is the same Problem 4 (MODEL.md) on a derived scenario, so that every
+//! term, the refinement, the check and the continuous separation apply
+//! unchanged:
+//!
+//! * each aircraft starts at its planned (or measured) state at `t = at`:
+//!   position, speed, flight-path angle, heading and the controls
+//!   (mu, n_x, n_h) become its initial conditions Phi_0 (eq 24), so the new
+//!   plan joins the old one with continuous position, velocity,
+//!   acceleration and controls (the initial rows hold within the solve's
+//!   feasibility tolerance);
+//! * all aircraft start the remainder at the same instant, so simultaneous
+//!   arrival and sequence intervals (eq 8) keep their meaning for the
+//!   remaining durations `T_j - at`; a re-plan after an aircraft's release
+//!   is refused (its arrival is in the past);
+//! * the time cost's normalisation Gamma_j (eq 10) is that of the new
+//!   initial point, and J_prd integrates over the remainder: the re-plan's
+//!   objective is the remainder's, not the whole mission's;
+//! * the solve is warm-started from the old plan's remainder, its splines
+//!   re-fitted to the new virtual time tau' = (tau - tau_at) / (1 - tau_at)
+//!   by least squares on the uniform knots, and its path-row multipliers
+//!   carried onto the new grid by row name.
+//!
+//! The written plan records what it re-plans ([`ReplanRecord`]: the parent
+//! file's SHA-256, `at`, the events); [`check_replan`] re-derives the
+//! scenario from that record and the parent file and checks the junction.
+
+use crate::pipeline::{problem4, solve_with, Init, Multipliers, SolveOptions, SolveReport};
+use crate::CtpError;
+use ctp_model::bspline::Spline;
+use ctp_model::scenario::{rad2deg, InitialControls, NoFlyZone, Scenario, Threat, Timing, Vehicle};
+use ctp_model::verify::{check_terms, CheckOptions, CheckReport};
+use ctp_model::Trajectory;
+use serde::{Deserialize, Serialize};
+
+/// Something that happened by the time of the re-plan. In JSON, an object
+/// with `"kind"` and the variant's keys (snake case), e.g.
+/// `{"kind": "threat", "name": "POP1", "center": [8000, 9000, 0], "radius": 2500}`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Event {
+    /// A pop-up threat (hemisphere, eq 4).
+    Threat {
+        /// Unique among the scenario's threats.
+        name: String,
+        /// `[x, y, h]`, m.
+        center: [f64; 3],
+        /// m.
+        radius: f64,
+    },
+    /// A pop-up no-fly zone (vertical cylinder, eq 5).
+    NoFlyZone {
+        /// Unique among the scenario's no-fly zones.
+        name: String,
+        /// `[x, y]`, m.
+        center: [f64; 2],
+        /// m.
+        radius: f64,
+    },
+    /// A target moved to `position`.
+    TargetMoved {
+        /// A target of the scenario.
+        target: String,
+        /// `[x, y, h]`, m.
+        position: [f64; 3],
+    },
+    /// An aircraft is lost: it leaves the plan (and the sequence order).
+    AircraftLost {
+        /// A vehicle of the scenario.
+        vehicle: String,
+    },
+    /// New arrival-time coordination for the remaining aircraft.
+    Timing {
+        /// As the scenario's `timing`.
+        timing: Timing,
+    },
+    /// An aircraft's measured state, off its plan: the re-plan starts it
+    /// there instead of at its planned state.
+    MeasuredState {
+        /// A vehicle of the scenario.
+        vehicle: String,
+        /// `[x, y, h]`, m.
+        position: [f64; 3],
+        /// m/s.
+        speed: f64,
+        /// Degrees.
+        gamma_deg: f64,
+        /// Degrees, from +x towards +y.
+        heading_deg: f64,
+        /// The controls; the planned ones at `at` when absent.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        controls: Option<InitialControls>,
+    },
+}
+
+/// What a re-planned solution file records under its `replan` key.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReplanRecord {
+    /// SHA-256 of the parent plan file's bytes.
+    pub parent_sha256: String,
+    /// The parent's scenario content hash (`Scenario::content_hash`).
+    pub parent_scenario_sha256: String,
+    /// Time into the parent plan, s.
+    pub at_s: f64,
+    /// The events, in the order applied.
+    pub events: Vec<Event>,
+}
+
+/// An aircraft's state at the junction, in true time.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct JunctionState {
+    /// Vehicle name.
+    pub name: String,
+    /// Position, m.
+    pub position: [f64; 3],
+    /// Velocity, m/s.
+    pub velocity: [f64; 3],
+    /// Acceleration, m/s^2.
+    pub acceleration: [f64; 3],
+}
+
+/// A derived re-plan problem.
+#[derive(Clone, Debug)]
+pub struct Replan {
+    /// The remainder's scenario.
+    pub scenario: Scenario,
+    /// The warm start: the parent's remainder, re-fitted.
+    pub init: Init,
+    /// Where each remaining aircraft is at `at` (planned or measured).
+    pub junction: Vec<JunctionState>,
+    /// The parent's remainders, exactly ([`exact_remainder`]).
+    pub remainder: Vec<Trajectory>,
+    /// The record written into the new plan.
+    pub record: ReplanRecord,
+}
+
+/// `sha256:<hex>` of a file's bytes (the parent's hash in [`ReplanRecord`]).
+pub fn file_sha256(bytes: &[u8]) -> String {
+    format!("sha256:{}", ctp_model::scenario::sha256_hex(bytes))
+}
+
+fn usage(msg: String) -> CtpError {
+    CtpError::Usage(msg)
+}
+
+/// Position, velocity and acceleration in true time at virtual time `tau`.
+pub fn kinematics(t: &Trajectory, tau: f64) -> ([f64; 3], [f64; 3], [f64; 3]) {
+    let pt = t.spline.eval(tau);
+    let d = t.duration;
+    (pt.p, pt.d1.map(|v| v / d), pt.d2.map(|v| v / (d * d)))
+}
+
+/// The parent's remainder from `tau0` on, as a spline in the new virtual
+/// time on `m` uniform control points: the first and last three control
+/// points reproduce the remainder's position and first and second
+/// derivatives at both ends exactly (so the start meets the junction and
+/// the end the parent's terminal state), the others are a least-squares fit
+/// to 8 m samples of its positions.
+pub fn remainder(t: &Trajectory, tau0: f64, at: f64, m: usize) -> Trajectory {
+    let n = 8 * m;
+    let s: Vec<f64> = (0..n).map(|i| i as f64 / (n - 1) as f64).collect();
+    let pts: Vec<[f64; 3]> = s
+        .iter()
+        .map(|&u| t.spline.eval(tau0 + u * (1.0 - tau0)).p)
+        .collect();
+    let c = 1.0 - tau0;
+    let ends = [t.spline.eval(tau0), t.spline.eval(1.0)]
+        .map(|e| [e.p, e.d1.map(|v| v * c), e.d2.map(|v| v * c * c)]);
+    Trajectory {
+        name: t.name.clone(),
+        duration: t.duration - at,
+        spline: fit_with_ends(&s, &pts, m, ends),
+    }
+}
+
+/// The parent's remainder from `tau0` on, exactly: the knot `tau0`
+/// inserted to multiplicity 3 (Boehm), the right-hand piece kept and its
+/// knots mapped onto `[0, 1]` (a clamped cubic on non-uniform knots, which
+/// the check takes as it is).
+pub fn exact_remainder(t: &Trajectory, tau0: f64, at: f64) -> Result<Trajectory, String> {
+    let mut sp = t.spline.clone();
+    if tau0 > 0.0 {
+        while sp.knots.as_slice().iter().filter(|&&u| u == tau0).count() < 3 {
+            sp = sp.insert_knot(tau0)?;
+        }
+        let u = sp.knots.as_slice();
+        let k = u.iter().position(|&x| x == tau0).expect("inserted");
+        let mut knots = vec![0.0];
+        knots.extend(
+            u[k..]
+                .iter()
+                .map(|&x| ((x - tau0) / (1.0 - tau0)).clamp(0.0, 1.0)),
+        );
+        sp = Spline::with_knots(knots, sp.control_points[k - 1..].to_vec())?;
+    }
+    Ok(Trajectory {
+        name: t.name.clone(),
+        duration: t.duration - at,
+        spline: sp,
+    })
+}
+
+/// Least-squares fit of `m` uniform control points to `points` at `taus`,
+/// with the first and last three control points fixed by the position and
+/// first two derivatives at `tau = 0` (`ends[0]`) and `tau = 1`
+/// (`ends[1]`); fewer than 7 control points leave no free one, and the
+/// plain fit is used.
+fn fit_with_ends(taus: &[f64], points: &[[f64; 3]], m: usize, ends: [[[f64; 3]; 3]; 2]) -> Spline {
+    if m < 7 {
+        return Spline::fit(taus, points, m);
+    }
+    let knots = ctp_model::bspline::Knots::new(m);
+    let mut cps = vec![[0.0; 3]; m];
+    // tau = 0: n[d][i] for control points 0..3 (lower triangular in d, i)
+    let b0 = knots.basis_at(0.0);
+    let b1 = knots.basis_at(1.0);
+    for c in 0..3 {
+        for d in 0..3 {
+            let known: f64 = (0..d).map(|i| b0.n[d][i] * cps[b0.first + i][c]).sum();
+            cps[b0.first + d][c] = (ends[0][d][c] - known) / b0.n[d][d];
+            // tau = 1: control points m-1, m-2, m-3 (basis indices 3, 2, 1)
+            let known: f64 = (0..d)
+                .map(|i| b1.n[d][3 - i] * cps[b1.first + 3 - i][c])
+                .sum();
+            cps[b1.first + 3 - d][c] = (ends[1][d][c] - known) / b1.n[d][3 - d];
+        }
+    }
+    let free = 3..m - 3;
+    let nf = free.len();
+    let mut a = nalgebra::DMatrix::<f64>::zeros(taus.len(), nf);
+    let mut rhs = nalgebra::DMatrix::<f64>::zeros(taus.len(), 3);
+    for (r, &u) in taus.iter().enumerate() {
+        let b = knots.basis_at(u);
+        for c in 0..3 {
+            rhs[(r, c)] = points[r][c];
+        }
+        for i in 0..4 {
+            let k = b.first + i;
+            if free.contains(&k) {
+                a[(r, k - 3)] = b.n[0][i];
+            } else {
+                for c in 0..3 {
+                    rhs[(r, c)] -= b.n[0][i] * cps[k][c];
+                }
+            }
+        }
+    }
+    let ata = a.transpose() * &a;
+    let atb = a.transpose() * rhs;
+    match nalgebra::Cholesky::new(ata) {
+        Some(ch) => {
+            let sol = ch.solve(&atb);
+            for i in 0..nf {
+                for c in 0..3 {
+                    cps[3 + i][c] = sol[(i, c)];
+                }
+            }
+            Spline {
+                knots,
+                control_points: cps,
+            }
+        }
+        None => Spline::fit(taus, points, m),
+    }
+}
+
+/// The parent's path-row multipliers of vehicle `name` (rows `name.*[k]`)
+/// carried onto the remainder's grid of `n_new` intervals: point `k'` of
+/// the new grid lies at old virtual time `tau0 + k' (1 - tau0) / n_new`;
+/// a grid's multipliers sample a measure along tau, so each new point
+/// carries the old density times its own width.
+fn carry_remainder(
+    m: &Multipliers,
+    name: &str,
+    tau0: f64,
+    n_new: usize,
+    out: &mut Vec<(String, f64)>,
+) {
+    let n_old = m.collocation_intervals;
+    let prefix = format!("{name}.");
+    let mut bases: Vec<&str> = Vec::new();
+    for (row, _) in &m.rows {
+        if let Some((base, _)) = row.strip_suffix(']').and_then(|h| h.rsplit_once('[')) {
+            if base.starts_with(&prefix) && !bases.contains(&base) {
+                bases.push(base);
+            }
+        }
+    }
+    let ratio = n_old as f64 * (1.0 - tau0) / n_new as f64;
+    for base in bases {
+        let Some(v) = m.grid(base) else { continue };
+        for k in 0..=n_new {
+            let at = n_old as f64 * tau0 + k as f64 * ratio;
+            let lo = (at.floor() as usize).min(n_old);
+            let hi = (lo + 1).min(n_old);
+            let w = at - lo as f64;
+            let l = ratio * ((1.0 - w) * v[lo] + w * v[hi]);
+            if l != 0.0 {
+                out.push((format!("{base}[{k}]"), l));
+            }
+        }
+    }
+}
+
+/// Derive the re-plan of `plan` (the parent's trajectories and, when known,
+/// its multipliers) at `at` seconds after `events`.
+pub fn derive(
+    scenario: &Scenario,
+    plan: &[Trajectory],
+    multipliers: Option<&Multipliers>,
+    parent_sha256: &str,
+    at: f64,
+    events: &[Event],
+) -> Result<Replan, CtpError> {
+    if !(at.is_finite() && at >= 0.0) {
+        return Err(usage(format!(
+            "--at {at}: the re-plan time must be a finite number of seconds >= 0"
+        )));
+    }
+    let g = scenario.gravity;
+    let mut sc = scenario.clone();
+    let mut junction = Vec::new();
+    let mut trajs = Vec::new();
+    for v in sc.vehicles.iter_mut() {
+        let t = plan
+            .iter()
+            .find(|t| t.name == v.name)
+            .ok_or_else(|| usage(format!("the plan has no trajectory of vehicle {}", v.name)))?;
+        if at >= t.duration {
+            return Err(usage(format!(
+                "{} releases at t = {:.3} s, not after --at {at} s: a re-plan starts before the first release",
+                v.name, t.duration
+            )));
+        }
+        let tau0 = at / t.duration;
+        set_start(v, t, tau0, g);
+        let (p, vel, acc) = kinematics(t, tau0);
+        junction.push(JunctionState {
+            name: v.name.clone(),
+            position: p,
+            velocity: vel,
+            acceleration: acc,
+        });
+        trajs.push((t, tau0));
+    }
+    for (i, e) in events.iter().enumerate() {
+        apply(&mut sc, &mut junction, e).map_err(|m| usage(format!("event {}: {m}", i + 1)))?;
+    }
+    sc.description = Some(format!(
+        "re-plan of {} at t = {at} s after {} event(s)",
+        scenario.name,
+        events.len()
+    ));
+    sc.validate().map_err(|e| {
+        usage(format!(
+            "the re-plan at t = {at} s is not a valid mission: {e}"
+        ))
+    })?;
+    let m = sc.discretization.control_points;
+    let n_new = sc.discretization.collocation_intervals;
+    let mut rows = Vec::new();
+    let mut init = Vec::new();
+    let mut exact = Vec::new();
+    for v in &sc.vehicles {
+        let (t, tau0) = trajs
+            .iter()
+            .find(|(t, _)| t.name == v.name)
+            .copied()
+            .expect("remaining vehicles come from the plan");
+        init.push(remainder(t, tau0, at, m));
+        exact.push(exact_remainder(t, tau0, at).map_err(|e| {
+            usage(format!(
+                "{}: the plan's remainder at t = {at} s: {e}",
+                v.name
+            ))
+        })?);
+        if let Some(mu) = multipliers {
+            carry_remainder(mu, &v.name, tau0, n_new, &mut rows);
+        }
+    }
+    let multipliers = multipliers.map(|_| Multipliers {
+        collocation_intervals: n_new,
+        rows,
+    });
+    Ok(Replan {
+        record: ReplanRecord {
+            parent_sha256: parent_sha256.to_string(),
+            parent_scenario_sha256: scenario.content_hash(),
+            at_s: at,
+            events: events.to_vec(),
+        },
+        scenario: sc,
+        init: Init {
+            trajectories: init,
+            multipliers,
+        },
+        junction,
+        remainder: exact,
+    })
+}
+
+/// Set `v`'s initial conditions to its planned state at `tau0`.
+fn set_start(v: &mut Vehicle, t: &Trajectory, tau0: f64, g: f64) {
+    let s = t.state(tau0, g);
+    v.initial_position = s.pos;
+    v.initial_speed = s.v;
+    v.initial_gamma_deg = rad2deg(s.gamma);
+    v.initial_heading_deg = rad2deg(s.psi);
+    v.initial_controls = InitialControls {
+        mu_deg: rad2deg(s.b.atan2(s.a)),
+        n_x: s.n_x,
+        n_h: s.a.hypot(s.b),
+    };
+}
+
+fn apply(sc: &mut Scenario, junction: &mut Vec<JunctionState>, e: &Event) -> Result<(), String> {
+    let vehicle = |sc: &Scenario, name: &str| {
+        sc.vehicle_index(name)
+            .ok_or_else(|| format!("no vehicle {name:?} in the plan (left: {})", names(sc)))
+    };
+    match e {
+        Event::Threat {
+            name,
+            center,
+            radius,
+        } => {
+            if sc.threats.iter().any(|t| &t.name == name) {
+                return Err(format!("a threat called {name:?} exists already"));
+            }
+            sc.threats.push(Threat {
+                name: name.clone(),
+                center: *center,
+                radius: *radius,
+            });
+        }
+        Event::NoFlyZone {
+            name,
+            center,
+            radius,
+        } => {
+            if sc.no_fly_zones.iter().any(|t| &t.name == name) {
+                return Err(format!("a no-fly zone called {name:?} exists already"));
+            }
+            sc.no_fly_zones.push(NoFlyZone {
+                name: name.clone(),
+                center: *center,
+                radius: *radius,
+            });
+        }
+        Event::TargetMoved { target, position } => {
+            let t = sc
+                .targets
+                .iter_mut()
+                .find(|t| &t.name == target)
+                .ok_or_else(|| format!("no target {target:?}"))?;
+            t.position = *position;
+        }
+        Event::AircraftLost { vehicle: name } => {
+            let j = vehicle(sc, name)?;
+            sc.vehicles.remove(j);
+            junction.retain(|s| &s.name != name);
+            if sc.vehicles.is_empty() {
+                return Err(format!(
+                    "{name} was the last aircraft: nothing is left to plan"
+                ));
+            }
+            if let Timing::Sequence { order, .. } = &mut sc.timing {
+                order.retain(|o| o != name);
+                if order.len() < 2 {
+                    sc.timing = Timing::Simultaneous;
+                }
+            }
+        }
+        Event::Timing { timing } => sc.timing = timing.clone(),
+        Event::MeasuredState {
+            vehicle: name,
+            position,
+            speed,
+            gamma_deg,
+            heading_deg,
+            controls,
+        } => {
+            let j = vehicle(sc, name)?;
+            let v = &mut sc.vehicles[j];
+            v.initial_position = *position;
+            v.initial_speed = *speed;
+            v.initial_gamma_deg = *gamma_deg;
+            v.initial_heading_deg = *heading_deg;
+            if let Some(c) = controls {
+                v.initial_controls = c.clone();
+            }
+            let st = measured_kinematics(v, sc.gravity);
+            if let Some(s) = junction.iter_mut().find(|s| &s.name == name) {
+                *s = st;
+            }
+        }
+    }
+    Ok(())
+}
+
+fn names(sc: &Scenario) -> String {
+    sc.vehicles
+        .iter()
+        .map(|v| v.name.as_str())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Position, velocity and acceleration of a vehicle's initial conditions
+/// (eqs 14-15: v' = g (n_x - sin gamma), gamma' = g (n_h cos mu - cos
+/// gamma) / v, psi' = g n_h sin mu / (v cos gamma)).
+pub fn measured_kinematics(v: &Vehicle, g: f64) -> JunctionState {
+    let (sp, ga, ps) = (
+        v.initial_speed,
+        v.initial_gamma_rad(),
+        v.initial_heading_rad(),
+    );
+    let c = &v.initial_controls;
+    let mu = c.mu_rad();
+    let dv = g * (c.n_x - ga.sin());
+    let dga = g * (c.n_h * mu.cos() - ga.cos()) / sp;
+    let dps = g * c.n_h * mu.sin() / (sp * ga.cos());
+    let dir = [ga.cos() * ps.cos(), ga.cos() * ps.sin(), ga.sin()];
+    let d_dir = [
+        -ga.sin() * ps.cos() * dga - ga.cos() * ps.sin() * dps,
+        -ga.sin() * ps.sin() * dga + ga.cos() * ps.cos() * dps,
+        ga.cos() * dga,
+    ];
+    JunctionState {
+        name: v.name.clone(),
+        position: v.initial_position,
+        velocity: dir.map(|d| sp * d),
+        acceleration: std::array::from_fn(|i| dv * dir[i] + sp * d_dir[i]),
+    }
+}
+
+/// How well a re-plan joins its parent: the largest relative mismatch of
+/// position, velocity and acceleration at the junction over the aircraft
+/// (`|new - old| / max(|old|, 1)` in each, true time).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct JunctionReport {
+    /// Position, relative.
+    pub position: f64,
+    /// Velocity, relative.
+    pub velocity: f64,
+    /// Acceleration, relative.
+    pub acceleration: f64,
+    /// The vehicle with the largest of the three.
+    pub worst_vehicle: String,
+}
+
+impl JunctionReport {
+    /// The largest of the three mismatches.
+    pub fn max(&self) -> f64 {
+        self.position.max(self.velocity).max(self.acceleration)
+    }
+}
+
+/// Compare the new plan's start with the junction states.
+pub fn junction(junction: &[JunctionState], new: &[Trajectory]) -> JunctionReport {
+    let rel = |a: &[f64; 3], b: &[f64; 3]| {
+        let d = (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt();
+        d / b.iter().map(|x| x * x).sum::<f64>().sqrt().max(1.0)
+    };
+    let mut r = JunctionReport::default();
+    let mut worst = -1.0;
+    for s in junction {
+        let Some(t) = new.iter().find(|t| t.name == s.name) else {
+            continue;
+        };
+        let (p, v, a) = kinematics(t, 0.0);
+        let e = [
+            rel(&p, &s.position),
+            rel(&v, &s.velocity),
+            rel(&a, &s.acceleration),
+        ];
+        r.position = r.position.max(e[0]);
+        r.velocity = r.velocity.max(e[1]);
+        r.acceleration = r.acceleration.max(e[2]);
+        let m = e.iter().copied().fold(0.0, f64::max);
+        if m > worst {
+            worst = m;
+            r.worst_vehicle = s.name.clone();
+        }
+    }
+    r
+}
+
+/// A re-plan's result: the derived problem, the pipeline's report, the
+/// junction, and whether the parent's remainder still met the derived
+/// mission (its check, before any solve).
+#[derive(Debug)]
+pub struct ReplanReport {
+    /// The derived problem.
+    pub replan: Replan,
+    /// The solve of the remainder.
+    pub report: SolveReport,
+    /// How the new plan joins the parent.
+    pub junction: JunctionReport,
+    /// The parent's remainder checked against the derived mission.
+    pub parent_remainder: CheckReport,
+}
+
+/// Re-plan: derive the remainder's problem, check the parent's remainder
+/// against it, and solve it warm-started through the whole pipeline
+/// (`opts.init` is replaced by the remainder; multiresolution is skipped:
+/// the remainder is already a good start).
+pub fn replan(
+    replan: Replan,
+    opts: &SolveOptions,
+    on_stage: &mut dyn FnMut(&str),
+) -> Result<ReplanReport, CtpError> {
+    let o = SolveOptions {
+        init: Some(replan.init.clone()),
+        multiresolution: false,
+        ..opts.clone()
+    };
+    let p4 = problem4(&replan.scenario, &o)?;
+    let mut copt = CheckOptions::for_mission(&p4.mission);
+    copt.collocation_intervals = p4.discretization.collocation_intervals;
+    let parent_remainder = check_terms(&p4.mission, &p4.terms, &replan.remainder, &copt);
+    let report = solve_with(&replan.scenario, &o, on_stage)?;
+    let junction = junction(&replan.junction, &report.trajectories);
+    Ok(ReplanReport {
+        replan,
+        report,
+        junction,
+        parent_remainder,
+    })
+}
+
+/// Re-derive a re-planned file's scenario from its [`ReplanRecord`] and its
+/// parent (`parent_bytes`, the parent file as read; `parent_plan` its
+/// trajectories), refusing a parent whose SHA-256 or scenario hash is not
+/// the record's.
+pub fn check_replan(
+    scenario: &Scenario,
+    record: &ReplanRecord,
+    parent_bytes: &[u8],
+    parent_plan: &[Trajectory],
+) -> Result<Replan, CtpError> {
+    let sha = file_sha256(parent_bytes);
+    if sha != record.parent_sha256 {
+        return Err(usage(format!(
+            "the parent plan's SHA-256 is {sha}, the re-plan was made from {}",
+            record.parent_sha256
+        )));
+    }
+    if scenario.content_hash() != record.parent_scenario_sha256 {
+        return Err(usage(format!(
+            "the scenario's content hash is {}, the re-plan's parent was solved for {}",
+            scenario.content_hash(),
+            record.parent_scenario_sha256
+        )));
+    }
+    derive(
+        scenario,
+        parent_plan,
+        None,
+        &sha,
+        record.at_s,
+        &record.events,
+    )
+}

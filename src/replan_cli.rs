@@ -1,0 +1,125 @@
+//! `ctp replan`, `ctp solve --init` and the re-plan part of `ctp check`.
+
+use ctp::output::{load_solution, try_trajectories};
+use ctp::pipeline::{Init, Multipliers};
+use ctp::replan::{check_replan, file_sha256, junction, Event, JunctionReport, ReplanRecord};
+use ctp::CtpError;
+use ctp_model::scenario::Scenario;
+use ctp_model::solution::SolutionFile;
+use ctp_model::Mission;
+
+/// The largest relative junction mismatch `ctp check` accepts: the initial
+/// rows hold within the solve's feasibility tolerance (1e-6 in scaled
+/// units: km for positions, 100 m/s for speeds, rad and g for angles and
+/// controls), which leaves relative mismatches of about 1e-7 in position
+/// and 1e-6 in velocity and acceleration.
+pub const JUNCTION_RTOL: f64 = 1e-5;
+
+fn io(path: &str, source: std::io::Error) -> CtpError {
+    CtpError::Io {
+        path: path.to_string(),
+        source,
+    }
+}
+
+/// The warm start of `ctp solve --init FILE`: the file's trajectories (any
+/// clamped cubic knots: re-fitted onto the scenario's) and its multipliers
+/// by row name when it has them.
+pub fn load_init(sc: &Scenario, path: &str) -> Result<Init, CtpError> {
+    let sol = load_solution(sc, path)?;
+    let mission = Mission::from_scenario(sc);
+    let trajectories = try_trajectories(&mission, &sol)?;
+    Ok(Init {
+        trajectories,
+        multipliers: multipliers_of(&sol, path)?,
+    })
+}
+
+/// The `multipliers` of a solution file, if it has them.
+pub fn multipliers_of(sol: &SolutionFile, path: &str) -> Result<Option<Multipliers>, CtpError> {
+    sol.extra
+        .get("multipliers")
+        .map(|v| {
+            serde_json::from_value(v.clone()).map_err(|e| {
+                CtpError::Usage(format!(
+                    "{path}: `multipliers` is not a multiplier record: {e}"
+                ))
+            })
+        })
+        .transpose()
+}
+
+/// Events from `--event FILE`s: each file holds one event object or an
+/// array of them.
+pub fn load_events(paths: &[String]) -> Result<Vec<Event>, CtpError> {
+    let mut out = Vec::new();
+    for p in paths {
+        let text = std::fs::read_to_string(p).map_err(|e| io(p, e))?;
+        let v: serde_json::Value = serde_json::from_str(&text)
+            .map_err(|e| CtpError::Usage(format!("{p}: not JSON: {e}")))?;
+        let items = match v {
+            serde_json::Value::Array(a) => a,
+            other => vec![other],
+        };
+        for (i, item) in items.into_iter().enumerate() {
+            let e: Event = serde_json::from_value(item).map_err(|e| {
+                CtpError::Usage(format!(
+                    "{p}: event {}: {e} (kinds: threat, no_fly_zone, target_moved, aircraft_lost, timing, measured_state)",
+                    i + 1
+                ))
+            })?;
+            out.push(e);
+        }
+    }
+    Ok(out)
+}
+
+/// The parent plan of `ctp replan`: its file bytes' hash, trajectories and
+/// multipliers.
+pub fn load_parent(
+    sc: &Scenario,
+    path: &str,
+) -> Result<(String, Vec<ctp_model::Trajectory>, Option<Multipliers>), CtpError> {
+    let bytes = std::fs::read(path).map_err(|e| io(path, e))?;
+    let sol = load_solution(sc, path)?;
+    let mission = Mission::from_scenario(sc);
+    let traj = try_trajectories(&mission, &sol)?;
+    Ok((file_sha256(&bytes), traj, multipliers_of(&sol, path)?))
+}
+
+/// For `ctp check`: the scenario a file is to be checked against — the
+/// given one, or, for a re-plan (a `replan` record), the one re-derived
+/// from the record and `--parent` — and the junction of a re-plan.
+pub fn scenario_for_check(
+    sc: Scenario,
+    solution: &str,
+    parent: Option<&str>,
+) -> Result<(Scenario, Option<JunctionReport>), CtpError> {
+    let text = std::fs::read_to_string(solution).map_err(|e| io(solution, e))?;
+    let sol = SolutionFile::from_json_str(&text)?;
+    let Some(rec) = sol.extra.get("replan") else {
+        if parent.is_some() {
+            return Err(CtpError::Usage(format!(
+                "--parent: {solution} is not a re-plan (it has no `replan` record)"
+            )));
+        }
+        return Ok((sc, None));
+    };
+    let rec: ReplanRecord = serde_json::from_value(rec.clone()).map_err(|e| {
+        CtpError::Usage(format!("{solution}: `replan` is not a re-plan record: {e}"))
+    })?;
+    let Some(parent) = parent else {
+        return Err(CtpError::Usage(format!(
+            "{solution} re-plans the plan {} at t = {} s: give that plan with --parent PLAN.json",
+            rec.parent_sha256, rec.at_s
+        )));
+    };
+    let bytes = std::fs::read(parent).map_err(|e| io(parent, e))?;
+    let psol = load_solution(&sc, parent)?;
+    let ptraj = try_trajectories(&Mission::from_scenario(&sc), &psol)?;
+    let derived = check_replan(&sc, &rec, &bytes, &ptraj)?;
+    let new = load_solution(&derived.scenario, solution)?;
+    let ntraj = try_trajectories(&Mission::from_scenario(&derived.scenario), &new)?;
+    let j = junction(&derived.junction, &ntraj);
+    Ok((derived.scenario, Some(j)))
+}

@@ -1,0 +1,226 @@
+//! Re-planning in flight: the derived problem (junction, events, errors),
+//! warm-started solves through the pipeline, `ctp replan` and
+//! `ctp check --parent`.
+
+use ctp::model::scenario::{Scenario, Timing};
+use ctp::pipeline::{solve, SolveOptions, SolveReport};
+use ctp::replan::{
+    derive, exact_remainder, kinematics, measured_kinematics, remainder, replan, Event,
+};
+
+mod common;
+use common::ctp;
+
+fn scenario(n: u8) -> Scenario {
+    Scenario::load(format!(
+        "{}/scenarios/scenario{n}.json",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap()
+}
+
+fn plan(sc: &Scenario) -> SolveReport {
+    let r = solve(sc, &SolveOptions::default()).unwrap();
+    assert!(r.success(), "{}", r.verdict());
+    r
+}
+
+/// A pop-up threat over UCAV2's planned path of scenario 1 (its
+/// hemisphere reaches the altitude flown there).
+fn pop_up() -> Event {
+    Event::Threat {
+        name: "POP1".into(),
+        center: [13700.0, 19500.0, 0.0],
+        radius: 6500.0,
+    }
+}
+
+#[test]
+fn the_remainder_is_the_parent_exactly_and_its_fit_keeps_both_ends() {
+    let sc = scenario(1);
+    let p = plan(&sc);
+    let t = &p.trajectories[0];
+    let at = 30.0;
+    let tau0 = at / t.duration;
+    let ex = exact_remainder(t, tau0, at).unwrap();
+    let fit = remainder(t, tau0, at, 20);
+    for i in 0..=50 {
+        let s = i as f64 / 50.0;
+        // the same point in true time: at + s (T - at)
+        let old = kinematics(t, tau0 + s * (1.0 - tau0));
+        let new = kinematics(&ex, s);
+        for c in 0..3 {
+            assert!((old.0[c] - new.0[c]).abs() < 1e-6, "position at s = {s}");
+            assert!((old.1[c] - new.1[c]).abs() < 1e-8, "velocity at s = {s}");
+        }
+    }
+    for s in [0.0, 1.0] {
+        let a = kinematics(&ex, s);
+        let b = kinematics(&fit, s);
+        for c in 0..3 {
+            assert!((a.0[c] - b.0[c]).abs() < 1e-6, "fit position at {s}");
+            assert!(
+                (a.1[c] - b.1[c]).abs() < 1e-9 * a.1[c].abs().max(1.0),
+                "fit velocity at {s}"
+            );
+            assert!(
+                (a.2[c] - b.2[c]).abs() < 1e-8 * a.2[c].abs().max(1.0),
+                "fit acceleration at {s}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_pop_up_threat_is_avoided_from_a_continuous_junction() {
+    let sc = scenario(1);
+    let p = plan(&sc);
+    let d = derive(
+        &sc,
+        &p.trajectories,
+        Some(&p.multipliers),
+        "sha256:x",
+        30.0,
+        &[pop_up()],
+    )
+    .unwrap();
+    assert_eq!(d.scenario.threats.last().unwrap().name, "POP1");
+    let r = replan(d, &SolveOptions::default(), &mut |_| {}).unwrap();
+    // the old remainder flies through the new threat; the re-plan does not
+    assert!(!r.parent_remainder.holds());
+    assert!(r
+        .parent_remainder
+        .violations
+        .iter()
+        .any(|v| v.name.contains("POP1")));
+    assert!(r.report.success(), "{}", r.report.verdict());
+    // the new plan joins the old one: position, velocity, acceleration
+    assert!(r.junction.max() < 1e-9, "{:?}", r.junction);
+    // remaining durations: the arrival stays simultaneous
+    let t = &r.report.trajectories;
+    assert!((t[0].duration - t[1].duration).abs() < 1e-6);
+}
+
+#[test]
+fn a_lost_aircraft_leaves_the_sequence_and_the_others_are_replanned() {
+    let sc = scenario(2);
+    let p = plan(&sc);
+    let lost = Event::AircraftLost {
+        vehicle: "UCAV2".into(),
+    };
+    let d = derive(&sc, &p.trajectories, None, "sha256:x", 40.0, &[lost]).unwrap();
+    assert_eq!(d.scenario.vehicles.len(), 2);
+    match &d.scenario.timing {
+        Timing::Sequence { order, .. } => assert_eq!(order, &["UCAV1", "UCAV3"]),
+        t => panic!("timing {t:?}"),
+    }
+    let r = replan(d, &SolveOptions::default(), &mut |_| {}).unwrap();
+    assert!(r.report.success(), "{}", r.report.verdict());
+    assert!(r.junction.max() < 1e-9, "{:?}", r.junction);
+    let t = &r.report.trajectories;
+    assert!(
+        (t[1].duration - t[0].duration - 30.0).abs() < 1e-6,
+        "UCAV3 30 s after UCAV1"
+    );
+}
+
+#[test]
+fn a_measured_state_off_the_plan_is_where_the_replan_starts() {
+    let sc = scenario(1);
+    let p = plan(&sc);
+    let tau0 = 30.0 / p.trajectories[0].duration;
+    let s = p.trajectories[0].state(tau0, sc.gravity);
+    let off = Event::MeasuredState {
+        vehicle: "UCAV1".into(),
+        position: [s.pos[0] + 120.0, s.pos[1] - 80.0, s.pos[2] + 30.0],
+        speed: s.v - 3.0,
+        gamma_deg: s.gamma.to_degrees(),
+        heading_deg: s.psi.to_degrees() + 1.0,
+        controls: None,
+    };
+    let d = derive(&sc, &p.trajectories, None, "sha256:x", 30.0, &[off]).unwrap();
+    let want = measured_kinematics(&d.scenario.vehicles[0], sc.gravity);
+    assert_eq!(d.junction[0], want);
+    let r = replan(d, &SolveOptions::default(), &mut |_| {}).unwrap();
+    assert!(r.report.success(), "{}", r.report.verdict());
+    assert!(r.junction.max() < 1e-6, "{:?}", r.junction);
+}
+
+#[test]
+fn impossible_replans_are_refused_naming_the_cause() {
+    let sc = scenario(1);
+    let p = plan(&sc);
+    let err = |at: f64, ev: Vec<Event>| {
+        derive(&sc, &p.trajectories, None, "sha256:x", at, &ev)
+            .expect_err("refused")
+            .to_string()
+    };
+    assert!(err(1e4, vec![]).contains("releases at"));
+    assert!(err(f64::NAN, vec![]).contains("--at"));
+    let e = err(
+        30.0,
+        vec![Event::AircraftLost {
+            vehicle: "UCAV9".into(),
+        }],
+    );
+    assert!(e.contains("event 1") && e.contains("UCAV9"), "{e}");
+    let e = err(
+        30.0,
+        vec![Event::Threat {
+            name: "TH1".into(),
+            center: [0.0; 3],
+            radius: 10.0,
+        }],
+    );
+    assert!(e.contains("TH1") && e.contains("exists"), "{e}");
+}
+
+#[test]
+fn replan_then_check_with_its_parent_from_the_command_line() {
+    let d = common::tmp("replan", "cli");
+    let plan = d.join("plan.json");
+    let new = d.join("new.json");
+    let ev = d.join("pop.json");
+    std::fs::write(&ev, serde_json::to_string(&pop_up()).unwrap()).unwrap();
+    let (s, pl, nw, e) = (
+        "scenarios/scenario1.json",
+        plan.to_str().unwrap(),
+        new.to_str().unwrap(),
+        ev.to_str().unwrap(),
+    );
+    let o = ctp(&["solve", s, "--quiet", "--out", pl]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = ctp(&[
+        "replan", s, pl, "--at", "30", "--event", e, "--quiet", "--out", nw,
+    ]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{out}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(out.contains("no longer meets the new mission"), "{out}");
+    let o = ctp(&["check", s, nw, "--parent", pl]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{out}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(out.contains("junction with the parent") && out.contains("check holds"));
+    // without its parent, a re-plan cannot be checked: exit 2, saying why
+    let o = ctp(&["check", s, nw]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--parent"));
+    // a parent that is not the one re-planned is refused
+    let other = d.join("other.json");
+    let mut text = std::fs::read_to_string(&plan).unwrap();
+    text.push('\n');
+    std::fs::write(&other, text).unwrap();
+    let o = ctp(&["check", s, nw, "--parent", other.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("SHA-256"));
+    // warm start of a solve from a solution file
+    let o = ctp(&["solve", s, "--quiet", "--init", pl]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
