@@ -4,6 +4,7 @@
 //! dense path's optimum on a generated fleet; before the exact tail it
 //! stalled there with a stationarity of 2.6e-3.
 
+use std::collections::BTreeMap;
 use std::process::Output;
 
 mod common;
@@ -43,6 +44,35 @@ fn solve_grid(sc: &str, n_c: usize, extra: &[&str]) -> String {
     let mut args = vec!["solve", sc, "--no-multiresolution", "--collocation", &n_c];
     args.extend_from_slice(extra);
     text(&ctp(&args))
+}
+
+/// [`solve_grid`] with the solution written: the output and the SQP's
+/// per-solve counters summed over the stages.
+fn solve_counted(sc: &str, n_c: usize, extra: &[&str]) -> (String, BTreeMap<String, u64>) {
+    let out = std::path::Path::new(sc).with_extension(format!(
+        "solution-{}.json",
+        extra.join("_").replace(['=', '-', ' '], "")
+    ));
+    let out = out.to_str().unwrap().to_string();
+    let mut args = extra.to_vec();
+    args.extend(["--out", out.as_str()]);
+    let t = solve_grid(sc, n_c, &args);
+    let sol: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(&out).unwrap_or_else(|e| panic!("{out}: {e}\n{t}")),
+    )
+    .unwrap();
+    let mut counters = BTreeMap::new();
+    for stage in sol["stages"].as_array().expect("stages") {
+        for (k, v) in stage["counters"].as_object().expect("counters") {
+            *counters.entry(k.clone()).or_insert(0) += v.as_u64().unwrap();
+        }
+    }
+    (t, counters)
+}
+
+/// A counter (0 when never counted).
+fn count(c: &BTreeMap<String, u64>, name: &str) -> u64 {
+    c.get(name).copied().unwrap_or(0)
 }
 
 fn line<'a>(t: &'a str, key: &str) -> &'a str {
@@ -104,21 +134,14 @@ fn the_block_by_block_qp_gives_the_dense_qps_optimum_on_a_fleet() {
     let sc = sc.as_str();
     let solve = |blocks: &str| {
         let blocks = format!("qp_blocks={blocks}");
-        let extra = [
-            "--control-points",
-            "20",
-            "--print-level",
-            "2",
-            "--option",
-            &blocks,
-        ];
-        solve_grid(sc, 50, &extra)
+        let extra = ["--control-points", "20", "--option", &blocks];
+        solve_counted(sc, 50, &extra)
     };
-    let on = solve("true");
-    let off = solve("false");
-    let by_blocks = on.matches("dual QP solved block by block").count();
+    let (on, c_on) = solve("true");
+    let (off, c_off) = solve("false");
+    let by_blocks = count(&c_on, "block_qps");
     assert!(by_blocks >= 5, "{by_blocks} QPs by blocks\n{on}");
-    assert!(!off.contains("block by block"), "{off}");
+    assert_eq!(count(&c_off, "block_qps"), 0, "{off}");
     for t in [&on, &off] {
         assert!(
             line(t, "status").contains("converged, fine-grid check holds"),
@@ -155,15 +178,14 @@ fn the_cold_qp_by_interior_point_solves_the_same_first_qp() {
             "--option",
             &cold,
         ];
-        solve_grid(sc, 10, &extra)
+        solve_counted(sc, 10, &extra)
     };
-    let ipm = solve("ipm");
-    let dual = solve("dual");
-    let msg = "cold QP by the sparse interior-point method";
+    let (ipm, c_ipm) = solve("ipm");
+    let (dual, c_dual) = solve("dual");
     assert!(ipm.contains("sqp: n = 1037"), "{ipm}");
     // only the first QP: every stage after the first is warm-started
-    assert_eq!(ipm.matches(msg).count(), 1, "{ipm}");
-    assert!(!dual.contains(msg), "{dual}");
+    assert_eq!(count(&c_ipm, "cold_ipm_qps"), 1, "{ipm}");
+    assert_eq!(count(&c_dual, "cold_ipm_qps"), 0, "{dual}");
     let first = |t: &str| -> (f64, f64) { (first_iterate(t, 1), first_step_norm(t)) };
     let ((fa, da), (fb, db)) = (first(&ipm), first(&dual));
     assert!(
@@ -185,8 +207,9 @@ fn the_elastic_step_stays_within_its_bound() {
         if let Some(o) = &opt {
             extra.extend(["--option", o.as_str()]);
         }
-        let t = solve_grid(&sc, 25, &extra);
-        assert!(t.contains("sparse IPM QP: Infeasible"), "{t}");
+        let (t, c) = solve_counted(&sc, 25, &extra);
+        assert_eq!(count(&c, "ipm_qp_infeasible"), 1, "{t}");
+        assert!(count(&c, "elastic_qps") >= 1, "{t}");
         (first_step_norm(&t), first_iterate(&t, 2))
     };
     let (d_default, v_default) = first(None);
@@ -219,19 +242,16 @@ fn a_stationary_infeasible_iterate_takes_a_feasibility_step() {
             "inf",
             "--control-points",
             "20",
-            "--print-level",
-            "2",
             "--option",
             opt.as_str(),
             "--option",
             "convexify=false",
         ];
-        solve_grid(&sc, 100, &extra)
+        solve_counted(&sc, 100, &extra)
     };
-    let (with, without) = (run("true"), run("false"));
-    let key = "sqp:   feasibility step: stationary within tolerance";
-    assert!(with.contains(key), "{with}");
-    assert!(!without.contains(key), "{without}");
+    let ((with, c_with), (without, c_without)) = (run("true"), run("false"));
+    assert!(count(&c_with, "feasibility_steps") > 0, "{with}");
+    assert_eq!(count(&c_without, "feasibility_steps"), 0, "{without}");
     for t in [&with, &without] {
         assert!(line(t, "stages").contains("converged"), "{t}");
     }
@@ -301,14 +321,17 @@ fn an_inconsistent_first_qp_is_not_solved_again_by_each_steering_qp() {
     // and the steering QPs (other penalties) go to the elastic QP directly:
     // the plain QP does not depend on the penalty.
     let sc = generated(17, "g17-inconsistent");
-    let t = solve_grid(&sc, 25, &FIRST_ITERATE_EVERY_ROW);
+    let (t, c) = solve_counted(&sc, 25, &FIRST_ITERATE_EVERY_ROW);
     assert!(t.contains("sqp: n = 1037"), "{t}");
+    // (the interior-point method with row generation: its second QP,
+    // with the rows the first one's step violated, is the infeasible one)
     assert_eq!(
-        t.matches("sparse IPM QP: Infeasible").count(),
+        count(&c, "ipm_qp_infeasible"),
         1,
         "the plain QP is tried once:\n{t}"
     );
-    assert!(!t.contains("dual QP: Infeasible"), "{t}");
+    assert_eq!(count(&c, "active_set_qps"), 0, "{t}");
+    assert!(count(&c, "elastic_qps") >= 2, "steering QPs: {c:?}");
     let qp = line_containing(&t, "sqp:   QP rows");
     assert!(qp.contains("lin. violation"), "{qp}");
     assert!(t.contains("iteration limit after 1 iterations"), "{t}");

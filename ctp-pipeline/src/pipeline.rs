@@ -167,6 +167,9 @@ pub struct StageReport {
     /// decide the run's.
     #[serde(default)]
     pub warm_start_only: bool,
+    /// The backend's per-solve counters ([`Outcome::counters`]).
+    #[serde(default)]
+    pub counters: std::collections::BTreeMap<String, u64>,
 }
 
 /// The result of the pipeline.
@@ -392,6 +395,7 @@ fn stage_report(kind: &str, n_c: usize, extra: usize, nlp: &Problem, out: &Outco
         message: out.message.clone(),
         history: out.history.clone(),
         warm_start_only: false,
+        counters: out.counters.clone(),
     }
 }
 

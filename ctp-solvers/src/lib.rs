@@ -20,6 +20,7 @@ pub mod api;
 pub mod block_qp;
 pub mod dense;
 pub mod dual_qp;
+pub mod eval;
 pub mod ipm_qp;
 pub mod options;
 pub mod registry;

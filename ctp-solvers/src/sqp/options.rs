@@ -1,0 +1,139 @@
+//! The SQP's options (`Settings::options`, table [`crate::options::SQP`])
+//! and its tuning constants.
+
+use crate::api::{Settings, SolverError};
+
+/// Backend-specific options.
+#[derive(Clone, Debug)]
+pub(super) struct Options {
+    /// QP solver: the dense dual active-set method first (clarabel's elastic
+    /// QP when its linearization is inconsistent), or clarabel only.
+    pub(super) dual_qp: bool,
+    /// The dual QP block by block ([`crate::block_qp`]).
+    pub(super) qp_blocks: bool,
+    /// Dense path, from [`COLD_IPM_MIN_VARS`]: a QP without an active set
+    /// to start from by the sparse interior-point method.
+    pub(super) cold_ipm: bool,
+    pub(super) screening: bool,
+    pub(super) soc: bool,
+    /// Dense path: eigenvalue modification of an indefinite Hessian (else
+    /// the `rho J_A'J_A` convexification and the diagonal shift).
+    pub(super) eigen: bool,
+    pub(super) convexify: bool,
+    pub(super) filter: bool,
+    pub(super) penalty_init: f64,
+    pub(super) penalty_max: f64,
+    /// Bound on `|d|_inf` (scaled variables: km, 100 s) of the elastic
+    /// QP's step (option `elastic_step_bound`), on top of the line
+    /// search's step bound: the elastic QP is the one of an inconsistent
+    /// linearization (or of a plain QP the other methods could not solve),
+    /// and its step is the least trustworthy (docs/solvers.md, "Bounded
+    /// elastic steps").
+    pub(super) elastic_radius: f64,
+    /// Feasibility steps at stationary but infeasible iterates
+    /// ([`SqpRun::feasibility_step`]).
+    pub(super) feasibility_steps: bool,
+    /// Linear algebra of the exact-Hessian model and its QP.
+    pub(super) linalg: LinAlg,
+}
+
+/// Dense (dense Cholesky tests, dual active-set QP) or sparse (sparse
+/// Cholesky tests, sparse interior-point QP) linear algebra; `Auto` picks
+/// sparse from [`SPARSE_AUTO_N`] variables on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum LinAlg {
+    Dense,
+    Sparse,
+    Auto,
+}
+
+/// Largest screening radius of the sparse path (scaled units; the row
+/// generation adds the rows the step violates): rows far from their
+/// bounds would only fill the sparse factor.
+pub(super) const SPARSE_MAX_RADIUS: f64 = 0.01;
+
+/// Screening radius of the first iteration (scaled units), before any
+/// step has set it to three times the last step. Row generation adds every
+/// omitted row the step violates, so the QP solved is the full one; the
+/// radius only decides how much the first QP starts with
+/// (docs/solvers.md, "Initial screening radius").
+pub(super) const INITIAL_SCREENING_RADIUS: f64 = 1.0;
+
+/// Variables from which `linear_algebra = auto` chooses the sparse path
+/// (65 aircraft at m = 20; the dense Hessian of 4000 variables takes
+/// 128 MB): the dense path is faster on every fleet measured
+/// (docs/solvers.md, "Linear algebra `auto`").
+pub(super) const SPARSE_AUTO_N: usize = 4000;
+/// Dense path: from this many variables a QP without an active set to
+/// start from goes to the sparse interior-point method (option `cold_qp`;
+/// docs/solvers.md, "Cold QP by the interior-point method").
+pub(super) const COLD_IPM_MIN_VARS: usize = 1000;
+
+/// The sparse path switches to its exact tail ([`SqpRun::exact_tail`]) at
+/// the first iterate with a violation at most `TAIL_VIOL` and a scaled
+/// stationarity at most `TAIL_STAT`.
+pub(super) const TAIL_VIOL: f64 = 1e-6;
+pub(super) const TAIL_STAT: f64 = 1e-2;
+/// Largest violation at which a stationary iterate takes a feasibility
+/// step ([`SqpRun::feasibility_step`]).
+pub(super) const FEASIBILITY_STEP_MAX_VIOL: f64 = 1e-2;
+/// Dense path: up to this l1 violation an indefinite exact Hessian is
+/// first convexified by `rho J_A'J_A` on its failing blocks
+/// ([`crate::dense::convexify_blocks`], the rows active in the last QP);
+/// the eigenvalue modification takes the blocks where that fails and the
+/// iterates farther from feasibility, where the active set is still
+/// moving (docs/solvers.md, "Convexification near feasibility").
+pub(super) const CONVEXIFY_MAX_VIOL: f64 = 1e-2;
+
+impl Options {
+    /// The SQP's options through the shared table ([`crate::options::SQP`]):
+    /// an unknown key or a bad value is an error listing the known keys.
+    pub(super) fn parse(s: &Settings) -> Result<Self, SolverError> {
+        let mut o = Options {
+            dual_qp: true,
+            qp_blocks: true,
+            cold_ipm: true,
+            screening: true,
+            soc: true,
+            eigen: true,
+            convexify: true,
+            filter: true,
+            penalty_init: 1.0,
+            penalty_max: 1e10,
+            elastic_radius: 1.0,
+            feasibility_steps: true,
+            linalg: LinAlg::Auto,
+        };
+        for (spec, v) in crate::options::parse("sqp", &s.options)? {
+            match spec.name {
+                "screening" => o.screening = v.as_bool(),
+                "qp" => o.dual_qp = v.as_str() == "dual",
+                "qp_blocks" => o.qp_blocks = v.as_bool(),
+                "cold_qp" => o.cold_ipm = v.as_str() == "ipm",
+                "second_order_correction" => o.soc = v.as_bool(),
+                "convexify" => o.convexify = v.as_bool(),
+                "hessian_modification" => o.eigen = v.as_str() == "eigen",
+                "line_search" => o.filter = v.as_str() == "filter",
+                "penalty_init" => o.penalty_init = v.as_f64(),
+                "penalty_max" => o.penalty_max = v.as_f64(),
+                "elastic_step_bound" => o.elastic_radius = v.as_f64(),
+                "feasibility_steps" => o.feasibility_steps = v.as_bool(),
+                "linear_algebra" => {
+                    o.linalg = match v.as_str() {
+                        "dense" => LinAlg::Dense,
+                        "sparse" => LinAlg::Sparse,
+                        _ => LinAlg::Auto,
+                    }
+                }
+                other => unreachable!("sqp option table and parser disagree on `{other}`"),
+            }
+        }
+        if o.penalty_max < o.penalty_init {
+            return Err(SolverError::InvalidSetting {
+                name: "penalty_max",
+                reason: format!("must be >= penalty_init ({})", o.penalty_init),
+            });
+        }
+        Ok(o)
+    }
+}
