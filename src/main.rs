@@ -206,6 +206,35 @@ enum Cmd {
         #[arg(long = "run-json", hide = true)]
         run_json: Option<String>,
     },
+    /// Export the NLP ctp solves on the final grid (from the initial guess,
+    /// as with --no-multiresolution) as an AMPL .nl file with .row/.col
+    /// name files, for SNOPT, Knitro, CONOPT, Ipopt's AMPL driver, CasADi
+    /// (docs/export.md).
+    Export {
+        /// Scenario JSON file.
+        scenario: String,
+        /// File format (only `nl`).
+        #[arg(long, default_value = "nl")]
+        format: String,
+        /// Output file FILE.nl (FILE.row and FILE.col go beside it).
+        #[arg(long)]
+        out: String,
+        /// Collocation intervals N_c (default: the scenario's).
+        #[arg(long)]
+        collocation: Option<usize>,
+        /// Control points per vehicle m (default: the scenario's).
+        #[arg(long = "control-points")]
+        control_points: Option<usize>,
+        /// Keep collision rows where aircraft come within d_safe + this many
+        /// metres at the start (`inf`: every row).
+        #[arg(long = "separation-margin", default_value_t = 3000.0)]
+        separation_margin: f64,
+        /// How branches are written: `if` (AMPL's if-then-else, o35) or
+        /// `products` (comparisons times branches, for readers without o35
+        /// such as CasADi's NlpBuilder).
+        #[arg(long, default_value = "if")]
+        branches: String,
+    },
     /// Write a generated scenario (N vehicles, obstacles from a seed).
     Generate {
         /// Number of vehicles.
@@ -749,6 +778,70 @@ fn run(cli: Cli) -> Result<(), Fail> {
             print!("{}", fin.report.backend_table());
             for f in &fin.files {
                 println!("{}", f.display());
+            }
+            Ok(())
+        }
+        Cmd::Export {
+            scenario,
+            format,
+            out,
+            collocation,
+            control_points,
+            separation_margin,
+            branches,
+        } => {
+            use ctp_autodiff::nl::{Branches, NlOptions};
+            if format != "nl" {
+                return Err(Fail::Input(CtpError::Usage(format!(
+                    "--format: unknown format `{format}` (nl)"
+                ))));
+            }
+            let branches = match branches.as_str() {
+                "if" => Branches::IfThenElse,
+                "products" => Branches::Products,
+                b => {
+                    return Err(Fail::Input(CtpError::Usage(format!(
+                        "--branches: unknown value `{b}` (if or products)"
+                    ))))
+                }
+            };
+            let sc = load_scenario(&scenario)?;
+            let opts = SolveOptions {
+                collocation,
+                control_points,
+                multiresolution: false,
+                refine: false,
+                separation_margin,
+                registry: ctp::registry(),
+                ..SolveOptions::default()
+            };
+            let nl = NlOptions {
+                branches,
+                name: sc.name.clone(),
+            };
+            let ex =
+                ctp_pipeline::export::export_nl(&sc, &opts, &nl, &mut |l| eprintln!("== {l}"))?;
+            create_parent(&out)?;
+            let paths = ctp_pipeline::export::write_files(&ex.files, std::path::Path::new(&out))?;
+            let st = &ex.files.stats;
+            println!(
+                "{}: {} variables, {} rows ({} nonlinear), {} Jacobian and {} gradient nonzeros, {} defined variables, {} branches",
+                sc.name,
+                st.vars,
+                st.rows,
+                st.nonlinear_rows,
+                st.jacobian_nonzeros,
+                st.gradient_nonzeros,
+                st.defined,
+                st.branches
+            );
+            println!(
+                "objective at the start {:.12e}; recorded rows agree with ctp's to {:.1e} (relative) there",
+                ctp_autodiff::Nlp::objective(&ex.problem, ctp_autodiff::Nlp::initial_point(&ex.problem)),
+                ex.recorded.value_gap
+            );
+            for p in &paths {
+                println!("written {}", p.display());
             }
             Ok(())
         }

@@ -21,14 +21,24 @@
 //!
 //! Evaluation allocates nothing: dual numbers of static size live on the stack
 //! and the term writes its rows through an [`Out`] sink.
+//!
+//! The same terms are also *recorded*: [`trace::Traced`] is a [`Scalar`]
+//! whose arithmetic goes to a tape, [`Problem::record`] turns a whole
+//! problem into one expression graph, and [`nl::write_nl`] writes it as an
+//! AMPL `.nl` file for solvers outside ctp ([`nl_read`] reads it back).
 
 pub mod check;
+pub mod nl;
+pub mod nl_read;
 mod nlp;
 mod problem;
+mod record;
 mod term;
+pub mod trace;
 
 pub use nlp::{Nlp, Sparsity};
 pub use problem::{BuildError, Problem, ProblemBuilder, RowSpec, VarSpec};
+pub use record::{RecordError, Recorded};
 pub use term::{
     dual_hessian, dual_hessian_u, second_order, Composed, Kernel, LinearBlock, LinearTerm, Out,
     Scalar, SecondOrder, Term, TermBlock,

@@ -507,6 +507,21 @@ impl Problem {
     pub fn set_initial_point(&mut self, x0: &[f64]) {
         self.x0.copy_from_slice(x0);
     }
+    /// The objective terms (kernel, label) and the constraint terms
+    /// (kernel, label, first row), in order: what a recording walks.
+    pub(crate) fn blocks(&self) -> (Vec<(&dyn Kernel, &str)>, Vec<(&dyn Kernel, &str, usize)>) {
+        let obj = self
+            .obj
+            .iter()
+            .map(|b| (&*b.kernel, b.label.as_str()))
+            .collect();
+        let cons = self
+            .cons
+            .iter()
+            .map(|b| (&*b.kernel, b.label.as_str(), b.row0))
+            .collect();
+        (obj, cons)
+    }
     /// Number of objective terms and constraint terms.
     pub fn num_terms(&self) -> (usize, usize) {
         (self.obj.len(), self.cons.len())

@@ -1,5 +1,6 @@
 //! Terms: small functions generic over the scalar, and their exact derivatives.
 
+use crate::trace::Traced;
 use num_dual::{Derivative, Dual2SVec64, DualNum, DualSVec64};
 
 /// The scalar a term is written over: `f64`, or a (static) dual number.
@@ -125,6 +126,13 @@ pub trait Kernel: Send + Sync {
     fn linear(&self) -> bool {
         false
     }
+    /// Record the rows as expressions of the global variables `x` (the
+    /// recording scalar of [`crate::trace`]) into `out`; `false` when the
+    /// kernel cannot (the default: a kernel not written over [`Scalar`]).
+    fn record(&self, x: &[Traced], out: &mut [Traced]) -> bool {
+        let _ = (x, out);
+        false
+    }
 }
 
 /// A [`Term`] bound to the global variables it reads.
@@ -151,6 +159,13 @@ impl<T: Term<N>, const N: usize> Kernel for TermBlock<T, N> {
 
     fn linear(&self) -> bool {
         self.term.linear()
+    }
+
+    fn record(&self, x: &[Traced], out: &mut [Traced]) -> bool {
+        let local: [Traced; N] = std::array::from_fn(|i| x[self.vars[i]]);
+        let mut sink = |i: usize, v: Traced| out[i] = v;
+        self.term.eval(&local, &mut Out::new(&mut sink));
+        true
     }
 
     fn outputs(&self) -> usize {
@@ -259,6 +274,34 @@ pub trait LinearTerm<const N: usize, const K: usize>: Send + Sync + 'static {
         let _ = (u, w, hu);
         false
     }
+    /// The rows as functions of the `N` variables that hold at every point,
+    /// also off the piece that holds at a given one: what the export
+    /// records ([`crate::trace`]). The default composes [`LinearTerm::eval`]
+    /// with the map of a term of one piece, and returns `false` (cannot)
+    /// for a term of several pieces, which overrides it to say how it
+    /// switches between them (with [`crate::trace::select_less`]).
+    fn eval_x<S: Scalar>(&self, x: &[S; N], out: &mut Out<'_, S>) -> bool {
+        if self.pieces() > 1 {
+            return false;
+        }
+        let a = self.inputs();
+        self.eval(&apply_map(&a, x), out);
+        true
+    }
+}
+
+/// `u = A x` in scalars, summed in the order of `x` over the nonzeros of
+/// each row (what [`Composed`] and [`LinearBlock`] compute).
+fn apply_map<S: Scalar, const N: usize, const K: usize>(a: &[[f64; N]; K], x: &[S; N]) -> [S; K] {
+    std::array::from_fn(|k| {
+        let mut s = S::from(0.0);
+        for (ai, xi) in a[k].iter().zip(x) {
+            if *ai != 0.0 {
+                s += *xi * *ai;
+            }
+        }
+        s
+    })
 }
 
 /// `hu += sum_i w_i d^2 row_i / du^2` of a [`LinearTerm`] by dual numbers of
@@ -337,16 +380,7 @@ impl<T: LinearTerm<N, K>, const N: usize, const K: usize> Term<N> for Composed<T
     }
     fn eval<S: Scalar>(&self, x: &[S; N], out: &mut Out<'_, S>) {
         let a = self.0.inputs_of(self.0.piece(&x.map(|v| v.real())));
-        let u: [S; K] = std::array::from_fn(|k| {
-            let mut s = S::from(0.0);
-            for (ai, xi) in a[k].iter().zip(x) {
-                if *ai != 0.0 {
-                    s += *xi * *ai;
-                }
-            }
-            s
-        });
-        self.0.eval(&u, out);
+        self.0.eval(&apply_map(&a, x), out);
     }
 }
 
@@ -412,6 +446,12 @@ impl<T: LinearTerm<N, K>, const N: usize, const K: usize> Kernel for LinearBlock
 
     fn outputs(&self) -> usize {
         self.term.outputs()
+    }
+
+    fn record(&self, x: &[Traced], out: &mut [Traced]) -> bool {
+        let local: [Traced; N] = std::array::from_fn(|i| x[self.vars[i]]);
+        let mut sink = |i: usize, v: Traced| out[i] = v;
+        self.term.eval_x(&local, &mut Out::new(&mut sink))
     }
 
     fn value(&self, x: &[f64], out: &mut [f64]) {

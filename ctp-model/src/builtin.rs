@@ -173,12 +173,16 @@ fn clearance<S: Scalar>(d: &[S], r: f64) -> S {
     }
     let r0 = 0.5 * r;
     let s0 = r0 * r0;
-    if s.real() >= s0 {
-        s.sqrt() - r
-    } else {
-        let ds = s - s0;
-        ds * (0.5 / r0) - ds * ds * (0.125 / (s0 * r0)) + (r0 - r)
-    }
+    // (a branch the export records: ctp_autodiff::trace::select_less)
+    ctp_autodiff::trace::select_less(
+        s,
+        S::from(s0),
+        || {
+            let ds = s - s0;
+            ds * (0.5 / r0) - ds * ds * (0.125 / (s0 * r0)) + (r0 - r)
+        },
+        || s.sqrt() - r,
+    )
 }
 
 /// A hemispherical threat (eq 4): `|rho - c| >= R`. One term per threat,

@@ -206,31 +206,15 @@ impl<S: Scalar> VehicleAt<S> {
 
 /// `atan2(y, x)` with finite first and second derivatives everywhere but
 /// the origin. (num-dual's `atan2` differentiates `atan(y / x)`, which is
-/// NaN on the y axis: motion due north.) By octant: `atan(y / x)` (plus or
+/// NaN on the y axis: motion due north.) By octant
+/// ([`ctp_autodiff::trace::atan2_by_octant`]): `atan(y / x)` (plus or
 /// minus pi for `x < 0`) where `|x| >= |y|`, `±pi/2 - atan(x / y)`
 /// elsewhere, so that the division is never by the smaller component; the
 /// cost is num-dual's (one division, one `atan`). At the origin it returns
-/// 0 with zero derivatives.
+/// 0 with zero derivatives. Recorded for export
+/// ([`ctp_autodiff::trace`]) it is the exact `atan2`.
 pub fn smooth_atan2<S: Scalar>(y: S, x: S) -> S {
-    use std::f64::consts::{FRAC_PI_2, PI};
-    let (xr, yr) = (x.real(), y.real());
-    if xr == 0.0 && yr == 0.0 {
-        return y * 0.0;
-    }
-    if xr.abs() >= yr.abs() {
-        let base = (y / x).atan();
-        if xr > 0.0 {
-            base
-        } else if yr >= 0.0 {
-            base + PI
-        } else {
-            base - PI
-        }
-    } else if yr > 0.0 {
-        -(x / y).atan() + FRAC_PI_2
-    } else {
-        -(x / y).atan() - FRAC_PI_2
-    }
+    ctp_autodiff::trace::atan2(y, x).unwrap_or_else(|| ctp_autodiff::trace::atan2_by_octant(y, x))
 }
 
 /// Which parts of the state a term reads.
@@ -1070,6 +1054,61 @@ impl<T: PairTerm> LinearTerm<32, 17> for FlatPair<T> {
     }
     fn piece(&self, x: &[f64; 32]) -> usize {
         self.late_span(x[12] / x[31] * self.place.frac) - self.place.late_first
+    }
+    /// For export: the later vehicle's position on whichever span of its
+    /// window `tau` falls in (the span chosen by
+    /// [`ctp_autodiff::trace::select_less`] at the window's inner knots,
+    /// as [`FlatPair::late_span`] clamps), from all 32 variables.
+    fn eval_x<S: Scalar>(&self, x: &[S; 32], out: &mut Out<'_, S>) -> bool {
+        let p = &self.place;
+        let early: [[f64; 12]; 3] = spline_inputs(&p.early.n);
+        let pe: [S; 3] = std::array::from_fn(|c| {
+            let mut s = S::from(0.0);
+            for (a, xi) in early[c].iter().zip(x) {
+                if *a != 0.0 {
+                    s += *xi * *a;
+                }
+            }
+            s
+        });
+        let tau = x[12] / x[31] * p.frac;
+        let knots = p.late_knots.as_slice();
+        let span_pos = |k: usize, c: usize| -> S {
+            let n = p.late_knots.basis_values(k, tau);
+            let off = 13 + 3 * (k - p.late_first);
+            let mut q = S::from(0.0);
+            for (i, ni) in n.iter().enumerate() {
+                q += x[off + 3 * i + c] * *ni;
+            }
+            q
+        };
+        let first = p.late_first;
+        let pl: [S; 3] = std::array::from_fn(|c| {
+            // spans first, first + 1, first + 2 of the window: span k
+            // starts at knot k + 3
+            ctp_autodiff::trace::select_less(
+                tau,
+                S::from(knots[first + 4]),
+                || span_pos(first, c),
+                || {
+                    ctp_autodiff::trace::select_less(
+                        tau,
+                        S::from(knots[first + 5]),
+                        || span_pos(first + 1, c),
+                        || span_pos(first + 2, c),
+                    )
+                },
+            )
+        });
+        // (the later vehicle's tau field is a constant of the point in
+        // ctp's own evaluation; recorded, a term that reads it gets NaN and
+        // is named by the export)
+        self.rows_at(
+            &[pe[0], pe[1], pe[2], x[12], pl[0], pl[1], pl[2], x[31]],
+            f64::NAN,
+            out,
+        );
+        true
     }
     fn eval<S: Scalar>(&self, u: &[S; 17], out: &mut Out<'_, S>) {
         let p = &self.place;

@@ -55,6 +55,7 @@ use crate::declare::{
 };
 use crate::mission::Mission;
 use crate::scaling::{KM, SPEED, TIME};
+use ctp_autodiff::trace::select_less;
 use ctp_autodiff::{Out, Scalar};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -865,33 +866,15 @@ fn f1<S: Scalar>(f: F1, x: S) -> S {
         F1::Sinh => x.sinh(),
         F1::Cosh => x.cosh(),
         F1::Tanh => x.tanh(),
-        F1::Abs => {
-            if x.real() < 0.0 {
-                -x
-            } else {
-                x
-            }
-        }
+        F1::Abs => select_less(x, S::from(0.0), || -x, || x),
     }
 }
 
 fn f2<S: Scalar>(f: F2, x: S, y: S) -> S {
     match f {
         F2::Atan2 => smooth_atan2(x, y),
-        F2::Min => {
-            if y.real() < x.real() {
-                y
-            } else {
-                x
-            }
-        }
-        F2::Max => {
-            if y.real() > x.real() {
-                y
-            } else {
-                x
-            }
-        }
+        F2::Min => select_less(y, x, || y, || x),
+        F2::Max => select_less(x, y, || y, || x),
     }
 }
 

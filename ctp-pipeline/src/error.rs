@@ -25,6 +25,9 @@ pub enum CtpError {
     /// Inconsistent options.
     #[error("{0}")]
     Usage(String),
+    /// A term that cannot be exported exactly, named.
+    #[error("export: {0}")]
+    Export(#[from] ctp_autodiff::RecordError),
     /// File output.
     #[error("{path}: {source}")]
     Io {

@@ -18,6 +18,7 @@ pub use ctp_solvers as solvers;
 
 pub mod compare;
 pub mod error;
+pub mod export;
 pub mod generate;
 pub mod output;
 pub mod pipeline;

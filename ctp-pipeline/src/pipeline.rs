@@ -965,6 +965,43 @@ fn solve_collocation(
     })
 }
 
+/// The NLP the single stage of a flat run on the final grid solves (a
+/// run with `multiresolution` off: Problem 4 with the grid of `opts`
+/// around the initial guess, bent like a solve's start where a term is not
+/// finite there): what `ctp export` writes. The collocation transcription
+/// is not exported.
+pub fn final_grid_nlp(
+    scenario: &Scenario,
+    opts: &SolveOptions,
+    on_stage: &mut dyn FnMut(&str),
+) -> Result<(Problem4, Problem), CtpError> {
+    if opts.formulation == Formulation::Collocation {
+        return Err(CtpError::Usage(
+            "the export writes the flat transcription (Problem 4); the collocation transcription is not exported".into(),
+        ));
+    }
+    let solver = opts.registry.get(&opts.solver)?;
+    let p4 = problem4(scenario, opts)?;
+    let traj = p4.initial_guess();
+    let mut run = FlatRun {
+        opts,
+        solver,
+        clock: Clock::new(opts.time_limit_s),
+        on_stage,
+        last_start: traj.clone(),
+        traj,
+        p4,
+        stages: Vec::new(),
+        last: None,
+        added: 0,
+        exhausted: false,
+        scenario_hash: scenario.content_hash(),
+    };
+    let n_c = run.p4.discretization.collocation_intervals;
+    let nlp = run.build_finite(&format!("grid N_c = {n_c}"), false)?;
+    Ok((run.p4, nlp))
+}
+
 /// [`solve_with`] without progress output.
 pub fn solve(scenario: &Scenario, opts: &SolveOptions) -> Result<SolveReport, CtpError> {
     solve_with(scenario, opts, &mut |_| {})
