@@ -9,6 +9,7 @@ use ctp::output::{
 };
 use ctp::output::{file_terms, objective_table};
 use ctp::pipeline::{all_terms, solve_with, SolveOptions};
+use ctp::plot::html::write_html;
 use ctp::plot::{write_plots, PlotInput};
 use ctp::CtpError;
 use ctp_model::scenario::Scenario;
@@ -80,6 +81,10 @@ enum Cmd {
         /// Write SVG figures to this directory.
         #[arg(long)]
         plots: Option<String>,
+        /// Write the solution as one self-contained interactive HTML page
+        /// (3-D scene, time histories, every term's bounds).
+        #[arg(long)]
+        html: Option<String>,
         /// No iteration table.
         #[arg(long)]
         quiet: bool,
@@ -118,16 +123,20 @@ enum Cmd {
         #[arg(long = "time-limit", default_value_t = 600.0)]
         time_limit: f64,
     },
-    /// SVG figures of a solution: top view, altitude, states, controls,
-    /// separation, convergence.
+    /// SVG figures of a solution (top view, 3-D view, altitude, states,
+    /// controls, separation, terms, radar exposure, convergence) and/or one
+    /// interactive HTML page.
     Plot {
         /// Scenario JSON file.
         scenario: String,
         /// Solution JSON file.
         solution: String,
-        /// Output directory.
+        /// Output directory of the SVG figures.
+        #[arg(long, required_unless_present = "html")]
+        out: Option<String>,
+        /// Write one self-contained interactive HTML page to this file.
         #[arg(long)]
-        out: String,
+        html: Option<String>,
     },
     /// Verify a solution file independently on the 20x fine grid.
     Check {
@@ -361,6 +370,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             option,
             out,
             plots,
+            html,
             quiet,
             print_level,
         } => {
@@ -407,21 +417,28 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 solution_file(&report).save(&path).map_err(CtpError::from)?;
                 println!("solution written to {path}");
             }
-            if let Some(dir) = plots {
+            if plots.is_some() || html.is_some() {
                 let history: Vec<_> = report
                     .stages
                     .iter()
                     .flat_map(|s| s.history.iter().cloned())
                     .collect();
-                let files = write_plots(
-                    &PlotInput {
-                        mission: &report.mission,
-                        trajectories: &report.trajectories,
-                        histories: &[(report.solver.clone(), history)],
-                    },
-                    std::path::Path::new(&dir),
-                )?;
-                println!("{} figures written to {dir}", files.len());
+                let terms = all_terms(&sc, &report.mission, &opts)?;
+                let histories = [(report.solver.clone(), history)];
+                let input = PlotInput {
+                    mission: &report.mission,
+                    trajectories: &report.trajectories,
+                    histories: &histories,
+                    terms: Some(&terms),
+                };
+                if let Some(dir) = plots {
+                    let files = write_plots(&input, std::path::Path::new(&dir))?;
+                    println!("{} figures written to {dir}", files.len());
+                }
+                if let Some(path) = html {
+                    write_html(&input, std::path::Path::new(&path))?;
+                    println!("page written to {path}");
+                }
             }
             if report.success() {
                 Ok(())
@@ -494,6 +511,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             scenario,
             solution,
             out,
+            html,
         } => {
             let sc = load_scenario(&scenario)?;
             let sol = load_solution(&sc, &solution)?;
@@ -521,16 +539,24 @@ fn run(cli: Cli) -> Result<(), Fail> {
             if traj.len() < 2 {
                 eprintln!("ctp: note: separation.svg not drawn: the mission has one vehicle");
             }
-            let files = write_plots(
-                &PlotInput {
-                    mission: &mission,
-                    trajectories: &traj,
-                    histories: &histories,
-                },
-                std::path::Path::new(&out),
-            )?;
-            for f in files {
-                println!("{}", f.display());
+            if mission.radars.is_empty() {
+                eprintln!("ctp: note: exposure.svg not drawn: the mission has no radars");
+            }
+            let terms = all_terms(&sc, &mission, &SolveOptions::default())?;
+            let input = PlotInput {
+                mission: &mission,
+                trajectories: &traj,
+                histories: &histories,
+                terms: Some(&terms),
+            };
+            if let Some(out) = out {
+                for f in write_plots(&input, std::path::Path::new(&out))? {
+                    println!("{}", f.display());
+                }
+            }
+            if let Some(path) = html {
+                write_html(&input, std::path::Path::new(&path))?;
+                println!("{path}");
             }
             Ok(())
         }

@@ -89,12 +89,15 @@ fn read(dir: &Path, name: &str) -> String {
     std::fs::read_to_string(dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
-const FILES: [&str; 6] = [
+const FILES: [&str; 9] = [
     "top_view.svg",
+    "view_3d.svg",
     "altitude.svg",
     "states.svg",
     "controls.svg",
     "separation.svg",
+    "terms.svg",
+    "exposure.svg",
     "convergence.svg",
 ];
 
@@ -106,6 +109,7 @@ fn figures_of_scenario1_are_written_and_complete() {
         mission: &mission,
         trajectories: &traj,
         histories: &hist,
+        terms: None,
     };
     let dir = temp_dir("all");
     let written = write_plots(&input, &dir).expect("plots written");
@@ -209,6 +213,7 @@ fn one_vehicle_and_no_history_skip_separation_and_convergence() {
         mission: &mission,
         trajectories: &traj[..1],
         histories: &[],
+        terms: None,
     };
     let dir = temp_dir("single");
     let written = write_plots(&input, &dir).expect("plots written");
@@ -216,7 +221,18 @@ fn one_vehicle_and_no_history_skip_separation_and_convergence() {
         .iter()
         .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
         .collect();
-    assert_eq!(names, FILES[..4]);
+    assert_eq!(
+        names,
+        [
+            "top_view.svg",
+            "view_3d.svg",
+            "altitude.svg",
+            "states.svg",
+            "controls.svg",
+            "terms.svg",
+            "exposure.svg"
+        ]
+    );
     assert!(!dir.join("separation.svg").exists());
     assert!(!dir.join("convergence.svg").exists());
     let top = read(&dir, "top_view.svg");
@@ -245,6 +261,7 @@ fn non_finite_values_are_left_out_not_fatal() {
         mission: &mission,
         trajectories: &traj,
         histories: &hist,
+        terms: None,
     };
     let dir = temp_dir("nan");
     let written = write_plots(&input, &dir).expect("plots written");
@@ -267,6 +284,7 @@ fn unwritable_directory_is_an_io_error() {
         mission: &mission,
         trajectories: &traj,
         histories: &[],
+        terms: None,
     };
     // A regular file where the directory should be.
     let file = temp_dir("file");
@@ -307,6 +325,7 @@ fn render_solution_file() {
         mission: &mission,
         trajectories: &traj,
         histories: &hist,
+        terms: None,
     };
     let written = write_plots(&input, Path::new(&out)).expect("plots written");
     assert!(written.len() >= 5);
@@ -350,6 +369,7 @@ fn convergence_counts_the_solves_iterations_and_marks_stages() {
             mission: &mission,
             trajectories: &traj,
             histories: &hist,
+            terms: None,
         },
         &dir,
     )
