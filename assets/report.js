@@ -305,4 +305,5 @@
   terminalTable();
   const st = el("p", { id: "ctp-status", class: "note" }, "drawn " + drawn + " figures");
   root.appendChild(st);
+  console.log("ctp-report: drawn " + drawn + " figures");
 })();

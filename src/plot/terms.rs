@@ -164,19 +164,46 @@ pub struct TermTraces {
 /// Largest relative difference for a row to count as a quantity.
 const SAME_RTOL: f64 = 1e-9;
 
-/// The quantity a row reads, if its values equal one on every sample.
+/// States whose every field differs from every other (a deterministic
+/// pseudo-random draw within flight-like ranges): a row equals a quantity
+/// on all of them only if it reads that quantity. (On a trajectory, a
+/// level flight makes `vh` and `gamma` both zero.)
+fn probe_states() -> Vec<VehicleAt<f64>> {
+    let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut u = move |lo: f64, hi: f64| {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        lo + (hi - lo) * ((x >> 11) as f64 / (1u64 << 53) as f64)
+    };
+    (0..8)
+        .map(|k| {
+            let tau = (k as f64 + 0.5) / 8.0;
+            let mut s = VehicleAt::nan(tau);
+            s.duration = u(50.0, 300.0);
+            s.t = tau * s.duration;
+            s.pos = [u(-5e4, 5e4), u(-5e4, 5e4), u(500.0, 9000.0)];
+            s.vel = [u(-300.0, 300.0), u(-300.0, 300.0), u(-80.0, 80.0)];
+            s.acc = [u(-30.0, 30.0), u(-30.0, 30.0), u(-30.0, 30.0)];
+            s.v = u(120.0, 320.0);
+            s.gamma = u(-0.6, 0.6);
+            s.psi = u(-3.0, 3.0);
+            s.n_x = u(-0.7, 0.9);
+            s.a = u(0.3, 4.0);
+            s.b = u(-3.0, 3.0);
+            s
+        })
+        .collect()
+}
+
+/// The quantity row `vals` (of the probe states) equals, if any.
 fn quantity_of(vals: &[f64], states: &[VehicleAt<f64>]) -> Option<Quantity> {
     Quantity::ALL.into_iter().find(|&q| {
-        let mut n = 0;
-        let same = vals.iter().zip(states).all(|(&v, s)| {
-            let x = q.of(s);
-            if !v.is_finite() || !x.is_finite() {
-                return true;
-            }
-            n += 1;
-            (v - x).abs() <= SAME_RTOL * x.abs().max(1.0)
-        });
-        same && n >= 2
+        vals.len() == states.len()
+            && vals.iter().zip(states).all(|(&v, s)| {
+                let x = q.of(s);
+                v.is_finite() && (v - x).abs() <= SAME_RTOL * x.abs().max(1.0)
+            })
     })
 }
 
@@ -215,6 +242,7 @@ pub(super) fn trace(
     };
     let index = |s: &Series| mission.vehicles.iter().position(|v| v.name == s.name);
     let mut vals = Vec::new();
+    let probes = probe_states();
     for term in &terms.vehicle {
         let user = !builtin_names.iter().any(|n| n == term.name());
         let obstacle = term.name().starts_with("threat.") || term.name().starts_with("nofly.");
@@ -229,6 +257,14 @@ pub(super) fn trace(
                 continue;
             }
             let rows = term.rows(j);
+            // the quantity each row reads, from the probe states
+            let mut probe = vec![Vec::with_capacity(probes.len()); rows.len()];
+            for st in &probes {
+                term.values(j, st, &mut vals);
+                for (r, v) in probe.iter_mut().zip(&vals) {
+                    r.push(*v);
+                }
+            }
             // values of every row at every sample
             let mut table = vec![Vec::with_capacity(s.at.len()); rows.len()];
             for st in &s.at {
@@ -252,8 +288,8 @@ pub(super) fn trace(
                 }
                 continue;
             }
-            for (row, v) in rows.iter().zip(&table) {
-                let q = quantity_of(v, &s.at);
+            for ((row, v), pv) in rows.iter().zip(&table).zip(&probe) {
+                let q = quantity_of(pv, &probes);
                 let label = row_label(term.name(), row);
                 match (kind, q) {
                     (Kind::Path, Some(q)) => {
