@@ -57,6 +57,9 @@ pub struct BenchOptions {
     pub scaling_solver: Option<String>,
     /// The `ctp` binary that runs the scaling cases.
     pub exe: PathBuf,
+    /// Where the backend names are checked ([`crate::registry`]: the
+    /// backends the `ctp` binary of the child processes knows).
+    pub registry: ctp_solvers::Registry,
     /// The peer script.
     pub peer_script: PathBuf,
     /// Python interpreter.
@@ -68,7 +71,8 @@ impl BenchOptions {
     pub fn new(quick: bool) -> Self {
         Self {
             quick,
-            solvers: ctp_solvers::available_backends()
+            solvers: crate::registry()
+                .names()
                 .into_iter()
                 .map(String::from)
                 .collect(),
@@ -80,6 +84,7 @@ impl BenchOptions {
             time_limit_s: if quick { 15.0 } else { 60.0 },
             scaling_solver: None,
             exe: std::env::current_exe().unwrap_or_else(|_| "ctp".into()),
+            registry: crate::registry(),
             peer_script: "benches/peer/ctp_casadi.py".into(),
             python: "python3".into(),
         }
@@ -653,6 +658,7 @@ pub fn regime_options(
         refine: !single,
         // the peer regime solves exactly the CasADi peer's NLP: every collision row
         separation_margin: if single { f64::INFINITY } else { 3000.0 },
+        registry: crate::registry(),
         ..SolveOptions::default()
     };
     o.settings = o.settings.with_time_limit(time_limit_s);
@@ -851,10 +857,10 @@ pub fn casadi_available(python: &str) -> bool {
 /// Run every section.
 pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchReport, CtpError> {
     for s in &o.solvers {
-        ctp_solvers::backend(s)?;
+        o.registry.get(s)?;
     }
     if let Some(s) = &o.scaling_solver {
-        ctp_solvers::backend(s)?;
+        o.registry.get(s)?;
     }
     let t0 = Instant::now();
     let mut rep = BenchReport {

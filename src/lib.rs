@@ -12,7 +12,7 @@
 //! ```
 
 pub use ctp_pipeline::{
-    autodiff, compare, error, generate, model, output, pipeline, solvers, suite,
+    autodiff, compare, error, generate, model, output, pipeline, quality, single, solvers, suite,
 };
 
 pub mod bench;

@@ -33,7 +33,8 @@ enum Cmd {
     Solve {
         /// Scenario JSON file.
         scenario: String,
-        /// Backend: sqp, ipopt or alm.
+        /// Backend: sqp, ipopt, alm or an adapter compiled in (`ctp
+        /// compare --help` lists none; an unknown name lists the known ones).
         #[arg(long, default_value = "sqp")]
         solver: String,
         /// Transcription: flat (B-spline flat outputs) or collocation
@@ -117,6 +118,16 @@ enum Cmd {
         /// Time limit of each run in seconds.
         #[arg(long = "time-limit", default_value_t = 600.0)]
         time_limit: f64,
+        /// Every backend solves exactly the same NLP (the final grid from
+        /// the first guess; no coarse grids, no refinement) and is judged by
+        /// the NLP's own verdict; the mission check is reported apart.
+        #[arg(long = "single-nlp")]
+        single_nlp: bool,
+        /// Relative objective tolerance: a converged, verified run is
+        /// solved when its objective is within this of the best backend's
+        /// on the scenario (otherwise a worse optimum).
+        #[arg(long = "objective-rtol", default_value_t = ctp::quality::OBJECTIVE_RTOL)]
+        objective_rtol: f64,
     },
     /// SVG figures of a solution: top view, altitude, states, controls,
     /// separation, convergence.
@@ -199,9 +210,15 @@ enum Cmd {
         /// (default: the available cores).
         #[arg(long)]
         jobs: Option<usize>,
-        /// Run nothing: rewrite the reports from DIR/results.jsonl.
+        /// Run nothing: rewrite the reports from DIR/results.jsonl (records
+        /// of other settings are set aside in DIR/results-other.jsonl, never
+        /// deleted; exit 1 when no record matches the spec).
         #[arg(long = "report-only")]
         report_only: bool,
+        /// Exit 1 when a run failed (an error, a panic, a crashed or killed
+        /// child process), for CI.
+        #[arg(long = "fail-on-error")]
+        fail_on_error: bool,
         /// Internal: solve one run (JSON) in this process and print its record.
         #[arg(long = "run-json", hide = true)]
         run_json: Option<String>,
@@ -376,6 +393,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 refine: !no_refine,
                 separation_margin,
                 time_limit_s: time_limit,
+                registry: ctp::registry(),
                 ..SolveOptions::default()
             };
             opts.settings = opts
@@ -443,23 +461,32 @@ fn run(cli: Cli) -> Result<(), Fail> {
             no_multiresolution,
             no_refine,
             time_limit,
+            single_nlp,
+            objective_rtol,
         } => {
             let scs = scenarios
                 .iter()
                 .map(|p| load_scenario(p))
                 .collect::<Result<Vec<_>, _>>()?;
-            let solvers = solvers.unwrap_or_else(|| {
-                ctp_solvers::available_backends()
-                    .into_iter()
-                    .map(String::from)
-                    .collect()
-            });
+            let registry = ctp::registry();
+            let solvers =
+                solvers.unwrap_or_else(|| registry.names().into_iter().map(String::from).collect());
             let base = SolveOptions {
                 collocation,
                 multiresolution: !no_multiresolution,
                 refine: !no_refine,
                 time_limit_s: time_limit,
+                registry,
                 ..SolveOptions::default()
+            };
+            let cs = ctp::compare::CompareSettings {
+                repeat,
+                mode: if single_nlp {
+                    ctp::quality::Mode::SingleNlp
+                } else {
+                    ctp::quality::Mode::Pipeline
+                },
+                objective_rtol,
             };
             let formulations = formulations
                 .iter()
@@ -469,7 +496,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 &scs,
                 &formulations,
                 &solvers,
-                repeat,
+                &cs,
                 &base,
                 &mut |l| eprintln!("== {l}"),
             )?;
@@ -478,15 +505,11 @@ fn run(cli: Cli) -> Result<(), Fail> {
             if let Some(path) = out {
                 write_report(&path, &md, &rep)?;
             }
-            if rep
-                .rows
-                .iter()
-                .all(|r| r.status.is_success() && r.check_holds)
-            {
+            if rep.all_solved() {
                 Ok(())
             } else {
                 Err(Fail::NotSolved(
-                    "compare: not every backend solved every scenario".into(),
+                    "compare: not every backend solved every scenario (verdict column)".into(),
                 ))
             }
         }
@@ -688,69 +711,23 @@ fn run(cli: Cli) -> Result<(), Fail> {
             out,
             jobs,
             report_only,
+            fail_on_error,
             run_json,
         } => {
+            let registry = ctp::registry();
             if let Some(json) = run_json {
                 let run: ctp::suite::Run = serde_json::from_str(&json)
                     .map_err(|e| CtpError::Usage(format!("--run-json: {e}")))?;
-                println!("{}", ctp::suite::run_one(&run).to_line());
+                println!("{}", ctp::suite::run_one(&run, &registry).to_line());
                 return Ok(());
             }
             let (spec_path, out) = (spec.expect("clap"), out.expect("clap"));
-            let spec = ctp::suite::Spec::load(&spec_path)?;
+            let spec = ctp::suite::Spec::load(&spec_path, &registry)?;
             let dir = std::path::PathBuf::from(&out);
             if !report_only {
-                let jobs = jobs
-                    .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-                if jobs == 0 {
-                    return Err(Fail::Input(CtpError::Usage(
-                        "--jobs must be at least 1".into(),
-                    )));
-                }
-                let exe = ctp::suite_child::ChildExe::new();
-                let results = dir.join(ctp::suite::RESULTS_FILE);
-                let (done, _) = ctp::suite::load_records(&results)?;
-                let todo = ctp::suite::pending(&spec, &done).len();
-                eprintln!(
-                    "== suite {}: {} runs, {} already in {}, {todo} to run on {jobs} job(s)",
-                    spec.name,
-                    spec.runs.len(),
-                    spec.runs.len() - todo,
-                    results.display()
-                );
-                ctp::suite::run_parallel(
-                    &spec,
-                    &results,
-                    jobs,
-                    &|run| ctp::suite_child::run_in_child(&exe.path, run),
-                    &mut |k, n, r| {
-                        eprintln!(
-                            "== [{k}/{n}] {} / {}: {}{}, {} iterations, {:.2} s",
-                            r.case,
-                            r.backend,
-                            r.status,
-                            match r.check_holds {
-                                Some(false) => ", check fails",
-                                _ => "",
-                            },
-                            r.iterations,
-                            r.solve_time_s
-                        )
-                    },
-                )?;
+                run_suite(&spec, &dir, jobs)?;
             }
-            let fin = ctp::suite::finish(&spec, &dir)?;
-            if fin.dropped > 0 || fin.unparsable > 0 {
-                eprintln!(
-                    "== dropped from results.jsonl: {} record(s) of other runs or settings, {} unparsable line(s)",
-                    fin.dropped, fin.unparsable
-                );
-            }
-            print!("{}", fin.report.backend_table());
-            for f in &fin.files {
-                println!("{}", f.display());
-            }
-            Ok(())
+            finish_suite(&spec, &dir, fail_on_error)
         }
         Cmd::Generate {
             vehicles,
@@ -771,6 +748,104 @@ fn run(cli: Cli) -> Result<(), Fail> {
             Ok(())
         }
     }
+}
+
+/// `ctp suite` without `--report-only`: every pending run in a child
+/// process of this binary.
+fn run_suite(
+    spec: &ctp::suite::Spec,
+    dir: &std::path::Path,
+    jobs: Option<usize>,
+) -> Result<(), Fail> {
+    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if jobs == 0 {
+        return Err(Fail::Input(CtpError::Usage(
+            "--jobs must be at least 1".into(),
+        )));
+    }
+    let exe = ctp::suite_child::child_exe();
+    let results = dir.join(ctp::suite::RESULTS_FILE);
+    let done = ctp::suite::load_dir(dir)?;
+    let todo = ctp::suite::pending(spec, &done).len();
+    eprintln!(
+        "== suite {}: {} runs, {} already in {}, {todo} to run on {jobs} job(s)",
+        spec.name,
+        spec.runs.len(),
+        spec.runs.len() - todo,
+        dir.display()
+    );
+    ctp::suite::run_parallel(
+        spec,
+        &results,
+        jobs,
+        &|run| ctp::suite_child::run_in_child(&exe, run),
+        &mut |k, n, r| {
+            eprintln!(
+                "== [{k}/{n}] {} / {}: {}{}, {} iterations, {:.2} s",
+                r.case,
+                r.backend,
+                r.status,
+                match r.check_holds {
+                    Some(false) => ", check fails",
+                    _ => "",
+                },
+                r.iterations,
+                r.solve_time_s
+            )
+        },
+    )?;
+    Ok(())
+}
+
+/// The reports of a suite; exit 1 when no record matches the spec, or with
+/// `--fail-on-error` when a run failed.
+fn finish_suite(
+    spec: &ctp::suite::Spec,
+    dir: &std::path::Path,
+    fail_on_error: bool,
+) -> Result<(), Fail> {
+    let fin = ctp::suite::finish(spec, dir)?;
+    if fin.set_aside > 0 || fin.restored > 0 || fin.unparsable > 0 {
+        eprintln!(
+            "== {} record(s) of other runs or settings set aside in {}, {} taken back from it, {} unparsable line(s) moved to {} ({} record(s) set aside in all)",
+            fin.set_aside,
+            ctp::suite::OTHER_FILE,
+            fin.restored,
+            fin.unparsable,
+            ctp::suite::UNPARSABLE_FILE,
+            fin.other
+        );
+    }
+    print!("{}", fin.report.backend_table());
+    for f in &fin.files {
+        println!("{}", f.display());
+    }
+    if fin.report.recorded == 0 {
+        return Err(Fail::NotSolved(format!(
+            "suite {}: no record in {} matches the spec's runs ({} record(s) of other runs or settings kept in {})",
+            spec.name,
+            dir.join(ctp::suite::RESULTS_FILE).display(),
+            fin.other,
+            ctp::suite::OTHER_FILE
+        )));
+    }
+    let failed: Vec<String> = fin
+        .report
+        .case_rows
+        .iter()
+        .flat_map(|r| r.results.iter().flatten())
+        .filter(|r| r.run_failed())
+        .map(|r| format!("{} / {}: {}", r.case, r.backend, r.status))
+        .collect();
+    if fail_on_error && !failed.is_empty() {
+        return Err(Fail::NotSolved(format!(
+            "suite {}: {} run(s) failed: {}",
+            spec.name,
+            failed.len(),
+            failed.join(", ")
+        )));
+    }
+    Ok(())
 }
 
 fn main() -> ExitCode {

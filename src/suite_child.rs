@@ -1,5 +1,15 @@
 //! `ctp suite`: each run of a suite in a fresh child process of this
 //! binary (`ctp suite --run-json RUN`), with a wall-clock allowance.
+//!
+//! The child is the `ctp` binary itself, so it knows exactly the backends of
+//! [`crate::registry`]: the built-in ones and the external adapters compiled
+//! in by cargo features. A library user whose registry holds backends of
+//! their own runs a suite in-process instead
+//! (`ctp_pipeline::suite::run_parallel` with
+//! `|run| ctp_pipeline::suite::run_one(run, &registry)`), or builds a binary
+//! of their own that answers `suite --run-json RUN` by printing
+//! `run_one(&run, &their_registry).to_line()` and passes its path to
+//! [`run_in_child`].
 
 use crate::suite::{Record, Run};
 use std::io::Read;
@@ -7,55 +17,23 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// Wall-clock allowance of a child: `1.5 * time_limit_s + 10` s (the time
-/// limit applies to each NLP solve; the pipeline has a few).
+/// Wall-clock allowance of a child: `1.5 * time_limit_s * repeats + 10` s.
 pub fn allowance(run: &Run) -> Duration {
-    Duration::from_secs_f64(1.5 * run.settings.time_limit_s + 10.0)
+    let repeats = run.settings.repeats.max(1) as f64;
+    Duration::from_secs_f64(1.5 * run.settings.time_limit_s * repeats + 10.0)
 }
 
-/// A private copy of the running binary in a fresh temporary directory
-/// (in a shared tree `target/release/ctp` can be rebuilt mid-suite); the
-/// directory is removed on drop.
-pub struct ChildExe {
-    dir: Option<PathBuf>,
-    /// The binary to run.
-    pub path: PathBuf,
-}
-
-impl ChildExe {
-    /// Copy `/proc/self/exe` (else the current exe path is used as is).
-    pub fn new() -> Self {
-        let dir = std::env::temp_dir().join(format!("ctp-suite-{}", std::process::id()));
-        let copy = dir.join("ctp");
-        let src = if Path::new("/proc/self/exe").exists() {
-            PathBuf::from("/proc/self/exe")
-        } else {
-            std::env::current_exe().unwrap_or_else(|_| "ctp".into())
-        };
-        match std::fs::create_dir_all(&dir).and_then(|_| std::fs::copy(&src, &copy)) {
-            Ok(_) => ChildExe {
-                dir: Some(dir),
-                path: copy,
-            },
-            Err(_) => ChildExe {
-                dir: None,
-                path: std::env::current_exe().unwrap_or_else(|_| "ctp".into()),
-            },
-        }
-    }
-}
-
-impl Default for ChildExe {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl Drop for ChildExe {
-    fn drop(&mut self) {
-        if let Some(d) = &self.dir {
-            let _ = std::fs::remove_dir_all(d);
-        }
+/// The binary the children run: on Linux `/proc/PID/exe` of this process,
+/// which stays the binary this process was started from even when
+/// `target/release/ctp` is rebuilt mid-suite (the old file lives on while
+/// this process runs); no copy is made, so an interrupted suite leaves no
+/// temporary file. Elsewhere the current executable's path.
+pub fn child_exe() -> PathBuf {
+    let own = PathBuf::from(format!("/proc/{}/exe", std::process::id()));
+    if own.exists() {
+        own
+    } else {
+        std::env::current_exe().unwrap_or_else(|_| "ctp".into())
     }
 }
 

@@ -315,3 +315,45 @@ fn every_collision_row_on_request() {
     let nlp = screened.build(&screened.initial_guess()).unwrap();
     assert!(ctp::autodiff::Nlp::num_cons(&nlp) < 3162);
 }
+
+#[test]
+fn compare_single_nlp_gives_every_backend_the_same_nlp() {
+    let d = tmp("single");
+    let rep = d.join("rep");
+    let o = ctp(&[
+        "compare",
+        "scenarios/scenario1.json",
+        "--solvers",
+        "sqp,alm",
+        "--collocation",
+        "25",
+        "--single-nlp",
+        "--out",
+        rep.to_str().unwrap(),
+    ]);
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(rep.with_extension("json")).unwrap())
+            .unwrap();
+    assert_eq!(v["mode"], "single_nlp");
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    let fp = &rows[0]["nlp"]["fingerprint"];
+    assert!(fp.as_str().unwrap().starts_with("fnv1a64:"));
+    for r in rows {
+        assert_eq!(&r["nlp"]["fingerprint"], fp, "{r}");
+        assert_eq!(r["variables"], rows[0]["variables"]);
+        assert_eq!(r["constraints"], rows[0]["constraints"]);
+        // the NLP's own verdict decides, the check is reported apart
+        assert_eq!(r["status"], r["nlp"]["status"]);
+        assert!(r["nlp"]["kkt_residual"].is_number());
+    }
+    let all_solved = rows.iter().all(|r| r["verdict"] == "solved");
+    assert_eq!(
+        o.status.code(),
+        Some(if all_solved { 0 } else { 1 }),
+        "{}",
+        stderr(&o)
+    );
+    let md = std::fs::read_to_string(rep.with_extension("md")).unwrap();
+    assert!(md.contains("(the same for every backend)"), "{md}");
+}

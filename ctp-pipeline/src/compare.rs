@@ -1,10 +1,37 @@
-//! `ctp compare`: every backend on every scenario, same start and settings.
+//! `ctp compare`: every backend on every scenario, same start and settings,
+//! judged by the quality rule of [`crate::quality`] (converged, verified,
+//! objective within a relative tolerance of the best any backend reached on
+//! the scenario), in the pipeline mode or the single-NLP mode
+//! ([`crate::single`]).
 
 use crate::pipeline::{solve, Formulation, SolveOptions, SolveReport};
+use crate::quality::{best_objective, median, relative_gap, verdict, Mode, OBJECTIVE_RTOL};
+use crate::single::{solve_single, NlpVerdict, SingleReport};
 use crate::CtpError;
 use ctp_model::scenario::Scenario;
 use ctp_solvers::Status;
 use serde::{Deserialize, Serialize};
+
+/// How a comparison runs and judges.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CompareSettings {
+    /// Runs per cell; the median time is reported.
+    pub repeat: usize,
+    /// Pipeline or single NLP.
+    pub mode: Mode,
+    /// Relative objective tolerance of the quality rule.
+    pub objective_rtol: f64,
+}
+
+impl Default for CompareSettings {
+    fn default() -> Self {
+        Self {
+            repeat: 1,
+            mode: Mode::Pipeline,
+            objective_rtol: OBJECTIVE_RTOL,
+        }
+    }
+}
 
 /// One (scenario, backend) cell.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -25,9 +52,9 @@ pub struct CompareRow {
     /// Final NLP: Jacobian nonzeros.
     #[serde(default)]
     pub jacobian_nonzeros: usize,
-    /// Final status of the pipeline's last solve.
+    /// Pipeline mode: the run's status; single-NLP mode: the NLP's.
     pub status: Status,
-    /// Fine-grid check verdict.
+    /// Fine-grid check verdict (in the single-NLP mode reported apart).
     pub check_holds: bool,
     /// Iterations over all stages.
     pub iterations: usize,
@@ -42,6 +69,37 @@ pub struct CompareRow {
     pub median_time_s: f64,
     /// All wall times, s.
     pub times_s: Vec<f64>,
+    /// Single-NLP mode: the NLP's own verdict.
+    #[serde(default)]
+    pub nlp: Option<NlpVerdict>,
+    /// The objective compared, relative to the best of the scenario's
+    /// cells that count: `(J - best) / |best|`.
+    #[serde(default)]
+    pub objective_gap: Option<f64>,
+    /// `solved`, `worse_optimum` or why not (`not_converged`,
+    /// `check_fails`).
+    #[serde(default)]
+    pub verdict: String,
+}
+
+impl CompareRow {
+    /// Converged and verified (before the quality rule).
+    fn ok(&self) -> bool {
+        match self.nlp {
+            Some(_) => self.status.is_success(),
+            None => self.status.is_success() && self.check_holds,
+        }
+    }
+    /// The objective the quality rule compares: the NLP's in the single-NLP
+    /// mode, J recomputed by the check in the pipeline mode.
+    fn compared(&self) -> Option<f64> {
+        let j = self.nlp.as_ref().map_or(self.objective, |v| v.objective);
+        j.is_finite().then_some(j)
+    }
+    /// Solved under the quality rule.
+    pub fn solved(&self) -> bool {
+        self.verdict == "solved"
+    }
 }
 
 /// The comparison.
@@ -51,25 +109,29 @@ pub struct CompareReport {
     pub rows: Vec<CompareRow>,
     /// Repeats per cell.
     pub repeat: usize,
+    /// Pipeline or single NLP.
+    #[serde(default)]
+    pub mode: Mode,
+    /// Relative objective tolerance of the quality rule.
+    #[serde(default = "default_rtol")]
+    pub objective_rtol: f64,
 }
 
-fn row(sc: &Scenario, solver: &str, reps: &[SolveReport]) -> CompareRow {
-    let r = &reps[0];
-    let mut times: Vec<f64> = reps.iter().map(|r| r.solve_time_s).collect();
-    let mut sorted = times.clone();
-    sorted.sort_by(f64::total_cmp);
-    let median = if sorted.len() % 2 == 1 {
-        sorted[sorted.len() / 2]
-    } else {
-        0.5 * (sorted[sorted.len() / 2 - 1] + sorted[sorted.len() / 2])
-    };
+fn default_rtol() -> f64 {
+    OBJECTIVE_RTOL
+}
+
+fn summed(r: &SolveReport) -> [usize; 5] {
     let mut evaluations = [0; 5];
     for s in &r.stages {
         for (e, v) in evaluations.iter_mut().zip(s.evaluations) {
             *e += v;
         }
     }
-    times.shrink_to_fit();
+    evaluations
+}
+
+fn pipeline_row(sc: &Scenario, solver: &str, r: &SolveReport) -> CompareRow {
     CompareRow {
         scenario: sc.name.clone(),
         solver: solver.to_string(),
@@ -80,17 +142,90 @@ fn row(sc: &Scenario, solver: &str, reps: &[SolveReport]) -> CompareRow {
         status: r.status,
         check_holds: r.check.holds(),
         iterations: r.iterations(),
-        evaluations,
+        evaluations: summed(r),
         objective: r.check.objective,
         max_violation: r.check.max_violation,
-        median_time_s: median,
-        times_s: times,
+        median_time_s: r.solve_time_s,
+        times_s: vec![r.solve_time_s],
+        nlp: None,
+        objective_gap: None,
+        verdict: String::new(),
     }
 }
 
-/// Run every solver on every scenario `repeat` times with `base` options.
-/// Any run whose non-time results differ from the first run is an error:
-/// the backends are deterministic.
+fn single_row(sc: &Scenario, solver: &str, r: &SingleReport) -> CompareRow {
+    CompareRow {
+        scenario: sc.name.clone(),
+        solver: solver.to_string(),
+        formulation: Formulation::Flat,
+        variables: r.sizes[0],
+        constraints: r.sizes[1],
+        jacobian_nonzeros: r.sizes[2],
+        status: r.nlp.status,
+        check_holds: r.check.holds(),
+        iterations: r.nlp.iterations,
+        evaluations: r.evaluations,
+        objective: r.check.objective,
+        max_violation: r.check.max_violation,
+        median_time_s: r.solve_time_s,
+        times_s: vec![r.solve_time_s],
+        nlp: Some(r.nlp.clone()),
+        objective_gap: None,
+        verdict: String::new(),
+    }
+}
+
+/// One cell: `repeat` runs; any run whose non-time results differ from the
+/// first run is an error (the backends are deterministic).
+fn cell(
+    sc: &Scenario,
+    opts: &SolveOptions,
+    cs: &CompareSettings,
+    progress: &mut dyn FnMut(&str),
+) -> Result<CompareRow, CtpError> {
+    let mut first: Option<CompareRow> = None;
+    let mut times = Vec::new();
+    for k in 0..cs.repeat {
+        progress(&format!(
+            "{} / {} / {} / {}: run {}/{}",
+            sc.name,
+            opts.formulation,
+            cs.mode,
+            opts.solver,
+            k + 1,
+            cs.repeat
+        ));
+        let row = match cs.mode {
+            Mode::Pipeline => pipeline_row(sc, &opts.solver, &solve(sc, opts)?),
+            Mode::SingleNlp => single_row(sc, &opts.solver, &solve_single(sc, opts)?),
+        };
+        times.push(row.median_time_s);
+        let untimed = |r: &CompareRow| CompareRow {
+            median_time_s: 0.0,
+            times_s: Vec::new(),
+            ..r.clone()
+        };
+        match &first {
+            Some(f) if untimed(f) != untimed(&row) => {
+                return Err(CtpError::Usage(format!(
+                    "{} / {}: run {} differs from run 1 (non-deterministic backend)",
+                    sc.name,
+                    opts.solver,
+                    k + 1
+                )))
+            }
+            Some(_) => {}
+            None => first = Some(row),
+        }
+    }
+    let mut row = first.expect("repeat >= 1");
+    row.median_time_s = median(&times);
+    row.times_s = times;
+    Ok(row)
+}
+
+/// Run every solver on every scenario `repeat` times with `base` options
+/// in the pipeline mode (the default [`CompareSettings`] otherwise).
 pub fn compare(
     scenarios: &[Scenario],
     solvers: &[String],
@@ -98,80 +233,107 @@ pub fn compare(
     base: &SolveOptions,
     progress: &mut dyn FnMut(&str),
 ) -> Result<CompareReport, CtpError> {
-    compare_formulations(
-        scenarios,
-        &[base.formulation],
-        solvers,
+    let cs = CompareSettings {
         repeat,
-        base,
-        progress,
-    )
+        ..CompareSettings::default()
+    };
+    compare_formulations(scenarios, &[base.formulation], solvers, &cs, base, progress)
 }
 
-/// [`compare`] for every formulation in turn (scenario-major, then
-/// formulation, then backend).
+/// Every formulation in turn (scenario-major, then formulation, then
+/// backend); the backends are looked up in `base.registry`.
 pub fn compare_formulations(
     scenarios: &[Scenario],
     formulations: &[Formulation],
     solvers: &[String],
-    repeat: usize,
+    cs: &CompareSettings,
     base: &SolveOptions,
     progress: &mut dyn FnMut(&str),
 ) -> Result<CompareReport, CtpError> {
-    if repeat == 0 {
+    if cs.repeat == 0 {
         return Err(CtpError::Usage("--repeat must be at least 1".into()));
+    }
+    if !(cs.objective_rtol >= 0.0 && cs.objective_rtol.is_finite()) {
+        return Err(CtpError::Usage(format!(
+            "--objective-rtol must be a non-negative number, got {}",
+            cs.objective_rtol
+        )));
     }
     for s in solvers {
         base.registry.get(s)?;
     }
     let mut rows = Vec::new();
     for sc in scenarios {
-        for (formulation, solver) in formulations
-            .iter()
-            .flat_map(|f| solvers.iter().map(move |s| (*f, s)))
-        {
-            let opts = SolveOptions {
-                solver: solver.clone(),
-                formulation,
-                ..base.clone()
-            };
-            let mut reps = Vec::with_capacity(repeat);
-            for k in 0..repeat {
-                progress(&format!(
-                    "{} / {formulation} / {solver}: run {}/{repeat}",
-                    sc.name,
-                    k + 1
-                ));
-                let r = solve(sc, &opts)?;
-                if let Some(first) = reps.first() {
-                    let first: &SolveReport = first;
-                    let same = first.trajectories == r.trajectories
-                        && first.iterations() == r.iterations();
-                    if !same {
-                        return Err(CtpError::Usage(format!(
-                            "{} / {solver}: run {} differs from run 1 (non-deterministic backend)",
-                            sc.name,
-                            k + 1
-                        )));
-                    }
-                }
-                reps.push(r);
+        for formulation in formulations {
+            let first = rows.len();
+            for solver in solvers {
+                let opts = SolveOptions {
+                    solver: solver.clone(),
+                    formulation: *formulation,
+                    ..base.clone()
+                };
+                rows.push(cell(sc, &opts, cs, progress)?);
             }
-            rows.push(row(sc, solver, &reps));
+            judge(&mut rows[first..], cs.objective_rtol);
         }
     }
-    Ok(CompareReport { rows, repeat })
+    Ok(CompareReport {
+        rows,
+        repeat: cs.repeat,
+        mode: cs.mode,
+        objective_rtol: cs.objective_rtol,
+    })
+}
+
+/// The quality rule over the cells of one (scenario, formulation).
+fn judge(rows: &mut [CompareRow], rtol: f64) {
+    let best = best_objective(rows.iter().map(|r| r.compared().filter(|_| r.ok())));
+    for r in rows {
+        let failure = if !r.status.is_success() {
+            "not_converged"
+        } else {
+            "check_fails"
+        };
+        r.verdict = verdict(r.ok(), r.compared(), best, rtol, failure)
+            .label()
+            .to_string();
+        r.objective_gap = r.compared().zip(best).map(|(j, b)| relative_gap(j, b));
+    }
 }
 
 impl CompareReport {
+    /// Every cell solved under the quality rule.
+    pub fn all_solved(&self) -> bool {
+        self.rows.iter().all(CompareRow::solved)
+    }
+
     /// Markdown table. With `times = false` the time column is left out
     /// (what must be identical run after run).
     pub fn markdown(&self, times: bool) -> String {
-        let mut s = String::from("| scenario | formulation | solver | variables | constraints | Jacobian nonzeros | status | fine-grid check | iterations | evaluations (f, grad, g, J, H) | objective J | max violation |");
+        let single = self.mode == Mode::SingleNlp;
+        let mut s = match self.mode {
+            Mode::Pipeline => format!(
+                "Mode: pipeline — each backend runs the whole pipeline (coarse grids, refinement, check); each backend's iterates decide where refinement adds rows, so backends solve different sequences of NLPs (see the final NLP's size). Verdict `solved` = converged, the fine-grid check holds and J within {:.0e} relative of the best J of the scenario; `worse_optimum` = converged and verified at a worse J.\n\n",
+                self.objective_rtol
+            ),
+            Mode::SingleNlp => format!(
+                "Mode: single NLP — every backend solves exactly the same NLP (final grid, first guess, no coarse grids, no refinement; same NLP fingerprint). Status and verdict are the NLP's own: `solved` = converged with the NLP objective within {:.0e} relative of the best; the fine-grid check of the mission is reported apart.\n\n",
+                self.objective_rtol
+            ),
+        };
+        s += "| scenario | formulation | solver | variables | constraints | Jacobian nonzeros | status | fine-grid check | iterations | evaluations (f, grad, g, J, H) | objective J |";
+        if single {
+            s += " NLP objective | NLP max violation | KKT residual |";
+        }
+        s += " J vs best | verdict | max violation |";
         if times {
             s += &format!(" median time of {} (s) |", self.repeat);
         }
-        s += "\n|---|---|---|---:|---:|---:|---|---|---:|---|---:|---:|";
+        s += "\n|---|---|---|---:|---:|---:|---|---|---:|---|---:|";
+        if single {
+            s += "---:|---:|---:|";
+        }
+        s += "---:|---|---:|";
         if times {
             s += "---:|";
         }
@@ -179,7 +341,7 @@ impl CompareReport {
         for r in &self.rows {
             let e = r.evaluations;
             s += &format!(
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {}, {}, {}, {}, {} | {:.6} | {:.2e} |",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {}, {}, {}, {}, {} | {:.6} |",
                 r.scenario,
                 r.formulation,
                 r.solver,
@@ -195,12 +357,42 @@ impl CompareReport {
                 e[3],
                 e[4],
                 r.objective,
+            );
+            if let (true, Some(v)) = (single, &r.nlp) {
+                s += &format!(
+                    " {:.8} | {:.1e} | {:.1e} |",
+                    v.objective, v.max_violation, v.kkt_residual
+                );
+            }
+            s += &format!(
+                " {} | {} | {:.2e} |",
+                r.objective_gap.map_or("-".into(), |g| format!("{g:+.1e}")),
+                r.verdict,
                 r.max_violation
             );
             if times {
                 s += &format!(" {:.3} |", r.median_time_s);
             }
             s += "\n";
+        }
+        if single {
+            if let Some(fp) = self.rows.first().and_then(|r| r.nlp.as_ref()) {
+                let same = self
+                    .rows
+                    .iter()
+                    .filter(|r| r.scenario == self.rows[0].scenario)
+                    .all(|r| r.nlp.as_ref().map(|v| &v.fingerprint) == Some(&fp.fingerprint));
+                s += &format!(
+                    "\nNLP fingerprint of {}: {}{}\n",
+                    self.rows[0].scenario,
+                    fp.fingerprint,
+                    if same {
+                        " (the same for every backend)"
+                    } else {
+                        " (**differs between backends**)"
+                    }
+                );
+            }
         }
         s
     }

@@ -21,6 +21,8 @@ pub mod error;
 pub mod generate;
 pub mod output;
 pub mod pipeline;
+pub mod quality;
+pub mod single;
 pub mod suite;
 
 pub use error::CtpError;

@@ -679,6 +679,7 @@ fn solve(
         multiresolution,
         coarse_max_iterations: coarse_max_iter,
         refine,
+        registry: registry(),
         ..SolveOptions::default()
     };
     opts.settings = opts
@@ -748,10 +749,17 @@ fn check<'py>(
     check_dict(py, &rep)
 }
 
+/// The backends this module knows: the built-in ones
+/// (`Registry::builtin`; the external adapter crates are compiled into the
+/// `ctp` binary, not into the wheel).
+pub fn registry() -> ctp_pipeline::solvers::Registry {
+    ctp_pipeline::solvers::Registry::builtin()
+}
+
 /// Names of the solver backends compiled into this module.
 #[pyfunction]
 fn available_solvers() -> Vec<&'static str> {
-    ctp_pipeline::solvers::available_backends()
+    registry().names()
 }
 
 /// Cooperative trajectory planning for several UCAVs (differential

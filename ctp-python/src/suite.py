@@ -42,14 +42,15 @@ def report(spec, out):
     """Rewrite ``out/results.jsonl`` in suite order and the reports from it
     (``ctp suite SPEC --out OUT --report-only``); returns the report dict
     (the content of ``out/report.json``)."""
-    text, dropped, unparsable = _finish(os.fspath(spec), os.fspath(out))  # noqa: F821
+    text, set_aside, unparsable = _finish(os.fspath(spec), os.fspath(out))  # noqa: F821
     rep = json.loads(text)
-    if dropped or unparsable:
+    if set_aside or unparsable:
         import warnings
 
         warnings.warn(
-            f"dropped from results.jsonl: {dropped} record(s) of other runs or settings, "
-            f"{unparsable} unparsable line(s)"
+            f"set aside from results.jsonl: {set_aside} record(s) of other runs or settings "
+            f"(kept in results-other.jsonl), {unparsable} unparsable line(s) "
+            f"(kept in results-unparsable.txt)"
         )
     return rep
 

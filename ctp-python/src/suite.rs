@@ -5,7 +5,7 @@
 //! task function by reference); the functions below are its `_plan`,
 //! `_run`, `_failed`, `_append` and `_finish`.
 
-use crate::py::py_err;
+use crate::py::{py_err, registry};
 use ctp_pipeline::suite::{self, Record, Run, Spec};
 use ctp_pipeline::CtpError as RsError;
 use pyo3::exceptions::PyValueError;
@@ -19,7 +19,7 @@ const SOURCE: &str = include_str!("suite.py");
 #[pyfunction]
 #[pyo3(name = "_plan")]
 fn plan(spec: PathBuf, out: PathBuf) -> PyResult<(Vec<String>, usize, String)> {
-    let spec = Spec::load(&spec).map_err(py_err)?;
+    let spec = Spec::load(&spec, &registry()).map_err(py_err)?;
     let results = out.join(suite::RESULTS_FILE);
     std::fs::create_dir_all(&out).map_err(|source| {
         py_err(RsError::Io {
@@ -27,7 +27,7 @@ fn plan(spec: PathBuf, out: PathBuf) -> PyResult<(Vec<String>, usize, String)> {
             source,
         })
     })?;
-    let (records, _) = suite::load_records(&results).map_err(py_err)?;
+    let records = suite::load_dir(&out).map_err(py_err)?;
     let todo = suite::pending(&spec, &records)
         .into_iter()
         .map(|r| serde_json::to_string(r).expect("runs serialize"))
@@ -42,7 +42,8 @@ fn plan(spec: PathBuf, out: PathBuf) -> PyResult<(Vec<String>, usize, String)> {
 fn run(py: Python<'_>, run: &str) -> PyResult<String> {
     let run: Run = serde_json::from_str(run)
         .map_err(|e| PyValueError::new_err(format!("not a suite run: {e}")))?;
-    Ok(py.detach(|| suite::run_one(&run).to_line()))
+    let reg = registry();
+    Ok(py.detach(|| suite::run_one(&run, &reg).to_line()))
 }
 
 /// The record of a run that gave no result (e.g. its Dask task failed):
@@ -65,15 +66,16 @@ fn append(results: PathBuf, record: &str) -> PyResult<()> {
 }
 
 /// Rewrite `out/results.jsonl` in suite order and write the reports; the
-/// report (JSON text), records dropped, unparsable lines.
+/// report (JSON text), records set aside now in `results-other.jsonl`,
+/// unparsable lines moved to `results-unparsable.txt`.
 #[pyfunction]
 #[pyo3(name = "_finish")]
 fn finish(py: Python<'_>, spec: PathBuf, out: PathBuf) -> PyResult<(String, usize, usize)> {
-    let spec = Spec::load(&spec).map_err(py_err)?;
+    let spec = Spec::load(&spec, &registry()).map_err(py_err)?;
     let fin = py.detach(|| suite::finish(&spec, &out)).map_err(py_err)?;
     Ok((
         serde_json::to_string(&fin.report).expect("reports serialize"),
-        fin.dropped,
+        fin.set_aside,
         fin.unparsable,
     ))
 }
