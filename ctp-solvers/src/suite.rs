@@ -4,7 +4,9 @@
 //! Each [`SuiteProblem`] is a small NLP written with exact derivatives
 //! ([`Term`]s, no finite differences) and an [`Expected`] result. A backend's
 //! test solves every problem of [`problems`] and calls [`check`] on the
-//! outcome.
+//! outcome; [`contract`] runs every problem and the backend contract's
+//! other checks (determinism, limits, NaN handling, settings) over one
+//! backend, the built-in ones and external adapters alike.
 //!
 //! The Hock–Schittkowski (HS) problems follow W. Hock, K. Schittkowski, *Test
 //! Examples for Nonlinear Programming Codes*, Lecture Notes in Economics and
@@ -58,6 +60,9 @@
 //! tolerance.
 
 use crate::api::{Outcome, Status};
+
+mod contract;
+pub use contract::{contract, contract_with, ContractReport, Exemption, CHECKS};
 use ctp_autodiff::{Out, Problem, ProblemBuilder, RowSpec, Scalar, Term, VarSpec};
 
 /// What a backend must achieve on a [`SuiteProblem`].

@@ -1,49 +1,10 @@
-//! The shared suite through the ALM backend, plus ALM-specific checks.
+//! ALM-specific checks (the shared suite and the backend contract run over
+//! every backend in `tests/contract.rs`).
 
 use ctp_autodiff::Nlp;
 use ctp_solvers::alm::Alm;
 use ctp_solvers::suite::{self, check};
-use ctp_solvers::{backend, Settings, Solver, SolverError, Status, WarmStart};
-
-#[test]
-fn every_suite_problem() {
-    let settings = Settings::default();
-    let mut failures = Vec::new();
-    for p in suite::problems() {
-        let out = Alm.solve(&p.problem, &settings, None).expect("alm solve");
-        println!(
-            "{:28} {:18} outer {:3} f = {:+.10e} viol {:.1e} kkt {:.1e}  {}",
-            p.name,
-            out.status.to_string(),
-            out.iterations,
-            out.objective,
-            out.max_violation,
-            out.kkt_residual,
-            out.message
-        );
-        assert_eq!(out.history.first().map(|r| r.iter), Some(0));
-        assert_eq!(out.history.len(), out.iterations + 1);
-        if out.status == Status::Converged {
-            assert!(out.max_violation <= settings.feasibility_tol);
-        }
-        if let Err(e) = check(&out, &p.expected) {
-            failures.push(format!("{}: {e}", p.name));
-        }
-    }
-    assert!(failures.is_empty(), "failures:\n{}", failures.join("\n"));
-}
-
-#[test]
-fn deterministic() {
-    for name in ["hs071", "hs013", "infeasible_disk_halfplane"] {
-        let p = suite::problem(name).unwrap();
-        let a = Alm.solve(&p.problem, &Settings::default(), None).unwrap();
-        let b = Alm.solve(&p.problem, &Settings::default(), None).unwrap();
-        assert_eq!(a.x, b.x, "{name}");
-        assert_eq!(a.lambda, b.lambda, "{name}");
-        assert_eq!(a.status, b.status, "{name}");
-    }
-}
+use ctp_solvers::{Settings, Solver, SolverError, Status, WarmStart};
 
 #[test]
 fn multipliers_follow_the_api_convention() {
@@ -120,21 +81,11 @@ fn options_are_checked() {
     ));
 }
 
-#[test]
-fn registry() {
-    let s = backend("alm").unwrap();
-    assert_eq!(s.name(), "alm");
-    let p = suite::problem("hs040").unwrap();
-    let out = s.solve(&p.problem, &Settings::default(), None).unwrap();
-    assert!(check(&out, &p.expected).is_ok());
-    assert_eq!(out.x.len(), p.problem.num_vars());
-}
-
 /// Without the `ipopt` feature the registry explains how to get Ipopt.
 #[cfg(not(feature = "ipopt"))]
 #[test]
 fn ipopt_unavailable_without_feature() {
-    match backend("ipopt") {
+    match ctp_solvers::backend("ipopt") {
         Err(SolverError::Unavailable(msg)) => assert!(msg.contains("--features ipopt"), "{msg}"),
         Err(e) => panic!("wrong error {e}"),
         Ok(_) => panic!("ipopt available without the feature"),

@@ -1,37 +1,11 @@
-//! The shared suite through the Ipopt backend, plus Ipopt-specific checks.
+//! Ipopt-specific checks (the shared suite and the backend contract run
+//! over every backend in `tests/contract.rs`).
 #![cfg(feature = "ipopt")]
 
 use ctp_autodiff::Nlp;
 use ctp_solvers::ipopt::Ipopt;
-use ctp_solvers::suite::{self, check, Expected};
-use ctp_solvers::{backend, Settings, Solver, Status, WarmStart};
-
-#[test]
-fn every_suite_problem() {
-    let settings = Settings::default();
-    let mut failures = Vec::new();
-    for p in suite::problems() {
-        let out = Ipopt
-            .solve(&p.problem, &settings, None)
-            .expect("ipopt solve");
-        println!(
-            "{:28} {:18} iters {:3} f = {:+.10e} viol {:.1e} kkt {:.1e}  {}",
-            p.name,
-            out.status.to_string(),
-            out.iterations,
-            out.objective,
-            out.max_violation,
-            out.kkt_residual,
-            out.message
-        );
-        assert_eq!(out.history.first().map(|r| r.iter), Some(0));
-        assert!(out.stats.objective > 0 && out.stats.total_time_s > 0.0);
-        if let Err(e) = check(&out, &p.expected) {
-            failures.push(format!("{}: {e}", p.name));
-        }
-    }
-    assert!(failures.is_empty(), "failures:\n{}", failures.join("\n"));
-}
+use ctp_solvers::suite::{self, check};
+use ctp_solvers::{Settings, Solver, Status, WarmStart};
 
 #[test]
 fn history_and_multipliers_follow_the_api_convention() {
@@ -48,15 +22,6 @@ fn history_and_multipliers_follow_the_api_convention() {
     assert!(out.kkt_residual < 1e-6, "kkt {}", out.kkt_residual);
     // Product constraint active at its lower bound: lambda <= 0 in f + lambda g.
     assert!(out.lambda[0] < 0.0, "lambda = {:?}", out.lambda);
-}
-
-#[test]
-fn deterministic() {
-    let p = suite::problem("hs071").unwrap();
-    let a = Ipopt.solve(&p.problem, &Settings::default(), None).unwrap();
-    let b = Ipopt.solve(&p.problem, &Settings::default(), None).unwrap();
-    assert_eq!(a.x, b.x);
-    assert_eq!(a.iterations, b.iterations);
 }
 
 #[test]
@@ -150,17 +115,6 @@ fn pass_through_options() {
     assert_eq!(out.status, Status::IterationLimit);
     let bad = Settings::default().with_option("no_such_option", "1");
     assert!(Ipopt.solve(&p.problem, &bad, None).is_err());
-}
-
-#[test]
-fn registry_gives_ipopt() {
-    let s = backend("ipopt").unwrap();
-    assert_eq!(s.name(), "ipopt");
-    let p = suite::problem("hs035").unwrap();
-    let out = s.solve(&p.problem, &Settings::default(), None).unwrap();
-    assert!(check(&out, &p.expected).is_ok());
-    assert!(matches!(p.expected, Expected::Optimum { .. }));
-    assert_eq!(out.x.len(), p.problem.num_vars());
 }
 
 /// Delegates to a problem, counts non-finite objective values and can panic.
