@@ -12,7 +12,8 @@
 //! ```
 
 pub use ctp_pipeline::{
-    autodiff, compare, error, generate, model, output, pipeline, replan, solvers, suite,
+    autodiff, compare, error, generate, model, output, pipeline, quality, replan, single, solvers,
+    suite,
 };
 
 pub mod bench;

@@ -22,7 +22,9 @@ pub mod export;
 pub mod generate;
 pub mod output;
 pub mod pipeline;
+pub mod quality;
 pub mod replan;
+pub mod single;
 pub mod suite;
 
 pub use error::CtpError;
