@@ -27,6 +27,41 @@ pub use ctp_pipeline::CtpError;
 /// in by cargo features (each also known by name when its feature is off,
 /// with the reason it is missing). The CLI, the bench and suites look
 /// backends up here.
+///
+/// | name | adapter crate | cargo feature |
+/// |---|---|---|
+/// | `open` | `ctp-open` (OpEn: PANOC in an augmented Lagrangian) | `open` |
+/// | `slsqp` | `ctp-nlopt` (NLopt's SLSQP) | `slsqp` |
+/// | `auglag` | `ctp-nlopt` (NLopt's AUGLAG with L-BFGS) | `auglag` |
 pub fn registry() -> solvers::Registry {
-    solvers::Registry::builtin()
+    let mut r = solvers::Registry::builtin();
+    // The names are fixed and distinct from the built-in ones, so
+    // registering cannot fail.
+    #[cfg(feature = "open")]
+    r.register(Box::new(ctp_open::Open))
+        .expect("`open` is registered once");
+    #[cfg(not(feature = "open"))]
+    r.register_missing(
+        "open",
+        "solver `open` (OpEn) is not compiled in: rebuild with `--features open`",
+    );
+    #[cfg(feature = "slsqp")]
+    r.register(Box::new(ctp_nlopt::Slsqp))
+        .expect("`slsqp` is registered once");
+    #[cfg(not(feature = "slsqp"))]
+    r.register_missing(
+        "slsqp",
+        "solver `slsqp` (NLopt's SLSQP) is not compiled in: rebuild with `--features slsqp` \
+         (building NLopt needs cmake)",
+    );
+    #[cfg(feature = "auglag")]
+    r.register(Box::new(ctp_nlopt::Auglag))
+        .expect("`auglag` is registered once");
+    #[cfg(not(feature = "auglag"))]
+    r.register_missing(
+        "auglag",
+        "solver `auglag` (NLopt's AUGLAG) is not compiled in: rebuild with `--features auglag` \
+         (building NLopt needs cmake)",
+    );
+    r
 }

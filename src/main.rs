@@ -376,6 +376,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 refine: !no_refine,
                 separation_margin,
                 time_limit_s: time_limit,
+                registry: ctp::registry(),
                 ..SolveOptions::default()
             };
             opts.settings = opts
@@ -449,7 +450,8 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 .map(|p| load_scenario(p))
                 .collect::<Result<Vec<_>, _>>()?;
             let solvers = solvers.unwrap_or_else(|| {
-                ctp_solvers::available_backends()
+                ctp::registry()
+                    .names()
                     .into_iter()
                     .map(String::from)
                     .collect()
@@ -459,6 +461,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 multiresolution: !no_multiresolution,
                 refine: !no_refine,
                 time_limit_s: time_limit,
+                registry: ctp::registry(),
                 ..SolveOptions::default()
             };
             let formulations = formulations

@@ -1,0 +1,66 @@
+//! The external backends (adapter crates under `backends/`) in the `ctp`
+//! binary: known by name with or without their cargo features, and side by
+//! side with the built-in ones in `ctp compare`.
+
+mod common;
+use common::ctp;
+
+#[test]
+fn external_backends_are_known_by_name() {
+    let r = ctp::registry();
+    for name in ["open", "slsqp", "auglag"] {
+        assert!(r.known().contains(&name), "{name}: {:?}", r.known());
+    }
+    #[cfg(not(feature = "open"))]
+    {
+        let e = r.get("open").err().unwrap().to_string();
+        assert!(e.contains("--features open"), "{e}");
+        let o = ctp(&["solve", "scenarios/scenario1.json", "--solver", "open"]);
+        assert_eq!(o.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&o.stderr).contains("--features open"));
+    }
+    #[cfg(feature = "open")]
+    assert_eq!(r.get("open").unwrap().name(), "open");
+    #[cfg(feature = "slsqp")]
+    assert_eq!(r.get("slsqp").unwrap().name(), "slsqp");
+    #[cfg(feature = "auglag")]
+    assert_eq!(r.get("auglag").unwrap().name(), "auglag");
+}
+
+/// `ctp compare scenarios/scenario1.json --solvers sqp,ipopt,alm,open,slsqp`:
+/// one row per backend, each with its status and evaluation counts; the
+/// built-in SQP's run is verified.
+#[cfg(all(feature = "ipopt", feature = "open", feature = "slsqp"))]
+#[test]
+fn compare_five_backends_on_scenario1() {
+    let d = common::tmp("backends", "compare");
+    let rep = d.join("report");
+    let o = ctp(&[
+        "compare",
+        "scenarios/scenario1.json",
+        "--solvers",
+        "sqp,ipopt,alm,open,slsqp",
+        "--time-limit",
+        "20",
+        "--out",
+        rep.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    // 0: all solved; 1: some backend did not (said in the report)
+    assert!(matches!(o.status.code(), Some(0) | Some(1)), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    let md = String::from_utf8_lossy(&o.stdout);
+    println!("{md}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(rep.with_extension("json")).unwrap())
+            .unwrap();
+    let rows = v["rows"].as_array().unwrap();
+    let solvers: Vec<&str> = rows.iter().map(|r| r["solver"].as_str().unwrap()).collect();
+    assert_eq!(solvers, ["sqp", "ipopt", "alm", "open", "slsqp"]);
+    for r in rows {
+        assert!(r["status"].is_string(), "{r}");
+        assert!(md.contains(r["solver"].as_str().unwrap()));
+    }
+    assert_eq!(rows[0]["status"], "converged");
+    assert_eq!(rows[0]["check_holds"], true);
+}
