@@ -214,6 +214,14 @@ enum Cmd {
         /// PRNG seed.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// `lanes` (one lane per aircraft) or `crossing` (targets
+        /// clustered in reversed order: every path crosses every other).
+        #[arg(long, default_value = "lanes")]
+        layout: ctp::generate::Layout,
+        /// `simultaneous` or `sequence` (shortest path first, at least 10 s
+        /// apart).
+        #[arg(long, default_value = "simultaneous")]
+        arrival: ctp::generate::Arrival,
         /// Output file (default: standard output).
         #[arg(long)]
         out: Option<String>,
@@ -238,7 +246,12 @@ impl From<CtpError> for Fail {
 }
 
 fn load_scenario(path: &str) -> Result<Scenario, CtpError> {
-    Ok(Scenario::load(path)?)
+    let sc = Scenario::load(path)?;
+    let names: Vec<&str> = sc.vehicles.iter().map(|v| v.name.as_str()).collect();
+    for w in ctp_model::expr::singular_warnings(&sc.terms, &names, sc.gravity) {
+        eprintln!("ctp: warning: {path}: {w}");
+    }
+    Ok(sc)
 }
 
 /// Create the directory an output file goes into.
@@ -270,6 +283,26 @@ fn write_report(path: &str, md: &str, rep: &impl serde::Serialize) -> Result<(),
     )?;
     println!("report written to {path}.md and {path}.json");
     Ok(())
+}
+
+/// How each path and pairwise row was judged between the samples:
+/// certified (convex hull) or sampled, one line per row, for `ctp check`.
+fn between_samples(rep: &ctp_model::verify::CheckReport) -> String {
+    let certified = rep.certificates.iter().filter(|c| c.certified).count();
+    let mut s = format!(
+        "between samples                  {certified} of {} path and pairwise rows certified, the rest sampled (fine grid and continuous minima)",
+        rep.certificates.len()
+    );
+    for c in &rep.certificates {
+        let how = if c.certified { "certified" } else { "sampled" };
+        let name = if c.row.starts_with(&c.term) {
+            c.row.clone()
+        } else {
+            format!("{}.{}", c.term, c.row)
+        };
+        s += &format!("\n  {name}: {how} ({})", c.detail);
+    }
+    s
 }
 
 fn worst(list: &[ctp_model::verify::Violation], n: usize) -> String {
@@ -427,9 +460,9 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 Ok(())
             } else {
                 Err(Fail::NotSolved(format!(
-                    "not solved: {}; worst violations on the fine grid:\n{}",
+                    "not solved: {}; {}",
                     report.verdict(),
-                    worst(&report.check.violations, 5)
+                    report.failure_cause(5)
                 )))
             }
         }
@@ -600,10 +633,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 println!("{}", figures_table(&rep));
                 println!("objective J (recomputed)         {:.6}", rep.objective);
                 println!("objective J (in the file)        {:.6}", sol.objective);
-                println!(
-                    "minimum pairwise separation      {:.1} m",
-                    rep.min_separation_m
-                );
+                println!("minimum pairwise separation      {}", rep.separation_line());
                 println!(
                     "largest violation, {}x grid      {:.3e} (tolerance {:.1e})",
                     rep.refinement, rep.max_violation, rep.tolerance
@@ -611,6 +641,18 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 println!(
                     "forward-integration deviation    {:.3e} m (tolerance {} m)",
                     rep.max_integration_deviation_m, rep.integration_tolerance_m
+                );
+                println!("{}", between_samples(&rep));
+                println!(
+                    "feasibility                      {}",
+                    if rep.holds() {
+                        "holds (every row on the fine grids and at their continuous minima, boundary and timing, objective, integration)"
+                    } else {
+                        "FAILS (worst rows below)"
+                    }
+                );
+                println!(
+                    "optimality                       not checked: the solution file carries no multipliers (first-order conditions need them)"
                 );
             }
             if !rep.holds() {
@@ -755,9 +797,16 @@ fn run(cli: Cli) -> Result<(), Fail> {
         Cmd::Generate {
             vehicles,
             seed,
+            layout,
+            arrival,
             out,
         } => {
-            let json = ctp::generate::generate_json(vehicles, seed)?;
+            let json = ctp::generate::generate_json_with(&ctp::generate::Generate {
+                vehicles,
+                seed,
+                layout,
+                arrival,
+            })?;
             match out {
                 Some(path) => {
                     std::fs::write(&path, json).map_err(|source| CtpError::Io {

@@ -1,8 +1,9 @@
 //! The bundled `crossing` scenario: two aircraft whose straight paths cross
 //! at the same moment, so separation binds. Collision rows at the sampled
 //! common times alone leave the aircraft 475 m apart in between; the
-//! pairwise refinement of the fine common-time grid must repair that, for
-//! every backend.
+//! pairwise refinement at the continuous minima between the fine
+//! common-time samples must repair that, for every backend, and the check
+//! must report the continuous minimum.
 
 use ctp::model::scenario::Scenario;
 use ctp::pipeline::{solve, SolveOptions};
@@ -28,26 +29,44 @@ fn every_backend_keeps_d_safe_between_the_sampled_common_times() {
         )
         .unwrap();
         assert!(r.success(), "{b}: {}", r.verdict());
-        // the check's fine common-time grid (20 x N_c) holds d_safe ...
-        assert!(
-            r.check.min_separation_m >= sc.safety_radius - 0.01,
-            "{b}: {} m",
-            r.check.min_separation_m
-        );
-        // ... and a grid 50 times finer still finds at most centimetres
-        // between its points (5.8 cm measured for the SQP: the guarantee
-        // is the checked grid's)
+        // the check's minimum is the continuous one: a grid 50 times finer
+        // than its common-time samples finds nothing closer (to a
+        // millimetre), and it holds d_safe to the check's tolerance (1 cm)
         let t = &r.trajectories;
         let tmin = t[0].duration.min(t[1].duration);
-        let closest = (0..=100_000)
+        let (closest, at) = (0..=100_000)
             .map(|i| {
                 let time = tmin * i as f64 / 100_000.0;
                 let a = t[0].spline.eval(time / t[0].duration).p;
                 let b = t[1].spline.eval(time / t[1].duration).p;
-                ctp::model::problems::dist3(&a, &b)
+                (ctp::model::problems::dist3(&a, &b), time)
             })
-            .fold(f64::INFINITY, f64::min);
-        assert!(closest >= sc.safety_radius - 0.1, "{b}: {closest} m");
+            .fold((f64::INFINITY, 0.0), |m, x| if x.0 < m.0 { x } else { m });
+        let c = &r.check;
+        assert!(
+            c.min_separation_m <= closest + 1e-3,
+            "{b}: check {} m, a 100 000-point grid {closest} m",
+            c.min_separation_m
+        );
+        assert!(
+            c.min_separation_m >= sc.safety_radius - 0.01,
+            "{b}: {}",
+            c.separation_line()
+        );
+        assert_eq!(
+            c.min_separation_pair,
+            Some(["UCAV1".to_string(), "UCAV2".to_string()])
+        );
+        // the reported time is where that distance is
+        let t_min = c.min_separation_t_s.unwrap();
+        let d_at = ctp::model::problems::dist3(
+            &t[0].spline.eval(t_min / t[0].duration).p,
+            &t[1].spline.eval(t_min / t[1].duration).p,
+        );
+        assert!(
+            (d_at - c.min_separation_m).abs() < 1e-6,
+            "{b}: {d_at} m at {t_min} s (the fine grid's closest at {at} s)"
+        );
         // separation binds: the optimum sits on it. An interior-point
         // solution stops about mu / lambda off a row with a small
         // multiplier: with the multipliers carried across grids ctp's Ipopt
@@ -73,9 +92,77 @@ fn without_refinement_the_hole_between_sampled_times_is_reported() {
     assert!(
         r.check.min_separation_m < 490.0,
         "{}",
-        r.check.min_separation_m
+        r.check.separation_line()
     );
     assert!(r.check.violations[0]
         .name
         .starts_with("separation[UCAV1,UCAV2][t="));
+}
+
+/// The closest approach of every pair on a grid of 20 000 common times.
+fn dense_min_separation(t: &[ctp::model::Trajectory]) -> f64 {
+    let mut best = f64::INFINITY;
+    for j in 0..t.len() {
+        for k in j + 1..t.len() {
+            let tmin = t[j].duration.min(t[k].duration);
+            for i in 0..=20_000 {
+                let time = tmin * i as f64 / 20_000.0;
+                let a = t[j].spline.eval(time / t[j].duration).p;
+                let b = t[k].spline.eval(time / t[k].duration).p;
+                best = best.min(ctp::model::problems::dist3(&a, &b));
+            }
+        }
+    }
+    best
+}
+
+#[test]
+fn generated_crossing_fleets_have_no_continuous_violation_for_any_backend() {
+    use ctp::generate::{generate_with, Arrival, Generate, Layout};
+    for (vehicles, arrival) in [(2, Arrival::Simultaneous), (2, Arrival::Sequence)] {
+        let sc = generate_with(&Generate {
+            vehicles,
+            seed: 1,
+            layout: Layout::Crossing,
+            arrival,
+        })
+        .unwrap();
+        for b in ctp::solvers::available_backends() {
+            let r = solve(
+                &sc,
+                &SolveOptions {
+                    solver: b.into(),
+                    ..SolveOptions::default()
+                },
+            )
+            .unwrap();
+            let what = format!("{} {b}", sc.name);
+            assert!(r.success(), "{what}: {}", r.verdict());
+            // the check's largest violation includes the continuous minima
+            // between the samples of every path and pairwise term
+            assert!(r.check.max_violation <= r.check.tolerance, "{what}");
+            let dense = dense_min_separation(&r.trajectories);
+            assert!(
+                r.check.min_separation_m <= dense + 1e-3,
+                "{what}: check {} m, dense grid {dense} m",
+                r.check.min_separation_m
+            );
+            assert!(
+                r.check.min_separation_m >= sc.safety_radius - 0.01,
+                "{what}"
+            );
+            // the obstacles and the area are certified by the convex hull
+            assert!(
+                r.check
+                    .certificates
+                    .iter()
+                    .filter(|c| c.term == "area"
+                        || c.term.starts_with("nofly.")
+                        || c.term.starts_with("threat."))
+                    .all(|c| c.certified),
+                "{what}: {:?}",
+                r.check.certificates
+            );
+        }
+    }
 }

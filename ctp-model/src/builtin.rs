@@ -14,6 +14,7 @@
 //! `B cos(mu_lo) - A sin(mu_lo) >= 0`, and the normal load is bounded as
 //! `n_h^2 = A^2 + B^2`.
 
+use crate::certify::{hull_distance, hull_max_distance, hull_range};
 use crate::declare::{
     durations_term, pair_term, smooth_atan2, vehicle_term, DurationsTerm, Kind, Motion, PairTerm,
     Position, Row, TermSet, VehicleAt, VehicleTerm, Velocity,
@@ -101,6 +102,9 @@ impl VehicleTerm for Area {
         out.set(0, s.pos[0]);
         out.set(1, s.pos[1]);
     }
+    fn hull_bounds(&self, _j: usize, hull: &[[f64; 3]; 4]) -> Vec<Option<[f64; 2]>> {
+        vec![Some(hull_range(hull, 0)), Some(hull_range(hull, 1))]
+    }
 }
 
 /// Table 1 (the flight envelope): h, v, gamma, the smooth bank limits,
@@ -158,6 +162,12 @@ impl VehicleTerm for Envelope {
         out.set(5, s.n_x);
         out.set(6, s.a * s.a + s.b * s.b);
     }
+    fn hull_bounds(&self, _j: usize, hull: &[[f64; 3]; 4]) -> Vec<Option<[f64; 2]>> {
+        // the altitude alone reads only the position
+        let mut b = vec![None; self.rows.len()];
+        b[0] = Some(hull_range(hull, 2));
+        b
+    }
 }
 
 /// The distance row `|d| - R` (m) wherever `|d| >= R / 2`, so on the whole
@@ -208,6 +218,16 @@ impl VehicleTerm for Threat {
         let d: [S; 3] = std::array::from_fn(|k| s.pos[k] - self.center[k]);
         out.set(0, clearance(&d, self.radius));
     }
+    fn hull_bounds(&self, _j: usize, hull: &[[f64; 3]; 4]) -> Vec<Option<[f64; 2]>> {
+        let (near, far) = (
+            hull_distance(self.center, hull),
+            hull_max_distance(self.center, hull),
+        );
+        vec![Some([
+            clearance(&[near], self.radius),
+            clearance(&[far], self.radius),
+        ])]
+    }
     fn screen_distance(&self, _j: usize, s: &VehicleAt<f64>) -> f64 {
         crate::problems::dist3(&s.pos, &self.center) - self.radius
     }
@@ -239,6 +259,16 @@ impl VehicleTerm for NoFly {
     fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
         let d = [s.pos[0] - self.center[0], s.pos[1] - self.center[1]];
         out.set(0, clearance(&d, self.radius));
+    }
+    fn hull_bounds(&self, _j: usize, hull: &[[f64; 3]; 4]) -> Vec<Option<[f64; 2]>> {
+        // the cylinder's distance is the plane's: the hull projected
+        let flat: [[f64; 3]; 4] = std::array::from_fn(|i| [hull[i][0], hull[i][1], 0.0]);
+        let c = [self.center[0], self.center[1], 0.0];
+        let (near, far) = (hull_distance(c, &flat), hull_max_distance(c, &flat));
+        vec![Some([
+            clearance(&[near], self.radius),
+            clearance(&[far], self.radius),
+        ])]
     }
     fn screen_distance(&self, _j: usize, s: &VehicleAt<f64>) -> f64 {
         let (dx, dy) = (s.pos[0] - self.center[0], s.pos[1] - self.center[1]);
@@ -523,6 +553,15 @@ impl PairTerm for Separation {
     fn eval<S: Scalar>(&self, a: &VehicleAt<S>, b: &VehicleAt<S>, out: &mut Out<'_, S>) {
         let d: [S; 3] = std::array::from_fn(|c| a.pos[c] - b.pos[c]);
         out.set(0, clearance(&d, self.d_safe));
+    }
+    fn hull_bounds(&self, hull: &[[f64; 3]; 4], slack: f64) -> Vec<Option<[f64; 2]>> {
+        let o = [0.0; 3];
+        let near = (hull_distance(o, hull) - slack).max(0.0);
+        let far = hull_max_distance(o, hull) + slack;
+        vec![Some([
+            clearance(&[near], self.d_safe),
+            clearance(&[far], self.d_safe),
+        ])]
     }
 }
 

@@ -643,6 +643,15 @@ pub trait VehicleTerm: Send + Sync + 'static {
         let _ = (j, s);
         f64::NEG_INFINITY
     }
+    /// For a certificate ([`crate::certify`]) of a path term's rows of the
+    /// position alone: bounds `[lo, hi]` (SI) on each row's value over the
+    /// convex hull of the four positions `hull` (m), `None` for a row it
+    /// cannot bound (one that reads more than the position). Default: no
+    /// row.
+    fn hull_bounds(&self, j: usize, hull: &[[f64; 3]; 4]) -> Vec<Option<[f64; 2]>> {
+        let _ = (j, hull);
+        Vec::new()
+    }
 }
 
 /// A term over two aircraft at a common true time t (pairwise: separation).
@@ -667,6 +676,15 @@ pub trait PairTerm: Send + Sync + 'static {
     }
     /// The rows (SI units).
     fn eval<S: Scalar>(&self, a: &VehicleAt<S>, b: &VehicleAt<S>, out: &mut Out<'_, S>);
+    /// For a certificate ([`crate::certify`]) of a term of the difference
+    /// of the two positions alone: bounds `[lo, hi]` (SI) on each row's
+    /// value over every difference within `slack` (m) of the convex hull of
+    /// the four differences `hull` (m), `None` for a row it cannot bound.
+    /// Default: no row.
+    fn hull_bounds(&self, hull: &[[f64; 3]; 4], slack: f64) -> Vec<Option<[f64; 2]>> {
+        let _ = (hull, slack);
+        Vec::new()
+    }
 }
 
 /// A mission-wide term over the durations of two aircraft (timing, eq 8).
@@ -725,6 +743,8 @@ pub trait DynVehicleTerm: Send + Sync {
     fn values(&self, j: usize, s: &VehicleAt<f64>, out: &mut Vec<f64>);
     /// See [`VehicleTerm::screen_distance`].
     fn screen_distance(&self, j: usize, s: &VehicleAt<f64>) -> f64;
+    /// See [`VehicleTerm::hull_bounds`].
+    fn hull_bounds(&self, j: usize, hull: &[[f64; 3]; 4]) -> Vec<Option<[f64; 2]>>;
 }
 
 struct Declared<T>(Arc<T>);
@@ -778,6 +798,13 @@ impl<T: VehicleTerm> DynVehicleTerm for Declared<T> {
     fn screen_distance(&self, j: usize, s: &VehicleAt<f64>) -> f64 {
         self.0.screen_distance(j, s)
     }
+    fn hull_bounds(&self, j: usize, hull: &[[f64; 3]; 4]) -> Vec<Option<[f64; 2]>> {
+        if self.0.kind() == Kind::Path {
+            self.0.hull_bounds(j, hull)
+        } else {
+            Vec::new()
+        }
+    }
     fn values(&self, j: usize, s: &VehicleAt<f64>, out: &mut Vec<f64>) {
         out.clear();
         out.resize(self.0.rows(j).len(), f64::NAN);
@@ -828,6 +855,8 @@ pub trait DynPairTerm: Send + Sync {
     fn rows(&self, j: usize, k: usize) -> Vec<Row>;
     /// Reach, m.
     fn reach(&self) -> f64;
+    /// See [`PairTerm::hull_bounds`].
+    fn hull_bounds(&self, hull: &[[f64; 3]; 4], slack: f64) -> Vec<Option<[f64; 2]>>;
     /// Flat kernel: earlier vehicle `e` at `frac`, later `l` at tau =
     /// `frac T_e / T_l` (a dual number); see [`crate::builtin`]'s
     /// separation for the variable layout.
@@ -1223,6 +1252,9 @@ impl<T: PairTerm> DynPairTerm for DeclaredPair<T> {
     }
     fn reach(&self) -> f64 {
         self.0.reach()
+    }
+    fn hull_bounds(&self, hull: &[[f64; 3]; 4], slack: f64) -> Vec<Option<[f64; 2]>> {
+        self.0.hull_bounds(hull, slack)
     }
     fn flat_kernel(&self, place: PairPlace, vars: [usize; 32]) -> Box<dyn Kernel> {
         let (j, k) = place.pair;

@@ -619,9 +619,40 @@ impl Parser<'_> {
     }
 }
 
-/// Parse expression text into a tree (no symbol is resolved yet).
+/// Longest expression text accepted, bytes.
+pub const MAX_LEN: usize = 100_000;
+/// Most tokens (numbers, symbols, operators, functions, parentheses) in an
+/// expression: every tree node comes from one, so this bounds the node
+/// count, and with it the depth of the compile, evaluation, printing and
+/// drop of the tree (a flat sum is a chain as long as the sum). A chain of
+/// 3000 additions compiles and evaluates on a 2 MiB thread stack (the
+/// default of a spawned Rust thread), 4000 do not; the limit keeps the
+/// deepest tree at half of what was measured to work.
+pub const MAX_TOKENS: usize = 2_000;
+
+/// Parse expression text into a tree (no symbol is resolved yet). Text
+/// longer than [`MAX_LEN`] bytes or of more than [`MAX_TOKENS`] tokens is
+/// refused, saying so.
 pub fn parse(src: &str) -> Result<Ast, ExprError> {
+    if src.len() > MAX_LEN {
+        return Err(syntax(
+            0..0,
+            format!(
+                "expression of {} bytes: the limit is {MAX_LEN} (split the term, or write it in Rust as a declared term)",
+                src.len()
+            ),
+        ));
+    }
     let toks = lex(src)?;
+    if toks.len() > MAX_TOKENS + 1 {
+        return Err(syntax(
+            0..0,
+            format!(
+                "expression of {} tokens: the limit is {MAX_TOKENS} (split the term, or write it in Rust as a declared term)",
+                toks.len() - 1
+            ),
+        ));
+    }
     let mut p = Parser {
         src,
         toks,
@@ -1396,6 +1427,36 @@ fn valid_name(n: &str) -> bool {
     !n.is_empty()
         && n.bytes()
             .all(|c| c.is_ascii_alphanumeric() || c == b'_' || c == b'-')
+}
+
+/// Warnings about terms that read a symbol where it is singular: `mu` is
+/// undefined at zero load (`n_h = 0`, where `atan2(B, A)` has no value and
+/// jumps by 2 pi), and `n_h = sqrt(A^2 + B^2)` has no derivative there. A
+/// cost or row on them rewards or allows the zero-g arcs the optimum has
+/// (MODEL.md's numerical notes), where the backends fail; the warning names
+/// the smooth form. Terms that do not compile are left to the errors.
+pub fn singular_warnings(specs: &[TermSpec], vehicles: &[&str], g: f64) -> Vec<String> {
+    let mut out = Vec::new();
+    for spec in specs {
+        let Ok(c) = compile_spec(spec, vehicles, g) else {
+            continue;
+        };
+        let reads = |f: Field| c.expr.fields().iter().any(|&(_, x)| x == f);
+        let what = if spec.kind.is_cost() { "cost" } else { "row" };
+        if reads(Field::Mu) {
+            out.push(format!(
+                "term '{}': this {what} reads mu, which is undefined at zero load (n_h = 0, where the optimum has zero-g arcs): every backend may fail there; write it in the smooth bank forms A = n_h cos(mu), B = n_h sin(mu) (bank effort: `B^2` instead of `mu^2`)",
+                spec.name
+            ));
+        }
+        if reads(Field::Nh) {
+            out.push(format!(
+                "term '{}': this {what} reads n_h = sqrt(A^2 + B^2), which has no derivative at zero load: write `A^2 + B^2` for n_h^2",
+                spec.name
+            ));
+        }
+    }
+    out
 }
 
 /// Check and compile one term against the scenario's vehicle names and

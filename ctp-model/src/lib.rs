@@ -10,15 +10,18 @@
 
 pub mod bspline;
 pub mod builtin;
+pub mod certify;
 pub mod collocation;
 pub mod declare;
 pub mod expr;
 pub mod flatness;
+pub mod minima;
 pub mod mission;
 pub mod problems;
 pub mod scaling;
 pub mod scenario;
 pub mod solution;
+pub mod statics;
 pub mod terms;
 pub mod verify;
 

@@ -8,10 +8,13 @@
 //! derived from) in plain `f64` on the trajectories alone, on grids of its
 //! own, so it can check files that ctp did not write.
 
+use crate::certify::{certify_terms, Certificate};
 use crate::declare::{
-    pair_label, pair_row_name, place_tag, row_name, Kind, Row, TermSet, VehicleAt,
+    pair_label, pair_row_name, place_tag, row_name, DynPairTerm, DynVehicleTerm, Kind, Row,
+    TermSet, VehicleAt,
 };
 use crate::flatness::{rk4_step, Controls, State};
+use crate::minima::{dips, margin, Dip};
 use crate::mission::Mission;
 use crate::problems::{dist3, PairPoint, Problem1, Trajectory};
 use crate::scaling::TIME;
@@ -68,8 +71,16 @@ pub struct CheckReport {
     pub objective: f64,
     /// Figures per vehicle.
     pub vehicles: Vec<VehicleFigures>,
-    /// Minimum pairwise separation on the fine common-time grid, m.
+    /// Minimum pairwise separation, m: the continuous minimum over the
+    /// common times (Brent's method between the fine common-time samples
+    /// around every sampled local minimum that could be the smallest).
     pub min_separation_m: f64,
+    /// The pair at the minimum separation (`None` without pairs).
+    #[serde(default)]
+    pub min_separation_pair: Option<[String; 2]>,
+    /// The common time of the minimum separation, s.
+    #[serde(default)]
+    pub min_separation_t_s: Option<f64>,
     /// Largest violation over everything checked (scaled units).
     pub max_violation: f64,
     /// Largest forward-integration deviation, m.
@@ -81,6 +92,11 @@ pub struct CheckReport {
     /// The terms checked (built-in and user), in order.
     #[serde(default)]
     pub terms: Vec<String>,
+    /// Per row of every path and pairwise term: certified on the whole
+    /// trajectory (convex hull of the B-spline's Bézier segments, with
+    /// subdivision) or judged on the samples and their continuous minima.
+    #[serde(default)]
+    pub certificates: Vec<Certificate>,
     /// Every violated condition above the tolerance, worst first.
     pub violations: Vec<Violation>,
     /// Tolerance used for `violations` and `holds` (scaled units).
@@ -90,6 +106,16 @@ pub struct CheckReport {
 }
 
 impl CheckReport {
+    /// The minimum separation for people: `497.3 m (UCAV1-UCAV2 at t =
+    /// 123.45 s)`, or `none (no pairs)`.
+    pub fn separation_line(&self) -> String {
+        match (&self.min_separation_pair, self.min_separation_t_s) {
+            (Some([a, b]), Some(t)) => {
+                format!("{:.1} m ({a}-{b} at t = {t:.2} s)", self.min_separation_m)
+            }
+            _ => "none (no pairs)".into(),
+        }
+    }
     /// Everything within tolerance.
     pub fn holds(&self) -> bool {
         self.max_violation <= self.tolerance
@@ -207,6 +233,19 @@ pub fn check_terms(
                     for s in &fine_states {
                         one(s, Some(&place_tag(s.tau, n_c)), &mut acc);
                     }
+                    // the continuous minima between the samples
+                    for (ri, d) in path_dips(&**term, j, t, &fine_states, g) {
+                        if d.margin < 0.0 {
+                            let s = state_at(t, d.at, g);
+                            term.values(j, &s, &mut vals);
+                            let r = &rows[ri];
+                            acc.row(
+                                || row_name(nm, &r.name, Some(&place_tag(d.at, n_c))),
+                                vals[ri],
+                                r,
+                            );
+                        }
+                    }
                 }
                 Kind::Initial => one(&fine_states[0], None, &mut acc),
                 Kind::Terminal => one(&fine_states[fine], None, &mut acc),
@@ -258,8 +297,8 @@ pub fn check_terms(
             }
         }
     }
-    // pairwise terms on the fine common-time grid
-    let mut min_sep = f64::INFINITY;
+    // pairwise terms on the fine common-time grid and their continuous
+    // minima between its samples
     for term in &terms.pair {
         for j in 0..traj.len() {
             for k in j + 1..traj.len() {
@@ -267,26 +306,36 @@ pub fn check_terms(
                     continue;
                 }
                 let rows = term.rows(j, k);
-                for (time, a, b) in common_times(traj, j, k, fine, g) {
-                    if term.name() == "separation" {
-                        min_sep = min_sep.min(dist3(&a.pos, &b.pos));
-                    }
-                    term.values(j, k, &a, &b, &mut vals);
-                    for (r, &x) in rows.iter().zip(&vals) {
-                        let name = || {
-                            let pair = pair_label(
-                                term.name(),
-                                &mission.vehicles[j].name,
-                                &mission.vehicles[k].name,
-                            );
-                            pair_row_name(&pair, term.name(), &r.name, &format!("t={time:.2}s"))
-                        };
-                        acc.row(name, x, r);
+                let pair = pair_label(
+                    term.name(),
+                    &mission.vehicles[j].name,
+                    &mission.vehicles[k].name,
+                );
+                let grid: Vec<_> = common_times(traj, j, k, fine, g).collect();
+                let mut record =
+                    |time: f64, a: &VehicleAt<f64>, b: &VehicleAt<f64>, acc: &mut Acc| {
+                        term.values(j, k, a, b, &mut vals);
+                        for (r, &x) in rows.iter().zip(&vals) {
+                            let name = || {
+                                pair_row_name(&pair, term.name(), &r.name, &format!("t={time:.2}s"))
+                            };
+                            acc.row(name, x, r);
+                        }
+                    };
+                for (time, a, b) in &grid {
+                    record(*time, a, b, &mut acc);
+                }
+                for (_, d) in pair_dips(&**term, j, k, traj, &grid, g) {
+                    if d.margin < 0.0 {
+                        let (a, b) = pair_states(traj, j, k, d.at, g);
+                        record(d.at, &a, &b, &mut acc);
                     }
                 }
             }
         }
     }
+    let closest = closest_approach(mission, terms, traj, fine);
+    let names: Vec<String> = mission.vehicles.iter().map(|v| v.name.clone()).collect();
     let objective = objective_terms.iter().map(|c| c.value).sum();
     acc.list
         .sort_by(|a, b| b.scaled.total_cmp(&a.scaled).then(a.name.cmp(&b.name)));
@@ -299,11 +348,14 @@ pub fn check_terms(
         collocation_intervals: n_c,
         objective,
         vehicles,
-        min_separation_m: min_sep,
+        min_separation_m: closest.as_ref().map_or(f64::INFINITY, |c| c.1),
+        min_separation_pair: closest.as_ref().map(|c| c.0.clone()),
+        min_separation_t_s: closest.map(|c| c.2),
         max_violation: acc.max,
         max_integration_deviation_m: max_dev,
         objective_terms,
         terms: terms.names(),
+        certificates: certify_terms(terms, traj, &names, opt.tolerance),
         violations: acc.list,
         tolerance: opt.tolerance,
         integration_tolerance_m: opt.integration_tolerance_m,
@@ -322,14 +374,158 @@ fn common_times(
     let tmin = traj[j].duration.min(traj[k].duration);
     (0..=fine).map(move |i| {
         let time = tmin * i as f64 / fine as f64;
-        let at = |t: &Trajectory| {
-            let tau = (time / t.duration).clamp(0.0, 1.0);
-            let mut s = state_at(t, tau, g);
-            s.t = time;
-            s
-        };
-        (time, at(&traj[j]), at(&traj[k]))
+        let (a, b) = pair_states(traj, j, k, time, g);
+        (time, a, b)
     })
+}
+
+/// The states of `j` and `k` at the common true time `time`.
+fn pair_states(
+    traj: &[Trajectory],
+    j: usize,
+    k: usize,
+    time: f64,
+    g: f64,
+) -> (VehicleAt<f64>, VehicleAt<f64>) {
+    let at = |t: &Trajectory| {
+        let tau = (time / t.duration).clamp(0.0, 1.0);
+        let mut s = state_at(t, tau, g);
+        s.t = time;
+        s
+    };
+    (at(&traj[j]), at(&traj[k]))
+}
+
+/// The continuous minima `(row, dip)` of every row of path term `term` of
+/// vehicle `j` that could fall below zero between the samples `states`
+/// (at increasing tau).
+fn path_dips(
+    term: &dyn DynVehicleTerm,
+    j: usize,
+    t: &Trajectory,
+    states: &[VehicleAt<f64>],
+    g: f64,
+) -> Vec<(usize, Dip)> {
+    let rows = term.rows(j);
+    let mut vals = Vec::new();
+    let xs: Vec<f64> = states.iter().map(|s| s.tau).collect();
+    let table: Vec<Vec<f64>> = states
+        .iter()
+        .map(|s| {
+            term.values(j, s, &mut vals);
+            rows.iter()
+                .zip(&vals)
+                .map(|(r, &x)| margin(r.lo, r.hi, r.scale, x))
+                .collect()
+        })
+        .collect();
+    let mut out = Vec::new();
+    for (ri, r) in rows.iter().enumerate() {
+        let ms: Vec<f64> = table.iter().map(|m| m[ri]).collect();
+        let f = |tau: f64| {
+            let mut v = Vec::new();
+            term.values(j, &state_at(t, tau, g), &mut v);
+            margin(r.lo, r.hi, r.scale, v[ri])
+        };
+        out.extend(dips(&xs, &ms, 0.0, f).into_iter().map(|d| (ri, d)));
+    }
+    out
+}
+
+/// The continuous minima `(row, dip)` of every row of pairwise term
+/// `term` of the pair `(j, k)` that could fall below zero between the
+/// samples `grid` of the common time (`dip.at` is the time, s).
+fn pair_dips(
+    term: &dyn DynPairTerm,
+    j: usize,
+    k: usize,
+    traj: &[Trajectory],
+    grid: &[(f64, VehicleAt<f64>, VehicleAt<f64>)],
+    g: f64,
+) -> Vec<(usize, Dip)> {
+    let rows = term.rows(j, k);
+    let mut vals = Vec::new();
+    let xs: Vec<f64> = grid.iter().map(|x| x.0).collect();
+    let table: Vec<Vec<f64>> = grid
+        .iter()
+        .map(|(_, a, b)| {
+            term.values(j, k, a, b, &mut vals);
+            rows.iter()
+                .zip(&vals)
+                .map(|(r, &x)| margin(r.lo, r.hi, r.scale, x))
+                .collect()
+        })
+        .collect();
+    let mut out = Vec::new();
+    for (ri, r) in rows.iter().enumerate() {
+        let ms: Vec<f64> = table.iter().map(|m| m[ri]).collect();
+        let f = |time: f64| {
+            let (a, b) = pair_states(traj, j, k, time, g);
+            let mut v = Vec::new();
+            term.values(j, k, &a, &b, &mut v);
+            margin(r.lo, r.hi, r.scale, v[ri])
+        };
+        out.extend(dips(&xs, &ms, 0.0, f).into_iter().map(|d| (ri, d)));
+    }
+    out
+}
+
+/// The closest approach of two aircraft over the pairs of the
+/// `separation` term: `(pair, distance m, common time s)`, the continuous
+/// minimum of the distance between the fine common-time samples around
+/// every sampled local minimum that could undercut the smallest sample.
+fn closest_approach(
+    mission: &Mission,
+    terms: &TermSet,
+    traj: &[Trajectory],
+    fine: usize,
+) -> Option<([String; 2], f64, f64)> {
+    let term = terms.pair.iter().find(|t| t.name() == "separation")?;
+    let g = mission.g;
+    let pairs: Vec<(usize, usize)> = (0..traj.len())
+        .flat_map(|j| (j + 1..traj.len()).map(move |k| (j, k)))
+        .filter(|&(j, k)| term.applies(j, k))
+        .collect();
+    let series: Vec<(Vec<f64>, Vec<f64>)> = pairs
+        .iter()
+        .map(|&(j, k)| {
+            common_times(traj, j, k, fine, g)
+                .map(|(time, a, b)| (time, dist3(&a.pos, &b.pos)))
+                .unzip()
+        })
+        .collect();
+    let floor = series
+        .iter()
+        .flat_map(|(_, d)| d.iter().copied())
+        .fold(f64::INFINITY, f64::min);
+    let mut best: Option<([String; 2], f64, f64)> = None;
+    for (&(j, k), (xs, ds)) in pairs.iter().zip(&series) {
+        let f = |time: f64| {
+            let (a, b) = pair_states(traj, j, k, time, g);
+            let d = dist3(&a.pos, &b.pos);
+            if d.is_nan() {
+                f64::NEG_INFINITY
+            } else {
+                d
+            }
+        };
+        for d in dips(xs, ds, floor + 1e-9 * floor.abs().max(1.0), f) {
+            // NaN positions count as the closest approach
+            let dist = if d.margin.is_nan() {
+                f64::NEG_INFINITY
+            } else {
+                d.margin
+            };
+            if best.as_ref().is_none_or(|b| dist < b.1) {
+                let names = [
+                    mission.vehicles[j].name.clone(),
+                    mission.vehicles[k].name.clone(),
+                ];
+                best = Some((names, dist, d.at));
+            }
+        }
+    }
+    best
 }
 
 /// Largest position deviation (m) of an RK4 integration of eqs (14)-(15)
@@ -367,27 +563,13 @@ fn integration_deviation(p1: &Problem1, t: &Trajectory, g: f64, step: f64) -> f6
     dev
 }
 
-/// The worst point of every run of consecutive grid points whose worst
-/// violation exceeds `tol`: indices into `worst`.
-fn worst_of_runs(worst: &[f64], tol: f64) -> Vec<usize> {
-    // (first index, worst index, its value) of the current run
+/// The runs of consecutive grid points whose worst violation exceeds
+/// `tol`: `(last unviolated point before, worst point, first unviolated
+/// point after)` as indices into `worst` (clamped to the grid).
+fn violated_runs(worst: &[f64], tol: f64) -> Vec<(usize, usize, usize)> {
     let mut out = Vec::new();
+    // (first index, worst index, its value) of the current run
     let mut run: Option<(usize, usize, f64)> = None;
-    let close = |out: &mut Vec<usize>, first: usize, bi: usize, end: usize| {
-        // the worst point, and the midpoints between it and the
-        // unviolated points on either side: one round quarters the gap
-        // instead of halving it (the bulge of a cubic between rows
-        // shrinks about 16 times per halving)
-        let lo = first.saturating_sub(1);
-        let (a, b) = ((lo + bi) / 2, (bi + end) / 2);
-        if a != bi && a != lo {
-            out.push(a);
-        }
-        out.push(bi);
-        if b != bi && b != end {
-            out.push(b);
-        }
-    };
     for (i, &w) in worst.iter().enumerate() {
         if w > tol {
             match &mut run {
@@ -399,19 +581,52 @@ fn worst_of_runs(worst: &[f64], tol: f64) -> Vec<usize> {
                 _ => {}
             }
         } else if let Some((first, bi, _)) = run.take() {
-            close(&mut out, first, bi, i);
+            out.push((first.saturating_sub(1), bi, i));
         }
     }
     if let Some((first, bi, _)) = run {
-        close(&mut out, first, bi, worst.len() - 1);
+        out.push((first.saturating_sub(1), bi, worst.len() - 1));
     }
     out
 }
 
-/// For refinement: per vehicle, the points `(tau, path term index)` of the
-/// grid `i / fine` to add: for each path term, the worst point of every run
-/// of consecutive points where one of its rows is violated by more than
-/// `tol` (scaled units).
+/// Where refinement rows go for one term on one grid (abscissae `xs`,
+/// worst violation per sample `worst`, the term's continuous minima
+/// `dips`): at the argmin of every continuous minimum violated by more
+/// than `tol`, and in every run of violated samples also at the midpoints
+/// between its worst sample and the unviolated samples on either side (one
+/// round quarters the gap instead of halving it: the bulge of a cubic
+/// between rows shrinks about 16 times per halving); a run without a
+/// continuous minimum gets its worst sample. Sorted, without repeats.
+fn refinement_places(xs: &[f64], worst: &[f64], dips: &[(usize, Dip)], tol: f64) -> Vec<f64> {
+    let violated: Vec<f64> = dips
+        .iter()
+        .filter(|(_, d)| -d.margin > tol)
+        .map(|(_, d)| d.at)
+        .collect();
+    let mut out = violated.clone();
+    for (lo, bi, end) in violated_runs(worst, tol) {
+        let (a, b) = ((lo + bi) / 2, (bi + end) / 2);
+        if a != bi && a != lo {
+            out.push(xs[a]);
+        }
+        if b != bi && b != end {
+            out.push(xs[b]);
+        }
+        if !violated.iter().any(|&x| x >= xs[lo] && x <= xs[end]) {
+            out.push(xs[bi]);
+        }
+    }
+    out.sort_by(f64::total_cmp);
+    out.dedup_by(|a, b| (*a - *b).abs() <= 1e-12);
+    out
+}
+
+/// For refinement: per vehicle, the points `(tau, path term index)` to
+/// add: for each path term, the argmins of its continuous minima violated
+/// by more than `tol` (scaled units) between the samples `i / fine`, and
+/// the quarter points of every run of violated samples
+/// ([`refinement_places`]).
 pub fn refinement_points(
     mission: &Mission,
     terms: &TermSet,
@@ -426,6 +641,7 @@ pub fn refinement_points(
             let states: Vec<VehicleAt<f64>> = (0..=fine)
                 .map(|i| state_at(t, i as f64 / fine as f64, mission.g))
                 .collect();
+            let xs: Vec<f64> = states.iter().map(|s| s.tau).collect();
             let mut out = Vec::new();
             for (ti, term) in terms.vehicle.iter().enumerate() {
                 if term.kind() != Kind::Path || !term.applies(j) {
@@ -442,10 +658,11 @@ pub fn refinement_points(
                             .fold(0.0, f64::max)
                     })
                     .collect();
+                let d = path_dips(&**term, j, t, &states, mission.g);
                 out.extend(
-                    worst_of_runs(&worst, tol)
+                    refinement_places(&xs, &worst, &d, tol)
                         .into_iter()
-                        .map(|i| (i as f64 / fine as f64, ti)),
+                        .map(|tau| (tau, ti)),
                 );
             }
             out.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
@@ -455,8 +672,10 @@ pub fn refinement_points(
 }
 
 /// For refinement of pairwise terms: on the fine common-time grid of every
-/// pair, the worst point of every violated run, as a [`PairPoint`] at
-/// `frac = t / T_early` (the earlier vehicle by the timing's order).
+/// pair, the argmins of the continuous minima violated by more than `tol`
+/// and the quarter points of every violated run ([`refinement_places`]),
+/// as [`PairPoint`]s at `frac = t / T_early` (the earlier vehicle by the
+/// timing's order).
 pub fn pair_refinement_points(
     mission: &Mission,
     terms: &TermSet,
@@ -491,12 +710,14 @@ pub fn pair_refinement_points(
                 } else {
                     traj[j].duration
                 };
-                for i in worst_of_runs(&worst, tol) {
+                let xs: Vec<f64> = grid.iter().map(|x| x.0).collect();
+                let d = pair_dips(&**term, j, k, traj, &grid, mission.g);
+                for time in refinement_places(&xs, &worst, &d, tol) {
                     out.push(PairPoint {
                         term: ti,
                         j,
                         k,
-                        frac: (grid[i].0 / t_early).clamp(0.0, 1.0),
+                        frac: (time / t_early).clamp(0.0, 1.0),
                     });
                 }
             }
@@ -507,11 +728,12 @@ pub fn pair_refinement_points(
 
 #[cfg(test)]
 mod tests {
-    use super::worst_of_runs;
+    use super::{refinement_places, Dip};
 
     #[test]
-    fn each_violated_run_gives_its_worst_point_and_the_quarter_points() {
+    fn each_violated_run_gives_its_argmin_or_worst_point_and_the_quarter_points() {
         let tol = 1e-6;
+        let xs: Vec<f64> = (0..16).map(f64::from).collect();
         // run 3..=9 worst at 6 (unviolated 2 and 10): 4, 6, 8
         let mut w = vec![0.0; 16];
         for (i, v) in [
@@ -527,13 +749,25 @@ mod tests {
         }
         // a run of one point: itself only
         w[13] = 1e-2;
-        assert_eq!(worst_of_runs(&w, tol), vec![4, 6, 8, 13]);
+        assert_eq!(
+            refinement_places(&xs, &w, &[], tol),
+            vec![4.0, 6.0, 8.0, 13.0]
+        );
+        // a continuous minimum inside a run replaces its worst sample; one
+        // between unviolated samples is a point of its own; one within
+        // tolerance is none
+        let dip = |at, margin| (0, Dip { at, margin });
+        let d = [dip(5.7, -6e-3), dip(11.4, -1e-4), dip(0.5, -1e-7)];
+        assert_eq!(
+            refinement_places(&xs, &w, &d, tol),
+            vec![4.0, 5.7, 8.0, 11.4, 13.0]
+        );
         // a run reaching the end of the grid
         let mut e = vec![0.0; 8];
         e[5] = 1e-3;
         e[6] = 2e-3;
         e[7] = 3e-3;
-        assert_eq!(worst_of_runs(&e, tol), vec![5, 7]);
-        assert!(worst_of_runs(&[0.0, 1e-7, 0.0], tol).is_empty());
+        assert_eq!(refinement_places(&xs[..8], &e, &[], tol), vec![5.0, 7.0]);
+        assert!(refinement_places(&xs[..3], &[0.0, 1e-7, 0.0], &[], tol).is_empty());
     }
 }

@@ -241,3 +241,78 @@ fn the_unmutated_inputs_are_accepted() {
     sol.validate_against(&s).unwrap();
     assert_eq!(sol.scenario_hash(), Some(s.content_hash().as_str()));
 }
+
+/// Pieces of expression text: symbols, numbers, operators, functions,
+/// parentheses, commas, and a few bytes the lexer does not know.
+const PIECES: [&str; 24] = [
+    "v", "h", "mu", "a.x", "B", "2", "0.5", "1e-3", "+", "-", "*", "/", "^", "**", "(", ")",
+    "sqrt(", "atan2(", "min(", ",", " ", "pi", "#", "1e999",
+];
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 512, ..ProptestConfig::default() })]
+
+    /// The parser answers any text: a tree that prints as text parsing to
+    /// the same tree, or a clean error with a message; never a panic.
+    #[test]
+    fn the_expression_parser_answers_any_text(picks in prop::collection::vec(0usize..PIECES.len(), 0..40)) {
+        let text: String = picks.iter().map(|&i| PIECES[i]).collect();
+        match ctp_model::expr::parse(&text) {
+            Ok(ast) => {
+                let printed = ast.to_string();
+                let again = ctp_model::expr::parse(&printed)
+                    .unwrap_or_else(|e| panic!("{text:?} printed as {printed:?}: {e}"));
+                prop_assert_eq!(again.to_string(), printed);
+            }
+            Err(e) => prop_assert!(!e.to_string().is_empty()),
+        }
+    }
+}
+
+#[test]
+fn an_expression_beyond_the_stated_limits_is_refused_naming_the_term() {
+    use ctp_model::expr::{compile_spec, TermSpec, MAX_LEN, MAX_TOKENS};
+    // a flat sum of 50 000 products (about 400 KB): refused, no overflow
+    let big: Vec<String> = (0..50_000).map(|i| format!("{}.5*v", i % 10)).collect();
+    let spec = TermSpec::path("huge", &big.join(" + "), Some(0.0), None, "m/s");
+    let e = compile_spec(&spec, &["UCAV1"], 9.81)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("term 'huge'") && e.contains(&MAX_LEN.to_string()),
+        "{e}"
+    );
+    // short text with too many tokens
+    let many = vec!["v"; MAX_TOKENS / 2 + 10].join("+");
+    assert!(many.len() < MAX_LEN);
+    let spec = TermSpec::path("many", &many, Some(0.0), None, "m/s");
+    let e = compile_spec(&spec, &["UCAV1"], 9.81)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("term 'many'") && e.contains(&MAX_TOKENS.to_string()),
+        "{e}"
+    );
+    // at the token limit, on a thread with the default 2 MiB stack:
+    // parsed, compiled, evaluated, printed and dropped (the deepest chain
+    // a flat sum of symbols makes)
+    std::thread::Builder::new()
+        .stack_size(2 << 20)
+        .spawn(|| {
+            let text = vec!["v"; (MAX_TOKENS + 1) / 2].join("+");
+            let spec = TermSpec::path("wide", &text, Some(0.0), None, "m/s");
+            let c = compile_spec(&spec, &["UCAV1"], 9.81).unwrap();
+            let mut s = ctp_model::declare::VehicleAt::nan(0.5);
+            s.v = 2.0;
+            assert_eq!(c.expr.eval(&s), 2.0 * ((MAX_TOKENS + 1) / 2) as f64);
+            let ast = ctp_model::expr::parse(&text).unwrap();
+            let printed = ast.to_string();
+            assert_eq!(
+                ctp_model::expr::parse(&printed).unwrap().to_string(),
+                printed
+            );
+        })
+        .unwrap()
+        .join()
+        .unwrap();
+}

@@ -22,6 +22,10 @@ pub enum CtpError {
     /// time.
     #[error("{0}")]
     NonFinite(String),
+    /// The fixed initial or terminal data make the mission impossible,
+    /// found before any solve (term, vehicle and bound named).
+    #[error("impossible mission (found before any solve): {0}")]
+    Impossible(String),
     /// Inconsistent options.
     #[error("{0}")]
     Usage(String),

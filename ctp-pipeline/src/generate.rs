@@ -18,6 +18,17 @@
 //!   obstacle is left out;
 //! * the arrival is simultaneous.
 //!
+//! The `crossing` layout ([`Layout::Crossing`]) makes the aircraft
+//! interact: the area is [`CROSSING_WIDTH_PER_VEHICLE_M`] per vehicle
+//! wide, the aircraft start spread along the south edge heading for their
+//! AAR centres, and their targets are clustered around the middle of the
+//! north side, [`CLUSTER_SPACING_M`] apart, in reversed order (the
+//! westernmost aircraft attacks the easternmost target), so every path
+//! crosses every other; the arrival is simultaneous or in sequence
+//! ([`Arrival::Sequence`]: shortest straight path first, at least
+//! [`SEQUENCE_INTERVAL_S`] apart). Obstacles and radars are drawn as for
+//! the lanes.
+//!
 //! The result passes [`Scenario::validate`] and the same `(N, seed)` always
 //! gives the same bytes (coordinates are whole metres, angles tenths of a
 //! degree).
@@ -39,6 +50,74 @@ pub const CLEARANCE_M: f64 = 3_000.0;
 pub const GAP_M: f64 = 2_000.0;
 /// Largest number of vehicles accepted.
 pub const MAX_VEHICLES: usize = 64;
+
+/// Width of the area per vehicle in the crossing layout, m.
+pub const CROSSING_WIDTH_PER_VEHICLE_M: f64 = 6_000.0;
+/// Spacing of the clustered targets of the crossing layout, m.
+pub const CLUSTER_SPACING_M: f64 = 1_500.0;
+/// Smallest interval between arrivals of a generated sequence, s.
+pub const SEQUENCE_INTERVAL_S: f64 = 10.0;
+
+/// Where the aircraft and their targets are.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Layout {
+    /// One lane per aircraft, from the south edge to a target north of it.
+    #[default]
+    Lanes,
+    /// Aircraft spread along the south edge, targets clustered in the
+    /// north in reversed order: every path crosses every other.
+    Crossing,
+}
+
+impl std::str::FromStr for Layout {
+    type Err = CtpError;
+    fn from_str(s: &str) -> Result<Self, CtpError> {
+        match s {
+            "lanes" => Ok(Layout::Lanes),
+            "crossing" => Ok(Layout::Crossing),
+            _ => Err(CtpError::Usage(format!(
+                "unknown layout `{s}` (lanes or crossing)"
+            ))),
+        }
+    }
+}
+
+/// The timing of a generated scenario.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Arrival {
+    /// Every aircraft at the same time.
+    #[default]
+    Simultaneous,
+    /// One after another, shortest straight path first, at least
+    /// [`SEQUENCE_INTERVAL_S`] apart.
+    Sequence,
+}
+
+impl std::str::FromStr for Arrival {
+    type Err = CtpError;
+    fn from_str(s: &str) -> Result<Self, CtpError> {
+        match s {
+            "simultaneous" => Ok(Arrival::Simultaneous),
+            "sequence" => Ok(Arrival::Sequence),
+            _ => Err(CtpError::Usage(format!(
+                "unknown arrival `{s}` (simultaneous or sequence)"
+            ))),
+        }
+    }
+}
+
+/// What [`generate_with`] makes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Generate {
+    /// Number of vehicles (1 to [`MAX_VEHICLES`]).
+    pub vehicles: usize,
+    /// PRNG seed.
+    pub seed: u64,
+    /// Layout.
+    pub layout: Layout,
+    /// Timing.
+    pub arrival: Arrival,
+}
 
 /// splitmix64: a tiny, well-mixed deterministic generator.
 #[derive(Clone, Debug)]
@@ -79,21 +158,68 @@ fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
 }
 
-/// A scenario with `vehicles` UCAVs generated from `seed`.
+/// A scenario with `vehicles` UCAVs generated from `seed` (lanes,
+/// simultaneous arrival).
 pub fn generate(vehicles: usize, seed: u64) -> Result<Scenario, CtpError> {
-    if vehicles == 0 || vehicles > MAX_VEHICLES {
+    generate_with(&Generate {
+        vehicles,
+        seed,
+        layout: Layout::Lanes,
+        arrival: Arrival::Simultaneous,
+    })
+}
+
+/// The command line that makes `g`.
+fn command_line(g: &Generate) -> String {
+    let mut c = format!("ctp generate --vehicles {} --seed {}", g.vehicles, g.seed);
+    if g.layout == Layout::Crossing {
+        c += " --layout crossing";
+    }
+    if g.arrival == Arrival::Sequence {
+        c += " --arrival sequence";
+    }
+    c
+}
+
+/// A generated scenario ([`Generate`]).
+pub fn generate_with(g: &Generate) -> Result<Scenario, CtpError> {
+    let (n, seed) = (g.vehicles, g.seed);
+    if n == 0 || n > MAX_VEHICLES {
         return Err(CtpError::Usage(format!(
-            "--vehicles {vehicles}: must be between 1 and {MAX_VEHICLES}"
+            "--vehicles {n}: must be between 1 and {MAX_VEHICLES}"
         )));
     }
     let mut sc = Scenario::from_json_str(TEMPLATE)?;
     let mut rng = SplitMix64::new(seed);
-    let n = vehicles;
-    let width = WIDTH_PER_VEHICLE_M * n.max(2) as f64;
+    let per = match g.layout {
+        Layout::Lanes => WIDTH_PER_VEHICLE_M,
+        Layout::Crossing => CROSSING_WIDTH_PER_VEHICLE_M,
+    };
+    let width = per * n.max(2) as f64;
     let column = width / n as f64;
-    sc.name = format!("generated-n{n}-s{seed}");
+    sc.name = match (g.layout, g.arrival) {
+        (Layout::Lanes, Arrival::Simultaneous) => format!("generated-n{n}-s{seed}"),
+        (Layout::Lanes, Arrival::Sequence) => format!("generated-sequence-n{n}-s{seed}"),
+        (Layout::Crossing, Arrival::Simultaneous) => format!("generated-crossing-n{n}-s{seed}"),
+        (Layout::Crossing, Arrival::Sequence) => {
+            format!("generated-crossing-sequence-n{n}-s{seed}")
+        }
+    };
+    let what = match g.layout {
+        Layout::Lanes => format!("{n} UCAV(s) from the south edge to targets in the north"),
+        Layout::Crossing => format!(
+            "{n} UCAV(s) spread along the south edge attacking targets clustered in the north in reversed order (every path crosses every other)"
+        ),
+    };
+    let when = match g.arrival {
+        Arrival::Simultaneous => "simultaneous arrival".to_string(),
+        Arrival::Sequence => format!(
+            "arrival in sequence, shortest path first, at least {SEQUENCE_INTERVAL_S} s apart"
+        ),
+    };
     sc.description = Some(format!(
-        "Generated by `ctp generate --vehicles {n} --seed {seed}`: {n} UCAV(s) from the south edge to targets in the north, simultaneous arrival; limits, weapon and radar model of scenario 1"
+        "Generated by `{}`: {what}, {when}; limits, weapon and radar model of scenario 1",
+        command_line(g)
     ));
     sc.paper = None;
     sc.area = Area {
@@ -105,9 +231,22 @@ pub fn generate(vehicles: usize, seed: u64) -> Result<Scenario, CtpError> {
     sc.targets.clear();
     for j in 0..n {
         let cx = (j as f64 + 0.5) * column;
-        let tx = round_m(cx + rng.range(-2_000.0, 2_000.0));
-        let ty = round_m(rng.range(32_000.0, 38_000.0));
-        let heading = round_deg(rng.range(75.0, 105.0));
+        let (tx, ty, heading) = match g.layout {
+            Layout::Lanes => (
+                round_m(cx + rng.range(-2_000.0, 2_000.0)),
+                round_m(rng.range(32_000.0, 38_000.0)),
+                round_deg(rng.range(75.0, 105.0)),
+            ),
+            Layout::Crossing => {
+                // reversed: vehicle j attacks the cluster's (n-1-j)-th target
+                let slot = (n - 1 - j) as f64 - 0.5 * (n - 1) as f64;
+                (
+                    round_m(0.5 * width + slot * CLUSTER_SPACING_M + rng.range(-200.0, 200.0)),
+                    round_m(rng.range(33_000.0, 35_000.0)),
+                    round_deg(rng.range(85.0, 95.0)),
+                )
+            }
+        };
         sc.targets.push(Target {
             name: format!("T{}", j + 1),
             position: [tx, ty, 0.0],
@@ -120,7 +259,36 @@ pub fn generate(vehicles: usize, seed: u64) -> Result<Scenario, CtpError> {
             ..proto.clone()
         });
     }
-    sc.timing = Timing::Simultaneous;
+    if g.layout == Layout::Crossing {
+        // each aircraft starts heading for its AAR centre
+        for j in 0..n {
+            let a = sc.aar_center(j);
+            let p = sc.vehicles[j].initial_position;
+            let psi = (a[1] - p[1]).atan2(a[0] - p[0]).to_degrees();
+            sc.vehicles[j].initial_heading_deg = round_deg(psi);
+        }
+    }
+    sc.timing = match g.arrival {
+        Arrival::Simultaneous => Timing::Simultaneous,
+        Arrival::Sequence => {
+            let mut order: Vec<(f64, usize)> = (0..n)
+                .map(|j| {
+                    let a = sc.aar_center(j);
+                    let p = sc.vehicles[j].initial_position;
+                    (dist2([a[0], a[1]], [p[0], p[1]]), j)
+                })
+                .collect();
+            order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            Timing::Sequence {
+                order: order
+                    .iter()
+                    .map(|&(_, j)| sc.vehicles[j].name.clone())
+                    .collect(),
+                interval_s: SEQUENCE_INTERVAL_S,
+                tight: false,
+            }
+        }
+    };
     // Points every obstacle keeps clear of (horizontal, m).
     let mut keep: Vec<[f64; 2]> = Vec::new();
     for (j, v) in sc.vehicles.iter().enumerate() {
@@ -188,6 +356,11 @@ pub fn generate_json(vehicles: usize, seed: u64) -> Result<String, CtpError> {
     Ok(sc.to_json_string()? + "\n")
 }
 
+/// [`generate_with`] as the bytes `ctp generate` writes.
+pub fn generate_json_with(g: &Generate) -> Result<String, CtpError> {
+    Ok(generate_with(g)?.to_json_string()? + "\n")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -234,6 +407,48 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn crossing_paths_cross_and_targets_are_clustered_in_reversed_order() {
+        for arrival in [Arrival::Simultaneous, Arrival::Sequence] {
+            let g = Generate {
+                vehicles: 4,
+                seed: 3,
+                layout: Layout::Crossing,
+                arrival,
+            };
+            let sc = generate_with(&g).unwrap();
+            assert_eq!(
+                generate_json_with(&g).unwrap(),
+                generate_json_with(&g).unwrap()
+            );
+            let xs: Vec<(f64, f64)> = (0..4)
+                .map(|j| {
+                    (
+                        sc.vehicles[j].initial_position[0],
+                        sc.target_of(j).position[0],
+                    )
+                })
+                .collect();
+            for w in xs.windows(2) {
+                // starts west to east, targets east to west, within the cluster
+                assert!(w[0].0 < w[1].0 && w[0].1 > w[1].1, "{xs:?}");
+                assert!((w[0].1 - w[1].1).abs() < 2.0 * CLUSTER_SPACING_M);
+            }
+            match (&sc.timing, arrival) {
+                (Timing::Simultaneous, Arrival::Simultaneous) => {}
+                (Timing::Sequence { order, tight, .. }, Arrival::Sequence) => {
+                    assert_eq!(order.len(), 4);
+                    assert!(!tight);
+                }
+                (t, a) => panic!("{a:?} gave {t:?}"),
+            }
+        }
+        assert!(matches!(
+            "diagonal".parse::<Layout>(),
+            Err(CtpError::Usage(_))
+        ));
     }
 
     #[test]

@@ -278,7 +278,7 @@ pub fn summary(report: &SolveReport) -> String {
     let c = &report.check;
     format!(
         "objective J                      {:.6}\n\
-         minimum pairwise separation      {:.1} m\n\
+         minimum pairwise separation      {}\n\
          largest violation, 20x grid      {:.3e} (scaled: km, 100 m/s, rad, g)\n\
          forward-integration deviation    {:.3e} m\n\
          refinement points added          {}\n\
@@ -287,7 +287,7 @@ pub fn summary(report: &SolveReport) -> String {
          stages                           {}\n\
          status                           {}\n",
         c.objective,
-        c.min_separation_m,
+        c.separation_line(),
         c.max_violation,
         c.max_integration_deviation_m,
         report.refinement_points,

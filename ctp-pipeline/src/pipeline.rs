@@ -257,6 +257,12 @@ impl SolveReport {
         if self.time_limited {
             s += ", run time limit reached";
         }
+        if let Some(i) = stopped_infeasible(&self.stages) {
+            s += &format!(
+                ", stopped after stage {} (locally infeasible): no later grid or refinement solved",
+                i + 1
+            );
+        }
         if self.refinement_exhausted {
             s += ", refinement stopped at its round limit with fine-grid points still above the refinement tolerance";
         }
@@ -267,6 +273,83 @@ impl SolveReport {
         };
         s
     }
+}
+
+impl SolveReport {
+    /// Why the run is not a success, for the end of a failure message:
+    /// the worst violations of the check, or, when the check holds, each
+    /// deciding stage that did not converge with its backend message.
+    pub fn failure_cause(&self, n: usize) -> String {
+        if !self.check.violations.is_empty() {
+            let list: String = self
+                .check
+                .violations
+                .iter()
+                .take(n)
+                .map(|v| format!("  {}: {} (scaled {:.3e})\n", v.name, v.detail, v.scaled))
+                .collect();
+            return format!("worst violations on the fine grid:\n{list}");
+        }
+        if !self.check.holds() {
+            return format!(
+                "the check fails without a violated row: objective {}, forward-integration deviation {:.3e} m (tolerance {} m)",
+                self.check.objective,
+                self.check.max_integration_deviation_m,
+                self.check.integration_tolerance_m
+            );
+        }
+        let stops: Vec<String> = self
+            .stages
+            .iter()
+            .enumerate()
+            .filter(|(_, st)| st.status != Status::Converged && decides(&self.stages, st))
+            .map(|(i, st)| {
+                let msg = if st.message.is_empty() {
+                    "no message from the backend".to_string()
+                } else {
+                    st.message.clone()
+                };
+                format!(
+                    "stage {} ({} N_c={}) {}: {msg}",
+                    i + 1,
+                    st.kind,
+                    st.collocation_intervals,
+                    st.status
+                )
+            })
+            .collect();
+        if stops.is_empty() {
+            if self.time_limited {
+                "the run's time limit left stages unsolved".into()
+            } else {
+                "every stage converged and the check holds".into()
+            }
+        } else {
+            format!("the fine-grid check holds, but {}", stops.join("; "))
+        }
+    }
+}
+
+/// The index of the last stage when it ended locally infeasible (the
+/// pipeline stops there).
+fn stopped_infeasible(stages: &[StageReport]) -> Option<usize> {
+    stages
+        .last()
+        .filter(|s| s.status == Status::LocallyInfeasible)
+        .map(|_| stages.len() - 1)
+}
+
+/// The impossibilities that the fixed initial and terminal data of
+/// `mission` show for `terms` ([`ctp_model::statics`]), as an error naming
+/// each term, vehicle and bound.
+pub fn static_checks(mission: &Mission, terms: &TermSet) -> Result<(), CtpError> {
+    let tol = CheckOptions::for_mission(mission).tolerance;
+    let found = ctp_model::statics::static_check(mission, terms, tol);
+    if found.is_empty() {
+        return Ok(());
+    }
+    let list: Vec<String> = found.iter().map(|x| x.to_string()).collect();
+    Err(CtpError::Impossible(list.join("; ")))
 }
 
 /// The user's and the scenario's terms for a mission: the scenario's
@@ -676,6 +759,10 @@ impl FlatRun<'_> {
             if self.stage("grid", describe, i > 0, i < last)?.is_none() {
                 break;
             }
+            if stopped_infeasible(&self.stages).is_some() {
+                (self.on_stage)("stopping: the stage is locally infeasible");
+                break;
+            }
         }
         Ok(())
     }
@@ -730,7 +817,9 @@ impl FlatRun<'_> {
                 "refine: +{new} path points, +{new_pairs} pairwise points ({} in all), +{reach_new} screened rows in reach",
                 self.added
             );
-            if self.stage("refine", describe, true, false)?.is_none() {
+            if self.stage("refine", describe, true, false)?.is_none()
+                || stopped_infeasible(&self.stages).is_some()
+            {
                 return Ok(());
             }
         }
@@ -866,6 +955,7 @@ pub fn solve_with(
         return solve_collocation(scenario, opts, solver, on_stage);
     }
     let p4 = problem4(scenario, opts)?;
+    static_checks(&p4.mission, &p4.terms)?;
     let traj = p4.initial_guess();
     let mut run = FlatRun {
         opts,
@@ -882,7 +972,7 @@ pub fn solve_with(
         scenario_hash: scenario.content_hash(),
     };
     run.multiresolution()?;
-    if !run.clock.limited {
+    if !run.clock.limited && stopped_infeasible(&run.stages).is_none() {
         run.refine()?;
     }
     run.report()
@@ -902,6 +992,7 @@ fn solve_collocation(
     on_stage: &mut dyn FnMut(&str),
 ) -> Result<SolveReport, CtpError> {
     let p4 = problem4(scenario, opts)?;
+    static_checks(&p4.mission, &p4.terms)?;
     let grids = grids(&p4, opts.multiresolution);
     let mission = p4.mission.clone();
     let user = user_terms(scenario, &mission, opts)?;
@@ -933,6 +1024,10 @@ fn solve_collocation(
             sol = cp.decode(&out.x);
         }
         last = Some((nlp, out));
+        if stopped_infeasible(&stages).is_some() {
+            on_stage("stopping: the stage is locally infeasible");
+            break;
+        }
     }
     let solve_time_s = clock.elapsed();
     let traj = cp.fit_trajectories(&sol, mission.discretization.control_points);
