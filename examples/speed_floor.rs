@@ -22,7 +22,7 @@ impl VehicleTerm for SpeedFloor {
         Kind::Path
     }
     fn rows(&self, _j: usize) -> Vec<Row> {
-        vec![Row::ge("speed_floor", 0.0, 100.0, "m/s")]
+        vec![Row::at_least("speed_floor", 0.0).scale(100.0).unit("m/s")]
     }
     fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
         out.set(0, s.v - (s.pos[2] * 0.02 + 150.0));

@@ -51,7 +51,9 @@ impl VehicleTerm for Clearance {
         Kind::Path
     }
     fn rows(&self, _j: usize) -> Vec<Row> {
-        vec![Row::ge("clearance", self.min_m, 1000.0, "m")] // scaled in km
+        vec![Row::at_least("clearance", self.min_m)
+            .scale(1000.0)
+            .unit("m")] // scaled in km
     }
     fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
         out.set(0, s.pos[2] - self.terrain.height(s.pos[0], s.pos[1]));

@@ -5,6 +5,7 @@
 //! second, before anything is solved. A few unmutated controls (exit 0)
 //! show that the checks reject only what is wrong.
 
+use rand::RngExt;
 use serde_json::Value;
 use std::time::{Duration, Instant};
 
@@ -37,7 +38,7 @@ fn catalogue_has_at_least_40_files_and_each_exists() {
 
 #[test]
 fn every_bad_input_ends_with_its_exit_code_and_message() {
-    let tmp = common::tmp("bad", "plots");
+    let tmp = common::tmp("plots");
     let mut failures = Vec::new();
     let mut ran = 0;
     for case in catalogue() {
@@ -105,15 +106,6 @@ fn every_bad_input_ends_with_its_exit_code_and_message() {
     );
 }
 
-/// splitmix64, for the deterministic mutations below.
-fn next(state: &mut u64) -> u64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
 /// Every leaf path of a JSON value.
 fn leaves(v: &Value, prefix: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
     match v {
@@ -165,8 +157,8 @@ fn mutated_files_through_the_binary_never_panic() {
         Value::Null,
         serde_json::json!([]),
     ];
-    let dir = common::tmp("bad", "mutated");
-    let mut state = 12;
+    let dir = common::tmp("mutated");
+    let mut rng = <rand::rngs::Xoshiro256PlusPlus as rand::SeedableRng>::seed_from_u64(12);
     let mut codes = [0usize; 3];
     for case in 0..60 {
         let (mut v, is_solution) = if case % 2 == 0 {
@@ -176,9 +168,9 @@ fn mutated_files_through_the_binary_never_panic() {
         };
         let mut all = Vec::new();
         leaves(&v, &mut Vec::new(), &mut all);
-        for _ in 0..=(next(&mut state) % 3) {
-            let path = &all[(next(&mut state) % all.len() as u64) as usize];
-            *leaf(&mut v, path) = values[(next(&mut state) % values.len() as u64) as usize].clone();
+        for _ in 0..=rng.random_range(0..3) {
+            let path = &all[rng.random_range(0..all.len())];
+            *leaf(&mut v, path) = values[rng.random_range(0..values.len())].clone();
         }
         let file = dir.join(format!("m{case}.json"));
         std::fs::write(&file, v.to_string()).unwrap();

@@ -9,15 +9,10 @@ use ctp::bench::{
 };
 use ctp::model::scenario::Scenario;
 use ctp::solvers::Status;
-use std::path::PathBuf;
 use std::process::Output;
 
 mod common;
-use common::ctp;
-
-fn tmp(name: &str) -> PathBuf {
-    common::tmp("bench", name)
-}
+use common::{ctp, tmp};
 
 fn ok(o: &Output) -> String {
     assert_eq!(

@@ -1,15 +1,10 @@
 //! The `ctp` binary end to end: bad input gives exit 2 with a message naming
 //! the cause; solve -> check round trips; compare is reproducible.
 
-use std::path::PathBuf;
 use std::process::Output;
 
 mod common;
-use common::ctp;
-
-fn tmp(name: &str) -> PathBuf {
-    common::tmp("cli", name)
-}
+use common::{ctp, tmp};
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()

@@ -16,22 +16,22 @@ fn scenario(name: &str) -> Scenario {
     .unwrap()
 }
 
-/// Deterministic pseudo-random numbers in [-1, 1].
-struct Lcg(u64);
-impl Lcg {
+/// Deterministic pseudo-random numbers in [-1, 1] (`rand`'s seeded
+/// xoshiro256++: the same numbers on every run).
+struct Noise(rand::rngs::Xoshiro256PlusPlus);
+impl Noise {
+    fn new(seed: u64) -> Self {
+        Self(rand::SeedableRng::seed_from_u64(seed))
+    }
     fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        rand::RngExt::random_range(&mut self.0, -1.0..=1.0)
     }
 }
 
 /// The straight-line guess bent, perturbed node by node, and with
 /// different durations per vehicle (so that the later vehicle's collision
 /// tau falls between nodes).
-fn perturbed(sol: &CollocationSolution, rng: &mut Lcg) -> CollocationSolution {
+fn perturbed(sol: &CollocationSolution, rng: &mut Noise) -> CollocationSolution {
     let mut s = sol.clone();
     for (j, v) in s.vehicles.iter_mut().enumerate() {
         v.duration_s *= 1.0 + 0.09 * j as f64 + 0.02 * rng.next();
@@ -51,7 +51,7 @@ fn perturbed(sol: &CollocationSolution, rng: &mut Lcg) -> CollocationSolution {
 
 #[test]
 fn collocation_nlp_derivatives_match_finite_differences() {
-    let mut rng = Lcg(7);
+    let mut rng = Noise::new(7);
     for name in ["scenario1", "scenario2"] {
         let mission = Mission::from_scenario(&scenario(name));
         let cp = CollocationProblem::new(mission, 6).unwrap();

@@ -14,6 +14,10 @@ mod speed_floor;
 #[allow(dead_code)]
 mod load_cost;
 
+#[path = "../examples/vertical_separation.rs"]
+#[allow(dead_code)]
+mod vertical_separation;
+
 #[path = "../examples/profile_terms.rs"]
 #[allow(dead_code)]
 mod profile_terms;
@@ -46,6 +50,14 @@ fn speed_floor_caps_the_altitude_for_every_backend() {
 fn load_cost_enters_the_objective_for_every_backend() {
     for b in backends() {
         load_cost::run(S1, b).unwrap_or_else(|e| panic!("{b}: {e}"));
+    }
+}
+
+#[test]
+fn vertical_separation_holds_at_every_common_time_for_every_backend() {
+    for b in backends() {
+        vertical_separation::run("scenarios/crossing.json", b)
+            .unwrap_or_else(|e| panic!("{b}: {e}"));
     }
 }
 

@@ -4,23 +4,13 @@
 //! dense path's optimum on a generated fleet; before the exact tail it
 //! stalled there with a stationarity of 2.6e-3.
 
-use std::process::Output;
-
 mod common;
-use common::{ctp, tmp};
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
+use common::{ctp, text, tmp};
 
 /// The generated fleet of `n` aircraft (seed 1) in a scratch directory of
 /// its own: the scenario file's path.
 fn generated(n: usize, name: &str) -> String {
-    let d = tmp("fleets", name);
+    let d = tmp(name);
     let sc = d.join(format!("g{n}.json"));
     let sc = sc.to_str().unwrap().to_string();
     let g = ctp(&[

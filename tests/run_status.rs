@@ -3,18 +3,8 @@
 //! file records the terms it was solved with, which `ctp check` holds
 //! against the scenario's.
 
-use std::process::Output;
-
 mod common;
-use common::{ctp, tmp};
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
+use common::{ctp, text, tmp};
 
 #[test]
 fn a_run_cut_by_its_time_limit_says_so() {
@@ -53,7 +43,7 @@ fn every_stage_appears_in_the_summary() {
 
 #[test]
 fn check_refuses_a_file_solved_with_unknown_terms() {
-    let d = tmp("status", "terms");
+    let d = tmp("terms");
     let out = d.join("s1.json");
     let o = ctp(&[
         "solve",
@@ -104,7 +94,7 @@ fn a_non_finite_term_is_named_with_vehicle_and_time() {
             Kind::Path
         }
         fn rows(&self, _j: usize) -> Vec<Row> {
-            vec![Row::ge("bad", 0.0, 1000.0, "m")]
+            vec![Row::at_least("bad", 0.0).scale(1000.0).unit("m")]
         }
         fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
             // NaN west of x = 12 km, where both start lines begin
@@ -183,7 +173,7 @@ fn a_term_with_a_non_finite_second_derivative_at_the_start() {
             Kind::Path
         }
         fn rows(&self, _j: usize) -> Vec<Row> {
-            vec![Row::ge("cusp", -1.0, 1000.0, "m")]
+            vec![Row::at_least("cusp", -1.0).scale(1000.0).unit("m")]
         }
         fn eval<S: Scalar>(&self, j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
             // the initial points of scenario 1's aircraft: value and slope

@@ -3,23 +3,11 @@
 //! a re-run skips what is done and redoes only missing or torn records.
 
 use ctp::suite::Record;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Output;
 
 mod common;
-use common::ctp;
-
-fn tmp(name: &str) -> PathBuf {
-    common::tmp("suite", name)
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "stdout: {}\nstderr: {}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
+use common::{ctp, text, tmp};
 
 /// 2 tiny generated cases x sqp, alm (no Ipopt: the test runs in every build).
 const SPEC: &str = r#"{

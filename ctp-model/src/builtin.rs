@@ -93,8 +93,12 @@ impl VehicleTerm for Area {
     }
     fn rows(&self, _j: usize) -> Vec<Row> {
         vec![
-            Row::range("area.x", self.x[0], self.x[1], KM, "m"),
-            Row::range("area.y", self.y[0], self.y[1], KM, "m"),
+            Row::between("area.x", self.x[0], self.x[1])
+                .scale(KM)
+                .unit("m"),
+            Row::between("area.y", self.y[0], self.y[1])
+                .scale(KM)
+                .unit("m"),
         ]
     }
     fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
@@ -125,13 +129,13 @@ impl Envelope {
             -inf
         };
         let rows = vec![
-            Row::range("h", l.h[0], l.h[1], KM, "m"),
-            Row::range("v", l.v[0], l.v[1], SPEED, "m/s"),
-            Row::range("gamma", l.gamma[0], l.gamma[1], 1.0, "rad"),
-            Row::ge("mu_hi", 0.0, 1.0, "g (A sin mu_hi - B cos mu_hi)"),
-            Row::ge("mu_lo", 0.0, 1.0, "g (B cos mu_lo - A sin mu_lo)"),
-            Row::range("n_x", l.n_x[0], l.n_x[1], 1.0, "g"),
-            Row::range("n_h", nh_lo, l.n_h[1] * l.n_h[1], 1.0, "g^2 (n_h^2)"),
+            Row::between("h", l.h[0], l.h[1]).scale(KM).unit("m"),
+            Row::between("v", l.v[0], l.v[1]).scale(SPEED).unit("m/s"),
+            Row::between("gamma", l.gamma[0], l.gamma[1]).unit("rad"),
+            Row::at_least("mu_hi", 0.0).unit("g (A sin mu_hi - B cos mu_hi)"),
+            Row::at_least("mu_lo", 0.0).unit("g (B cos mu_lo - A sin mu_lo)"),
+            Row::between("n_x", l.n_x[0], l.n_x[1]).unit("g"),
+            Row::between("n_h", nh_lo, l.n_h[1] * l.n_h[1]).unit("g^2 (n_h^2)"),
         ];
         Self { rows, mu: l.mu }
     }
@@ -202,7 +206,7 @@ impl VehicleTerm for Threat {
         Kind::Path
     }
     fn rows(&self, _j: usize) -> Vec<Row> {
-        vec![Row::ge(self.name.clone(), 0.0, KM, "m")]
+        vec![Row::at_least(self.name.clone(), 0.0).scale(KM).unit("m")]
     }
     fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
         let d: [S; 3] = std::array::from_fn(|k| s.pos[k] - self.center[k]);
@@ -234,7 +238,7 @@ impl VehicleTerm for NoFly {
         Kind::Path
     }
     fn rows(&self, _j: usize) -> Vec<Row> {
-        vec![Row::ge(self.name.clone(), 0.0, KM, "m")]
+        vec![Row::at_least(self.name.clone(), 0.0).scale(KM).unit("m")]
     }
     fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
         let d = [s.pos[0] - self.center[0], s.pos[1] - self.center[1]];
@@ -318,12 +322,9 @@ impl VehicleTerm for Initial {
         ];
         (0..9)
             .map(|i| {
-                Row::eq(
-                    format!("initial.{}", Self::ROWS[i]),
-                    target[i],
-                    scale[i],
-                    unit[i],
-                )
+                Row::equal_to(format!("initial.{}", Self::ROWS[i]), target[i])
+                    .scale(scale[i])
+                    .unit(unit[i])
             })
             .collect()
     }
@@ -390,24 +391,29 @@ impl VehicleTerm for Terminal {
         let hw = self.half_widths;
         let n = |s: &str| format!("terminal.{s}");
         vec![
-            Row::range(n("x"), c[0] - hw[0], c[0] + hw[0], KM, "m"),
-            Row::range(n("y"), c[1] - hw[1], c[1] + hw[1], KM, "m"),
-            Row::range(n("h"), c[2] - hw[2], c[2] + hw[2], KM, "m"),
-            Row::range(
+            Row::between(n("x"), c[0] - hw[0], c[0] + hw[0])
+                .scale(KM)
+                .unit("m"),
+            Row::between(n("y"), c[1] - hw[1], c[1] + hw[1])
+                .scale(KM)
+                .unit("m"),
+            Row::between(n("h"), c[2] - hw[2], c[2] + hw[2])
+                .scale(KM)
+                .unit("m"),
+            Row::between(
                 n("speed"),
                 self.speed - self.tol[0],
                 self.speed + self.tol[0],
-                SPEED,
-                "m/s",
-            ),
-            Row::range(
+            )
+            .scale(SPEED)
+            .unit("m/s"),
+            Row::between(
                 n("gamma"),
                 self.gamma - self.tol[1],
                 self.gamma + self.tol[1],
-                1.0,
-                "rad",
-            ),
-            Row::range(n("heading"), -self.tol[2], self.tol[2], 1.0, "rad"),
+            )
+            .unit("rad"),
+            Row::between(n("heading"), -self.tol[2], self.tol[2]).unit("rad"),
         ]
     }
     fn eval<S: Scalar>(&self, j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
@@ -515,7 +521,7 @@ impl PairTerm for Separation {
         "separation"
     }
     fn rows(&self, _j: usize, _k: usize) -> Vec<Row> {
-        vec![Row::ge("separation", 0.0, KM, "m")]
+        vec![Row::at_least("separation", 0.0).scale(KM).unit("m")]
     }
     fn reach(&self) -> f64 {
         self.d_safe
@@ -546,17 +552,17 @@ impl TimingRows {
             .map(|(a, c)| {
                 let nm = format!("timing[{},{}]", ms.vehicles[a].name, ms.vehicles[c].name);
                 let row = match &ms.timing {
-                    Timing::Simultaneous => Row::eq(nm, 0.0, TIME, "s"),
+                    Timing::Simultaneous => Row::equal_to(nm, 0.0).scale(TIME).unit("s"),
                     Timing::Sequence {
                         interval,
                         tight: true,
                         ..
-                    } => Row::eq(nm, *interval, TIME, "s"),
+                    } => Row::equal_to(nm, *interval).scale(TIME).unit("s"),
                     Timing::Sequence {
                         interval,
                         tight: false,
                         ..
-                    } => Row::ge(nm, *interval, TIME, "s"),
+                    } => Row::at_least(nm, *interval).scale(TIME).unit("s"),
                 };
                 ([a, c], vec![row])
             })

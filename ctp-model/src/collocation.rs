@@ -734,8 +734,8 @@ mod tests {
     /// numbers of all 19 variables, to rounding.
     #[test]
     fn the_defect_hessian_by_node_blocks_matches_dual_numbers() {
-        use crate::declare::tests::{assert_same_hessian, pseudo};
-        let mut seed = 11u64;
+        use crate::declare::tests::{assert_same_hessian, pseudo, seeded};
+        let mut seed = seeded(11);
         let mut next = || pseudo(&mut seed);
         let term = DefectTerm { h: 0.01, g: 9.81 };
         for _ in 0..20 {

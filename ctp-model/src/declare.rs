@@ -556,6 +556,25 @@ impl Kind {
 /// One row of a declared term, in SI units: `lo <= value <= hi`. The NLP
 /// sees `value / scale` within `[lo / scale, hi / scale]`; `unit` names
 /// the SI unit for people (`m`, `m/s`, `rad`, `g`, ...).
+///
+/// Rows are built from named parts, so a bound cannot be taken for a
+/// scale: a constructor says which bounds the row has, and
+/// [`Row::scale`] and [`Row::unit`] (default 1 and no unit) say the rest.
+///
+/// ```
+/// use ctp_model::declare::Row;
+///
+/// // v >= 0 m/s, seen by the NLP in units of 100 m/s
+/// let r = Row::at_least("speed_floor", 0.0).scale(100.0).unit("m/s");
+/// assert_eq!((r.lo, r.hi, r.scale, r.unit), (0.0, f64::INFINITY, 100.0, "m/s"));
+/// // 50 m/s below the floor is half a scaled unit of violation
+/// assert_eq!(r.violation(-50.0), 0.5);
+///
+/// let band = Row::between("h", 500.0, 8000.0).scale(1000.0).unit("m");
+/// assert_eq!(band.violation(9000.0), 1.0);
+/// assert_eq!(Row::equal_to("initial.x", 3.0).hi, 3.0);
+/// assert_eq!(Row::at_most("n_x", 2.0).lo, f64::NEG_INFINITY);
+/// ```
 #[derive(Clone, Debug, PartialEq)]
 pub struct Row {
     /// Row name without vehicle and place (`v`, `threat.TH1`,
@@ -572,33 +591,43 @@ pub struct Row {
 }
 
 impl Row {
-    /// `lo <= value <= hi`.
-    pub fn range(
-        name: impl Into<String>,
-        lo: f64,
-        hi: f64,
-        scale: f64,
-        unit: &'static str,
-    ) -> Self {
+    /// `lo <= value <= hi` (scale 1, no unit until set).
+    pub fn between(name: impl Into<String>, lo: f64, hi: f64) -> Self {
         Self {
             name: name.into(),
             lo,
             hi,
-            scale,
-            unit,
+            scale: 1.0,
+            unit: "",
         }
     }
     /// `value >= lo`.
-    pub fn ge(name: impl Into<String>, lo: f64, scale: f64, unit: &'static str) -> Self {
-        Self::range(name, lo, f64::INFINITY, scale, unit)
+    pub fn at_least(name: impl Into<String>, lo: f64) -> Self {
+        Self::between(name, lo, f64::INFINITY)
+    }
+    /// `value <= hi`.
+    pub fn at_most(name: impl Into<String>, hi: f64) -> Self {
+        Self::between(name, f64::NEG_INFINITY, hi)
     }
     /// `value == v`.
-    pub fn eq(name: impl Into<String>, v: f64, scale: f64, unit: &'static str) -> Self {
-        Self::range(name, v, v, scale, unit)
+    pub fn equal_to(name: impl Into<String>, v: f64) -> Self {
+        Self::between(name, v, v)
     }
     /// A cost row (no bounds, scale 1).
     pub fn cost(name: impl Into<String>) -> Self {
-        Self::range(name, f64::NEG_INFINITY, f64::INFINITY, 1.0, "")
+        Self::between(name, f64::NEG_INFINITY, f64::INFINITY)
+    }
+    /// SI units per scaled unit: the NLP sees `value / scale` (1000 for a
+    /// length in metres seen in km). Choose it so that the row's values
+    /// are of order 1 where it matters.
+    pub fn scale(mut self, scale: f64) -> Self {
+        self.scale = scale;
+        self
+    }
+    /// The SI unit, for people (reports, violations).
+    pub fn unit(mut self, unit: &'static str) -> Self {
+        self.unit = unit;
+        self
     }
     /// Violation of a value in scaled units (0 inside, infinite for NaN).
     pub fn violation(&self, value_si: f64) -> f64 {
@@ -1481,7 +1510,10 @@ pub(crate) mod tests {
             "everything"
         }
         fn rows(&self, _j: usize, _k: usize) -> Vec<Row> {
-            vec![Row::ge("a", 0.0, KM, "m"), Row::ge("b", 0.0, 1.0, "-")]
+            vec![
+                Row::at_least("a", 0.0).scale(KM).unit("m"),
+                Row::at_least("b", 0.0).unit("-"),
+            ]
         }
         fn eval<S: Scalar>(&self, a: &VehicleAt<S>, b: &VehicleAt<S>, out: &mut Out<'_, S>) {
             let d: [S; 3] = std::array::from_fn(|c| a.pos[c] - b.pos[c]);
@@ -1497,12 +1529,17 @@ pub(crate) mod tests {
         }
     }
 
-    /// A pseudo-random number in [0, 1) (a linear congruential step).
-    pub(crate) fn pseudo(k: &mut u64) -> f64 {
-        *k = k
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (*k >> 11) as f64 / (1u64 << 53) as f64
+    /// The tests' seeded generator (`rand`'s xoshiro256++).
+    pub(crate) type Seeded = rand::rngs::Xoshiro256PlusPlus;
+
+    /// A generator seeded by `seed`: the same numbers on every run.
+    pub(crate) fn seeded(seed: u64) -> Seeded {
+        rand::SeedableRng::seed_from_u64(seed)
+    }
+
+    /// A pseudo-random number in [0, 1).
+    pub(crate) fn pseudo(k: &mut Seeded) -> f64 {
+        rand::RngExt::random(k)
     }
 
     /// `fast` equals `dual` to 1e-12 of the largest entry (not all zero).
@@ -1533,7 +1570,7 @@ pub(crate) mod tests {
         let term = Arc::new(term);
         let scales: Vec<f64> = term.rows(0, 1).iter().map(|r| r.scale).collect();
         let knots = Knots::new(20);
-        let mut seed = 7;
+        let mut seed = seeded(7);
         for &(frac, ratio) in &[
             (0.3, 0.93),
             (0.71, 0.88),
@@ -1583,7 +1620,7 @@ pub(crate) mod tests {
         let term = Arc::new(term);
         let scales: Vec<f64> = term.rows(0, 1).iter().map(|r| r.scale).collect();
         let n_c = 20;
-        let mut seed = 11;
+        let mut seed = seeded(11);
         for &(frac, ratio) in &[
             (0.3, 0.93),
             (0.7, 0.88),

@@ -1498,7 +1498,7 @@ pub fn compile_spec(spec: &TermSpec, vehicles: &[&str], g: f64) -> Result<Compil
         if lo > hi {
             return Err(bad(format!("lower {lo} > upper {hi}")));
         }
-        Row::range(name, lo, hi, scale, unit)
+        Row::between(name, lo, hi).scale(scale).unit(unit)
     };
     let weight = match spec.weight {
         Some(w) if !w.is_finite() => return Err(bad(format!("weight: {w} is not finite"))),

@@ -187,7 +187,7 @@ pub fn check_terms(
     for (j, (v, t)) in mission.vehicles.iter().zip(traj).enumerate() {
         let nm = &v.name;
         if !(t.duration.is_finite() && t.duration > 0.0) {
-            let r = Row::ge("T", 1e-9, TIME, "s");
+            let r = Row::at_least("T", 1e-9).scale(TIME).unit("s");
             acc.row(|| format!("{nm}.T"), t.duration, &r);
         }
         // path terms on the fine grid, then the one-place terms and costs

@@ -17,21 +17,21 @@ fn scenario(name: &str) -> Mission {
     Mission::from_scenario(&Scenario::load(path).unwrap())
 }
 
-/// Deterministic pseudo-random numbers in [-1, 1].
-struct Lcg(u64);
-impl Lcg {
+/// Deterministic pseudo-random numbers in [-1, 1] (`rand`'s seeded
+/// xoshiro256++: the same numbers on every run).
+struct Noise(rand::rngs::Xoshiro256PlusPlus);
+impl Noise {
+    fn new(seed: u64) -> Self {
+        Self(rand::SeedableRng::seed_from_u64(seed))
+    }
     fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        rand::RngExt::random_range(&mut self.0, -1.0..=1.0)
     }
 }
 
 /// A curved, perturbed version of the straight-line guess, with different
 /// durations per vehicle.
-fn perturbed(start: &[Trajectory], rng: &mut Lcg, amp: f64) -> Vec<Trajectory> {
+fn perturbed(start: &[Trajectory], rng: &mut Noise, amp: f64) -> Vec<Trajectory> {
     start
         .iter()
         .enumerate()
@@ -59,7 +59,7 @@ fn perturbed(start: &[Trajectory], rng: &mut Lcg, amp: f64) -> Vec<Trajectory> {
         .collect()
 }
 
-fn check_problem(nlp: &dyn Nlp, x: &[f64], rng: &mut Lcg, what: &str) {
+fn check_problem(nlp: &dyn Nlp, x: &[f64], rng: &mut Noise, what: &str) {
     let lambda: Vec<f64> = (0..nlp.num_cons()).map(|_| rng.next()).collect();
     let rep = check_nlp(nlp, x, 0.7, &lambda, 1e-6, None);
     assert!(
@@ -70,7 +70,7 @@ fn check_problem(nlp: &dyn Nlp, x: &[f64], rng: &mut Lcg, what: &str) {
 
 #[test]
 fn every_term_of_both_scenarios_matches_finite_differences() {
-    let mut rng = Lcg(42);
+    let mut rng = Noise::new(42);
     for name in ["scenario1", "scenario2"] {
         let mission = scenario(name);
         let mut d = mission.discretization.clone();
@@ -91,7 +91,7 @@ fn every_term_of_both_scenarios_matches_finite_differences() {
 
 #[test]
 fn derivatives_hold_near_the_area_boundary() {
-    let mut rng = Lcg(7);
+    let mut rng = Noise::new(7);
     let mut mission = scenario("scenario1");
     // shrink the area so the trajectories run along its edges
     mission.area = [[9990.0, 17010.0], [1990.0, 40000.0]];
@@ -123,7 +123,7 @@ fn assert_term(rep: &TermReport, what: &str) {
 /// Four control points (km) and T (100 s) of a point of the flat
 /// transcription: a climbing turn near `centre` (km), or a degenerate
 /// shape.
-fn flat_point(shape: &str, centre: [f64; 3], rng: &mut Lcg) -> [f64; 13] {
+fn flat_point(shape: &str, centre: [f64; 3], rng: &mut Noise) -> [f64; 13] {
     let mut x = [0.0; 13];
     for i in 0..4 {
         let f = i as f64;
@@ -150,7 +150,7 @@ fn flat_point(shape: &str, centre: [f64; 3], rng: &mut Lcg) -> [f64; 13] {
 
 /// Scaled node variables of the collocation transcription (x, y, h km; v
 /// 100 m/s; gamma, psi rad; A, n_x, B g) and T (100 s).
-fn node_point(centre: [f64; 3], psi: f64, rng: &mut Lcg) -> [f64; 10] {
+fn node_point(centre: [f64; 3], psi: f64, rng: &mut Noise) -> [f64; 10] {
     [
         centre[0] + 0.1 * rng.next(),
         centre[1] + 0.1 * rng.next(),
@@ -165,13 +165,13 @@ fn node_point(centre: [f64; 3], psi: f64, rng: &mut Lcg) -> [f64; 10] {
     ]
 }
 
-fn weights(m: usize, rng: &mut Lcg) -> Vec<f64> {
+fn weights(m: usize, rng: &mut Noise) -> Vec<f64> {
     (0..m).map(|_| 0.5 + rng.next()).collect()
 }
 
 #[test]
 fn every_declared_term_matches_finite_differences_through_both_transcriptions() {
-    let mut rng = Lcg(5);
+    let mut rng = Noise::new(5);
     for name in ["scenario1", "scenario2"] {
         let mission = scenario(name);
         let terms = mission_terms(&mission);
@@ -221,7 +221,7 @@ fn every_declared_term_matches_finite_differences_through_both_transcriptions() 
 
 #[test]
 fn pairwise_terms_differentiate_through_both_durations_in_both_transcriptions() {
-    let mut rng = Lcg(3);
+    let mut rng = Noise::new(3);
     let mission = scenario("scenario2");
     let terms = mission_terms(&mission);
     let knots = Knots::new(20);
@@ -288,7 +288,7 @@ fn pairwise_terms_differentiate_through_both_durations_in_both_transcriptions() 
 fn distance_terms_are_smooth_at_the_obstacle_centres() {
     // a spline point exactly on a threat's and a no-fly zone's centre: the
     // distance rows (their inner, polynomial part) are finite with finite derivatives there
-    let mut rng = Lcg(9);
+    let mut rng = Noise::new(9);
     let mission = scenario("scenario1");
     let terms = mission_terms(&mission);
     let knots = Knots::new(20);

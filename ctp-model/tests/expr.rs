@@ -486,9 +486,12 @@ fn scenario_terms_parse_validate_and_round_trip() {
     assert_eq!(set.vehicle[1].kind(), Kind::RunningCost);
     assert_eq!(
         set.vehicle[0].rows(0),
-        [Row::ge("speed_floor", 0.0, 100.0, "m/s")]
+        [Row::at_least("speed_floor", 0.0).scale(100.0).unit("m/s")]
     );
-    assert_eq!(set.pair[0].rows(0, 1), [Row::ge("sep", 0.0, 1e6, "m^2")]);
+    assert_eq!(
+        set.pair[0].rows(0, 1),
+        [Row::at_least("sep", 0.0).scale(1e6).unit("m^2")]
+    );
     assert!(set.pair[0].applies(0, 1));
 }
 
@@ -633,7 +636,7 @@ impl VehicleTerm for SpeedFloor {
         Kind::Path
     }
     fn rows(&self, _j: usize) -> Vec<Row> {
-        vec![Row::ge("speed_floor", 0.0, 100.0, "m/s")]
+        vec![Row::at_least("speed_floor", 0.0).scale(100.0).unit("m/s")]
     }
     fn eval<S: Scalar>(&self, _j: usize, s: &VehicleAt<S>, out: &mut Out<'_, S>) {
         out.set(0, s.v - (s.pos[2] * 0.02 + 150.0));
@@ -663,7 +666,7 @@ impl PairTerm for Sep {
         "sep"
     }
     fn rows(&self, _j: usize, _k: usize) -> Vec<Row> {
-        vec![Row::ge("sep", 0.0, 1e6, "m^2")]
+        vec![Row::at_least("sep", 0.0).scale(1e6).unit("m^2")]
     }
     fn eval<S: Scalar>(&self, a: &VehicleAt<S>, b: &VehicleAt<S>, out: &mut Out<'_, S>) {
         let d: [S; 3] = std::array::from_fn(|c| a.pos[c] - b.pos[c]);
