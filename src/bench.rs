@@ -513,6 +513,16 @@ pub struct Meta {
     pub solve_repeats: usize,
     /// ctp version.
     pub version: String,
+    /// Machine (`uname -m`) and processor model (/proc/cpuinfo).
+    #[serde(default)]
+    pub machine: String,
+    /// Git commit of the working tree (`-dirty` with uncommitted changes),
+    /// `unknown` outside a repository.
+    #[serde(default)]
+    pub commit: String,
+    /// The command line that produced the report.
+    #[serde(default)]
+    pub command: String,
 }
 
 /// The whole report.
@@ -869,6 +879,12 @@ pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchRepo
             solve_grid: o.solve_grid(),
             solve_repeats: o.solve_repeats(),
             version: env!("CARGO_PKG_VERSION").to_string(),
+            machine: machine(),
+            commit: git_commit(),
+            command: std::iter::once("ctp".to_string())
+                .chain(std::env::args().skip(1))
+                .collect::<Vec<_>>()
+                .join(" "),
             ..Meta::default()
         },
         ..BenchReport::default()
@@ -1013,6 +1029,94 @@ pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchRepo
     Ok(rep)
 }
 
+/// Output of a command, trimmed (`None` if it cannot run or fails).
+fn command_output(program: &str, args: &[&str]) -> Option<String> {
+    let out = Command::new(program).args(args).output().ok()?;
+    out.status
+        .success()
+        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
+}
+
+/// `uname -m` and the processor model of /proc/cpuinfo.
+pub fn machine() -> String {
+    let arch = command_output("uname", &["-m"]).unwrap_or_else(|| std::env::consts::ARCH.into());
+    let model = std::fs::read_to_string("/proc/cpuinfo").ok().and_then(|c| {
+        c.lines()
+            .find(|l| l.starts_with("model name"))
+            .and_then(|l| l.split_once(':'))
+            .map(|(_, m)| m.trim().to_string())
+    });
+    match model {
+        Some(m) => format!("{arch}, {m}"),
+        None => arch,
+    }
+}
+
+/// The git commit of the current directory's tree (`-dirty` when it has
+/// uncommitted changes), or `unknown`.
+pub fn git_commit() -> String {
+    match command_output("git", &["rev-parse", "--short=12", "HEAD"]) {
+        Some(c) => {
+            match command_output("git", &["status", "--porcelain", "--untracked-files=no"]) {
+                Some(st) if !st.is_empty() => format!("{c}-dirty"),
+                _ => c,
+            }
+        }
+        None => "unknown".into(),
+    }
+}
+
+/// `YYYY-MM-DD HH:MM UTC` of a Unix time (the civil calendar from days,
+/// H. Hinnant's `civil_from_days`).
+pub fn utc_date(unix_s: u64) -> String {
+    let days = (unix_s / 86_400) as i64;
+    let (hh, mm) = ((unix_s % 86_400) / 3600, (unix_s % 3600) / 60);
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}-{m:02}-{d:02} {hh:02}:{mm:02} UTC")
+}
+
+/// Where `ctp bench --out PATH` writes: `PATH` and `PATH` with the
+/// extension `.json` when `PATH` ends in `.md` (`--out docs/results.md`),
+/// else `PATH.md` and `PATH.json`.
+pub fn report_paths(out: &str) -> (PathBuf, PathBuf) {
+    let p = PathBuf::from(out);
+    if p.extension().is_some_and(|e| e == "md") {
+        (p.clone(), p.with_extension("json"))
+    } else {
+        (
+            PathBuf::from(format!("{out}.md")),
+            PathBuf::from(format!("{out}.json")),
+        )
+    }
+}
+
+impl BenchReport {
+    /// Write the markdown report and the JSON record ([`report_paths`]),
+    /// creating the folder.
+    pub fn write(&self, out: &str) -> Result<(PathBuf, PathBuf), CtpError> {
+        let (md, json) = report_paths(out);
+        let io = |p: &std::path::Path, source| CtpError::Io {
+            path: p.display().to_string(),
+            source,
+        };
+        if let Some(dir) = md.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+        }
+        std::fs::write(&md, self.markdown()).map_err(|e| io(&md, e))?;
+        let text = serde_json::to_string_pretty(self).expect("reports serialize");
+        std::fs::write(&json, text).map_err(|e| io(&json, e))?;
+        Ok((md, json))
+    }
+}
+
 fn ms(s: f64) -> String {
     format!("{:.3}", s * 1e3)
 }
@@ -1025,8 +1129,16 @@ impl BenchReport {
     /// The markdown report.
     pub fn markdown(&self) -> String {
         let m = &self.meta;
+        let provenance = format!(
+            "Measured {} on {}, at commit `{}`, by `{}` (the command writes this report; run it again to refresh it).",
+            utc_date(m.started_unix_s),
+            if m.machine.is_empty() { "an unrecorded machine" } else { &m.machine },
+            if m.commit.is_empty() { "unknown" } else { &m.commit },
+            if m.command.is_empty() { "ctp bench" } else { &m.command },
+        );
         let mut s = format!(
             "# ctp bench{}\n\nctp {}, {} CPU(s), load average {:.2} / {:.2} / {:.2} at the start and {:.2} / {:.2} / {:.2} at the end, {:.0} s in all; time limit {} s per solve.\n\n\
+             {}\n\n\
              **Only ratios within this one run are meaningful**: the machine is shared and noisy, absolute times move with the load. Single-regime solves (b) and peer solves (c): the fastest of {} run(s) each (the runs agree in everything but time).\n\n",
             if m.quick { " --quick" } else { "" },
             m.version,
@@ -1035,6 +1147,7 @@ impl BenchReport {
             m.load_end[0], m.load_end[1], m.load_end[2],
             m.total_s,
             m.time_limit_s,
+            provenance,
             m.solve_repeats.max(1),
         );
         s += &format!("## (a) Model build and one evaluation (N_c = {NC_FULL}, m = {CONTROL_POINTS}, median)\n\n");

@@ -69,7 +69,7 @@ enum Cmd {
         #[arg(long = "time-limit", default_value_t = 600.0)]
         time_limit: f64,
         /// Backend option KEY=VALUE, repeatable: a key of the backend's
-        /// option table (README, "Limits, options and exit codes"; e.g. sqp:
+        /// option table (docs/options.md; e.g. sqp:
         /// qp, line_search; ipopt: mu_strategy, bound_push). An unknown key
         /// or a bad value is an error listing the known keys (exit 2).
         #[arg(long = "option", value_name = "KEY=VALUE")]
@@ -150,7 +150,8 @@ enum Cmd {
         /// The quick subset (about 2 minutes).
         #[arg(long)]
         quick: bool,
-        /// Write REPORT.md and REPORT.json (REPORT without extension).
+        /// Write the report: REPORT and its .json if REPORT ends in .md
+        /// (`--out docs/results.md`), else REPORT.md and REPORT.json.
         #[arg(long)]
         out: Option<String>,
         /// Comma-separated backends (default: all compiled in).
@@ -189,7 +190,7 @@ enum Cmd {
     /// each run in a fresh child process; results in DIR/results.jsonl
     /// (resumable), reports DIR/report.{md,json}, DIR/profile-*.svg.
     Suite {
-        /// Suite spec (JSON; see the README's "Benchmark suites").
+        /// Suite spec (JSON; see docs/suites.md).
         #[arg(required_unless_present = "run_json")]
         spec: Option<String>,
         /// Output directory (results.jsonl, reports, profiles).
@@ -676,10 +677,10 @@ fn run(cli: Cli) -> Result<(), Fail> {
             }
             o.scaling_solver = scaling_solver;
             let rep = ctp::bench::run(&o, &mut |l| eprintln!("== {l}"))?;
-            let md = rep.markdown();
-            print!("{md}");
+            print!("{}", rep.markdown());
             if let Some(path) = out {
-                write_report(&path, &md, &rep)?;
+                let (md, json) = rep.write(&path)?;
+                println!("report written to {} and {}", md.display(), json.display());
             }
             Ok(())
         }

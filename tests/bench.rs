@@ -424,3 +424,46 @@ fn report_without_peer_says_skipped() {
     assert!(md.contains("skipped: casadi not installed"));
     assert!(!md.contains("fastest ctp backend"));
 }
+
+#[test]
+fn report_says_when_where_and_how_it_was_measured() {
+    assert_eq!(ctp::bench::utc_date(0), "1970-01-01 00:00 UTC");
+    assert_eq!(
+        ctp::bench::utc_date(951_782_400 + 3_723),
+        "2000-02-29 01:02 UTC"
+    );
+    assert_eq!(ctp::bench::utc_date(1_798_675_200), "2026-12-31 00:00 UTC");
+    let rep = BenchReport {
+        meta: Meta {
+            started_unix_s: 1_798_675_200,
+            machine: "x86_64, Some CPU".into(),
+            commit: "0123456789ab".into(),
+            command: "ctp bench --quick --out docs/results.md".into(),
+            ..Meta::default()
+        },
+        ..BenchReport::default()
+    };
+    let md = rep.markdown();
+    assert!(
+        md.contains("Measured 2026-12-31 00:00 UTC on x86_64, Some CPU, at commit `0123456789ab`, by `ctp bench --quick --out docs/results.md`"),
+        "{md}"
+    );
+    // `--out docs/results.md` writes that page and its JSON beside it
+    let d = tmp("paths");
+    let page = d.join("docs/results.md");
+    let (md_path, json_path) = rep.write(page.to_str().unwrap()).unwrap();
+    assert_eq!(
+        (md_path.clone(), json_path.clone()),
+        (page.clone(), d.join("docs/results.json"))
+    );
+    assert_eq!(std::fs::read_to_string(&md_path).unwrap(), md);
+    let back: BenchReport =
+        serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
+    assert_eq!(back, rep);
+    // any other path gets both extensions
+    let (a, b) = ctp::bench::report_paths("out/bench");
+    assert_eq!(
+        (a.to_str().unwrap(), b.to_str().unwrap()),
+        ("out/bench.md", "out/bench.json")
+    );
+}
