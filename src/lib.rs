@@ -22,6 +22,18 @@ pub mod suite_child;
 
 pub use ctp_pipeline::CtpError;
 
+/// The README's and `docs/terms.md`'s Rust examples, compiled and run as
+/// doc tests (`cargo test --doc`), so the documents cannot drift from the
+/// API.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeExamples;
+
+/// See [`ReadmeExamples`].
+#[cfg(doctest)]
+#[doc = include_str!("../docs/terms.md")]
+pub struct TermsGuideExamples;
+
 /// The backends this build of `ctp` knows by name: the built-in ones
 /// ([`solvers::Registry::builtin`]) and the external adapter crates compiled
 /// in by cargo features (each also known by name when its feature is off,

@@ -1,6 +1,7 @@
-//! README's "Limits, options and exit codes" agrees with the code: the
-//! option table of every backend is the one `ctp_solvers::options` checks,
-//! and the size limits are the ones scenario validation enforces.
+//! The documents agree with the code: the option table of every backend is
+//! the one `ctp_solvers::options` checks, and the size limits in
+//! docs/formats.md and scenarios/README.md are the ones scenario
+//! validation enforces.
 
 use ctp_model::scenario::limits;
 
@@ -25,8 +26,9 @@ fn readme_lists_every_backends_options_as_checked() {
 }
 
 #[test]
-fn readme_and_scenario_readme_state_the_size_limits() {
-    let r = readme();
+fn formats_page_and_scenario_readme_state_the_size_limits() {
+    let r =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/formats.md")).unwrap();
     let s = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/README.md"))
         .unwrap();
     for (what, n) in [
@@ -36,7 +38,7 @@ fn readme_and_scenario_readme_state_the_size_limits() {
         ("weapon samples", limits::MAX_WEAPON_SAMPLES),
     ] {
         let row = format!("| {what} | {n} |");
-        assert!(r.contains(&row), "README.md lacks `{row}`");
+        assert!(r.contains(&row), "docs/formats.md lacks `{row}`");
         assert!(s.contains(&row), "scenarios/README.md lacks `{row}`");
     }
     let row = format!(

@@ -1,7 +1,7 @@
 """Benchmark suites: ``ctp.suite.run(spec, out, client=None)``.
 
-The same suite as ``ctp suite SPEC --out OUT`` (spec format: the README's
-"Benchmark suites"): every (case, backend) run not yet recorded in
+The same suite as ``ctp suite SPEC --out OUT`` (spec format:
+``docs/suites.md``): every (case, backend) run not yet recorded in
 ``OUT/results.jsonl`` is solved, its record appended as soon as it is done
 (so an interrupted suite resumes), then the file is rewritten in suite order
 and the reports ``OUT/report.md``, ``OUT/report.json``,
