@@ -679,11 +679,13 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     .iter()
                     .flat_map(|s| s.history.iter().cloned())
                     .collect();
+                let terms = all_terms(&rr.replan.scenario, &report.mission, &opts)?;
                 write_plots(
                     &PlotInput {
                         mission: &report.mission,
                         trajectories: &report.trajectories,
                         histories: &[(report.solver.clone(), history)],
+                        terms: Some(&terms),
                     },
                     std::path::Path::new(&dir),
                 )?;

@@ -33,7 +33,7 @@ fn external_backends_are_known_by_name() {
 #[cfg(all(feature = "ipopt", feature = "open", feature = "slsqp"))]
 #[test]
 fn compare_five_backends_on_scenario1() {
-    let d = common::tmp("backends", "compare");
+    let d = common::tmp("compare");
     let rep = d.join("report");
     let o = ctp(&[
         "compare",

@@ -177,7 +177,7 @@ fn impossible_replans_are_refused_naming_the_cause() {
 
 #[test]
 fn replan_then_check_with_its_parent_from_the_command_line() {
-    let d = common::tmp("replan", "cli");
+    let d = common::tmp("cli");
     let plan = d.join("plan.json");
     let new = d.join("new.json");
     let ev = d.join("pop.json");

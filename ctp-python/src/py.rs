@@ -55,6 +55,8 @@ pub(crate) fn py_err(e: RsError) -> PyErr {
         RsError::Solver(_) => SolverError::new_err(msg),
         RsError::Usage(_) => UsageError::new_err(msg),
         RsError::Io { .. } => OutputError::new_err(msg),
+        RsError::Impossible(_) => ScenarioError::new_err(msg),
+        RsError::Export(_) => ModelError::new_err(msg),
     }
 }
 
