@@ -9,7 +9,7 @@ use ctp::output::{
 };
 use ctp::output::{file_terms, objective_table};
 use ctp::pipeline::{all_terms, solve_with, SolveOptions};
-use ctp::plot::html::write_html;
+use ctp::plot::html::{write_html, write_report_page};
 use ctp::plot::{write_plots, PlotInput};
 use ctp::CtpError;
 use ctp_model::scenario::Scenario;
@@ -494,6 +494,9 @@ fn run(cli: Cli) -> Result<(), Fail> {
             print!("{md}");
             if let Some(path) = out {
                 write_report(&path, &md, &rep)?;
+                let page = format!("{path}.html");
+                write_report_page(std::path::Path::new(&page), "ctp compare", &md, &[])?;
+                println!("page written to {page}");
             }
             if rep
                 .rows
@@ -776,6 +779,21 @@ fn run(cli: Cli) -> Result<(), Fail> {
             for f in &fin.files {
                 println!("{}", f.display());
             }
+            // one page of the report: its markdown and profiles
+            let page = dir.join("report.html");
+            let svgs: Vec<_> = fin
+                .files
+                .iter()
+                .filter(|f| f.extension().is_some_and(|e| e == "svg"))
+                .cloned()
+                .collect();
+            write_report_page(
+                &page,
+                &format!("ctp suite {}", spec.name),
+                &fin.report.markdown(),
+                &svgs,
+            )?;
+            println!("{}", page.display());
             Ok(())
         }
         Cmd::Generate {

@@ -7,7 +7,7 @@
 use ctp::model::scenario::Scenario;
 use ctp::model::{Mission, Trajectory};
 use ctp::pipeline::{all_terms, problem4, SolveOptions};
-use ctp::plot::html::{page, write_html};
+use ctp::plot::html::{page, report_page, write_html};
 use ctp::plot::{write_plots, PlotInput};
 use ctp_model::declare::TermSet;
 use std::path::{Path, PathBuf};
@@ -273,4 +273,35 @@ fn html_page_draws_in_headless_chromium() {
     // (shaded surfaces, antialiased curves) have thousands
     assert!(colours > 1000, "screenshot has only {colours} colours");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn report_page_renders_tables_and_inlines_profiles() {
+    let md = "# Suite `ci`\n\n| backend | solved |\n|---|---:|\n| sqp | 12 |\n| a<b | 1 |\n";
+    let svg = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<svg width=\"10\" height=\"10\" xmlns=\"http://www.w3.org/2000/svg\"><text>time</text></svg>";
+    let p = report_page(
+        "ctp suite ci",
+        md,
+        &[("profile-time.svg".into(), svg.into())],
+    );
+    assert_eq!(
+        p,
+        report_page(
+            "ctp suite ci",
+            md,
+            &[("profile-time.svg".into(), svg.into())]
+        )
+    );
+    assert!(p.contains("<title>ctp suite ci</title>"));
+    assert!(p.contains("<h1>Suite <code>ci</code></h1>"), "{p}");
+    assert_eq!(p.matches("<h1>").count(), 1, "one top heading");
+    assert!(p.contains("<table>") && p.contains("<td>sqp</td>"), "{p}");
+    assert!(p.contains("a&lt;b"), "cells escaped");
+    assert!(
+        p.contains("<figure>\n<svg"),
+        "SVG inlined without its XML declaration"
+    );
+    assert!(!p.contains("<?xml"));
+    assert!(p.contains("<figcaption>profile-time.svg</figcaption>"));
+    assert!(!p.contains("<script"), "a report page has no script");
 }

@@ -62,6 +62,9 @@ fn scenario_err(e: RsScenarioError) -> PyErr {
     py_err(RsError::from(e))
 }
 
+/// The matplotlib drawing of `Result.plot_3d`.
+const PLOT_SOURCE: &str = include_str!("plot.py");
+
 /// Python helpers: JSON with numpy scalars and arrays accepted.
 const HELPERS: &std::ffi::CStr = cr#"
 import json
@@ -591,6 +594,52 @@ impl SolveResult {
             out.set_item(key, v.into_pyarray(py))?;
         }
         Ok(out)
+    }
+
+    /// A matplotlib figure of the 3-D scene, as `ctp plot`'s view_3d.svg
+    /// (the paper's Figs 2 and 4): threat hemispheres, no-fly cylinders,
+    /// radars, targets, AAR boxes and each trajectory with its initial
+    /// point, release point and time marks (km; x east, y north, h up).
+    /// `ax`: a 3-D matplotlib axes to draw into (default: a new figure);
+    /// `n`: samples per trajectory. Needs matplotlib.
+    #[pyo3(signature = (ax=None, n=SAMPLES))]
+    fn plot_3d<'py>(
+        &self,
+        py: Python<'py>,
+        ax: Option<Bound<'py, PyAny>>,
+        n: usize,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let m = &self.report.mission;
+        let scene = serde_json::json!({
+            "name": m.name,
+            "threats": m.threats.iter().map(|t| serde_json::json!({
+                "name": t.name, "center": t.center, "radius": t.radius
+            })).collect::<Vec<_>>(),
+            "no_fly_zones": m.no_fly_zones.iter().map(|z| serde_json::json!({
+                "name": z.name, "center": z.center, "radius": z.radius
+            })).collect::<Vec<_>>(),
+            "radars": m.radars.iter().map(|(name, r)| serde_json::json!({
+                "name": name, "position": r.position
+            })).collect::<Vec<_>>(),
+            "targets": m.vehicles.iter().map(|v| serde_json::json!({
+                "name": v.target_name, "position": v.target
+            })).collect::<Vec<_>>(),
+            "aar": m.vehicles.iter().map(|v| serde_json::json!({
+                "name": v.name, "center": v.aar_center
+            })).collect::<Vec<_>>(),
+            "aar_half_widths": m.release.half_widths,
+        });
+        let vehicles = PyList::empty(py);
+        for t in &self.report.trajectories {
+            let name = PyString::new(py, &t.name);
+            let s = self.samples(py, name.as_any(), n)?;
+            vehicles.append((t.name.clone(), s))?;
+        }
+        let code = std::ffi::CString::new(PLOT_SOURCE).expect("no NUL in plot.py");
+        let module = PyModule::from_code(py, &code, c"ctp/plot.py", c"ctp.plot")?;
+        module
+            .getattr("plot_3d")?
+            .call1((to_py(py, &scene)?, vehicles, ax))
     }
 
     /// The interchange solution file as JSON text, exactly what

@@ -308,3 +308,61 @@ pub fn write_html(input: &PlotInput, path: &Path) -> Result<(), CtpError> {
         source,
     })
 }
+
+/// One static HTML page of a report (`ctp compare`, `ctp suite`): its
+/// markdown (tables included) rendered, then each SVG figure inlined, with
+/// a title. No script and no network; the same input gives the same
+/// bytes.
+pub fn report_page(title: &str, markdown: &str, figures: &[(String, String)]) -> String {
+    use pulldown_cmark::{html, Options, Parser};
+    let mut body = String::new();
+    html::push_html(&mut body, Parser::new_ext(markdown, Options::ENABLE_TABLES));
+    let mut figs = String::new();
+    for (caption, svg) in figures {
+        // the SVG's own XML declaration may not stand inside HTML
+        let svg = svg
+            .trim_start()
+            .strip_prefix("<?xml")
+            .and_then(|s| s.split_once("?>").map(|x| x.1.trim_start()))
+            .unwrap_or(svg);
+        figs.push_str(&format!(
+            "<figure>\n{svg}\n<figcaption>{}</figcaption>\n</figure>\n",
+            html_escape(caption)
+        ));
+    }
+    let title = html_escape(title);
+    // the markdown's own top heading, else the title
+    let h1 = if markdown.trim_start().starts_with("# ") {
+        String::new()
+    } else {
+        format!("<h1>{title}</h1>\n")
+    };
+    format!(
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{title}</title>\n<style>\n{REPORT_CSS}</style>\n</head>\n<body>\n{h1}{body}{figs}</body>\n</html>\n"
+    )
+}
+
+/// Write [`report_page`] of `markdown` and the SVG files `svgs` (read
+/// from disk, captioned by file name) to `path`.
+pub fn write_report_page(
+    path: &Path,
+    title: &str,
+    markdown: &str,
+    svgs: &[std::path::PathBuf],
+) -> Result<(), CtpError> {
+    let mut figures = Vec::new();
+    for p in svgs {
+        let svg = std::fs::read_to_string(p).map_err(|source| CtpError::Io {
+            path: p.display().to_string(),
+            source,
+        })?;
+        let name = p
+            .file_name()
+            .map_or(String::new(), |n| n.to_string_lossy().into_owned());
+        figures.push((name, svg));
+    }
+    std::fs::write(path, report_page(title, markdown, &figures)).map_err(|source| CtpError::Io {
+        path: path.display().to_string(),
+        source,
+    })
+}

@@ -96,6 +96,9 @@ pub struct Arrival {
     pub hi: f64,
 }
 
+/// One curve of a row: vehicle or pair name, colour index, points (t, value).
+pub type RowCurve = (String, usize, Vec<(f64, f64)>);
+
 /// A row over time with its bounds, one curve per vehicle or pair.
 #[derive(Clone, Debug)]
 pub struct RowPanel {
@@ -108,7 +111,7 @@ pub struct RowPanel {
     /// Upper bound.
     pub hi: f64,
     /// Curves: (curve name, colour index, points (t, value)).
-    pub curves: Vec<(String, usize, Vec<(f64, f64)>)>,
+    pub curves: Vec<RowCurve>,
 }
 
 /// One terminal condition of one vehicle, for the table.

@@ -17,7 +17,7 @@ const STRIDE: usize = 4;
 
 /// A "nice" step (1, 2 or 5 times a power of ten) near `span / n`.
 pub(super) fn nice_step(span: f64, n: f64) -> f64 {
-    if !(span > 0.0) || !span.is_finite() {
+    if span.is_nan() || span <= 0.0 || !span.is_finite() {
         return 1.0;
     }
     let raw = span / n;
@@ -67,7 +67,7 @@ fn ceiling_km(m: &Mission, series: &[Series]) -> f64 {
             .iter()
             .map(|v| v.aar_center[2] + m.release.half_widths[2]),
     );
-    let top = min_max(hs.into_iter()).map_or(1.0, |r| r.1) * 1e-3;
+    let top = min_max(hs).map_or(1.0, |r| r.1) * 1e-3;
     (top * 1.08).max(0.5)
 }
 
