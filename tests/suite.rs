@@ -439,3 +439,34 @@ fn a_registered_backend_runs_through_pipeline_compare_and_suites() {
     assert_eq!(a.objective, b.objective);
     assert!(b.evaluations[0] > 0 && b.evaluations == a.evaluations);
 }
+
+/// The single-NLP mode in a suite, with repeats: every backend gets the
+/// same NLP, the record has the NLP's verdict and every repeat's time.
+#[test]
+fn single_nlp_suite_with_repeats() {
+    let d = tmp("single");
+    let spec = write_spec(
+        &d,
+        r#"{"name": "one-nlp", "backends": ["sqp", "alm"],
+            "settings": {"time_limit_s": 30, "mode": "single_nlp", "repeats": 2},
+            "generated": [{"name": "g", "vehicles": 2, "seeds": 3, "collocation": 10, "control_points": 8}]}"#,
+    );
+    let out = d.join("out");
+    run(&spec, &out, "2");
+    let rs = records(&out);
+    assert_eq!(rs.len(), 2);
+    let fp = &rs[0].nlp.as_ref().unwrap().fingerprint;
+    for r in &rs {
+        let v = r.nlp.as_ref().expect("the NLP's verdict");
+        assert_eq!(&v.fingerprint, fp);
+        assert_eq!(r.times_s.len(), 2);
+        assert_eq!(r.stages, 1);
+        assert_eq!(r.solved, v.status == ctp::solvers::Status::Converged);
+        assert!(r.evaluations.iter().all(|&e| e > 0), "{r:?}");
+    }
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains("Mode: single NLP") && md.contains("KKT residual"),
+        "{md}"
+    );
+}

@@ -376,16 +376,19 @@ impl CompareReport {
             s += "\n";
         }
         if single {
-            if let Some(fp) = self.rows.first().and_then(|r| r.nlp.as_ref()) {
-                let same = self
+            let mut names: Vec<&str> = self.rows.iter().map(|r| r.scenario.as_str()).collect();
+            names.dedup();
+            for name in names {
+                let fps: Vec<&str> = self
                     .rows
                     .iter()
-                    .filter(|r| r.scenario == self.rows[0].scenario)
-                    .all(|r| r.nlp.as_ref().map(|v| &v.fingerprint) == Some(&fp.fingerprint));
+                    .filter(|r| r.scenario == name)
+                    .filter_map(|r| r.nlp.as_ref().map(|v| v.fingerprint.as_str()))
+                    .collect();
+                let same = fps.windows(2).all(|w| w[0] == w[1]);
                 s += &format!(
-                    "\nNLP fingerprint of {}: {}{}\n",
-                    self.rows[0].scenario,
-                    fp.fingerprint,
+                    "\nNLP fingerprint of {name}: {}{}\n",
+                    fps.first().copied().unwrap_or("-"),
                     if same {
                         " (the same for every backend)"
                     } else {

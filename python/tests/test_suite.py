@@ -39,7 +39,7 @@ def records(out):
 
 
 def no_times(recs):
-    return [{k: v for k, v in r.items() if k != "solve_time_s"} for r in recs]
+    return [{k: v for k, v in r.items() if k not in ("solve_time_s", "times_s")} for r in recs]
 
 
 def timeless_report(rep):
@@ -51,7 +51,7 @@ def timeless_report(rep):
     for row in rep["case_rows"]:
         for r in row["results"]:
             if r is not None:
-                del r["solve_time_s"]
+                del r["solve_time_s"], r["times_s"]
     return rep
 
 

@@ -290,3 +290,111 @@ fn report_tables_by_hand() {
     let rep = Report::new(&spec, &sel);
     assert_eq!(rep.backend_rows[0].failures.get("missing"), Some(&1));
 }
+
+#[test]
+fn quality_rule_and_evaluation_budget_in_the_report() {
+    let mut spec = parse(
+        r#"{"name": "q", "backends": ["sqp", "alm"],
+            "report": {"objective_rtol": 1e-3, "max_evaluations": {"hessian": 50}},
+            "generated": [{"name": "g", "vehicles": [1, 2], "seeds": 1,
+                           "collocation": 10, "control_points": 8}]}"#,
+    )
+    .unwrap();
+    for r in &mut spec.runs {
+        r.settings.time_limit_s = 10.0;
+    }
+    assert_eq!(spec.report.objective_rtol, 1e-3);
+    assert_eq!(spec.report.max_evaluations.hessian, Some(50));
+    let ids = spec.cases();
+    // case 1: alm converged 1 % worse; case 2: alm best but over the
+    // Hessian budget, so the sqp's J is the best that counts
+    let mut recs = vec![
+        rec(&ids[0], "sqp", true, 1.0, 5),
+        rec(&ids[0], "alm", true, 2.0, 5),
+        rec(&ids[1], "sqp", true, 1.0, 5),
+        rec(&ids[1], "alm", true, 2.0, 5),
+    ];
+    recs[1].objective = Some(1.01);
+    recs[2].objective = Some(1.0005);
+    recs[3].objective = Some(0.9);
+    recs[3].evaluations = [60, 60, 60, 60, 60];
+    for (r, run) in recs.iter_mut().zip(&spec.runs) {
+        r.fingerprint = run.fingerprint();
+    }
+    let (sel, _) = select(&spec, &recs);
+    let rep = Report::new(&spec, &sel);
+    assert_eq!(rep.case_rows[0].verdicts, ["solved", "worse_optimum"]);
+    assert_eq!(rep.case_rows[0].best_objective, Some(1.0));
+    assert!((rep.case_rows[0].objective_gap[1].unwrap() - 0.01).abs() < 1e-12);
+    assert_eq!(rep.case_rows[1].verdicts, ["solved", "evaluation_budget"]);
+    assert_eq!(rep.case_rows[1].best_objective, Some(1.0005));
+    let alm = &rep.backend_rows[1];
+    assert_eq!((alm.solved, alm.worse_optima), (0, 1));
+    assert_eq!(alm.failures.get("evaluation_budget"), Some(&1));
+    // the profile counts solved runs; the dotted curve worse optima too
+    assert_eq!(rep.profile_time.rho(1, f64::INFINITY), 0.0);
+    assert_eq!(
+        rho(&rep.profile_time.converged_curves[1], f64::INFINITY),
+        0.5
+    );
+    let svg = profile_svg(&rep.profile_time, "t");
+    assert!(svg.contains("stroke-dasharray=\"2 3\"") && svg.contains("with worse optima"));
+    let md = rep.markdown();
+    assert!(md.contains("| alm | 0/2 | 0.0 | 1 |"), "{md}");
+    assert!(
+        md.contains("worse_optimum") && md.contains("+1.0e-2"),
+        "{md}"
+    );
+    assert!(md.contains("Evaluation budget (a run above it is not solved): Hessian 50"));
+}
+
+#[test]
+fn new_settings_keep_old_fingerprints_and_have_spec_errors() {
+    // defaults are not serialized: a run's fingerprint without repeats or
+    // mode is the one it had before these settings existed
+    let s = parse(
+        r#"{"name": "t", "backends": ["sqp"],
+            "generated": [{"name": "g", "vehicles": 1, "seeds": 1, "collocation": 10, "control_points": 8}]}"#,
+    )
+    .unwrap();
+    let text = serde_json::to_string(&s.runs[0]).unwrap();
+    assert!(
+        !text.contains("repeats") && !text.contains("mode"),
+        "{text}"
+    );
+    let r = parse(
+        r#"{"name": "t", "backends": ["sqp"], "settings": {"repeats": 3, "mode": "single_nlp"},
+            "generated": [{"name": "g", "vehicles": 1, "seeds": 1, "collocation": 10, "control_points": 8}]}"#,
+    )
+    .unwrap();
+    assert_eq!(r.runs[0].settings.repeats, 3);
+    assert_eq!(r.mode(), crate::quality::Mode::SingleNlp);
+    assert_ne!(r.runs[0].fingerprint(), s.runs[0].fingerprint());
+    let fam = r#""generated": [{"name": "g", "vehicles": 1, "seeds": 1, "collocation": 10, "control_points": 8}]"#;
+    for (extra, want) in [
+        (
+            r#""settings": {"mode": "fast"}"#,
+            "settings.mode: unknown variant `fast`",
+        ),
+        (
+            r#""settings": {"repeats": 0}"#,
+            "settings.repeats: expected a positive integer",
+        ),
+        (
+            r#""report": {"objective_rtol": -1}"#,
+            "report.objective_rtol: must be a non-negative number",
+        ),
+        (
+            r#""report": {"max_evaluations": {"hessians": 3}}"#,
+            "report.max_evaluations.hessians: unknown field",
+        ),
+        (
+            r#""report": {"sgm_shift_s": "1"}"#,
+            "report.sgm_shift_s: expected a number, got a string",
+        ),
+    ] {
+        let text = format!(r#"{{"name": "t", "backends": ["sqp"], {extra}, {fam}}}"#);
+        let e = parse(&text).unwrap_err();
+        assert!(e.contains(want), "{e}\n want {want}");
+    }
+}
