@@ -40,7 +40,9 @@ def pending(spec, out):
 
 def report(spec, out):
     """Rewrite ``out/results.jsonl`` in suite order and the reports from it
-    (``ctp suite SPEC --out OUT --report-only``); returns the report dict
+    (``ctp suite SPEC --out OUT --report-only``): records of other runs or
+    settings are set aside in ``out/results-other.jsonl``, never deleted,
+    and come back when their spec is reported again; returns the report dict
     (the content of ``out/report.json``)."""
     text, set_aside, unparsable = _finish(os.fspath(spec), os.fspath(out))  # noqa: F821
     rep = json.loads(text)
