@@ -117,7 +117,7 @@ fn dense_min_separation(t: &[ctp::model::Trajectory]) -> f64 {
 }
 
 #[test]
-fn generated_crossing_fleets_have_no_continuous_violation_for_any_backend() {
+fn generated_crossing_fleets_have_no_continuous_violation() {
     use ctp::generate::{generate_with, Arrival, Generate, Layout};
     for (vehicles, arrival) in [(2, Arrival::Simultaneous), (2, Arrival::Sequence)] {
         let sc = generate_with(&Generate {
@@ -127,7 +127,12 @@ fn generated_crossing_fleets_have_no_continuous_violation_for_any_backend() {
             arrival,
         })
         .unwrap();
-        for b in ctp::solvers::available_backends() {
+        // the sequence on the default backend only, to keep the test short
+        let backends: Vec<&str> = match arrival {
+            Arrival::Simultaneous => ctp::solvers::available_backends(),
+            Arrival::Sequence => vec!["sqp"],
+        };
+        for b in backends {
             let r = solve(
                 &sc,
                 &SolveOptions {

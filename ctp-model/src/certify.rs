@@ -176,7 +176,7 @@ fn certify_pair(
     };
     // the later aircraft sits at tau T_e / T_l, not tau: at most this far
     let slack = max_tau_speed(&late.spline) * (1.0 - early.duration / late.duration);
-    if !(slack <= SLACK_M) {
+    if slack.is_nan() || slack > SLACK_M {
         return Err(format!(
             "the durations differ ({:.3} s and {:.3} s)",
             a.duration, b.duration

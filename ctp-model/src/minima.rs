@@ -126,7 +126,8 @@ pub fn candidates(ms: &[f64], threshold: f64) -> Vec<usize> {
             let dr = if i + 1 < n { ms[i + 1] - ms[i] } else { 0.0 };
             let bulge = dl.max(dr);
             // NaN or -inf margins are minima to report as they are
-            !(ms[i] - bulge >= threshold)
+            let low = ms[i] - bulge;
+            low.is_nan() || low < threshold
         })
         .collect()
 }

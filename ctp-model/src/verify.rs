@@ -593,15 +593,21 @@ fn violated_runs(worst: &[f64], tol: f64) -> Vec<(usize, usize, usize)> {
 /// Where refinement rows go for one term on one grid (abscissae `xs`,
 /// worst violation per sample `worst`, the term's continuous minima
 /// `dips`): at the argmin of every continuous minimum violated by more
-/// than `tol`, and in every run of violated samples also at the midpoints
+/// than `dip_tol`, and in every run of samples violated by more than `tol` of violated samples also at the midpoints
 /// between its worst sample and the unviolated samples on either side (one
 /// round quarters the gap instead of halving it: the bulge of a cubic
 /// between rows shrinks about 16 times per halving); a run without a
 /// continuous minimum gets its worst sample. Sorted, without repeats.
-fn refinement_places(xs: &[f64], worst: &[f64], dips: &[(usize, Dip)], tol: f64) -> Vec<f64> {
+fn refinement_places(
+    xs: &[f64],
+    worst: &[f64],
+    dips: &[(usize, Dip)],
+    tol: f64,
+    dip_tol: f64,
+) -> Vec<f64> {
     let violated: Vec<f64> = dips
         .iter()
-        .filter(|(_, d)| -d.margin > tol)
+        .filter(|(_, d)| -d.margin > dip_tol)
         .map(|(_, d)| d.at)
         .collect();
     let mut out = violated.clone();
@@ -624,15 +630,18 @@ fn refinement_places(xs: &[f64], worst: &[f64], dips: &[(usize, Dip)], tol: f64)
 
 /// For refinement: per vehicle, the points `(tau, path term index)` to
 /// add: for each path term, the argmins of its continuous minima violated
-/// by more than `tol` (scaled units) between the samples `i / fine`, and
-/// the quarter points of every run of violated samples
-/// ([`refinement_places`]).
+/// by more than `dip_tol` (scaled units) between the samples `i / fine`,
+/// and the worst and quarter points of every run of samples violated by
+/// more than `tol` ([`refinement_places`]). With `dip_tol` the check's
+/// tolerance, a dip the check accepts adds no row (a row there moves the
+/// next dips and costs rounds).
 pub fn refinement_points(
     mission: &Mission,
     terms: &TermSet,
     traj: &[Trajectory],
     fine: usize,
     tol: f64,
+    dip_tol: f64,
 ) -> Vec<Vec<(f64, usize)>> {
     let mut vals = Vec::new();
     traj.iter()
@@ -660,7 +669,7 @@ pub fn refinement_points(
                     .collect();
                 let d = path_dips(&**term, j, t, &states, mission.g);
                 out.extend(
-                    refinement_places(&xs, &worst, &d, tol)
+                    refinement_places(&xs, &worst, &d, tol, dip_tol)
                         .into_iter()
                         .map(|tau| (tau, ti)),
                 );
@@ -672,8 +681,9 @@ pub fn refinement_points(
 }
 
 /// For refinement of pairwise terms: on the fine common-time grid of every
-/// pair, the argmins of the continuous minima violated by more than `tol`
-/// and the quarter points of every violated run ([`refinement_places`]),
+/// pair, the argmins of the continuous minima violated by more than
+/// `dip_tol` and the quarter points of every run violated by more than
+/// `tol` ([`refinement_places`]),
 /// as [`PairPoint`]s at `frac = t / T_early` (the earlier vehicle by the
 /// timing's order).
 pub fn pair_refinement_points(
@@ -682,6 +692,7 @@ pub fn pair_refinement_points(
     traj: &[Trajectory],
     fine: usize,
     tol: f64,
+    dip_tol: f64,
 ) -> Vec<PairPoint> {
     let ranks = mission.timing.ranks(mission.vehicles.len());
     let mut vals = Vec::new();
@@ -712,7 +723,7 @@ pub fn pair_refinement_points(
                 };
                 let xs: Vec<f64> = grid.iter().map(|x| x.0).collect();
                 let d = pair_dips(&**term, j, k, traj, &grid, mission.g);
-                for time in refinement_places(&xs, &worst, &d, tol) {
+                for time in refinement_places(&xs, &worst, &d, tol, dip_tol) {
                     out.push(PairPoint {
                         term: ti,
                         j,
@@ -750,7 +761,7 @@ mod tests {
         // a run of one point: itself only
         w[13] = 1e-2;
         assert_eq!(
-            refinement_places(&xs, &w, &[], tol),
+            refinement_places(&xs, &w, &[], tol, tol),
             vec![4.0, 6.0, 8.0, 13.0]
         );
         // a continuous minimum inside a run replaces its worst sample; one
@@ -759,7 +770,7 @@ mod tests {
         let dip = |at, margin| (0, Dip { at, margin });
         let d = [dip(5.7, -6e-3), dip(11.4, -1e-4), dip(0.5, -1e-7)];
         assert_eq!(
-            refinement_places(&xs, &w, &d, tol),
+            refinement_places(&xs, &w, &d, tol, tol),
             vec![4.0, 5.7, 8.0, 11.4, 13.0]
         );
         // a run reaching the end of the grid
@@ -767,7 +778,10 @@ mod tests {
         e[5] = 1e-3;
         e[6] = 2e-3;
         e[7] = 3e-3;
-        assert_eq!(refinement_places(&xs[..8], &e, &[], tol), vec![5.0, 7.0]);
-        assert!(refinement_places(&xs[..3], &[0.0, 1e-7, 0.0], &[], tol).is_empty());
+        assert_eq!(
+            refinement_places(&xs[..8], &e, &[], tol, tol),
+            vec![5.0, 7.0]
+        );
+        assert!(refinement_places(&xs[..3], &[0.0, 1e-7, 0.0], &[], tol, tol).is_empty());
     }
 }

@@ -299,12 +299,12 @@ fn an_expression_beyond_the_stated_limits_is_refused_naming_the_term() {
     std::thread::Builder::new()
         .stack_size(2 << 20)
         .spawn(|| {
-            let text = vec!["v"; (MAX_TOKENS + 1) / 2].join("+");
+            let text = vec!["v"; MAX_TOKENS.div_ceil(2)].join("+");
             let spec = TermSpec::path("wide", &text, Some(0.0), None, "m/s");
             let c = compile_spec(&spec, &["UCAV1"], 9.81).unwrap();
             let mut s = ctp_model::declare::VehicleAt::nan(0.5);
             s.v = 2.0;
-            assert_eq!(c.expr.eval(&s), 2.0 * ((MAX_TOKENS + 1) / 2) as f64);
+            assert_eq!(c.expr.eval(&s), 2.0 * (MAX_TOKENS.div_ceil(2)) as f64);
             let ast = ctp_model::expr::parse(&text).unwrap();
             let printed = ast.to_string();
             assert_eq!(

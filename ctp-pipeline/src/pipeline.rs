@@ -543,6 +543,13 @@ fn carry_on_grid(v: &[f64], k: usize, n_next: usize) -> f64 {
     ratio * ((1.0 - w) * v[lo] + w * v[hi])
 }
 
+/// The threshold of refinement at the continuous minima between the
+/// samples: the check's tolerance (a dip within it passes the check), at
+/// least the refinement tolerance `tol` of the samples.
+fn dip_tolerance(mission: &Mission, tol: f64) -> f64 {
+    CheckOptions::for_mission(mission).tolerance.max(tol)
+}
+
 /// The run's clock: what is left of the time limit for the next stage.
 struct Clock {
     t0: Instant,
@@ -773,8 +780,9 @@ impl FlatRun<'_> {
         let fine = 20 * self.p4.discretization.collocation_intervals;
         let tol = self.opts.settings.feasibility_tol.max(1e-6);
         let ms = &self.p4.mission;
-        let points = refinement_points(ms, &self.p4.terms, &self.traj, fine, tol);
-        let pairs = pair_refinement_points(ms, &self.p4.terms, &self.traj, fine, tol);
+        let dip_tol = dip_tolerance(ms, tol);
+        let points = refinement_points(ms, &self.p4.terms, &self.traj, fine, tol, dip_tol);
+        let pairs = pair_refinement_points(ms, &self.p4.terms, &self.traj, fine, tol, dip_tol);
         let new = points
             .iter()
             .enumerate()
@@ -830,10 +838,12 @@ impl FlatRun<'_> {
 
     fn still_violated(&self, fine: usize, tol: f64) -> bool {
         let ms = &self.p4.mission;
-        refinement_points(ms, &self.p4.terms, &self.traj, fine, tol)
+        let dip_tol = dip_tolerance(ms, tol);
+        refinement_points(ms, &self.p4.terms, &self.traj, fine, tol, dip_tol)
             .iter()
             .any(|p| !p.is_empty())
-            || !pair_refinement_points(ms, &self.p4.terms, &self.traj, fine, tol).is_empty()
+            || !pair_refinement_points(ms, &self.p4.terms, &self.traj, fine, tol, dip_tol)
+                .is_empty()
     }
 
     /// Phase 3: the independent check of the final trajectories, and the
