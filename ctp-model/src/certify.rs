@@ -43,7 +43,8 @@ pub struct Certificate {
     /// on the whole trajectory to the check's tolerance, not only at the
     /// samples.
     pub certified: bool,
-    /// How: `convex hull, N segments`, or why it is only sampled.
+    /// How: `convex hull, N segments`, or why it is only sampled (`the
+    /// row reads more than the position`).
     pub detail: String,
 }
 
@@ -89,9 +90,9 @@ pub fn certify_terms(
                                 .flatten()
                                 .is_none()
                             {
-                                "sampled: the row reads more than the position".into()
+                                "the row reads more than the position".into()
                             } else {
-                                format!("sampled: the hull did not close for {}", names[j])
+                                format!("the hull did not close for {}", names[j])
                             },
                         );
                         break;
@@ -117,7 +118,7 @@ pub fn certify_terms(
                 match certify_pair(&**term, ri, row, &traj[j], &traj[k], tol) {
                     Ok(n) => segments += n,
                     Err(why) => {
-                        failed = Some(format!("sampled: {why} ({}, {})", names[j], names[k]));
+                        failed = Some(format!("{why} ({}, {})", names[j], names[k]));
                         break;
                     }
                 }
