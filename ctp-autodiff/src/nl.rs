@@ -360,10 +360,9 @@ fn plan(rec: &Recorded, branches: Branches) -> Plan {
     first.extend(both);
     first.extend(many);
     let mut defined = vec![None; nodes.len()];
-    let mut k = 0u32;
-    for &i in first.iter().chain(per_row.iter().flatten()).chain(&in_obj) {
-        defined[i as usize] = Some(k);
-        k += 1;
+    let all = first.iter().chain(per_row.iter().flatten()).chain(&in_obj);
+    for (k, &i) in all.enumerate() {
+        defined[i as usize] = Some(k as u32);
     }
     // sparsity and the variable order
     let mut stamp = vec![u32::MAX; nodes.len()];

@@ -463,6 +463,11 @@ impl ProblemBuilder {
     }
 }
 
+/// An objective term as a recording walks it: kernel and label.
+pub(crate) type ObjRef<'a> = (&'a dyn Kernel, &'a str);
+/// A constraint term: kernel, label and first row.
+pub(crate) type ConRef<'a> = (&'a dyn Kernel, &'a str, usize);
+
 /// An assembled problem: terms bound to variables, with fixed sparsity.
 pub struct Problem {
     n: usize,
@@ -509,7 +514,7 @@ impl Problem {
     }
     /// The objective terms (kernel, label) and the constraint terms
     /// (kernel, label, first row), in order: what a recording walks.
-    pub(crate) fn blocks(&self) -> (Vec<(&dyn Kernel, &str)>, Vec<(&dyn Kernel, &str, usize)>) {
+    pub(crate) fn blocks(&self) -> (Vec<ObjRef<'_>>, Vec<ConRef<'_>>) {
         let obj = self
             .obj
             .iter()
