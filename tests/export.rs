@@ -134,6 +134,48 @@ fn the_file_of_scenario_2_has_ctps_values_and_derivatives() {
     file_equals_ctp("scenario2", Some((20, 10)));
 }
 
+/// Expression terms with the nonsmooth functions (each a branch) and
+/// `atan2`, a pairwise one among them: the same agreement (at points away
+/// from the kinks, where the two one-sided derivatives differ: the start
+/// has both aircraft level at one altitude).
+#[test]
+fn expression_terms_with_branches_are_exported_exactly() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/scenario1.json");
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    json["terms"] = serde_json::json!([
+        {"name": "kinks", "kind": "path", "lower": -1e9,
+         "expr": "min(v, 180) - abs(gamma - 0.3) * 10 + max(h, 2500) * 1e-3 + atan2(vy, vx)"},
+        {"name": "level", "kind": "running_cost", "weight": 0.01, "expr": "abs(n_x - 0.5) + max(n_h, 0.3)"},
+        {"name": "apart", "kind": "pairwise", "lower": -1e9, "expr": "abs(a.x - b.x + 123) + min(a.h, b.h + 100)"}
+    ]);
+    let sc = Scenario::from_json_str(&json.to_string()).unwrap();
+    let opts = SolveOptions {
+        collocation: Some(10),
+        control_points: Some(8),
+        multiresolution: false,
+        refine: false,
+        separation_margin: f64::INFINITY,
+        ..SolveOptions::default()
+    };
+    for branches in [Branches::IfThenElse, Branches::Products] {
+        let nl = NlOptions {
+            branches,
+            name: "terms".into(),
+        };
+        let ex = export_nl(&sc, &opts, &nl, &mut |_| {}).unwrap();
+        assert!(ex.files.stats.branches > 0);
+        assert!(ex
+            .problem
+            .row_specs()
+            .iter()
+            .any(|r| r.name.contains("apart")));
+        for (k, x) in points(ex.problem.initial_point()).iter().enumerate() {
+            compare_at(&ex, x, &format!("expression terms {branches:?} point {k}"));
+        }
+    }
+}
+
 #[test]
 fn the_three_files_are_written_and_the_names_line_up() {
     let ex = export("scenario1", Some((10, 8)), Branches::IfThenElse);
