@@ -557,6 +557,36 @@ impl Handle {
     }
 }
 
+/// Ipopt's `Invalid_Option` at solve time (every option was accepted when
+/// set): the options ctp sets itself are valid for every build, so it is
+/// one of the caller's, a value this Ipopt build cannot use (for example a
+/// linear solver it was built without). The error names them.
+fn invalid_option(given: &[(String, String)]) -> SolverError {
+    let reason = match given {
+        [] => "Ipopt reported Invalid_Option for the options ctp sets".to_string(),
+        [(k, v)] => format!(
+            "Ipopt option `{}` = `{}`: Ipopt reported Invalid_Option (a value this Ipopt build cannot use, e.g. a linear solver it was built without)",
+            k.trim(),
+            v.trim()
+        ),
+        many => format!(
+            "Ipopt reported Invalid_Option for one of the options given ({}): a value this Ipopt build cannot use, e.g. a linear solver it was built without",
+            many.iter()
+                .map(|(k, v)| format!("`{}` = `{}`", k.trim(), v.trim()))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    };
+    let name = match given {
+        [(k, _)] => crate::options::IPOPT
+            .iter()
+            .find(|s| s.name == k.trim())
+            .map_or("options", |s| s.name),
+        _ => "options",
+    };
+    SolverError::InvalidSetting { name, reason }
+}
+
 fn to_c_index(v: usize, what: &str) -> Result<c_int, SolverError> {
     c_int::try_from(v).map_err(|_| {
         SolverError::InvalidProblem(format!("{what} = {v} exceeds Ipopt's index range"))
@@ -809,10 +839,7 @@ impl Solver for Ipopt {
             });
         }
         if matches!(code, ffi::INVALID_OPTION) {
-            return Err(SolverError::InvalidSetting {
-                name: "options",
-                reason: "Ipopt reported Invalid_Option".into(),
-            });
+            return Err(invalid_option(&settings.options));
         }
         if matches!(code, ffi::INVALID_PROBLEM_DEFINITION) {
             return Err(SolverError::InvalidProblem(

@@ -153,6 +153,22 @@ fn pass_through_options() {
 }
 
 #[test]
+fn an_option_the_build_cannot_use_is_named() {
+    // ctp's table accepts every Ipopt linear solver; Debian's Ipopt has
+    // MUMPS only, so MA57 fails at solve time with Invalid_Option
+    let p = suite::problem("hs071").unwrap();
+    let s = Settings::default().with_option("linear_solver", "ma57");
+    match Ipopt.solve(&p.problem, &s, None) {
+        Err(e) => {
+            let e = e.to_string();
+            assert!(e.contains("linear_solver") && e.contains("ma57"), "{e}");
+        }
+        // (a build with HSL solves it)
+        Ok(out) => assert_eq!(out.status, Status::Converged),
+    }
+}
+
+#[test]
 fn registry_gives_ipopt() {
     let s = backend("ipopt").unwrap();
     assert_eq!(s.name(), "ipopt");
