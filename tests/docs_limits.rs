@@ -1,6 +1,7 @@
-//! README's "Limits, options and exit codes" agrees with the code: the
-//! option table of every backend is the one `ctp_solvers::options` checks,
-//! and the size limits are the ones scenario validation enforces.
+//! The docs agree with the code: the option table of every backend in
+//! docs/options.md is the one `ctp_solvers::options` checks (whose default
+//! column each backend's unit tests tie to its typed defaults), and
+//! README's size limits are the ones scenario validation enforces.
 
 use ctp_model::scenario::limits;
 
@@ -9,8 +10,9 @@ fn readme() -> String {
 }
 
 #[test]
-fn readme_lists_every_backends_options_as_checked() {
-    let r = readme();
+fn the_options_page_lists_every_backends_options_as_checked() {
+    let r =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/options.md")).unwrap();
     let missing: Vec<String> = ["sqp", "alm", "ipopt"]
         .iter()
         .map(|b| (b, ctp_solvers::options::markdown(b)))
@@ -19,7 +21,7 @@ fn readme_lists_every_backends_options_as_checked() {
         .collect();
     assert!(
         missing.is_empty(),
-        "README.md lacks option tables; expected:\n{}",
+        "docs/options.md lacks option tables; expected:\n{}",
         missing.join("\n")
     );
 }

@@ -143,6 +143,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::api::*;
+use crate::eval::{all_finite, norm_inf, Evaluator};
 use crate::sparse::{SpSym, SparseChol};
 use ctp_autodiff::Nlp;
 use std::time::Instant;
@@ -172,7 +173,7 @@ const EIGEN_BLOCK_MAX: usize = 1000;
 pub struct Alm;
 
 /// Tunable constants (defaults documented in the module docs).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 struct Params {
     rho_init: f64,
     rho_max: f64,
@@ -183,16 +184,24 @@ struct Params {
     eigen: bool,
 }
 
-impl Params {
-    fn from_settings(s: &Settings) -> Result<Self, SolverError> {
-        let mut p = Params {
+/// The defaults: the only copy (the option table's default column is tested
+/// against it).
+impl Default for Params {
+    fn default() -> Self {
+        Params {
             rho_init: 10.0,
             rho_max: 1e12,
             rho_factor: 10.0,
             decrease_factor: 0.25,
             inner_max_iter: 500,
             eigen: true,
-        };
+        }
+    }
+}
+
+impl Params {
+    fn from_settings(s: &Settings) -> Result<Self, SolverError> {
+        let mut p = Params::default();
         for (spec, v) in crate::options::parse("alm", &s.options)? {
             match spec.name {
                 "rho_init" => p.rho_init = v.as_f64(),
@@ -207,54 +216,6 @@ impl Params {
         p.inner_max_iter = p.inner_max_iter.max(1);
         Ok(p)
     }
-}
-
-/// Counting, timing wrapper around the NLP.
-struct Ev<'a> {
-    nlp: &'a dyn Nlp,
-    stats: EvalStats,
-}
-
-impl Ev<'_> {
-    fn f(&mut self, x: &[f64]) -> f64 {
-        let t = Instant::now();
-        let v = self.nlp.objective(x);
-        self.stats.objective += 1;
-        self.stats.eval_time_s += t.elapsed().as_secs_f64();
-        v
-    }
-    fn grad(&mut self, x: &[f64], out: &mut [f64]) {
-        let t = Instant::now();
-        self.nlp.gradient(x, out);
-        self.stats.gradient += 1;
-        self.stats.eval_time_s += t.elapsed().as_secs_f64();
-    }
-    fn cons(&mut self, x: &[f64], out: &mut [f64]) {
-        let t = Instant::now();
-        self.nlp.constraints(x, out);
-        self.stats.constraints += 1;
-        self.stats.eval_time_s += t.elapsed().as_secs_f64();
-    }
-    fn jac(&mut self, x: &[f64], out: &mut [f64]) {
-        let t = Instant::now();
-        self.nlp.jacobian_values(x, out);
-        self.stats.jacobian += 1;
-        self.stats.eval_time_s += t.elapsed().as_secs_f64();
-    }
-    fn hess(&mut self, x: &[f64], lambda: &[f64], out: &mut [f64]) {
-        let t = Instant::now();
-        self.nlp.hessian_values(x, 1.0, lambda, out);
-        self.stats.hessian += 1;
-        self.stats.eval_time_s += t.elapsed().as_secs_f64();
-    }
-}
-
-fn finite(v: &[f64]) -> bool {
-    v.iter().all(|a| a.is_finite())
-}
-
-fn inf_norm(v: &[f64]) -> f64 {
-    v.iter().fold(0.0f64, |m, a| m.max(a.abs()))
 }
 
 /// Why an inner solve stopped.
@@ -563,23 +524,23 @@ impl Cache {
 
     /// `psi` at the trial point `xt` (constraints into `gt`); NaN if the
     /// functions are not finite there.
-    fn trial_psi(&mut self, ev: &mut Ev<'_>, y: &[f64], rho: f64) -> f64 {
-        let f = ev.f(&self.xt);
+    fn trial_psi(&mut self, ev: &mut Evaluator<'_>, y: &[f64], rho: f64) -> f64 {
+        let f = ev.objective(&self.xt);
         if !f.is_finite() {
             return f64::NAN;
         }
-        ev.cons(&self.xt, &mut self.gt);
-        if !finite(&self.gt) {
+        ev.constraints(&self.xt, &mut self.gt);
+        if !all_finite(&self.gt) {
             return f64::NAN;
         }
         f + self.penalty(&self.gt, y, rho)
     }
 
     /// `g` and `psi` at the current point. False if non-finite.
-    fn eval_point(&mut self, ev: &mut Ev<'_>, y: &[f64], rho: f64) -> bool {
-        let f = ev.f(&self.x);
-        ev.cons(&self.x, &mut self.g);
-        if !f.is_finite() || !finite(&self.g) {
+    fn eval_point(&mut self, ev: &mut Evaluator<'_>, y: &[f64], rho: f64) -> bool {
+        let f = ev.objective(&self.x);
+        ev.constraints(&self.x, &mut self.g);
+        if !f.is_finite() || !all_finite(&self.g) {
             return false;
         }
         self.psi = f + self.penalty(&self.g, y, rho);
@@ -589,31 +550,31 @@ impl Cache {
     /// `yhat = rho (s - P(s))` with `s = g + y/rho`, `grad f`, the Jacobian
     /// and `grad psi = grad f + J^T yhat` at the current point (with `g`
     /// current). False if non-finite.
-    fn eval_grad(&mut self, ev: &mut Ev<'_>, y: &[f64], rho: f64) -> bool {
+    fn eval_grad(&mut self, ev: &mut Evaluator<'_>, y: &[f64], rho: f64) -> bool {
         for i in 0..self.m {
             let s = self.g[i] + y[i] / rho;
             self.yhat[i] = rho * (s - project(s, self.gl[i], self.gu[i]));
         }
-        ev.grad(&self.x, &mut self.gf);
-        ev.jac(&self.x, &mut self.jac);
+        ev.gradient(&self.x, &mut self.gf);
+        ev.jacobian(&self.x, &mut self.jac);
         self.grad.copy_from_slice(&self.gf);
         for k in 0..self.jac.len() {
             self.grad[self.jac_cols[k]] += self.yhat[self.jac_rows[k]] * self.jac[k];
         }
-        finite(&self.grad) && finite(&self.jac)
+        all_finite(&self.grad) && all_finite(&self.jac)
     }
 
     /// Sparse Hessian of the Lagrangian `H_L(x, yhat)` into `hl` (needs
     /// `eval_grad` first; repeated structure entries are summed); the
     /// Gauss–Newton terms of the generalized Hessian are added per step in
     /// [`Cache::newton_dir`]. False if non-finite.
-    fn eval_hess(&mut self, ev: &mut Ev<'_>) -> bool {
-        ev.hess(&self.x, &self.yhat, &mut self.hv);
+    fn eval_hess(&mut self, ev: &mut Evaluator<'_>) -> bool {
+        ev.hessian(&self.x, &self.yhat, &mut self.hv);
         self.hl.val.fill(0.0);
         for (k, &p) in self.hl_pos.iter().enumerate() {
             self.hl.val[p] += self.hv[k];
         }
-        if !finite(&self.hl.val) {
+        if !all_finite(&self.hl.val) {
             return false;
         }
         self.modify_eigen();
@@ -841,7 +802,7 @@ impl Cache {
                 }
             }
             self.chol.solve(&mut self.w);
-            if !finite(&self.w) {
+            if !all_finite(&self.w) {
                 return false;
             }
             // Damped step of the model from the current d_F towards the
@@ -962,7 +923,7 @@ impl Cache {
     /// gradient `omega`. On return `g`, `grad`, `yhat` are those of `x`.
     fn inner(
         &mut self,
-        ev: &mut Ev<'_>,
+        ev: &mut Evaluator<'_>,
         y: &[f64],
         rho: f64,
         omega: f64,
@@ -1004,7 +965,7 @@ impl Cache {
             // direction, see `newton_dir`). Non-finite trial values cut the
             // step by 4, insufficient decrease by 2.
             let noise = 10.0 * f64::EPSILON * self.psi.abs().max(1.0);
-            let xnorm = inf_norm(&self.x);
+            let xnorm = norm_inf(&self.x);
             let mut alpha = 1.0;
             let mut accepted = false;
             let mut saw_nonfinite = false;
@@ -1127,7 +1088,7 @@ impl Cache {
             let p = project(self.x[i] - self.w[i], self.xl[i], self.xu[i]);
             s = s.max((self.x[i] - p).abs());
         }
-        let jmax = inf_norm(&self.jac).max(1.0);
+        let jmax = norm_inf(&self.jac).max(1.0);
         if rmax > 0.0 {
             s / (rmax * jmax)
         } else {
@@ -1212,10 +1173,7 @@ impl Solver for Alm {
         let params = Params::from_settings(settings)?;
         let start = Instant::now();
         let deadline = || start.elapsed().as_secs_f64() > settings.time_limit_s;
-        let mut ev = Ev {
-            nlp,
-            stats: EvalStats::default(),
-        };
+        let mut ev = Evaluator::new(nlp);
         let mut c = Cache::new(nlp, params.eigen)?;
         c.debug = settings.print_level >= 2;
         if c.debug {
@@ -1272,9 +1230,9 @@ impl Solver for Alm {
         let mut met_tol = false;
 
         // Record 0: the (projected) starting point.
-        let f0 = ev.f(&c.x);
-        ev.cons(&c.x, &mut c.g);
-        if !f0.is_finite() || !finite(&c.g) {
+        let f0 = ev.objective(&c.x);
+        ev.constraints(&c.x, &mut c.g);
+        if !f0.is_finite() || !all_finite(&c.g) {
             status = Status::EvaluationError;
             message = "non-finite function values at the starting point".into();
         } else {
@@ -1325,7 +1283,7 @@ impl Solver for Alm {
                     y[i] = c.yhat[i].clamp(-1e12, 1e12);
                 }
                 lambda.copy_from_slice(&y);
-                let f = ev.f(&c.x);
+                let f = ev.objective(&c.x);
                 let viol = max_violation(nlp, &c.x, &c.g);
                 let pg = c.proj_grad();
                 let step =
@@ -1410,17 +1368,17 @@ impl Solver for Alm {
 
         // Final quantities on the original problem at the final point.
         let x = c.x.clone();
-        let objective = ev.f(&x);
-        ev.cons(&x, &mut c.g);
-        let max_viol = if objective.is_finite() && finite(&c.g) {
+        let objective = ev.objective(&x);
+        ev.constraints(&x, &mut c.g);
+        let max_viol = if objective.is_finite() && all_finite(&c.g) {
             max_violation(nlp, &x, &c.g)
         } else {
             f64::INFINITY
         };
         // grad f + J^T lambda, and z from the active bounds.
         let mut r = vec![0.0; n];
-        ev.grad(&x, &mut r);
-        ev.jac(&x, &mut c.jac);
+        ev.gradient(&x, &mut r);
+        ev.jacobian(&x, &mut c.jac);
         for k in 0..c.jac.len() {
             r[c.jac_cols[k]] += lambda[c.jac_rows[k]] * c.jac[k];
         }
@@ -1472,5 +1430,19 @@ impl Solver for Alm {
             message,
             counters: Default::default(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_option_tables_defaults_are_the_struct_defaults() {
+        let mut s = Settings::default();
+        for o in crate::options::ALM {
+            s = s.with_option(o.name, o.default);
+        }
+        assert_eq!(Params::from_settings(&s).unwrap(), Params::default());
     }
 }

@@ -4,7 +4,7 @@
 use crate::api::{Settings, SolverError};
 
 /// Backend-specific options.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub(super) struct Options {
     /// QP solver: the dense dual active-set method first (clarabel's elastic
     /// QP when its linearization is inconsistent), or clarabel only.
@@ -85,11 +85,11 @@ pub(super) const FEASIBILITY_STEP_MAX_VIOL: f64 = 1e-2;
 /// moving (docs/solvers.md, "Convexification near feasibility").
 pub(super) const CONVEXIFY_MAX_VIOL: f64 = 1e-2;
 
-impl Options {
-    /// The SQP's options through the shared table ([`crate::options::SQP`]):
-    /// an unknown key or a bad value is an error listing the known keys.
-    pub(super) fn parse(s: &Settings) -> Result<Self, SolverError> {
-        let mut o = Options {
+/// The defaults: the only copy (the option table's default column is tested
+/// against it).
+impl Default for Options {
+    fn default() -> Self {
+        Options {
             dual_qp: true,
             qp_blocks: true,
             cold_ipm: true,
@@ -103,7 +103,15 @@ impl Options {
             elastic_radius: 1.0,
             feasibility_steps: true,
             linalg: LinAlg::Auto,
-        };
+        }
+    }
+}
+
+impl Options {
+    /// The SQP's options through the shared table ([`crate::options::SQP`]):
+    /// an unknown key or a bad value is an error listing the known keys.
+    pub(super) fn parse(s: &Settings) -> Result<Self, SolverError> {
+        let mut o = Options::default();
         for (spec, v) in crate::options::parse("sqp", &s.options)? {
             match spec.name {
                 "screening" => o.screening = v.as_bool(),
@@ -135,5 +143,19 @@ impl Options {
             });
         }
         Ok(o)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_option_tables_defaults_are_the_struct_defaults() {
+        let mut s = Settings::default();
+        for o in crate::options::SQP {
+            s = s.with_option(o.name, o.default);
+        }
+        assert_eq!(Options::parse(&s).unwrap(), Options::default());
     }
 }
