@@ -243,24 +243,7 @@ fn describe(e: &Event<'_>) -> Option<(u8, String)> {
             ),
         ),
         Event::QpKkt { .. } => (2, qp_kkt_lines(e)),
-        Event::Trial {
-            merit,
-            alpha,
-            f,
-            viol,
-            merit_value,
-            phi0,
-            slope,
-            rows_violated,
-            worst_row,
-            worst_violation,
-        } => (
-            3,
-            format!(
-                "sqp:     {} alpha {alpha:.3e}: f {f:.10e} viol {viol:.3e} merit {merit_value:.10e} (phi0 {phi0:.10e}, slope {slope:.3e}); {rows_violated} rows violated, worst {worst_row} by {worst_violation:.2e}",
-                if *merit { "Merit" } else { "Filter" }
-            ),
-        ),
+        Event::Trial { .. } => (3, trial_line(e)),
         Event::Soc {
             distance,
             f,
@@ -300,6 +283,29 @@ fn describe(e: &Event<'_>) -> Option<(u8, String)> {
         ),
         Event::HessianModified | Event::Qp { .. } => return None,
     })
+}
+
+/// The line of [`Event::Trial`].
+fn trial_line(e: &Event<'_>) -> String {
+    let Event::Trial {
+        merit,
+        alpha,
+        f,
+        viol,
+        merit_value,
+        phi0,
+        slope,
+        rows_violated,
+        worst_row,
+        worst_violation,
+    } = e
+    else {
+        return String::new();
+    };
+    format!(
+                "sqp:     {} alpha {alpha:.3e}: f {f:.10e} viol {viol:.3e} merit {merit_value:.10e} (phi0 {phi0:.10e}, slope {slope:.3e}); {rows_violated} rows violated, worst {worst_row} by {worst_violation:.2e}",
+                if *merit { "Merit" } else { "Filter" }
+            )
 }
 
 /// The two lines of [`Event::QpKkt`].
