@@ -1,6 +1,7 @@
-//! The documents agree with the code: the option table of every backend is
-//! the one `ctp_solvers::options` checks, and the size limits in
-//! docs/formats.md and scenarios/README.md are the ones scenario
+//! The documents agree with the code: the option table of every backend in
+//! docs/options.md is the one `ctp_solvers::options` checks (whose default
+//! column each backend's unit tests tie to its typed defaults), and the size
+//! limits in docs/formats.md and scenarios/README.md are the ones scenario
 //! validation enforces.
 
 use ctp_model::scenario::limits;
@@ -10,8 +11,9 @@ fn readme() -> String {
 }
 
 #[test]
-fn readme_lists_every_backends_options_as_checked() {
-    let r = readme();
+fn the_options_page_lists_every_backends_options_as_checked() {
+    let r =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/options.md")).unwrap();
     let missing: Vec<String> = ["sqp", "alm", "ipopt"]
         .iter()
         .map(|b| (b, ctp_solvers::options::markdown(b)))
@@ -20,7 +22,7 @@ fn readme_lists_every_backends_options_as_checked() {
         .collect();
     assert!(
         missing.is_empty(),
-        "README.md lacks option tables; expected:\n{}",
+        "docs/options.md lacks option tables; expected:\n{}",
         missing.join("\n")
     );
 }
