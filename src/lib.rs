@@ -1,7 +1,7 @@
 //! # ctp — cooperative trajectory planning for several UCAVs
 //!
 //! The `ctp` command's crate: the figures ([`plot`]) and the benchmark
-//! ([`bench`]) on top of the library pipeline [`ctp_pipeline`], whose
+//! ([`bench`](mod@bench)) on top of the library pipeline [`ctp_pipeline`], whose
 //! modules are re-exported here.
 //!
 //! ```no_run

@@ -48,7 +48,7 @@ pub trait Term<const N: usize>: Send + Sync + 'static {
     /// Whether every row is affine in `x`: the term then adds no entries to
     /// the Hessian structure of the problem and is skipped when the
     /// Hessian is evaluated (a term that reads two aircraft's variables
-    /// would otherwise couple their Hessian blocks). [`crate::check_term`]
+    /// would otherwise couple their Hessian blocks). [`crate::check::check_term`]
     /// holds a term that says so to a zero Hessian.
     fn linear(&self) -> bool {
         false

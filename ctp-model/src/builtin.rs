@@ -5,7 +5,7 @@
 //! derived from these declarations.
 //!
 //! Distance rows are `|d| - R >= 0` (metres) wherever `|d| >= R / 2` and a
-//! C^2 continuation in `|d|^2` inside ([`clearance`]), so they are smooth
+//! C^2 continuation in `|d|^2` inside (`clearance`), so they are smooth
 //! everywhere, at zero distance too. (MODEL.md's squared form `(|d|^2 -
 //! R^2) / (2 R)` is smooth too, but its curvature along `d` slowed Ipopt
 //! 3.7x on scenario 1: 173 against 47 iterations.) Angle differences are
@@ -509,7 +509,7 @@ impl VehicleTerm for DamageCost {
 }
 
 /// Collision avoidance (eq 7) at common true times:
-/// `|rho_j(t) - rho_k(t)| >= d_safe` through [`clearance`].
+/// `|rho_j(t) - rho_k(t)| >= d_safe` through `clearance`.
 #[derive(Clone, Debug)]
 pub struct Separation {
     /// d_safe, m.

@@ -33,7 +33,7 @@
 //! of [`VehicleAt`] are NaN (so a term that reads more than it declares
 //! fails loudly, never silently). Declaring fewer inputs makes the term
 //! cheaper: a Hessian costs `(K/13)^2` of a plain 13-variable term's, for
-//! `K` the number of linear inputs ([`InputSet::K`]).
+//! `K` the number of linear inputs of its [`InputSet`].
 
 use crate::bspline::{BasisAt, Knots, SplinePoint};
 use crate::flatness::{flat_state, FlatState};

@@ -32,7 +32,7 @@
 //!
 //! Converged requires all of: the true `max_violation <= 0.1 feasibility_tol`,
 //! `V <= 0.1 feasibility_tol` (which also enforces complementarity; see
-//! [`FEAS_TARGET`] for the factor 0.1 and its fallback) and the projected
+//! `FEAS_TARGET` for the factor 0.1 and its fallback) and the projected
 //! gradient of the Lagrangian at `lambda = yhat`, i.e. the KKT stationarity
 //! residual `||grad f + J^T lambda + z||_inf` with the bound multipliers `z`
 //! it implies, `<= optimality_tol * s_d` with the SQP backend's (Ipopt's)
@@ -76,7 +76,7 @@
 //!    linearized values and slopes are computed once per pass, so a trial
 //!    costs O(m)) and recomputes
 //!    the row set from `s + J d`; at most
-//!    [`MODEL_PASSES`] passes. The first pass is the plain generalized Newton
+//!    `MODEL_PASSES` passes. The first pass is the plain generalized Newton
 //!    step; the later ones anticipate the rows the step switches on or off.
 //!    Without them Newton's method zig-zagged across the kinks of `psi` on
 //!    the trajectory NLPs (the active rows alternating between two sets and
@@ -89,7 +89,7 @@
 //!    its exact curvature. For that, the pattern of `H_L` holds every entry
 //!    of each connected block of its structure (per aircraft, joined by
 //!    pairwise terms; terms declared linear, such as the timing rows, add no
-//!    entries); a block of more than [`EIGEN_BLOCK_MAX`] variables leaves the
+//!    entries); a block of more than `EIGEN_BLOCK_MAX` variables leaves the
 //!    shift alone. Measured (2026-12-17, one N_c = 25 solve of the peer's
 //!    NLP each, `ctp solve`, against `shift`): scenario 1 668 -> 147 inner
 //!    iterations in its first stage, 1.71 -> 0.98 s; scenario 2 8.80 ->

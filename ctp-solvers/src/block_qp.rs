@@ -28,7 +28,7 @@
 //!   the dual Hessian (negated), and `dy = S^{-1} r` is Newton's step:
 //!   exact when the active sets do not change. Otherwise a
 //!   Levenberg-Marquardt term keeps the steps that raise `phi` (or cut the
-//!   residual tenfold); see [`Partition::dual_newton`]. This is the dual
+//!   residual tenfold); see `Partition::dual_newton`. This is the dual
 //!   Newton strategy of Frasch, Sager and Diehl (qpDUNES, 2015), here over
 //!   the blocks of a fleet rather than the stages of a horizon.
 //! * **Coupling inequalities** (separation rows across blocks) are left
@@ -39,7 +39,7 @@
 //!   make the KKT conditions of the whole QP: the solution is the dense
 //!   method's, up to roundoff.
 //! * When the dual Newton method does not converge within its budget
-//!   ([`Partition::newton_budget`]: about half the dense solve's cost in
+//!   (`Partition::newton_budget`: about half the dense solve's cost in
 //!   block solves) or `S` is singular with a residual left, the dense
 //!   method solves the whole QP, so the answer never depends on the
 //!   decomposition succeeding. Far from the solution the blocks' active
