@@ -1079,21 +1079,6 @@ fn run(cli: Cli) -> Result<(), Fail> {
             for p in &paths {
                 println!("written {}", p.display());
             }
-            // one page of the report: its markdown and profiles
-            let page = dir.join("report.html");
-            let svgs: Vec<_> = fin
-                .files
-                .iter()
-                .filter(|f| f.extension().is_some_and(|e| e == "svg"))
-                .cloned()
-                .collect();
-            write_report_page(
-                &page,
-                &format!("ctp suite {}", spec.name),
-                &fin.report.markdown(),
-                &svgs,
-            )?;
-            println!("{}", page.display());
             Ok(())
         }
         Cmd::Generate {
@@ -1194,6 +1179,21 @@ fn finish_suite(
     for f in &fin.files {
         println!("{}", f.display());
     }
+    // one page of the report: its markdown and profiles
+    let page = dir.join("report.html");
+    let svgs: Vec<_> = fin
+        .files
+        .iter()
+        .filter(|f| f.extension().is_some_and(|e| e == "svg"))
+        .cloned()
+        .collect();
+    write_report_page(
+        &page,
+        &format!("ctp suite {}", spec.name),
+        &fin.report.markdown(),
+        &svgs,
+    )?;
+    println!("{}", page.display());
     if fin.report.recorded == 0 {
         return Err(Fail::NotSolved(format!(
             "suite {}: no record in {} matches the spec's runs ({} record(s) of other runs or settings kept in {})",
