@@ -242,75 +242,58 @@ fn vars_of(nodes: &[Node], root: Arg, stamp: &mut [u32], tag: u32, out: &mut Vec
     out.sort_unstable();
 }
 
-fn plan(rec: &Recorded, branches: Branches) -> Plan {
-    let nodes = &rec.nodes;
-    let n = rec.num_vars();
-    // which nodes are reached, and how often (a branch's comparison
-    // arguments twice when written as products)
-    let mut uses = vec![0u32; nodes.len()];
-    let mut reached = vec![false; nodes.len()];
-    let roots = rec.rows.iter().chain(rec.objective.iter().map(|(_, a)| a));
-    for a in roots {
-        if let Arg::Node(i) = a {
-            reached[*i as usize] = true;
-        }
+/// The affine form of an argument, if it is affine.
+fn form_of(a: &Arg, affine: &[Option<Affine>]) -> Option<Affine> {
+    match a {
+        Arg::Const(c) => Some(Affine {
+            coef: BTreeMap::new(),
+            constant: *c,
+        }),
+        Arg::Node(i) => affine[*i as usize].clone(),
     }
-    let affine = affine_forms(nodes, &reached_closure(nodes, &reached));
-    let row_affine: Vec<Option<Affine>> = rec
-        .rows
-        .iter()
-        .map(|a| match a {
-            Arg::Const(c) => Some(Affine {
-                coef: BTreeMap::new(),
-                constant: *c,
-            }),
-            Arg::Node(i) => affine[*i as usize].clone(),
-        })
-        .collect();
-    let mut obj_affine = Affine::default();
-    let mut obj_nonlinear = Vec::new();
+}
+
+/// The objective's nonlinear terms and the sum of its affine ones.
+fn split_objective(rec: &Recorded, affine: &[Option<Affine>]) -> (Vec<Arg>, Affine) {
+    let mut sum = Affine::default();
+    let mut nonlinear = Vec::new();
     for (_, a) in &rec.objective {
-        let f = match a {
-            Arg::Const(c) => Some(Affine {
-                coef: BTreeMap::new(),
-                constant: *c,
-            }),
-            Arg::Node(i) => affine[*i as usize].clone(),
-        };
-        match f {
+        match form_of(a, affine) {
             Some(f) => {
                 for (v, c) in f.coef {
-                    *obj_affine.coef.entry(v).or_insert(0.0) += c;
+                    *sum.coef.entry(v).or_insert(0.0) += c;
                 }
-                obj_affine.constant += f.constant;
+                sum.constant += f.constant;
             }
-            None => obj_nonlinear.push(*a),
+            None => nonlinear.push(*a),
         }
     }
-    // nonlinear rows first, in problem order
-    let nonlinear: Vec<usize> = (0..rec.rows.len())
-        .filter(|&r| row_affine[r].is_none())
-        .collect();
-    let row_order: Vec<usize> = nonlinear
-        .iter()
-        .copied()
-        .chain((0..rec.rows.len()).filter(|&r| row_affine[r].is_some()))
-        .collect();
-    // uses and users of the nonlinear expressions
+    (nonlinear, sum)
+}
+
+/// Which nodes the nonlinear expressions reach, how often each is used
+/// (a branch's comparison arguments twice when written as products), and
+/// by whom (transitively).
+fn uses_and_users(
+    nodes: &[Node],
+    rows: &[Arg],
+    obj: &[Arg],
+    branches: Branches,
+) -> (Vec<bool>, Vec<u32>, Vec<Users>) {
+    let mut uses = vec![0u32; nodes.len()];
     let mut users = vec![Users::None; nodes.len()];
-    reached.fill(false);
-    for (fr, &r) in nonlinear.iter().enumerate() {
-        if let Arg::Node(i) = rec.rows[r] {
-            reached[i as usize] = true;
-            uses[i as usize] += 1;
-            users[i as usize] = users[i as usize].merge(Users::Con(fr as u32));
-        }
-    }
-    for a in &obj_nonlinear {
+    let mut reached = vec![false; nodes.len()];
+    let roots = rows
+        .iter()
+        .enumerate()
+        .map(|(fr, a)| (a, Users::Con(fr as u32)))
+        .chain(obj.iter().map(|a| (a, Users::Obj)));
+    for (a, who) in roots {
         if let Arg::Node(i) = a {
-            reached[*i as usize] = true;
-            uses[*i as usize] += 1;
-            users[*i as usize] = users[*i as usize].merge(Users::Obj);
+            let i = *i as usize;
+            reached[i] = true;
+            uses[i] += 1;
+            users[i] = users[i].merge(who);
         }
     }
     for i in (0..nodes.len()).rev() {
@@ -318,14 +301,13 @@ fn plan(rec: &Recorded, branches: Branches) -> Plan {
             continue;
         }
         let u = users[i];
-        let node = &nodes[i];
-        for j in node_args(node) {
+        for j in node_args(&nodes[i]) {
             let j = j as usize;
             reached[j] = true;
             uses[j] += 1;
             users[j] = users[j].merge(u);
         }
-        if let (Node::IfLess(a, b, _, _), Branches::Products) = (node, branches) {
+        if let (Node::IfLess(a, b, _, _), Branches::Products) = (&nodes[i], branches) {
             for x in [a, b] {
                 if let Arg::Node(j) = x {
                     uses[*j as usize] += 1;
@@ -333,11 +315,26 @@ fn plan(rec: &Recorded, branches: Branches) -> Plan {
             }
         }
     }
-    // defined variables: reached nodes used more than once (not variables)
-    let mut first = Vec::new();
-    let mut per_row = vec![Vec::new(); rec.rows.len()];
-    let mut in_obj = Vec::new();
-    let (mut both, mut many) = (Vec::new(), Vec::new());
+    (reached, uses, users)
+}
+
+/// The defined variables: reached nodes used more than once (not
+/// variables), grouped and numbered as AMPL orders common expressions.
+struct Defined {
+    number: Vec<Option<u32>>,
+    first: Vec<u32>,
+    per_row: Vec<Vec<u32>>,
+    in_obj: Vec<u32>,
+    counts: [usize; 5],
+}
+
+fn defined_variables(
+    nodes: &[Node],
+    (reached, uses, users): &(Vec<bool>, Vec<u32>, Vec<Users>),
+    rows: usize,
+) -> Defined {
+    let mut per_row = vec![Vec::new(); rows];
+    let (mut both, mut many, mut in_obj) = (Vec::new(), Vec::new(), Vec::new());
     for i in 0..nodes.len() {
         if !reached[i] || uses[i] < 2 || matches!(nodes[i], Node::Var(_)) {
             continue;
@@ -357,35 +354,30 @@ fn plan(rec: &Recorded, branches: Branches) -> Plan {
         per_row.iter().map(Vec::len).sum(),
         in_obj.len(),
     ];
-    first.extend(both);
+    let mut first = both;
     first.extend(many);
-    let mut defined = vec![None; nodes.len()];
+    let mut number = vec![None; nodes.len()];
     let all = first.iter().chain(per_row.iter().flatten()).chain(&in_obj);
     for (k, &i) in all.enumerate() {
-        defined[i as usize] = Some(k as u32);
+        number[i as usize] = Some(k as u32);
     }
-    // sparsity and the variable order
-    let mut stamp = vec![u32::MAX; nodes.len()];
-    let mut buf = Vec::new();
-    let mut in_con = vec![false; n];
-    let mut row_vars = Vec::with_capacity(nonlinear.len());
-    for (fr, &r) in nonlinear.iter().enumerate() {
-        vars_of(nodes, rec.rows[r], &mut stamp, fr as u32, &mut buf);
-        for &v in &buf {
-            in_con[v as usize] = true;
-        }
-        row_vars.push(buf.clone());
+    Defined {
+        number,
+        first,
+        per_row,
+        in_obj,
+        counts,
     }
-    let mut obj_vars: Vec<u32> = Vec::new();
-    let tag = nonlinear.len() as u32;
-    for a in &obj_nonlinear {
-        vars_of(nodes, *a, &mut stamp, tag, &mut buf);
-        obj_vars.extend(&buf);
+}
+
+/// The variable order (nonlinear in both, in constraints only, in the
+/// objective only, linear) and AMPL's counts `nlvc`, `nlvo`, `nlvb`.
+fn variable_order(n: usize, row_vars: &[Vec<u32>], obj_vars: &[u32]) -> (Vec<usize>, [usize; 3]) {
+    let (mut in_con, mut in_o) = (vec![false; n], vec![false; n]);
+    for &v in row_vars.iter().flatten() {
+        in_con[v as usize] = true;
     }
-    obj_vars.sort_unstable();
-    obj_vars.dedup();
-    let mut in_o = vec![false; n];
-    for &v in &obj_vars {
+    for &v in obj_vars {
         in_o[v as usize] = true;
     }
     let class = |v: usize| match (in_con[v], in_o[v]) {
@@ -394,18 +386,60 @@ fn plan(rec: &Recorded, branches: Branches) -> Plan {
         (false, true) => 2,
         (false, false) => 3,
     };
-    let mut var_order: Vec<usize> = (0..n).collect();
-    var_order.sort_by_key(|&v| (class(v), v));
-    let mut var_pos = vec![0; n];
-    for (p, &v) in var_order.iter().enumerate() {
-        var_pos[v] = p;
-    }
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by_key(|&v| (class(v), v));
     let nlvb = (0..n).filter(|&v| class(v) == 0).count();
     let nlvc = nlvb + (0..n).filter(|&v| class(v) == 1).count();
     let obj_only = (0..n).filter(|&v| class(v) == 2).count();
     // AMPL's convention: the first nlvo variables are nonlinear in the
     // objective, so with objective-only ones it counts all nonlinear ones
     let nlvo = if obj_only > 0 { nlvc + obj_only } else { nlvb };
+    (order, [nlvc, nlvo, nlvb])
+}
+
+fn plan(rec: &Recorded, branches: Branches) -> Plan {
+    let nodes = &rec.nodes;
+    let mut roots = vec![false; nodes.len()];
+    for a in rec.rows.iter().chain(rec.objective.iter().map(|(_, a)| a)) {
+        if let Arg::Node(i) = a {
+            roots[*i as usize] = true;
+        }
+    }
+    let affine = affine_forms(nodes, &reached_closure(nodes, &roots));
+    let row_affine: Vec<Option<Affine>> = rec.rows.iter().map(|a| form_of(a, &affine)).collect();
+    let (obj_nonlinear, obj_affine) = split_objective(rec, &affine);
+    // nonlinear rows first, in problem order
+    let nonlinear: Vec<usize> = (0..rec.rows.len())
+        .filter(|&r| row_affine[r].is_none())
+        .collect();
+    let row_order: Vec<usize> = nonlinear
+        .iter()
+        .copied()
+        .chain((0..rec.rows.len()).filter(|&r| row_affine[r].is_some()))
+        .collect();
+    let nl_rows: Vec<Arg> = nonlinear.iter().map(|&r| rec.rows[r]).collect();
+    let usage = uses_and_users(nodes, &nl_rows, &obj_nonlinear, branches);
+    let defined = defined_variables(nodes, &usage, rec.rows.len());
+    // sparsity of the nonlinear expressions
+    let mut stamp = vec![u32::MAX; nodes.len()];
+    let mut buf = Vec::new();
+    let mut row_vars = Vec::with_capacity(nl_rows.len());
+    for (fr, &a) in nl_rows.iter().enumerate() {
+        vars_of(nodes, a, &mut stamp, fr as u32, &mut buf);
+        row_vars.push(buf.clone());
+    }
+    let mut obj_vars: Vec<u32> = Vec::new();
+    for a in &obj_nonlinear {
+        vars_of(nodes, *a, &mut stamp, nl_rows.len() as u32, &mut buf);
+        obj_vars.extend(&buf);
+    }
+    obj_vars.sort_unstable();
+    obj_vars.dedup();
+    let (var_order, [nlvc, nlvo, nlvb]) = variable_order(rec.num_vars(), &row_vars, &obj_vars);
+    let mut var_pos = vec![0; rec.num_vars()];
+    for (p, &v) in var_order.iter().enumerate() {
+        var_pos[v] = p;
+    }
     Plan {
         var_pos,
         var_order,
@@ -413,11 +447,11 @@ fn plan(rec: &Recorded, branches: Branches) -> Plan {
         row_affine,
         obj_nonlinear,
         obj_affine,
-        defined,
-        first,
-        per_row,
-        in_obj,
-        counts,
+        defined: defined.number,
+        first: defined.first,
+        per_row: defined.per_row,
+        in_obj: defined.in_obj,
+        counts: defined.counts,
         row_vars,
         obj_vars,
         nlvc,
@@ -567,23 +601,12 @@ fn bounds(lo: f64, hi: f64) -> String {
     }
 }
 
-/// Write `rec` as an `.nl` file with its `.row` and `.col` files.
-pub fn write_nl(rec: &Recorded, opts: &NlOptions) -> NlFiles {
-    let plan = plan(rec, opts.branches);
-    let n = rec.num_vars();
-    let m = rec.rows.len();
-    let nlc = plan.row_vars.len();
-    let nlo = usize::from(!plan.obj_nonlinear.is_empty());
-    let (mut ranges, mut eqns) = (0, 0);
-    for r in &rec.row_specs {
-        if r.lo == r.hi {
-            eqns += 1;
-        } else if r.lo.is_finite() && r.hi.is_finite() {
-            ranges += 1;
-        }
-    }
-    // Jacobian rows in file order: (file var, coefficient)
-    let mut jac: Vec<Vec<(usize, f64)>> = Vec::with_capacity(m);
+/// The Jacobian rows in file order, `(file variable, coefficient)`, and
+/// the objective gradient's: affine coefficients, zeros for the
+/// sparsity of nonlinear expressions.
+#[allow(clippy::type_complexity)]
+fn linear_parts(plan: &Plan) -> (Vec<Vec<(usize, f64)>>, BTreeMap<usize, f64>) {
+    let mut jac = Vec::with_capacity(plan.row_order.len());
     for (fr, &r) in plan.row_order.iter().enumerate() {
         let mut e: Vec<(usize, f64)> = match &plan.row_affine[r] {
             Some(f) => f
@@ -610,53 +633,38 @@ pub fn write_nl(rec: &Recorded, opts: &NlOptions) -> NlFiles {
             *grad.entry(plan.var_pos[*v as usize]).or_insert(0.0) += c;
         }
     }
-    let nzc: usize = jac.iter().map(Vec::len).sum();
-    let row_names: Vec<&str> = plan
-        .row_order
+    (jac, grad)
+}
+
+/// The ten header lines.
+fn header(rec: &Recorded, plan: &Plan, name: &str, nz: [usize; 2], names: [usize; 2]) -> String {
+    let (n, m) = (rec.num_vars(), rec.rows.len());
+    let nlc = plan.row_vars.len();
+    let nlo = usize::from(!plan.obj_nonlinear.is_empty());
+    let eqns = rec.row_specs.iter().filter(|r| r.lo == r.hi).count();
+    let ranges = rec
+        .row_specs
         .iter()
-        .map(|&r| rec.row_specs[r].name.as_str())
-        .chain(std::iter::once("objective"))
-        .collect();
-    let col_names: Vec<&str> = plan
-        .var_order
-        .iter()
-        .map(|&v| rec.vars[v].name.as_str())
-        .collect();
-    let longest = |v: &[&str]| v.iter().map(|s| s.len()).max().unwrap_or(0);
+        .filter(|r| r.lo != r.hi && r.lo.is_finite() && r.hi.is_finite())
+        .count();
     let c = plan.counts;
-    let mut out = String::new();
-    let _ = write!(
-        out,
-        "g3 1 1 0\t# problem {}\n {n} {m} 1 {ranges} {eqns} 0\t# vars, constraints, objectives, ranges, eqns, lcons\n \
+    format!(
+        "g3 1 1 0\t# problem {name}\n {n} {m} 1 {ranges} {eqns} 0\t# vars, constraints, objectives, ranges, eqns, lcons\n \
          {nlc} {nlo} 0 0 0 0\t# nonlinear constrs, objs; ccons: lin, nonlin, nd, nzlb\n \
          0 0\t# network constraints: nonlinear, linear\n \
          {} {} {}\t# nonlinear vars in constraints, objectives, both\n \
          0 0 0 1\t# linear network variables; functions; arith, flags\n \
          0 0 0 0 0\t# discrete variables: binary, integer, nonlinear (b,c,o)\n \
-         {nzc} {}\t# nonzeros in Jacobian, obj. gradient\n \
+         {} {}\t# nonzeros in Jacobian, obj. gradient\n \
          {} {}\t# max name lengths: constraints, variables\n \
          {} {} {} {} {}\t# common exprs: b,c,o,c1,o1\n",
-        if opts.name.is_empty() { "ctp" } else { &opts.name },
-        plan.nlvc,
-        plan.nlvo,
-        plan.nlvb,
-        grad.len(),
-        longest(&row_names),
-        longest(&col_names),
-        c[0],
-        c[1],
-        c[2],
-        c[3],
-        c[4],
-    );
-    let mut em = Emitter {
-        nodes: &rec.nodes,
-        plan: &plan,
-        n,
-        branches: opts.branches,
-        out,
-        written_branches: 0,
-    };
+        plan.nlvc, plan.nlvo, plan.nlvb, nz[0], nz[1], names[0], names[1], c[0], c[1], c[2], c[3], c[4],
+    )
+}
+
+/// The `V`, `C` and `O` segments; returns the branches written.
+fn expressions(em: &mut Emitter<'_>, rec: &Recorded) -> usize {
+    let plan = em.plan;
     em.defined(&plan.first, 0);
     for (fr, &r) in plan.row_order.iter().enumerate() {
         em.defined(&plan.per_row[fr], fr + 1);
@@ -666,7 +674,7 @@ pub fn write_nl(rec: &Recorded, opts: &NlOptions) -> NlFiles {
             None => em.arg(rec.rows[r]),
         }
     }
-    em.defined(&plan.in_obj, m + 1);
+    em.defined(&plan.in_obj, rec.rows.len() + 1);
     em.out.push_str("O0 0\n");
     let konst = plan.obj_affine.constant;
     let mut terms: Vec<Arg> = plan.obj_nonlinear.clone();
@@ -679,13 +687,23 @@ pub fn write_nl(rec: &Recorded, opts: &NlOptions) -> NlFiles {
     for t in terms {
         em.arg(t);
     }
-    let written_branches = em.written_branches;
-    let mut out = em.out;
+    em.written_branches
+}
+
+/// The `x`, `r`, `b`, `k`, `J` and `G` segments.
+fn numeric_segments(
+    out: &mut String,
+    rec: &Recorded,
+    plan: &Plan,
+    jac: &[Vec<(usize, f64)>],
+    grad: &BTreeMap<usize, f64>,
+) {
+    let n = rec.num_vars();
     let _ = writeln!(out, "x{n}");
     for (p, &v) in plan.var_order.iter().enumerate() {
         let _ = writeln!(out, "{p} {}", num(rec.vars[v].start));
     }
-    if m > 0 {
+    if !rec.rows.is_empty() {
         out.push_str("r\n");
         for &r in &plan.row_order {
             let k = plan.row_affine[r].as_ref().map_or(0.0, |f| f.constant);
@@ -719,10 +737,52 @@ pub fn write_nl(rec: &Recorded, opts: &NlOptions) -> NlFiles {
     }
     if !grad.is_empty() {
         let _ = writeln!(out, "G0 {}", grad.len());
-        for (v, c) in &grad {
+        for (v, c) in grad {
             let _ = writeln!(out, "{v} {}", num(*c));
         }
     }
+}
+
+/// Write `rec` as an `.nl` file with its `.row` and `.col` files.
+pub fn write_nl(rec: &Recorded, opts: &NlOptions) -> NlFiles {
+    let plan = plan(rec, opts.branches);
+    let (jac, grad) = linear_parts(&plan);
+    let nzc: usize = jac.iter().map(Vec::len).sum();
+    let row_names: Vec<&str> = plan
+        .row_order
+        .iter()
+        .map(|&r| rec.row_specs[r].name.as_str())
+        .chain(std::iter::once("objective"))
+        .collect();
+    let col_names: Vec<&str> = plan
+        .var_order
+        .iter()
+        .map(|&v| rec.vars[v].name.as_str())
+        .collect();
+    let longest = |v: &[&str]| v.iter().map(|s| s.len()).max().unwrap_or(0);
+    let name = if opts.name.is_empty() {
+        "ctp"
+    } else {
+        &opts.name
+    };
+    let out = header(
+        rec,
+        &plan,
+        name,
+        [nzc, grad.len()],
+        [longest(&row_names), longest(&col_names)],
+    );
+    let mut em = Emitter {
+        nodes: &rec.nodes,
+        plan: &plan,
+        n: rec.num_vars(),
+        branches: opts.branches,
+        out,
+        written_branches: 0,
+    };
+    let branches = expressions(&mut em, rec);
+    let mut out = em.out;
+    numeric_segments(&mut out, rec, &plan, &jac, &grad);
     let lines = |v: &[&str]| v.iter().map(|s| format!("{s}\n")).collect::<String>();
     NlFiles {
         nl: out,
@@ -736,11 +796,11 @@ pub fn write_nl(rec: &Recorded, opts: &NlOptions) -> NlFiles {
             .map(|&r| plan.row_affine[r].as_ref().map_or(0.0, |f| f.constant))
             .collect(),
         stats: NlStats {
-            vars: n,
-            rows: m,
-            nonlinear_rows: nlc,
-            defined: c.iter().sum(),
-            branches: written_branches,
+            vars: rec.num_vars(),
+            rows: rec.rows.len(),
+            nonlinear_rows: plan.row_vars.len(),
+            defined: plan.counts.iter().sum(),
+            branches,
             jacobian_nonzeros: nzc,
             gradient_nonzeros: grad.len(),
         },

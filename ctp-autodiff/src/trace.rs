@@ -16,6 +16,10 @@
 //! both branches, `f64` and dual numbers evaluate as a plain `if`), and
 //! [`atan2`] gives the exact two-argument arctangent to the tape where a
 //! term computes it by octants.
+//!
+//! (The file is longer than most: the bulk is the trait implementations
+//! that num-dual's `DualNum` asks of a scalar, kept beside the tape they
+//! write to.)
 
 use crate::term::Scalar;
 use num_dual::{DualNum, DualStruct, Mappable};
