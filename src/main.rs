@@ -129,8 +129,8 @@ enum Cmd {
         /// Write the new plan (with its `replan` record).
         #[arg(long)]
         out: Option<String>,
-        /// Write the re-plan's derived scenario (what `ctp check --parent`
-        /// re-derives).
+        /// Write the re-plan's derived scenario (what `ctp check` re-derives
+        /// from the parent).
         #[arg(long = "scenario-out")]
         scenario_out: Option<String>,
         /// Write SVG figures of the new plan to this directory.

@@ -6,10 +6,6 @@
 
 use ctp_model::scenario::limits;
 
-fn readme() -> String {
-    std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap()
-}
-
 #[test]
 fn the_options_page_lists_every_backends_options_as_checked() {
     let r =

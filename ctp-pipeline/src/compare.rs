@@ -77,9 +77,14 @@ pub struct CompareRow {
     #[serde(default)]
     pub objective_gap: Option<f64>,
     /// `solved`, `worse_optimum` or why not (`not_converged`,
-    /// `check_fails`).
+    /// `check_fails`, `error`).
     #[serde(default)]
     pub verdict: String,
+    /// The run stopped with an error before it had a result (for example
+    /// non-finite derivatives at a stage's start after the backend's last
+    /// point): the message. The other backends' rows stand.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
 }
 
 impl CompareRow {
@@ -150,7 +155,42 @@ fn pipeline_row(sc: &Scenario, solver: &str, r: &SolveReport) -> CompareRow {
         nlp: None,
         objective_gap: None,
         verdict: String::new(),
+        error: None,
     }
+}
+
+/// The row of a run that ended in an error of the run itself (not of the
+/// input): no result, the message kept.
+fn error_row(sc: &Scenario, opts: &SolveOptions, e: &CtpError) -> CompareRow {
+    CompareRow {
+        scenario: sc.name.clone(),
+        solver: opts.solver.clone(),
+        formulation: opts.formulation,
+        variables: 0,
+        constraints: 0,
+        jacobian_nonzeros: 0,
+        status: Status::EvaluationError,
+        check_holds: false,
+        iterations: 0,
+        evaluations: [0; 5],
+        objective: f64::NAN,
+        max_violation: f64::INFINITY,
+        median_time_s: f64::NAN,
+        times_s: Vec::new(),
+        nlp: None,
+        objective_gap: None,
+        verdict: String::new(),
+        error: Some(e.to_string()),
+    }
+}
+
+/// Whether an error of a run is the run's (a row of the report) rather than
+/// the input's (which stops the comparison).
+fn run_error(e: &CtpError) -> bool {
+    matches!(
+        e,
+        CtpError::NonFinite(_) | CtpError::Solver(ctp_solvers::SolverError::Internal { .. })
+    )
 }
 
 fn single_row(sc: &Scenario, solver: &str, r: &SingleReport) -> CompareRow {
@@ -172,6 +212,7 @@ fn single_row(sc: &Scenario, solver: &str, r: &SingleReport) -> CompareRow {
         nlp: Some(r.nlp.clone()),
         objective_gap: None,
         verdict: String::new(),
+        error: None,
     }
 }
 
@@ -196,8 +237,16 @@ fn cell(
             cs.repeat
         ));
         let row = match cs.mode {
-            Mode::Pipeline => pipeline_row(sc, &opts.solver, &solve(sc, opts)?),
-            Mode::SingleNlp => single_row(sc, &opts.solver, &solve_single(sc, opts)?),
+            Mode::Pipeline => match solve(sc, opts) {
+                Ok(r) => pipeline_row(sc, &opts.solver, &r),
+                Err(e) if run_error(&e) => error_row(sc, opts, &e),
+                Err(e) => return Err(e),
+            },
+            Mode::SingleNlp => match solve_single(sc, opts) {
+                Ok(r) => single_row(sc, &opts.solver, &r),
+                Err(e) if run_error(&e) => error_row(sc, opts, &e),
+                Err(e) => return Err(e),
+            },
         };
         times.push(row.median_time_s);
         let untimed = |r: &CompareRow| CompareRow {
@@ -289,7 +338,9 @@ pub fn compare_formulations(
 fn judge(rows: &mut [CompareRow], rtol: f64) {
     let best = best_objective(rows.iter().map(|r| r.compared().filter(|_| r.ok())));
     for r in rows {
-        let failure = if !r.status.is_success() {
+        let failure = if r.error.is_some() {
+            "error"
+        } else if !r.status.is_success() {
             "not_converged"
         } else {
             "check_fails"
@@ -363,6 +414,8 @@ impl CompareReport {
                     " {:.8} | {:.1e} | {:.1e} |",
                     v.objective, v.max_violation, v.kkt_residual
                 );
+            } else if single {
+                s += " - | - | - |";
             }
             s += &format!(
                 " {} | {} | {:.2e} |",
@@ -374,6 +427,14 @@ impl CompareReport {
                 s += &format!(" {:.3} |", r.median_time_s);
             }
             s += "\n";
+        }
+        for r in self.rows.iter().filter(|r| r.error.is_some()) {
+            s += &format!(
+                "\n{} / {}: the run stopped with an error: {}\n",
+                r.scenario,
+                r.solver,
+                r.error.as_deref().unwrap_or_default()
+            );
         }
         if single {
             let mut names: Vec<&str> = self.rows.iter().map(|r| r.scenario.as_str()).collect();

@@ -817,29 +817,41 @@ impl FlatRun<'_> {
     /// deterministically (up to three times, further each time) and the
     /// offending terms are named if that does not help.
     fn build_finite(&mut self, describe: &str, second: bool) -> Result<Problem, CtpError> {
-        for attempt in 0..=3 {
-            let nlp = self.p4.build(&self.traj)?;
-            let bad = if second {
-                nlp.non_finite_terms(nlp.initial_point())
-            } else {
-                nlp.non_finite_first_order(nlp.initial_point())
-            };
-            if bad.is_empty() {
-                return Ok(nlp);
+        let mut reverted = false;
+        loop {
+            for attempt in 0..=3 {
+                let nlp = self.p4.build(&self.traj)?;
+                let bad = if second {
+                    nlp.non_finite_terms(nlp.initial_point())
+                } else {
+                    nlp.non_finite_first_order(nlp.initial_point())
+                };
+                if bad.is_empty() {
+                    return Ok(nlp);
+                }
+                let what = describe_non_finite(&bad, &self.p4, &self.traj);
+                if attempt == 3 {
+                    // the last stage's result cannot start this one: its
+                    // own start (which was finite) can, once
+                    if !reverted && self.traj != self.last_start {
+                        (self.on_stage)(&format!(
+                            "{describe}: the last solve's point is not finite here ({what}); starting from that solve's start instead"
+                        ));
+                        self.traj = self.last_start.clone();
+                        reverted = true;
+                        break;
+                    }
+                    return Err(CtpError::NonFinite(format!(
+                        "{describe}: non-finite values or derivatives at the start, also after 3 deterministic perturbations: {what}"
+                    )));
+                }
+                (self.on_stage)(&format!(
+                    "{describe}: start not finite ({what}); bending the start (attempt {})",
+                    attempt + 1
+                ));
+                self.traj = bend(&self.p4, &self.traj, (attempt + 1) as f64);
             }
-            let what = describe_non_finite(&bad, &self.p4, &self.traj);
-            if attempt == 3 {
-                return Err(CtpError::NonFinite(format!(
-                    "{describe}: non-finite values or derivatives at the start, also after 3 deterministic perturbations: {what}"
-                )));
-            }
-            (self.on_stage)(&format!(
-                "{describe}: start not finite ({what}); bending the start (attempt {})",
-                attempt + 1
-            ));
-            self.traj = bend(&self.p4, &self.traj, (attempt + 1) as f64);
         }
-        unreachable!("the loop returns")
     }
 
     /// Phase 1: the grids of the multiresolution strategy, coarse to fine,

@@ -777,11 +777,9 @@ impl Solver for Ipopt {
         h.option("max_cpu_time", OptVal::Num(settings.time_limit_s))?;
         h.option("nlp_lower_bound_inf", OptVal::Num(-IPOPT_INF))?;
         h.option("nlp_upper_bound_inf", OptVal::Num(IPOPT_INF))?;
-        // SCOTCH's ordering: single solves at N_c = 100 took 1.8-3x as
-        // long with MUMPS's automatic choice (scenario 1 1.23 against 0.68
-        // s); the CI suite's small cases take up to 1.6x as long with
-        // SCOTCH (README, tenth session). Its random state is reset before
-        // each solve (below).
+        // SCOTCH's ordering (its measured effect: docs/options.md, Ipopt's
+        // mumps_pivot_order). Its random state is reset before each solve
+        // (below).
         h.option("mumps_pivot_order", OptVal::Int(3))?;
         // MUMPS's working space: Ipopt asks for 1000 % more than MUMPS's
         // estimate, and filling those pages took about a sixth of the

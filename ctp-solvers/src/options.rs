@@ -864,7 +864,7 @@ pub fn parse(
 }
 
 /// The option table of a backend as a markdown table (key, type and allowed
-/// values, default, meaning), as in the README.
+/// values, default, meaning), as in docs/options.md.
 pub fn markdown(backend: &str) -> String {
     let mut s = String::from("| key | values | default | meaning |\n|---|---|---|---|\n");
     for o in table(backend).unwrap_or(&[]) {

@@ -405,6 +405,7 @@ fn solve(alg: Alg, nlp: &dyn Nlp, settings: &Settings) -> Result<Outcome, Solver
     let mut x: Vec<f64> = (0..n)
         .map(|i| nlp.initial_point()[i].clamp(xl[i], xu[i]))
         .collect();
+    let t0 = std::time::Instant::now();
     let result = {
         let algorithm = match alg {
             Alg::Slsqp => Algorithm::Slsqp,
@@ -435,6 +436,14 @@ fn solve(alg: Alg, nlp: &dyn Nlp, settings: &Settings) -> Result<Outcome, Solver
         }
         Err((FailState::Failure, _)) => (Claim::Stopped("NLopt: failure".into()), ""),
         Err((e, _)) => return Err(internal(alg, "the problem", e)),
+    };
+    // a stop of NLopt's own once the time limit has passed (its time test
+    // comes after its other tests) is a stop at the time limit
+    let claim = match claim {
+        Claim::Stopped(_) if t0.elapsed().as_secs_f64() >= settings.time_limit_s => {
+            Claim::TimeLimit
+        }
+        c => c,
     };
     finish(alg, &sh, settings, x, claim, said)
 }
