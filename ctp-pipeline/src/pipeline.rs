@@ -833,7 +833,7 @@ impl FlatRun<'_> {
                 if attempt == 3 {
                     // the last stage's result cannot start this one: its
                     // own start (which was finite) can, once
-                    if !reverted && self.traj != self.last_start {
+                    if !reverted && !self.stages.is_empty() {
                         (self.on_stage)(&format!(
                             "{describe}: the last solve's point is not finite here ({what}); starting from that solve's start instead"
                         ));
