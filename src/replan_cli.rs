@@ -81,10 +81,8 @@ pub fn load_parent(
     path: &str,
 ) -> Result<(String, Vec<ctp_model::Trajectory>, Option<Multipliers>), CtpError> {
     let bytes = std::fs::read(path).map_err(|e| io(path, e))?;
-    let sol = load_solution(sc, path)?;
-    let mission = Mission::from_scenario(sc);
-    let traj = try_trajectories(&mission, &sol)?;
-    Ok((file_sha256(&bytes), traj, multipliers_of(&sol, path)?))
+    let init = load_init(sc, path)?;
+    Ok((file_sha256(&bytes), init.trajectories, init.multipliers))
 }
 
 /// For `ctp check`: the scenario a file is to be checked against — the

@@ -620,13 +620,18 @@ fn on_grid(name: &str) -> Option<(&str, usize)> {
 /// interpolation at `k n_prev / n_next`, times `n_prev / n_next` (on the
 /// same grid exactly `v[k]`).
 fn carry_on_grid(v: &[f64], k: usize, n_next: usize) -> f64 {
-    let n_prev = v.len() - 1;
-    let ratio = n_prev as f64 / n_next as f64;
-    let at = k as f64 * ratio;
-    let lo = (at.floor() as usize).min(n_prev);
-    let hi = (lo + 1).min(n_prev);
+    let ratio = (v.len() - 1) as f64 / n_next as f64;
+    ratio * interpolate_grid(v, k as f64 * ratio)
+}
+
+/// `v` (values at the points `0..v.len()` of a grid) linearly interpolated
+/// at the fractional index `at` (clamped to the last point).
+pub(crate) fn interpolate_grid(v: &[f64], at: f64) -> f64 {
+    let n = v.len() - 1;
+    let lo = (at.floor() as usize).min(n);
+    let hi = (lo + 1).min(n);
     let w = at - lo as f64;
-    ratio * ((1.0 - w) * v[lo] + w * v[hi])
+    (1.0 - w) * v[lo] + w * v[hi]
 }
 
 /// The threshold of refinement at the continuous minima between the
@@ -724,7 +729,32 @@ struct FlatRun<'a> {
     scenario_hash: String,
 }
 
-impl FlatRun<'_> {
+impl<'a> FlatRun<'a> {
+    /// A run of `p4` from `traj`, before its first stage.
+    fn new(
+        opts: &'a SolveOptions,
+        solver: std::sync::Arc<dyn Solver>,
+        p4: Problem4,
+        traj: Vec<Trajectory>,
+        on_stage: &'a mut dyn FnMut(&str),
+        scenario: &Scenario,
+    ) -> Self {
+        FlatRun {
+            opts,
+            solver,
+            clock: Clock::new(opts.time_limit_s),
+            on_stage,
+            last_start: traj.clone(),
+            traj,
+            p4,
+            stages: Vec::new(),
+            last: None,
+            added: 0,
+            exhausted: false,
+            scenario_hash: scenario.content_hash(),
+        }
+    }
+
     /// One NLP solve around the current trajectories; `None` when the
     /// time limit left nothing for it.
     fn stage(
@@ -1125,20 +1155,7 @@ pub fn solve_with(
         Some(init) => start_of(&p4, &init.trajectories)?,
         None => p4.initial_guess(),
     };
-    let mut run = FlatRun {
-        opts,
-        solver,
-        clock: Clock::new(opts.time_limit_s),
-        on_stage,
-        last_start: traj.clone(),
-        traj,
-        p4,
-        stages: Vec::new(),
-        last: None,
-        added: 0,
-        exhausted: false,
-        scenario_hash: scenario.content_hash(),
-    };
+    let mut run = FlatRun::new(opts, solver, p4, traj, on_stage, scenario);
     run.multiresolution()?;
     if !run.clock.limited && stopped_infeasible(&run.stages).is_none() {
         run.refine()?;
@@ -1248,20 +1265,7 @@ pub fn final_grid_nlp(
     let solver = opts.registry.get(&opts.solver)?;
     let p4 = problem4(scenario, opts)?;
     let traj = p4.initial_guess();
-    let mut run = FlatRun {
-        opts,
-        solver,
-        clock: Clock::new(opts.time_limit_s),
-        on_stage,
-        last_start: traj.clone(),
-        traj,
-        p4,
-        stages: Vec::new(),
-        last: None,
-        added: 0,
-        exhausted: false,
-        scenario_hash: scenario.content_hash(),
-    };
+    let mut run = FlatRun::new(opts, solver, p4, traj, on_stage, scenario);
     let n_c = run.p4.discretization.collocation_intervals;
     let nlp = run.build_finite(&format!("grid N_c = {n_c}"), false)?;
     Ok((run.p4, nlp))

@@ -298,10 +298,7 @@ fn carry_remainder(
         let Some(v) = m.grid(base) else { continue };
         for k in 0..=n_new {
             let at = n_old as f64 * tau0 + k as f64 * ratio;
-            let lo = (at.floor() as usize).min(n_old);
-            let hi = (lo + 1).min(n_old);
-            let w = at - lo as f64;
-            let l = ratio * ((1.0 - w) * v[lo] + w * v[hi]);
+            let l = ratio * crate::pipeline::interpolate_grid(&v, at);
             if l != 0.0 {
                 out.push((format!("{base}[{k}]"), l));
             }
