@@ -333,7 +333,7 @@ fn compare_single_nlp_gives_every_backend_the_same_nlp() {
     let rows = v["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 2);
     let fp = &rows[0]["nlp"]["fingerprint"];
-    assert!(fp.as_str().unwrap().starts_with("fnv1a64:"));
+    assert!(fp.as_str().unwrap().starts_with("sha256:"));
     for r in rows {
         assert_eq!(&r["nlp"]["fingerprint"], fp, "{r}");
         assert_eq!(r["variables"], rows[0]["variables"]);

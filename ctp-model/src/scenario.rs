@@ -1590,8 +1590,15 @@ impl Scenario {
         s.paper = None;
         // non-finite numbers cannot be serialised; hash their debug form
         let text = serde_json::to_string(&s).unwrap_or_else(|_| format!("{s:?}"));
-        format!("sha256:{}", sha256_hex(text.as_bytes()))
+        fingerprint(text.as_bytes())
     }
+}
+
+/// The project's one fingerprint of bytes: `sha256:` and the hex SHA-256
+/// of `data` (scenario content hashes, solution files' parents, suite runs,
+/// the single-NLP mode's NLP).
+pub fn fingerprint(data: &[u8]) -> String {
+    format!("sha256:{}", sha256_hex(data))
 }
 
 /// SHA-256 (FIPS 180-4, the `sha2` crate) of `data` as lowercase hex.

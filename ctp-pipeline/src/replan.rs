@@ -143,7 +143,7 @@ pub struct Replan {
 
 /// `sha256:<hex>` of a file's bytes (the parent's hash in [`ReplanRecord`]).
 pub fn file_sha256(bytes: &[u8]) -> String {
-    format!("sha256:{}", ctp_model::scenario::sha256_hex(bytes))
+    ctp_model::scenario::fingerprint(bytes)
 }
 
 fn usage(msg: String) -> CtpError {

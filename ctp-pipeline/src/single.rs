@@ -12,7 +12,6 @@
 //! so a report shows that every backend was given the same problem.
 
 use crate::pipeline::{problem4, Formulation, SolveOptions};
-use crate::suite::fnv1a64;
 use crate::CtpError;
 use ctp_autodiff::{Nlp, Problem};
 use ctp_model::scenario::Scenario;
@@ -67,7 +66,7 @@ impl SingleReport {
     }
 }
 
-/// FNV-1a hash of everything that defines the NLP: sizes, variable and row
+/// SHA-256 fingerprint of everything that defines the NLP: sizes, variable and row
 /// names and bounds, the starting point (bits) and the sparsity patterns.
 pub fn nlp_fingerprint(nlp: &Problem) -> String {
     let mut bytes: Vec<u8> = Vec::new();
@@ -99,7 +98,7 @@ pub fn nlp_fingerprint(nlp: &Problem) -> String {
         }
         bytes.push(0);
     }
-    format!("fnv1a64:{:016x}", fnv1a64(&bytes))
+    ctp_model::scenario::fingerprint(&bytes)
 }
 
 /// The NLP of the single-NLP mode for `scenario` with `opts`' overrides

@@ -3,7 +3,6 @@
 //! `generated[0].vehicles[1]`), then checked and expanded into [`Run`]s.
 //! Every error reads `suite spec FILE: FIELD: what is wrong`.
 
-use super::fnv1a64;
 use crate::pipeline::SolveOptions;
 use crate::quality::{Mode, OBJECTIVE_RTOL};
 use crate::CtpError;
@@ -183,7 +182,7 @@ impl Run {
             path.clear();
         }
         let text = serde_json::to_string(&run).expect("runs serialize");
-        format!("{:016x}", fnv1a64(text.as_bytes()))
+        ctp_model::scenario::fingerprint(text.as_bytes())
     }
     /// The scenario of this run.
     pub fn scenario(&self) -> Result<Scenario, CtpError> {
@@ -234,10 +233,10 @@ pub struct Spec {
     pub report: ReportSettings,
 }
 
-/// `fnv1a64:` + hex of the scenario's canonical JSON (as ctp writes it).
+/// `sha256:` + hex of the scenario's canonical JSON (as ctp writes it).
 pub fn scenario_hash(sc: &Scenario) -> Result<String, CtpError> {
     let text = sc.to_json_string()?;
-    Ok(format!("fnv1a64:{:016x}", fnv1a64(text.as_bytes())))
+    Ok(ctp_model::scenario::fingerprint(text.as_bytes()))
 }
 
 fn spec_err(file: &str, field: &str, msg: impl std::fmt::Display) -> CtpError {

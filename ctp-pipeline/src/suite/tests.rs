@@ -83,7 +83,7 @@ fn spec_expands_in_order() {
     assert_eq!(r.settings.options, vec![("qp".into(), "clarabel".into())]);
     assert!(s.runs[1].settings.options.is_empty());
     assert_eq!(s.cases(), ["g/n2-s1-nc10-m8", "g/n3-s1-nc10-m8"]);
-    assert!(r.scenario_hash.starts_with("fnv1a64:"));
+    assert!(r.scenario_hash.starts_with("sha256:"));
     assert_ne!(r.scenario_hash, s.runs[2].scenario_hash);
     assert_ne!(r.fingerprint(), s.runs[1].fingerprint());
 }
