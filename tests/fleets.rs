@@ -9,23 +9,16 @@ use std::collections::BTreeMap;
 mod common;
 use common::{ctp, text, tmp};
 
-/// The generated fleet of `n` aircraft (seed 1) in a scratch directory of
-/// its own: the scenario file's path.
+/// The fleet of `n` aircraft (4 or 17: `tests/fleets/g{n}.json`, lanes
+/// as `ctp generate` lays them out) copied into a scratch directory of its
+/// own: the scenario file's path. The fleets are files so that what these
+/// tests measure does not move with the generator's random draws.
 fn generated(n: usize, name: &str) -> String {
     let d = tmp(name);
     let sc = d.join(format!("g{n}.json"));
-    let sc = sc.to_str().unwrap().to_string();
-    let g = ctp(&[
-        "generate",
-        "--vehicles",
-        &n.to_string(),
-        "--seed",
-        "1",
-        "--out",
-        &sc,
-    ]);
-    assert!(g.status.success(), "{}", text(&g));
-    sc
+    let src = format!("{}/tests/fleets/g{n}.json", env!("CARGO_MANIFEST_DIR"));
+    std::fs::copy(&src, &sc).unwrap_or_else(|e| panic!("{src}: {e}"));
+    sc.to_str().unwrap().to_string()
 }
 
 /// `ctp solve SC --no-multiresolution --collocation N_C EXTRA...`: one grid

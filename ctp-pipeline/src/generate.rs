@@ -11,7 +11,7 @@
 //! * its target lies 32-38 km north, within 2 km east or west of its start
 //!   column, attacked on a heading of 75-105 degrees (roughly north);
 //! * `round(1.5 N)` threats, no-fly zones and radars each are placed by a
-//!   small deterministic PRNG (splitmix64 seeded by the seed). A threat or
+//!   seeded PRNG (the `rand` crate's Xoshiro256++, seeded by the seed). A threat or
 //!   no-fly zone is rejected if its edge comes within [`CLEARANCE_M`] of
 //!   any IP, AAR centre or target, or within [`GAP_M`] of another obstacle
 //!   (so a way between them always exists); after 200 rejected draws an
@@ -119,30 +119,20 @@ pub struct Generate {
     pub arrival: Arrival,
 }
 
-/// splitmix64: a tiny, well-mixed deterministic generator.
+/// The generator's draws: the workspace's seeded PRNG
+/// (`rand::rngs::Xoshiro256PlusPlus` seeded by `seed_from_u64`, the one the
+/// tests use), uniform in half-open ranges.
 #[derive(Clone, Debug)]
-pub struct SplitMix64(u64);
+pub struct Draws(rand::rngs::Xoshiro256PlusPlus);
 
-impl SplitMix64 {
+impl Draws {
     /// Seeded generator.
     pub fn new(seed: u64) -> Self {
-        Self(seed)
+        Self(rand::SeedableRng::seed_from_u64(seed))
     }
-    /// Next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in `[0, 1)` (53 bits).
-    pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// Uniform in `[lo, hi)`.
+    /// Uniform in `[lo, hi)` (`lo < hi`).
     pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
+        rand::RngExt::random_range(&mut self.0, lo..hi)
     }
 }
 
@@ -190,7 +180,7 @@ pub fn generate_with(g: &Generate) -> Result<Scenario, CtpError> {
         )));
     }
     let mut sc = Scenario::from_json_str(TEMPLATE)?;
-    let mut rng = SplitMix64::new(seed);
+    let mut rng = Draws::new(seed);
     let per = match g.layout {
         Layout::Lanes => WIDTH_PER_VEHICLE_M,
         Layout::Crossing => CROSSING_WIDTH_PER_VEHICLE_M,
@@ -300,7 +290,7 @@ pub fn generate_with(g: &Generate) -> Result<Scenario, CtpError> {
     }
     let count = (1.5 * n as f64).round() as usize;
     let mut placed: Vec<([f64; 2], f64)> = Vec::new();
-    let mut draw = |rng: &mut SplitMix64, r_lo: f64, r_hi: f64| -> Option<([f64; 2], f64)> {
+    let mut draw = |rng: &mut Draws, r_lo: f64, r_hi: f64| -> Option<([f64; 2], f64)> {
         for _ in 0..200 {
             let r = round_m(rng.range(r_lo, r_hi));
             let c = [
@@ -366,15 +356,15 @@ mod tests {
     use super::*;
 
     #[test]
-    fn splitmix_is_deterministic_and_in_range() {
-        let mut a = SplitMix64::new(7);
-        let mut b = SplitMix64::new(7);
+    fn draws_are_deterministic_and_in_range() {
+        let mut a = Draws::new(7);
+        let mut b = Draws::new(7);
         for _ in 0..1000 {
-            let u = a.unit();
-            assert_eq!(u, b.unit());
-            assert!((0.0..1.0).contains(&u));
+            let u = a.range(-2.0, 3.0);
+            assert_eq!(u, b.range(-2.0, 3.0));
+            assert!((-2.0..3.0).contains(&u));
         }
-        assert_ne!(SplitMix64::new(1).next_u64(), SplitMix64::new(2).next_u64());
+        assert_ne!(Draws::new(1).range(0.0, 1.0), Draws::new(2).range(0.0, 1.0));
     }
 
     #[test]
