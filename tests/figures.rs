@@ -147,25 +147,60 @@ fn static_figures_render_with_rsvg_convert() {
     };
     let dir = temp_dir("rsvg");
     for svg in write_plots(&input, &dir).expect("plots") {
-        let png = svg.with_extension("png");
-        let out = Command::new("rsvg-convert")
-            .arg(&svg)
-            .arg("-o")
-            .arg(&png)
-            .output()
-            .expect("rsvg-convert runs");
-        assert!(
-            out.status.success(),
-            "{}: {}",
-            svg.display(),
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let (w, h, colours) = png_colours(&png);
-        assert!(w >= 800 && h >= 500, "{}: {w}x{h}", png.display());
+        let (w, h, colours) = rsvg(&svg);
+        assert!(w >= 800 && h >= 500, "{}: {w}x{h}", svg.display());
         // text, curves in several colours, antialiasing: far from blank
-        assert!(colours > 50, "{}: only {colours} colours", png.display());
+        assert!(colours > 50, "{}: only {colours} colours", svg.display());
     }
+    // the suite's performance profile: two backends, one with worse optima
+    let svg = dir.join("profile.svg");
+    std::fs::write(
+        &svg,
+        ctp::suite::profile_svg(&profile(), "profile").unwrap(),
+    )
+    .unwrap();
+    let (w, h, colours) = rsvg(&svg);
+    assert_eq!((w, h), (720, 440));
+    assert!(colours > 50, "profile: only {colours} colours");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `svg` rendered to a PNG next to it by rsvg-convert: its width, height
+/// and number of colours.
+fn rsvg(svg: &Path) -> (u32, u32, usize) {
+    let png = svg.with_extension("png");
+    let out = Command::new("rsvg-convert")
+        .arg(svg)
+        .arg("-o")
+        .arg(&png)
+        .output()
+        .expect("rsvg-convert runs");
+    assert!(
+        out.status.success(),
+        "{}: {}",
+        svg.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    png_colours(&png)
+}
+
+/// A performance profile of two backends over four cases; the second
+/// backend has a worse optimum (its dotted curve differs).
+fn profile() -> ctp::suite::Profile {
+    use ctp::suite::{Curve, Profile};
+    let curve = |backend: &str, points: &[(f64, f64)]| Curve {
+        backend: backend.into(),
+        points: points.to_vec(),
+    };
+    let sqp = curve("sqp", &[(1.0, 0.5), (2.0, 0.75)]);
+    let alm = curve("alm", &[(1.0, 0.25), (3.0, 0.5)]);
+    Profile {
+        metric: "time".into(),
+        problems: 4,
+        converged_curves: vec![sqp.clone(), curve("alm", &[(1.0, 0.5), (3.0, 0.75)])],
+        curves: vec![sqp, alm],
+        max_ratio: 3.0,
+    }
 }
 
 #[test]

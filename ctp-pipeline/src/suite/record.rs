@@ -576,14 +576,13 @@ pub fn finish(spec: &Spec, dir: &Path) -> Result<Finished, CtpError> {
             report.suite, report.cases
         )
     };
-    write_file(
-        &files[3],
-        &profile_svg(&report.profile_time, &title("solve time")),
-    )?;
-    write_file(
-        &files[4],
-        &profile_svg(&report.profile_iterations, &title("iterations")),
-    )?;
+    for (file, profile, metric) in [
+        (&files[3], &report.profile_time, "solve time"),
+        (&files[4], &report.profile_iterations, "iterations"),
+    ] {
+        let svg = profile_svg(profile, &title(metric)).map_err(io_err(file))?;
+        write_file(file, &svg)?;
+    }
     Ok(Finished {
         report,
         set_aside,

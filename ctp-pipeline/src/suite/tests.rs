@@ -278,9 +278,20 @@ fn report_tables_by_hand() {
     let md = rep.markdown();
     assert!(md.contains("| sqp | 1/2 | 50.0 |"), "{md}");
     assert!(md.contains("stalled: 1"), "{md}");
-    let svg = profile_svg(&rep.profile_time, "t");
+    let svg = profile_svg(&rep.profile_time, "t & <profile>").unwrap();
     assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
-    assert_eq!(svg.matches("<path").count(), 2);
+    assert!(
+        svg.contains("t &amp; &lt;profile&gt;"),
+        "the title, escaped"
+    );
+    // one curve per backend (solid sqp, dashed alm), each in the legend;
+    // no dotted line: no worse optima
+    for (backend, colour) in [("sqp", "#1F77B4"), ("alm", "#D62728")] {
+        assert!(svg.contains(&format!("\n{backend}\n</text>")), "{svg}");
+        assert!(svg.contains(&format!("stroke=\"{colour}\"")), "{svg}");
+    }
+    assert!(!svg.contains("with worse optima"));
+    assert!(svg.contains("\n2 cases\n</text>"));
     // a record of other settings is not this run's
     recs[0].fingerprint = "other".into();
     let (sel, dropped) = select(&spec, &recs);
@@ -337,8 +348,8 @@ fn quality_rule_and_evaluation_budget_in_the_report() {
         rho(&rep.profile_time.converged_curves[1], f64::INFINITY),
         0.5
     );
-    let svg = profile_svg(&rep.profile_time, "t");
-    assert!(svg.contains("stroke-dasharray=\"2 3\"") && svg.contains("with worse optima"));
+    let svg = profile_svg(&rep.profile_time, "t").unwrap();
+    assert!(svg.contains("with worse optima"), "{svg}");
     let md = rep.markdown();
     assert!(md.contains("| alm | 0/2 | 0.0 | 1 |"), "{md}");
     assert!(
