@@ -55,13 +55,7 @@ pub fn run(path: &str, solver: &str) -> Result<SolveReport, Box<dyn std::error::
         .vehicle
         .push(vehicle_term(LoadCost { weight: 0.01 }));
     let r = solve(&scenario, &opts)?;
-    let load: f64 = r
-        .check
-        .objective_terms
-        .iter()
-        .filter(|c| c.term == "load")
-        .map(|c| c.value)
-        .sum();
+    let load = load_of(&r);
     println!(
         "{solver}: {}, {} iterations, J = {:.6} (load {load:.6})",
         r.verdict(),
@@ -75,4 +69,14 @@ pub fn run(path: &str, solver: &str) -> Result<SolveReport, Box<dyn std::error::
         return Err(format!("{solver}: load cost {load} not in the objective").into());
     }
     Ok(r)
+}
+
+/// The load cost's part of the objective (all aircraft), from the check.
+pub fn load_of(r: &SolveReport) -> f64 {
+    r.check
+        .objective_terms
+        .iter()
+        .filter(|c| c.term == "load")
+        .map(|c| c.value)
+        .sum()
 }

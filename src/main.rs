@@ -1,22 +1,22 @@
 //! The `ctp` command: solve, check, compare and plot cooperative trajectory
 //! plans. Exit codes: 0 success, 1 the solve or check did not succeed,
-//! 2 bad input or usage.
+//! 2 bad input or usage, 3 `check` holds for everything it checked but
+//! some terms are not checked (Rust terms of another program).
 
 use clap::{Parser, Subcommand};
 use ctp::output::{
-    check_options, figures_table, hash_check, load_solution, solution_file, stage_histories,
+    figures_table, hash_check, load_solution, objective_table, solution_file, stage_histories,
     summary, try_trajectories, HashCheck,
 };
-use ctp::output::{file_terms, objective_table};
 use ctp::pipeline::{all_terms, solve_with, SolveOptions};
 use ctp::plot::html::{write_html, write_report_page};
 use ctp::plot::{write_plots, PlotInput};
 use ctp::CtpError;
 use ctp_model::scenario::Scenario;
-use ctp_model::verify::check_terms;
 use ctp_model::Mission;
 use std::process::ExitCode;
 
+mod check_cli;
 mod replan_cli;
 
 #[derive(Parser)]
@@ -342,6 +342,8 @@ const OBJECTIVE_RTOL: f64 = 1e-6;
 enum Fail {
     /// Exit 1 with a message.
     NotSolved(String),
+    /// Exit 3: everything checked holds, something was not checked (named).
+    Unchecked(String),
     /// Exit 2.
     Input(CtpError),
 }
@@ -389,6 +391,43 @@ fn write_report(path: &str, md: &str, rep: &impl serde::Serialize) -> Result<(),
         &serde_json::to_string_pretty(rep).expect("reports serialize"),
     )?;
     println!("report written to {path}.md and {path}.json");
+    Ok(())
+}
+
+/// The figures of a solve (`--plots DIR`) and its interactive page
+/// (`--html PAGE`), with the stages' iteration history and every term of
+/// the solve drawn.
+fn write_figures(
+    sc: &Scenario,
+    report: &ctp::pipeline::SolveReport,
+    opts: &SolveOptions,
+    plots: Option<&str>,
+    html: Option<&str>,
+) -> Result<(), CtpError> {
+    if plots.is_none() && html.is_none() {
+        return Ok(());
+    }
+    let history: Vec<_> = report
+        .stages
+        .iter()
+        .flat_map(|s| s.history.iter().cloned())
+        .collect();
+    let terms = all_terms(sc, &report.mission, opts)?;
+    let histories = [(report.solver.clone(), history)];
+    let input = PlotInput {
+        mission: &report.mission,
+        trajectories: &report.trajectories,
+        histories: &histories,
+        terms: Some(&terms),
+    };
+    if let Some(dir) = plots {
+        let files = write_plots(&input, std::path::Path::new(dir))?;
+        println!("{} figures written to {dir}", files.len());
+    }
+    if let Some(path) = html {
+        write_html(&input, std::path::Path::new(path))?;
+        println!("page written to {path}");
+    }
     Ok(())
 }
 
@@ -552,29 +591,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 solution_file(&report).save(&path).map_err(CtpError::from)?;
                 println!("solution written to {path}");
             }
-            if plots.is_some() || html.is_some() {
-                let history: Vec<_> = report
-                    .stages
-                    .iter()
-                    .flat_map(|s| s.history.iter().cloned())
-                    .collect();
-                let terms = all_terms(&sc, &report.mission, &opts)?;
-                let histories = [(report.solver.clone(), history)];
-                let input = PlotInput {
-                    mission: &report.mission,
-                    trajectories: &report.trajectories,
-                    histories: &histories,
-                    terms: Some(&terms),
-                };
-                if let Some(dir) = plots {
-                    let files = write_plots(&input, std::path::Path::new(&dir))?;
-                    println!("{} figures written to {dir}", files.len());
-                }
-                if let Some(path) = html {
-                    write_html(&input, std::path::Path::new(&path))?;
-                    println!("page written to {path}");
-                }
-            }
+            write_figures(&sc, &report, &opts, plots.as_deref(), html.as_deref())?;
             if report.success() {
                 Ok(())
             } else {
@@ -673,23 +690,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 file.save(&path).map_err(CtpError::from)?;
                 println!("re-plan written to {path}");
             }
-            if let Some(dir) = plots {
-                let history: Vec<_> = report
-                    .stages
-                    .iter()
-                    .flat_map(|s| s.history.iter().cloned())
-                    .collect();
-                let terms = all_terms(&rr.replan.scenario, &report.mission, &opts)?;
-                write_plots(
-                    &PlotInput {
-                        mission: &report.mission,
-                        trajectories: &report.trajectories,
-                        histories: &[(report.solver.clone(), history)],
-                        terms: Some(&terms),
-                    },
-                    std::path::Path::new(&dir),
-                )?;
-            }
+            write_figures(&rr.replan.scenario, report, &opts, plots.as_deref(), None)?;
             if report.success() {
                 Ok(())
             } else {
@@ -825,124 +826,13 @@ fn run(cli: Cli) -> Result<(), Fail> {
             json,
             collocation,
             parent,
-        } => {
-            let sc = load_scenario(&scenario)?;
-            let (sc, junction) = replan_cli::scenario_for_check(sc, &solution, parent.as_deref())?;
-            let sol = load_solution(&sc, &solution)?;
-            let mission = Mission::from_scenario(&sc);
-            let traj = try_trajectories(&mission, &sol).map_err(CtpError::from)?;
-            if collocation == Some(0) {
-                return Err(Fail::Input(CtpError::Usage(
-                    "--collocation must be at least 1".into(),
-                )));
-            }
-            // check and solve agree on the term set: the built-in terms and
-            // the scenario's; a file solved with terms this check does not
-            // know is refused, naming them
-            let terms = all_terms(&sc, &mission, &SolveOptions::default())?;
-            if let Some(listed) = file_terms(&sol) {
-                let known = terms.names();
-                let unknown: Vec<&String> = listed.iter().filter(|t| !known.contains(t)).collect();
-                if !unknown.is_empty() {
-                    return Err(Fail::Input(CtpError::Usage(format!(
-                        "{solution}: solved with term(s) {} that {scenario} does not declare; `ctp check` cannot verify them (check it with the library's `verify::check_terms` and the same terms)",
-                        unknown.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")
-                    ))));
-                }
-            }
-            let rep = check_terms(
-                &mission,
-                &terms,
-                &traj,
-                &check_options(&mission, &sol, collocation),
-            );
-            // what fails the check besides the trajectory conditions
-            let mut failures = Vec::new();
-            let objective_gap = (rep.objective - sol.objective).abs();
-            if objective_gap.is_nan()
-                || objective_gap > OBJECTIVE_RTOL * rep.objective.abs().max(1.0)
-            {
-                failures.push(format!(
-                    "objective: the file says {} but the trajectories give {} (difference {:.3e}, tolerance {OBJECTIVE_RTOL:.0e} relative)",
-                    sol.objective, rep.objective, objective_gap
-                ));
-            }
-            match hash_check(&sc, &sol) {
-                HashCheck::Matches => {}
-                HashCheck::Missing => eprintln!(
-                    "ctp: note: the solution file has no `{}` key, so it cannot say for which scenario content it was computed (checked against {scenario} as given)",
-                    ctp_model::solution::SCENARIO_HASH_KEY
-                ),
-                HashCheck::Differs { file, scenario: own } => failures.push(format!(
-                    "{}: the solution was computed for another content of scenario {:?} (file {file}, {scenario} is {own}): re-solve, or check against the scenario file it was solved for",
-                    ctp_model::solution::SCENARIO_HASH_KEY, sc.name
-                )),
-            }
-            if json {
-                println!(
-                    "{}",
-                    serde_json::to_string_pretty(&rep).expect("report serializes")
-                );
-            } else {
-                println!("{}", figures_table(&rep));
-                println!("objective J (recomputed)         {:.6}", rep.objective);
-                println!("objective J (in the file)        {:.6}", sol.objective);
-                println!("minimum pairwise separation      {}", rep.separation_line());
-                println!(
-                    "largest violation, {}x grid      {:.3e} (tolerance {:.1e})",
-                    rep.refinement, rep.max_violation, rep.tolerance
-                );
-                println!(
-                    "forward-integration deviation    {:.3e} m (tolerance {} m)",
-                    rep.max_integration_deviation_m, rep.integration_tolerance_m
-                );
-                println!("{}", between_samples(&rep));
-                println!(
-                    "feasibility                      {}",
-                    if rep.holds() {
-                        "holds (every row on the fine grids and at their continuous minima, boundary and timing, objective, integration)"
-                    } else {
-                        "FAILS (worst rows below)"
-                    }
-                );
-                println!(
-                    "optimality                       not checked: the solution file carries no multipliers (first-order conditions need them)"
-                );
-            }
-            if let Some(j) = &junction {
-                if !json {
-                    println!(
-                        "junction with the parent (rel.)  position {:.1e}, velocity {:.1e}, acceleration {:.1e} (tolerance {:.0e})",
-                        j.position, j.velocity, j.acceleration, replan_cli::JUNCTION_RTOL
-                    );
-                }
-                if j.max().is_nan() || j.max() > replan_cli::JUNCTION_RTOL {
-                    failures.push(format!(
-                        "junction: the re-plan of {} starts {:.1e} (relative) away from its parent's state",
-                        j.worst_vehicle,
-                        j.max()
-                    ));
-                }
-            }
-            if !rep.holds() {
-                failures.push(format!(
-                    "{} violated condition(s), worst:\n{}",
-                    rep.violations.len(),
-                    worst(&rep.violations, 8)
-                ));
-            }
-            if failures.is_empty() {
-                if !json {
-                    println!("check holds");
-                }
-                Ok(())
-            } else {
-                Err(Fail::NotSolved(format!(
-                    "check fails: {}",
-                    failures.join("\n  ")
-                )))
-            }
-        }
+        } => check_cli::run(check_cli::Args {
+            scenario: &scenario,
+            solution: &solution,
+            json,
+            collocation,
+            parent: parent.as_deref(),
+        }),
         Cmd::Bench {
             quick,
             out,
@@ -1240,6 +1130,10 @@ fn main() -> ExitCode {
         Err(Fail::Input(e)) => {
             eprintln!("ctp: error: {e}");
             ExitCode::from(2)
+        }
+        Err(Fail::Unchecked(msg)) => {
+            eprintln!("ctp: {msg}");
+            ExitCode::from(3)
         }
     }
 }

@@ -42,7 +42,7 @@ fn every_stage_appears_in_the_summary() {
 }
 
 #[test]
-fn check_refuses_a_file_solved_with_unknown_terms() {
+fn check_names_the_terms_it_does_not_know_as_not_checked() {
     let d = tmp("terms");
     let out = d.join("s1.json");
     let o = ctp(&[
@@ -70,8 +70,15 @@ fn check_refuses_a_file_solved_with_unknown_terms() {
     std::fs::write(&bad, serde_json::to_string(&v).unwrap()).unwrap();
     let o = ctp(&["check", "scenarios/scenario1.json", bad.to_str().unwrap()]);
     let t = text(&o);
-    assert_eq!(o.status.code(), Some(2), "{t}");
-    assert!(t.contains("`terrain_clearance`"), "{t}");
+    // everything else is checked and holds: exit 3, the term named; the
+    // file's own record gives the term no cost
+    assert_eq!(o.status.code(), Some(3), "{t}");
+    assert!(
+        t.contains("not checked: term `terrain_clearance` is Rust code of another program"),
+        "{t}"
+    );
+    assert!(t.contains("+ 0.000000 of the unchecked terms"), "{t}");
+    assert!(t.contains("feasibility                      holds for the terms checked"));
     // the untouched file checks
     let o = ctp(&["check", "scenarios/scenario1.json", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
