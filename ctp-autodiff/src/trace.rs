@@ -447,78 +447,54 @@ fn from_traced<S: 'static + Copy>(t: Traced) -> S {
 // ---------------------------------------------------------------------------
 // The arithmetic of num-dual's DualNum, recorded.
 
+/// The five impls of one binary operator: `Traced op Traced`,
+/// `Traced op &Traced`, `Traced op f64` and the two assignments, all
+/// through `$op(a, b)`.
 macro_rules! binop {
-    ($tr:ident, $m:ident, $atr:ident, $am:ident, $f:expr) => {
+    ($tr:ident, $m:ident, $atr:ident, $am:ident, $op:expr) => {
         impl $tr for Traced {
             type Output = Traced;
             fn $m(self, o: Traced) -> Traced {
-                bin($f, self, o)
+                ($op)(self, o)
             }
         }
         impl $tr<&Traced> for Traced {
             type Output = Traced;
             fn $m(self, o: &Traced) -> Traced {
-                bin($f, self, *o)
+                ($op)(self, *o)
             }
         }
         impl $tr<f64> for Traced {
             type Output = Traced;
             fn $m(self, o: f64) -> Traced {
-                bin($f, self, Traced::constant(o))
+                ($op)(self, Traced::constant(o))
             }
         }
         impl $atr for Traced {
             fn $am(&mut self, o: Traced) {
-                *self = bin($f, *self, o);
+                *self = ($op)(*self, o);
             }
         }
         impl $atr<f64> for Traced {
             fn $am(&mut self, o: f64) {
-                *self = bin($f, *self, Traced::constant(o));
+                *self = ($op)(*self, Traced::constant(o));
             }
         }
     };
 }
 
-binop!(Add, add, AddAssign, add_assign, Fn2::Add);
-binop!(Sub, sub, SubAssign, sub_assign, Fn2::Sub);
-binop!(Mul, mul, MulAssign, mul_assign, Fn2::Mul);
-binop!(Div, div, DivAssign, div_assign, Fn2::Div);
+binop!(Add, add, AddAssign, add_assign, |a, b| bin(Fn2::Add, a, b));
+binop!(Sub, sub, SubAssign, sub_assign, |a, b| bin(Fn2::Sub, a, b));
+binop!(Mul, mul, MulAssign, mul_assign, |a, b| bin(Fn2::Mul, a, b));
+binop!(Div, div, DivAssign, div_assign, |a, b| bin(Fn2::Div, a, b));
+binop!(Rem, rem, RemAssign, rem_assign, rem);
 
+/// `%` of two constants (a traced remainder is not recorded).
 fn rem(a: Traced, b: Traced) -> Traced {
     if !(a.is_const() && b.is_const()) {
         unsupported("remainder (%)");
     }
     Traced::constant(a.v % b.v)
-}
-
-impl Rem for Traced {
-    type Output = Traced;
-    fn rem(self, o: Traced) -> Traced {
-        rem(self, o)
-    }
-}
-impl Rem<&Traced> for Traced {
-    type Output = Traced;
-    fn rem(self, o: &Traced) -> Traced {
-        rem(self, *o)
-    }
-}
-impl Rem<f64> for Traced {
-    type Output = Traced;
-    fn rem(self, o: f64) -> Traced {
-        rem(self, Traced::constant(o))
-    }
-}
-impl RemAssign for Traced {
-    fn rem_assign(&mut self, o: Traced) {
-        *self = rem(*self, o);
-    }
-}
-impl RemAssign<f64> for Traced {
-    fn rem_assign(&mut self, o: f64) {
-        *self = rem(*self, Traced::constant(o));
-    }
 }
 
 impl Neg for Traced {

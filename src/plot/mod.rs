@@ -28,7 +28,7 @@ mod view3d;
 use convergence::convergence;
 pub use convergence::{stage_axis, StageAxis};
 use time::{altitude, controls, exposure, separation, states, terms_figure, time_range};
-use time::{round_sig, tick};
+use time::{round_sig, tick, vehicle_items};
 use top_view::top_view;
 use view3d::view_3d;
 

@@ -274,6 +274,21 @@ pub(super) fn curves(
         .collect()
 }
 
+/// A figure of panels stacked over true time: `MISSION: what`, the legend
+/// of the vehicles, the limits and the terms the panels draw.
+fn over_time(
+    m: &Mission,
+    what: &str,
+    size: (u32, u32),
+    series: &[Series],
+    panels: &[Panel],
+) -> Res<String> {
+    let mut items = vehicle_items(series, true);
+    items.extend(term_items(panels));
+    let title = format!("{}: {what}", m.name);
+    stacked(&title, size, &items, "t (s)", time_range(series), panels)
+}
+
 pub(super) fn stacked(
     title: &str,
     size: (u32, u32),
@@ -305,16 +320,7 @@ pub(super) fn altitude(input: &PlotInput, series: &[Series], tr: &TermTraces) ->
     };
     add_terms(&mut panel, Quantity::H, tr, "m");
     let panels = [panel];
-    let mut items = vehicle_items(series, true);
-    items.extend(term_items(&panels));
-    stacked(
-        &format!("{}: altitude", m.name),
-        (1000, 560),
-        &items,
-        "t (s)",
-        time_range(series),
-        &panels,
-    )
+    over_time(m, "altitude", (1000, 560), series, &panels)
 }
 
 pub(super) fn states(input: &PlotInput, series: &[Series], tr: &TermTraces) -> Res<String> {
@@ -350,16 +356,7 @@ pub(super) fn states(input: &PlotInput, series: &[Series], tr: &TermTraces) -> R
     ];
     add_terms(&mut panels[0], Quantity::V, tr, "m/s");
     add_terms(&mut panels[1], Quantity::Gamma, tr, "deg");
-    let mut items = vehicle_items(series, true);
-    items.extend(term_items(&panels));
-    stacked(
-        &format!("{}: states", m.name),
-        (1000, 1000),
-        &items,
-        "t (s)",
-        time_range(series),
-        &panels,
-    )
+    over_time(m, "states", (1000, 1000), series, &panels)
 }
 
 /// Normal load (g) below which the bank angle `atan2(b, a)` is undefined
@@ -442,16 +439,7 @@ pub(super) fn controls(input: &PlotInput, series: &[Series], tr: &TermTraces) ->
     add_terms(&mut panels[0], Quantity::Mu, tr, "deg");
     add_terms(&mut panels[1], Quantity::NX, tr, "g");
     add_terms(&mut panels[2], Quantity::NH, tr, "g");
-    let mut items = vehicle_items(series, true);
-    items.extend(term_items(&panels));
-    stacked(
-        &format!("{}: controls", m.name),
-        (1000, 1000),
-        &items,
-        "t (s)",
-        time_range(series),
-        &panels,
-    )
+    over_time(m, "controls", (1000, 1000), series, &panels)
 }
 
 /// A row panel of the terms figure.

@@ -209,15 +209,7 @@ pub(super) fn top_view(input: &PlotInput, series: &[Series]) -> Res<String> {
         }
 
         // Legend panel.
-        let mut items: Vec<Item> = series
-            .iter()
-            .map(|s| {
-                item(
-                    format!("{} (T = {:.1} s)", s.name, s.duration),
-                    Glyph::Line(s.color),
-                )
-            })
-            .collect();
+        let mut items = vehicle_items(series, false);
         items.push(item("threat (ground footprint)", Glyph::Threat));
         items.push(item("no-fly zone", Glyph::Zone));
         items.push(item("radar", Glyph::Radar));

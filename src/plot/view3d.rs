@@ -77,15 +77,7 @@ pub(super) fn view_3d(input: &PlotInput, series: &[Series]) -> Res<String> {
     let (w, h) = (1200u32, 1000u32);
     let ((x0, x1), (y0, y1)) = ground_box(m, series);
     let top = ceiling_km(m, series);
-    let mut items: Vec<Item> = series
-        .iter()
-        .map(|s| {
-            item(
-                format!("{} (T = {:.1} s)", s.name, s.duration),
-                Glyph::Line(s.color),
-            )
-        })
-        .collect();
+    let mut items = vehicle_items(series, false);
     items.push(item("threat (hemisphere)", Glyph::Threat));
     items.push(item("no-fly zone (cylinder)", Glyph::Zone));
     items.push(item("radar", Glyph::Radar));
