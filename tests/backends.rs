@@ -27,21 +27,33 @@ fn external_backends_are_known_by_name() {
     assert_eq!(r.get("auglag").unwrap().name(), "auglag");
 }
 
-/// `ctp compare scenarios/scenario1.json --solvers sqp,ipopt,alm,open,slsqp`:
-/// one row per backend, each with its status and evaluation counts; the
-/// built-in SQP's run is verified.
+/// `ctp compare --solvers sqp,ipopt,alm,open,slsqp` on a small generated
+/// case (one aircraft, N_c = 10, m = 8): one row per backend, each with its
+/// status and evaluation counts; the built-in SQP's run is verified. (Each
+/// backend's solve of scenario 1 is a test of its own: tests/scenarios.rs
+/// for the built-in ones, the adapter crates' tests for the external ones;
+/// this test is about the comparison.)
 #[cfg(all(feature = "ipopt", feature = "open", feature = "slsqp"))]
 #[test]
-fn compare_five_backends_on_scenario1() {
+fn compare_five_backends_side_by_side() {
     let d = common::tmp("compare");
+    let g = common::ctp(&["generate", "--vehicles", "1", "--seed", "3"]);
+    assert!(g.status.success(), "{}", common::text(&g));
+    let mut v: serde_json::Value = serde_json::from_slice(&g.stdout).unwrap();
+    v["discretization"]["collocation_intervals"] = 10.into();
+    v["discretization"]["control_points"] = 8.into();
+    v["discretization"]["multiresolution"] = serde_json::json!([10]);
+    let sc = d.join("g.json");
+    std::fs::write(&sc, serde_json::to_string_pretty(&v).unwrap()).unwrap();
     let rep = d.join("report");
     let o = ctp(&[
         "compare",
-        "scenarios/scenario1.json",
+        sc.to_str().unwrap(),
         "--solvers",
         "sqp,ipopt,alm,open,slsqp",
+        // OpEn's PANOC stops at the limit here: its row says so
         "--time-limit",
-        "20",
+        "5",
         "--out",
         rep.to_str().unwrap(),
     ]);

@@ -55,16 +55,6 @@ def cli_solution(cli, tmp_path_factory):
     return out
 
 
-@pytest.fixture(scope="session")
-def scenario1():
-    return ctp.Scenario.load(SC1)
-
-
-@pytest.fixture(scope="session")
-def result1(scenario1):
-    return ctp.solve(scenario1)
-
-
 def strip_timing(v):
     if isinstance(v, dict):
         return {k: strip_timing(x) for k, x in v.items() if k not in TIMING_KEYS}

@@ -23,7 +23,7 @@ def spec_file(tmp_path, backends):
         "backends": backends,
         "settings": {"time_limit_s": 30, "max_iter": 200},
         "generated": [
-            {"name": "g", "vehicles": [1, 2], "seeds": 3, "collocation": 10, "control_points": 8}
+            {"name": "g", "vehicles": [1, 2], "seeds": 4, "collocation": 10, "control_points": 8}
         ],
         "scenarios": [
             {"path": str(ROOT / "scenarios" / "scenario1.json"), "collocation": 10, "control_points": 8}
