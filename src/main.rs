@@ -657,20 +657,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             );
             if let Some(path) = out {
                 create_parent(&path)?;
-                let mut file = solution_file(report);
-                file.extra.insert(
-                    "replan".into(),
-                    serde_json::to_value(&rr.replan.record).expect("records serialize"),
-                );
-                file.extra.insert(
-                    "junction".into(),
-                    serde_json::to_value(&rr.junction).expect("reports serialize"),
-                );
-                file.extra.insert(
-                    "parent_remainder_holds".into(),
-                    serde_json::Value::Bool(parent_holds),
-                );
-                file.save(&path).map_err(CtpError::from)?;
+                rr.solution_file().save(&path).map_err(CtpError::from)?;
                 println!("re-plan written to {path}");
             }
             if let Some(dir) = plots {

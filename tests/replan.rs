@@ -224,3 +224,77 @@ fn replan_then_check_with_its_parent_from_the_command_line() {
     let o = ctp(&["solve", s, "--quiet", "--init", pl]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+#[test]
+fn a_warm_start_from_its_own_solution_reproduces_it_in_one_iteration() {
+    // the solution's refinement rows are carried by name (`[tau=x]`) with
+    // its multipliers: the start is the optimum of the same NLP
+    let sc = scenario(1);
+    let p = plan(&sc);
+    let opts = SolveOptions {
+        multiresolution: false,
+        init: Some(ctp::pipeline::Init {
+            trajectories: p.trajectories.clone(),
+            multipliers: Some(p.multipliers.clone()),
+        }),
+        ..SolveOptions::default()
+    };
+    let w = solve(&sc, &opts).unwrap();
+    assert!(w.success(), "{}", w.verdict());
+    assert!(w.iterations() <= 2, "{} iterations", w.iterations());
+    assert!(w.refinement_points > 0);
+    let rel = (w.check.objective - p.check.objective).abs() / p.check.objective;
+    assert!(
+        rel < 1e-7,
+        "J {} vs {}",
+        w.check.objective,
+        p.check.objective
+    );
+}
+
+#[test]
+fn the_parents_refinement_rows_are_carried_onto_the_remainder() {
+    let sc = scenario(2);
+    let p = plan(&sc);
+    let at = 30.0;
+    let d = derive(&sc, &p.trajectories, Some(&p.multipliers), "", at, &[]).unwrap();
+    let carried = d.init.multipliers.unwrap();
+    let mut n = 0;
+    for (name, l) in &p.multipliers.rows {
+        let Some((base, x)) = name.strip_suffix(']').and_then(|h| h.rsplit_once("[tau=")) else {
+            continue;
+        };
+        let v = &base[..base.find('.').unwrap_or(base.len())];
+        let Some(t) = p.trajectories.iter().find(|t| t.name == v) else {
+            continue; // a pairwise row
+        };
+        let tau0 = at / t.duration;
+        let x: f64 = x.parse().unwrap();
+        if x <= tau0 {
+            continue; // flown
+        }
+        let want = format!("{base}[tau={:.6}]", (x - tau0) / (1.0 - tau0));
+        assert!(
+            carried.rows.iter().any(|(r, m)| *r == want && m == l),
+            "{name} -> {want}"
+        );
+        n += 1;
+    }
+    assert!(n > 10, "{n} refinement rows after the junction");
+    // the junction's conditions are new: no initial row is carried
+    assert!(carried.rows.iter().all(|(r, _)| !r.contains(".initial.")));
+    assert!(carried.rows.iter().any(|(r, _)| r.contains(".terminal.")));
+}
+
+#[test]
+fn a_planned_state_on_a_limit_starts_a_valid_replan() {
+    // scenario 1's UCAV2 flies at v_max at 20 s, within the solve's
+    // tolerance above it: the derived start is put on the limit
+    let sc = scenario(1);
+    let p = plan(&sc);
+    let d = derive(&sc, &p.trajectories, None, "", 20.0, &[]).unwrap();
+    let v = &d.scenario.vehicles[1];
+    assert!(v.initial_speed <= sc.limits.v[1], "{}", v.initial_speed);
+    let j = kinematics(&p.trajectories[1], 20.0 / p.trajectories[1].duration);
+    assert_eq!(d.junction[1].position, j.0);
+}

@@ -15,7 +15,7 @@ use ctp_model::scenario::Scenario;
 use ctp_model::verify::{
     check_terms, pair_refinement_points, refinement_points, CheckOptions, CheckReport,
 };
-use ctp_model::{Mission, Problem1, Problem4, Trajectory};
+use ctp_model::{Mission, PairPoint, Problem1, Problem4, Trajectory};
 use ctp_solvers::{IterRecord, Outcome, Settings, Solver, Status, WarmStart};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -608,6 +608,68 @@ fn carry_named<'a>(
     WarmStart { lambda, z }
 }
 
+/// The refinement points of `p4`'s terms that rows of `m` name: a row
+/// `{vehicle}.{row}[tau=x]` of a path term is the point `(x, term)` of that
+/// vehicle, a row `{term}[{a},{b}][tau=x]` (or `{term}[{a},{b}].{row}[..]`)
+/// of a pairwise term the pair point at `frac = x`. Rows of terms or
+/// vehicles the problem does not have are left out.
+pub fn named_points(p4: &Problem4, m: &Multipliers) -> (Vec<Vec<(f64, usize)>>, Vec<PairPoint>) {
+    use ctp_model::declare::{pair_label, pair_row_name, row_name, Kind};
+    let ms = &p4.mission;
+    let mut path: HashMap<String, (usize, usize)> = HashMap::new();
+    for (j, v) in ms.vehicles.iter().enumerate() {
+        for (ti, term) in p4.terms.vehicle.iter().enumerate() {
+            if term.kind() == Kind::Path && term.applies(j) {
+                for r in term.rows(j) {
+                    path.insert(row_name(&v.name, &r.name, None), (j, ti));
+                }
+            }
+        }
+    }
+    let mut pair: HashMap<String, (usize, usize, usize)> = HashMap::new();
+    for (ti, term) in p4.terms.pair.iter().enumerate() {
+        for j in 0..ms.vehicles.len() {
+            for k in j + 1..ms.vehicles.len() {
+                if !term.applies(j, k) {
+                    continue;
+                }
+                let label = pair_label(term.name(), &ms.vehicles[j].name, &ms.vehicles[k].name);
+                for r in term.rows(j, k) {
+                    let full = pair_row_name(&label, term.name(), &r.name, "");
+                    pair.insert(full.trim_end_matches("[]").to_string(), (ti, j, k));
+                }
+            }
+        }
+    }
+    let mut points = vec![Vec::new(); ms.vehicles.len()];
+    let mut pairs = Vec::new();
+    for (name, _) in &m.rows {
+        let Some((base, tau)) = name
+            .strip_suffix(']')
+            .and_then(|h| h.rsplit_once("[tau="))
+            .and_then(|(b, t)| Some((b, t.parse::<f64>().ok()?)))
+        else {
+            continue;
+        };
+        if !(tau > 0.0 && tau < 1.0) {
+            continue;
+        }
+        if let Some(&(j, ti)) = path.get(base) {
+            if !points[j].contains(&(tau, ti)) {
+                points[j].push((tau, ti));
+            }
+        } else if let Some(&(term, j, k)) = pair.get(base) {
+            pairs.push(PairPoint {
+                term,
+                j,
+                k,
+                frac: tau,
+            });
+        }
+    }
+    (points, pairs)
+}
+
 /// `("name", k)` for a row `name[k]` on the grid.
 fn on_grid(name: &str) -> Option<(&str, usize)> {
     let head = name.strip_suffix(']')?;
@@ -893,6 +955,14 @@ impl<'a> FlatRun<'a> {
         for (i, n_c) in grids.into_iter().enumerate() {
             self.p4.set_collocation(n_c);
             let mut describe = format!("grid N_c = {n_c}");
+            if i == last && self.opts.refine {
+                if let Some(m) = self.opts.init.as_ref().and_then(|i| i.multipliers.as_ref()) {
+                    // the refinement points of the warm start's solve
+                    let (new, new_pairs) = self.add_named_points(m);
+                    self.added += new + new_pairs;
+                    describe += &format!(" (+{new} path, +{new_pairs} pairwise points carried)");
+                }
+            }
             if i == last && (i > 0 || self.opts.init.is_some()) && self.opts.refine {
                 // predict the refinement points of the final grid from the
                 // coarse solution: the rows it would need between the
@@ -912,6 +982,19 @@ impl<'a> FlatRun<'a> {
             }
         }
         Ok(())
+    }
+
+    /// Add the refinement points that the rows of `m` name (`[tau=x]`, of
+    /// a path term of a vehicle or of a pairwise term); returns (path,
+    /// pairwise) points new to the problem.
+    fn add_named_points(&mut self, m: &Multipliers) -> (usize, usize) {
+        let (points, pairs) = named_points(&self.p4, m);
+        let new = points
+            .iter()
+            .enumerate()
+            .map(|(j, pts)| self.p4.add_points(j, pts))
+            .sum();
+        (new, self.p4.add_pair_points(&pairs))
     }
 
     /// Add the refinement points of the current trajectories on the fine

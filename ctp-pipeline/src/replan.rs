@@ -34,7 +34,9 @@
 use crate::pipeline::{problem4, solve_with, Init, Multipliers, SolveOptions, SolveReport};
 use crate::CtpError;
 use ctp_model::bspline::Spline;
-use ctp_model::scenario::{rad2deg, InitialControls, NoFlyZone, Scenario, Threat, Timing, Vehicle};
+use ctp_model::scenario::{
+    rad2deg, InitialControls, Limits, NoFlyZone, Scenario, Threat, Timing, Vehicle,
+};
 use ctp_model::verify::{check_terms, CheckOptions, CheckReport};
 use ctp_model::Trajectory;
 use serde::{Deserialize, Serialize};
@@ -271,39 +273,85 @@ fn fit_with_ends(taus: &[f64], points: &[[f64; 3]], m: usize, ends: [[[f64; 3]; 
     }
 }
 
-/// The parent's path-row multipliers of vehicle `name` (rows `name.*[k]`)
-/// carried onto the remainder's grid of `n_new` intervals: point `k'` of
-/// the new grid lies at old virtual time `tau0 + k' (1 - tau0) / n_new`;
-/// a grid's multipliers sample a measure along tau, so each new point
-/// carries the old density times its own width.
+/// The parent's multipliers `m` carried onto the remainder's NLP rows by
+/// name. `tau0(v)` is vehicle `v`'s junction in its old virtual time
+/// (`None`: not in the remainder); `n_new` the remainder's collocation
+/// intervals.
+///
+/// * Grid rows `base[k]` of a vehicle: new point `k'` lies at old virtual
+///   time `tau0 + k' (1 - tau0) / n_new`; a grid's multipliers sample a
+///   measure along tau, so each new point carries the old density
+///   (interpolated) times its own width.
+/// * Refinement rows `base[tau=x]` after the junction: the same row at
+///   `x' = (x - tau0) / (1 - tau0)` with the same multiplier (a point row
+///   is a point mass); the pipeline adds those points before the first
+///   solve ([`crate::pipeline::named_points`]), so a remainder that keeps
+///   the parent's shape has the parent's active rows from the start.
+/// * Pairwise rows `term[a,b]...[k]` / `[tau=x]`, placed at common time
+///   `t = frac T_early`: the same maps with the earlier arrival's `tau0`
+///   (`t - at = frac' (T_early - at)`).
+/// * One-place rows (terminal, timing) keep their multiplier; the initial
+///   rows (`{v}.initial.*`) are new conditions and start at 0.
 fn carry_remainder(
     m: &Multipliers,
-    name: &str,
-    tau0: f64,
+    tau0: &dyn Fn(&str) -> Option<f64>,
     n_new: usize,
-    out: &mut Vec<(String, f64)>,
-) {
+) -> Vec<(String, f64)> {
     let n_old = m.collocation_intervals;
-    let prefix = format!("{name}.");
-    let mut bases: Vec<&str> = Vec::new();
-    for (row, _) in &m.rows {
-        if let Some((base, _)) = row.strip_suffix(']').and_then(|h| h.rsplit_once('[')) {
-            if base.starts_with(&prefix) && !bases.contains(&base) {
-                bases.push(base);
+    let mut out = Vec::new();
+    let mut grids: Vec<(&str, f64)> = Vec::new();
+    for (row, l) in &m.rows {
+        let Some(t0) = row_tau0(row, tau0) else {
+            continue;
+        };
+        match row.strip_suffix(']').and_then(|h| h.rsplit_once('[')) {
+            Some((base, tag)) if tag.parse::<usize>().is_ok() => {
+                if !grids.iter().any(|(b, _)| *b == base) {
+                    grids.push((base, t0));
+                }
             }
+            Some((base, tag)) if tag.starts_with("tau=") => {
+                let Ok(x) = tag["tau=".len()..].parse::<f64>() else {
+                    continue;
+                };
+                let x = (x - t0) / (1.0 - t0);
+                if x > 0.0 && x < 1.0 {
+                    out.push((format!("{base}[tau={x:.6}]"), *l));
+                }
+            }
+            _ if row.contains(".initial.") => {}
+            _ => out.push((row.clone(), *l)),
         }
     }
-    let ratio = n_old as f64 * (1.0 - tau0) / n_new as f64;
-    for base in bases {
+    for (base, t0) in grids {
         let Some(v) = m.grid(base) else { continue };
+        let ratio = n_old as f64 * (1.0 - t0) / n_new as f64;
         for k in 0..=n_new {
-            let at = n_old as f64 * tau0 + k as f64 * ratio;
+            let at = n_old as f64 * t0 + k as f64 * ratio;
             let l = ratio * crate::pipeline::interpolate_grid(&v, at);
             if l != 0.0 {
                 out.push((format!("{base}[{k}]"), l));
             }
         }
     }
+    out
+}
+
+/// The junction (old virtual time) a row of the parent's NLP is carried
+/// with: its vehicle's for `{v}.*`, the earlier arrival's for a row of a
+/// pair `name[a,b]...` (the smaller `tau0`: the same true time `at` is a
+/// larger fraction of the shorter flight), `None` when a vehicle it reads
+/// is not in the remainder or the row names none.
+fn row_tau0(row: &str, tau0: &dyn Fn(&str) -> Option<f64>) -> Option<f64> {
+    if let Some((v, _)) = row.split_once('.') {
+        if !v.contains('[') {
+            return tau0(v);
+        }
+    }
+    let (_, rest) = row.split_once('[')?;
+    let (pair, _) = rest.split_once(']')?;
+    let (a, b) = pair.split_once(',')?;
+    Some(tau0(a)?.min(tau0(b)?))
 }
 
 /// Derive the re-plan of `plan` (the parent's trajectories and, when known,
@@ -322,6 +370,7 @@ pub fn derive(
         )));
     }
     let g = scenario.gravity;
+    let limits = scenario.limits.clone();
     let mut sc = scenario.clone();
     let mut junction = Vec::new();
     let mut trajs = Vec::new();
@@ -337,7 +386,7 @@ pub fn derive(
             )));
         }
         let tau0 = at / t.duration;
-        set_start(v, t, tau0, g);
+        set_start(v, t, tau0, &limits, g);
         let (p, vel, acc) = kinematics(t, tau0);
         junction.push(JunctionState {
             name: v.name.clone(),
@@ -362,7 +411,6 @@ pub fn derive(
     })?;
     let m = sc.discretization.control_points;
     let n_new = sc.discretization.collocation_intervals;
-    let mut rows = Vec::new();
     let mut init = Vec::new();
     let mut exact = Vec::new();
     for v in &sc.vehicles {
@@ -378,13 +426,17 @@ pub fn derive(
                 v.name
             ))
         })?);
-        if let Some(mu) = multipliers {
-            carry_remainder(mu, &v.name, tau0, n_new, &mut rows);
-        }
     }
-    let multipliers = multipliers.map(|_| Multipliers {
+    let tau0 = |name: &str| {
+        sc.vehicle_index(name)?;
+        trajs
+            .iter()
+            .find(|(t, _)| t.name == name)
+            .map(|(_, t0)| *t0)
+    };
+    let multipliers = multipliers.map(|mu| Multipliers {
         collocation_intervals: n_new,
-        rows,
+        rows: carry_remainder(mu, &tau0, n_new),
     });
     Ok(Replan {
         record: ReplanRecord {
@@ -403,19 +455,41 @@ pub fn derive(
     })
 }
 
-/// Set `v`'s initial conditions to its planned state at `tau0`.
-fn set_start(v: &mut Vehicle, t: &Trajectory, tau0: f64, g: f64) {
+/// Set `v`'s initial conditions to its planned state at `tau0`. A plan
+/// holds its limits within the solve's feasibility tolerance, so a state
+/// on a bound (speed at v_max, full bank) may lie a hair outside it: values
+/// outside a limit by at most the check's tolerance ([`START_SLACK`] scaled
+/// units) are put on the limit, so that the derived mission is valid; a
+/// larger excess is left for the scenario's validation to name.
+fn set_start(v: &mut Vehicle, t: &Trajectory, tau0: f64, l: &Limits, g: f64) {
+    use ctp_model::scaling::{KM, SPEED};
     let s = t.state(tau0, g);
-    v.initial_position = s.pos;
-    v.initial_speed = s.v;
-    v.initial_gamma_deg = rad2deg(s.gamma);
+    let on = |x: f64, [lo, hi]: [f64; 2], unit: f64| {
+        let tol = START_SLACK * unit;
+        if x < lo && x >= lo - tol {
+            lo
+        } else if x > hi && x <= hi + tol {
+            hi
+        } else {
+            x
+        }
+    };
+    let deg = rad2deg(1.0);
+    v.initial_position = [s.pos[0], s.pos[1], on(s.pos[2], l.h, KM)];
+    v.initial_speed = on(s.v, l.v, SPEED);
+    v.initial_gamma_deg = on(rad2deg(s.gamma), l.gamma_deg, deg);
     v.initial_heading_deg = rad2deg(s.psi);
     v.initial_controls = InitialControls {
-        mu_deg: rad2deg(s.b.atan2(s.a)),
-        n_x: s.n_x,
-        n_h: s.a.hypot(s.b),
+        mu_deg: on(rad2deg(s.b.atan2(s.a)), l.mu_deg, deg),
+        n_x: on(s.n_x, l.n_x, 1.0),
+        n_h: on(s.a.hypot(s.b), l.n_h, 1.0),
     };
 }
+
+/// How far (scaled units: km, 100 m/s, rad, g) a planned state at the
+/// junction may lie outside a limit and be put on it: the fine-grid
+/// check's tolerance, within which the plan was verified.
+pub const START_SLACK: f64 = 1e-5;
 
 fn apply(sc: &mut Scenario, junction: &mut Vec<JunctionState>, e: &Event) -> Result<(), String> {
     let vehicle = |sc: &Scenario, name: &str| {
@@ -603,6 +677,29 @@ pub struct ReplanReport {
     pub junction: JunctionReport,
     /// The parent's remainder checked against the derived mission.
     pub parent_remainder: CheckReport,
+}
+
+impl ReplanReport {
+    /// The new plan as a solution file ([`crate::output::solution_file`])
+    /// with the keys a re-plan adds: `replan` (the [`ReplanRecord`]),
+    /// `junction` and `parent_remainder_holds`.
+    pub fn solution_file(&self) -> ctp_model::solution::SolutionFile {
+        let mut file = crate::output::solution_file(&self.report);
+        let value = |v: serde_json::Result<serde_json::Value>| v.unwrap_or_default();
+        file.extra.insert(
+            "replan".into(),
+            value(serde_json::to_value(&self.replan.record)),
+        );
+        file.extra.insert(
+            "junction".into(),
+            value(serde_json::to_value(&self.junction)),
+        );
+        file.extra.insert(
+            "parent_remainder_holds".into(),
+            serde_json::Value::Bool(self.parent_remainder.holds()),
+        );
+        file
+    }
 }
 
 /// Re-plan: derive the remainder's problem, check the parent's remainder

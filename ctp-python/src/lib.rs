@@ -14,4 +14,6 @@ mod expr_py;
 #[cfg(feature = "python")]
 mod py;
 #[cfg(feature = "python")]
+mod replan_py;
+#[cfg(feature = "python")]
 mod suite;

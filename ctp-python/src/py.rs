@@ -81,7 +81,7 @@ def dumps(o):
 "#;
 
 /// `json.dumps(obj)` (numpy values become lists / numbers).
-fn json_dumps(obj: &Bound<'_, PyAny>) -> PyResult<String> {
+pub(crate) fn json_dumps(obj: &Bound<'_, PyAny>) -> PyResult<String> {
     let helpers = PyModule::from_code(obj.py(), HELPERS, c"ctp_helpers.py", c"ctp_helpers")?;
     helpers.getattr("dumps")?.call1((obj,))?.extract()
 }
@@ -92,7 +92,10 @@ fn json_loads<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
 }
 
 /// A Rust value as Python objects (floats stay exact, NaN and inf kept).
-fn to_py<'py, T: serde::Serialize + ?Sized>(py: Python<'py>, v: &T) -> PyResult<Bound<'py, PyAny>> {
+pub(crate) fn to_py<'py, T: serde::Serialize + ?Sized>(
+    py: Python<'py>,
+    v: &T,
+) -> PyResult<Bound<'py, PyAny>> {
     pythonize::pythonize(py, v).map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
@@ -375,7 +378,7 @@ impl PyScenario {
 }
 
 /// A `Scenario` or a path to a scenario file.
-fn scenario_arg(obj: &Bound<'_, PyAny>) -> PyResult<Scenario> {
+pub(crate) fn scenario_arg(obj: &Bound<'_, PyAny>) -> PyResult<Scenario> {
     if let Ok(s) = obj.cast::<PyScenario>() {
         return Ok(s.borrow().inner.clone());
     }
@@ -393,11 +396,32 @@ fn scenario_arg(obj: &Bound<'_, PyAny>) -> PyResult<Scenario> {
 /// interchange solution file.
 #[pyclass(name = "Result", module = "ctp", frozen)]
 pub struct SolveResult {
-    report: SolveReport,
-    scenario: Scenario,
+    pub(crate) report: SolveReport,
+    pub(crate) scenario: Scenario,
+    /// The keys a re-plan adds to its solution file (`replan`, `junction`,
+    /// `parent_remainder_holds`); empty for a solve.
+    pub(crate) extra: serde_json::Map<String, serde_json::Value>,
 }
 
 impl SolveResult {
+    /// A solve's result.
+    pub(crate) fn new(report: SolveReport, scenario: Scenario) -> Self {
+        Self {
+            report,
+            scenario,
+            extra: serde_json::Map::new(),
+        }
+    }
+
+    /// The solution file, as `ctp solve --out` (or `ctp replan --out`)
+    /// writes it.
+    pub(crate) fn file(&self) -> SolutionFile {
+        let mut f = solution_file(&self.report);
+        f.extra
+            .extend(self.extra.iter().map(|(k, v)| (k.clone(), v.clone())));
+        f
+    }
+
     fn check_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         check_dict(py, &self.report.check)
     }
@@ -412,7 +436,7 @@ fn check_dict<'py>(py: Python<'py>, rep: &CheckReport) -> PyResult<Bound<'py, Py
 
 /// serde's name of a status (`converged`, `iteration_limit`, ...), as in
 /// the solution file.
-fn status_name(s: ctp_pipeline::solvers::Status) -> String {
+pub(crate) fn status_name(s: ctp_pipeline::solvers::Status) -> String {
     match serde_json::to_value(s) {
         Ok(serde_json::Value::String(n)) => n,
         _ => s.to_string(),
@@ -647,9 +671,7 @@ impl SolveResult {
     /// The interchange solution file as JSON text, exactly what
     /// `ctp solve --out` writes (without the final newline).
     fn to_json(&self) -> PyResult<String> {
-        solution_file(&self.report)
-            .to_json_string()
-            .map_err(|e| py_err(e.into()))
+        self.file().to_json_string().map_err(|e| py_err(e.into()))
     }
 
     /// The solution file as a dict.
@@ -657,11 +679,45 @@ impl SolveResult {
         json_loads(py, &self.to_json()?)
     }
 
+    /// The final NLP's constraint multipliers (Lagrangian `f + lambda' g`,
+    /// scaled rows), as the solution file's `multipliers`. With a row
+    /// family `name`: a path or pairwise row (`"UCAV1.n_h"`,
+    /// `"separation[UCAV1,UCAV2]"`) gives a list with one multiplier per
+    /// collocation point (0 where the row is inactive or screened out); a
+    /// one-place row (`"UCAV1.terminal.x"`, `"timing[UCAV1,UCAV2]"`) a
+    /// float. Without `name`: a dict of every nonzero row by its NLP name,
+    /// refinement rows (`"UCAV1.n_h[tau=0.176500]"`) included. KeyError for
+    /// a name that is not a row of the solve, listing the row families.
+    #[pyo3(signature = (name=None))]
+    fn multipliers<'py>(&self, py: Python<'py>, name: Option<&str>) -> PyResult<Bound<'py, PyAny>> {
+        crate::replan_py::multipliers(py, self, name)
+    }
+
+    /// For a `ctp.replan` result: a dict with `record` (the parent's
+    /// SHA-256, its scenario hash, `at_s`, the events), `junction` (relative
+    /// mismatch of position, velocity, acceleration at the junction) and
+    /// `parent_remainder_holds`; None for a solve.
+    #[getter]
+    fn replan<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        if self.extra.is_empty() {
+            return Ok(None);
+        }
+        let d = PyDict::new(py);
+        for (k, key) in [
+            ("record", "replan"),
+            ("junction", "junction"),
+            ("parent_remainder_holds", "parent_remainder_holds"),
+        ] {
+            if let Some(v) = self.extra.get(key) {
+                d.set_item(k, to_py(py, v)?)?;
+            }
+        }
+        Ok(Some(d.into_any()))
+    }
+
     /// Write the solution file to `path`, exactly as `ctp solve --out` does.
     fn save(&self, path: PathBuf) -> PyResult<()> {
-        solution_file(&self.report)
-            .save(&path)
-            .map_err(|e| py_err(e.into()))
+        self.file().save(&path).map_err(|e| py_err(e.into()))
     }
 
     fn __repr__(&self) -> String {
@@ -696,14 +752,16 @@ impl SolveResult {
 /// separation_margin: collision rows are kept where two aircraft come within
 /// safety radius + this (m; `float("inf")` keeps every row), as
 /// `--separation-margin`. time_limit: wall-time limit of the whole run (s),
-/// as `--time-limit`.
+/// as `--time-limit`. init: a warm start, as `--init`: a `Result` or a
+/// solution file of the same scenario (path, JSON text or dict); its
+/// trajectories and multipliers by row name, the coarse grids skipped.
 /// The GIL is released while solving.
 /// Raises ScenarioError, ModelError, SolverError or UsageError.
 #[pyfunction]
 #[pyo3(signature = (scenario, solver="sqp", collocation=None, control_points=None,
                     multiresolution=true, refine=true, max_iter=300, tol=None,
                     formulation="flat", options=None, separation_margin=None,
-                    time_limit=None, coarse_max_iter=100))]
+                    time_limit=None, coarse_max_iter=100, init=None))]
 #[allow(clippy::too_many_arguments)]
 fn solve(
     py: Python<'_>,
@@ -720,15 +778,20 @@ fn solve(
     separation_margin: Option<f64>,
     time_limit: Option<f64>,
     coarse_max_iter: usize,
+    init: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<SolveResult> {
     let sc = scenario_arg(scenario)?;
+    let init = init
+        .map(|i| crate::replan_py::init_arg(&sc, i))
+        .transpose()?;
     let mut opts = SolveOptions {
         formulation: formulation.parse().map_err(py_err)?,
         solver: solver.to_string(),
         collocation,
         control_points,
-        multiresolution,
+        multiresolution: multiresolution && init.is_none(),
         coarse_max_iterations: coarse_max_iter,
+        init,
         refine,
         registry: registry(),
         ..SolveOptions::default()
@@ -742,17 +805,14 @@ fn solve(
     }
     crate::expr_py::solve_extras(&mut opts, options, separation_margin, time_limit)?;
     let report = py.detach(|| solve_pipeline(&sc, &opts)).map_err(py_err)?;
-    Ok(SolveResult {
-        report,
-        scenario: sc,
-    })
+    Ok(SolveResult::new(report, sc))
 }
 
 /// The solution argument of `check`.
-fn solution_arg(sc: &Scenario, obj: &Bound<'_, PyAny>) -> PyResult<SolutionFile> {
+pub(crate) fn solution_arg(sc: &Scenario, obj: &Bound<'_, PyAny>) -> PyResult<SolutionFile> {
     let sol_err = |e: ctp_pipeline::model::solution::SolutionError| py_err(e.into());
     if let Ok(r) = obj.cast::<SolveResult>() {
-        let sol = solution_file(&r.get().report);
+        let sol = r.get().file();
         sol.validate_against(sc).map_err(sol_err)?;
         return Ok(sol);
     }
@@ -836,5 +896,6 @@ fn ctp_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SAMPLES", SAMPLES)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     crate::suite::register(m)?;
+    crate::replan_py::register(m)?;
     Ok(())
 }
