@@ -10,7 +10,7 @@
 //! SOLVERS is a comma-separated list (default: every backend compiled in);
 //! CASES a comma-separated subset of `scenario1,scenario2,lanes8,crossing8`
 //! (default: all; the fleets with the first solver only). The threats: for
-//! each aircraft in turn, a hemisphere centred under its remaining path at
+//! each aircraft in turn (on a fleet, every fourth), a hemisphere centred under its remaining path at
 //! 30 %, 45 % and 60 % of the remainder, reaching 300 m above it, skipped
 //! where it would cover an aircraft's position at 30 s or an AAR centre.
 //!
@@ -19,8 +19,8 @@
 //! CPU time, which a loaded machine inflates less), the cold solve's
 //! median, their ratio, and the warm re-plans' median iterations.
 
+use ctp::generate::{generate_with, Arrival, Generate, Layout};
 use ctp::model::scenario::Scenario;
-use ctp::pipeline::generate::{generate_with, Arrival, Generate, Layout};
 use ctp::pipeline::{solve, SolveOptions};
 use ctp::replan::{derive, replan, Event};
 use std::time::Instant;
@@ -68,7 +68,9 @@ fn measure(sc: &Scenario, opts: &SolveOptions) -> Result<Row, String> {
         cold: Vec::new(),
         iterations: Vec::new(),
     };
-    for t in &plan.trajectories {
+    // on a fleet, the threats of every fourth aircraft
+    let step = if plan.trajectories.len() > 4 { 4 } else { 1 };
+    for t in plan.trajectories.iter().step_by(step) {
         for along in ALONG {
             let tau = AT / t.duration + along * (1.0 - AT / t.duration);
             let p = t.spline.eval(tau).p;

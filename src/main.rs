@@ -666,6 +666,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     .iter()
                     .flat_map(|s| s.history.iter().cloned())
                     .collect();
+                opts.terms.extend(rr.replan.terms.clone());
                 let terms = all_terms(&rr.replan.scenario, &report.mission, &opts)?;
                 write_plots(
                     &PlotInput {
@@ -814,7 +815,8 @@ fn run(cli: Cli) -> Result<(), Fail> {
             parent,
         } => {
             let sc = load_scenario(&scenario)?;
-            let (sc, junction) = replan_cli::scenario_for_check(sc, &solution, parent.as_deref())?;
+            let (sc, junction, replan_terms) =
+                replan_cli::scenario_for_check(sc, &solution, parent.as_deref())?;
             let sol = load_solution(&sc, &solution)?;
             let mission = Mission::from_scenario(&sc);
             let traj = try_trajectories(&mission, &sol).map_err(CtpError::from)?;
@@ -826,7 +828,11 @@ fn run(cli: Cli) -> Result<(), Fail> {
             // check and solve agree on the term set: the built-in terms and
             // the scenario's; a file solved with terms this check does not
             // know is refused, naming them
-            let terms = all_terms(&sc, &mission, &SolveOptions::default())?;
+            let opts = SolveOptions {
+                terms: replan_terms,
+                ..SolveOptions::default()
+            };
+            let terms = all_terms(&sc, &mission, &opts)?;
             if let Some(listed) = file_terms(&sol) {
                 let known = terms.names();
                 let unknown: Vec<&String> = listed.iter().filter(|t| !known.contains(t)).collect();

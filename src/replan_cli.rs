@@ -4,6 +4,7 @@ use ctp::output::{load_solution, try_trajectories};
 use ctp::pipeline::{Init, Multipliers};
 use ctp::replan::{check_replan, file_sha256, junction, Event, JunctionReport, ReplanRecord};
 use ctp::CtpError;
+use ctp_model::declare::TermSet;
 use ctp_model::scenario::Scenario;
 use ctp_model::solution::SolutionFile;
 use ctp_model::Mission;
@@ -87,12 +88,14 @@ pub fn load_parent(
 
 /// For `ctp check`: the scenario a file is to be checked against — the
 /// given one, or, for a re-plan (a `replan` record), the one re-derived
-/// from the record and `--parent` — and the junction of a re-plan.
+/// from the record and `--parent` — the junction of a re-plan, and the
+/// terms a re-plan adds to the scenario's (its objective over the whole
+/// flight, [`ctp::replan_cost`]).
 pub fn scenario_for_check(
     sc: Scenario,
     solution: &str,
     parent: Option<&str>,
-) -> Result<(Scenario, Option<JunctionReport>), CtpError> {
+) -> Result<(Scenario, Option<JunctionReport>, TermSet), CtpError> {
     let text = std::fs::read_to_string(solution).map_err(|e| io(solution, e))?;
     let sol = SolutionFile::from_json_str(&text)?;
     let Some(rec) = sol.extra.get("replan") else {
@@ -101,7 +104,7 @@ pub fn scenario_for_check(
                 "--parent: {solution} is not a re-plan (it has no `replan` record)"
             )));
         }
-        return Ok((sc, None));
+        return Ok((sc, None, TermSet::default()));
     };
     let rec: ReplanRecord = serde_json::from_value(rec.clone()).map_err(|e| {
         CtpError::Usage(format!("{solution}: `replan` is not a re-plan record: {e}"))
@@ -119,5 +122,5 @@ pub fn scenario_for_check(
     let new = load_solution(&derived.scenario, solution)?;
     let ntraj = try_trajectories(&Mission::from_scenario(&derived.scenario), &new)?;
     let j = junction(&derived.junction, &ntraj);
-    Ok((derived.scenario, Some(j)))
+    Ok((derived.scenario, Some(j), derived.terms))
 }

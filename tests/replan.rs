@@ -298,3 +298,57 @@ fn a_planned_state_on_a_limit_starts_a_valid_replan() {
     let j = kinematics(&p.trajectories[1], 20.0 / p.trajectories[1].duration);
     assert_eq!(d.junction[1].position, j.0);
 }
+
+#[test]
+fn the_flown_part_terms_match_finite_differences() {
+    use ctp::autodiff::check::check_nlp;
+    use ctp::autodiff::Nlp;
+    let sc = scenario(2);
+    let p = plan(&sc);
+    let d = derive(&sc, &p.trajectories, None, "", 30.0, &[]).unwrap();
+    assert_eq!(
+        d.terms.names(),
+        vec!["J_t.flown".to_string(), "J_prd.flown".to_string()]
+    );
+    // the objective alone: the built-in costs weighed 0, no multipliers
+    let mut sc0 = d.scenario.clone();
+    sc0.weights.time = 0.0;
+    sc0.weights.radar = 0.0;
+    sc0.weights.damage = 0.0;
+    let opts = SolveOptions {
+        collocation: Some(10),
+        terms: d.terms.clone(),
+        ..SolveOptions::default()
+    };
+    let p4 = ctp::pipeline::problem4(&sc0, &opts).unwrap();
+    let nlp = p4.build(&d.init.trajectories).unwrap();
+    let x = nlp.initial_point().to_vec();
+    assert!(nlp.objective(&x) != 0.0);
+    let rep = check_nlp(&nlp, &x, 0.7, &vec![0.0; nlp.num_cons()], 1e-6, None);
+    assert!(rep.gradient < 1e-6 && rep.hessian < 1e-6, "{rep:?}");
+}
+
+#[test]
+fn a_replan_without_events_keeps_the_parents_remainder_and_objective() {
+    // the objective is the mission's over the whole flight: the parent's
+    // remainder is the re-plan's optimum (up to the discretization)
+    for n in [1, 2] {
+        let sc = scenario(n);
+        let p = plan(&sc);
+        let d = derive(&sc, &p.trajectories, Some(&p.multipliers), "", 30.0, &[]).unwrap();
+        let r = replan(d, &SolveOptions::default(), &mut |_| {}).unwrap();
+        assert!(r.parent_remainder.holds());
+        assert!(r.report.success(), "{}", r.report.verdict());
+        // the same J up to the discretization (the remainder's grid and
+        // control points are finer in true time), and no worse; the
+        // remainder's own objective would be several percent lower
+        let (j, jp) = (r.report.check.objective, p.check.objective);
+        assert!(
+            j <= jp + 1e-6 && j > jp * (1.0 - 1e-3),
+            "scenario {n}: J {j} vs {jp}"
+        );
+        for (a, b) in r.report.trajectories.iter().zip(&p.trajectories) {
+            assert!((a.duration + 30.0 - b.duration).abs() < 1e-2 * b.duration);
+        }
+    }
+}

@@ -19,9 +19,9 @@
 //!   arrival and sequence intervals (eq 8) keep their meaning for the
 //!   remaining durations `T_j - at`; a re-plan after an aircraft's release
 //!   is refused (its arrival is in the past);
-//! * the time cost's normalisation Gamma_j (eq 10) is that of the new
-//!   initial point, and J_prd integrates over the remainder: the re-plan's
-//!   objective is the remainder's, not the whole mission's;
+//! * the objective is the mission's over the whole flight, the part flown
+//!   fixed ([`crate::replan_cost`]): a re-plan without events has the
+//!   parent's remainder as its optimum;
 //! * the solve is warm-started from the old plan's remainder, its splines
 //!   re-fitted to the new virtual time tau' = (tau - tau_at) / (1 - tau_at)
 //!   by least squares on the uniform knots, and its path-row multipliers
@@ -141,6 +141,10 @@ pub struct Replan {
     pub remainder: Vec<Trajectory>,
     /// The record written into the new plan.
     pub record: ReplanRecord,
+    /// The terms that make the remainder's objective the mission's over
+    /// the whole flight ([`crate::replan_cost`]): added to the solve's and
+    /// the check's terms.
+    pub terms: ctp_model::declare::TermSet,
 }
 
 /// `sha256:<hex>` of a file's bytes (the parent's hash in [`ReplanRecord`]).
@@ -438,7 +442,9 @@ pub fn derive(
         collocation_intervals: n_new,
         rows: carry_remainder(mu, &tau0, n_new),
     });
+    let terms = crate::replan_cost::flown_terms(scenario, plan, &sc, at);
     Ok(Replan {
+        terms,
         record: ReplanRecord {
             parent_sha256: parent_sha256.to_string(),
             parent_scenario_sha256: scenario.content_hash(),
@@ -711,11 +717,12 @@ pub fn replan(
     opts: &SolveOptions,
     on_stage: &mut dyn FnMut(&str),
 ) -> Result<ReplanReport, CtpError> {
-    let o = SolveOptions {
+    let mut o = SolveOptions {
         init: Some(replan.init.clone()),
         multiresolution: false,
         ..opts.clone()
     };
+    o.terms.extend(replan.terms.clone());
     let p4 = problem4(&replan.scenario, &o)?;
     let mut copt = CheckOptions::for_mission(&p4.mission);
     copt.collocation_intervals = p4.discretization.collocation_intervals;
