@@ -80,7 +80,8 @@ fn objective(rep: &CheckReport, sol: &SolutionFile, unchecked: &[String]) -> Obj
 
 pub fn run(a: Args) -> Result<(), Fail> {
     let sc = super::load_scenario(a.scenario)?;
-    let (sc, junction) = super::replan_cli::scenario_for_check(sc, a.solution, a.parent)?;
+    let (sc, junction, replan_terms) =
+        super::replan_cli::scenario_for_check(sc, a.solution, a.parent)?;
     let sol = load_solution(&sc, a.solution)?;
     let mission = Mission::from_scenario(&sc);
     let traj = try_trajectories(&mission, &sol).map_err(CtpError::from)?;
@@ -91,7 +92,12 @@ pub fn run(a: Args) -> Result<(), Fail> {
     }
     // the built-in terms and the scenario's are checked; a term the file
     // was solved with beyond those is named as not checked
-    let terms = all_terms(&sc, &mission, &SolveOptions::default())?;
+    // (a re-plan's own terms, the flown part of its objective, included)
+    let opts = SolveOptions {
+        terms: replan_terms,
+        ..SolveOptions::default()
+    };
+    let terms = all_terms(&sc, &mission, &opts)?;
     let known = terms.names();
     let unchecked: Vec<String> = file_terms(&sol)
         .unwrap_or_default()

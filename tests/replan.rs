@@ -224,3 +224,131 @@ fn replan_then_check_with_its_parent_from_the_command_line() {
     let o = ctp(&["solve", s, "--quiet", "--init", pl]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+#[test]
+fn a_warm_start_from_its_own_solution_reproduces_it_in_one_iteration() {
+    // the solution's refinement rows are carried by name (`[tau=x]`) with
+    // its multipliers: the start is the optimum of the same NLP
+    let sc = scenario(1);
+    let p = plan(&sc);
+    let opts = SolveOptions {
+        multiresolution: false,
+        init: Some(ctp::pipeline::Init {
+            trajectories: p.trajectories.clone(),
+            multipliers: Some(p.multipliers.clone()),
+        }),
+        ..SolveOptions::default()
+    };
+    let w = solve(&sc, &opts).unwrap();
+    assert!(w.success(), "{}", w.verdict());
+    assert!(w.iterations() <= 2, "{} iterations", w.iterations());
+    assert!(w.refinement_points > 0);
+    let rel = (w.check.objective - p.check.objective).abs() / p.check.objective;
+    assert!(
+        rel < 1e-7,
+        "J {} vs {}",
+        w.check.objective,
+        p.check.objective
+    );
+}
+
+#[test]
+fn the_parents_refinement_rows_are_carried_onto_the_remainder() {
+    let sc = scenario(2);
+    let p = plan(&sc);
+    let at = 30.0;
+    let d = derive(&sc, &p.trajectories, Some(&p.multipliers), "", at, &[]).unwrap();
+    let carried = d.init.multipliers.unwrap();
+    let mut n = 0;
+    for (name, l) in &p.multipliers.rows {
+        let Some((base, x)) = name.strip_suffix(']').and_then(|h| h.rsplit_once("[tau=")) else {
+            continue;
+        };
+        let v = &base[..base.find('.').unwrap_or(base.len())];
+        let Some(t) = p.trajectories.iter().find(|t| t.name == v) else {
+            continue; // a pairwise row
+        };
+        let tau0 = at / t.duration;
+        let x: f64 = x.parse().unwrap();
+        if x <= tau0 {
+            continue; // flown
+        }
+        let want = format!("{base}[tau={:.6}]", (x - tau0) / (1.0 - tau0));
+        assert!(
+            carried.rows.iter().any(|(r, m)| *r == want && m == l),
+            "{name} -> {want}"
+        );
+        n += 1;
+    }
+    assert!(n > 10, "{n} refinement rows after the junction");
+    // the junction's conditions are new: no initial row is carried
+    assert!(carried.rows.iter().all(|(r, _)| !r.contains(".initial.")));
+    assert!(carried.rows.iter().any(|(r, _)| r.contains(".terminal.")));
+}
+
+#[test]
+fn a_planned_state_on_a_limit_starts_a_valid_replan() {
+    // scenario 1's UCAV2 flies at v_max at 20 s, within the solve's
+    // tolerance above it: the derived start is put on the limit
+    let sc = scenario(1);
+    let p = plan(&sc);
+    let d = derive(&sc, &p.trajectories, None, "", 20.0, &[]).unwrap();
+    let v = &d.scenario.vehicles[1];
+    assert!(v.initial_speed <= sc.limits.v[1], "{}", v.initial_speed);
+    let j = kinematics(&p.trajectories[1], 20.0 / p.trajectories[1].duration);
+    assert_eq!(d.junction[1].position, j.0);
+}
+
+#[test]
+fn the_flown_part_terms_match_finite_differences() {
+    use ctp::autodiff::check::check_nlp;
+    use ctp::autodiff::Nlp;
+    let sc = scenario(2);
+    let p = plan(&sc);
+    let d = derive(&sc, &p.trajectories, None, "", 30.0, &[]).unwrap();
+    assert_eq!(
+        d.terms.names(),
+        vec!["J_t.flown".to_string(), "J_prd.flown".to_string()]
+    );
+    // the objective alone: the built-in costs weighed 0, no multipliers
+    let mut sc0 = d.scenario.clone();
+    sc0.weights.time = 0.0;
+    sc0.weights.radar = 0.0;
+    sc0.weights.damage = 0.0;
+    let opts = SolveOptions {
+        collocation: Some(10),
+        terms: d.terms.clone(),
+        ..SolveOptions::default()
+    };
+    let p4 = ctp::pipeline::problem4(&sc0, &opts).unwrap();
+    let nlp = p4.build(&d.init.trajectories).unwrap();
+    let x = nlp.initial_point().to_vec();
+    assert!(nlp.objective(&x) != 0.0);
+    let rep = check_nlp(&nlp, &x, 0.7, &vec![0.0; nlp.num_cons()], 1e-6, None);
+    assert!(rep.gradient < 1e-6 && rep.hessian < 1e-6, "{rep:?}");
+}
+
+#[test]
+fn a_replan_without_events_keeps_the_parents_remainder_and_objective() {
+    // the objective is the mission's over the whole flight: the parent's
+    // remainder is the re-plan's optimum (up to the discretization)
+    for n in [1, 2] {
+        let sc = scenario(n);
+        let p = plan(&sc);
+        let d = derive(&sc, &p.trajectories, Some(&p.multipliers), "", 30.0, &[]).unwrap();
+        let r = replan(d, &SolveOptions::default(), &mut |_| {}).unwrap();
+        assert!(r.parent_remainder.holds());
+        assert!(r.report.success(), "{}", r.report.verdict());
+        // the same J up to the discretization (the remainder's grid and
+        // control points are finer in true time), and no worse; the
+        // remainder's own objective would be several percent lower
+        let (j, jp) = (r.report.check.objective, p.check.objective);
+        assert!(
+            j <= jp + 1e-6 && j > jp * (1.0 - 1e-3),
+            "scenario {n}: J {j} vs {jp}"
+        );
+        for (a, b) in r.report.trajectories.iter().zip(&p.trajectories) {
+            assert!((a.duration + 30.0 - b.duration).abs() < 1e-2 * b.duration);
+        }
+    }
+}
