@@ -232,6 +232,14 @@ fn strip(a: &Ast) -> Ast {
         AstNode::Num(v) => AstNode::Num(*v),
         AstNode::Sym(s) => AstNode::Sym(s.clone()),
         AstNode::Neg(x) => AstNode::Neg(Box::new(strip(x))),
+        AstNode::Sum(first, rest) => AstNode::Sum(
+            Box::new(strip(first)),
+            rest.iter().map(|(op, t)| (*op, strip(t))).collect(),
+        ),
+        AstNode::Prod(first, rest) => AstNode::Prod(
+            Box::new(strip(first)),
+            rest.iter().map(|(op, t)| (*op, strip(t))).collect(),
+        ),
         AstNode::Bin(op, l, r) => AstNode::Bin(*op, Box::new(strip(l)), Box::new(strip(r))),
         AstNode::Call(f, args) => AstNode::Call(f.clone(), args.iter().map(strip).collect()),
     })
@@ -606,6 +614,70 @@ fn vehicle_terms_match_finite_differences() {
     }
 }
 
+/// A long flat chain of `+ -` whose operands are chains of `* /`, over
+/// every kind of symbol (one n-ary node each after parsing).
+fn long_chain(n: usize, syms: &[&str]) -> String {
+    let mut s = String::new();
+    for i in 0..n {
+        let (a, b, c) = (
+            syms[i % syms.len()],
+            syms[(3 * i + 1) % syms.len()],
+            syms[(7 * i + 2) % syms.len()],
+        );
+        let k = 0.5 + (i % 7) as f64 * 0.25;
+        let op = if i == 0 {
+            ""
+        } else if i % 3 == 1 {
+            " - "
+        } else {
+            " + "
+        };
+        s.push_str(&format!("{op}{k}*{a}*{b}/(3 + {c}^2)/{k}"));
+    }
+    s
+}
+
+#[test]
+fn long_chains_match_finite_differences() {
+    let syms = [
+        "v/100", "h/1000", "gamma", "vx/100", "A", "B", "n_x", "x/1000", "y/1000", "t/T",
+    ];
+    let mut specs = vec![
+        constraint("chain", &long_chain(300, &syms), 0.0, ""),
+        spec("chain_cost", TermKind::RunningCost, &long_chain(120, &syms)),
+    ];
+    specs[1].weight = Some(0.5);
+    for s in &specs {
+        let t = vehicle(declare1(s));
+        for tau in [0.0, 0.37, 1.0] {
+            let k = flat_kernel(&t, tau);
+            let (ej, eh) = fd_check(&*k, &flat_point());
+            assert!(
+                ej < 1e-6 && eh < 1e-6,
+                "{} flat tau={tau}: {ej:e} {eh:e}",
+                s.name
+            );
+            let k = node_kernel(&t, tau);
+            let (ej, eh) = fd_check(&*k, &node_point());
+            assert!(
+                ej < 1e-6 && eh < 1e-6,
+                "{} node tau={tau}: {ej:e} {eh:e}",
+                s.name
+            );
+        }
+    }
+    let psyms = [
+        "a.x/1000", "b.x/1000", "a.y/1000", "b.y/1000", "a.h/1000", "b.h/1000", "a.T/b.T", "t/100",
+    ];
+    let mut p = spec("chain_pair", TermKind::Pairwise, &long_chain(200, &psyms));
+    p.lower = Some(0.0);
+    let t = pair(declare1(&p));
+    let (place, x) = pair_place();
+    let k = t.flat_kernel(place, std::array::from_fn(|i| i));
+    let (ej, eh) = fd_check(&*k, &x);
+    assert!(ej < 1e-6 && eh < 1e-6, "{ej:e} {eh:e}");
+}
+
 #[test]
 fn pair_terms_match_finite_differences() {
     let mut s = spec(
@@ -828,4 +900,40 @@ fn reserved_names_are_the_builtin_term_names() {
         reserved.sort();
         assert_eq!(builtin, reserved, "{name}");
     }
+}
+
+/// `n` with a space between groups of three digits, as the docs write it.
+fn spaced(n: usize) -> String {
+    let d = n.to_string();
+    let mut out = String::new();
+    for (i, c) in d.chars().enumerate() {
+        if i > 0 && (d.len() - i).is_multiple_of(3) {
+            out.push(' ');
+        }
+        out.push(c);
+    }
+    out
+}
+
+#[test]
+fn the_expressions_page_states_the_limits_and_their_error() {
+    let page = std::fs::read_to_string(format!(
+        "{}/../docs/expressions.md",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    for (name, v, unit) in [
+        ("MAX_LEN", MAX_LEN, " bytes"),
+        ("MAX_NODES", MAX_NODES, ""),
+        ("MAX_DEPTH", MAX_DEPTH, ""),
+    ] {
+        let row = format!("| `expr::{name}` | {}{unit} |", spaced(v));
+        assert!(page.contains(&row), "docs/expressions.md lacks {row}");
+    }
+    let text = vec!["0.5*v"; 125_010].join(" + ");
+    let e = err(&constraint("huge", &text, 0.0, "m/s"));
+    assert!(
+        page.contains(&format!("terms[0]: {e}\n")),
+        "docs/expressions.md lacks {e}"
+    );
 }

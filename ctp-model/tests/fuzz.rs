@@ -242,20 +242,152 @@ fn the_unmutated_inputs_are_accepted() {
     assert_eq!(sol.scenario_hash(), Some(s.content_hash().as_str()));
 }
 
+// ---------------------------------------------------------------------------
+// The expression parser (`ctp_model::expr`)
+
 /// Pieces of expression text: symbols, numbers, operators, functions,
 /// parentheses, commas, and a few bytes the lexer does not know.
-const PIECES: [&str; 24] = [
+const PIECES: [&str; 30] = [
     "v", "h", "mu", "a.x", "B", "2", "0.5", "1e-3", "+", "-", "*", "/", "^", "**", "(", ")",
-    "sqrt(", "atan2(", "min(", ",", " ", "pi", "#", "1e999",
+    "sqrt(", "atan2(", "min(", ",", " ", "pi", "#", "1e999", "x", "n_h", "g", "é", ".", "1e",
 ];
+
+/// A well-formed expression, generated: its text and a reference value.
+#[derive(Clone, Debug)]
+enum Gen {
+    Num(f64),
+    /// One of [`SYMS`].
+    Sym(usize),
+    Neg(Box<Gen>),
+    /// A chain: a sum (`+ -`) or a product (`* /`); `true` marks the second
+    /// operator (`-`, `/`) of each further operand.
+    Chain(bool, Box<Gen>, Vec<(bool, Gen)>),
+    /// An integer power.
+    Pow(Box<Gen>, i32),
+    /// One of [`FUNS`].
+    Call(usize, Box<Gen>),
+}
+
+/// Symbols of the generated expressions and their values.
+const SYMS: [(&str, f64); 5] = [("x", 1.25), ("y", 0.75), ("h", 1.5), ("v", 0.9), ("t", 1.1)];
+/// Functions of the generated expressions.
+const FUNS: [&str; 6] = ["sin", "cos", "tanh", "atan", "exp", "sqrt"];
+
+fn gen_expr() -> impl Strategy<Value = Gen> {
+    let leaf = prop_oneof![
+        (0.25f64..4.0).prop_map(Gen::Num),
+        (0..SYMS.len()).prop_map(Gen::Sym),
+    ];
+    leaf.prop_recursive(6, 96, 8, |inner| {
+        prop_oneof![
+            inner.clone().prop_map(|g| Gen::Neg(Box::new(g))),
+            (
+                any::<bool>(),
+                inner.clone(),
+                prop::collection::vec((any::<bool>(), inner.clone()), 1..8)
+            )
+                .prop_map(|(sum, first, rest)| Gen::Chain(sum, Box::new(first), rest)),
+            (inner.clone(), 0..4i32).prop_map(|(g, k)| Gen::Pow(Box::new(g), k)),
+            (0..FUNS.len(), inner).prop_map(|(f, g)| Gen::Call(f, Box::new(g))),
+        ]
+    })
+}
+
+impl Gen {
+    /// The text, every composite operand in parentheses.
+    fn text(&self) -> String {
+        match self {
+            Gen::Num(v) => format!("{v:?}"),
+            Gen::Sym(i) => SYMS[*i].0.to_string(),
+            Gen::Neg(x) => format!("-({})", x.text()),
+            Gen::Chain(sum, first, rest) => {
+                let mut s = format!("({}", first.text());
+                for (second, t) in rest {
+                    let op = match (sum, second) {
+                        (true, false) => " + ",
+                        (true, true) => " - ",
+                        (false, false) => "*",
+                        (false, true) => "/",
+                    };
+                    s.push_str(op);
+                    s.push_str(&t.text());
+                }
+                s + ")"
+            }
+            Gen::Pow(x, k) => format!("({})^{k}", x.text()),
+            Gen::Call(f, x) => format!("{}({})", FUNS[*f], x.text()),
+        }
+    }
+    /// Reference value by plain recursion over `f64` (left to right; a
+    /// constant divided by a variable is `recip(x) * c`, as the language
+    /// specifies), and whether the subtree is constant.
+    fn reference(&self) -> (f64, bool) {
+        match self {
+            Gen::Num(v) => (*v, true),
+            Gen::Sym(i) => (SYMS[*i].1, false),
+            Gen::Neg(x) => {
+                let (v, c) = x.reference();
+                (-v, c)
+            }
+            Gen::Chain(sum, first, rest) => {
+                let (mut acc, mut konst) = first.reference();
+                for (second, t) in rest {
+                    let (v, c) = t.reference();
+                    acc = match (sum, second) {
+                        (true, false) => acc + v,
+                        (true, true) => acc - v,
+                        (false, false) => acc * v,
+                        (false, true) if konst && !c => v.recip() * acc,
+                        (false, true) => acc / v,
+                    };
+                    konst &= c;
+                }
+                (acc, konst)
+            }
+            Gen::Pow(x, k) => {
+                let (v, c) = x.reference();
+                (v.powi(*k), c)
+            }
+            Gen::Call(f, x) => {
+                let (v, c) = x.reference();
+                let r = match FUNS[*f] {
+                    "sin" => v.sin(),
+                    "cos" => v.cos(),
+                    "tanh" => v.tanh(),
+                    "atan" => v.atan(),
+                    "exp" => v.exp(),
+                    _ => v.sqrt(),
+                };
+                (r, c)
+            }
+        }
+    }
+}
+
+/// The expression compiled for one aircraft and evaluated at [`SYMS`].
+fn eval_text(text: &str) -> Result<f64, ctp_model::expr::ExprError> {
+    let consts = std::collections::BTreeMap::new();
+    let cx = ctp_model::expr::Context {
+        pair: false,
+        constants: &consts,
+        g: 9.81,
+    };
+    let e = ctp_model::expr::Expr::new(text, &cx)?;
+    let mut s = ctp_model::declare::VehicleAt::<f64>::nan(0.5);
+    s.pos = [SYMS[0].1, SYMS[1].1, SYMS[2].1];
+    s.v = SYMS[3].1;
+    s.t = SYMS[4].1;
+    Ok(e.eval(&s))
+}
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: 512, ..ProptestConfig::default() })]
 
     /// The parser answers any text: a tree that prints as text parsing to
-    /// the same tree, or a clean error with a message; never a panic.
+    /// the same tree, or a clean error with a message; never a panic. What
+    /// parses also compiles and evaluates, or says why not.
     #[test]
-    fn the_expression_parser_answers_any_text(picks in prop::collection::vec(0usize..PIECES.len(), 0..40)) {
+    fn the_expression_parser_answers_any_text(picks in prop::collection::vec(0usize..PIECES.len(), 0..60)) {
         let text: String = picks.iter().map(|&i| PIECES[i]).collect();
         match ctp_model::expr::parse(&text) {
             Ok(ast) => {
@@ -263,56 +395,146 @@ proptest! {
                 let again = ctp_model::expr::parse(&printed)
                     .unwrap_or_else(|e| panic!("{text:?} printed as {printed:?}: {e}"));
                 prop_assert_eq!(again.to_string(), printed);
+                if let Err(e) = eval_text(&text) {
+                    prop_assert!(!e.to_string().is_empty());
+                }
             }
             Err(e) => prop_assert!(!e.to_string().is_empty()),
         }
     }
+
+    /// A well-formed expression parses, prints back to the same tree, and
+    /// evaluates to the bits of a plain recursive evaluation.
+    #[test]
+    fn well_formed_expressions_evaluate_as_the_reference(g in gen_expr()) {
+        let text = g.text();
+        let ast = ctp_model::expr::parse(&text).unwrap_or_else(|e| panic!("{text}: {e}"));
+        let printed = ast.to_string();
+        prop_assert_eq!(ctp_model::expr::parse(&printed).unwrap().to_string(), printed.clone());
+        let got = eval_text(&text).unwrap_or_else(|e| panic!("{text}: {e}"));
+        let (want, _) = g.reference();
+        prop_assert!(
+            got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+            "{text}: {got:e} != reference {want:e}"
+        );
+        prop_assert_eq!(eval_text(&printed).unwrap().to_bits(), got.to_bits());
+    }
 }
 
-#[test]
-fn an_expression_beyond_the_stated_limits_is_refused_naming_the_term() {
-    use ctp_model::expr::{compile_spec, TermSpec, MAX_LEN, MAX_TOKENS};
-    // a flat sum of 50 000 products (about 400 KB): refused, no overflow
-    let big: Vec<String> = (0..50_000).map(|i| format!("{}.5*v", i % 10)).collect();
-    let spec = TermSpec::path("huge", &big.join(" + "), Some(0.0), None, "m/s");
-    let e = compile_spec(&spec, &["UCAV1"], 9.81)
-        .unwrap_err()
-        .to_string();
-    assert!(
-        e.contains("term 'huge'") && e.contains(&MAX_LEN.to_string()),
-        "{e}"
-    );
-    // short text with too many tokens
-    let many = vec!["v"; MAX_TOKENS / 2 + 10].join("+");
-    assert!(many.len() < MAX_LEN);
-    let spec = TermSpec::path("many", &many, Some(0.0), None, "m/s");
-    let e = compile_spec(&spec, &["UCAV1"], 9.81)
-        .unwrap_err()
-        .to_string();
-    assert!(
-        e.contains("term 'many'") && e.contains(&MAX_TOKENS.to_string()),
-        "{e}"
-    );
-    // at the token limit, on a thread with the default 2 MiB stack:
-    // parsed, compiled, evaluated, printed and dropped (the deepest chain
-    // a flat sum of symbols makes)
+/// Terms of a flat sum of `n` products, `0.5*v + 1.5*v + ...`.
+fn flat_sum(n: usize) -> String {
+    let terms: Vec<String> = (0..n).map(|i| format!("{}.5*v", i % 10)).collect();
+    terms.join(" + ")
+}
+
+/// On a thread with the default 2 MiB stack of a spawned Rust thread.
+fn on_small_stack(f: impl FnOnce() + Send + 'static) {
     std::thread::Builder::new()
         .stack_size(2 << 20)
-        .spawn(|| {
-            let text = vec!["v"; MAX_TOKENS.div_ceil(2)].join("+");
-            let spec = TermSpec::path("wide", &text, Some(0.0), None, "m/s");
-            let c = compile_spec(&spec, &["UCAV1"], 9.81).unwrap();
-            let mut s = ctp_model::declare::VehicleAt::nan(0.5);
-            s.v = 2.0;
-            assert_eq!(c.expr.eval(&s), 2.0 * (MAX_TOKENS.div_ceil(2)) as f64);
-            let ast = ctp_model::expr::parse(&text).unwrap();
-            let printed = ast.to_string();
-            assert_eq!(
-                ctp_model::expr::parse(&printed).unwrap().to_string(),
-                printed
-            );
-        })
+        .spawn(f)
         .unwrap()
         .join()
         .unwrap();
+}
+
+#[test]
+fn a_flat_sum_of_50_000_products_is_answered() {
+    use ctp_model::expr::{compile_spec, parse, TermSpec};
+    on_small_stack(|| {
+        let text = flat_sum(50_000);
+        assert!(text.len() > 390_000, "about 400 KB: {}", text.len());
+        let spec = TermSpec::path("huge", &text, Some(0.0), None, "m/s");
+        let c = compile_spec(&spec, &["UCAV1"], 9.81).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            c.expr.stack_depth(),
+            2,
+            "a flat sum holds two values at once"
+        );
+        let mut s = ctp_model::declare::VehicleAt::<f64>::nan(0.5);
+        s.v = 2.0;
+        // the same operations in the same order: the same bits
+        let mut want = 2.0 * 0.5;
+        for i in 1..50_000 {
+            want += 2.0 * ((i % 10) as f64 + 0.5);
+        }
+        assert_eq!(c.expr.eval(&s).to_bits(), want.to_bits());
+        let ast = parse(&text).unwrap();
+        let printed = ast.to_string();
+        assert_eq!(printed, text);
+        drop(ast);
+        drop(c);
+    });
+}
+
+#[test]
+fn expressions_beyond_the_stated_limits_are_refused_naming_the_term_and_the_limit() {
+    use ctp_model::expr::{compile_spec, TermSpec, MAX_DEPTH, MAX_LEN, MAX_NODES};
+    let refused = |name: &str, text: &str, limit: usize| {
+        let spec = TermSpec::path(name, text, Some(0.0), None, "m/s");
+        let e = compile_spec(&spec, &["UCAV1"], 9.81)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(&format!("term '{name}'")) && e.contains(&format!("the limit is {limit}")),
+            "{e}"
+        );
+    };
+    // longer than MAX_LEN bytes
+    refused("long", &flat_sum(MAX_LEN / 8 + 1000), MAX_LEN);
+    // more nodes than MAX_NODES in fewer bytes
+    let many = vec!["v"; MAX_NODES / 2 + 10].join("+");
+    assert!(many.len() < MAX_LEN);
+    refused("many", &many, MAX_NODES);
+    // nested deeper than MAX_DEPTH
+    let deep = format!(
+        "{}v{}",
+        "(".repeat(MAX_DEPTH + 1),
+        ")".repeat(MAX_DEPTH + 1)
+    );
+    refused("deep", &deep, MAX_DEPTH);
+    let deep = format!("{}v", "-".repeat(MAX_DEPTH + 1));
+    refused("minus", &deep, MAX_DEPTH);
+    // at the limits: answered
+    on_small_stack(|| {
+        let ok = format!("{}v{}", "(".repeat(MAX_DEPTH), ")".repeat(MAX_DEPTH));
+        let spec = TermSpec::path("nested", &ok, Some(0.0), None, "m/s");
+        compile_spec(&spec, &["UCAV1"], 9.81).unwrap();
+        let ok = (0..MAX_DEPTH - 1).fold("v".to_string(), |s, _| format!("v*({s} + 1)"));
+        let spec = TermSpec::path("nested", &ok, Some(0.0), None, "m/s");
+        let c = compile_spec(&spec, &["UCAV1"], 9.81).unwrap();
+        assert!(c.expr.stack_depth() > ctp_model::expr::INLINE_STACK);
+        let mut s = ctp_model::declare::VehicleAt::<f64>::nan(0.5);
+        s.v = 0.5;
+        assert!(c.expr.eval(&s).is_finite());
+    });
+}
+
+#[test]
+fn deep_trees_built_in_code_print_and_drop_on_a_small_stack() {
+    use ctp_model::expr::{parse, Ast, AstNode, BinOp};
+    on_small_stack(|| {
+        // a chain of binary nodes 100 000 deep (not flattened): printed as
+        // a flat sum, which parses into one n-ary node
+        let mut t = Ast::sym("v");
+        for _ in 0..100_000 {
+            t = Ast::new(AstNode::Bin(
+                BinOp::Add,
+                Box::new(t),
+                Box::new(Ast::num(1.0)),
+            ));
+        }
+        let text = t.to_string();
+        assert!(text.starts_with("v + 1 + 1"));
+        let flat = parse(&text).unwrap();
+        assert!(matches!(&flat.node, AstNode::Sum(_, rest) if rest.len() == 100_000));
+        drop(t);
+        // 100 000 nested minus signs: printed, refused by depth, dropped
+        let mut n = Ast::sym("v");
+        for _ in 0..100_000 {
+            n = n.negated();
+        }
+        let e = parse(&n.to_string()).unwrap_err().to_string();
+        assert!(e.contains("nested deeper"), "{e}");
+        drop(n);
+    });
 }
