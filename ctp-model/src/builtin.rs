@@ -16,10 +16,11 @@
 
 use crate::certify::{hull_distance, hull_max_distance, hull_range};
 use crate::declare::{
-    durations_term, pair_term, smooth_atan2, vehicle_term, DurationsTerm, Kind, Motion, PairTerm,
-    Position, Row, TermSet, VehicleAt, VehicleTerm, Velocity,
+    durations_term, pair_term, vehicle_term, DurationsTerm, Kind, Motion, PairTerm, Position, Row,
+    TermSet, VehicleAt, VehicleTerm, Velocity,
 };
 use crate::declare::{Duration, Full};
+use crate::geometry::smooth_atan2;
 use crate::mission::{Mission, Timing};
 use crate::scaling::{KM, SPEED, TIME};
 use crate::terms::{damage_probability, prd, Radar, Weapon};
@@ -237,7 +238,7 @@ impl VehicleTerm for Threat {
         ])]
     }
     fn screen_distance(&self, _j: usize, s: &VehicleAt<f64>) -> f64 {
-        crate::problems::dist3(&s.pos, &self.center) - self.radius
+        crate::geometry::dist3(&s.pos, &self.center) - self.radius
     }
 }
 

@@ -20,7 +20,7 @@
 
 use crate::bspline::Spline;
 use crate::declare::{Kind, Row, TermSet};
-use crate::problems::Trajectory;
+use crate::trajectory::Trajectory;
 use serde::{Deserialize, Serialize};
 
 /// Segments of subdivision one row of one vehicle (or pair) may use.

@@ -45,9 +45,11 @@ use crate::declare::{
     add_duration_terms, pair_label, pair_row_specs, row_name, vehicle_row_specs, Kind,
     NodePairPlace, TermSet, NODE_WINDOW,
 };
+use crate::geometry::dist3;
 use crate::mission::{Discretization, Mission};
-use crate::problems::{dist3, duration_bounds, ModelError, Problem4, Trajectory};
+use crate::problems::{Problem2, Problem4};
 use crate::scaling::{KM, SPEED, TIME};
+use crate::trajectory::{duration_bounds, ModelError, Trajectory};
 use ctp_autodiff::{second_order, Out, Problem, ProblemBuilder, RowSpec, Scalar, Term, VarSpec};
 use serde::{Deserialize, Serialize};
 
@@ -200,6 +202,15 @@ impl CollocationSolution {
                 })
                 .collect(),
         }
+    }
+}
+
+impl Problem2 {
+    /// The baseline that branches here: Problem 2 transcribed directly by
+    /// trapezoidal collocation on `n_c` intervals (states and controls at
+    /// the nodes, dynamics as defects).
+    pub fn to_collocation(self, n_c: usize) -> Result<CollocationProblem, ModelError> {
+        CollocationProblem::new(self.mission, n_c)
     }
 }
 

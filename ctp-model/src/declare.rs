@@ -37,6 +37,7 @@
 
 use crate::bspline::{BasisAt, Knots, SplinePoint};
 use crate::flatness::{flat_state, FlatState};
+pub use crate::geometry::smooth_atan2;
 use crate::scaling::{KM, TIME};
 use crate::terms::spline_inputs;
 use ctp_autodiff::num_dual::Dual2SVec64;
@@ -202,19 +203,6 @@ impl<S: Scalar> VehicleAt<S> {
             self.b = n;
         }
     }
-}
-
-/// `atan2(y, x)` with finite first and second derivatives everywhere but
-/// the origin. (num-dual's `atan2` differentiates `atan(y / x)`, which is
-/// NaN on the y axis: motion due north.) By octant
-/// ([`ctp_autodiff::trace::atan2_by_octant`]): `atan(y / x)` (plus or
-/// minus pi for `x < 0`) where `|x| >= |y|`, `±pi/2 - atan(x / y)`
-/// elsewhere, so that the division is never by the smaller component; the
-/// cost is num-dual's (one division, one `atan`). At the origin it returns
-/// 0 with zero derivatives. Recorded for export
-/// ([`ctp_autodiff::trace`]) it is the exact `atan2`.
-pub fn smooth_atan2<S: Scalar>(y: S, x: S) -> S {
-    ctp_autodiff::trace::atan2(y, x).unwrap_or_else(|| ctp_autodiff::trace::atan2_by_octant(y, x))
 }
 
 /// Which parts of the state a term reads.

@@ -6,7 +6,7 @@
 //! tau-derivatives and the duration T.
 
 use crate::bspline::SplinePoint;
-use crate::declare::smooth_atan2;
+use crate::geometry::smooth_atan2;
 use ctp_autodiff::Scalar;
 
 /// State and controls recovered from the flat outputs, in SI units.

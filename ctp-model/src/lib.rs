@@ -67,6 +67,7 @@ pub mod collocation;
 pub mod declare;
 pub mod expr;
 pub mod flatness;
+pub mod geometry;
 pub mod minima;
 pub mod mission;
 pub mod problems;
@@ -75,6 +76,9 @@ pub mod scenario;
 pub mod solution;
 pub mod statics;
 pub mod terms;
+pub mod termspec;
+pub mod trajectory;
+pub mod validate;
 pub mod verify;
 
 pub use mission::Mission;

@@ -3,10 +3,14 @@
 //! eqs 27-31) -> Problem 4 (the NLP on control points and durations, eq 36).
 //!
 //! Each transformation is a function (`Problem1::to_virtual_time`,
-//! `Problem2::to_flat_outputs`, `Problem3::discretize`), and each problem
+//! `Problem2::to_flat_outputs`, `Problem3::discretize`; the collocation
+//! baseline's `Problem2::to_collocation` is defined with it, in
+//! [`crate::collocation`]), and each problem
 //! carries what its statement needs: Problem 1 and 2 their dynamics,
 //! Problem 3 the flatness map, Problem 4 the decision-variable layout and
-//! the builder of the sparse NLP.
+//! the builder of the sparse NLP. The types both transcriptions share
+//! ([`Trajectory`], [`ModelError`], [`duration_bounds`]) live in
+//! [`crate::trajectory`] and are re-exported here.
 
 use crate::bspline::{Knots, Spline, SplinePoint};
 use crate::declare::{
@@ -14,32 +18,11 @@ use crate::declare::{
     PairPlace, TermSet, SEP_WINDOW,
 };
 use crate::flatness::{dynamics, flat_state, Controls, FlatState, State};
+pub use crate::geometry::dist3;
 use crate::mission::{Discretization, Mission};
 use crate::scaling::{KM, TIME};
-use ctp_autodiff::{BuildError, Problem, ProblemBuilder, VarSpec};
-use thiserror::Error;
-
-/// Errors building the NLP.
-#[derive(Debug, Error)]
-pub enum ModelError {
-    /// The term framework rejected the problem.
-    #[error("building the NLP: {0}")]
-    Build(#[from] BuildError),
-    /// The discretization cannot represent the problem.
-    #[error("discretization: {0}")]
-    Discretization(String),
-    /// A start trajectory does not fit the layout.
-    #[error("start trajectory: {0}")]
-    Start(String),
-    /// A term is inconsistent (e.g. two terms of one name).
-    #[error("term `{name}`: {reason}")]
-    Term {
-        /// Term name.
-        name: String,
-        /// What went wrong.
-        reason: String,
-    },
-}
+pub use crate::trajectory::{duration_bounds, ModelError, Trajectory};
+use ctp_autodiff::{Problem, ProblemBuilder, VarSpec};
 
 /// Problem 1 (CTP-OCP, eqs 13-18): states x = (x, y, h, v, gamma, psi),
 /// controls u = (mu, n_x, n_h) in true time t in [0, T_j], free T_j.
@@ -79,15 +62,6 @@ impl Problem2 {
     pub fn dynamics(&self, x: &State, u: &Controls, t: f64) -> State {
         dynamics(x, u, self.mission.g).map(|d| d * t)
     }
-    /// The baseline that branches here: Problem 2 transcribed directly by
-    /// trapezoidal collocation on `n_c` intervals (states and controls at
-    /// the nodes, dynamics as defects).
-    pub fn to_collocation(
-        self,
-        n_c: usize,
-    ) -> Result<crate::collocation::CollocationProblem, ModelError> {
-        crate::collocation::CollocationProblem::new(self.mission, n_c)
-    }
     /// Eqs (27)-(31): states and controls become functions of the flat
     /// output rho(tau) = (x, y, h) and T.
     pub fn to_flat_outputs(self) -> Problem3 {
@@ -118,28 +92,6 @@ impl Problem3 {
     }
 }
 
-/// One vehicle's trajectory: flat output spline (metres) and duration (s).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Trajectory {
-    /// Vehicle name.
-    pub name: String,
-    /// Duration T, s.
-    pub duration: f64,
-    /// rho(tau).
-    pub spline: Spline,
-}
-
-impl Trajectory {
-    /// The full state (what declared terms read) at virtual time `tau`.
-    pub fn at(&self, tau: f64, g: f64) -> crate::declare::VehicleAt<f64> {
-        crate::declare::VehicleAt::from_flat(&self.spline.eval(tau), self.duration, tau, g)
-    }
-    /// State and controls at virtual time `tau`.
-    pub fn state(&self, tau: f64, g: f64) -> FlatState<f64> {
-        flat_state(&self.spline.eval(tau), self.duration, g)
-    }
-}
-
 /// A pairwise point: term `term` of the pair `(j, k)` (`j < k`) at the
 /// common true time `frac * T_early` (refinement adds them between the
 /// collocation times).
@@ -153,19 +105,6 @@ pub struct PairPoint {
     pub k: usize,
     /// `t / T_early`.
     pub frac: f64,
-}
-
-/// The bounds of a duration variable: T cannot beat the straight line at
-/// v_max to the nearest corner of the AAR box; 10 Gamma is far beyond any
-/// use. Returns `(lo, hi)` in seconds.
-pub fn duration_bounds(ms: &Mission, j: usize) -> (f64, f64) {
-    let v = &ms.vehicles[j];
-    let hw = ms.release.half_widths;
-    let reach = (dist3(&v.ip, &v.aar_center)
-        - (hw[0] * hw[0] + hw[1] * hw[1] + hw[2] * hw[2]).sqrt())
-    .max(0.0);
-    let t_lo = (reach / ms.limits.v[1]).max(1.0);
-    (t_lo, 10.0 * v.gamma_s)
 }
 
 /// Problem 4 (eq 36): the NLP on B-spline control points and durations.
@@ -611,9 +550,4 @@ impl Problem4 {
 pub fn window_for(knots: &Knots, tau: f64) -> usize {
     let max_first = knots.num_control_points() - SEP_WINDOW;
     knots.span(tau).saturating_sub(1).min(max_first)
-}
-
-/// Euclidean distance in 3-D.
-pub fn dist3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }

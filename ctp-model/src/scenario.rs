@@ -7,13 +7,17 @@
 //! degrees); the `*_rad` helpers and [`Scenario::aar_center`] /
 //! [`Scenario::gamma`] give SI values.
 //!
-//! [`Scenario::load`] and [`Scenario::from_json_str`] parse and then run
-//! [`Scenario::validate`]; a scenario built in code should be validated
-//! before use (the helpers assume a valid scenario).
+//! This module is plain data and the rules of the schema
+//! ([`Scenario::schema_errors`]). [`Scenario::load`] and
+//! [`Scenario::from_json_str`] parse and then run [`Scenario::validate`],
+//! which also compiles the user terms: they are defined a layer above, in
+//! [`crate::validate`], with the term compiler ([`crate::expr`]). A
+//! scenario built in code should be validated before use (the helpers
+//! assume a valid scenario).
 
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Degrees to radians.
 pub fn deg2rad(deg: f64) -> f64 {
@@ -612,7 +616,7 @@ pub struct Scenario {
     pub paper: Option<PaperFigures>,
     /// User terms: expression constraints and costs (`crate::expr`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub terms: Vec<crate::expr::TermSpec>,
+    pub terms: Vec<crate::termspec::TermSpec>,
 }
 
 /// serde_json's message without its trailing " at line L column C".
@@ -638,39 +642,23 @@ fn json_error(origin: &str, e: &serde_json::Error) -> ScenarioError {
 }
 
 impl Scenario {
-    /// Parse and validate.
-    pub fn from_json_str(s: &str) -> Result<Scenario, ScenarioError> {
-        Self::parse_with_origin(s, "<string>")
-    }
-
     /// Parse without validating (for tools that want to report every
     /// problem via [`Scenario::validation_errors`]).
     pub fn from_json_str_unvalidated(s: &str) -> Result<Scenario, ScenarioError> {
-        serde_json::from_str(strip_bom(s)).map_err(|e| json_error("<string>", &e))
+        Self::parse_json(s, "<string>")
     }
 
-    fn parse_with_origin(s: &str, origin: &str) -> Result<Scenario, ScenarioError> {
-        let sc: Scenario =
-            serde_json::from_str(strip_bom(s)).map_err(|e| json_error(origin, &e))?;
-        sc.validate()?;
-        Ok(sc)
-    }
-
-    /// Read, parse and validate a scenario file.
-    pub fn load(path: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::parse_with_origin(&text, &path.display().to_string())
+    /// Parse the JSON of a scenario file (`origin`: its path, or
+    /// `<string>`), checking no rule beyond the schema's keys and types.
+    pub(crate) fn parse_json(s: &str, origin: &str) -> Result<Scenario, ScenarioError> {
+        serde_json::from_str(strip_bom(s)).map_err(|e| json_error(origin, &e))
     }
 
     /// Pretty JSON in the file schema; `from_json_str(to_json_string())`
     /// gives back an equal scenario. Fails only on non-finite numbers.
     pub fn to_json_string(&self) -> Result<String, ScenarioError> {
         if let Some(e) = self
-            .validation_errors()
+            .schema_errors()
             .into_iter()
             .find(|e| matches!(e, ScenarioError::NotFinite { .. }))
         {
@@ -679,16 +667,10 @@ impl Scenario {
         serde_json::to_string_pretty(self).map_err(|e| ScenarioError::Serialize(e.to_string()))
     }
 
-    /// Check every rule of `scenarios/README.md`; returns the first error.
-    pub fn validate(&self) -> Result<(), ScenarioError> {
-        match self.validation_errors().into_iter().next() {
-            Some(e) => Err(e),
-            None => Ok(()),
-        }
-    }
-
-    /// Every rule violation, in a fixed order (empty if valid).
-    pub fn validation_errors(&self) -> Vec<ScenarioError> {
+    /// Every rule of the file schema violated, in a fixed order (empty if
+    /// none), without compiling the terms: [`Scenario::validation_errors`]
+    /// adds those.
+    pub fn schema_errors(&self) -> Vec<ScenarioError> {
         let mut v = Validator::default();
         v.run(self);
         v.errors
@@ -1567,12 +1549,6 @@ impl Validator {
                     self.finite_all(&format!("paper.{k}"), list);
                 }
             }
-        }
-
-        // User terms: each parses and compiles (crate::expr).
-        let names: Vec<&str> = s.vehicles.iter().map(|v| v.name.as_str()).collect();
-        for (i, e) in crate::expr::validate_specs(&s.terms, &names, s.gravity) {
-            self.invalid(format!("terms[{i}]"), e.to_string());
         }
     }
 }

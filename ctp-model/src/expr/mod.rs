@@ -59,6 +59,7 @@
 mod parse;
 mod tape;
 
+pub use crate::termspec::{TermKind, TermSpec};
 pub use parse::{parse, Ast, AstNode, BinOp, MAX_DEPTH, MAX_LEN, MAX_NODES};
 pub use tape::{
     function_names, Context, Expr, Field, InputClass, Who, BUILTIN_CONSTANTS, INLINE_STACK,
@@ -74,8 +75,6 @@ use crate::declare::{
 use crate::mission::Mission;
 use crate::scaling::{KM, SPEED, TIME};
 use ctp_autodiff::{Out, Scalar};
-use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
 use std::fmt;
 use std::marker::PhantomData;
 use std::ops::Range;
@@ -214,27 +213,7 @@ fn syntax(span: Range<usize>, m: impl Into<String>) -> ExprError {
 }
 
 // ---------------------------------------------------------------------------
-// Term specifications (the scenario file's `terms`)
-
-/// Where an expression term holds, or what it costs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum TermKind {
-    /// At every time (collocation points, refinement points, 20x grid).
-    Path,
-    /// At tau = 0.
-    Initial,
-    /// At tau = 1.
-    Terminal,
-    /// `weight * integral_0^1 expr dtau` (the mean over the mission).
-    RunningCost,
-    /// `weight * expr` at tau = 1.
-    TerminalCost,
-    /// `weight * expr(T)`: reads the duration `T` only.
-    DurationCost,
-    /// Between every pair of aircraft at common true times.
-    Pairwise,
-}
+// Term specifications (the scenario file's `terms`, [`crate::termspec`])
 
 impl TermKind {
     /// The declared kind (`None` for [`TermKind::Pairwise`]).
@@ -248,25 +227,6 @@ impl TermKind {
             TermKind::DurationCost => Kind::DurationCost,
             TermKind::Pairwise => return None,
         })
-    }
-    /// A cost (weight, no bounds).
-    pub fn is_cost(self) -> bool {
-        matches!(
-            self,
-            TermKind::RunningCost | TermKind::TerminalCost | TermKind::DurationCost
-        )
-    }
-    /// Name in files.
-    pub fn name(self) -> &'static str {
-        match self {
-            TermKind::Path => "path",
-            TermKind::Initial => "initial",
-            TermKind::Terminal => "terminal",
-            TermKind::RunningCost => "running_cost",
-            TermKind::TerminalCost => "terminal_cost",
-            TermKind::DurationCost => "duration_cost",
-            TermKind::Pairwise => "pairwise",
-        }
     }
 }
 
@@ -282,76 +242,6 @@ pub const UNITS: [(&str, f64, &str); 8] = [
     ("m/s^2", 10.0, "m/s^2"),
     ("m^2", KM * KM, "m^2"),
 ];
-
-/// One user term of a scenario file (`terms[]`, `scenarios/README.md`,
-/// "Expression terms").
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TermSpec {
-    /// Term name (row names `{vehicle}.{name}[{where}]`).
-    pub name: String,
-    /// Where it holds or what it costs.
-    pub kind: TermKind,
-    /// The expression (SI units).
-    pub expr: String,
-    /// Lower bound of a constraint, in `units`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub lower: Option<f64>,
-    /// Upper bound of a constraint, in `units`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub upper: Option<f64>,
-    /// Units of a constraint's value and bounds (one of [`UNITS`]); they
-    /// set the row's scale.
-    #[serde(default, skip_serializing_if = "String::is_empty")]
-    pub units: String,
-    /// Weight of a cost (default 1).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub weight: Option<f64>,
-    /// The vehicles it applies to (default: every vehicle; a pairwise term
-    /// applies to pairs of two listed vehicles).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub vehicles: Option<Vec<String>>,
-    /// Named constants of the expression.
-    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
-    pub constants: BTreeMap<String, f64>,
-}
-
-impl TermSpec {
-    /// A path constraint `lower <= expr <= upper` (in `units`).
-    pub fn path(
-        name: &str,
-        expr: &str,
-        lower: Option<f64>,
-        upper: Option<f64>,
-        units: &str,
-    ) -> Self {
-        Self {
-            name: name.into(),
-            kind: TermKind::Path,
-            expr: expr.into(),
-            lower,
-            upper,
-            units: units.into(),
-            weight: None,
-            vehicles: None,
-            constants: BTreeMap::new(),
-        }
-    }
-    /// A cost of kind `kind` with weight `weight`.
-    pub fn cost(name: &str, kind: TermKind, expr: &str, weight: f64) -> Self {
-        Self {
-            name: name.into(),
-            kind,
-            expr: expr.into(),
-            lower: None,
-            upper: None,
-            units: String::new(),
-            weight: Some(weight),
-            vehicles: None,
-            constants: BTreeMap::new(),
-        }
-    }
-}
 
 /// A term specification checked and compiled: what [`ExprTerm`] and
 /// [`ExprPairTerm`] hold.

@@ -13,9 +13,10 @@
 
 use super::parse::{Ast, AstNode, BinOp};
 use super::{ExprError, ExprErrorKind};
-use crate::declare::{smooth_atan2, VehicleAt};
+use crate::declare::VehicleAt;
 #[cfg(doc)]
 use crate::declare::{Duration, Full, InputSet, Motion, Position, PositionTime, Velocity};
+use crate::geometry::smooth_atan2;
 use ctp_autodiff::trace::select_less;
 use ctp_autodiff::Scalar;
 use std::collections::BTreeMap;
