@@ -72,6 +72,12 @@ enum Cmd {
         /// left; a stage cut short makes the status say so).
         #[arg(long = "time-limit", default_value_t = 600.0)]
         time_limit: f64,
+        /// Evaluation budget of the whole run, KIND=N[,KIND=N...] with KIND
+        /// objective, gradient, constraints, jacobian or hessian: every
+        /// backend stops when a count reaches its limit (status `evaluation
+        /// limit`; docs/options.md says how far each may go past it).
+        #[arg(long = "max-evals", value_name = "KIND=N,...")]
+        max_evals: Option<ctp_solvers::EvalBudget>,
         /// Backend option KEY=VALUE, repeatable: a key of the backend's
         /// option table (docs/options.md; e.g. sqp:
         /// qp, line_search; ipopt: mu_strategy, bound_push). An unknown key
@@ -169,6 +175,12 @@ enum Cmd {
         /// Time limit of each run in seconds.
         #[arg(long = "time-limit", default_value_t = 600.0)]
         time_limit: f64,
+        /// Evaluation budget of each run, KIND=N[,KIND=N...] with KIND
+        /// objective, gradient, constraints, jacobian or hessian: every
+        /// backend stops when a count reaches its limit (status `evaluation
+        /// limit`; docs/options.md says how far each may go past it).
+        #[arg(long = "max-evals", value_name = "KIND=N,...")]
+        max_evals: Option<ctp_solvers::EvalBudget>,
         /// Every backend solves exactly the same NLP (the final grid from
         /// the first guess; no coarse grids, no refinement) and is judged by
         /// the NLP's own verdict; the mission check is reported apart.
@@ -498,6 +510,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             separation_margin,
             max_iter,
             time_limit,
+            max_evals,
             option,
             out,
             plots,
@@ -526,6 +539,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             opts.settings = opts
                 .settings
                 .with_max_iterations(max_iter)
+                .with_budget(max_evals.unwrap_or_default())
                 .with_print_level(print_level.unwrap_or(if quiet { 0 } else { 1 }));
             for (k, v) in backend_options {
                 opts.settings = opts.settings.with_option(k, v);
@@ -711,6 +725,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             no_multiresolution,
             no_refine,
             time_limit,
+            max_evals,
             single_nlp,
             objective_rtol,
         } => {
@@ -721,7 +736,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             let registry = ctp::registry();
             let solvers =
                 solvers.unwrap_or_else(|| registry.names().into_iter().map(String::from).collect());
-            let base = SolveOptions {
+            let mut base = SolveOptions {
                 collocation,
                 multiresolution: !no_multiresolution,
                 refine: !no_refine,
@@ -729,6 +744,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 registry,
                 ..SolveOptions::default()
             };
+            base.settings.budget = max_evals.unwrap_or_default();
             let cs = ctp::compare::CompareSettings {
                 repeat,
                 mode: if single_nlp {

@@ -223,3 +223,32 @@ fn a_term_with_a_non_finite_second_derivative_at_the_start() {
         );
     }
 }
+
+/// `--max-evals` is the whole run's budget: the backend stops when a count
+/// reaches it (what the earlier stages left), the run says `evaluation
+/// limit`, and a bad budget is an exit-2 error naming the kind.
+#[test]
+fn a_run_stopped_by_its_evaluation_budget_says_so() {
+    let o = ctp(&[
+        "solve",
+        "scenarios/scenario1.json",
+        "--quiet",
+        "--max-evals",
+        "jacobian=30",
+    ]);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{t}");
+    let status = t.lines().find(|l| l.starts_with("status")).unwrap();
+    assert!(
+        status.contains("evaluation limit") && status.contains("run evaluation budget used up"),
+        "{status}"
+    );
+    let o = ctp(&[
+        "solve",
+        "scenarios/scenario1.json",
+        "--max-evals",
+        "hessians=3",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("unknown evaluation kind `hessians`"));
+}

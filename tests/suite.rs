@@ -458,3 +458,27 @@ fn single_nlp_suite_with_repeats() {
         "{md}"
     );
 }
+
+/// `suites/backends.json` (the backend comparison) reads with every
+/// backend compiled in: six backends, equal time and evaluation budgets.
+#[cfg(all(
+    feature = "ipopt",
+    feature = "open",
+    feature = "slsqp",
+    feature = "auglag"
+))]
+#[test]
+fn the_backend_comparison_spec_reads() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/suites/backends.json");
+    let spec = ctp::suite::Spec::load(path, &ctp::registry()).unwrap();
+    assert_eq!(
+        spec.backends,
+        ["sqp", "ipopt", "alm", "open", "slsqp", "auglag"]
+    );
+    let first = &spec.runs[0].settings;
+    assert!(!first.budget.is_unlimited());
+    for r in &spec.runs {
+        assert_eq!(r.settings.budget, first.budget);
+        assert_eq!(r.settings.time_limit_s, first.time_limit_s);
+    }
+}

@@ -94,7 +94,9 @@ pub struct SolveOptions {
     /// solve (re-checked after each solve); `f64::INFINITY` keeps every row.
     pub separation_margin: f64,
     /// Time limit of the whole run, s: every stage gets what is left (and
-    /// at most `settings.time_limit_s`). Default 600 s.
+    /// at most `settings.time_limit_s`). Default 600 s. The evaluation
+    /// budget `settings.budget` is the whole run's too: every stage gets
+    /// what the earlier ones left.
     pub time_limit_s: f64,
     /// User terms, added after the mission's built-in terms and the
     /// scenario's expression terms: they get multiresolution, refinement,
@@ -260,6 +262,9 @@ pub struct SolveReport {
     pub refinement_exhausted: bool,
     /// The run's time limit cut a stage short or left stages unsolved.
     pub time_limited: bool,
+    /// The run's evaluation budget (`settings.budget`, over all stages)
+    /// stopped a stage or left stages unsolved.
+    pub budget_limited: bool,
     /// Wall time of all solves, s.
     pub solve_time_s: f64,
     /// Final NLP size: variables, rows, Jacobian and Hessian nonzeros.
@@ -328,6 +333,9 @@ impl SolveReport {
         if self.time_limited {
             s += ", run time limit reached";
         }
+        if self.budget_limited {
+            s += ", run evaluation budget used up";
+        }
         if let Some(i) = stopped_infeasible(&self.stages) {
             s += &format!(
                 ", stopped after stage {} (locally infeasible): no later grid or refinement solved",
@@ -392,6 +400,8 @@ impl SolveReport {
         if stops.is_empty() {
             if self.time_limited {
                 "the run's time limit left stages unsolved".into()
+            } else if self.budget_limited {
+                "the run's evaluation budget left stages unsolved".into()
             } else {
                 "every stage converged and the check holds".into()
             }
@@ -641,12 +651,17 @@ fn dip_tolerance(mission: &Mission, tol: f64) -> f64 {
     CheckOptions::for_mission(mission).tolerance.max(tol)
 }
 
-/// The run's clock: what is left of the time limit for the next stage.
+/// The run's clock and evaluation budget: what is left of the time limit
+/// and of `settings.budget` for the next stage.
 struct Clock {
     t0: Instant,
     limit_s: f64,
     limited: bool,
     started: bool,
+    /// Evaluations of the stages so far (`EvalBudget::KINDS` order).
+    used: [usize; 5],
+    /// A count of the run's evaluation budget is used up.
+    budget_spent: bool,
 }
 
 impl Clock {
@@ -656,30 +671,63 @@ impl Clock {
             limit_s,
             limited: false,
             started: false,
+            used: [0; 5],
+            budget_spent: false,
         }
     }
-    /// Settings for the next stage (its time limit cut to what is left),
-    /// or `None` when nothing is left.
+    /// Settings for the next stage (its time limit cut to what is left, its
+    /// evaluation budget what the earlier stages left), or `None` when
+    /// nothing is left of either.
     /// The first stage always runs (with at least a nanosecond), so that a
     /// run has a result to report even under an absurd limit.
     fn stage_settings(&mut self, base: &Settings) -> Option<Settings> {
         let left = self.limit_s - self.t0.elapsed().as_secs_f64();
         if left <= 0.0 {
             self.limited = true;
-            if self.started {
-                return None;
-            }
+        }
+        let budget = base.budget.remaining(&self.used);
+        if budget.limits().contains(&Some(0)) {
+            self.budget_spent = true;
+        }
+        if (self.limited || self.budget_spent) && self.started {
+            return None;
         }
         self.started = true;
         let mut s = base.clone();
         if left < s.time_limit_s {
             s.time_limit_s = left.max(1e-9);
         }
+        s.budget = budget;
         Some(s)
     }
     fn record(&mut self, out: &Outcome) {
         if out.status == Status::TimeLimit {
             self.limited = true;
+        }
+        if out.status == Status::EvaluationLimit {
+            self.budget_spent = true;
+        }
+        for (u, c) in self.used.iter_mut().zip(out.stats.counts()) {
+            *u += c;
+        }
+    }
+    /// What a skipped stage says.
+    fn skipped(&self) -> &'static str {
+        if self.limited {
+            "skipped, the run's time limit is spent"
+        } else {
+            "skipped, the run's evaluation budget is used up"
+        }
+    }
+    /// The status of a run whose deciding stages all converged but which
+    /// left stages unsolved: at the time limit or the evaluation budget.
+    fn limit_status(&self) -> Option<Status> {
+        if self.limited {
+            Some(Status::TimeLimit)
+        } else if self.budget_spent {
+            Some(Status::EvaluationLimit)
+        } else {
+            None
         }
     }
     fn elapsed(&self) -> f64 {
@@ -696,17 +744,16 @@ fn decides(stages: &[StageReport], stage: &StageReport) -> bool {
 /// The status of a run: converged only when every stage that decides
 /// converged (the final grid and the refinement; a coarse grid only when
 /// the run never got past it), else the first such stage's status that is
-/// not; a run cut by the time limit before its stages were all solved says
-/// `time limit`.
-fn run_status(stages: &[StageReport], time_limited: bool) -> Status {
+/// not; a run cut by the time limit (or the evaluation budget) before its
+/// stages were all solved says `time limit` (`evaluation limit`).
+fn run_status(stages: &[StageReport], limit: Option<Status>) -> Status {
     match stages
         .iter()
         .filter(|s| decides(stages, s))
         .find(|s| s.status != Status::Converged)
     {
         Some(s) => s.status,
-        None if time_limited => Status::TimeLimit,
-        None => Status::Converged,
+        None => limit.unwrap_or(Status::Converged),
     }
 }
 
@@ -765,7 +812,7 @@ impl<'a> FlatRun<'a> {
         coarse: bool,
     ) -> Result<Option<()>, CtpError> {
         let Some(mut settings) = self.clock.stage_settings(&self.opts.settings) else {
-            (self.on_stage)(&format!("{kind}: skipped, the run's time limit is spent"));
+            (self.on_stage)(&format!("{kind}: {}", self.clock.skipped()));
             return Ok(None);
         };
         if coarse {
@@ -1002,7 +1049,8 @@ impl<'a> FlatRun<'a> {
         Ok(SolveReport {
             mission,
             solver: self.opts.solver.clone(),
-            status: run_status(&self.stages, time_limited),
+            status: run_status(&self.stages, self.clock.limit_status()),
+            budget_limited: self.clock.budget_spent,
             stages: self.stages,
             trajectories: self.traj,
             check,
@@ -1191,7 +1239,7 @@ fn solve_collocation(
     let mut last: Option<(Problem, Outcome)> = None;
     for &n_c in &grids {
         let Some(settings) = clock.stage_settings(&opts.settings) else {
-            on_stage("collocation grid: skipped, the run's time limit is spent");
+            on_stage(&format!("collocation grid: {}", clock.skipped()));
             break;
         };
         cp.set_collocation(n_c)?;
@@ -1225,7 +1273,8 @@ fn solve_collocation(
     Ok(SolveReport {
         mission,
         solver: opts.solver.clone(),
-        status: run_status(&stages, clock.limited),
+        status: run_status(&stages, clock.limit_status()),
+        budget_limited: clock.budget_spent,
         stages,
         trajectories: traj,
         check,

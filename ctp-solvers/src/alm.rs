@@ -226,6 +226,8 @@ enum Inner {
     Stalled,
     EvalError,
     TimeLimit,
+    /// A count of the evaluation budget is used up.
+    EvalLimit,
 }
 
 /// Everything the inner and outer loops need, allocated once per solve.
@@ -951,6 +953,9 @@ impl Cache {
             if deadline() {
                 return (Inner::TimeLimit, String::new());
             }
+            if let Some(kind) = ev.budget_reached() {
+                return (Inner::EvalLimit, ev.budget.stop_message(kind, &ev.stats));
+            }
             if !self.eval_hess(ev) {
                 return (
                     Inner::EvalError,
@@ -1157,6 +1162,10 @@ impl Solver for Alm {
         "alm"
     }
 
+    fn enforces_budget(&self) -> bool {
+        true
+    }
+
     fn check_settings(&self, settings: &Settings) -> Result<(), SolverError> {
         settings.validate()?;
         Params::from_settings(settings).map(|_| ())
@@ -1173,7 +1182,7 @@ impl Solver for Alm {
         let params = Params::from_settings(settings)?;
         let start = Instant::now();
         let deadline = || start.elapsed().as_secs_f64() > settings.time_limit_s;
-        let mut ev = Evaluator::new(nlp);
+        let mut ev = Evaluator::with_budget(nlp, &settings.budget);
         let mut c = Cache::new(nlp, params.eigen)?;
         c.debug = settings.print_level >= 2;
         if c.debug {
@@ -1274,6 +1283,11 @@ impl Solver for Alm {
                         status = Status::TimeLimit;
                         break;
                     }
+                    Inner::EvalLimit => {
+                        status = Status::EvaluationLimit;
+                        message = why;
+                        break;
+                    }
                     Inner::Stalled => stalls += 1,
                     Inner::Converged | Inner::IterLimit => stalls = 0,
                 }
@@ -1355,6 +1369,11 @@ impl Solver for Alm {
                 };
                 if deadline() {
                     status = Status::TimeLimit;
+                    break;
+                }
+                if let Some(kind) = ev.budget_reached() {
+                    status = Status::EvaluationLimit;
+                    message = ev.budget.stop_message(kind, &ev.stats);
                     break;
                 }
             }

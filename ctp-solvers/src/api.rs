@@ -21,6 +21,8 @@ pub enum Status {
     Stalled,
     /// The functions returned NaN or infinity and no recovery was possible.
     EvaluationError,
+    /// A count of the evaluation budget ([`Settings::budget`]) was used up.
+    EvaluationLimit,
 }
 
 impl Status {
@@ -39,6 +41,7 @@ impl std::fmt::Display for Status {
             Status::TimeLimit => "time limit",
             Status::Stalled => "stalled",
             Status::EvaluationError => "evaluation error",
+            Status::EvaluationLimit => "evaluation limit",
         };
         f.write_str(s)
     }
@@ -83,6 +86,177 @@ pub struct EvalStats {
     pub linalg_time_s: f64,
     /// Wall time of the whole solve.
     pub total_time_s: f64,
+}
+
+impl EvalStats {
+    /// The five counts in [`EvalBudget::KINDS`] order.
+    pub fn counts(&self) -> [usize; 5] {
+        [
+            self.objective,
+            self.gradient,
+            self.constraints,
+            self.jacobian,
+            self.hessian,
+        ]
+    }
+}
+
+/// A budget of evaluations per kind (`None`: no limit on that kind), the
+/// same for every backend ([`Settings::budget`]).
+///
+/// A backend stops once a count has *reached* its limit: the built-in ones
+/// and the adapters under `backends/` test the counts at their iteration
+/// boundaries (or before each evaluation) and return the current iterate
+/// with [`Status::EvaluationLimit`]; any other registered backend runs
+/// behind [`crate::budget::Enforced`], which answers every evaluation past
+/// a limit with NaN (so that the backend gives up) and reports the same
+/// status. How far each backend may go past a limit is in
+/// docs/options.md.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalBudget {
+    /// Objective evaluations.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub objective: Option<usize>,
+    /// Gradient evaluations.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gradient: Option<usize>,
+    /// Constraint (row value) evaluations.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub constraints: Option<usize>,
+    /// Jacobian evaluations.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub jacobian: Option<usize>,
+    /// Hessian evaluations.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hessian: Option<usize>,
+}
+
+impl EvalBudget {
+    /// The kinds, in the order of [`EvalStats::counts`].
+    pub const KINDS: [&'static str; 5] = [
+        "objective",
+        "gradient",
+        "constraints",
+        "jacobian",
+        "hessian",
+    ];
+
+    /// No limit on any kind.
+    pub fn is_unlimited(&self) -> bool {
+        self.limits().iter().all(Option::is_none)
+    }
+
+    /// The limits in [`EvalBudget::KINDS`] order.
+    pub fn limits(&self) -> [Option<usize>; 5] {
+        [
+            self.objective,
+            self.gradient,
+            self.constraints,
+            self.jacobian,
+            self.hessian,
+        ]
+    }
+
+    fn from_limits(l: [Option<usize>; 5]) -> Self {
+        let [objective, gradient, constraints, jacobian, hessian] = l;
+        Self {
+            objective,
+            gradient,
+            constraints,
+            jacobian,
+            hessian,
+        }
+    }
+
+    /// The kinds whose `counts` are above their limit, by name.
+    pub fn exceeded(&self, counts: &[usize; 5]) -> Vec<&'static str> {
+        (0..5)
+            .filter(|&k| self.limits()[k].is_some_and(|l| counts[k] > l))
+            .map(|k| Self::KINDS[k])
+            .collect()
+    }
+
+    /// The first kind whose count in `stats` has reached its limit (no
+    /// further evaluation of it is allowed), if any.
+    pub fn reached(&self, stats: &EvalStats) -> Option<&'static str> {
+        self.reached_counts(&stats.counts())
+    }
+
+    /// [`EvalBudget::reached`] on the counts in [`EvalBudget::KINDS`] order.
+    pub fn reached_counts(&self, counts: &[usize; 5]) -> Option<&'static str> {
+        (0..5)
+            .find(|&k| self.limits()[k].is_some_and(|l| counts[k] >= l))
+            .map(|k| Self::KINDS[k])
+    }
+
+    /// What is left after `used` evaluations (in [`EvalBudget::KINDS`]
+    /// order): each limit minus its count, at least 0.
+    pub fn remaining(&self, used: &[usize; 5]) -> EvalBudget {
+        let l = self.limits();
+        Self::from_limits(std::array::from_fn(|k| {
+            l[k].map(|l| l.saturating_sub(used[k]))
+        }))
+    }
+
+    /// `objective 500, jacobian 200` (the limited kinds), or `unlimited`.
+    pub fn describe(&self) -> String {
+        let parts: Vec<String> = (0..5)
+            .filter_map(|k| self.limits()[k].map(|l| format!("{} {l}", Self::KINDS[k])))
+            .collect();
+        if parts.is_empty() {
+            "unlimited".into()
+        } else {
+            parts.join(", ")
+        }
+    }
+
+    /// The message of a stop at the budget: `evaluation limit: jacobian
+    /// 200 of 200 (budget: ...)`.
+    pub fn stop_message(&self, kind: &str, stats: &EvalStats) -> String {
+        let k = Self::KINDS.iter().position(|n| *n == kind).unwrap_or(0);
+        format!(
+            "evaluation limit: {kind} evaluations {} of {} (budget: {})",
+            stats.counts()[k],
+            self.limits()[k].unwrap_or(0),
+            self.describe()
+        )
+    }
+}
+
+impl std::str::FromStr for EvalBudget {
+    type Err = String;
+    /// `KIND=N[,KIND=N...]` with the kinds of [`EvalBudget::KINDS`]
+    /// (`objective=500,jacobian=200`); `N` is a positive integer.
+    fn from_str(s: &str) -> Result<Self, String> {
+        let mut l = [None; 5];
+        for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+            let (kind, n) = part.split_once('=').ok_or_else(|| {
+                format!(
+                    "`{part}`: expected KIND=N with KIND one of {}",
+                    Self::KINDS.join(", ")
+                )
+            })?;
+            let kind = kind.trim();
+            let k = Self::KINDS.iter().position(|x| *x == kind).ok_or_else(|| {
+                format!(
+                    "unknown evaluation kind `{kind}` (known: {})",
+                    Self::KINDS.join(", ")
+                )
+            })?;
+            let n: usize = n.trim().parse().ok().filter(|&n| n > 0).ok_or_else(|| {
+                format!("{kind}: expected a positive integer, got `{}`", n.trim())
+            })?;
+            l[k] = Some(n);
+        }
+        if l.iter().all(Option::is_none) {
+            return Err(format!(
+                "empty evaluation budget: give KIND=N with KIND one of {}",
+                Self::KINDS.join(", ")
+            ));
+        }
+        Ok(Self::from_limits(l))
+    }
 }
 
 /// The result of a solve.
@@ -178,6 +352,10 @@ pub struct Settings {
     /// read through the backend's table in [`crate::options`]: an unknown key
     /// or a bad value is an error from `check_settings` and `solve`.
     pub options: Vec<(String, String)>,
+    /// Evaluation budget (default: unlimited). Every backend stops with
+    /// [`Status::EvaluationLimit`] once a count reaches its limit.
+    #[serde(default, skip_serializing_if = "EvalBudget::is_unlimited")]
+    pub budget: EvalBudget,
 }
 
 impl Default for Settings {
@@ -191,6 +369,7 @@ impl Default for Settings {
             warm_start: false,
             hessian: HessianMode::Exact,
             options: Vec::new(),
+            budget: EvalBudget::default(),
         }
     }
 }
@@ -226,6 +405,11 @@ impl Settings {
         self.hessian = v;
         self
     }
+    /// Set the evaluation budget.
+    pub fn with_budget(mut self, v: EvalBudget) -> Self {
+        self.budget = v;
+        self
+    }
     /// Add a backend-specific option.
     pub fn with_option(mut self, k: impl Into<String>, v: impl Into<String>) -> Self {
         self.options.push((k.into(), v.into()));
@@ -250,6 +434,12 @@ impl Settings {
             return Err(SolverError::InvalidSetting {
                 name: "time_limit_s",
                 reason: format!("must be positive, got {}", self.time_limit_s),
+            });
+        }
+        if let Some(k) = (0..5).find(|&k| self.budget.limits()[k] == Some(0)) {
+            return Err(SolverError::InvalidSetting {
+                name: "budget",
+                reason: format!("the {} limit must be at least 1", EvalBudget::KINDS[k]),
             });
         }
         if self.max_iterations == 0 {
@@ -288,6 +478,13 @@ pub trait Solver: Send + Sync {
     /// solve, so that a bad value is reported up front.
     fn check_settings(&self, settings: &Settings) -> Result<(), SolverError> {
         settings.validate()
+    }
+    /// `true` when the backend stops by itself at [`Settings::budget`]
+    /// (returning [`Status::EvaluationLimit`] and its current iterate);
+    /// otherwise a [`crate::Registry`] runs it behind
+    /// [`crate::budget::Enforced`], which stops it from outside.
+    fn enforces_budget(&self) -> bool {
+        false
     }
 }
 

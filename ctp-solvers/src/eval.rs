@@ -2,7 +2,7 @@
 //! evaluations counted and timed ([`Evaluator`], into [`EvalStats`]) and the
 //! vector helpers both read (finiteness, infinity norm).
 
-use crate::api::{EvalStats, SolverError};
+use crate::api::{EvalBudget, EvalStats, SolverError};
 use ctp_autodiff::Nlp;
 use std::time::Instant;
 
@@ -13,6 +13,8 @@ pub struct Evaluator<'a> {
     pub nlp: &'a dyn Nlp,
     /// Evaluations and their time so far.
     pub stats: EvalStats,
+    /// The solve's evaluation budget ([`crate::Settings::budget`]).
+    pub budget: EvalBudget,
 }
 
 impl<'a> Evaluator<'a> {
@@ -21,7 +23,20 @@ impl<'a> Evaluator<'a> {
         Evaluator {
             nlp,
             stats: EvalStats::default(),
+            budget: EvalBudget::default(),
         }
+    }
+    /// An evaluator with zero counts under `budget`.
+    pub fn with_budget(nlp: &'a dyn Nlp, budget: &EvalBudget) -> Self {
+        Evaluator {
+            budget: budget.clone(),
+            ..Self::new(nlp)
+        }
+    }
+    /// The first kind whose count has reached its budget, if any (the
+    /// backends test it at their iteration boundaries).
+    pub fn budget_reached(&self) -> Option<&'static str> {
+        self.budget.reached(&self.stats)
     }
     fn timed<R>(&mut self, f: impl FnOnce(&dyn Nlp) -> R) -> R {
         let t = Instant::now();

@@ -267,6 +267,9 @@ struct Ctx<'a> {
     start: Instant,
     time_limit_s: f64,
     timed_out: bool,
+    budget: crate::api::EvalBudget,
+    /// The kind of the evaluation budget used up (Ipopt was asked to stop).
+    over_budget: Option<&'static str>,
     nonfinite: Option<&'static str>,
     panic: Option<String>,
     last_iter: usize,
@@ -485,11 +488,12 @@ unsafe extern "C" fn intermediate(
         if elapsed > ctx.time_limit_s {
             ctx.timed_out = true;
         }
+        ctx.over_budget = ctx.budget.reached(&ctx.stats);
         true
     });
     // Returning false asks Ipopt to stop (User_Requested_Stop).
     let ctx = &*(ud as *const Ctx<'_>);
-    if r == 0 || ctx.timed_out || ctx.panic.is_some() {
+    if r == 0 || ctx.timed_out || ctx.over_budget.is_some() || ctx.panic.is_some() {
         0
     } else {
         1
@@ -650,6 +654,10 @@ impl Solver for Ipopt {
         "ipopt"
     }
 
+    fn enforces_budget(&self) -> bool {
+        true
+    }
+
     fn check_settings(&self, settings: &Settings) -> Result<(), SolverError> {
         settings.validate()?;
         crate::options::parse("ipopt", &settings.options).map(|_| ())
@@ -692,6 +700,8 @@ impl Solver for Ipopt {
             start,
             time_limit_s: settings.time_limit_s,
             timed_out: false,
+            budget: settings.budget.clone(),
+            over_budget: None,
             nonfinite: None,
             panic: None,
             last_iter: 0,
@@ -875,6 +885,14 @@ impl Solver for Ipopt {
             USER_REQUESTED_STOP if ctx.timed_out => {
                 (Status::TimeLimit, " (wall-time limit)".into())
             }
+            USER_REQUESTED_STOP if ctx.over_budget.is_some() => (
+                Status::EvaluationLimit,
+                format!(
+                    " ({})",
+                    ctx.budget
+                        .stop_message(ctx.over_budget.unwrap_or("objective"), &ctx.stats)
+                ),
+            ),
             INVALID_NUMBER_DETECTED => (Status::EvaluationError, String::new()),
             _ if ctx.nonfinite.is_some() => (
                 Status::EvaluationError,

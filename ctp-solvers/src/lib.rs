@@ -13,11 +13,13 @@
 //! * [`alm`] — augmented Lagrangian outer loop over a bound-constrained
 //!   inner solver.
 //!
-//! All share one [`Solver`] trait, one [`Settings`] type and one [`Outcome`]
+//! All share one [`Solver`] trait, one evaluation budget ([`EvalBudget`],
+//! enforced for any backend by [`budget`]), one [`Settings`] type and one [`Outcome`]
 //! type, and are selected by name with [`backend`].
 
 pub mod api;
 pub mod block_qp;
+pub mod budget;
 pub mod dense;
 pub mod dual_qp;
 pub mod eval;

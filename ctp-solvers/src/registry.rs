@@ -90,7 +90,8 @@ impl Registry {
         r
     }
 
-    /// Add a backend. Refused when a backend of the same name is already
+    /// Add a backend (behind [`crate::budget::Enforced`] unless it
+    /// enforces the evaluation budget itself). Refused when a backend of the same name is already
     /// registered (a name that was only known as missing is replaced).
     pub fn register(&mut self, solver: Box<dyn Solver>) -> Result<(), SolverError> {
         let name = solver.name();
@@ -113,7 +114,14 @@ impl Registry {
             });
         }
         self.missing.retain(|m| m.name != name);
-        self.solvers.push(Arc::from(solver));
+        // a backend that does not stop at the evaluation budget itself is
+        // stopped from outside
+        let solver: Arc<dyn Solver> = if solver.enforces_budget() {
+            Arc::from(solver)
+        } else {
+            Arc::new(crate::budget::Enforced(Arc::from(solver)))
+        };
+        self.solvers.push(solver);
         Ok(())
     }
 

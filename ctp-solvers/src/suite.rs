@@ -62,7 +62,9 @@
 use crate::api::{Outcome, Status};
 
 mod contract;
-pub use contract::{contract, contract_with, ContractReport, Exemption, CHECKS};
+pub use contract::{
+    contract, contract_with, run_check, ContractReport, Exemption, BUDGET_OVERSHOOT, CHECKS,
+};
 use ctp_autodiff::{Out, Problem, ProblemBuilder, RowSpec, Scalar, Term, VarSpec};
 
 /// What a backend must achieve on a [`SuiteProblem`].

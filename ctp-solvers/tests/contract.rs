@@ -97,3 +97,52 @@ fn exemptions_are_named_and_checked() {
         .iter()
         .any(|(i, r, _)| i == "hs071" && r == "one iteration only"));
 }
+
+/// A backend that ignores the evaluation budget (the SQP with the budget
+/// taken out of its settings) runs behind `budget::Enforced` once
+/// registered: it stops at the budget with not one evaluation past it.
+#[test]
+fn a_backend_that_ignores_the_budget_is_stopped_from_outside() {
+    use ctp_solvers::{EvalBudget, Settings, Status};
+    struct Deaf;
+    impl ctp_solvers::Solver for Deaf {
+        fn name(&self) -> &'static str {
+            "deaf"
+        }
+        fn solve(
+            &self,
+            nlp: &dyn ctp_autodiff::Nlp,
+            s: &Settings,
+            w: Option<&ctp_solvers::WarmStart>,
+        ) -> Result<ctp_solvers::Outcome, ctp_solvers::SolverError> {
+            let s = s.clone().with_budget(EvalBudget::default());
+            let mut out = Registry::builtin().get("sqp")?.solve(nlp, &s, w)?;
+            out.solver = "deaf".into();
+            Ok(out)
+        }
+    }
+    let mut reg = Registry::empty();
+    reg.register(Box::new(Deaf)).unwrap();
+    let deaf = reg.get("deaf").unwrap();
+    ctp_solvers::suite::run_check(&*deaf, "evaluation_limit", &Settings::default()).unwrap();
+    let p = ctp_solvers::suite::problem("hs071").unwrap();
+    let budget = EvalBudget {
+        jacobian: Some(3),
+        ..EvalBudget::default()
+    };
+    let out = deaf
+        .solve(&p.problem, &Settings::default().with_budget(budget), None)
+        .unwrap();
+    assert_eq!(out.status, Status::EvaluationLimit, "{}", out.message);
+    assert_eq!(out.stats.jacobian, 3);
+    assert!(out.counters["budget_refused"] >= 1);
+    assert!(
+        out.message.contains("jacobian evaluations 3 of 3"),
+        "{}",
+        out.message
+    );
+    // unlimited: the backend's own outcome, untouched
+    let free = deaf.solve(&p.problem, &Settings::default(), None).unwrap();
+    assert_eq!(free.status, Status::Converged);
+    assert!(!free.counters.contains_key("budget_refused"));
+}

@@ -9,8 +9,11 @@
 //! backend:
 //!
 //! * [`Evaluator`]: the NLP's functions with evaluation counts and time
-//!   ([`ctp_solvers::EvalStats`]) and a cache of the last point's rows and
-//!   Jacobian (solvers often ask for both at one point in two calls);
+//!   ([`ctp_solvers::EvalStats`]), a cache of the last point's rows and
+//!   Jacobian (solvers often ask for both at one point in two calls), and
+//!   the evaluation budget ([`Settings::budget`]:
+//!   [`Evaluator::budget_reached`], which an adapter tests before each
+//!   evaluation it passes on, so that it stops its solver there);
 //! * [`measures`]: at a point, the objective, the largest violation, the
 //!   multipliers (the solver's, or a least-squares estimate on the active
 //!   rows and bounds), the KKT stationarity residual and its scaling;
@@ -18,7 +21,8 @@
 //!   measures: a stop at a limit stays `IterationLimit` / `TimeLimit`,
 //!   `Converged` only when the final point is feasible and stationary
 //!   within the [`Settings`] tolerances;
-//! * [`options`]: typed `KEY=VALUE` options through ctp's option policy.
+//! * [`options`]: typed `KEY=VALUE` options through ctp's option policy;
+//! * `testing` (cargo feature `testing`): what the adapters' tests share.
 //!
 //! The stationarity test is the one of ctp's built-in SQP and ALM (Ipopt's
 //! scaling, A. Wächter and L. T. Biegler, *On the implementation of an
@@ -28,10 +32,12 @@
 
 pub mod measures;
 pub mod options;
+#[cfg(feature = "testing")]
+pub mod testing;
 
 pub use measures::{measures, measures_at, verdict, Claim, Measures};
 
-use ctp_solvers::{EvalStats, Nlp, Settings, SolverError};
+use ctp_solvers::{EvalBudget, EvalStats, Nlp, Settings, SolverError};
 use std::cell::{Cell, RefCell};
 use std::time::Instant;
 
@@ -45,6 +51,7 @@ pub struct Evaluator<'a> {
     eval_time: Cell<f64>,
     g_cache: RefCell<(Vec<f64>, Vec<f64>)>,
     j_cache: RefCell<(Vec<f64>, Vec<f64>)>,
+    budget: EvalBudget,
 }
 
 impl<'a> Evaluator<'a> {
@@ -56,7 +63,28 @@ impl<'a> Evaluator<'a> {
             eval_time: Cell::new(0.0),
             g_cache: RefCell::new((Vec::new(), Vec::new())),
             j_cache: RefCell::new((Vec::new(), Vec::new())),
+            budget: EvalBudget::default(),
         }
+    }
+
+    /// Counters at zero, empty caches, under `budget`.
+    pub fn with_budget(nlp: &'a dyn Nlp, budget: &EvalBudget) -> Self {
+        Self {
+            budget: budget.clone(),
+            ..Self::new(nlp)
+        }
+    }
+
+    /// The first kind whose count has reached its budget, if any (then the
+    /// adapter passes no further evaluation on to its solver).
+    pub fn budget_reached(&self) -> Option<&'static str> {
+        self.budget
+            .reached_counts(&std::array::from_fn(|k| self.counts[k].get()))
+    }
+
+    /// The message of a stop at the budget (counts so far).
+    pub fn budget_message(&self, kind: &str) -> String {
+        self.budget.stop_message(kind, &self.stats(0.0))
     }
 
     fn timed<R>(&self, k: usize, f: impl FnOnce() -> R) -> R {

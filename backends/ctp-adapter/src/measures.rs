@@ -252,6 +252,9 @@ pub enum Claim {
     IterationLimit,
     /// It stopped at its time limit.
     TimeLimit,
+    /// It was stopped at the evaluation budget (the message says which
+    /// count).
+    EvaluationLimit(String),
     /// It stopped for another reason (the solver's words).
     Stopped(String),
     /// A function returned NaN or infinity and the solver gave up.
@@ -261,7 +264,9 @@ pub enum Claim {
 /// The status of a solve from the solver's `claim` and the final
 /// measures `m`:
 ///
-/// * a stop at a limit is `IterationLimit` / `TimeLimit`, whatever the point;
+/// * a stop at a limit is `IterationLimit` / `TimeLimit` /
+///   `EvaluationLimit`, whatever the point (the message says the point's
+///   objective, violation and KKT residual against the tolerances);
 /// * non-finite values at the final point, or the solver's evaluation
 ///   error, are `EvaluationError`;
 /// * otherwise `Converged` when `max_violation <= feasibility_tol` and
@@ -269,9 +274,28 @@ pub enum Claim {
 ///   point is infeasible and stationary for the violation, else `Stalled`
 ///   (the message says which test failed).
 pub fn verdict(claim: &Claim, m: &Measures, settings: &Settings) -> (Status, String) {
+    // a stop at a limit says where it left the point
+    let at = || {
+        format!(
+            "objective {:.8e}, violation {:.3e} (feasibility_tol {:.1e}), KKT residual {:.3e} (optimality_tol * s_d = {:.1e})",
+            m.objective,
+            m.max_violation,
+            settings.feasibility_tol,
+            m.kkt_residual,
+            settings.optimality_tol * m.s_d
+        )
+    };
     match claim {
-        Claim::IterationLimit => return (Status::IterationLimit, String::new()),
-        Claim::TimeLimit => return (Status::TimeLimit, String::new()),
+        Claim::IterationLimit => {
+            return (
+                Status::IterationLimit,
+                format!("iteration limit at {}", at()),
+            )
+        }
+        Claim::TimeLimit => return (Status::TimeLimit, format!("time limit at {}", at())),
+        Claim::EvaluationLimit(why) => {
+            return (Status::EvaluationLimit, format!("{why}, at {}", at()))
+        }
         Claim::EvaluationError(why) => return (Status::EvaluationError, why.clone()),
         _ => {}
     }

@@ -53,6 +53,10 @@
 //!   test named. NLopt's `MAXEVAL_REACHED` is `IterationLimit`,
 //!   `MAXTIME_REACHED` is `TimeLimit`.
 //! * `warm_start`: not used (NLopt takes no initial multipliers).
+//! * `budget`: tested before each evaluation NLopt asks for; once a count
+//!   has reached its limit every later request is answered with NaN
+//!   without evaluating, NLopt ends, and the status is `EvaluationLimit`
+//!   at NLopt's returned point (its best point so far).
 //!
 //! The evaluation counts (`Outcome.stats`) are NLopt's requests plus one
 //! objective and gradient at the returned point (the final test).
@@ -161,6 +165,9 @@ macro_rules! solver {
             fn name(&self) -> &'static str {
                 $alg.name()
             }
+            fn enforces_budget(&self) -> bool {
+                true
+            }
             fn check_settings(&self, settings: &Settings) -> Result<(), SolverError> {
                 settings.validate()?;
                 Options::parse($alg.name(), $alg.table(), &settings.options).map(|_| ())
@@ -236,12 +243,19 @@ struct Shared<'a> {
     last_x: RefCell<Vec<f64>>,
     /// The first panic's message; once set every callback returns NaN.
     panic: RefCell<Option<String>>,
+    /// The kind of the evaluation budget used up; once set every callback
+    /// returns NaN without evaluating (NLopt then ends).
+    over_budget: Cell<Option<&'static str>>,
 }
 
 impl Shared<'_> {
     /// Run `f` unless an earlier callback panicked; a panic is kept.
     fn guard(&self, f: impl FnOnce() -> f64) -> f64 {
-        if self.panic.borrow().is_some() {
+        if self.panic.borrow().is_some() || self.over_budget.get().is_some() {
+            return f64::NAN;
+        }
+        if let Some(kind) = self.ev.budget_reached() {
+            self.over_budget.set(Some(kind));
             return f64::NAN;
         }
         match catch_unwind(AssertUnwindSafe(f)) {
@@ -387,7 +401,7 @@ fn solve(alg: Alg, nlp: &dyn Nlp, settings: &Settings) -> Result<Outcome, Solver
     ctp_adapter::validate_problem(nlp)?;
     let start = Instant::now();
     let sh = Shared {
-        ev: Evaluator::new(nlp),
+        ev: Evaluator::with_budget(nlp, &settings.budget),
         rows: Rows::new(nlp),
         settings,
         alg,
@@ -398,6 +412,7 @@ fn solve(alg: Alg, nlp: &dyn Nlp, settings: &Settings) -> Result<Outcome, Solver
         history: RefCell::new(Vec::new()),
         last_x: RefCell::new(Vec::new()),
         panic: RefCell::new(None),
+        over_budget: Cell::new(None),
     };
     let n = nlp.num_vars();
     // NLopt refuses a start outside the bounds: it starts from its projection
@@ -438,12 +453,14 @@ fn solve(alg: Alg, nlp: &dyn Nlp, settings: &Settings) -> Result<Outcome, Solver
         Err((e, _)) => return Err(internal(alg, "the problem", e)),
     };
     // a stop of NLopt's own once the time limit has passed (its time test
-    // comes after its other tests) is a stop at the time limit
-    let claim = match claim {
-        Claim::Stopped(_) if t0.elapsed().as_secs_f64() >= settings.time_limit_s => {
+    // comes after its other tests) is a stop at the time limit; any stop
+    // after the budget was used up is a stop at the budget
+    let claim = match (claim, sh.over_budget.get()) {
+        (_, Some(kind)) => Claim::EvaluationLimit(sh.ev.budget_message(kind)),
+        (Claim::Stopped(_), None) if t0.elapsed().as_secs_f64() >= settings.time_limit_s => {
             Claim::TimeLimit
         }
-        c => c,
+        (c, None) => c,
     };
     finish(alg, &sh, settings, x, claim, said)
 }

@@ -49,6 +49,9 @@
 //!   residual tolerance.
 //! * `time_limit_s`: OpEn's `max_duration` (the whole solve).
 //! * `warm_start`: the given row multipliers become OpEn's initial `y`.
+//! * `budget`: tested before each evaluation OpEn asks for; once a count
+//!   has reached its limit the callback returns an error, OpEn returns at
+//!   once, and the status is `EvaluationLimit` at the last outer iterate.
 //!
 //! OpEn's own test uses its scaling (the fixed-point residual is
 //! multiplied by PANOC's step `gamma`); the status is decided by ctp's one
@@ -189,6 +192,10 @@ impl Solver for Open {
         NAME
     }
 
+    fn enforces_budget(&self) -> bool {
+        true
+    }
+
     fn check_settings(&self, settings: &Settings) -> Result<(), SolverError> {
         settings.validate()?;
         Options::parse(NAME, OPTIONS, &settings.options).map(|_| ())
@@ -205,7 +212,7 @@ impl Solver for Open {
         ctp_adapter::validate_problem(nlp)?;
         let y0 = ctp_adapter::warm_lambda(nlp, settings, warm)?;
         let start = Instant::now();
-        let setup = Setup::new(nlp, &opts);
+        let setup = Setup::new(nlp, &opts, &settings.budget);
         let trace = Trace::new(&setup, start);
         let run = catch_unwind(AssertUnwindSafe(|| {
             run(&setup, &trace, settings, &opts, y0, start)
@@ -232,7 +239,7 @@ struct Setup<'a> {
 }
 
 impl<'a> Setup<'a> {
-    fn new(nlp: &'a dyn Nlp, opts: &Options) -> Self {
+    fn new(nlp: &'a dyn Nlp, opts: &Options, budget: &ctp_solvers::EvalBudget) -> Self {
         let m = nlp.num_cons();
         let (gl, gu) = nlp.con_bounds();
         let penalty_eq = opts.word("equalities") == "penalty";
@@ -245,13 +252,22 @@ impl<'a> Setup<'a> {
             }
         }
         Self {
-            ev: Evaluator::new(nlp),
+            ev: Evaluator::with_budget(nlp, budget),
             c_lo: r1.iter().map(|&i| gl[i]).collect(),
             c_hi: r1.iter().map(|&i| gu[i]).collect(),
             f2_rhs: r2.iter().map(|&i| gl[i]).collect(),
             f1: RowMap::new(m, r1),
             f2: RowMap::new(m, r2),
             g: RefCell::new(vec![0.0; m]),
+        }
+    }
+
+    /// OpEn's error once the evaluation budget is used up (OpEn then
+    /// returns at once; [`failed`] makes it the stop at the budget).
+    fn budget(&self) -> FunctionCallResult {
+        match self.ev.budget_reached() {
+            Some(_) => Err(OpenError::Cost("the evaluation budget is used up")),
+            None => Ok(()),
         }
     }
 
@@ -264,21 +280,25 @@ impl<'a> Setup<'a> {
     }
 
     fn f1(&self, u: &[f64], out: &mut [f64]) -> FunctionCallResult {
+        self.budget()?;
         self.rows(u, &self.f1, None, out);
         Ok(())
     }
 
     fn f2(&self, u: &[f64], out: &mut [f64]) -> FunctionCallResult {
+        self.budget()?;
         self.rows(u, &self.f2, Some(&self.f2_rhs), out);
         Ok(())
     }
 
     fn cost(&self, u: &[f64], out: &mut f64) -> FunctionCallResult {
+        self.budget()?;
         *out = self.ev.objective(u);
         Ok(())
     }
 
     fn grad(&self, u: &[f64], out: &mut [f64]) -> FunctionCallResult {
+        self.budget()?;
         self.ev.gradient(u, out);
         Ok(())
     }
@@ -537,9 +557,22 @@ fn claim_of(e: ExitStatus) -> Claim {
     }
 }
 
-/// An OpEn error: non-finite values are an evaluation error of the run
-/// (at the last outer iterate), anything else an internal error.
-fn failed(trace: &Trace, e: OpenError) -> Result<Run, SolverError> {
+/// An OpEn error: the budget used up is a stop at the budget and
+/// non-finite values an evaluation error of the run (both at the last outer
+/// iterate), anything else an internal error.
+fn failed(setup: &Setup<'_>, trace: &Trace, e: OpenError) -> Result<Run, SolverError> {
+    if let Some(kind) = setup.ev.budget_reached() {
+        return Ok(Run {
+            claim: Claim::EvaluationLimit(setup.ev.budget_message(kind)),
+            x: trace.last_u.borrow().clone(),
+            y: None,
+            penalty: 0.0,
+            outer: trace.records.borrow().len() - 1,
+            inner: 0,
+            summary: "OpEn stopped at the evaluation budget; the point is the last outer iterate"
+                .into(),
+        });
+    }
     match e {
         OpenError::NotFiniteComputation(why) => Ok(Run {
             claim: Claim::EvaluationError(format!("OpEn: non-finite computation: {why}")),
@@ -609,7 +642,7 @@ fn run_panoc(
                 ),
             })
         }
-        Err(e) => failed(trace, e),
+        Err(e) => failed(setup, trace, e),
     }
 }
 
@@ -632,10 +665,12 @@ fn run_alm(
     let f1 = |u: &[f64], out: &mut [f64]| setup.f1(u, out);
     let f2 = |u: &[f64], out: &mut [f64]| setup.f2(u, out);
     let jf1t = |u: &[f64], d: &[f64], out: &mut [f64]| -> FunctionCallResult {
+        setup.budget()?;
         setup.ev.jacobian_t_times_rows(u, d, Some(&setup.f1), out);
         Ok(())
     };
     let jf2t = |u: &[f64], d: &[f64], out: &mut [f64]| -> FunctionCallResult {
+        setup.budget()?;
         setup.ev.jacobian_t_times_rows(u, d, Some(&setup.f2), out);
         Ok(())
     };
@@ -728,7 +763,7 @@ fn run_alm(
                 st.last_problem_norm_fpr()
             ),
         }),
-        Err(e) => failed(trace, e),
+        Err(e) => failed(setup, trace, e),
     }
 }
 

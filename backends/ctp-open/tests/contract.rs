@@ -3,7 +3,9 @@
 
 use ctp_open::{Open, OPTIONS};
 use ctp_solvers::suite::{self, check};
-use ctp_solvers::{Registry, Settings, Solver, Status, WarmStart};
+use ctp_solvers::{Settings, Solver, Status, WarmStart};
+
+const SOLVERS: &[&dyn Solver] = &[&Open];
 
 /// Suite problems OpEn cannot pass, and why (each still has to end with a
 /// truthful status: never `Converged` where the check fails).
@@ -157,54 +159,18 @@ fn warm_start_multipliers_must_fit() {
     assert!(e.contains("5 row multipliers"), "{e}");
 }
 
-/// Scenario 1 through the whole pipeline (multiresolution, refinement, the
-/// fine-grid check) by name from a registry, as the CLI runs it.
+/// Scenario 1 through the whole pipeline by name from a registry (a
+/// truthful status; docs/backends-external.md says why it does not verify
+/// within the time limit).
 #[test]
 fn scenario1_through_the_pipeline() {
-    use ctp_pipeline::pipeline::{solve, SolveOptions};
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../scenarios/scenario1.json"
-    );
-    let scenario = ctp_model::scenario::Scenario::load(path).unwrap();
-    let mut registry = Registry::builtin();
-    registry.register(Box::new(Open)).unwrap();
-    let opts = SolveOptions {
-        solver: "open".into(),
-        registry,
-        time_limit_s: 20.0,
-        ..SolveOptions::default()
-    };
-    let t = std::time::Instant::now();
-    let rep = solve(&scenario, &opts).unwrap();
-    println!(
-        "scenario 1, open: {} ({}), {} iterations, J = {:.8}, check holds {}, {:.1} s",
-        rep.status,
-        rep.verdict(),
-        rep.iterations(),
-        rep.check.objective,
-        rep.check.holds(),
-        t.elapsed().as_secs_f64()
-    );
-    for st in &rep.stages {
-        println!(
-            "  stage {:4} vars {:4} rows: {} it {}, J {:.8}, viol {:.1e}: {}",
-            st.variables,
-            st.constraints,
-            st.status,
-            st.iterations,
-            st.objective,
-            st.max_violation,
-            st.message
-        );
-    }
-    assert_eq!(rep.solver, "open");
-    assert!(!rep.stages.is_empty());
-    // a truthful status: a converged stage is feasible at its tolerance
-    // (the coarse grids' is 1e-2)
-    for st in &rep.stages {
-        if st.status == Status::Converged {
-            assert!(st.max_violation <= 1e-2, "{}", st.message);
-        }
+    ctp_adapter::testing::scenario1_through_the_pipeline(Box::new(Open), 10.0);
+}
+
+/// The evaluation budget stops the backend (the contract's check).
+#[test]
+fn stops_at_the_evaluation_budget() {
+    for s in SOLVERS {
+        ctp_solvers::suite::run_check(*s, "evaluation_limit", &Settings::default()).unwrap();
     }
 }

@@ -45,6 +45,10 @@ pub struct RunSettings {
     /// Pipeline or single NLP.
     #[serde(default, skip_serializing_if = "Mode::is_pipeline")]
     pub mode: Mode,
+    /// Evaluation budget of each run (the whole pipeline): every backend
+    /// stops when a count reaches its limit (`evaluation_limit`).
+    #[serde(default, skip_serializing_if = "EvalBudget::is_unlimited")]
+    pub budget: EvalBudget,
 }
 
 fn one() -> usize {
@@ -66,46 +70,17 @@ impl Default for RunSettings {
             options: Vec::new(),
             repeats: 1,
             mode: Mode::Pipeline,
+            budget: EvalBudget::default(),
         }
     }
 }
 
-/// Evaluation budget of a run: a run that needed more evaluations of a kind
-/// than given here counts as not solved (`evaluation_budget`), whatever its
-/// status. `None`: no limit on that kind.
-#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct EvalBudget {
-    /// Objective evaluations.
-    pub objective: Option<usize>,
-    /// Gradient evaluations.
-    pub gradient: Option<usize>,
-    /// Constraint evaluations.
-    pub constraints: Option<usize>,
-    /// Jacobian evaluations.
-    pub jacobian: Option<usize>,
-    /// Hessian evaluations.
-    pub hessian: Option<usize>,
-}
-
-impl EvalBudget {
-    /// The kinds of `evaluations` (objective, gradient, constraints,
-    /// Jacobian, Hessian) over their limit, by name.
-    pub fn exceeded(&self, evaluations: &[usize; 5]) -> Vec<&'static str> {
-        let limits = [
-            ("objective", self.objective),
-            ("gradient", self.gradient),
-            ("constraints", self.constraints),
-            ("jacobian", self.jacobian),
-            ("hessian", self.hessian),
-        ];
-        limits
-            .iter()
-            .zip(evaluations)
-            .filter(|((_, l), &n)| l.is_some_and(|l| n > l))
-            .map(|((k, _), _)| *k)
-            .collect()
-    }
-}
+/// Evaluation budget: `settings.budget` stops every run's backend when a
+/// count reaches its limit (the whole pipeline's evaluations, every stage
+/// getting what the earlier ones left); `report.max_evaluations` judges the
+/// records after the fact (a run above it counts as not solved,
+/// `evaluation_budget`, whatever its status). `None`: no limit on a kind.
+pub use ctp_solvers::EvalBudget;
 
 /// How the report judges and summarizes the records (changing these needs
 /// no re-run: `--report-only`).
@@ -210,6 +185,7 @@ impl Run {
             .settings
             .with_max_iterations(s.max_iter)
             .with_time_limit(s.time_limit_s)
+            .with_budget(s.budget.clone())
             .with_print_level(0);
         if let Some(t) = s.tol {
             o.settings = o.settings.with_feasibility_tol(t).with_optimality_tol(t);
@@ -439,6 +415,7 @@ struct RawSettings {
     options: Option<BTreeMap<String, BTreeMap<String, OptValue>>>,
     repeats: Option<Count>,
     mode: Option<Mode>,
+    budget: Option<RawBudget>,
 }
 
 #[derive(Deserialize)]
@@ -458,6 +435,18 @@ struct RawBudget {
     constraints: Option<Count>,
     jacobian: Option<Count>,
     hessian: Option<Count>,
+}
+
+impl RawBudget {
+    fn budget(self) -> EvalBudget {
+        EvalBudget {
+            objective: self.objective.map(|c| c.0),
+            gradient: self.gradient.map(|c| c.0),
+            constraints: self.constraints.map(|c| c.0),
+            jacobian: self.jacobian.map(|c| c.0),
+            hessian: self.hessian.map(|c| c.0),
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -680,6 +669,7 @@ fn run_settings(
         st.tol = s.tol.map(|t| t.0);
         st.repeats = s.repeats.map_or(1, |r| r.0);
         st.mode = s.mode.unwrap_or_default();
+        st.budget = s.budget.map(RawBudget::budget).unwrap_or_default();
         for (b, kv) in s.options.unwrap_or_default() {
             options.insert(b, kv.into_iter().map(|(k, v)| (k, v.0)).collect());
         }
@@ -700,13 +690,7 @@ fn report_settings(raw: Option<RawReport>) -> ReportSettings {
             r.profile_shift_s = t.0;
         }
         if let Some(b) = raw.max_evaluations {
-            r.max_evaluations = EvalBudget {
-                objective: b.objective.map(|c| c.0),
-                gradient: b.gradient.map(|c| c.0),
-                constraints: b.constraints.map(|c| c.0),
-                jacobian: b.jacobian.map(|c| c.0),
-                hessian: b.hessian.map(|c| c.0),
-            };
+            r.max_evaluations = b.budget();
         }
     }
     r

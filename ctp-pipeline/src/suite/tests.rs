@@ -86,6 +86,32 @@ fn spec_expands_in_order() {
     assert!(r.scenario_hash.starts_with("fnv1a64:"));
     assert_ne!(r.scenario_hash, s.runs[2].scenario_hash);
     assert_ne!(r.fingerprint(), s.runs[1].fingerprint());
+    assert!(r.settings.budget.is_unlimited());
+}
+
+/// `settings.budget` reaches every run's backend settings and the
+/// fingerprint; without it the fingerprint is the one of a spec that never
+/// had the field.
+#[test]
+fn spec_budget_stops_the_runs() {
+    let text = |b: &str| {
+        format!(
+            r#"{{"name": "t", "backends": ["sqp"], "settings": {{"time_limit_s": 5{b}}},
+                "generated": [{{"name": "g", "vehicles": 2, "seeds": 1,
+                               "collocation": 10, "control_points": 8}}]}}"#
+        )
+    };
+    let free = parse(&text("")).unwrap();
+    let s = parse(&text(r#", "budget": {"objective": 40, "hessian": 7}"#)).unwrap();
+    let r = &s.runs[0];
+    assert_eq!(r.settings.budget.objective, Some(40));
+    assert_eq!(r.settings.budget.hessian, Some(7));
+    let o = r.options(&Registry::builtin());
+    assert_eq!(o.settings.budget, r.settings.budget);
+    assert_ne!(r.fingerprint(), free.runs[0].fingerprint());
+    assert!(!serde_json::to_string(&free.runs[0])
+        .unwrap()
+        .contains("budget"));
 }
 
 #[test]
@@ -112,6 +138,14 @@ fn spec_errors_name_the_field() {
         (
             format!("{{{base}, \"settings\": {{\"refine\": 1}}}}"),
             "settings.refine: expected true or false",
+        ),
+        (
+            format!("{{{base}, \"settings\": {{\"budget\": {{\"hessian\": 0}}}}}}"),
+            "settings.budget.hessian: expected a positive integer",
+        ),
+        (
+            format!("{{{base}, \"settings\": {{\"budget\": {{\"hessians\": 5}}}}}}"),
+            "settings.budget.hessians: unknown field",
         ),
         (
             format!("{{{base}, \"settings\": {{\"options\": {{\"alm\": {{}}}}}}}}"),

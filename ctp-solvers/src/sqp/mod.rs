@@ -146,6 +146,10 @@ impl Solver for Sqp {
         "sqp"
     }
 
+    fn enforces_budget(&self) -> bool {
+        true
+    }
+
     fn check_settings(&self, settings: &Settings) -> Result<(), SolverError> {
         settings.validate()?;
         Options::parse(settings).map(|_| ())
@@ -325,7 +329,7 @@ impl<'a> SqpRun<'a> {
             nlp,
             settings,
             opts,
-            ev: Evaluator::new(nlp),
+            ev: Evaluator::with_budget(nlp, &settings.budget),
             obs: RefCell::new(obs),
             start: Instant::now(),
             n,
@@ -446,6 +450,9 @@ impl<'a> SqpRun<'a> {
         }
         if self.elapsed() > self.settings.time_limit_s {
             return Some(Stop::TimeLimit);
+        }
+        if let Some(kind) = self.ev.budget_reached() {
+            return Some(Stop::EvaluationLimit(kind));
         }
         None
     }

@@ -40,6 +40,8 @@ pub(super) enum Stop {
     IterationLimit,
     /// The time limit passed.
     TimeLimit,
+    /// A count of the evaluation budget was used up (its kind).
+    EvaluationLimit(&'static str),
     /// Non-finite values at the starting point.
     StartNotFinite,
     /// The Hessian model could not be made (non-finite Hessian, failed
@@ -74,6 +76,7 @@ impl Stop {
             Stop::Converged => Status::Converged,
             Stop::IterationLimit => Status::IterationLimit,
             Stop::TimeLimit => Status::TimeLimit,
+            Stop::EvaluationLimit(_) => Status::EvaluationLimit,
             Stop::StartNotFinite | Stop::Hessian(_) | Stop::BacktrackNotFinite => {
                 Status::EvaluationError
             }
@@ -90,6 +93,7 @@ impl Stop {
             Stop::Converged => "KKT conditions satisfied".into(),
             Stop::IterationLimit => "iteration limit reached".into(),
             Stop::TimeLimit => "time limit reached".into(),
+            Stop::EvaluationLimit(kind) => format!("evaluation limit: the {kind} budget is used up"),
             Stop::StartNotFinite => {
                 "non-finite function or derivative values at the starting point".into()
             }

@@ -10,6 +10,7 @@
 //! | `time_limit` | `rosenbrock_ext10` with a time limit of 1 ns: status `TimeLimit` |
 //! | `nan_start` | a start where the objective is NaN: status `EvaluationError`, no panic |
 //! | `invalid_settings` | `max_iterations = 0` and an unknown backend option: `check_settings` and `solve` return an error, no panic |
+//! | `evaluation_limit` | `hs071` with a budget of half the evaluations of each kind an unlimited solve makes (of the kinds it makes at least 4 of): status `EvaluationLimit`, at most [`BUDGET_OVERSHOOT`] evaluations of that kind past the limit, a finite point whose objective is the reported one |
 //!
 //! A backend that cannot pass a check **by its algorithm** says so with an
 //! [`Exemption`] naming the problem or check and the reason (for example a
@@ -20,7 +21,7 @@
 //! a failure (so a typo cannot hide one).
 
 use super::{check, problem, problems};
-use crate::api::{Outcome, Settings, Solver, Status};
+use crate::api::{EvalBudget, Outcome, Settings, Solver, Status};
 use ctp_autodiff::{Nlp, Out, ProblemBuilder, Scalar, Term, VarSpec};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
@@ -31,7 +32,13 @@ pub const CHECKS: &[&str] = &[
     "time_limit",
     "nan_start",
     "invalid_settings",
+    "evaluation_limit",
 ];
+
+/// How many evaluations of a kind a backend may make past its limit in
+/// [`Settings::budget`]: the rest of one iteration (a line search's
+/// trials) and the final measures at the returned point.
+pub const BUDGET_OVERSHOOT: usize = 10;
 
 /// A problem or check a backend cannot pass by its algorithm, and why.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -210,6 +217,51 @@ fn invalid_settings(solver: &dyn Solver, s: &Settings) -> Result<(), String> {
     Ok(())
 }
 
+fn evaluation_limit(solver: &dyn Solver, s: &Settings) -> Result<(), String> {
+    let p = problem("hs071").expect("suite problem");
+    let free = solve_problem(solver, "hs071", s)?;
+    let counts = free.stats.counts();
+    let mut tried = 0;
+    for (k, kind) in EvalBudget::KINDS.iter().enumerate() {
+        if counts[k] < 4 {
+            continue;
+        }
+        tried += 1;
+        let limit = counts[k] / 2;
+        let mut budget = EvalBudget::default();
+        match k {
+            0 => budget.objective = Some(limit),
+            1 => budget.gradient = Some(limit),
+            2 => budget.constraints = Some(limit),
+            3 => budget.jacobian = Some(limit),
+            _ => budget.hessian = Some(limit),
+        }
+        let out = solver
+            .solve(&p.problem, &s.clone().with_budget(budget), None)
+            .map_err(|e| format!("{kind} budget {limit}: solve returned an error: {e}"))?;
+        let used = out.stats.counts()[k];
+        if out.status != Status::EvaluationLimit || used > limit + BUDGET_OVERSHOOT {
+            return Err(format!(
+                "hs071 with a {kind} budget of {limit} (unlimited: {}): status {} after {used} {kind} evaluations, expected evaluation limit within {BUDGET_OVERSHOOT} past it",
+                counts[k], out.status
+            ));
+        }
+        let f = p.problem.objective(&out.x);
+        if out.x.len() != p.problem.num_vars() || !f.is_finite() || f != out.objective {
+            return Err(format!(
+                "hs071 stopped at the {kind} budget: the reported objective {} is not f(x) = {f}",
+                out.objective
+            ));
+        }
+    }
+    if tried == 0 {
+        return Err(format!(
+            "an unlimited hs071 solve made fewer than 4 evaluations of every kind: {counts:?}"
+        ));
+    }
+    Ok(())
+}
+
 /// Check `solver` against the contract with the default [`Settings`].
 pub fn contract(solver: &dyn Solver, exemptions: &[Exemption]) -> ContractReport {
     contract_with(solver, &Settings::default(), exemptions)
@@ -259,16 +311,27 @@ pub fn contract_with(
         });
         record(p.name, r);
     }
-    type Check = fn(&dyn Solver, &Settings) -> Result<(), String>;
-    let checks: [(&str, Check); 5] = [
-        ("determinism", determinism),
-        ("iteration_limit", iteration_limit),
-        ("time_limit", time_limit),
-        ("nan_start", nan_start),
-        ("invalid_settings", invalid_settings),
-    ];
-    for (name, f) in checks {
+    for (name, f) in CHECK_FNS {
         record(name, guarded(|| f(solver, settings)));
     }
     rep
+}
+
+type Check = fn(&dyn Solver, &Settings) -> Result<(), String>;
+const CHECK_FNS: [(&str, Check); 6] = [
+    ("determinism", determinism),
+    ("iteration_limit", iteration_limit),
+    ("time_limit", time_limit),
+    ("nan_start", nan_start),
+    ("invalid_settings", invalid_settings),
+    ("evaluation_limit", evaluation_limit),
+];
+
+/// One check of [`CHECKS`] alone (for an adapter's own test of it).
+pub fn run_check(solver: &dyn Solver, check: &str, settings: &Settings) -> Result<(), String> {
+    let (_, f) = CHECK_FNS
+        .iter()
+        .find(|(n, _)| *n == check)
+        .ok_or_else(|| format!("no check `{check}` (checks: {})", CHECKS.join(", ")))?;
+    guarded(|| f(solver, settings))
 }
