@@ -745,8 +745,14 @@ fn decides(stages: &[StageReport], stage: &StageReport) -> bool {
 /// converged (the final grid and the refinement; a coarse grid only when
 /// the run never got past it), else the first such stage's status that is
 /// not; a run cut by the time limit (or the evaluation budget) before its
-/// stages were all solved says `time limit` (`evaluation limit`).
+/// stages were all solved, or before its final grid, says `time limit`
+/// (`evaluation limit`).
 fn run_status(stages: &[StageReport], limit: Option<Status>) -> Status {
+    // only coarse grids ran: the limit that cut the run before its final
+    // grid is the reason, not a coarse grid's warm-start budget
+    if let Some(l) = limit.filter(|_| stages.iter().all(|s| s.warm_start_only)) {
+        return l;
+    }
     match stages
         .iter()
         .filter(|s| decides(stages, s))
@@ -1327,7 +1333,56 @@ pub fn solve(scenario: &Scenario, opts: &SolveOptions) -> Result<SolveReport, Ct
 
 #[cfg(test)]
 mod tests {
-    use super::{carry_on_grid, on_grid};
+    use super::{carry_on_grid, on_grid, run_status, StageReport, Status};
+
+    fn stage(status: Status, coarse: bool) -> StageReport {
+        StageReport {
+            kind: "grid".into(),
+            collocation_intervals: 25,
+            extra_points: 0,
+            variables: 1,
+            constraints: 0,
+            status,
+            iterations: 1,
+            objective: 0.0,
+            max_violation: 0.0,
+            solve_time_s: 0.0,
+            eval_time_s: 0.0,
+            evaluations: [0; 5],
+            message: String::new(),
+            history: Vec::new(),
+            warm_start_only: coarse,
+            counters: Default::default(),
+        }
+    }
+
+    /// The run's status: the first deciding stage that did not converge;
+    /// a run cut by a limit before its final grid says the limit, not a
+    /// coarse grid's warm-start iteration budget.
+    #[test]
+    fn the_run_status_names_the_limit_that_cut_it() {
+        let coarse_at_budget = [stage(Status::IterationLimit, true)];
+        assert_eq!(
+            run_status(&coarse_at_budget, Some(Status::TimeLimit)),
+            Status::TimeLimit
+        );
+        assert_eq!(
+            run_status(&coarse_at_budget, Some(Status::EvaluationLimit)),
+            Status::EvaluationLimit
+        );
+        assert_eq!(run_status(&coarse_at_budget, None), Status::IterationLimit);
+        let fine = [
+            stage(Status::IterationLimit, true),
+            stage(Status::Stalled, false),
+        ];
+        assert_eq!(run_status(&fine, Some(Status::TimeLimit)), Status::Stalled);
+        let done = [stage(Status::Converged, false)];
+        assert_eq!(
+            run_status(&done, Some(Status::EvaluationLimit)),
+            Status::EvaluationLimit
+        );
+        assert_eq!(run_status(&done, None), Status::Converged);
+    }
 
     #[test]
     fn grid_rows_are_recognized_by_their_index() {
