@@ -252,3 +252,30 @@ fn a_run_stopped_by_its_evaluation_budget_says_so() {
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o).contains("unknown evaluation kind `hessians`"));
 }
+
+/// `ctp compare --max-evals`: the budget reaches every backend's run, and a
+/// row stopped by it says `evaluation_limit`.
+#[test]
+fn compare_takes_the_evaluation_budget() {
+    let d = tmp("compare-budget");
+    let rep = d.join("report");
+    let o = ctp(&[
+        "compare",
+        "scenarios/scenario1.json",
+        "--solvers",
+        "sqp,alm",
+        "--no-multiresolution",
+        "--no-refine",
+        "--max-evals",
+        "hessian=5",
+        "--out",
+        rep.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(rep.with_extension("json")).unwrap())
+            .unwrap();
+    for r in v["rows"].as_array().unwrap() {
+        assert_eq!(r["status"], "evaluation_limit", "{r}");
+    }
+}
