@@ -230,3 +230,59 @@ fn a_term_with_a_non_finite_second_derivative_at_the_start() {
         );
     }
 }
+
+/// `--max-evals` is the whole run's budget: the backend stops when a count
+/// reaches it (what the earlier stages left), the run says `evaluation
+/// limit`, and a bad budget is an exit-2 error naming the kind.
+#[test]
+fn a_run_stopped_by_its_evaluation_budget_says_so() {
+    let o = ctp(&[
+        "solve",
+        "scenarios/scenario1.json",
+        "--quiet",
+        "--max-evals",
+        "jacobian=30",
+    ]);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{t}");
+    let status = t.lines().find(|l| l.starts_with("status")).unwrap();
+    assert!(
+        status.contains("evaluation limit") && status.contains("run evaluation budget used up"),
+        "{status}"
+    );
+    let o = ctp(&[
+        "solve",
+        "scenarios/scenario1.json",
+        "--max-evals",
+        "hessians=3",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("unknown evaluation kind `hessians`"));
+}
+
+/// `ctp compare --max-evals`: the budget reaches every backend's run, and a
+/// row stopped by it says `evaluation_limit`.
+#[test]
+fn compare_takes_the_evaluation_budget() {
+    let d = tmp("compare-budget");
+    let rep = d.join("report");
+    let o = ctp(&[
+        "compare",
+        "scenarios/scenario1.json",
+        "--solvers",
+        "sqp,alm",
+        "--no-multiresolution",
+        "--no-refine",
+        "--max-evals",
+        "hessian=5",
+        "--out",
+        rep.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(rep.with_extension("json")).unwrap())
+            .unwrap();
+    for r in v["rows"].as_array().unwrap() {
+        assert_eq!(r["status"], "evaluation_limit", "{r}");
+    }
+}
