@@ -56,17 +56,96 @@ fn an_aar_inside_a_no_fly_zone_is_refused_naming_the_zone() {
     assert!(m.contains("AAR box"), "{m}");
 }
 
+/// Scenario 1 with a no-fly zone of `radius` behind UCAV1's AAR centre on
+/// its attack heading, `back` m from the centre to the zone's rim and
+/// `side` m to the left of the heading.
+fn zone_behind_aar(radius: f64, back: f64, side: f64) -> Scenario {
+    let mut sc = scenario1();
+    let a = sc.aar_center(0);
+    let psi = sc.vehicles[0].attack_heading_rad();
+    let (u, n) = ([psi.cos(), psi.sin()], [-psi.sin(), psi.cos()]);
+    let d = radius + back;
+    sc.no_fly_zones.push(NoFlyZone {
+        name: "RIM".into(),
+        center: [a[0] - d * u[0] + side * n[0], a[1] - d * u[1] + side * n[1]],
+        radius,
+    });
+    sc
+}
+
 #[test]
-fn the_bundled_scenarios_pass_the_static_checks() {
+fn an_attack_heading_through_a_zone_within_the_turn_radius_is_refused() {
+    // the AAR centre on the rim, the attack heading pointing out of the
+    // zone: every approach within the minimum turn radius crosses it
+    let m = impossible(&zone_behind_aar(2000.0, 0.0, 0.0));
+    assert!(m.contains("nofly.RIM of UCAV1"), "{m}");
+    assert!(m.contains("terminal.heading"), "{m}");
+    assert!(m.contains("minimum turn radius"), "{m}");
+    assert!(!m.contains("UCAV2"), "{m}");
+    // the same behind a threat (a hemisphere: the cut must hold in 3-D)
+    let mut sc = scenario1();
+    let a = sc.aar_center(0);
+    let psi = sc.vehicles[0].attack_heading_rad();
+    let r = 6000.0;
+    let back = (r * r - a[2] * a[2]).sqrt() - 150.0;
+    sc.threats.push(ctp::model::scenario::Threat {
+        name: "DOME".into(),
+        center: [a[0] - back * psi.cos(), a[1] - back * psi.sin(), 0.0],
+        radius: r,
+    });
+    let m = impossible(&sc);
+    assert!(m.contains("threat.DOME of UCAV1"), "{m}");
+    assert!(m.contains("minimum turn radius"), "{m}");
+}
+
+#[test]
+fn an_approach_with_room_to_turn_is_not_refused() {
+    let ok = |sc: &Scenario| {
+        let mission = ctp::pipeline::mission(sc, &SolveOptions::default()).unwrap();
+        let terms = ctp::pipeline::all_terms(sc, &mission, &SolveOptions::default()).unwrap();
+        ctp::pipeline::static_checks(&mission, &terms)
+    };
+    // beside the heading (the zone's rim touches the approach line), and
+    // far enough behind the box for a turn
+    assert!(ok(&zone_behind_aar(2000.0, 0.0, 2300.0)).is_ok());
+    assert!(ok(&zone_behind_aar(2000.0, 3000.0, 0.0)).is_ok());
+    assert!(ok(&zone_behind_aar(2000.0, 0.0, 0.0)).is_err());
+}
+
+#[test]
+fn the_bundled_and_generated_scenarios_pass_the_static_checks() {
+    use ctp::generate::{generate_with, Arrival, Generate, Layout};
+    let mut all = Vec::new();
     for name in ["scenario1", "scenario2", "crossing"] {
-        let sc = Scenario::load(format!(
-            "{}/scenarios/{name}.json",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .unwrap();
-        let mission = ctp::pipeline::mission(&sc, &SolveOptions::default()).unwrap();
-        let terms = ctp::pipeline::all_terms(&sc, &mission, &SolveOptions::default()).unwrap();
-        ctp::pipeline::static_checks(&mission, &terms).unwrap();
+        all.push(
+            Scenario::load(format!(
+                "{}/scenarios/{name}.json",
+                env!("CARGO_MANIFEST_DIR")
+            ))
+            .unwrap(),
+        );
+    }
+    for layout in [Layout::Lanes, Layout::Crossing] {
+        for arrival in [Arrival::Simultaneous, Arrival::Sequence] {
+            for (vehicles, seed) in [(2, 1), (4, 2), (8, 3), (16, 4)] {
+                all.push(
+                    generate_with(&Generate {
+                        vehicles,
+                        seed,
+                        layout,
+                        arrival,
+                    })
+                    .unwrap(),
+                );
+            }
+        }
+    }
+    for sc in &all {
+        let mission = ctp::pipeline::mission(sc, &SolveOptions::default()).unwrap();
+        let terms = ctp::pipeline::all_terms(sc, &mission, &SolveOptions::default()).unwrap();
+        if let Err(e) = ctp::pipeline::static_checks(&mission, &terms) {
+            panic!("{}: {e}", sc.name);
+        }
     }
 }
 

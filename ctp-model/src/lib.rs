@@ -60,6 +60,7 @@
 //! framework derives from them, are described in the project's
 //! `docs/terms.md`.
 
+pub mod approach;
 pub mod bspline;
 pub mod builtin;
 pub mod certify;

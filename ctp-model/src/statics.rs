@@ -9,7 +9,9 @@
 //! AAR box (eq 6), which is also a path point: a box wholly inside a no-fly
 //! zone or threat, wholly outside the area, or with its altitude or the
 //! release speed or angle window outside the flight envelope cannot be
-//! reached.
+//! reached; an obstacle that every approach to the box along the release
+//! heading crosses within the minimum turn radius cannot be avoided
+//! ([`crate::approach`]).
 
 use crate::declare::{Kind, TermSet, VehicleAt};
 use crate::mission::Mission;
@@ -71,7 +73,11 @@ pub fn static_check(m: &Mission, terms: &TermSet, tol: f64) -> Vec<Impossible> {
                 }
             }
         }
-        out.extend(terminal_checks(m, j));
+        let terminal = terminal_checks(m, j);
+        if terminal.is_empty() {
+            out.extend(crate::approach::approach_check(m, j));
+        }
+        out.extend(terminal);
     }
     out
 }
