@@ -878,10 +878,26 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     ctp_model::solution::SCENARIO_HASH_KEY, sc.name
                 )),
             }
+            // first-order optimality of the final NLP with the file's
+            // multipliers (ctp_pipeline::kkt)
+            let optimality = ctp::kkt::optimality(&sc, &sol, &traj);
+            if optimality.holds() == Some(false) {
+                failures.push(format!(
+                    "optimality: {} (the trajectories are not a first-order stationary point of their final NLP with the file's multipliers)",
+                    optimality.line()
+                ));
+            }
             if json {
+                let mut v = serde_json::to_value(&rep).expect("report serializes");
+                if let Some(o) = v.as_object_mut() {
+                    o.insert(
+                        "optimality".into(),
+                        serde_json::to_value(&optimality).expect("optimality serializes"),
+                    );
+                }
                 println!(
                     "{}",
-                    serde_json::to_string_pretty(&rep).expect("report serializes")
+                    serde_json::to_string_pretty(&v).expect("report serializes")
                 );
             } else {
                 println!("{}", figures_table(&rep));
@@ -905,9 +921,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         "FAILS (worst rows below)"
                     }
                 );
-                println!(
-                    "optimality                       not checked: the solution file carries no multipliers (first-order conditions need them)"
-                );
+                println!("optimality                       {}", optimality.line());
             }
             if let Some(j) = &junction {
                 if !json {

@@ -352,3 +352,65 @@ fn compare_single_nlp_gives_every_backend_the_same_nlp() {
     let md = std::fs::read_to_string(rep.with_extension("md")).unwrap();
     assert!(md.contains("(the same for every backend)"), "{md}");
 }
+
+#[test]
+fn check_reports_the_kkt_residual_with_the_files_multipliers() {
+    let d = tmp("kkt");
+    let sol = d.join("sol.json");
+    let o = ctp(&[
+        "solve",
+        "scenarios/scenario1.json",
+        "--collocation",
+        "25",
+        "--quiet",
+        "--out",
+        sol.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let line = |o: &std::process::Output| {
+        String::from_utf8_lossy(&o.stdout)
+            .lines()
+            .find(|l| l.starts_with("optimality"))
+            .unwrap_or_default()
+            .to_string()
+    };
+    // the converged solve: its multipliers make the final NLP stationary
+    let o = ctp(&["check", "scenarios/scenario1.json", sol.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let l = line(&o);
+    assert!(l.contains("KKT residual") && l.ends_with(": holds"), "{l}");
+    let o = ctp(&[
+        "check",
+        "scenarios/scenario1.json",
+        sol.to_str().unwrap(),
+        "--json",
+    ]);
+    let rep: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let r = rep["optimality"]["checked"]["residual"].as_f64().unwrap();
+    assert!(r <= rep["optimality"]["checked"]["tolerance"].as_f64().unwrap());
+    // the same trajectories with half the multipliers: feasible, not
+    // stationary -> the check fails (exit 1) and says why
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&sol).unwrap()).unwrap();
+    for row in v["multipliers"]["rows"].as_array_mut().unwrap() {
+        row[1] = (0.5 * row[1].as_f64().unwrap()).into();
+    }
+    let half = d.join("half.json");
+    std::fs::write(&half, serde_json::to_string(&v).unwrap()).unwrap();
+    let o = ctp(&["check", "scenarios/scenario1.json", half.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(line(&o).contains("does not hold"), "{}", line(&o));
+    assert!(stderr(&o).contains("optimality"), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("feasibility                      holds"));
+    // without multipliers: said, not judged
+    v.as_object_mut().unwrap().remove("multipliers");
+    let none = d.join("none.json");
+    std::fs::write(&none, serde_json::to_string(&v).unwrap()).unwrap();
+    let o = ctp(&["check", "scenarios/scenario1.json", none.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        line(&o).contains("not checked: the solution file carries no multipliers"),
+        "{}",
+        line(&o)
+    );
+}

@@ -165,6 +165,40 @@ fn a_cost_on_mu_is_warned_about_naming_the_smooth_form() {
 }
 
 #[test]
+fn an_arrival_time_no_aircraft_can_make_is_locally_infeasible_naming_its_rows() {
+    // T <= 60 s: 27 km at 300 m/s take 90 s. Rows of the unknown duration
+    // are not judged statically; the SQP finds the stationary point of the
+    // violation within a few dozen iterations and names the rows
+    let mut sc = scenario1();
+    let mut early = TermSpec::path("early", "T", None, Some(60.0), "s");
+    early.kind = TermKind::Terminal;
+    sc.terms.push(early);
+    let r = solve(&sc, &SolveOptions::default()).unwrap();
+    assert_eq!(r.status, ctp::solvers::Status::LocallyInfeasible);
+    assert_eq!(r.stages.len(), 1, "the pipeline stops after the stage");
+    let st = &r.stages[0];
+    assert!(st.iterations <= 60, "{} iterations", st.iterations);
+    let named = st
+        .message
+        .split_once("rows that stay violated: ")
+        .map(|(_, rest)| rest.to_string())
+        .unwrap_or_default();
+    assert!(
+        named.starts_with("UCAV2.early") || named.starts_with("UCAV1.early"),
+        "{}",
+        st.message
+    );
+    assert!(named.contains("UCAV1.early") && named.contains("UCAV2.early"));
+    // the run's message ends with that cause
+    let cause = r.failure_cause(5);
+    let tail = cause.lines().last().unwrap_or_default();
+    assert!(
+        tail.contains("locally infeasible") && tail.contains("UCAV1.early"),
+        "{cause}"
+    );
+}
+
+#[test]
 fn a_failing_run_ends_its_message_with_a_cause() {
     // an iteration limit of 1: the stages stop at it; the message says so
     let mut opts = SolveOptions::default();

@@ -79,6 +79,7 @@ pub mod compare;
 pub mod error;
 pub mod export;
 pub mod generate;
+pub mod kkt;
 pub mod output;
 pub mod pipeline;
 pub mod quality;

@@ -100,6 +100,12 @@ pub fn solution_file(report: &SolveReport) -> SolutionFile {
         "multipliers".into(),
         serde_json::to_value(&report.multipliers).unwrap_or_default(),
     );
+    // the final NLP's refinement points: with the multipliers, what
+    // `ctp check` rebuilds that NLP from for its KKT residual
+    extra.insert(
+        "refinement".into(),
+        serde_json::to_value(&report.refinement).unwrap_or_default(),
+    );
     SolutionFile {
         scenario: report.mission.name.clone(),
         objective: report.check.objective,

@@ -277,6 +277,9 @@ pub struct SolveReport {
     /// The final NLP's multipliers by row name (a warm start for a later
     /// solve: [`Init::multipliers`]).
     pub multipliers: Multipliers,
+    /// The final NLP's refinement points (with the multipliers, what
+    /// `ctp check` rebuilds that NLP from: [`crate::kkt`]).
+    pub refinement: crate::kkt::Refinement,
 }
 
 impl SolveReport {
@@ -349,7 +352,10 @@ impl SolveReport {
 impl SolveReport {
     /// Why the run is not a success, for the end of a failure message:
     /// the worst violations of the check, or, when the check holds, each
-    /// deciding stage that did not converge with its backend message.
+    /// deciding stage that did not converge with its backend message; a
+    /// run that stopped at a locally infeasible stage ends with that
+    /// stage's message (the SQP's names the rows that carry the
+    /// infeasibility).
     pub fn failure_cause(&self, n: usize) -> String {
         if !self.check.violations.is_empty() {
             let list: String = self
@@ -359,7 +365,22 @@ impl SolveReport {
                 .take(n)
                 .map(|v| format!("  {}: {} (scaled {:.3e})\n", v.name, v.detail, v.scaled))
                 .collect();
-            return format!("worst violations on the fine grid:\n{list}");
+            let mut out = format!("worst violations on the fine grid:\n{list}");
+            if let Some(i) = stopped_infeasible(&self.stages) {
+                let st = &self.stages[i];
+                out.push_str(&format!(
+                    "stage {} ({} N_c={}) is locally infeasible: {}",
+                    i + 1,
+                    st.kind,
+                    st.collocation_intervals,
+                    if st.message.is_empty() {
+                        "no message from the backend"
+                    } else {
+                        &st.message
+                    }
+                ));
+            }
+            return out;
         }
         if !self.check.holds() {
             return format!(
@@ -1021,6 +1042,7 @@ impl<'a> FlatRun<'a> {
             scenario_hash: self.scenario_hash,
             collocation: None,
             multipliers,
+            refinement: crate::kkt::Refinement::of(&self.p4),
         })
     }
 }
@@ -1244,6 +1266,7 @@ fn solve_collocation(
         scenario_hash: scenario.content_hash(),
         collocation: Some(sol),
         multipliers,
+        refinement: crate::kkt::Refinement::default(),
     })
 }
 

@@ -330,6 +330,15 @@ fn infeasible_pair_is_locally_infeasible() {
             out.x
         );
         assert!(out.max_violation >= 0.5 - 1e-9, "{}", out.max_violation);
+        // the rows that carry the infeasibility are named: both stay
+        // violated at the l1-stationary point (x in [0, 1])
+        assert!(
+            out.message.contains("rows that stay violated")
+                && out.message.contains("x>=1")
+                && out.message.contains("x<=0"),
+            "{mode:?}: {}",
+            out.message
+        );
         eprintln!(
             "infeasible {mode:?}: {} iterations, x = {:?}",
             out.iterations, out.x

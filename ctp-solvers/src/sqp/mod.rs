@@ -238,6 +238,8 @@ struct SqpRun<'a> {
     qp: QpState,
     /// KKT measures of the current iterate and multipliers, from `record`.
     kkt_cache: Option<Kkt>,
+    /// The rows of the last candidate infeasible stationary point.
+    blame: Option<stop::Blame>,
 }
 
 /// The Hessian model's buffers across iterations.
@@ -351,6 +353,7 @@ impl<'a> SqpRun<'a> {
                 ..QpState::default()
             },
             kkt_cache: None,
+            blame: None,
         }
     }
 
@@ -481,6 +484,7 @@ impl<'a> SqpRun<'a> {
             return Some(Stop::Infeasible {
                 viol: kq.viol,
                 viol_l1: viol0,
+                rows: self.blame_text(),
             });
         }
         None
@@ -510,7 +514,10 @@ impl<'a> SqpRun<'a> {
             self.opts.penalty_max,
         );
         if infeasible && (self.nu >= pmax || streaks.infeasible > 0) {
-            return Next::Stop(Stop::InfeasibleSearch { viol: kq.viol });
+            return Next::Stop(Stop::InfeasibleSearch {
+                viol: kq.viol,
+                rows: self.blame_text(),
+            });
         }
         if infeasible && self.nu < pmax && streaks.search_failed < 3 {
             self.nu = (self.nu * 10.0).min(pmax);

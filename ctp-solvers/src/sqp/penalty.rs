@@ -49,6 +49,7 @@ impl SqpRun<'_> {
         // violation possible: a candidate infeasible stationary point.
         let candidate = sol_inf.lin_viol > lin_tol && dec_inf <= 1e-8 * viol0.max(1.0);
         let consistent = sol_inf.lin_viol <= lin_tol;
+        self.blame = candidate.then(|| self.blame(&sol_inf, &rows_inf, nu_inf));
         let mut tries = 0;
         loop {
             let dec = viol0 - sol.lin_viol;

@@ -12,15 +12,62 @@
 //!   achievable linearized decrease of the violation is (relatively) zero
 //!   at three consecutive iterates with violation above tolerance, or the
 //!   line search fails there with a maximal penalty, the point is a
-//!   stationary point of the violation: [`Status::LocallyInfeasible`].
+//!   stationary point of the violation: [`Status::LocallyInfeasible`]. The
+//!   message names the rows that carry the infeasibility ([`Blame`]): the
+//!   rows whose elastic slack stays positive in the feasibility-biased QP
+//!   (largest first, in the NLP's scaled units) and the rows and bounds
+//!   whose multipliers in that QP, relative to its penalty, hold them
+//!   there (the certificate `sum y_i grad c_i = 0` of an l1-stationary
+//!   point, with `|y_i| = 1` on the violated rows).
 //! * **Evaluation errors**: non-finite values at a trial point are
 //!   backtracked (also when the gradient or Jacobian of an accepted point
 //!   is non-finite); [`Status::EvaluationError`] only when the starting
 //!   point, the current Hessian, or every backtracked point is non-finite.
 
+use super::qp::QpSol;
+use super::rows::row_viol;
 use super::SqpRun;
 use crate::api::{max_violation, Status};
 use crate::eval::norm_inf;
+use ctp_autodiff::Nlp;
+
+/// Rows named in a locally infeasible stop.
+const BLAME_ROWS: usize = 6;
+
+/// The rows that carry an infeasibility: violated rows with their slack,
+/// rows (`Ok`) and bounds (`Err`) with their relative multiplier.
+#[derive(Clone, Debug, Default)]
+pub(super) struct Blame {
+    pub(super) violated: Vec<(usize, f64)>,
+    pub(super) holding: Vec<(Result<usize, usize>, f64)>,
+}
+
+impl Blame {
+    /// For people: `violated: a (slack s), ...; held by: b (y), ...`.
+    pub(super) fn describe(&self, nlp: &dyn Nlp) -> String {
+        if self.violated.is_empty() {
+            return String::new();
+        }
+        let v: Vec<String> = self
+            .violated
+            .iter()
+            .map(|&(i, s)| format!("{} ({s:.3e})", nlp.con_name(i)))
+            .collect();
+        let mut out = format!("; rows that stay violated: {}", v.join(", "));
+        if !self.holding.is_empty() {
+            let h: Vec<String> = self
+                .holding
+                .iter()
+                .map(|&(k, y)| match k {
+                    Ok(i) => format!("{} ({y:.2})", nlp.con_name(i)),
+                    Err(j) => format!("bound of {} ({y:.2})", nlp.var_name(j)),
+                })
+                .collect();
+            out.push_str(&format!("; held there by: {}", h.join(", ")));
+        }
+        out
+    }
+}
 
 /// The KKT measures of a point and multipliers.
 #[derive(Clone)]
@@ -49,10 +96,15 @@ pub(super) enum Stop {
     QpFailed(String),
     /// The linearized violation cannot be reduced at three iterates in a
     /// row (`viol`: max violation, `viol_l1`: its l1 norm).
-    Infeasible { viol: f64, viol_l1: f64 },
+    /// `rows`: [`Blame::describe`].
+    Infeasible {
+        viol: f64,
+        viol_l1: f64,
+        rows: String,
+    },
     /// The line search failed at an infeasible point with a maximal (or
     /// steering-raised) penalty.
-    InfeasibleSearch { viol: f64 },
+    InfeasibleSearch { viol: f64, rows: String },
     /// Every backtracked point was non-finite.
     BacktrackNotFinite,
     /// The line search failed at a feasible (or not penalizable) point.
@@ -95,11 +147,15 @@ impl Stop {
             }
             Stop::Hessian(e) => e.clone(),
             Stop::QpFailed(e) => format!("QP subproblem failed: {e}"),
-            Stop::Infeasible { viol, viol_l1 } => format!(
-                "the linearized constraint violation cannot be reduced (violation {viol:.3e}, l1 {viol_l1:.3e})"
+            Stop::Infeasible {
+                viol,
+                viol_l1,
+                rows,
+            } => format!(
+                "the linearized constraint violation cannot be reduced (violation {viol:.3e}, l1 {viol_l1:.3e}){rows}"
             ),
-            Stop::InfeasibleSearch { viol } => {
-                format!("line search failed at a point with violation {viol:.3e}")
+            Stop::InfeasibleSearch { viol, rows } => {
+                format!("line search failed at a point with violation {viol:.3e}{rows}")
             }
             Stop::BacktrackNotFinite => {
                 "backtracking could not reach a point with finite function values".into()
@@ -149,6 +205,60 @@ impl SqpRun<'_> {
             compl,
             s_d,
         }
+    }
+
+    /// The rows that carry the infeasibility at the feasibility-biased QP
+    /// step `sol` over `rows` with penalty `nu`: the largest linearized
+    /// violations at its step, and the largest multipliers relative to
+    /// `nu` of the rows and bounds that are not violated.
+    pub(super) fn blame(&self, sol: &QpSol, rows: &[usize], nu: f64) -> Blame {
+        let (gl, gu) = self.nlp.con_bounds();
+        let tol = self.settings.feasibility_tol;
+        let mut violated = Vec::new();
+        let mut holding = Vec::new();
+        for &i in rows {
+            let s = row_viol(
+                self.c[i] + self.csr.row_dot(i, &self.jac, &sol.d),
+                gl[i],
+                gu[i],
+            );
+            if s > tol {
+                violated.push((i, s));
+            } else if sol.lambda[i].abs() > 1e-3 * nu {
+                holding.push((Ok(i), sol.lambda[i] / nu));
+            }
+        }
+        for (j, &z) in sol.z.iter().enumerate() {
+            if z.abs() > 1e-3 * nu {
+                holding.push((Err(j), z / nu));
+            }
+        }
+        let key = |a: &f64, b: &f64| b.abs().total_cmp(&a.abs());
+        violated.sort_by(|a, b| key(&a.1, &b.1));
+        holding.sort_by(|a, b| key(&a.1, &b.1));
+        violated.truncate(BLAME_ROWS);
+        holding.truncate(BLAME_ROWS);
+        Blame { violated, holding }
+    }
+
+    /// The rows named at a locally infeasible stop: those of the last
+    /// feasibility-biased QP, else the most violated rows at the point.
+    pub(super) fn blame_text(&self) -> String {
+        if let Some(b) = &self.blame {
+            return b.describe(self.nlp);
+        }
+        let (gl, gu) = self.nlp.con_bounds();
+        let mut violated: Vec<(usize, f64)> = (0..self.m)
+            .map(|i| (i, row_viol(self.c[i], gl[i], gu[i])))
+            .filter(|&(_, s)| s > self.settings.feasibility_tol)
+            .collect();
+        violated.sort_by(|a, b| b.1.total_cmp(&a.1));
+        violated.truncate(BLAME_ROWS);
+        Blame {
+            violated,
+            holding: Vec::new(),
+        }
+        .describe(self.nlp)
     }
 
     /// The convergence test of the module docs.
