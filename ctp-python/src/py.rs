@@ -782,8 +782,11 @@ fn solution_arg(sc: &Scenario, obj: &Bound<'_, PyAny>) -> PyResult<SolutionFile>
 /// does. scenario: a `Scenario` or a path; solution: a path to a solution
 /// file, its JSON text, its dict, or a `Result`. Returns the check report
 /// as a dict (`objective`, `vehicles`, `min_separation_m`,
-/// `max_violation`, `violations`, `tolerance`, ...) with `holds` (bool)
-/// added. Raises ScenarioError / SolutionError for bad input.
+/// `max_violation`, `violations`, `tolerance`, ...) with `optimality`
+/// (the KKT residual from the file's multipliers, or why it is not
+/// checked: `ctp_pipeline::kkt`) and `holds` (bool: feasibility, and
+/// optimality where checked) added. Raises ScenarioError / SolutionError
+/// for bad input.
 #[pyfunction]
 fn check<'py>(
     py: Python<'py>,
@@ -792,12 +795,17 @@ fn check<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let sc = scenario_arg(scenario)?;
     let sol = solution_arg(&sc, solution)?;
-    let rep = py.detach(|| {
+    let (rep, optimality) = py.detach(|| {
         let mission = Mission::from_scenario(&sc);
         let traj = trajectories(&mission, &sol);
-        check_trajectories(&mission, &traj, &CheckOptions::for_mission(&mission))
+        let rep = check_trajectories(&mission, &traj, &CheckOptions::for_mission(&mission));
+        // first-order optimality with the file's multipliers, as `ctp check`
+        (rep, ctp_pipeline::kkt::optimality(&sc, &sol, &traj))
     });
-    check_dict(py, &rep)
+    let d = check_dict(py, &rep)?;
+    d.set_item("optimality", to_py(py, &optimality)?)?;
+    d.set_item("holds", rep.holds() && optimality.holds() != Some(false))?;
+    Ok(d)
 }
 
 /// The backends this module knows: the built-in ones
