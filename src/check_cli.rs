@@ -14,6 +14,7 @@ use ctp::output::{
     check_options, figures_table, file_terms, hash_check, load_solution, try_trajectories,
     HashCheck,
 };
+use ctp::kkt::Optimality;
 use ctp::pipeline::{all_terms, SolveOptions};
 use ctp::CtpError;
 use ctp_model::solution::SolutionFile;
@@ -98,6 +99,7 @@ pub fn run(a: Args) -> Result<(), Fail> {
         ..SolveOptions::default()
     };
     let terms = all_terms(&sc, &mission, &opts)?;
+    let replan_terms = opts.terms;
     let known = terms.names();
     let unchecked: Vec<String> = file_terms(&sol)
         .unwrap_or_default()
@@ -136,10 +138,25 @@ pub fn run(a: Args) -> Result<(), Fail> {
             a.scenario
         )),
     }
-    if a.json {
-        print_json(&rep, &unchecked, &objective);
+    // first-order optimality of the final NLP with the file's multipliers
+    // (ctp_pipeline::kkt); its NLP needs every term the file was solved with
+    let optimality = if unchecked.is_empty() {
+        ctp::kkt::optimality(&sc, &sol, &traj, &replan_terms)
     } else {
-        print_text(&rep, &sol, &unchecked, &objective);
+        Optimality::NotChecked(
+            "the file was solved with terms `ctp check` cannot run, so its final NLP cannot be rebuilt".into(),
+        )
+    };
+    if optimality.holds() == Some(false) {
+        failures.push(format!(
+            "optimality: {} (the trajectories are not a first-order stationary point of their final NLP with the file's multipliers)",
+            optimality.line()
+        ));
+    }
+    if a.json {
+        print_json(&rep, &unchecked, &objective, &optimality);
+    } else {
+        print_text(&rep, &sol, &unchecked, &objective, &optimality);
     }
     if let Some(j) = &junction {
         if !a.json {
@@ -203,8 +220,14 @@ fn verdict(
     )))
 }
 
-fn print_json(rep: &CheckReport, unchecked: &[String], objective: &Objective) {
+fn print_json(
+    rep: &CheckReport,
+    unchecked: &[String],
+    objective: &Objective,
+    optimality: &Optimality,
+) {
     let mut v = serde_json::to_value(rep).expect("report serializes");
+    v["optimality"] = serde_json::to_value(optimality).expect("optimality serializes");
     if !unchecked.is_empty() {
         v["unchecked_terms"] = serde_json::json!(unchecked);
         v["unchecked_cost_from_file"] = match objective {
@@ -218,7 +241,13 @@ fn print_json(rep: &CheckReport, unchecked: &[String], objective: &Objective) {
     );
 }
 
-fn print_text(rep: &CheckReport, sol: &SolutionFile, unchecked: &[String], objective: &Objective) {
+fn print_text(
+    rep: &CheckReport,
+    sol: &SolutionFile,
+    unchecked: &[String],
+    objective: &Objective,
+    optimality: &Optimality,
+) {
     println!("{}", figures_table(rep));
     match objective {
         _ if unchecked.is_empty() => {
@@ -263,7 +292,5 @@ fn print_text(rep: &CheckReport, sol: &SolutionFile, unchecked: &[String], objec
     for t in unchecked {
         println!("{}", unchecked_line(t));
     }
-    println!(
-        "optimality                       not checked: the solution file carries no multipliers (first-order conditions need them)"
-    );
+    println!("optimality                       {}", optimality.line());
 }

@@ -12,7 +12,7 @@
 //! ```
 
 pub use ctp_pipeline::{
-    autodiff, compare, error, generate, model, output, pipeline, quality, replan, replan_cost,
+    autodiff, compare, error, generate, kkt, model, output, pipeline, quality, replan, replan_cost,
     single, solvers, suite,
 };
 
