@@ -237,6 +237,30 @@ pub const SQP: &[Spec] = &[
         "ipm",
         "dense path, from 1000 variables on: the QP that has no active set to start from (the first of a cold start) by the sparse interior-point method, whose active set starts the dual active-set QPs after it, or by the dual active-set method from the unconstrained minimum",
     ),
+    spec(
+        "elastic_reach_trim",
+        Kind::Bool,
+        "true",
+        "give the elastic QP only the rows within reach of its step bound (the row generation checks the others)",
+    ),
+    spec(
+        "initial_screening_radius",
+        POS,
+        "1",
+        "screening radius of the first iteration's QP, in the scaled variables (later ones: three times the last step; the row generation adds every omitted row the step violates)",
+    ),
+    spec(
+        "warm_active_set",
+        Kind::Bool,
+        "true",
+        "start each dual active-set QP from the last one's active set (the first of a warm-started solve from the warm multipliers'), else from the unconstrained minimum",
+    ),
+    spec(
+        "step_box",
+        Kind::Bool,
+        "true",
+        "after a backtracking line search bound the next QP's step by twice the accepted one (widened after full steps that reach it)",
+    ),
 ];
 
 /// Options of the augmented Lagrangian method (`alm`).

@@ -122,6 +122,7 @@ mod penalty;
 mod qp;
 mod rows;
 mod stop;
+pub use qp::record;
 
 use crate::api::*;
 use crate::dense::Cholesky;
@@ -130,7 +131,7 @@ use bfgs::Bfgs;
 use ctp_autodiff::Nlp;
 use hessian::{Model, Reg};
 use observe::{Counters, Event, Observer, Printer};
-use options::{LinAlg, Options, FEASIBILITY_STEP_MAX_VIOL, INITIAL_SCREENING_RADIUS};
+use options::{LinAlg, Options, FEASIBILITY_STEP_MAX_VIOL};
 use options::{SPARSE_AUTO_N, TAIL_STAT, TAIL_VIOL};
 use qp::{QpSol, QpState};
 use rows::Csr;
@@ -223,8 +224,8 @@ struct SqpRun<'a> {
     /// Exact-penalty weight ([`penalty`]).
     nu: f64,
     history: Vec<IterRecord>,
-    /// Screening radius (infinite: all rows; [`INITIAL_SCREENING_RADIUS`]
-    /// before the first step).
+    /// Screening radius (infinite: all rows; option
+    /// `initial_screening_radius` before the first step).
     radius: f64,
     /// The last diagonal shift of the Hessian model (its schedule's start).
     delta_last: f64,
@@ -309,7 +310,11 @@ impl<'a> SqpRun<'a> {
             Some(w) => (w.lambda.clone(), w.z.clone()),
             None => (vec![0.0; m], vec![0.0; n]),
         };
-        let active = warm.map_or_else(Vec::new, |w| qp::active_set::active_guess(nlp, w));
+        let active = match warm {
+            Some(w) if opts.warm_active_set => qp::active_set::active_guess(nlp, w),
+            _ => Vec::new(),
+        };
+        let radius = opts.initial_radius;
         let nu = opts
             .penalty_init
             .max(1.1 * norm_inf(&lambda))
@@ -340,7 +345,7 @@ impl<'a> SqpRun<'a> {
             z,
             nu,
             history: Vec::new(),
-            radius: INITIAL_SCREENING_RADIUS,
+            radius,
             delta_last: 0.0,
             tr_radius: f64::INFINITY,
             filter: Vec::new(),

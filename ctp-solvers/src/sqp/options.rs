@@ -35,6 +35,21 @@ pub(super) struct Options {
     pub(super) feasibility_steps: bool,
     /// Linear algebra of the exact-Hessian model and its QP.
     pub(super) linalg: LinAlg,
+    /// The elastic QP over the rows within reach of its step bound
+    /// (option `elastic_reach_trim`).
+    pub(super) reach_trim: bool,
+    /// Screening radius of the first iteration (option
+    /// `initial_screening_radius`, scaled units), before any step has set
+    /// it to three times the last step. Row generation adds every omitted
+    /// row the step violates, so the QP solved is the full one; the radius
+    /// only decides how much the first QP starts with (docs/solvers.md,
+    /// "Initial screening radius").
+    pub(super) initial_radius: f64,
+    /// Each dual active-set QP from the last one's active set (option
+    /// `warm_active_set`).
+    pub(super) warm_active_set: bool,
+    /// The step box after a backtracking line search (option `step_box`).
+    pub(super) step_box: bool,
 }
 
 /// Dense (dense Cholesky tests, dual active-set QP) or sparse (sparse
@@ -51,13 +66,6 @@ pub(super) enum LinAlg {
 /// generation adds the rows the step violates): rows far from their
 /// bounds would only fill the sparse factor.
 pub(super) const SPARSE_MAX_RADIUS: f64 = 0.01;
-
-/// Screening radius of the first iteration (scaled units), before any
-/// step has set it to three times the last step. Row generation adds every
-/// omitted row the step violates, so the QP solved is the full one; the
-/// radius only decides how much the first QP starts with
-/// (docs/solvers.md, "Initial screening radius").
-pub(super) const INITIAL_SCREENING_RADIUS: f64 = 1.0;
 
 /// Variables from which `linear_algebra = auto` chooses the sparse path
 /// (65 aircraft at m = 20; the dense Hessian of 4000 variables takes
@@ -103,6 +111,10 @@ impl Default for Options {
             elastic_radius: 1.0,
             feasibility_steps: true,
             linalg: LinAlg::Auto,
+            reach_trim: true,
+            initial_radius: 1.0,
+            warm_active_set: true,
+            step_box: true,
         }
     }
 }
@@ -133,6 +145,10 @@ impl Options {
                         _ => LinAlg::Auto,
                     }
                 }
+                "elastic_reach_trim" => o.reach_trim = v.as_bool(),
+                "initial_screening_radius" => o.initial_radius = v.as_f64(),
+                "warm_active_set" => o.warm_active_set = v.as_bool(),
+                "step_box" => o.step_box = v.as_bool(),
                 other => unreachable!("sqp option table and parser disagree on `{other}`"),
             }
         }

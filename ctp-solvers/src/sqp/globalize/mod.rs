@@ -257,11 +257,12 @@ impl SqpRun<'_> {
         // twice the accepted one (weak curvature of the convexified model
         // otherwise yields long steps that are cut back again); widen it
         // after full steps that reach it.
-        if alpha < 1.0 {
+        let boxed = self.opts.step_box;
+        if boxed && alpha < 1.0 {
             self.tr_radius = (2.0 * alpha * dnorm)
                 .max(0.25 * self.tr_radius.min(dnorm))
                 .max(1e-8 * (1.0 + xnorm));
-        } else if dnorm >= 0.5 * self.tr_radius {
+        } else if boxed && dnorm >= 0.5 * self.tr_radius {
             self.tr_radius *= 2.0;
             if self.tr_radius > 1e3 * (1.0 + xnorm) {
                 self.tr_radius = f64::INFINITY;

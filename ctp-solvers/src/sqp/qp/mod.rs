@@ -22,6 +22,7 @@
 pub(super) mod active_set;
 pub(super) mod elastic;
 pub(super) mod ipm;
+pub mod record;
 
 use super::hessian::Model;
 use super::observe::{Event, QpSolver};
@@ -187,6 +188,8 @@ pub(super) struct QpState {
     /// Hessian model, made once per iteration for every QP it solves
     /// (steering, second-order corrections).
     pub(super) tail_dense: Option<Model>,
+    /// The QP recorder of `CTP_QP_DUMP` ([`record`]).
+    pub(super) record: record::Recorder,
 }
 
 impl SqpRun<'_> {
@@ -197,6 +200,39 @@ impl SqpRun<'_> {
     /// steering QPs of an iterate whose plain QP was inconsistent skip
     /// it: it does not depend on the penalty).
     pub(super) fn solve_qp(
+        &mut self,
+        h: &Model,
+        grad: &[f64],
+        c: &[f64],
+        rows: &mut Vec<usize>,
+        nu: f64,
+        try_plain: bool,
+    ) -> Result<QpSol, String> {
+        if !self.qp.record.on() {
+            return self.route_qp(h, grad, c, rows, nu, try_plain);
+        }
+        let before = self.obs.borrow().counters.counts.clone();
+        let (rows0, warm) = (rows.clone(), self.qp.active.clone());
+        let start = std::time::Instant::now();
+        let r = self.route_qp(h, grad, c, rows, nu, try_plain);
+        let seconds = start.elapsed().as_secs_f64();
+        let taken = record::Taken {
+            h,
+            grad,
+            c,
+            rows: rows0,
+            warm,
+            nu,
+            try_plain,
+            before,
+            seconds,
+        };
+        self.record_qp(taken, &r);
+        r
+    }
+
+    /// [`Self::solve_qp`] without the recorder.
+    fn route_qp(
         &mut self,
         h: &Model,
         grad: &[f64],
@@ -290,7 +326,12 @@ impl SqpRun<'_> {
     /// active set (in the sparse path's exact tail on the dense copy of
     /// the model); `None` when it fails.
     fn active_set_qp(&self, data: &QpData<'_>) -> Option<(QpSol, Vec<Con>)> {
-        let (warm, blocks, lam) = (&self.qp.active[..], self.opts.qp_blocks, &self.lambda[..]);
+        let warm = if self.opts.warm_active_set {
+            &self.qp.active[..]
+        } else {
+            &[]
+        };
+        let (blocks, lam) = (self.opts.qp_blocks, &self.lambda[..]);
         let solved = match (data.h, &self.qp.tail_dense) {
             (Model::Sparse(_), Some(dense)) => {
                 active_set::solve(&QpData { h: dense, ..*data }, self.m, warm, blocks, lam)
@@ -331,7 +372,7 @@ impl SqpRun<'_> {
                 radius: data.radius.min(self.opts.elastic_radius),
                 ..*data
             };
-            if !trimmed {
+            if !trimmed && self.opts.reach_trim {
                 // (once: a row the step violates is added back for good)
                 self.keep_within_box(rows, in_qp, data.c, elastic.radius);
                 trimmed = true;
