@@ -26,9 +26,9 @@
 //! | QP | solver | measured (docs/solvers.md, "The QP solvers") |
 //! |---|---|---|
 //! | consistent, an active set to start from (the last QP's, or a warm start's multipliers), `n < 200` | [`dual_qp`] from that active set | 5-20x faster than [`ipm_qp`] and clarabel on every case, and exact |
-//! | the same, `n >= 200` ([`block_qp::MIN_VARS`]) | [`block_qp`] (the dense method where the blocks do not split the QP) | 1.7x faster than [`dual_qp`] at 244 variables, 3.2x at 488, 12.6x at 976 (lanes); 1.5x slower on 8 crossing aircraft, whose blocks merge |
+//! | the same, `n >= 200` ([`block_qp::MIN_VARS`]) | [`block_qp`] (the dense method where the blocks do not split the QP) | 1.7x faster than [`dual_qp`] at 244 variables, 3.2x at 488, 12.6x at 976, 100x at 1952 (lanes); 1.5x slower on 8 crossing aircraft, whose blocks merge |
 //! | consistent, no active set (the first QP of a cold start), `n < 1000` | [`dual_qp`] from the unconstrained minimum | the fastest up to 488 variables; at 976 clarabel and [`ipm_qp`] are 2.6-3.8x faster |
-//! | the same, `n >= 1000` (option `cold_qp`) | [`ipm_qp`], its active set starting the next QPs | the dual method's cold walk costs `O(n^2)` per change |
+//! | the same, `n >= 1000` (option `cold_qp`) | [`ipm_qp`], its active set starting the next QPs | 10x faster than [`dual_qp`] at 1952 variables; clarabel is 1.9x faster still |
 //! | sparse path (`n >= 4000`, option `linear_algebra`) | [`ipm_qp`]; [`dual_qp`] in the exact tail | no `n x n` matrix; no recorded case is this large |
 //! | inconsistent linearization, or the plain QP's method failed | clarabel's elastic QP | the only one that solves it; the plain QP tried first costs a fifth to a third of it |
 
