@@ -6,6 +6,8 @@ pipeline (`ctp solve`), one process at a time.
     scripts/heuristic-audit.py [--ctp target/release/ctp] [--work DIR]
         [--cases a,b,...] [--configs name,...]
 
+(from the repository root, after `cargo build --release --features ipopt`)
+
 Cases are generated into DIR (lanes, crossing) or copied (scenarios). Prints
 one Markdown table: per configuration and case the status, J, SQP
 iterations (all stages) and the solve time (sum of the stages)."""
