@@ -12,8 +12,8 @@
 //! ```
 
 pub use ctp_pipeline::{
-    autodiff, compare, error, generate, model, output, pipeline, quality, replan, single, solvers,
-    suite,
+    autodiff, compare, error, generate, model, output, pipeline, quality, replan, simulate, single,
+    solvers, suite,
 };
 
 pub mod bench;

@@ -18,6 +18,7 @@ use ctp_model::Mission;
 use std::process::ExitCode;
 
 mod replan_cli;
+mod simulate_cli;
 
 #[derive(Parser)]
 #[command(
@@ -140,6 +141,11 @@ enum Cmd {
         #[arg(long)]
         quiet: bool,
     },
+    /// Closed loop: plan, fly the plan through the aircraft dynamics under
+    /// wind, gusts and control noise, re-plan from the measured states
+    /// periodically and at each event; write the flights, every re-plan's
+    /// latency and verdict, and the figures.
+    Simulate(simulate_cli::SimulateArgs),
     /// Every backend on every scenario from the same start and tolerances.
     Compare {
         /// Scenario JSON files.
@@ -583,6 +589,17 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     report.verdict(),
                     report.failure_cause(5)
                 )))
+            }
+        }
+        Cmd::Simulate(args) => {
+            let (ok, text) = simulate_cli::run(args)?;
+            println!("{text}");
+            if ok {
+                Ok(())
+            } else {
+                Err(Fail::NotSolved(
+                    "the simulation did not meet the mission: a solve failed or the flown trajectories violate a row (see above)".into(),
+                ))
             }
         }
         Cmd::Replan {

@@ -17,9 +17,18 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// Wall-clock allowance of a child: `1.5 * time_limit_s * repeats + 10` s.
+/// Solves a closed-loop simulation's child is allowed time for (the plan
+/// and its re-plans, each under `time_limit_s`).
+pub const SIMULATION_SOLVES: f64 = 25.0;
+
+/// Wall-clock allowance of a child: `1.5 * time_limit_s * repeats + 10` s
+/// (a simulation: [`SIMULATION_SOLVES`] solves in place of the repeats).
 pub fn allowance(run: &Run) -> Duration {
-    let repeats = run.settings.repeats.max(1) as f64;
+    let repeats = if run.simulate.is_some() {
+        SIMULATION_SOLVES
+    } else {
+        run.settings.repeats.max(1) as f64
+    };
     Duration::from_secs_f64(1.5 * run.settings.time_limit_s * repeats + 10.0)
 }
 

@@ -83,6 +83,7 @@ pub mod output;
 pub mod pipeline;
 pub mod quality;
 pub mod replan;
+pub mod simulate;
 pub mod single;
 pub mod suite;
 

@@ -20,6 +20,7 @@ use std::path::{Path, PathBuf};
 
 mod convergence;
 pub mod html;
+pub mod simulation;
 pub mod terms;
 mod time;
 mod top_view;

@@ -27,6 +27,7 @@
 //! depend on where or in which order it ran (runs that stop at the time
 //! limit excepted).
 
+pub mod montecarlo;
 mod record;
 mod report;
 mod spec;

@@ -114,6 +114,9 @@ pub struct Record {
     /// Single-NLP mode: the NLP's own verdict.
     #[serde(default)]
     pub nlp: Option<NlpVerdict>,
+    /// A closed-loop simulation's figures (Monte Carlo suites).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub simulation: Option<super::montecarlo::SimSummary>,
 }
 
 impl Record {
@@ -150,6 +153,7 @@ impl Record {
             times_s: Vec::new(),
             mode: run.settings.mode,
             nlp: None,
+            simulation: None,
         }
     }
     /// The record with its time fields zeroed (for comparing runs).
@@ -157,6 +161,10 @@ impl Record {
         Record {
             solve_time_s: 0.0,
             times_s: Vec::new(),
+            simulation: self.simulation.clone().map(|mut s| {
+                s.latency_s.clear();
+                s
+            }),
             ..self.clone()
         }
     }
@@ -239,6 +247,11 @@ fn run_inner(run: &Run, registry: &Registry) -> Result<Record, CtpError> {
             "case {}: the scenario changed since the suite was planned ({} vs {})",
             run.case, hash, run.scenario_hash
         )));
+    }
+    if let Some(sim) = &run.simulate {
+        let mut rec = super::montecarlo::run_simulation(run, sim, registry)?;
+        rec.scenario_hash = hash;
+        return Ok(rec);
     }
     let opts = run.options(registry);
     let mut first: Option<Record> = None;

@@ -194,6 +194,10 @@ pub struct Report {
     /// The distinct builds of the records (more than one: the records were
     /// made by differently built binaries or wheels).
     pub builds: Vec<super::record::BuildInfo>,
+    /// Closed-loop simulations (the spec's `simulate` section): their
+    /// distributions per scenario, disturbance and backend.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub simulations: Vec<super::montecarlo::SimGroup>,
 }
 
 /// The verdicts of one case's records under the quality rule, and the best
@@ -351,6 +355,7 @@ impl Report {
             profile_time,
             profile_iterations,
             case_rows,
+            simulations: super::montecarlo::groups(&selected.iter().flatten().collect::<Vec<_>>()),
             builds: selected.iter().flatten().fold(Vec::new(), |mut v, r| {
                 if !v.contains(&r.build) {
                     v.push(r.build.clone());
@@ -490,6 +495,7 @@ impl Report {
         }
         s += "\nFigures: `profile-time.svg`, `profile-iterations.svg`.\n\n## Per case\n\n";
         s += &self.case_table();
+        s += &super::montecarlo::markdown(&self.simulations);
         s += &self.messages();
         s
     }

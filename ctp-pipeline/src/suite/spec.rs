@@ -170,6 +170,10 @@ pub struct Run {
     pub settings: RunSettings,
     /// Hash of the scenario ([`scenario_hash`]) when the suite was planned.
     pub scenario_hash: String,
+    /// A closed-loop simulation instead of a solve (the spec's `simulate`
+    /// section).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub simulate: Option<super::montecarlo::SimCase>,
 }
 
 impl Run {
@@ -240,7 +244,7 @@ pub fn scenario_hash(sc: &Scenario) -> Result<String, CtpError> {
     Ok(format!("fnv1a64:{:016x}", fnv1a64(text.as_bytes())))
 }
 
-fn spec_err(file: &str, field: &str, msg: impl std::fmt::Display) -> CtpError {
+pub(super) fn spec_err(file: &str, field: &str, msg: impl std::fmt::Display) -> CtpError {
     if field.is_empty() {
         CtpError::Usage(format!("suite spec {file}: {msg}"))
     } else {
@@ -426,6 +430,7 @@ struct RawSpec {
     report: Option<RawReport>,
     generated: Option<Vec<RawFamily>>,
     scenarios: Option<Vec<RawScenario>>,
+    simulate: Option<super::montecarlo::RawSim>,
 }
 
 #[derive(Deserialize)]
@@ -762,11 +767,11 @@ impl Spec {
         let mut cases: Vec<Case> = Vec::new();
         families(file, raw.generated.unwrap_or_default(), &mut cases)?;
         scenario_files(file, base, raw.scenarios.unwrap_or_default(), &mut cases)?;
-        if cases.is_empty() {
+        if cases.is_empty() && raw.simulate.is_none() {
             return Err(spec_err(
                 file,
                 "",
-                "no cases: give `generated` families and/or `scenarios`",
+                "no cases: give `generated` families, `scenarios` and/or `simulate`",
             ));
         }
         let mut seen = HashSet::new();
@@ -799,6 +804,7 @@ impl Spec {
                 control_points: None,
                 settings: settings_of(b),
                 scenario_hash: String::new(),
+                simulate: None,
             };
             let o = probe.options(registry);
             let checked = registry.get(b).and_then(|s| s.check_settings(&o.settings));
@@ -838,8 +844,20 @@ impl Spec {
                     control_points: m,
                     settings: settings_of(b),
                     scenario_hash: hash.clone(),
+                    simulate: None,
                 });
             }
+        }
+        if let Some(sim) = raw.simulate {
+            let ids: Vec<&str> = runs.iter().map(|r: &Run| r.case.as_str()).collect();
+            if let Some(id) = ids.iter().find(|c| c.starts_with("sim/")) {
+                return Err(spec_err(
+                    file,
+                    "",
+                    format!("case `{id}`: `sim/` ids are the simulations'"),
+                ));
+            }
+            super::montecarlo::expand(file, base, sim, &backends, &settings_of, &mut runs)?;
         }
         Ok(Spec {
             name,

@@ -202,6 +202,7 @@ fn rec(case: &str, backend: &str, solved: bool, t: f64, it: usize) -> Record {
             ..RunSettings::default()
         },
         scenario_hash: "h".into(),
+        simulate: None,
     };
     let mut r = Record::failed(&run, if solved { "converged" } else { "stalled" }, "");
     r.solved = solved;
