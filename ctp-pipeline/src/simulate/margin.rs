@@ -2,8 +2,9 @@
 //! tighter mission than the one the flight is judged against, so the drift
 //! between re-plans has room. A measured state that has drifted into the
 //! margin would make the re-plan's start infeasible: for that re-plan the
-//! bound it crosses is the mission's own, and it is tightened again for the
-//! next one.
+//! bound it crosses is moved half a margin beyond the measured value
+//! (room to turn back; never beyond the mission's own bound), and it is
+//! tightened again for the next one.
 
 use crate::replan::Event;
 use ctp_model::scenario::Scenario;
@@ -65,24 +66,26 @@ impl PlanMargin {
 /// A measured aircraft: name, position, airspeed.
 pub(super) type Measured = (String, [f64; 3], f64);
 
-fn loosen(b: &mut [f64; 2], x: f64, outer: [f64; 2]) {
+fn loosen(b: &mut [f64; 2], x: f64, outer: [f64; 2], margin: f64) {
     if x < b[0] {
-        b[0] = outer[0];
+        b[0] = (x - 0.5 * margin).max(outer[0]);
     }
     if x > b[1] {
-        b[1] = outer[1];
+        b[1] = (x + 0.5 * margin).min(outer[1]);
     }
 }
 
-/// Put the bounds of `sc` (a tightened mission) that the measured states
-/// cross back to the mission's own (`base`; a pop-up obstacle, absent from
-/// `base`, to its radius without the margin).
+/// Move the bounds of `sc` (a tightened mission) that the measured states
+/// cross half a margin beyond them, never beyond the mission's own
+/// (`base`; a pop-up obstacle, absent from `base`: its radius without the
+/// margin).
 pub(super) fn relax(sc: &mut Scenario, base: &Scenario, margin: &PlanMargin, m: &[Measured]) {
+    let (dm, vm) = (margin.distance_m, margin.speed_mps);
     for (_, p, v) in m {
-        loosen(&mut sc.area.x, p[0], base.area.x);
-        loosen(&mut sc.area.y, p[1], base.area.y);
-        loosen(&mut sc.limits.h, p[2], base.limits.h);
-        loosen(&mut sc.limits.v, *v, base.limits.v);
+        loosen(&mut sc.area.x, p[0], base.area.x, dm);
+        loosen(&mut sc.area.y, p[1], base.area.y, dm);
+        loosen(&mut sc.limits.h, p[2], base.limits.h, dm);
+        loosen(&mut sc.limits.v, *v, base.limits.v, vm);
         for t in &mut sc.threats {
             let own = base
                 .threats
@@ -94,7 +97,7 @@ pub(super) fn relax(sc: &mut Scenario, base: &Scenario, margin: &PlanMargin, m: 
                 .sum::<f64>()
                 .sqrt();
             if d < t.radius {
-                t.radius = own;
+                t.radius = (d - 0.5 * dm).max(own);
             }
         }
         for z in &mut sc.no_fly_zones {
@@ -105,7 +108,7 @@ pub(super) fn relax(sc: &mut Scenario, base: &Scenario, margin: &PlanMargin, m: 
                 .map_or(z.radius - margin.distance_m, |b| b.radius);
             let d = (p[0] - z.center[0]).hypot(p[1] - z.center[1]);
             if d < z.radius {
-                z.radius = own;
+                z.radius = (d - 0.5 * dm).max(own);
             }
         }
     }
@@ -116,7 +119,7 @@ pub(super) fn relax(sc: &mut Scenario, base: &Scenario, margin: &PlanMargin, m: 
                 .sum::<f64>()
                 .sqrt();
             if d < sc.safety_radius {
-                sc.safety_radius = base.safety_radius;
+                sc.safety_radius = (d - 0.5 * dm).max(base.safety_radius);
             }
         }
     }
