@@ -166,9 +166,9 @@ const fn spec(name: &'static str, kind: Kind, default: &'static str, doc: &'stat
 pub const SQP: &[Spec] = &[
     spec(
         "qp",
-        Kind::Choice(&["dual", "clarabel"]),
-        "dual",
-        "QP solver: the dense dual active-set method (clarabel's elastic QP when the linearization is inconsistent), or clarabel only; with sparse linear algebra `dual` means the sparse interior-point QP",
+        Kind::Choice(&["auto", "active_set", "ipm", "clarabel", "dual"]),
+        "auto",
+        "the plain QP's method: auto by size and linear algebra (the selection table in docs/solvers.md: the dense dual active-set method, the first QP of a cold start from 1000 variables by the interior-point method (cold_qp), on the sparse path the sparse interior-point QP and the dual active-set method in its exact tail); active_set the dense dual active-set method for every QP (block by block with qp_blocks; on the sparse path on a dense copy of the model); ipm the sparse interior-point QP for every QP; clarabel clarabel's elastic QP only. Every method but clarabel hands an inconsistent linearization or a failure to clarabel's elastic QP; dual is an alias of auto",
     ),
     spec(
         "screening",
@@ -233,9 +233,9 @@ pub const SQP: &[Spec] = &[
     ),
     spec(
         "cold_qp",
-        Kind::Choice(&["ipm", "dual"]),
+        Kind::Choice(&["ipm", "active_set", "dual"]),
         "ipm",
-        "dense path, from 1000 variables on: the QP that has no active set to start from (the first of a cold start) by the sparse interior-point method, whose active set starts the dual active-set QPs after it, or by the dual active-set method from the unconstrained minimum",
+        "qp = auto, dense path, from 1000 variables on: the QP that has no active set to start from (the first of a cold start) by the sparse interior-point method, whose active set starts the dual active-set QPs after it, or by the dual active-set method from the unconstrained minimum (dual is an alias of active_set)",
     ),
 ];
 
@@ -903,7 +903,7 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(
-            e.contains("dual|clarabel") && e.contains("line_search"),
+            e.contains("auto|active_set|ipm|clarabel|dual") && e.contains("line_search"),
             "{e}"
         );
         let e = parse("ipopt", &opts(&[("tol", "abc")]))

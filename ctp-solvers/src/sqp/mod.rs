@@ -92,14 +92,12 @@
 //!   its step is the full QP's; it falls back on the elastic QP like the
 //!   dual active-set method. Nothing of size `n x n` is formed.
 //!
-//! Backend-specific options (`Settings::options`): `qp` (`dual`/`clarabel`,
-//! default `dual`; with sparse linear algebra `dual` means the sparse
-//! interior-point QP), `linear_algebra`, `screening` (of the clarabel QP's rows),
-//! `second_order_correction`, `convexify` (`true`/`false`, default `true`),
-//! `line_search` (`filter`/`merit`, default `filter`), `penalty_init`
-//! (default 1), `penalty_max` (default 1e10), `elastic_step_bound`
-//! (default 1, in the scaled variables); the table is
-//! [`crate::options::SQP`], and an unknown key or a bad value is an error
+//! Backend-specific options (`Settings::options`): `qp` (the plain QP's
+//! method, [`qp`]), `linear_algebra`, `screening` (of the clarabel QP's
+//! rows), `second_order_correction`, `convexify`, `line_search`,
+//! `penalty_init`, `penalty_max`, `elastic_step_bound`, ...; the table
+//! with their values and defaults is [`crate::options::SQP`] (the defaults:
+//! `Options::default` in [`options`]), and an unknown key or a bad value is an error
 //! listing the known keys. The backend is deterministic
 //! (no hashing, threads or randomness; clarabel runs single-threaded).
 //!
@@ -130,7 +128,7 @@ use bfgs::Bfgs;
 use ctp_autodiff::Nlp;
 use hessian::{Model, Reg};
 use observe::{Counters, Event, Observer, Printer};
-use options::{LinAlg, Options, FEASIBILITY_STEP_MAX_VIOL, INITIAL_SCREENING_RADIUS};
+use options::{LinAlg, Options, QpChoice, FEASIBILITY_STEP_MAX_VIOL, INITIAL_SCREENING_RADIUS};
 use options::{SPARSE_AUTO_N, TAIL_STAT, TAIL_VIOL};
 use qp::{QpSol, QpState};
 use rows::Csr;
@@ -704,14 +702,15 @@ impl<'a> SqpRun<'a> {
     }
 
     /// The sparse path's exact tail starts at the first nearly feasible,
-    /// nearly stationary iterate.
+    /// nearly stationary iterate (`qp = auto`), at the start
+    /// (`qp = active_set`), or never.
     fn enter_exact_tail(&mut self, sparse: bool, k: &Kkt) {
-        if sparse
-            && self.opts.dual_qp
-            && !self.qp.exact_tail
-            && k.viol <= TAIL_VIOL
-            && k.stat_scaled <= TAIL_STAT
-        {
+        let due = match self.opts.qp {
+            QpChoice::Auto => k.viol <= TAIL_VIOL && k.stat_scaled <= TAIL_STAT,
+            QpChoice::ActiveSet => true,
+            QpChoice::Ipm | QpChoice::Clarabel => false,
+        };
+        if sparse && !self.qp.exact_tail && due {
             self.qp.exact_tail = true;
             self.emit(Event::ExactTail);
         }

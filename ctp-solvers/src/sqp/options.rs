@@ -6,9 +6,8 @@ use crate::api::{Settings, SolverError};
 /// Backend-specific options.
 #[derive(Clone, Debug, PartialEq)]
 pub(super) struct Options {
-    /// QP solver: the dense dual active-set method first (clarabel's elastic
-    /// QP when its linearization is inconsistent), or clarabel only.
-    pub(super) dual_qp: bool,
+    /// Which method solves the plain QP (option `qp`; [`QpChoice`]).
+    pub(super) qp: QpChoice,
     /// The dual QP block by block ([`crate::block_qp`]).
     pub(super) qp_blocks: bool,
     /// Dense path, from [`COLD_IPM_MIN_VARS`]: a QP without an active set
@@ -35,6 +34,26 @@ pub(super) struct Options {
     pub(super) feasibility_steps: bool,
     /// Linear algebra of the exact-Hessian model and its QP.
     pub(super) linalg: LinAlg,
+}
+
+/// The plain QP's method (option `qp`); clarabel's elastic QP takes every
+/// QP whose linearization is inconsistent or whose method fails.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum QpChoice {
+    /// By size and linear algebra (the table in the crate docs): dense
+    /// path the dual active-set method (the cold first QP from
+    /// [`COLD_IPM_MIN_VARS`] by the interior-point method, option
+    /// `cold_qp`), sparse path the interior-point method and the dual
+    /// active-set method in its exact tail. `dual` is an alias.
+    Auto,
+    /// Every plain QP by the dense dual active-set method (block by block
+    /// where option `qp_blocks` allows; on the sparse path on the dense
+    /// copy of the model).
+    ActiveSet,
+    /// Every plain QP by the sparse interior-point method.
+    Ipm,
+    /// Clarabel's elastic QP only.
+    Clarabel,
 }
 
 /// Dense (dense Cholesky tests, dual active-set QP) or sparse (sparse
@@ -90,7 +109,7 @@ pub(super) const CONVEXIFY_MAX_VIOL: f64 = 1e-2;
 impl Default for Options {
     fn default() -> Self {
         Options {
-            dual_qp: true,
+            qp: QpChoice::Auto,
             qp_blocks: true,
             cold_ipm: true,
             screening: true,
@@ -115,7 +134,14 @@ impl Options {
         for (spec, v) in crate::options::parse("sqp", &s.options)? {
             match spec.name {
                 "screening" => o.screening = v.as_bool(),
-                "qp" => o.dual_qp = v.as_str() == "dual",
+                "qp" => {
+                    o.qp = match v.as_str() {
+                        "active_set" => QpChoice::ActiveSet,
+                        "ipm" => QpChoice::Ipm,
+                        "clarabel" => QpChoice::Clarabel,
+                        _ => QpChoice::Auto,
+                    }
+                }
                 "qp_blocks" => o.qp_blocks = v.as_bool(),
                 "cold_qp" => o.cold_ipm = v.as_str() == "ipm",
                 "second_order_correction" => o.soc = v.as_bool(),
@@ -157,5 +183,21 @@ mod tests {
             s = s.with_option(o.name, o.default);
         }
         assert_eq!(Options::parse(&s).unwrap(), Options::default());
+    }
+
+    #[test]
+    fn qp_values_select_their_method_and_dual_is_an_alias_of_auto() {
+        let qp = |v: &str| Options::parse(&Settings::default().with_option("qp", v)).map(|o| o.qp);
+        assert_eq!(qp("auto").unwrap(), QpChoice::Auto);
+        assert_eq!(qp("dual").unwrap(), QpChoice::Auto);
+        assert_eq!(qp("active_set").unwrap(), QpChoice::ActiveSet);
+        assert_eq!(qp("ipm").unwrap(), QpChoice::Ipm);
+        assert_eq!(qp("clarabel").unwrap(), QpChoice::Clarabel);
+        assert!(qp("qpoases").is_err());
+        let cold = |v: &str| {
+            Options::parse(&Settings::default().with_option("cold_qp", v)).map(|o| o.cold_ipm)
+        };
+        assert!(cold("ipm").unwrap());
+        assert!(!cold("active_set").unwrap() && !cold("dual").unwrap());
     }
 }

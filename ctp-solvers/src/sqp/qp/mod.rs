@@ -2,12 +2,12 @@
 //!
 //! `min 1/2 d'Hd + g'd` subject to the linearized rows and
 //! `x_l <= x + d <= x_u` intersected with the step box `|d|_inf <= radius`.
-//! Which solver takes a QP ([`SqpRun::solve_qp`]; the table is in the
-//! crate docs, `ctp_solvers`):
+//! Which solver takes a QP ([`SqpRun::solve_qp`]; option `qp`, the table
+//! in docs/solvers.md, "QP method"):
 //!
 //! 1. the plain QP (no elastic slacks) unless the QP is a steering QP of
 //!    an iterate whose plain QP was inconsistent (`try_plain`) or
-//!    `qp = clarabel`:
+//!    `qp = clarabel`; with `qp = auto`:
 //!    * dense path, no active set to start from (the first QP of a cold
 //!      start), from [`COLD_IPM_MIN_VARS`] variables on (option
 //!      `cold_qp`): the sparse interior-point method ([`ipm`]) with row
@@ -15,6 +15,10 @@
 //!    * dense path (or the sparse path's exact tail): the dual active-set
 //!      method ([`active_set`], block by block on fleets);
 //!    * sparse path: the interior-point method with row generation;
+//!
+//!    `qp = active_set` takes the dual active-set method for every plain
+//!    QP (on the sparse path on the dense copy of the model: the exact
+//!    tail from the start), `qp = ipm` the interior-point method;
 //! 2. when the plain QP is inconsistent or its method fails: the elastic
 //!    QP ([`elastic`], clarabel) over the rows within reach of its step
 //!    bound, with row generation.
@@ -25,7 +29,7 @@ pub(super) mod ipm;
 
 use super::hessian::Model;
 use super::observe::{Event, QpSolver};
-use super::options::COLD_IPM_MIN_VARS;
+use super::options::{QpChoice, COLD_IPM_MIN_VARS};
 use super::rows::{row_viol, Csr};
 use super::SqpRun;
 use crate::dual_qp::{Con, DualQpError, Rows};
@@ -228,9 +232,11 @@ impl SqpRun<'_> {
             time_left: (self.settings.time_limit_s - self.elapsed()).max(1e-3),
         };
         let sparse = matches!(h, Model::Sparse(_));
-        let mut plain = self.opts.dual_qp && try_plain;
-        if plain && !sparse && self.cold_ipm_qp() {
-            match self.cold_qp(&data, rows) {
+        let choice = self.opts.qp;
+        let mut plain = choice != QpChoice::Clarabel && try_plain;
+        let dense_ipm = choice == QpChoice::Ipm || self.cold_ipm_qp();
+        if plain && !sparse && dense_ipm {
+            match self.ipm_on_dense(&data, rows) {
                 Ok((sol, active)) => {
                     self.qp.active = active;
                     return Ok(sol);
@@ -239,32 +245,43 @@ impl SqpRun<'_> {
                 // 32 generated aircraft with every separation row, after
                 // more than 30 s)
                 Err(DualQpError::Infeasible) => plain = false,
-                Err(_) => {}
+                // (`qp = ipm`: no other plain method)
+                Err(_) => plain = choice == QpChoice::Auto,
             }
         }
-        if plain && (!sparse || self.qp.exact_tail) {
+        let active_set = match choice {
+            QpChoice::Auto => !sparse || self.qp.exact_tail,
+            QpChoice::ActiveSet => true,
+            QpChoice::Ipm | QpChoice::Clarabel => false,
+        };
+        if plain && active_set {
             if let Some((sol, active)) = self.active_set_qp(&data) {
                 self.qp.active = active;
                 return Ok(sol);
             }
         }
-        self.generated_qp(&data, rows, nu, plain && sparse)
+        let ipm = plain && sparse && choice != QpChoice::ActiveSet;
+        self.generated_qp(&data, rows, nu, ipm)
     }
 
     /// Whether this QP goes to the interior-point method on the dense
     /// path: no active set to start from (the first QP of a cold start),
     /// from [`COLD_IPM_MIN_VARS`] variables on (docs/solvers.md).
     fn cold_ipm_qp(&self) -> bool {
-        self.opts.cold_ipm && self.n >= COLD_IPM_MIN_VARS && self.qp.active.is_empty()
+        self.opts.qp == QpChoice::Auto
+            && self.opts.cold_ipm
+            && self.n >= COLD_IPM_MIN_VARS
+            && self.qp.active.is_empty()
     }
 
-    /// The cold QP by the interior-point method on the sparse pattern of
-    /// the dense model, over `rows` plus the omitted rows its step
-    /// violates; its active set (the sides with nonzero multipliers)
-    /// starts the next dual active-set QP. An error when it fails (the
-    /// caller goes on with the dual active-set method, or, when the QP is
-    /// infeasible, with the elastic QP).
-    fn cold_qp(
+    /// The QP by the interior-point method on the sparse pattern of the
+    /// dense model (the cold first QP of `qp = auto`, every QP of
+    /// `qp = ipm`), over `rows` plus the omitted rows its step violates;
+    /// its active set (the sides with nonzero multipliers) starts the next
+    /// dual active-set QP. An error when it fails (the caller goes on with
+    /// the dual active-set method, or, when the QP is infeasible or
+    /// `qp = ipm`, with the elastic QP).
+    fn ipm_on_dense(
         &self,
         data: &QpData<'_>,
         rows: &mut Vec<usize>,
@@ -279,7 +296,9 @@ impl SqpRun<'_> {
             self.emit(plain_event(QpSolver::Ipm, &r));
             r
         })?;
-        self.emit(Event::ColdQp);
+        if self.opts.qp == QpChoice::Auto {
+            self.emit(Event::ColdQp);
+        }
         let (gl, gu) = self.nlp.con_bounds();
         let (xl, xu) = self.nlp.var_bounds();
         let active = active_set::active_sides(gl, gu, xl, xu, &sol.lambda, &sol.z, 0.0);
