@@ -4,20 +4,22 @@
 //! * Exact derivatives: the [`Nlp`] Jacobian in coordinate form and the lower
 //!   triangle of the Hessian of the Lagrangian (Ipopt also wants the lower
 //!   triangle), index style 0.
-//! * Infinite bounds become `∓1e19` (Ipopt's `nlp_{lower,upper}_bound_inf`).
-//! * Settings: `tol ← optimality_tol`, `constr_viol_tol ← feasibility_tol`,
-//!   `max_iter ← max_iterations`, `max_cpu_time ← time_limit_s` (the
-//!   intermediate callback also stops on *wall* time), `print_level` 0/1/2 →
-//!   Ipopt 0/5/7, always `sb yes` (no banner). ctp's own defaults, each
-//!   measured on the bundled and generated scenarios (comments at the
-//!   calls): `mumps_pivot_order 3` (SCOTCH), `mumps_mem_percent 100`,
-//!   `perturb_inc_fact 3`, and `mu_strategy adaptive` on cold starts. A warm start sets
-//!   `warm_start_init_point yes` with the given `lambda` and `z`, and small
-//!   `warm_start_bound_push`, `warm_start_mult_bound_push` and `mu_init`
-//!   (1e-6 each) so that a point near the solution is not pushed away; any
-//!   of these can be overridden. `Settings::options` are passed through last
-//!   (so they win): each value is tried as an integer option, then a number
-//!   option, then a string option.
+//! * Infinite bounds become `∓bound_inf` (Ipopt's `nlp_{lower,upper}_bound_inf`,
+//!   which ctp sets to the same value).
+//! * Options ([`crate::options::IpoptOptions`], the only copy of ctp's
+//!   values, and the table [`crate::options::IPOPT`]): `tol ←
+//!   optimality_tol`, `constr_viol_tol ← feasibility_tol`, `max_iter ←
+//!   max_iterations`, `max_cpu_time ← time_limit_s` (the intermediate
+//!   callback also stops on *wall* time), ctp's `print_level` mapped to
+//!   Ipopt's, always `sb yes` (no banner); ctp's own defaults, each
+//!   measured on the bundled and generated scenarios (their docs):
+//!   `mumps_pivot_order` (SCOTCH), `mumps_mem_percent`,
+//!   `perturb_inc_fact`, and `mu_strategy` on cold starts. A warm start
+//!   sets `warm_start_init_point yes` with the given `lambda` and `z`, and
+//!   small `warm_start_bound_push`, `warm_start_mult_bound_push` and
+//!   `mu_init` so that a point near the solution is not pushed away.
+//!   `Settings::options` are passed through last (so they win), each with
+//!   its type from the table.
 //! * Multipliers: Ipopt's Lagrangian is `f + g^T λ - z_L^T x + z_U^T x` with
 //!   `z_L, z_U >= 0`, so `Outcome::lambda = mult_g` and
 //!   `Outcome::z = z_U - z_L` (the convention of [`Outcome`]); a warm start
@@ -42,6 +44,7 @@
 //!   solve does not depend on the solves before it.
 
 use crate::api::*;
+use crate::options::{IpoptOptions, IpoptValue};
 use ctp_autodiff::Nlp;
 use std::ffi::{c_char, c_int, c_void, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -246,9 +249,6 @@ impl Drop for KeepFreedMemory {
 
 /// Serializes every Ipopt solve in the process (MUMPS is not thread-safe).
 static IPOPT_LOCK: Mutex<()> = Mutex::new(());
-
-/// Ipopt's default `nlp_{lower,upper}_bound_inf` magnitude.
-const IPOPT_INF: f64 = 1e19;
 
 /// The Ipopt backend (cargo feature `ipopt`).
 pub struct Ipopt;
@@ -506,14 +506,8 @@ impl Drop for Handle {
     }
 }
 
-enum OptVal<'a> {
-    Int(c_int),
-    Num(f64),
-    Str(&'a str),
-}
-
 impl Handle {
-    fn option(&self, key: &str, val: OptVal<'_>) -> Result<(), SolverError> {
+    fn option(&self, key: &str, val: IpoptValue<'_>) -> Result<(), SolverError> {
         let bad = |reason: String| SolverError::InvalidSetting {
             name: "options",
             reason,
@@ -523,9 +517,9 @@ impl Handle {
         // SAFETY: valid handle and NUL-terminated strings that Ipopt copies.
         let ok = unsafe {
             match val {
-                OptVal::Int(i) => ffi::AddIpoptIntOption(self.0, kp, i),
-                OptVal::Num(v) => ffi::AddIpoptNumOption(self.0, kp, v),
-                OptVal::Str(s) => {
+                IpoptValue::Int(i) => ffi::AddIpoptIntOption(self.0, kp, i),
+                IpoptValue::Num(v) => ffi::AddIpoptNumOption(self.0, kp, v),
+                IpoptValue::Str(s) => {
                     let v = CString::new(s)
                         .map_err(|_| bad(format!("value of `{key}` contains NUL")))?;
                     ffi::AddIpoptStrOption(self.0, kp, v.as_ptr() as *mut c_char)
@@ -548,10 +542,10 @@ impl Handle {
     ) -> Result<(), SolverError> {
         use crate::options::Value;
         let v = match val {
-            Value::Int(i) => OptVal::Int(c_int::try_from(*i).unwrap_or(c_int::MAX)),
-            Value::Real(x) => OptVal::Num(*x),
-            Value::Text(t) => OptVal::Str(t),
-            Value::Bool(b) => OptVal::Str(if *b { "yes" } else { "no" }),
+            Value::Int(i) => IpoptValue::Int(c_int::try_from(*i).unwrap_or(c_int::MAX)),
+            Value::Real(x) => IpoptValue::Num(*x),
+            Value::Text(t) => IpoptValue::Str(t),
+            Value::Bool(b) => IpoptValue::Str(if *b { "yes" } else { "no" }),
         };
         self.option(spec.name, v)
     }
@@ -593,8 +587,8 @@ fn to_c_index(v: usize, what: &str) -> Result<c_int, SolverError> {
     })
 }
 
-fn ipopt_bound(v: f64) -> f64 {
-    v.clamp(-IPOPT_INF, IPOPT_INF)
+fn ipopt_bound(v: f64, inf: f64) -> f64 {
+    v.clamp(-inf, inf)
 }
 
 fn status_name(code: c_int) -> &'static str {
@@ -645,25 +639,11 @@ fn kkt_residual(nlp: &dyn Nlp, x: &[f64], lambda: &[f64], z: &[f64]) -> f64 {
     worst
 }
 
-impl Solver for Ipopt {
-    fn name(&self) -> &'static str {
-        "ipopt"
-    }
-
-    fn check_settings(&self, settings: &Settings) -> Result<(), SolverError> {
-        settings.validate()?;
-        crate::options::parse("ipopt", &settings.options).map(|_| ())
-    }
-
-    fn solve(
-        &self,
-        nlp: &dyn Nlp,
-        settings: &Settings,
-        warm: Option<&WarmStart>,
-    ) -> Result<Outcome, SolverError> {
-        settings.validate()?;
-        let user_options = crate::options::parse("ipopt", &settings.options)?;
-        let start = Instant::now();
+impl<'a> Ctx<'a> {
+    /// The callbacks' state for `nlp` (sizes, index arrays in Ipopt's
+    /// integer type); an error when the problem's sizes do not match or do
+    /// not fit Ipopt's indices.
+    fn new(nlp: &'a dyn Nlp, settings: &Settings, start: Instant) -> Result<Self, SolverError> {
         let n = nlp.num_vars();
         let m = nlp.num_cons();
         let (xl, xu) = nlp.var_bounds();
@@ -679,7 +659,7 @@ impl Solver for Ipopt {
         let conv = |v: &[usize], what: &str| -> Result<Vec<c_int>, SolverError> {
             v.iter().map(|&i| to_c_index(i, what)).collect()
         };
-        let mut ctx = Ctx {
+        let ctx = Ctx {
             nlp,
             n,
             m,
@@ -701,18 +681,34 @@ impl Solver for Ipopt {
                 "Hessian structure must be lower triangular (row >= col)".into(),
             ));
         }
+        Ok(ctx)
+    }
+}
 
-        let mut x_l: Vec<f64> = xl.iter().map(|&v| ipopt_bound(v)).collect();
-        let mut x_u: Vec<f64> = xu.iter().map(|&v| ipopt_bound(v)).collect();
-        let mut g_l: Vec<f64> = gl.iter().map(|&v| ipopt_bound(v)).collect();
-        let mut g_u: Vec<f64> = gu.iter().map(|&v| ipopt_bound(v)).collect();
-        let mut x = x0.to_vec();
-        let mut g = vec![0.0; m];
-        let mut obj = f64::NAN;
-        let mut mult_g = vec![0.0; m];
-        let mut z_l = vec![0.0; n];
-        let mut z_u = vec![0.0; n];
-        let warm = if settings.warm_start { warm } else { None };
+/// The arrays `IpoptSolve` reads and writes: the point, the constraint
+/// values, the objective and the multipliers (Ipopt's split `z_L`, `z_U`).
+struct Iterate {
+    x: Vec<f64>,
+    g: Vec<f64>,
+    obj: f64,
+    mult_g: Vec<f64>,
+    z_l: Vec<f64>,
+    z_u: Vec<f64>,
+}
+
+impl Iterate {
+    /// The start: `nlp`'s initial point and `warm`'s multipliers (zero
+    /// without), `z` split into `z_L = max(-z, 0)`, `z_U = max(z, 0)`.
+    fn start(nlp: &dyn Nlp, warm: Option<&WarmStart>) -> Result<Self, SolverError> {
+        let (n, m) = (nlp.num_vars(), nlp.num_cons());
+        let mut it = Iterate {
+            x: nlp.initial_point().to_vec(),
+            g: vec![0.0; m],
+            obj: f64::NAN,
+            mult_g: vec![0.0; m],
+            z_l: vec![0.0; n],
+            z_u: vec![0.0; n],
+        };
         if let Some(w) = warm {
             if w.lambda.len() != m || w.z.len() != n {
                 return Err(SolverError::InvalidProblem(format!(
@@ -721,115 +717,158 @@ impl Solver for Ipopt {
                     w.z.len()
                 )));
             }
-            mult_g.copy_from_slice(&w.lambda);
+            it.mult_g.copy_from_slice(&w.lambda);
             for i in 0..n {
-                z_l[i] = (-w.z[i]).max(0.0);
-                z_u[i] = w.z[i].max(0.0);
+                it.z_l[i] = (-w.z[i]).max(0.0);
+                it.z_u[i] = w.z[i].max(0.0);
             }
         }
+        Ok(it)
+    }
+}
 
-        let n_c = to_c_index(n, "number of variables")?;
-        let m_c = to_c_index(m, "number of constraints")?;
-        let nj = to_c_index(jac.nnz(), "Jacobian nonzeros")?;
-        let nh = to_c_index(hess.nnz(), "Hessian nonzeros")?;
+/// One `IpoptSolve` under the process-wide lock: create the problem (the
+/// bounds clamped to `±bound_inf`), set ctp's options
+/// ([`IpoptOptions::for_start`]) and then the caller's, solve from `it`.
+/// Returns Ipopt's return code.
+fn run_ipopt(
+    ctx: &mut Ctx<'_>,
+    it: &mut Iterate,
+    ctp: &IpoptOptions,
+    settings: &Settings,
+    user_options: &[(&'static crate::options::Spec, crate::options::Value)],
+    warm: bool,
+) -> Result<c_int, SolverError> {
+    let nlp = ctx.nlp;
+    let (xl, xu) = nlp.var_bounds();
+    let (gl, gu) = nlp.con_bounds();
+    let bound =
+        |v: &[f64]| -> Vec<f64> { v.iter().map(|&b| ipopt_bound(b, ctp.bound_inf)).collect() };
+    let (mut x_l, mut x_u) = (bound(xl), bound(xu));
+    let (mut g_l, mut g_u) = (bound(gl), bound(gu));
+    let n_c = to_c_index(ctx.n, "number of variables")?;
+    let m_c = to_c_index(ctx.m, "number of constraints")?;
+    let nj = to_c_index(ctx.jac_rows.len(), "Jacobian nonzeros")?;
+    let nh = to_c_index(ctx.hess_rows.len(), "Hessian nonzeros")?;
 
-        let _guard = IPOPT_LOCK.lock().unwrap_or_else(|e| e.into_inner());
-        let _keep = KeepFreedMemory::new();
-        // SAFETY: the arrays are valid for the given sizes (Ipopt copies them).
-        let raw = unsafe {
-            ffi::CreateIpoptProblem(
-                n_c,
-                x_l.as_mut_ptr(),
-                x_u.as_mut_ptr(),
-                m_c,
-                g_l.as_mut_ptr(),
-                g_u.as_mut_ptr(),
-                nj,
-                nh,
-                0,
-                Some(eval_f),
-                Some(eval_g),
-                Some(eval_grad_f),
-                Some(eval_jac_g),
-                Some(eval_h),
-            )
-        };
-        if raw.is_null() {
-            return Err(SolverError::Internal {
-                backend: "ipopt",
-                reason: "CreateIpoptProblem returned NULL (inconsistent problem data?)".into(),
-            });
+    let _guard = IPOPT_LOCK.lock().unwrap_or_else(|e| e.into_inner());
+    let _keep = KeepFreedMemory::new();
+    // SAFETY: the arrays are valid for the given sizes (Ipopt copies them).
+    let raw = unsafe {
+        ffi::CreateIpoptProblem(
+            n_c,
+            x_l.as_mut_ptr(),
+            x_u.as_mut_ptr(),
+            m_c,
+            g_l.as_mut_ptr(),
+            g_u.as_mut_ptr(),
+            nj,
+            nh,
+            0,
+            Some(eval_f),
+            Some(eval_g),
+            Some(eval_grad_f),
+            Some(eval_jac_g),
+            Some(eval_h),
+        )
+    };
+    if raw.is_null() {
+        return Err(SolverError::Internal {
+            backend: "ipopt",
+            reason: "CreateIpoptProblem returned NULL (inconsistent problem data?)".into(),
+        });
+    }
+    let h = Handle(raw);
+    for o in ctp.for_start(settings, warm) {
+        h.option(o.name, o.value)?;
+    }
+    for (spec, v) in user_options {
+        h.typed_option(spec, v)?;
+    }
+    // SAFETY: valid handle and callback.
+    unsafe { ffi::SetIntermediateCallback(h.0, Some(intermediate)) };
+
+    reset_scotch_random();
+    // SAFETY: buffers have the sizes Ipopt expects; `ctx` outlives the
+    // call and is only accessed through `user_data` during it.
+    let code = unsafe {
+        ffi::IpoptSolve(
+            h.0,
+            it.x.as_mut_ptr(),
+            it.g.as_mut_ptr(),
+            &mut it.obj,
+            it.mult_g.as_mut_ptr(),
+            it.z_l.as_mut_ptr(),
+            it.z_u.as_mut_ptr(),
+            ctx as *mut Ctx<'_> as *mut c_void,
+        )
+    };
+    drop(h);
+    Ok(code)
+}
+
+/// ctp's status for Ipopt's return `code` (a success with a violation
+/// above `feasibility_tol` is not one), and a note for the message.
+fn status_of(code: c_int, ctx: &Ctx<'_>, viol: f64, feasibility_tol: f64) -> (Status, String) {
+    use ffi::*;
+    let feasible = viol <= feasibility_tol;
+    match code {
+        SOLVE_SUCCEEDED | SOLVED_TO_ACCEPTABLE_LEVEL if feasible => {
+            (Status::Converged, String::new())
         }
-        let h = Handle(raw);
-        h.option("sb", OptVal::Str("yes"))?;
-        let pl = match settings.print_level {
-            0 => 0,
-            1 => 5,
-            _ => 7,
-        };
-        h.option("print_level", OptVal::Int(pl))?;
-        h.option("tol", OptVal::Num(settings.optimality_tol))?;
-        h.option("constr_viol_tol", OptVal::Num(settings.feasibility_tol))?;
-        h.option(
-            "max_iter",
-            OptVal::Int(c_int::try_from(settings.max_iterations).unwrap_or(c_int::MAX)),
+        SOLVE_SUCCEEDED | SOLVED_TO_ACCEPTABLE_LEVEL => (
+            Status::Stalled,
+            format!(" but the final violation {viol:.3e} exceeds feasibility_tol"),
+        ),
+        INFEASIBLE_PROBLEM_DETECTED => (Status::LocallyInfeasible, String::new()),
+        MAXIMUM_ITERATIONS_EXCEEDED => (Status::IterationLimit, String::new()),
+        MAXIMUM_CPUTIME_EXCEEDED => (Status::TimeLimit, String::new()),
+        USER_REQUESTED_STOP if ctx.timed_out => (Status::TimeLimit, " (wall-time limit)".into()),
+        INVALID_NUMBER_DETECTED => (Status::EvaluationError, String::new()),
+        _ if ctx.nonfinite.is_some() => (
+            Status::EvaluationError,
+            format!(
+                " after non-finite values in the {}",
+                ctx.nonfinite.unwrap_or("functions")
+            ),
+        ),
+        _ => (Status::Stalled, String::new()),
+    }
+}
+
+impl Solver for Ipopt {
+    fn name(&self) -> &'static str {
+        "ipopt"
+    }
+
+    fn check_settings(&self, settings: &Settings) -> Result<(), SolverError> {
+        settings.validate()?;
+        crate::options::parse("ipopt", &settings.options).map(|_| ())
+    }
+
+    /// Check, run Ipopt, and measure its final point on the original
+    /// problem.
+    fn solve(
+        &self,
+        nlp: &dyn Nlp,
+        settings: &Settings,
+        warm: Option<&WarmStart>,
+    ) -> Result<Outcome, SolverError> {
+        settings.validate()?;
+        let user_options = crate::options::parse("ipopt", &settings.options)?;
+        let start = Instant::now();
+        let mut ctx = Ctx::new(nlp, settings, start)?;
+        let warm = if settings.warm_start { warm } else { None };
+        let mut it = Iterate::start(nlp, warm)?;
+        let ctp = IpoptOptions::default();
+        let code = run_ipopt(
+            &mut ctx,
+            &mut it,
+            &ctp,
+            settings,
+            &user_options,
+            warm.is_some(),
         )?;
-        h.option("max_cpu_time", OptVal::Num(settings.time_limit_s))?;
-        h.option("nlp_lower_bound_inf", OptVal::Num(-IPOPT_INF))?;
-        h.option("nlp_upper_bound_inf", OptVal::Num(IPOPT_INF))?;
-        // SCOTCH's ordering (its measured effect: docs/options.md, Ipopt's
-        // mumps_pivot_order). Its random state is reset before each solve
-        // (below).
-        h.option("mumps_pivot_order", OptVal::Int(3))?;
-        // MUMPS's working space: Ipopt asks for 1000 % more than MUMPS's
-        // estimate, and filling those pages took about a sixth of the
-        // solve on scenario 2 (every row: 2.18 -> 1.81 s with 100 %). When
-        // the space runs short, Ipopt raises it and factors again.
-        h.option("mumps_mem_percent", OptVal::Int(100))?;
-        // The Hessian of the Lagrangian is indefinite in most iterations
-        // (scenario 2: 133 of 166). Raising the regularization by 3x
-        // instead of 8x per failed inertia test regularizes less: 36 / 57 /
-        // 40 / 72 iterations instead of 46 / 60 / 82 / 93 on the single
-        // solves of scenarios 1, 2 and 4 and 8 generated aircraft
-        // (measured with MUMPS's SCOTCH ordering; the default ordering
-        // may differ by a few).
-        h.option("perturb_inc_fact", OptVal::Num(3.0))?;
-        if warm.is_some() {
-            h.option("warm_start_init_point", OptVal::Str("yes"))?;
-            h.option("warm_start_bound_push", OptVal::Num(1e-6))?;
-            h.option("warm_start_mult_bound_push", OptVal::Num(1e-6))?;
-            h.option("mu_init", OptVal::Num(1e-6))?;
-        } else {
-            // From a cold start the adaptive barrier update takes a third
-            // to two thirds of the monotone one's iterations on the bundled
-            // and generated scenarios; a warm start (small mu_init) keeps
-            // the monotone update, which is quicker there.
-            h.option("mu_strategy", OptVal::Str("adaptive"))?;
-        }
-        for (spec, v) in &user_options {
-            h.typed_option(spec, v)?;
-        }
-        // SAFETY: valid handle and callback.
-        unsafe { ffi::SetIntermediateCallback(h.0, Some(intermediate)) };
-
-        reset_scotch_random();
-        // SAFETY: buffers have the sizes Ipopt expects; `ctx` outlives the
-        // call and is only accessed through `user_data` during it.
-        let code = unsafe {
-            ffi::IpoptSolve(
-                h.0,
-                x.as_mut_ptr(),
-                g.as_mut_ptr(),
-                &mut obj,
-                mult_g.as_mut_ptr(),
-                z_l.as_mut_ptr(),
-                z_u.as_mut_ptr(),
-                &mut ctx as *mut Ctx<'_> as *mut c_void,
-            )
-        };
-        drop(h);
-        drop(_guard);
-
         if let Some(p) = ctx.panic.take() {
             return Err(SolverError::Internal {
                 backend: "ipopt",
@@ -846,6 +885,14 @@ impl Solver for Ipopt {
         }
 
         // Our own evaluation of the final point on the original problem.
+        let Iterate {
+            x,
+            mut g,
+            mult_g,
+            z_l,
+            z_u,
+            ..
+        } = it;
         let t = Instant::now();
         let objective = nlp.objective(&x);
         nlp.constraints(&x, &mut g);
@@ -857,34 +904,7 @@ impl Solver for Ipopt {
         let z: Vec<f64> = z_u.iter().zip(&z_l).map(|(u, l)| u - l).collect();
         let kkt = kkt_residual(nlp, &x, &mult_g, &z);
         ctx.stats.eval_time_s += t.elapsed().as_secs_f64();
-        let feasible = viol <= settings.feasibility_tol;
-
-        use ffi::*;
-        let name = status_name(code);
-        let (status, note) = match code {
-            SOLVE_SUCCEEDED | SOLVED_TO_ACCEPTABLE_LEVEL if feasible => {
-                (Status::Converged, String::new())
-            }
-            SOLVE_SUCCEEDED | SOLVED_TO_ACCEPTABLE_LEVEL => (
-                Status::Stalled,
-                format!(" but the final violation {viol:.3e} exceeds feasibility_tol"),
-            ),
-            INFEASIBLE_PROBLEM_DETECTED => (Status::LocallyInfeasible, String::new()),
-            MAXIMUM_ITERATIONS_EXCEEDED => (Status::IterationLimit, String::new()),
-            MAXIMUM_CPUTIME_EXCEEDED => (Status::TimeLimit, String::new()),
-            USER_REQUESTED_STOP if ctx.timed_out => {
-                (Status::TimeLimit, " (wall-time limit)".into())
-            }
-            INVALID_NUMBER_DETECTED => (Status::EvaluationError, String::new()),
-            _ if ctx.nonfinite.is_some() => (
-                Status::EvaluationError,
-                format!(
-                    " after non-finite values in the {}",
-                    ctx.nonfinite.unwrap_or("functions")
-                ),
-            ),
-            _ => (Status::Stalled, String::new()),
-        };
+        let (status, note) = status_of(code, &ctx, viol, settings.feasibility_tol);
 
         let total = start.elapsed().as_secs_f64();
         ctx.stats.total_time_s = total;
@@ -901,7 +921,7 @@ impl Solver for Ipopt {
             iterations: ctx.last_iter,
             history: ctx.history,
             stats: ctx.stats,
-            message: format!("Ipopt: {name} ({code}){note}"),
+            message: format!("Ipopt: {} ({code}){note}", status_name(code)),
             counters: Default::default(),
         })
     }
