@@ -582,14 +582,14 @@ impl Partition {
 mod tests {
     use super::*;
 
-    /// Deterministic pseudo-random numbers in [-1, 1) (xorshift).
-    struct Rng(u64);
+    /// Seeded pseudo-random numbers in [-1, 1) (the workspace's `rand`).
+    struct Rng(rand::rngs::Xoshiro256PlusPlus);
     impl Rng {
+        fn new(seed: u64) -> Self {
+            Rng(rand::SeedableRng::seed_from_u64(seed))
+        }
         fn next(&mut self) -> f64 {
-            self.0 ^= self.0 << 13;
-            self.0 ^= self.0 >> 7;
-            self.0 ^= self.0 << 17;
-            (self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+            rand::RngExt::random_range(&mut self.0, -1.0..1.0)
         }
     }
 
@@ -613,7 +613,7 @@ mod tests {
 
     impl Qp {
         fn new(seed: u64, nb: usize, k: usize, cross: usize) -> Qp {
-            let mut rng = Rng(seed);
+            let mut rng = Rng::new(seed);
             let n = nb * k;
             let mut h = vec![0.0; n * n];
             for b in 0..nb {

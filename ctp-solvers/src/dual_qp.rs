@@ -1004,14 +1004,14 @@ mod tests {
         matches!(s.solution.status, SolverStatus::Solved).then(|| s.solution.x.clone())
     }
 
-    /// Deterministic pseudo-random numbers (xorshift).
-    struct Rng(u64);
+    /// Seeded pseudo-random numbers in [-1, 1) (the workspace's `rand`).
+    struct Rng(rand::rngs::Xoshiro256PlusPlus);
     impl Rng {
+        fn new(seed: u64) -> Self {
+            Rng(rand::SeedableRng::seed_from_u64(seed))
+        }
         fn next(&mut self) -> f64 {
-            self.0 ^= self.0 << 13;
-            self.0 ^= self.0 >> 7;
-            self.0 ^= self.0 << 17;
-            (self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+            rand::RngExt::random_range(&mut self.0, -1.0..1.0)
         }
     }
 
@@ -1029,7 +1029,7 @@ mod tests {
 
     #[test]
     fn random_qps_match_clarabel_and_satisfy_kkt() {
-        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        let mut rng = Rng::new(0x9e37_79b9_7f4a_7c15);
         let mut solved = 0;
         let mut warm_saved = 0u32;
         for case in 0..60 {

@@ -687,15 +687,14 @@ fn chol_solve_dense(c: &Cholesky, b: &mut [f64]) {
 mod tests {
     use super::*;
 
-    /// Deterministic pseudo-random numbers in [-1, 1).
-    struct Lcg(u64);
-    impl Lcg {
+    /// Seeded pseudo-random numbers in [-1, 1) (the workspace's `rand`).
+    struct Rng(rand::rngs::Xoshiro256PlusPlus);
+    impl Rng {
+        fn new(seed: u64) -> Self {
+            Rng(rand::SeedableRng::seed_from_u64(seed))
+        }
         fn next(&mut self) -> f64 {
-            self.0 = self
-                .0
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+            rand::RngExt::random_range(&mut self.0, -1.0..1.0)
         }
     }
 
@@ -716,7 +715,7 @@ mod tests {
         Vec<f64>,
         Vec<f64>,
     ) {
-        let mut r = Lcg(seed);
+        let mut r = Rng::new(seed);
         let mut h = SpSym::pattern(n, (1..n).map(|j| (j - 1, j)));
         for j in 0..n {
             let p = h.diag_pos(j);
