@@ -352,3 +352,34 @@ fn compare_single_nlp_gives_every_backend_the_same_nlp() {
     let md = std::fs::read_to_string(rep.with_extension("md")).unwrap();
     assert!(md.contains("(the same for every backend)"), "{md}");
 }
+
+#[test]
+fn the_alms_inner_iterations_count_against_max_iter() {
+    // One NLP solve (no coarse grids, no refinement) of scenario 1 from its
+    // straight-line start needs more than 15 inner iterations: at
+    // `--max-iter 15` the ALM stops at the iteration limit, its stage's
+    // counter `inner_iterations` at 15.
+    let d = tmp("alm-max-iter");
+    let out = d.join("s.json");
+    let o = ctp(&[
+        "solve",
+        "scenarios/scenario1.json",
+        "--solver",
+        "alm",
+        "--max-iter",
+        "15",
+        "--no-multiresolution",
+        "--no-refine",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let t = common::text(&o);
+    assert!(t.contains("iteration limit"), "{t}");
+    let sol: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let stage = &sol["stages"][0];
+    assert_eq!(stage["status"], "iteration_limit", "{stage}");
+    assert_eq!(stage["counters"]["inner_iterations"], 15, "{stage}");
+    assert!(stage["iterations"].as_u64().unwrap() <= 15, "{stage}");
+}

@@ -164,7 +164,7 @@ pub struct Settings {
     pub feasibility_tol: f64,
     /// Tolerance on the (scaled) KKT stationarity residual.
     pub optimality_tol: f64,
-    /// Iteration limit (outer iterations for ALM).
+    /// Iteration limit (for ALM: of the inner iterations over the solve).
     pub max_iterations: usize,
     /// Wall-time limit in seconds.
     pub time_limit_s: f64,

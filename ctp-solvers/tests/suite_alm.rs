@@ -66,6 +66,46 @@ fn iteration_and_time_limits() {
 }
 
 #[test]
+fn max_iterations_bounds_the_inner_iterations() {
+    // Rosenbrock in 10 variables: one outer iteration (no rows) whose inner
+    // solve takes more than 15 projected Newton iterations.
+    let p = suite::problem("rosenbrock_ext10").unwrap();
+    let full = Alm.solve(&p.problem, &Settings::default(), None).unwrap();
+    assert_eq!(full.status, Status::Converged, "{}", full.message);
+    let inner = full.counters["inner_iterations"];
+    assert!(inner > 15, "{inner} inner iterations");
+    let cut = Alm
+        .solve(
+            &p.problem,
+            &Settings::default().with_max_iterations(15),
+            None,
+        )
+        .unwrap();
+    assert_eq!(cut.status, Status::IterationLimit, "{}", cut.message);
+    assert_eq!(cut.counters["inner_iterations"], 15, "{}", cut.message);
+    assert!(cut.iterations <= 15 && cut.iterations == cut.history.len() - 1);
+    // with rows: the total over the outer iterations
+    let p = suite::problem("hs071").unwrap();
+    let full = Alm.solve(&p.problem, &Settings::default(), None).unwrap();
+    let inner = full.counters["inner_iterations"] as usize;
+    assert!(
+        full.iterations > 1 && inner > full.iterations,
+        "{}",
+        full.message
+    );
+    let limit = inner / 2;
+    let cut = Alm
+        .solve(
+            &p.problem,
+            &Settings::default().with_max_iterations(limit),
+            None,
+        )
+        .unwrap();
+    assert_eq!(cut.status, Status::IterationLimit, "{}", cut.message);
+    assert!(cut.counters["inner_iterations"] as usize <= limit);
+}
+
+#[test]
 fn options_are_checked() {
     let p = suite::problem("hs035").unwrap();
     let ok = Settings::default()
@@ -201,7 +241,7 @@ fn coarse_grid(name: &str) {
     p4.set_collocation(25);
     let nlp = p4.build(&p4.initial_guess()).unwrap();
     let s = Settings::default()
-        .with_max_iterations(100)
+        .with_max_iterations(3000)
         .with_print_level(
             std::env::var("ALM_PRINT")
                 .ok()

@@ -213,6 +213,20 @@ impl Cache {
         })
     }
 
+    /// The per-solve counters of [`crate::Outcome::counters`]: inner
+    /// iterations (the ones `max_iterations` bounds), model passes and
+    /// sparse factorizations.
+    pub(super) fn counters(&self) -> std::collections::BTreeMap<String, u64> {
+        [
+            ("inner_iterations", self.inner_iters),
+            ("model_passes", self.passes_total),
+            ("factorizations", self.factors),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v as u64))
+        .collect()
+    }
+
     /// `psi(x) - f(x) + sum_i y_i^2 / (2 rho)`, i.e. the penalty part
     /// `sum_i rho/2 dist(g_i + y_i/rho, [l_i, u_i])^2` (the constant is left
     /// out: it does not change the minimizer and only costs digits).

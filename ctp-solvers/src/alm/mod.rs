@@ -23,12 +23,13 @@
 //! After each subproblem: `y <- yhat` (safeguarded to `|y| <= 1e12`), the
 //! infeasibility-complementarity measure `V = ||g - P(g + y_old/rho)||_inf`
 //! (ALGENCAN's) is compared with the previous one and, if it did not drop by
-//! the factor 0.25, `rho <- 10 rho` (up to 1e12). The inner tolerance starts at
+//! the factor `decrease_factor`, `rho <- rho_factor rho` (up to `rho_max`;
+//! the options' defaults: `Params::default`). The inner tolerance starts at
 //! 0.1 and falls by 10 per outer iteration down to `optimality_tol` (at once
 //! when there are no rows, with a warm start, or as soon as a subproblem
 //! solution meets the feasibility target); it is scaled by the `s_d` of the
 //! current multipliers like the outer stationarity test. The initial penalty
-//! is `rho = 10`; every subproblem starts from the previous solution.
+//! is `rho_init`; every subproblem starts from the previous solution.
 //!
 //! Converged requires all of: the true `max_violation <= 0.1 feasibility_tol`,
 //! `V <= 0.1 feasibility_tol` (which also enforces complementarity; see
@@ -122,8 +123,12 @@
 //! starting point): objective, true `max_violation`, projected gradient of the
 //! Lagrangian, the infinity norm of the outer step `x_k - x_{k-1}` as
 //! `step_length`, and the `rho` used in that subproblem as `penalty`.
-//! `iterations` counts outer iterations (`Settings::max_iterations` limits
-//! them); the message reports the total of inner iterations. Bound
+//! `iterations` counts outer iterations; `Settings::max_iterations` limits
+//! the total of **inner** iterations over the solve (each inner solve also
+//! stops at `inner_max_iter`), and at that total the solve stops with
+//! `IterationLimit` (unless it converged); `counters` holds
+//! `inner_iterations`, `model_passes` and `factorizations`, and the
+//! message the totals too. Bound
 //! multipliers: `z_i = -(grad f + J^T lambda)_i` at an active bound when the
 //! sign is right (`z = z_u - z_l`), else 0.
 //!
@@ -131,10 +136,9 @@
 //! their derivatives are non-finite at an accepted point, or a line search
 //! ends without an acceptable point after meeting non-finite values.
 //!
-//! Options (`Settings::options`): `rho_init` (10), `rho_max` (1e12),
-//! `rho_factor` (10, > 1), `decrease_factor` (0.25, in (0, 1]),
-//! `inner_max_iter` (500), `hessian_modification` (`eigen`, or `shift`);
-//! the table is [`crate::options::ALM`], and an
+//! Options (`Settings::options`): `rho_init`, `rho_max`, `rho_factor`,
+//! `decrease_factor`, `inner_max_iter`, `hessian_modification`; the table
+//! (values; defaults: `Params::default`) is [`crate::options::ALM`], and an
 //! unknown key or a bad value is an error listing the known keys.
 //!
 //! The method is deterministic: no randomness, no threads, no hashing.
@@ -390,6 +394,16 @@ impl<'a> Outer<'a> {
         if let Some(stop) = self.stop_test(&at, why) {
             return Some(stop);
         }
+        let limit = self.settings.max_iterations;
+        if self.c.inner_iters >= limit {
+            return Some((
+                Status::IterationLimit,
+                format!(
+                    "{} inner iterations, the limit max_iterations = {limit}",
+                    self.c.inner_iters
+                ),
+            ));
+        }
         self.update_penalty(v);
         if self.elapsed() > self.settings.time_limit_s {
             return Some((Status::TimeLimit, String::new()));
@@ -399,7 +413,8 @@ impl<'a> Outer<'a> {
 
     /// The bound-constrained subproblem from the current point, to the
     /// inner tolerance scaled like the outer stationarity test (`s_d` of
-    /// the current multipliers).
+    /// the current multipliers), within `inner_max_iter` and what is left
+    /// of `max_iterations` for the inner iterations of the whole solve.
     fn inner_solve(&mut self) -> (Inner, String) {
         let (n, m) = (self.c.n, self.c.m);
         let sd_y = (self.y.iter().map(|a| a.abs()).sum::<f64>() / ((m + n).max(1) as f64))
@@ -412,7 +427,9 @@ impl<'a> Outer<'a> {
             &self.y,
             self.rho,
             self.omega * sd_y,
-            self.params.inner_max_iter,
+            self.params
+                .inner_max_iter
+                .min(self.settings.max_iterations - self.c.inner_iters),
             &deadline,
         )
     }
@@ -599,7 +616,7 @@ impl<'a> Outer<'a> {
             history: self.history,
             stats: self.ev.stats,
             message,
-            counters: Default::default(),
+            counters: self.c.counters(),
         }
     }
 }
