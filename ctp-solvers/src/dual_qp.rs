@@ -351,34 +351,7 @@ pub fn solve_probed(
     if !finite_data(h, g, rows, dl, du) {
         return Err(DualQpError::NonFinite);
     }
-    // H = L L', J = L^{-T} (column k of J is row k of L^{-1}).
-    let hmax = (0..n).map(|i| h[i * n + i].abs()).fold(0.0f64, f64::max);
-    let mut chol = Cholesky::new(n);
-    if !chol.factor(h, 0.0, 1e-14 * hmax.max(1e-300)) {
-        return Err(DualQpError::NotConvex);
-    }
-    let mut linv = Mat::<f64>::zeros(n, n);
-    invert_lower_triangular(linv.as_mut(), chol.l.as_ref(), Par::Seq);
-    let mut jm = vec![0.0; n * n];
-    for k in 0..n {
-        for i in 0..=k {
-            jm[k * n + i] = linv[(k, i)];
-        }
-    }
-    // x = -H^{-1} g = -J J' g
-    let mut x = vec![0.0; n];
-    {
-        let mut jtg = vec![0.0; n];
-        for k in 0..n {
-            jtg[k] = jm[k * n..k * n + n].iter().zip(g).map(|(a, b)| a * b).sum();
-        }
-        for k in 0..n {
-            let c = -jtg[k];
-            for (xi, jk) in x.iter_mut().zip(&jm[k * n..k * n + n]) {
-                *xi += c * jk;
-            }
-        }
-    }
+    let (jm, mut x) = unconstrained(h, g)?;
     let mut w = Work {
         n,
         rows,
@@ -393,10 +366,11 @@ pub fn solve_probed(
         in_var: vec![false; n],
     };
     let norms: Vec<f64> = (0..m).map(|i| rows.norm2(i)).collect();
-    let mut d = vec![0.0; n];
-    let mut z = vec![0.0; n];
-    let mut rdir = vec![0.0; n];
-    let mut iterations = 0u32;
+    let mut dirs = Dirs {
+        d: vec![0.0; n],
+        z: vec![0.0; n],
+        r: vec![0.0; n],
+    };
     let limit = 20 * (n + m) as u32 + 100;
     let mut cand: Vec<Con> = Vec::new();
     let mut scan: Vec<(f64, Con)> = Vec::new();
@@ -421,7 +395,89 @@ pub fn solve_probed(
         }
     };
 
-    // Equalities first (rows with lo == hi, fixed variables).
+    let mut iterations = add_equalities(&mut w, &b_of, dl, du, &mut x, &mut dirs)?;
+    if !warm.is_empty() {
+        iterations += warm_start(&mut w, warm, &b_of, &norms, g, &mut x);
+    }
+    loop {
+        if iterations > limit {
+            return Err(DualQpError::IterationLimit);
+        }
+        let next = next_violated(&w, &b_of, &norms, dl, du, &x, &mut cand, &mut scan);
+        let Some((p, s_p)) = next else { break };
+        add_violated(
+            &mut w,
+            &b_of,
+            p,
+            s_p,
+            &mut x,
+            &mut dirs,
+            &mut iterations,
+            limit,
+        )?;
+    }
+    if x.iter().any(|v| !v.is_finite()) {
+        return Err(DualQpError::NonFinite);
+    }
+    Ok(solution(&w, x, iterations, probes))
+}
+
+/// Scratch directions of one step: `J' n` of the constraint's normal, the
+/// primal step direction and the multipliers' (see [`step_dirs`]).
+struct Dirs {
+    d: Vec<f64>,
+    z: Vec<f64>,
+    r: Vec<f64>,
+}
+
+/// The factor of `H = L L'`, `J = L^{-T}` (column `k` of `J` is row `k` of
+/// `L^{-1}`; row-major in the result) and the unconstrained minimizer `x =
+/// -H^{-1} g = -J J' g`.
+fn unconstrained(h: &[f64], g: &[f64]) -> Result<(Vec<f64>, Vec<f64>), DualQpError> {
+    let n = g.len();
+    let hmax = (0..n).map(|i| h[i * n + i].abs()).fold(0.0f64, f64::max);
+    let mut chol = Cholesky::new(n);
+    if !chol.factor(h, 0.0, 1e-14 * hmax.max(1e-300)) {
+        return Err(DualQpError::NotConvex);
+    }
+    let mut linv = Mat::<f64>::zeros(n, n);
+    invert_lower_triangular(linv.as_mut(), chol.l.as_ref(), Par::Seq);
+    let mut jm = vec![0.0; n * n];
+    for k in 0..n {
+        for i in 0..=k {
+            jm[k * n + i] = linv[(k, i)];
+        }
+    }
+    let mut x = vec![0.0; n];
+    let mut jtg = vec![0.0; n];
+    for k in 0..n {
+        jtg[k] = jm[k * n..k * n + n].iter().zip(g).map(|(a, b)| a * b).sum();
+    }
+    for k in 0..n {
+        let c = -jtg[k];
+        for (xi, jk) in x.iter_mut().zip(&jm[k * n..k * n + n]) {
+            *xi += c * jk;
+        }
+    }
+    Ok((jm, x))
+}
+
+/// The equalities first (rows with `lo == hi`, fixed variables), each
+/// with the sign that makes it violated or active, by full steps; one
+/// dependent on those already active is skipped when consistent. Returns
+/// the iterations.
+fn add_equalities(
+    w: &mut Work<'_>,
+    b_of: &dyn Fn(Con) -> f64,
+    dl: &[f64],
+    du: &[f64],
+    x: &mut [f64],
+    dirs: &mut Dirs,
+) -> Result<u32, DualQpError> {
+    let (n, rows) = (w.n, w.rows);
+    let m = rows.len();
+    let Dirs { d, z, r: rdir } = dirs;
+    let mut iterations = 0;
     let mut eqs: Vec<Con> = Vec::new();
     for i in 0..m {
         if rows.lo[i] == rows.hi[i] && rows.lo[i].is_finite() {
@@ -435,7 +491,7 @@ pub fn solve_probed(
     }
     for c0 in eqs {
         let mut c = c0;
-        let mut s = w.normal_dot(c, &x) - b_of(c);
+        let mut s = w.normal_dot(c, x) - b_of(c);
         if s > 0.0 {
             c = match c {
                 Con::Row(i, _) => Con::Row(i, -1.0),
@@ -443,9 +499,9 @@ pub fn solve_probed(
             };
             s = -s;
         }
-        w.jt_normal(c, &mut d);
+        w.jt_normal(c, d);
         let q = w.q();
-        let zn = step_dirs(&w, &d, &mut z, &mut rdir);
+        let zn = step_dirs(w, d, z, rdir);
         let tol = 1e-12 * (1.0 + b_of(c).abs());
         if zn <= 1e-14 * d.iter().map(|v| v * v).sum::<f64>().max(1e-300) {
             // dependent on the equalities already active
@@ -455,132 +511,154 @@ pub fn solve_probed(
             return Err(DualQpError::Infeasible);
         }
         let t = if s < -tol { -s / zn } else { 0.0 };
-        for (xi, zi) in x.iter_mut().zip(&z) {
+        for (xi, zi) in x.iter_mut().zip(z.iter()) {
             *xi += t * zi;
         }
         for k in 0..q {
             w.u[k] -= t * rdir[k];
         }
-        if !w.add(c, t, true, &mut d, &z) {
+        if !w.add(c, t, true, d, z) {
             return Err(DualQpError::Infeasible);
         }
         iterations += 1;
     }
+    Ok(iterations)
+}
 
-    if !warm.is_empty() {
-        iterations += warm_start(&mut w, warm, &b_of, &norms, g, &mut x);
+/// The next violated inactive inequality and its value `sign a'x - b`:
+/// from the list of the last full scan (most violated first, each
+/// re-checked at the current point), or a new scan when the list is used
+/// up. Any violated constraint is a valid choice of the method; the list
+/// saves a scan over all rows per active-set change.
+#[allow(clippy::too_many_arguments)]
+fn next_violated(
+    w: &Work<'_>,
+    b_of: &dyn Fn(Con) -> f64,
+    norms: &[f64],
+    dl: &[f64],
+    du: &[f64],
+    x: &[f64],
+    cand: &mut Vec<Con>,
+    scan: &mut Vec<(f64, Con)>,
+) -> Option<(Con, f64)> {
+    let (n, rows) = (w.n, w.rows);
+    while let Some(c) = cand.pop() {
+        let active = w.is_active(c);
+        let s = w.normal_dot(c, x) - b_of(c);
+        if !active && s < -1e-11 * (1.0 + b_of(c).abs()) {
+            return Some((c, s));
+        }
     }
+    scan.clear();
+    for i in 0..rows.len() {
+        if w.in_row[i] || norms[i] == 0.0 {
+            continue;
+        }
+        let v = rows.dot(i, x);
+        let (lo, hi) = (rows.lo[i], rows.hi[i]);
+        if v < lo - 1e-11 * (1.0 + lo.abs()) {
+            scan.push(((lo - v) / norms[i], Con::Row(i, 1.0)));
+        } else if v > hi + 1e-11 * (1.0 + hi.abs()) {
+            scan.push(((v - hi) / norms[i], Con::Row(i, -1.0)));
+        }
+    }
+    for jv in 0..n {
+        if w.in_var[jv] {
+            continue;
+        }
+        let v = x[jv];
+        if v < dl[jv] - 1e-11 * (1.0 + dl[jv].abs()) {
+            scan.push((dl[jv] - v, Con::Var(jv, 1.0)));
+        } else if v > du[jv] + 1e-11 * (1.0 + du[jv].abs()) {
+            scan.push((v - du[jv], Con::Var(jv, -1.0)));
+        }
+    }
+    // ascending violation (ties: stable by index), popped from the end
+    scan.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let keep = scan.len().min(CANDIDATES);
+    cand.extend(scan[scan.len() - keep..].iter().map(|e| e.1));
+    cand.pop().map(|c| (c, w.normal_dot(c, x) - b_of(c)))
+}
 
+/// The steps that make the violated `p` (value `s_p`) active: partial
+/// steps drop the first inequality whose multiplier reaches zero, the
+/// full step adds `p` (Goldfarb and Idnani's step loop).
+#[allow(clippy::too_many_arguments)]
+fn add_violated(
+    w: &mut Work<'_>,
+    b_of: &dyn Fn(Con) -> f64,
+    p: Con,
+    mut s_p: f64,
+    x: &mut [f64],
+    dirs: &mut Dirs,
+    iterations: &mut u32,
+    limit: u32,
+) -> Result<(), DualQpError> {
+    let Dirs { d, z, r: rdir } = dirs;
+    let mut u_p = 0.0;
     loop {
-        if iterations > limit {
+        *iterations += 1;
+        if *iterations > limit {
             return Err(DualQpError::IterationLimit);
         }
-        // Next violated inactive inequality: from the list of the last full
-        // scan (most violated first, each re-checked at the current point),
-        // or a new scan when the list is used up. Any violated constraint
-        // is a valid choice of the method; the list saves a scan over all
-        // rows per active-set change.
-        let mut best = None;
-        while let Some(c) = cand.pop() {
-            let active = w.is_active(c);
-            let s = w.normal_dot(c, &x) - b_of(c);
-            if !active && s < -1e-11 * (1.0 + b_of(c).abs()) {
-                best = Some((c, s));
-                break;
+        w.jt_normal(p, d);
+        let q = w.q();
+        let zn = step_dirs(w, d, z, rdir);
+        // partial step: first inequality multiplier to reach zero
+        let mut t1 = f64::INFINITY;
+        let mut kdrop = usize::MAX;
+        for k in 0..q {
+            if !w.eq[k] && rdir[k] > 0.0 {
+                let t = w.u[k] / rdir[k];
+                if t < t1 {
+                    t1 = t;
+                    kdrop = k;
+                }
             }
         }
-        if best.is_none() {
-            scan.clear();
-            for i in 0..m {
-                if w.in_row[i] || norms[i] == 0.0 {
-                    continue;
-                }
-                let v = rows.dot(i, &x);
-                let (lo, hi) = (rows.lo[i], rows.hi[i]);
-                if v < lo - 1e-11 * (1.0 + lo.abs()) {
-                    scan.push(((lo - v) / norms[i], Con::Row(i, 1.0)));
-                } else if v > hi + 1e-11 * (1.0 + hi.abs()) {
-                    scan.push(((v - hi) / norms[i], Con::Row(i, -1.0)));
-                }
-            }
-            for jv in 0..n {
-                if w.in_var[jv] {
-                    continue;
-                }
-                let v = x[jv];
-                if v < dl[jv] - 1e-11 * (1.0 + dl[jv].abs()) {
-                    scan.push((dl[jv] - v, Con::Var(jv, 1.0)));
-                } else if v > du[jv] + 1e-11 * (1.0 + du[jv].abs()) {
-                    scan.push((v - du[jv], Con::Var(jv, -1.0)));
-                }
-            }
-            // ascending violation (ties: stable by index), popped from the end
-            scan.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let keep = scan.len().min(CANDIDATES);
-            cand.extend(scan[scan.len() - keep..].iter().map(|e| e.1));
-            if let Some(c) = cand.pop() {
-                best = Some((c, w.normal_dot(c, &x) - b_of(c)));
+        let dn2 = d.iter().map(|v| v * v).sum::<f64>();
+        let t2 = if zn > 1e-14 * dn2.max(1e-300) {
+            -s_p / zn
+        } else {
+            f64::INFINITY
+        };
+        let t = t1.min(t2);
+        if !t.is_finite() {
+            return Err(DualQpError::Infeasible);
+        }
+        for k in 0..q {
+            w.u[k] -= t * rdir[k];
+        }
+        u_p += t;
+        if t2.is_finite() {
+            for (xi, zi) in x.iter_mut().zip(z.iter()) {
+                *xi += t * zi;
             }
         }
-        let Some((p, mut s_p)) = best else { break };
-        // Step loop for p.
-        let mut u_p = 0.0;
-        loop {
-            iterations += 1;
-            if iterations > limit {
-                return Err(DualQpError::IterationLimit);
-            }
-            w.jt_normal(p, &mut d);
-            let q = w.q();
-            let zn = step_dirs(&w, &d, &mut z, &mut rdir);
-            // partial step: first inequality multiplier to reach zero
-            let mut t1 = f64::INFINITY;
-            let mut kdrop = usize::MAX;
-            for k in 0..q {
-                if !w.eq[k] && rdir[k] > 0.0 {
-                    let t = w.u[k] / rdir[k];
-                    if t < t1 {
-                        t1 = t;
-                        kdrop = k;
-                    }
-                }
-            }
-            let dn2 = d.iter().map(|v| v * v).sum::<f64>();
-            let t2 = if zn > 1e-14 * dn2.max(1e-300) {
-                -s_p / zn
-            } else {
-                f64::INFINITY
-            };
-            let t = t1.min(t2);
-            if !t.is_finite() {
+        if t2 <= t1 {
+            if !w.add(p, u_p, false, d, z) {
                 return Err(DualQpError::Infeasible);
             }
-            for k in 0..q {
-                w.u[k] -= t * rdir[k];
-            }
-            u_p += t;
-            if t2.is_finite() {
-                for (xi, zi) in x.iter_mut().zip(&z) {
-                    *xi += t * zi;
-                }
-            }
-            if t2 <= t1 {
-                if !w.add(p, u_p, false, &mut d, &z) {
-                    return Err(DualQpError::Infeasible);
-                }
-                break;
-            }
-            // drop the blocking constraint and continue with p
-            w.drop(kdrop, &mut []);
-            // (stays negative but for roundoff: the partial step is shorter
-            // than the full one)
-            s_p = (w.normal_dot(p, &x) - b_of(p)).min(0.0);
+            return Ok(());
         }
+        // drop the blocking constraint and continue with p
+        w.drop(kdrop, &mut []);
+        // (stays negative but for roundoff: the partial step is shorter
+        // than the full one)
+        s_p = (w.normal_dot(p, x) - b_of(p)).min(0.0);
     }
+}
 
-    if x.iter().any(|v| !v.is_finite()) {
-        return Err(DualQpError::NonFinite);
-    }
+/// The solution at `x`: multipliers of the active set (sign convention of
+/// [`DualQpSol`]), the active inequalities, the probes' images and the
+/// number of active constraints.
+fn solution(
+    w: &Work<'_>,
+    x: Vec<f64>,
+    iterations: u32,
+    probes: &[Probe],
+) -> (DualQpSol, Vec<Vec<f64>>, usize) {
+    let (n, m) = (w.n, w.rows.len());
     let mut lambda = vec![0.0; m];
     let mut zb = vec![0.0; n];
     for (k, c) in w.act.iter().enumerate() {
@@ -599,7 +677,7 @@ pub fn solve_probed(
                 .collect()
         })
         .collect();
-    Ok((
+    (
         DualQpSol {
             d: x,
             lambda,
@@ -609,200 +687,7 @@ pub fn solve_probed(
         },
         images,
         q,
-    ))
-}
-
-/// The warm start of [`solve`]: after the equalities, make the guessed
-/// inequalities `warm` active all at once ([`add_block`]; skipping those
-/// that no longer exist, repeat, are already active or are nearly
-/// dependent on the active set), then drop the one with the most negative
-/// multiplier and recompute the minimizer on the face of the rest, until no
-/// multiplier is negative: the invariant of the method (the minimizer on
-/// the active face, dual feasible). Returns the active-set changes made
-/// (each guess added counts as one).
-///
-/// Adding the guesses one Householder update at a time cost `O(n^2)` each
-/// at BLAS-2 speed, and at 16 aircraft (`n` = 976, about 600 guesses) it
-/// was most of each QP. Tried and dropped: dropping every negative
-/// multiplier at once and factoring the rest again (up to three rounds):
-/// on 16 aircraft, N_c = 25, the main loop then added back 1000-1800
-/// constraints per early QP and the solve went from 50 to 59 s.
-fn warm_start(
-    w: &mut Work<'_>,
-    warm: &[Con],
-    b_of: &dyn Fn(Con) -> f64,
-    norms: &[f64],
-    g: &[f64],
-    x: &mut [f64],
-) -> u32 {
-    let n = w.n;
-    let m = norms.len();
-    let mut seen_row = vec![false; m];
-    let mut seen_var = vec![false; n];
-    let guess: Vec<Con> = warm
-        .iter()
-        .copied()
-        .filter(|&c| {
-            let fresh = match c {
-                Con::Row(i, _) => {
-                    i < m && norms[i] > 0.0 && !std::mem::replace(&mut seen_row[i], true)
-                }
-                Con::Var(j, _) => j < n && !std::mem::replace(&mut seen_var[j], true),
-            };
-            fresh && !w.is_active(c) && b_of(c).is_finite()
-        })
-        .collect();
-    let mut changes = add_block(w, &guess) as u32;
-    // the multipliers on each face from J'g, which the drops rotate along
-    // with J (O(q^2) per drop); the minimizer itself once at the end
-    let mut c = jt_vec(w, g);
-    face_multipliers(w, b_of, &c);
-    loop {
-        let worst = (0..w.q())
-            .filter(|&k| !w.eq[k] && w.u[k] < 0.0)
-            .min_by(|&a, &b| w.u[a].total_cmp(&w.u[b]));
-        let Some(k) = worst else {
-            face_minimizer(w, b_of, g, x);
-            return changes;
-        };
-        w.drop(k, &mut c);
-        changes += 1;
-        face_multipliers(w, b_of, &c);
-    }
-}
-
-/// Add the constraints `cons` (inactive, distinct) to the active set at
-/// once, by blocks (BLAS-3) instead of one Householder update each: with
-/// `D = J' N` for their normals `N`, its trailing rows `D_2 = Q_2 [R_22; 0]`
-/// (faer's blocked QR), `R <- [[R_11, D_1], [0, R_22]]` and `J_2 <- J_2
-/// Q_2`. A constraint nearly dependent on those before it (`|R_jj| <= 1e-6
-/// max |D_j|`, the test of the one-at-a-time warm start) is left out and
-/// the rest factored again (removing a dependent column leaves the others'
-/// `R_jj` as they were); the main loop adds it if the QP needs it. The
-/// multipliers of the new constraints are left at 0: the caller computes
-/// the face minimizer. Returns the number added.
-fn add_block(w: &mut Work<'_>, cons: &[Con]) -> usize {
-    use faer::linalg::householder::{
-        apply_block_householder_sequence_on_the_right_in_place_scratch,
-        apply_block_householder_sequence_on_the_right_in_place_with_conj,
-    };
-    use faer::linalg::qr::no_pivoting::factor as qr;
-    use faer::Conj;
-    let n = w.n;
-    let q = w.q();
-    let cons = &cons[..cons.len().min(n - q)];
-    if cons.is_empty() {
-        return 0;
-    }
-    // D = J' N, streaming J once (column k of J against every normal:
-    // one gather per normal entry from a column in cache, where J' n_c
-    // one constraint at a time gathers from all of J for each); the
-    // normals' entries (sign included) gathered first
-    let mut ptr = Vec::with_capacity(cons.len() + 1);
-    let (mut cols, mut vals) = (Vec::new(), Vec::new());
-    ptr.push(0);
-    for &c in cons {
-        match c {
-            Con::Row(i, s) => {
-                for p in w.rows.ptr[i]..w.rows.ptr[i + 1] {
-                    cols.push(w.rows.col[p]);
-                    vals.push(s * w.rows.val[w.rows.src[p]]);
-                }
-            }
-            Con::Var(jv, s) => {
-                cols.push(jv);
-                vals.push(s);
-            }
-        }
-        ptr.push(cols.len());
-    }
-    // D row-major (each column of J writes one contiguous row of D); the
-    // constraints still in play are the columns `keep`
-    let nc = cons.len();
-    let mut dt = vec![0.0; n * nc];
-    for (jk, row) in w.j.chunks_exact(n).zip(dt.chunks_exact_mut(nc)) {
-        for (ci, o) in row.iter_mut().enumerate() {
-            let (a, b) = (ptr[ci], ptr[ci + 1]);
-            *o = cols[a..b]
-                .iter()
-                .zip(&vals[a..b])
-                .map(|(&c, &v)| v * jk[c])
-                .sum();
-        }
-    }
-    let mut scale = vec![0.0f64; nc];
-    for row in dt.chunks_exact(nc) {
-        for (s, &v) in scale.iter_mut().zip(row) {
-            *s = s.max(v.abs());
-        }
-    }
-    let mut keep: Vec<usize> = (0..nc).collect();
-    let p = n - q;
-    loop {
-        // (k <= p: `cons` was cut to the free dimensions)
-        let k = keep.len();
-        if k == 0 {
-            return 0;
-        }
-        let mut d2 = Mat::<f64>::zeros(p, k);
-        for (c, &ci) in keep.iter().enumerate() {
-            for r in 0..p {
-                d2[(r, c)] = dt[(q + r) * nc + ci];
-            }
-        }
-        let bs = qr::recommended_block_size::<f64>(p, k);
-        let mut hf = Mat::<f64>::zeros(bs, k);
-        let req = qr::qr_in_place_scratch::<f64>(p, k, bs, Par::Seq, Default::default())
-            .or(apply_block_householder_sequence_on_the_right_in_place_scratch::<f64>(p, bs, n));
-        let mut buf = faer::dyn_stack::MemBuffer::new(req);
-        let stack = faer::dyn_stack::MemStack::new(&mut buf);
-        qr::qr_in_place(
-            d2.as_mut(),
-            hf.as_mut(),
-            Par::Seq,
-            stack,
-            Default::default(),
-        );
-        // dependent columns: drop them and factor the rest again
-        let before = keep.len();
-        let mut c = 0;
-        keep.retain(|&ci| {
-            let rjj = d2[(c, c)].abs();
-            c += 1;
-            !(scale[ci] == 0.0 || rjj <= 1e-6 * scale[ci])
-        });
-        if keep.len() < before {
-            continue;
-        }
-        // J_2 <- J_2 Q_2
-        let stack = faer::dyn_stack::MemStack::new(&mut buf);
-        apply_block_householder_sequence_on_the_right_in_place_with_conj(
-            d2.as_ref(),
-            hf.as_ref(),
-            Conj::No,
-            MatMut::from_column_major_slice_mut(&mut w.j[q * n..], n, p),
-            Par::Seq,
-            stack,
-        );
-        // R's new columns: D_1 above, R_22 below
-        for (c, &ci) in keep.iter().enumerate() {
-            let dst = (q + c) * n;
-            for r in 0..q {
-                w.r[dst + r] = dt[r * nc + ci];
-            }
-            for r in 0..=c {
-                w.r[dst + q + r] = d2[(r, c)];
-            }
-        }
-        for &ci in &keep {
-            let c = cons[ci];
-            w.act.push(c);
-            w.u.push(0.0);
-            w.eq.push(false);
-            w.mark(c, true);
-        }
-        return k;
-    }
+    )
 }
 
 /// The minimizer of the QP on the face `N'x = b` of the active set and its
@@ -878,342 +763,8 @@ fn step_dirs(w: &Work<'_>, d: &[f64], z: &mut [f64], r: &mut [f64]) -> f64 {
     zn
 }
 
+mod warm;
+use warm::warm_start;
+
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use clarabel::algebra::CscMatrix;
-    use clarabel::solver::*;
-
-    /// Dense rows to the sparse layout.
-    struct Dense {
-        ptr: Vec<usize>,
-        col: Vec<usize>,
-        src: Vec<usize>,
-        val: Vec<f64>,
-    }
-    impl Dense {
-        fn rows<'a>(&'a self, lo: &'a [f64], hi: &'a [f64]) -> Rows<'a> {
-            Rows {
-                ptr: &self.ptr,
-                col: &self.col,
-                src: &self.src,
-                val: &self.val,
-                lo,
-                hi,
-            }
-        }
-    }
-
-    fn sparse(a: &[Vec<f64>]) -> Dense {
-        let (mut ptr, mut col, mut src, mut val) = (vec![0], vec![], vec![], vec![]);
-        for row in a {
-            for (j, &v) in row.iter().enumerate() {
-                if v != 0.0 {
-                    col.push(j);
-                    src.push(val.len());
-                    val.push(v);
-                }
-            }
-            ptr.push(col.len());
-        }
-        Dense { ptr, col, src, val }
-    }
-
-    /// Reference solution by clarabel.
-    #[allow(clippy::too_many_arguments)]
-    fn reference(
-        h: &[f64],
-        g: &[f64],
-        a: &[Vec<f64>],
-        lo: &[f64],
-        hi: &[f64],
-        dl: &[f64],
-        du: &[f64],
-    ) -> Option<Vec<f64>> {
-        let n = g.len();
-        let (mut pi, mut pj, mut pv) = (vec![], vec![], vec![]);
-        for r in 0..n {
-            for c in r..n {
-                if h[r * n + c] != 0.0 {
-                    pi.push(r);
-                    pj.push(c);
-                    pv.push(h[r * n + c]);
-                }
-            }
-        }
-        let p = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
-        let (mut ai, mut aj, mut av, mut b) = (vec![], vec![], vec![], vec![]);
-        let mut nr = 0;
-        let mut eq = 0;
-        for (i, row) in a.iter().enumerate() {
-            if lo[i] == hi[i] {
-                for (j, &v) in row.iter().enumerate() {
-                    ai.push(nr);
-                    aj.push(j);
-                    av.push(v);
-                }
-                b.push(lo[i]);
-                nr += 1;
-                eq += 1;
-            }
-        }
-        for (i, row) in a.iter().enumerate() {
-            if lo[i] == hi[i] {
-                continue;
-            }
-            for (sgn, bound) in [(-1.0, -lo[i]), (1.0, hi[i])] {
-                if bound.is_finite() {
-                    for (j, &v) in row.iter().enumerate() {
-                        ai.push(nr);
-                        aj.push(j);
-                        av.push(sgn * v);
-                    }
-                    b.push(bound);
-                    nr += 1;
-                }
-            }
-        }
-        for j in 0..n {
-            for (sgn, bound) in [(-1.0, -dl[j]), (1.0, du[j])] {
-                if bound.is_finite() {
-                    ai.push(nr);
-                    aj.push(j);
-                    av.push(sgn);
-                    b.push(bound);
-                    nr += 1;
-                }
-            }
-        }
-        let am = CscMatrix::new_from_triplets(nr, n, ai, aj, av);
-        let mut cones = vec![];
-        if eq > 0 {
-            cones.push(SupportedConeT::ZeroConeT(eq));
-        }
-        if nr > eq {
-            cones.push(SupportedConeT::NonnegativeConeT(nr - eq));
-        }
-        let st = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .tol_gap_abs(1e-11)
-            .tol_gap_rel(1e-11)
-            .tol_feas(1e-11)
-            .build()
-            .unwrap();
-        let mut s = DefaultSolver::new(&p, g, &am, &b, &cones, st).unwrap();
-        s.solve();
-        matches!(s.solution.status, SolverStatus::Solved).then(|| s.solution.x.clone())
-    }
-
-    /// Seeded pseudo-random numbers in [-1, 1) (the workspace's `rand`).
-    struct Rng(rand::rngs::Xoshiro256PlusPlus);
-    impl Rng {
-        fn new(seed: u64) -> Self {
-            Rng(rand::SeedableRng::seed_from_u64(seed))
-        }
-        fn next(&mut self) -> f64 {
-            rand::RngExt::random_range(&mut self.0, -1.0..1.0)
-        }
-    }
-
-    fn objective(h: &[f64], g: &[f64], x: &[f64]) -> f64 {
-        let n = g.len();
-        let mut f = 0.0;
-        for r in 0..n {
-            f += g[r] * x[r];
-            for c in 0..n {
-                f += 0.5 * x[r] * h[r * n + c] * x[c];
-            }
-        }
-        f
-    }
-
-    #[test]
-    fn random_qps_match_clarabel_and_satisfy_kkt() {
-        let mut rng = Rng::new(0x9e37_79b9_7f4a_7c15);
-        let mut solved = 0;
-        let mut warm_saved = 0u32;
-        for case in 0..60 {
-            let n = 3 + case % 9;
-            let m = 2 + (case * 7) % 25;
-            // H = B'B + 0.1 I
-            let b: Vec<f64> = (0..n * n).map(|_| rng.next()).collect();
-            let mut h = vec![0.0; n * n];
-            for r in 0..n {
-                for c in 0..n {
-                    h[r * n + c] = (0..n).map(|k| b[k * n + r] * b[k * n + c]).sum::<f64>()
-                        + if r == c { 0.1 } else { 0.0 };
-                }
-            }
-            let g: Vec<f64> = (0..n).map(|_| 3.0 * rng.next()).collect();
-            let a: Vec<Vec<f64>> = (0..m)
-                .map(|_| {
-                    (0..n)
-                        .map(|_| {
-                            let v = rng.next();
-                            if v.abs() < 0.3 {
-                                0.0
-                            } else {
-                                v
-                            }
-                        })
-                        .collect()
-                })
-                .collect();
-            // feasible by construction around a random point x0
-            let x0: Vec<f64> = (0..n).map(|_| rng.next()).collect();
-            let (mut lo, mut hi) = (vec![], vec![]);
-            for (i, row) in a.iter().enumerate() {
-                let v: f64 = row.iter().zip(&x0).map(|(p, q)| p * q).sum();
-                match i % 4 {
-                    0 => {
-                        lo.push(v - 0.2 * rng.next().abs());
-                        hi.push(f64::INFINITY);
-                    }
-                    1 => {
-                        lo.push(f64::NEG_INFINITY);
-                        hi.push(v + 0.2 * rng.next().abs());
-                    }
-                    2 if i < 3 => {
-                        lo.push(v);
-                        hi.push(v);
-                    }
-                    _ => {
-                        lo.push(v - 0.3 * rng.next().abs());
-                        hi.push(v + 0.3 * rng.next().abs());
-                    }
-                }
-            }
-            let dl: Vec<f64> = x0.iter().map(|v| v - 0.5).collect();
-            let du: Vec<f64> = x0
-                .iter()
-                .enumerate()
-                .map(|(j, v)| if j % 3 == 0 { f64::INFINITY } else { v + 0.5 })
-                .collect();
-            let s = sparse(&a);
-            let rows = s.rows(&lo, &hi);
-            let sol = solve(&h, &g, &rows, &dl, &du, &[]).expect("feasible QP");
-            // warm starts from the right active set and from a wrong guess
-            // (random sides of random rows and variables) solve the same QP
-            let exact = solve(&h, &g, &rows, &dl, &du, &sol.active).expect("warm");
-            let mut guess: Vec<Con> = Vec::new();
-            for k in 0..a.len() + n {
-                let (take, sign) = (rng.next() > 0.3, rng.next().signum());
-                if take && k < a.len() {
-                    guess.push(Con::Row(k, sign));
-                } else if take {
-                    guess.push(Con::Var(k - a.len(), sign));
-                }
-            }
-            let wrong = solve(&h, &g, &rows, &dl, &du, &guess).expect("warm from a guess");
-            for other in [&exact, &wrong] {
-                let dev = other
-                    .d
-                    .iter()
-                    .zip(&sol.d)
-                    .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
-                assert!(dev < 1e-7, "warm start moved the solution by {dev}");
-            }
-            let eqs = lo.iter().zip(&hi).filter(|(l, h)| l == h).count() as u32;
-            assert!(
-                exact.iterations <= eqs + sol.active.len() as u32,
-                "warm start from the solution's active set: {} changes for {} + {}",
-                exact.iterations,
-                eqs,
-                sol.active.len()
-            );
-            warm_saved += sol.iterations - exact.iterations.min(sol.iterations);
-            // KKT: stationarity, feasibility, sign and complementarity
-            let mut res: Vec<f64> = (0..n)
-                .map(|r| g[r] + (0..n).map(|c| h[r * n + c] * sol.d[c]).sum::<f64>() + sol.z[r])
-                .collect();
-            for (i, row) in a.iter().enumerate() {
-                for j in 0..n {
-                    res[j] += row[j] * sol.lambda[i];
-                }
-                let v: f64 = row.iter().zip(&sol.d).map(|(p, q)| p * q).sum();
-                assert!(v >= lo[i] - 1e-9 && v <= hi[i] + 1e-9, "row {i} infeasible");
-                if sol.lambda[i] > 1e-10 {
-                    assert!((v - hi[i]).abs() < 1e-8, "upper multiplier off the bound");
-                }
-                if sol.lambda[i] < -1e-10 {
-                    assert!((v - lo[i]).abs() < 1e-8, "lower multiplier off the bound");
-                }
-            }
-            assert!(res.iter().all(|r| r.abs() < 1e-8), "stationarity {res:?}");
-            if let Some(xr) = reference(&h, &g, &a, &lo, &hi, &dl, &du) {
-                let (f1, f2) = (objective(&h, &g, &sol.d), objective(&h, &g, &xr));
-                assert!((f1 - f2).abs() <= 1e-6 * (1.0 + f2.abs()), "{f1} vs {f2}");
-                solved += 1;
-            }
-        }
-        assert!(solved >= 50, "clarabel solved only {solved} references");
-        assert!(warm_saved > 0, "warm starts never saved a change");
-    }
-
-    #[test]
-    fn infeasible_and_nonconvex_are_reported() {
-        let h = vec![1.0, 0.0, 0.0, 1.0];
-        let g = vec![0.0, 0.0];
-        let s = sparse(&[vec![1.0, 1.0], vec![1.0, 1.0]]);
-        let (lo, hi) = (vec![1.0, f64::NEG_INFINITY], vec![f64::INFINITY, 0.0]);
-        let rows = s.rows(&lo, &hi);
-        let inf = [f64::INFINITY; 2];
-        let ninf = [f64::NEG_INFINITY; 2];
-        assert_eq!(
-            solve(&h, &g, &rows, &ninf, &inf, &[]).unwrap_err(),
-            DualQpError::Infeasible
-        );
-        let hn = vec![1.0, 0.0, 0.0, -1.0];
-        assert_eq!(
-            solve(&hn, &g, &rows, &ninf, &inf, &[]).unwrap_err(),
-            DualQpError::NotConvex
-        );
-    }
-
-    /// Only the values the rows read must be finite (a block's rows read
-    /// a part of the whole Jacobian's value array).
-    #[test]
-    fn only_the_values_read_are_checked() {
-        let h = vec![1.0, 0.0, 0.0, 1.0];
-        let g = vec![-1.0, 0.0];
-        let (ptr, col, src) = ([0, 1], [0], [1]);
-        let (lo, hi) = ([f64::NEG_INFINITY], [0.5]);
-        let inf = [f64::INFINITY; 2];
-        let ninf = [f64::NEG_INFINITY; 2];
-        let unread_nan = [f64::NAN, 1.0];
-        let rows = |val| Rows {
-            ptr: &ptr,
-            col: &col,
-            src: &src,
-            val,
-            lo: &lo,
-            hi: &hi,
-        };
-        // d_0 <= 0.5 binds: d = (0.5, 0)
-        let sol = solve(&h, &g, &rows(&unread_nan), &ninf, &inf, &[]).unwrap();
-        assert!(
-            (sol.d[0] - 0.5).abs() < 1e-12 && sol.d[1] == 0.0,
-            "{:?}",
-            sol.d
-        );
-        let read_nan = [1.0, f64::NAN];
-        assert_eq!(
-            solve(&h, &g, &rows(&read_nan), &ninf, &inf, &[]).unwrap_err(),
-            DualQpError::NonFinite
-        );
-    }
-
-    #[test]
-    fn dependent_consistent_equalities_are_accepted() {
-        let h = vec![2.0, 0.0, 0.0, 2.0];
-        let g = vec![-2.0, -5.0];
-        let s = sparse(&[vec![1.0, 1.0], vec![2.0, 2.0]]);
-        let (lo, hi) = (vec![1.0, 2.0], vec![1.0, 2.0]);
-        let rows = s.rows(&lo, &hi);
-        let inf = [f64::INFINITY; 2];
-        let ninf = [f64::NEG_INFINITY; 2];
-        let sol = solve(&h, &g, &rows, &ninf, &inf, &[]).unwrap();
-        // min (x-1)^2 + (y-2.5)^2 on x + y = 1: x = -0.25, y = 1.25
-        assert!((sol.d[0] + 0.25).abs() < 1e-12 && (sol.d[1] - 1.25).abs() < 1e-12);
-    }
-}
+mod tests;

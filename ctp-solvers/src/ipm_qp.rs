@@ -1,3 +1,5 @@
+// Over 800 lines: one method (Mehrotra's predictor-corrector on one KKT
+// system), its phases the functions below; its tests are in ipm_qp/tests.rs.
 //! Sparse primal-dual interior-point method for the SQP's convex QP.
 //!
 //! Solves
@@ -27,6 +29,7 @@
 
 use crate::dense::Cholesky;
 use crate::dual_qp::{DualQpError, DualQpSol, Rows};
+use crate::eval::norm_inf;
 use crate::sparse::{SpSym, SparseChol};
 
 /// Most interior-point iterations.
@@ -44,9 +47,6 @@ const ACCEPT: f64 = 100.0;
 /// Iterative-refinement steps per Newton direction.
 const REFINE: usize = 1;
 
-/// A saved iterate: merit, d, w, s, y.
-type Iterate = (f64, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
-
 /// One inequality side `sign * a'd >= b`: row or variable.
 #[derive(Clone, Copy)]
 enum Side {
@@ -54,171 +54,272 @@ enum Side {
     Var(usize),
 }
 
-/// Solve the QP over the rows `sel` (see the module docs).
-pub fn solve(
-    h: &SpSym,
-    g: &[f64],
-    rows: &Rows<'_>,
-    sel: &[usize],
-    dl: &[f64],
-    du: &[f64],
-) -> Result<DualQpSol, DualQpError> {
-    let n = g.len();
-    let m = rows.lo.len();
-    if h.val.iter().chain(g).any(|v| !v.is_finite())
-        || sel
+/// The QP's sides (module docs): every finite inequality side
+/// `sign_k c_k'd >= b_k` of the rows `sel` and of the step bounds, the
+/// equality rows with their right-hand sides, and the fixed variables.
+struct Qp<'a> {
+    h: &'a SpSym,
+    g: &'a [f64],
+    rows: &'a Rows<'a>,
+    n: usize,
+    fixed: Vec<bool>,
+    side: Vec<Side>,
+    sign: Vec<f64>,
+    b: Vec<f64>,
+    eqs: Vec<usize>,
+    b_e: Vec<f64>,
+    /// `A_E'` columns restricted to free variables: sparse (column, value).
+    ae: Vec<Vec<(usize, f64)>>,
+}
+
+impl<'a> Qp<'a> {
+    fn new(
+        h: &'a SpSym,
+        g: &'a [f64],
+        rows: &'a Rows<'a>,
+        sel: &[usize],
+        dl: &[f64],
+        du: &[f64],
+    ) -> Self {
+        let n = g.len();
+        let fixed: Vec<bool> = (0..n).map(|j| dl[j] == du[j]).collect();
+        let mut side: Vec<Side> = Vec::new();
+        let mut sign: Vec<f64> = Vec::new();
+        let mut b: Vec<f64> = Vec::new();
+        let mut eqs: Vec<usize> = Vec::new();
+        for &i in sel {
+            let (lo, hi) = (rows.lo[i], rows.hi[i]);
+            if lo == hi {
+                if lo.is_finite() {
+                    eqs.push(i);
+                }
+                continue;
+            }
+            if lo.is_finite() {
+                side.push(Side::Row(i));
+                sign.push(1.0);
+                b.push(lo);
+            }
+            if hi.is_finite() {
+                side.push(Side::Row(i));
+                sign.push(-1.0);
+                b.push(-hi);
+            }
+        }
+        for j in 0..n {
+            if fixed[j] {
+                continue;
+            }
+            if dl[j].is_finite() {
+                side.push(Side::Var(j));
+                sign.push(1.0);
+                b.push(dl[j]);
+            }
+            if du[j].is_finite() {
+                side.push(Side::Var(j));
+                sign.push(-1.0);
+                b.push(-du[j]);
+            }
+        }
+        let b_e: Vec<f64> = eqs.iter().map(|&i| rows.lo[i]).collect();
+        let ae: Vec<Vec<(usize, f64)>> = eqs
             .iter()
-            .any(|&i| (rows.ptr[i]..rows.ptr[i + 1]).any(|k| !rows.val[rows.src[k]].is_finite()))
-        || dl.iter().chain(du).any(|v| v.is_nan())
-    {
-        return Err(DualQpError::NonFinite);
+            .map(|&i| {
+                (rows.ptr[i]..rows.ptr[i + 1])
+                    .filter(|&p| !fixed[rows.col[p]])
+                    .map(|p| (rows.col[p], rows.val[rows.src[p]]))
+                    .collect()
+            })
+            .collect();
+        Qp {
+            h,
+            g,
+            rows,
+            n,
+            fixed,
+            side,
+            sign,
+            b,
+            eqs,
+            b_e,
+            ae,
+        }
     }
-    let fixed: Vec<bool> = (0..n).map(|j| dl[j] == du[j]).collect();
-    let row_dot = |i: usize, x: &[f64]| -> f64 {
+
+    /// Inequality sides.
+    fn nk(&self) -> usize {
+        self.side.len()
+    }
+
+    /// Equality rows.
+    fn ne(&self) -> usize {
+        self.eqs.len()
+    }
+
+    /// `a_i'x`.
+    fn row_dot(&self, i: usize, x: &[f64]) -> f64 {
+        let rows = self.rows;
         let mut s = 0.0;
         for k in rows.ptr[i]..rows.ptr[i + 1] {
             s += rows.val[rows.src[k]] * x[rows.col[k]];
         }
         s
-    };
-    // Constraints.
-    let mut side: Vec<Side> = Vec::new();
-    let mut sign: Vec<f64> = Vec::new();
-    let mut b: Vec<f64> = Vec::new();
-    let mut eqs: Vec<usize> = Vec::new();
-    for &i in sel {
-        let (lo, hi) = (rows.lo[i], rows.hi[i]);
-        if lo == hi {
-            if lo.is_finite() {
-                eqs.push(i);
-            }
-            continue;
-        }
-        if lo.is_finite() {
-            side.push(Side::Row(i));
-            sign.push(1.0);
-            b.push(lo);
-        }
-        if hi.is_finite() {
-            side.push(Side::Row(i));
-            sign.push(-1.0);
-            b.push(-hi);
-        }
     }
-    for j in 0..n {
-        if fixed[j] {
-            continue;
-        }
-        if dl[j].is_finite() {
-            side.push(Side::Var(j));
-            sign.push(1.0);
-            b.push(dl[j]);
-        }
-        if du[j].is_finite() {
-            side.push(Side::Var(j));
-            sign.push(-1.0);
-            b.push(-du[j]);
-        }
-    }
-    let nk = side.len();
-    let ne = eqs.len();
-    let b_e: Vec<f64> = eqs.iter().map(|&i| rows.lo[i]).collect();
 
-    // Pattern of M: H, the cliques of the inequality rows, the diagonal.
-    let mut pat: Vec<(usize, usize)> = Vec::new();
-    for c in 0..n {
-        for p in h.col_ptr[c]..h.col_ptr[c + 1] {
-            pat.push((h.row_idx[p], c));
+    /// `c_k'x`.
+    fn con_dot(&self, k: usize, x: &[f64]) -> f64 {
+        match self.side[k] {
+            Side::Row(i) => self.sign[k] * self.row_dot(i, x),
+            Side::Var(j) => self.sign[k] * x[j],
         }
     }
-    let mut last_row = usize::MAX;
-    for k in 0..nk {
-        if let Side::Row(i) = side[k] {
-            if i == last_row {
-                continue;
+
+    /// `out += t * c_k` (skipping fixed columns when `free_only`).
+    fn con_axpy(&self, k: usize, t: f64, out: &mut [f64], free_only: bool) {
+        let rows = self.rows;
+        match self.side[k] {
+            Side::Row(i) => {
+                for p in rows.ptr[i]..rows.ptr[i + 1] {
+                    let c = rows.col[p];
+                    if !(free_only && self.fixed[c]) {
+                        out[c] += t * self.sign[k] * rows.val[rows.src[p]];
+                    }
+                }
             }
-            last_row = i;
+            Side::Var(j) => out[j] += t * self.sign[k],
+        }
+    }
+
+    /// `out -= sum_e w_e a_e` over the equality rows.
+    fn sub_eq_rows(&self, w: &[f64], out: &mut [f64]) {
+        let rows = self.rows;
+        for e in 0..self.ne() {
+            let i = self.eqs[e];
             for p in rows.ptr[i]..rows.ptr[i + 1] {
-                for q in p..rows.ptr[i + 1] {
-                    let (a, c) = (rows.col[p], rows.col[q]);
-                    if !fixed[a] && !fixed[c] {
-                        pat.push((a, c));
+                out[rows.col[p]] -= w[e] * rows.val[rows.src[p]];
+            }
+        }
+    }
+
+    /// Zero the fixed variables' components.
+    fn zero_fixed(&self, v: &mut [f64]) {
+        for j in 0..self.n {
+            if self.fixed[j] {
+                v[j] = 0.0;
+            }
+        }
+    }
+}
+
+/// The reduced KKT system: `M = H + C' D C` (sparse; fixed columns
+/// identity) with its sparse Cholesky factor, and the equalities' Schur
+/// complement `A_E M^{-1} A_E'` with its dense factor.
+struct Kkt {
+    mm: SpSym,
+    /// Position in `mm` of each entry of `H`.
+    h_pos: Vec<usize>,
+    /// Clique positions in `mm` per inequality side (row sides only;
+    /// `usize::MAX` for fixed columns), side `k`'s from `clique_start[k]`.
+    clique_start: Vec<usize>,
+    clique: Vec<usize>,
+    chol: SparseChol,
+    /// `M^{-1} A_E'`, column-major `n x ne`.
+    minv_ae: Vec<f64>,
+    schur_a: Vec<f64>,
+    schur: Cholesky,
+}
+
+impl Kkt {
+    /// The pattern of `M` (`H`, the cliques of the inequality rows, the
+    /// diagonal), the positions in it, its symbolic analysis.
+    fn new(q: &Qp<'_>) -> Result<Self, DualQpError> {
+        let (h, rows, n, nk, ne) = (q.h, q.rows, q.n, q.nk(), q.ne());
+        let fixed = &q.fixed;
+        let mut pat: Vec<(usize, usize)> = Vec::new();
+        for c in 0..n {
+            for p in h.col_ptr[c]..h.col_ptr[c + 1] {
+                pat.push((h.row_idx[p], c));
+            }
+        }
+        let mut last_row = usize::MAX;
+        for k in 0..nk {
+            if let Side::Row(i) = q.side[k] {
+                if i == last_row {
+                    continue;
+                }
+                last_row = i;
+                for p in rows.ptr[i]..rows.ptr[i + 1] {
+                    for r in p..rows.ptr[i + 1] {
+                        let (a, c) = (rows.col[p], rows.col[r]);
+                        if !fixed[a] && !fixed[c] {
+                            pat.push((a, c));
+                        }
                     }
                 }
             }
         }
-    }
-    let mut mm = SpSym::pattern(n, pat);
-    // Positions: H entries, clique entries of each row side (once per row).
-    let h_pos: Vec<usize> = (0..n)
-        .flat_map(|c| (h.col_ptr[c]..h.col_ptr[c + 1]).map(move |p| (p, c)))
-        .map(|(p, c)| mm.find(h.row_idx[p], c).expect("in pattern"))
-        .collect();
-    // clique positions per inequality row, usize::MAX for fixed columns
-    let mut clique_start = vec![0usize; nk + 1];
-    let mut clique: Vec<usize> = Vec::new();
-    for k in 0..nk {
-        if let Side::Row(i) = side[k] {
-            for p in rows.ptr[i]..rows.ptr[i + 1] {
-                for q in p..rows.ptr[i + 1] {
-                    let (a, c) = (rows.col[p], rows.col[q]);
-                    clique.push(if fixed[a] || fixed[c] {
-                        usize::MAX
-                    } else {
-                        mm.find(a, c).expect("in pattern")
-                    });
-                }
-            }
-        }
-        clique_start[k + 1] = clique.len();
-    }
-    let mut chol = SparseChol::analyze(&mm).map_err(|_| DualQpError::NotConvex)?;
-
-    // c_k'x
-    let con_dot = |k: usize, x: &[f64]| -> f64 {
-        match side[k] {
-            Side::Row(i) => sign[k] * row_dot(i, x),
-            Side::Var(j) => sign[k] * x[j],
-        }
-    };
-    // out += t * c_k (skipping fixed columns when `free_only`)
-    let con_axpy = |k: usize, t: f64, out: &mut [f64], free_only: bool| match side[k] {
-        Side::Row(i) => {
-            for p in rows.ptr[i]..rows.ptr[i + 1] {
-                let c = rows.col[p];
-                if !(free_only && fixed[c]) {
-                    out[c] += t * sign[k] * rows.val[rows.src[p]];
-                }
-            }
-        }
-        Side::Var(j) => out[j] += t * sign[k],
-    };
-
-    // Factor M = H + C' D C (fixed columns: identity).
-    let assemble = |mm: &mut SpSym, dk: &[f64]| {
-        mm.val.fill(0.0);
-        for (q, &p) in h_pos.iter().enumerate() {
-            mm.val[p] += h.val[q];
-        }
+        let mm = SpSym::pattern(n, pat);
+        let h_pos: Vec<usize> = (0..n)
+            .flat_map(|c| (h.col_ptr[c]..h.col_ptr[c + 1]).map(move |p| (p, c)))
+            .map(|(p, c)| mm.find(h.row_idx[p], c).expect("in pattern"))
+            .collect();
+        let mut clique_start = vec![0usize; nk + 1];
+        let mut clique: Vec<usize> = Vec::new();
         for k in 0..nk {
-            match side[k] {
+            if let Side::Row(i) = q.side[k] {
+                for p in rows.ptr[i]..rows.ptr[i + 1] {
+                    for r in p..rows.ptr[i + 1] {
+                        let (a, c) = (rows.col[p], rows.col[r]);
+                        clique.push(if fixed[a] || fixed[c] {
+                            usize::MAX
+                        } else {
+                            mm.find(a, c).expect("in pattern")
+                        });
+                    }
+                }
+            }
+            clique_start[k + 1] = clique.len();
+        }
+        let chol = SparseChol::analyze(&mm).map_err(|_| DualQpError::NotConvex)?;
+        Ok(Kkt {
+            mm,
+            h_pos,
+            clique_start,
+            clique,
+            chol,
+            minv_ae: vec![0.0; n * ne],
+            schur_a: vec![0.0; ne * ne],
+            schur: Cholesky::new(ne),
+        })
+    }
+
+    /// `M = H + C' D C` with `D = diag(dk)` (fixed columns: identity).
+    fn assemble(&mut self, q: &Qp<'_>, dk: &[f64]) {
+        let (rows, n) = (q.rows, q.n);
+        let mm = &mut self.mm;
+        mm.val.fill(0.0);
+        for (r, &p) in self.h_pos.iter().enumerate() {
+            mm.val[p] += q.h.val[r];
+        }
+        for k in 0..q.nk() {
+            match q.side[k] {
                 Side::Row(i) => {
-                    let mut e = clique_start[k];
+                    let mut e = self.clique_start[k];
                     for p in rows.ptr[i]..rows.ptr[i + 1] {
                         let vp = rows.val[rows.src[p]];
-                        for q in p..rows.ptr[i + 1] {
-                            let pos = clique[e];
+                        for r in p..rows.ptr[i + 1] {
+                            let pos = self.clique[e];
                             e += 1;
                             if pos == usize::MAX {
                                 continue;
                             }
-                            let vq = rows.val[rows.src[q]];
-                            // an off-diagonal clique entry (p != q) stands
+                            let vq = rows.val[rows.src[r]];
+                            // an off-diagonal clique entry (p != r) stands
                             // for both (a, c) and (c, a): once in the upper
                             // triangle; a repeated column is a diagonal
                             // entry hit twice
-                            let same = rows.col[p] == rows.col[q];
-                            let f = if p != q && same { 2.0 } else { 1.0 };
+                            let same = rows.col[p] == rows.col[r];
+                            let f = if p != r && same { 2.0 } else { 1.0 };
                             mm.val[pos] += f * dk[k] * vp * vq;
                         }
                     }
@@ -230,7 +331,7 @@ pub fn solve(
             }
         }
         for j in 0..n {
-            if fixed[j] {
+            if q.fixed[j] {
                 for p in mm.col_ptr[j]..mm.col_ptr[j + 1] {
                     mm.val[p] = 0.0;
                 }
@@ -242,72 +343,31 @@ pub fn solve(
         for c in 0..n {
             for p in mm.col_ptr[c]..mm.col_ptr[c + 1] {
                 let r = mm.row_idx[p];
-                if r != c && fixed[r] {
+                if r != c && q.fixed[r] {
                     mm.val[p] = 0.0;
                 }
             }
         }
-    };
-    // A_E' columns restricted to free variables: sparse (column, value).
-    let ae: Vec<Vec<(usize, f64)>> = eqs
-        .iter()
-        .map(|&i| {
-            (rows.ptr[i]..rows.ptr[i + 1])
-                .filter(|&p| !fixed[rows.col[p]])
-                .map(|p| (rows.col[p], rows.val[rows.src[p]]))
-                .collect()
-        })
-        .collect();
-    let sp_dot = |a: &[(usize, f64)], x: &[f64]| -> f64 { a.iter().map(|&(c, v)| v * x[c]).sum() };
-    // M^{-1} A_E', column-major n x ne
-    let mut minv_ae: Vec<f64> = vec![0.0; n * ne];
-    let mut schur_a = vec![0.0; ne * ne];
-    let mut schur = Cholesky::new(ne);
-
-    // Solve [M -A_E'; A_E 0] [dd; dw] = [r1; r2] (fixed components of r1
-    // must be zero).
-    let kkt_solve = |chol: &mut SparseChol,
-                     schur: &mut Cholesky,
-                     minv_ae: &[f64],
-                     r1: &[f64],
-                     r2: &[f64]|
-     -> (Vec<f64>, Vec<f64>) {
-        let mut dd = r1.to_vec();
-        chol.solve(&mut dd);
-        if ne == 0 {
-            return (dd, Vec::new());
-        }
-        // S dw = r2 - A_E M^{-1} r1
-        let mut rhs: Vec<f64> = (0..ne).map(|e| r2[e] - sp_dot(&ae[e], &dd)).collect();
-        chol_solve_dense(schur, &mut rhs);
-        for e in 0..ne {
-            for (x, v) in dd.iter_mut().zip(&minv_ae[e * n..e * n + n]) {
-                *x += rhs[e] * v;
-            }
-        }
-        (dd, rhs)
-    };
-
-    // Starting point: M with D = 1, least-squares-like d.
-    let mut d: Vec<f64> = (0..n).map(|j| if fixed[j] { dl[j] } else { 0.0 }).collect();
-    let mut w = vec![0.0; ne];
-    let dk0 = vec![1.0; nk];
-    assemble(&mut mm, &dk0);
-    if !factor_regularized(&mut chol, &mut mm, &fixed) {
-        return Err(DualQpError::NotConvex);
     }
-    let factor_schur = |chol: &mut SparseChol,
-                        schur: &mut Cholesky,
-                        schur_a: &mut [f64],
-                        minv_ae: &mut [f64]|
-     -> bool {
+
+    /// Factor `M` ([`factor_regularized`]).
+    fn factor(&mut self, q: &Qp<'_>) -> bool {
+        factor_regularized(&mut self.chol, &mut self.mm, &q.fixed)
+    }
+
+    /// `M^{-1} A_E'` and the factor of the Schur complement `A_E M^{-1}
+    /// A_E'` (with a small shift on dependent or nearly dependent
+    /// equalities); false when no shift up to `1e-4` of its diagonal works.
+    fn factor_schur(&mut self, q: &Qp<'_>) -> bool {
+        let (n, ne, ae) = (q.n, q.ne(), &q.ae);
+        let (minv_ae, schur_a) = (&mut self.minv_ae, &mut self.schur_a);
         minv_ae.fill(0.0);
         for e in 0..ne {
             for &(c, v) in &ae[e] {
                 minv_ae[e * n + c] += v;
             }
         }
-        chol.solve_many(minv_ae, ne);
+        self.chol.solve_many(minv_ae, ne);
         for e in 0..ne {
             for f in 0..ne {
                 schur_a[e * ne + f] = sp_dot(&ae[e], &minv_ae[f * n..f * n + n]);
@@ -333,7 +393,7 @@ pub fn solve(
         let floor = 1e-300f64.max(1e-16 * smax);
         let mut eps = 0.0;
         loop {
-            if schur.factor(schur_a, eps, floor) {
+            if self.schur.factor(schur_a, eps, floor) {
                 return true;
             }
             eps = if eps == 0.0 {
@@ -345,291 +405,408 @@ pub fn solve(
                 return false;
             }
         }
-    };
-    if !factor_schur(&mut chol, &mut schur, &mut schur_a, &mut minv_ae) {
+    }
+
+    /// Solve `[M -A_E'; A_E 0] [dd; dw] = [r1; r2]` (fixed components of
+    /// `r1` must be zero).
+    fn solve(&mut self, q: &Qp<'_>, r1: &[f64], r2: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let (n, ne) = (q.n, q.ne());
+        let mut dd = r1.to_vec();
+        self.chol.solve(&mut dd);
+        if ne == 0 {
+            return (dd, Vec::new());
+        }
+        // S dw = r2 - A_E M^{-1} r1
+        let mut rhs: Vec<f64> = (0..ne).map(|e| r2[e] - sp_dot(&q.ae[e], &dd)).collect();
+        chol_solve_dense(&self.schur, &mut rhs);
+        for e in 0..ne {
+            for (x, v) in dd.iter_mut().zip(&self.minv_ae[e * n..e * n + n]) {
+                *x += rhs[e] * v;
+            }
+        }
+        (dd, rhs)
+    }
+}
+
+/// `a'x` for a sparse `a`.
+fn sp_dot(a: &[(usize, f64)], x: &[f64]) -> f64 {
+    a.iter().map(|&(c, v)| v * x[c]).sum()
+}
+
+/// The primal-dual iterate: step `d`, equality multipliers `w`, slacks `s`
+/// and multipliers `y` of the inequality sides.
+#[derive(Clone)]
+struct Point {
+    d: Vec<f64>,
+    w: Vec<f64>,
+    s: Vec<f64>,
+    y: Vec<f64>,
+}
+
+/// The residuals at a point and the merit they make.
+struct Residuals {
+    /// Dual: `H d + g - C'y - A_E'w` (zero on fixed variables).
+    rd: Vec<f64>,
+    /// Inequalities: `C d - b - s`.
+    rp: Vec<f64>,
+    /// Equalities: `A_E d - b_E`.
+    re: Vec<f64>,
+    /// Complementarity `s'y / nk`.
+    mu: f64,
+    ynorm: f64,
+    /// Largest residual relative to its tolerance: converged at <= 1.
+    merit: f64,
+}
+
+/// Solve the QP over the rows `sel` (see the module docs): a starting
+/// point, Mehrotra iterations until the residuals are within [`TOL`] (or
+/// the best iterate within [`ACCEPT`] of it when the method stops), the
+/// multipliers in the SQP's convention.
+pub fn solve(
+    h: &SpSym,
+    g: &[f64],
+    rows: &Rows<'_>,
+    sel: &[usize],
+    dl: &[f64],
+    du: &[f64],
+) -> Result<DualQpSol, DualQpError> {
+    if h.val.iter().chain(g).any(|v| !v.is_finite())
+        || sel
+            .iter()
+            .any(|&i| (rows.ptr[i]..rows.ptr[i + 1]).any(|k| !rows.val[rows.src[k]].is_finite()))
+        || dl.iter().chain(du).any(|v| v.is_nan())
+    {
+        return Err(DualQpError::NonFinite);
+    }
+    let q = Qp::new(h, g, rows, sel, dl, du);
+    let mut kkt = Kkt::new(&q)?;
+    let mut p = start(&q, &mut kkt, dl)?;
+    let iterations = iterate(&q, &mut kkt, &mut p)?;
+    if p.d.iter().any(|v| !v.is_finite()) {
+        return Err(DualQpError::NonFinite);
+    }
+    let (lambda, z) = multipliers(&q, &p);
+    Ok(DualQpSol {
+        d: p.d,
+        lambda,
+        z,
+        iterations,
+        active: Vec::new(),
+    })
+}
+
+/// The starting point: `d` minimizes `1/2 d'(H + C'C)d + g'd - sum_k b_k
+/// c_k'd` subject to `A_E d = b_E` (the matrix with `D = 1`), the slacks
+/// shifted positive, `y = 1`.
+fn start(q: &Qp<'_>, kkt: &mut Kkt, dl: &[f64]) -> Result<Point, DualQpError> {
+    let (rows, n, nk, ne) = (q.rows, q.n, q.nk(), q.ne());
+    let mut d: Vec<f64> = (0..n)
+        .map(|j| if q.fixed[j] { dl[j] } else { 0.0 })
+        .collect();
+    let dk0 = vec![1.0; nk];
+    kkt.assemble(q, &dk0);
+    if !kkt.factor(q) {
+        return Err(DualQpError::NotConvex);
+    }
+    if !kkt.factor_schur(q) {
         return Err(DualQpError::Infeasible);
     }
-    {
-        // min 1/2 d'(H + C'C)d + g'd - sum_k b_k c_k'd s.t. A_E d = b_E
-        let mut r1: Vec<f64> = g.iter().map(|v| -v).collect();
-        for k in 0..nk {
-            con_axpy(k, b[k], &mut r1, true);
-        }
-        for j in 0..n {
-            if fixed[j] {
-                r1[j] = 0.0;
-            }
-        }
-        // constants of the fixed variables in the equalities
-        let r2: Vec<f64> = (0..ne)
-            .map(|e| {
-                let i = eqs[e];
-                let mut s = b_e[e];
-                for p in rows.ptr[i]..rows.ptr[i + 1] {
-                    let c = rows.col[p];
-                    if fixed[c] {
-                        s -= rows.val[rows.src[p]] * d[c];
-                    }
-                }
-                s
-            })
-            .collect();
-        let (dd, dw) = kkt_solve(&mut chol, &mut schur, &minv_ae, &r1, &r2);
-        for j in 0..n {
-            if !fixed[j] {
-                d[j] = dd[j];
-            }
-        }
-        w = dw;
+    let mut r1: Vec<f64> = q.g.iter().map(|v| -v).collect();
+    for k in 0..nk {
+        q.con_axpy(k, q.b[k], &mut r1, true);
     }
-    let mut s: Vec<f64> = (0..nk).map(|k| con_dot(k, &d) - b[k]).collect();
+    q.zero_fixed(&mut r1);
+    // constants of the fixed variables in the equalities
+    let r2: Vec<f64> = (0..ne)
+        .map(|e| {
+            let i = q.eqs[e];
+            let mut s = q.b_e[e];
+            for p in rows.ptr[i]..rows.ptr[i + 1] {
+                let c = rows.col[p];
+                if q.fixed[c] {
+                    s -= rows.val[rows.src[p]] * d[c];
+                }
+            }
+            s
+        })
+        .collect();
+    let (dd, w) = kkt.solve(q, &r1, &r2);
+    for j in 0..n {
+        if !q.fixed[j] {
+            d[j] = dd[j];
+        }
+    }
+    let mut s: Vec<f64> = (0..nk).map(|k| q.con_dot(k, &d) - q.b[k]).collect();
     let smin = s.iter().copied().fold(f64::INFINITY, f64::min);
     let shift = if smin.is_finite() && smin < 0.0 {
         -1.5 * smin
     } else {
         0.0
     };
-    let scale = (1.0 + norm_inf(&b)).min(1e3) * 1e-2;
+    let scale = (1.0 + norm_inf(&q.b)).min(1e3) * 1e-2;
     for v in s.iter_mut() {
         *v = (*v + shift).max(scale);
     }
-    let mut y = vec![1.0; nk];
+    Ok(Point {
+        d,
+        w,
+        s,
+        y: vec![1.0; nk],
+    })
+}
 
-    let gnorm = norm_inf(g) + 1.0;
-    let bnorm = norm_inf(&b).max(norm_inf(&b_e)) + 1.0;
-    let mut hd = vec![0.0; n];
-    let mut rd = vec![0.0; n];
-    let mut dk = vec![0.0; nk];
-    let mut iterations = 0u32;
-    // best iterate: (merit, d, w, s, y)
-    let mut best: Option<Iterate> = None;
-    loop {
-        // Residuals.
-        h.mul(&d, &mut hd);
-        for j in 0..n {
-            rd[j] = hd[j] + g[j];
-        }
-        for k in 0..nk {
-            con_axpy(k, -y[k], &mut rd, false);
-        }
-        for e in 0..ne {
-            let i = eqs[e];
-            for p in rows.ptr[i]..rows.ptr[i + 1] {
-                rd[rows.col[p]] -= w[e] * rows.val[rows.src[p]];
-            }
-        }
-        for j in 0..n {
-            if fixed[j] {
-                rd[j] = 0.0;
-            }
-        }
-        let rp: Vec<f64> = (0..nk).map(|k| con_dot(k, &d) - b[k] - s[k]).collect();
-        let re: Vec<f64> = (0..ne).map(|e| row_dot(eqs[e], &d) - b_e[e]).collect();
-        let mu = if nk > 0 {
-            s.iter().zip(&y).map(|(a, c)| a * c).sum::<f64>() / nk as f64
+/// The residuals at `p` and their merit (scaled by the gradient's,
+/// right-hand sides' and multipliers' norms).
+fn residuals(q: &Qp<'_>, p: &Point, gnorm: f64, bnorm: f64) -> Residuals {
+    let (n, nk, ne) = (q.n, q.nk(), q.ne());
+    let (mut hd, mut rd) = (vec![0.0; n], vec![0.0; n]);
+    q.h.mul(&p.d, &mut hd);
+    for j in 0..n {
+        rd[j] = hd[j] + q.g[j];
+    }
+    for k in 0..nk {
+        q.con_axpy(k, -p.y[k], &mut rd, false);
+    }
+    q.sub_eq_rows(&p.w, &mut rd);
+    q.zero_fixed(&mut rd);
+    let rp: Vec<f64> = (0..nk)
+        .map(|k| q.con_dot(k, &p.d) - q.b[k] - p.s[k])
+        .collect();
+    let re: Vec<f64> = (0..ne)
+        .map(|e| q.row_dot(q.eqs[e], &p.d) - q.b_e[e])
+        .collect();
+    let mu = if nk > 0 {
+        p.s.iter().zip(&p.y).map(|(a, c)| a * c).sum::<f64>() / nk as f64
+    } else {
+        0.0
+    };
+    let ynorm = norm_inf(&p.y).max(norm_inf(&p.w)) + 1.0;
+    let merit = (norm_inf(&rd) / (TOL * gnorm.max(ynorm)))
+        .max(norm_inf(&rp).max(norm_inf(&re)) / (TOL * bnorm))
+        .max(if nk > 0 {
+            mu / (TOL * ynorm.max(bnorm))
         } else {
             0.0
-        };
-        let ynorm = norm_inf(&y).max(norm_inf(&w)) + 1.0;
-        // largest residual relative to its tolerance: converged at <= 1
-        let merit = (norm_inf(&rd) / (TOL * gnorm.max(ynorm)))
-            .max(norm_inf(&rp).max(norm_inf(&re)) / (TOL * bnorm))
-            .max(if nk > 0 {
-                mu / (TOL * ynorm.max(bnorm))
-            } else {
-                0.0
-            });
+        });
+    Residuals {
+        rd,
+        rp,
+        re,
+        mu,
+        ynorm,
+        merit,
+    }
+}
+
+/// Mehrotra iterations from `p` until the merit is at most 1; when the
+/// method stops (iteration limit, diverging multipliers, roundoff, a
+/// factorization failing) the best iterate within [`ACCEPT`] is the
+/// solution, else the error. Returns the iterations.
+fn iterate(q: &Qp<'_>, kkt: &mut Kkt, p: &mut Point) -> Result<u32, DualQpError> {
+    let nk = q.nk();
+    let gnorm = norm_inf(q.g) + 1.0;
+    let bnorm = norm_inf(&q.b).max(norm_inf(&q.b_e)) + 1.0;
+    let mut dk = vec![0.0; nk];
+    let mut iterations = 0u32;
+    let mut best: Option<(f64, Point)> = None;
+    loop {
+        let r = residuals(q, p, gnorm, bnorm);
+        let merit = r.merit;
         if merit <= 1.0 {
-            break;
+            return Ok(iterations);
         }
         if merit.is_finite() && best.as_ref().is_none_or(|b| merit < b.0) {
-            best = Some((merit, d.clone(), w.clone(), s.clone(), y.clone()));
+            best = Some((merit, p.clone()));
         }
         let best_merit = best.as_ref().map_or(f64::INFINITY, |b| b.0);
         // Stop: iteration limit, diverging multipliers (inconsistent
         // constraints), or roundoff taking over (the residuals grow far
         // above the best seen).
-        let fail = if iterations >= MAX_ITER {
+        let mut fail = if iterations >= MAX_ITER {
             Some(DualQpError::IterationLimit)
-        } else if !merit.is_finite() || ynorm > 1e20 {
+        } else if !merit.is_finite() || r.ynorm > 1e20 {
             Some(DualQpError::Infeasible)
         } else if merit > 1e6 * best_merit {
             Some(DualQpError::IterationLimit)
         } else {
             None
         };
-        let mut fail = fail;
         if fail.is_none() {
             iterations += 1;
             for k in 0..nk {
-                dk[k] = y[k] / s[k];
+                dk[k] = p.y[k] / p.s[k];
             }
-            assemble(&mut mm, &dk);
-            if !factor_regularized(&mut chol, &mut mm, &fixed)
-                || !factor_schur(&mut chol, &mut schur, &mut schur_a, &mut minv_ae)
-            {
+            kkt.assemble(q, &dk);
+            if !kkt.factor(q) || !kkt.factor_schur(q) {
                 fail = Some(DualQpError::NotConvex);
             }
         }
         if let Some(e) = fail {
             // an iterate close to the tolerance is still the solution (to
             // ACCEPT times the tolerance)
-            match best.take() {
-                Some((bm, bd, bw, bs, by)) if bm <= ACCEPT => {
-                    (d, w, s, y) = (bd, bw, bs, by);
-                    break;
+            return match best.take() {
+                Some((bm, bp)) if bm <= ACCEPT => {
+                    *p = bp;
+                    Ok(iterations)
                 }
-                _ => return Err(e),
-            }
+                _ => Err(e),
+            };
         }
-        // Newton direction for complementarity target r_c = s y - target.
-        let direction = |chol: &mut SparseChol,
-                         schur: &mut Cholesky,
-                         rc: &[f64]|
-         -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
-            let mut r1: Vec<f64> = rd.iter().map(|v| -v).collect();
-            for k in 0..nk {
-                let t = (rc[k] + y[k] * rp[k]) / s[k];
-                con_axpy(k, -t, &mut r1, true);
-            }
-            for j in 0..n {
-                if fixed[j] {
-                    r1[j] = 0.0;
-                }
-            }
-            let r2: Vec<f64> = re.iter().map(|v| -v).collect();
-            let (mut dd, mut dw) = kkt_solve(chol, schur, &minv_ae, &r1, &r2);
-            let mut ds: Vec<f64> = (0..nk).map(|k| con_dot(k, &dd) + rp[k]).collect();
-            let mut dy: Vec<f64> = (0..nk).map(|k| -(rc[k] + y[k] * ds[k]) / s[k]).collect();
-            // Iterative refinement on the unreduced system: the reduced
-            // matrix is ill-conditioned near the end (y/s over many
-            // orders) and possibly regularized; only the first block
-            // row and the equalities carry an error.
-            for _ in 0..REFINE {
-                let mut e = vec![0.0; n];
-                h.mul(&dd, &mut e);
-                for j in 0..n {
-                    e[j] += rd[j];
-                }
-                for k in 0..nk {
-                    con_axpy(k, -dy[k], &mut e, false);
-                }
-                for q in 0..ne {
-                    let i = eqs[q];
-                    for p in rows.ptr[i]..rows.ptr[i + 1] {
-                        e[rows.col[p]] -= dw[q] * rows.val[rows.src[p]];
-                    }
-                }
-                for j in 0..n {
-                    e[j] = if fixed[j] { 0.0 } else { -e[j] };
-                }
-                let e2: Vec<f64> = (0..ne).map(|q| -(row_dot(eqs[q], &dd) + re[q])).collect();
-                let (cd, cw) = kkt_solve(chol, schur, &minv_ae, &e, &e2);
-                for j in 0..n {
-                    dd[j] += cd[j];
-                }
-                for q in 0..ne {
-                    dw[q] += cw[q];
-                }
-                for k in 0..nk {
-                    let cs = con_dot(k, &cd);
-                    ds[k] += cs;
-                    dy[k] -= y[k] * cs / s[k];
-                }
-            }
-            (dd, dw, ds, dy)
-        };
-        let max_step = |ds: &[f64], dy: &[f64]| -> f64 {
-            let mut a = 1.0f64;
-            for k in 0..nk {
-                if ds[k] < 0.0 {
-                    a = a.min(-s[k] / ds[k]);
-                }
-                if dy[k] < 0.0 {
-                    a = a.min(-y[k] / dy[k]);
-                }
-            }
-            a
-        };
-        // Predictor.
-        let rc_aff: Vec<f64> = (0..nk).map(|k| s[k] * y[k]).collect();
-        let (_, _, ds_a, dy_a) = direction(&mut chol, &mut schur, &rc_aff);
-        let a_aff = max_step(&ds_a, &dy_a);
-        let mu_aff = if nk > 0 {
-            (0..nk)
-                .map(|k| (s[k] + a_aff * ds_a[k]) * (y[k] + a_aff * dy_a[k]))
-                .sum::<f64>()
-                / nk as f64
-        } else {
-            0.0
-        };
-        let sigma = if mu > 0.0 {
-            (mu_aff / mu).powi(3).min(1.0)
-        } else {
-            0.0
-        };
-        // Corrector.
-        let rc: Vec<f64> = (0..nk)
-            .map(|k| s[k] * y[k] + ds_a[k] * dy_a[k] - sigma * mu)
-            .collect();
-        let (dd, dw, ds, dy) = direction(&mut chol, &mut schur, &rc);
-        let alpha = (0.995 * max_step(&ds, &dy)).min(1.0);
-        for j in 0..n {
-            d[j] += alpha * dd[j];
-        }
-        for e in 0..ne {
-            w[e] += alpha * dw[e];
-        }
+        predictor_corrector(q, kkt, p, &r);
+    }
+}
+
+/// One Mehrotra step: the affine direction, the centring `sigma = (mu_aff
+/// / mu)^3`, the corrected direction, 0.995 of the largest step keeping
+/// `s, y > 0`.
+fn predictor_corrector(q: &Qp<'_>, kkt: &mut Kkt, p: &mut Point, r: &Residuals) {
+    let (n, nk, ne) = (q.n, q.nk(), q.ne());
+    let (s, y) = (&p.s, &p.y);
+    let max_step = |ds: &[f64], dy: &[f64]| -> f64 {
+        let mut a = 1.0f64;
         for k in 0..nk {
-            s[k] = (s[k] + alpha * ds[k]).max(1e-300);
-            y[k] = (y[k] + alpha * dy[k]).max(1e-300);
+            if ds[k] < 0.0 {
+                a = a.min(-s[k] / ds[k]);
+            }
+            if dy[k] < 0.0 {
+                a = a.min(-y[k] / dy[k]);
+            }
         }
-    }
-    if d.iter().any(|v| !v.is_finite()) {
-        return Err(DualQpError::NonFinite);
-    }
-    // Multipliers in the SQP convention; inactive sides get zero.
-    let mut lambda = vec![0.0; m];
-    let mut z = vec![0.0; n];
-    for k in 0..nk {
-        if y[k] <= s[k] {
-            continue;
-        }
-        match side[k] {
-            Side::Row(i) => lambda[i] -= sign[k] * y[k],
-            Side::Var(j) => z[j] -= sign[k] * y[k],
-        }
+        a
+    };
+    // Predictor.
+    let rc_aff: Vec<f64> = (0..nk).map(|k| s[k] * y[k]).collect();
+    let (_, _, ds_a, dy_a) = direction(q, kkt, p, r, &rc_aff);
+    let a_aff = max_step(&ds_a, &dy_a);
+    let mu_aff = if nk > 0 {
+        (0..nk)
+            .map(|k| (s[k] + a_aff * ds_a[k]) * (y[k] + a_aff * dy_a[k]))
+            .sum::<f64>()
+            / nk as f64
+    } else {
+        0.0
+    };
+    let mu = r.mu;
+    let sigma = if mu > 0.0 {
+        (mu_aff / mu).powi(3).min(1.0)
+    } else {
+        0.0
+    };
+    // Corrector.
+    let rc: Vec<f64> = (0..nk)
+        .map(|k| s[k] * y[k] + ds_a[k] * dy_a[k] - sigma * mu)
+        .collect();
+    let (dd, dw, ds, dy) = direction(q, kkt, p, r, &rc);
+    let alpha = (0.995 * max_step(&ds, &dy)).min(1.0);
+    for j in 0..n {
+        p.d[j] += alpha * dd[j];
     }
     for e in 0..ne {
-        lambda[eqs[e]] -= w[e];
+        p.w[e] += alpha * dw[e];
     }
-    // Fixed variables: z_j from stationarity.
-    if fixed.iter().any(|&f| f) {
-        let mut r = vec![0.0; n];
-        h.mul(&d, &mut r);
+    for k in 0..nk {
+        p.s[k] = (p.s[k] + alpha * ds[k]).max(1e-300);
+        p.y[k] = (p.y[k] + alpha * dy[k]).max(1e-300);
+    }
+}
+
+/// The Newton direction `(dd, dw, ds, dy)` for the complementarity
+/// target `r_c = s y - target`, with [`REFINE`] steps of iterative
+/// refinement on the unreduced system: the reduced matrix is
+/// ill-conditioned near the end (`y/s` over many orders) and possibly
+/// regularized; only the first block row and the equalities carry an
+/// error.
+fn direction(
+    q: &Qp<'_>,
+    kkt: &mut Kkt,
+    p: &Point,
+    r: &Residuals,
+    rc: &[f64],
+) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
+    let (n, nk, ne) = (q.n, q.nk(), q.ne());
+    let (s, y) = (&p.s, &p.y);
+    let (rd, rp, re) = (&r.rd, &r.rp, &r.re);
+    let mut r1: Vec<f64> = rd.iter().map(|v| -v).collect();
+    for k in 0..nk {
+        let t = (rc[k] + y[k] * rp[k]) / s[k];
+        q.con_axpy(k, -t, &mut r1, true);
+    }
+    q.zero_fixed(&mut r1);
+    let r2: Vec<f64> = re.iter().map(|v| -v).collect();
+    let (mut dd, mut dw) = kkt.solve(q, &r1, &r2);
+    let mut ds: Vec<f64> = (0..nk).map(|k| q.con_dot(k, &dd) + rp[k]).collect();
+    let mut dy: Vec<f64> = (0..nk).map(|k| -(rc[k] + y[k] * ds[k]) / s[k]).collect();
+    for _ in 0..REFINE {
+        let mut e = vec![0.0; n];
+        q.h.mul(&dd, &mut e);
         for j in 0..n {
-            r[j] += g[j] + z[j];
+            e[j] += rd[j];
+        }
+        for k in 0..nk {
+            q.con_axpy(k, -dy[k], &mut e, false);
+        }
+        q.sub_eq_rows(&dw, &mut e);
+        for j in 0..n {
+            e[j] = if q.fixed[j] { 0.0 } else { -e[j] };
+        }
+        let e2: Vec<f64> = (0..ne)
+            .map(|i| -(q.row_dot(q.eqs[i], &dd) + re[i]))
+            .collect();
+        let (cd, cw) = kkt.solve(q, &e, &e2);
+        for j in 0..n {
+            dd[j] += cd[j];
+        }
+        for i in 0..ne {
+            dw[i] += cw[i];
+        }
+        for k in 0..nk {
+            let cs = q.con_dot(k, &cd);
+            ds[k] += cs;
+            dy[k] -= y[k] * cs / s[k];
+        }
+    }
+    (dd, dw, ds, dy)
+}
+
+/// Multipliers in the SQP convention (`H d + g + A' lambda + z = 0`);
+/// inactive sides (`s_k >= y_k`) get zero; fixed variables' `z_j` from
+/// stationarity.
+fn multipliers(q: &Qp<'_>, p: &Point) -> (Vec<f64>, Vec<f64>) {
+    let (rows, n, m) = (q.rows, q.n, q.rows.lo.len());
+    let mut lambda = vec![0.0; m];
+    let mut z = vec![0.0; n];
+    for k in 0..q.nk() {
+        if p.y[k] <= p.s[k] {
+            continue;
+        }
+        match q.side[k] {
+            Side::Row(i) => lambda[i] -= q.sign[k] * p.y[k],
+            Side::Var(j) => z[j] -= q.sign[k] * p.y[k],
+        }
+    }
+    for e in 0..q.ne() {
+        lambda[q.eqs[e]] -= p.w[e];
+    }
+    if q.fixed.iter().any(|&f| f) {
+        let mut r = vec![0.0; n];
+        q.h.mul(&p.d, &mut r);
+        for j in 0..n {
+            r[j] += q.g[j] + z[j];
         }
         for i in 0..m {
             if lambda[i] != 0.0 {
-                for p in rows.ptr[i]..rows.ptr[i + 1] {
-                    r[rows.col[p]] += lambda[i] * rows.val[rows.src[p]];
+                for k in rows.ptr[i]..rows.ptr[i + 1] {
+                    r[rows.col[k]] += lambda[i] * rows.val[rows.src[k]];
                 }
             }
         }
         for j in 0..n {
-            if fixed[j] {
+            if q.fixed[j] {
                 z[j] = -r[j];
             }
         }
     }
-    Ok(DualQpSol {
-        d,
-        lambda,
-        z,
-        iterations,
-        active: Vec::new(),
-    })
+    (lambda, z)
 }
 
 /// Factor `M`; when roundoff makes the (positive definite, but with
@@ -660,10 +837,6 @@ fn factor_regularized(chol: &mut SparseChol, mm: &mut SpSym, fixed: &[bool]) -> 
     false
 }
 
-fn norm_inf(v: &[f64]) -> f64 {
-    v.iter().fold(0.0f64, |a, &b| a.max(b.abs()))
-}
-
 /// Solve with the dense Cholesky factor `L` of [`Cholesky`] in place.
 fn chol_solve_dense(c: &Cholesky, b: &mut [f64]) {
     let n = b.len();
@@ -684,174 +857,4 @@ fn chol_solve_dense(c: &Cholesky, b: &mut [f64]) {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Seeded pseudo-random numbers in [-1, 1) (the workspace's `rand`).
-    struct Rng(rand::rngs::Xoshiro256PlusPlus);
-    impl Rng {
-        fn new(seed: u64) -> Self {
-            Rng(rand::SeedableRng::seed_from_u64(seed))
-        }
-        fn next(&mut self) -> f64 {
-            rand::RngExt::random_range(&mut self.0, -1.0..1.0)
-        }
-    }
-
-    /// A random sparse convex QP: banded H, rows with 3 nonzeros (some
-    /// equalities, some ranges, some one-sided), bounds on every variable
-    /// and one fixed variable.
-    #[allow(clippy::type_complexity)]
-    fn random_qp(
-        seed: u64,
-        n: usize,
-        m: usize,
-    ) -> (
-        SpSym,
-        Vec<f64>,
-        (Vec<usize>, Vec<usize>, Vec<usize>, Vec<f64>),
-        Vec<f64>,
-        Vec<f64>,
-        Vec<f64>,
-        Vec<f64>,
-    ) {
-        let mut r = Rng::new(seed);
-        let mut h = SpSym::pattern(n, (1..n).map(|j| (j - 1, j)));
-        for j in 0..n {
-            let p = h.diag_pos(j);
-            h.val[p] = 3.0 + r.next();
-            if j > 0 {
-                let q = h.find(j - 1, j).unwrap();
-                h.val[q] = 0.5 * r.next();
-            }
-        }
-        let g: Vec<f64> = (0..n).map(|_| 2.0 * r.next()).collect();
-        let (mut ptr, mut col, mut src, mut val) = (vec![0], Vec::new(), Vec::new(), Vec::new());
-        let (mut lo, mut hi) = (Vec::new(), Vec::new());
-        for i in 0..m {
-            let mut cols: Vec<usize> = (0..3)
-                .map(|k| (i * 7 + k * 5 + (r.next().abs() * 3.0) as usize) % n)
-                .collect();
-            cols.sort_unstable();
-            cols.dedup();
-            for c in cols {
-                col.push(c);
-                src.push(val.len());
-                val.push(r.next());
-            }
-            ptr.push(col.len());
-            let b = 0.1 * r.next();
-            match i % 4 {
-                0 if i < 8 => {
-                    lo.push(b);
-                    hi.push(b);
-                }
-                1 => {
-                    lo.push(b - 0.2);
-                    hi.push(b + 0.1);
-                }
-                2 => {
-                    lo.push(b);
-                    hi.push(f64::INFINITY);
-                }
-                _ => {
-                    lo.push(f64::NEG_INFINITY);
-                    hi.push(b);
-                }
-            }
-        }
-        let mut dl = vec![-0.4; n];
-        let mut du = vec![0.5; n];
-        dl[n / 2] = 0.0;
-        du[n / 2] = 0.0;
-        (h, g, (ptr, col, src, val), lo, hi, dl, du)
-    }
-
-    #[test]
-    fn matches_the_dual_active_set_method() {
-        let mut solved = 0;
-        for seed in 1..=40 {
-            let (n, m) = (14, 24);
-            let (h, g, (ptr, col, src, val), lo, hi, dl, du) = random_qp(seed, n, m);
-            let rows = Rows {
-                ptr: &ptr,
-                col: &col,
-                src: &src,
-                val: &val,
-                lo: &lo,
-                hi: &hi,
-            };
-            let all: Vec<usize> = (0..m).collect();
-            let a = solve(&h, &g, &rows, &all, &dl, &du);
-            let b = crate::dual_qp::solve(&h.to_dense(), &g, &rows, &dl, &du, &[]);
-            let (a, b) = match (a, b) {
-                (Ok(a), Ok(b)) => (a, b),
-                (Err(_), Err(DualQpError::Infeasible)) => continue,
-                (a, b) => panic!("seed {seed}: IPM {a:?}, dual active set {b:?}"),
-            };
-            solved += 1;
-            for j in 0..n {
-                assert!(
-                    (a.d[j] - b.d[j]).abs() < 1e-5,
-                    "seed {seed} d: {:?} vs {:?}",
-                    a.d,
-                    b.d
-                );
-                assert!(
-                    (a.z[j] - b.z[j]).abs() < 1e-4,
-                    "seed {seed} z: {:?} vs {:?}",
-                    a.z,
-                    b.z
-                );
-            }
-            for i in 0..m {
-                assert!(
-                    (a.lambda[i] - b.lambda[i]).abs() < 1e-4,
-                    "seed {seed} lambda {i}: {} vs {}",
-                    a.lambda[i],
-                    b.lambda[i]
-                );
-            }
-            // Inactive sides have exactly zero multipliers.
-            for i in 0..m {
-                let v: f64 = (ptr[i]..ptr[i + 1])
-                    .map(|p| val[src[p]] * a.d[col[p]])
-                    .sum();
-                if v > lo[i] + 1e-6 && v < hi[i] - 1e-6 {
-                    assert_eq!(a.lambda[i], 0.0);
-                }
-            }
-            // Bit-identical on a second run.
-            let a2 = solve(&h, &g, &rows, &all, &dl, &du).unwrap();
-            assert_eq!(
-                a.d.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-                a2.d.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
-            );
-        }
-        assert!(solved >= 6, "only {solved} feasible random QPs");
-    }
-
-    #[test]
-    fn inconsistent_rows_are_reported() {
-        // d_0 >= 1 and d_0 <= -1.
-        let h = {
-            let mut h = SpSym::pattern(2, []);
-            h.shift(1.0);
-            h
-        };
-        let (ptr, col, src, val) = (vec![0, 1, 2], vec![0, 0], vec![0, 1], vec![1.0, 1.0]);
-        let (lo, hi) = (vec![1.0, f64::NEG_INFINITY], vec![f64::INFINITY, -1.0]);
-        let rows = Rows {
-            ptr: &ptr,
-            col: &col,
-            src: &src,
-            val: &val,
-            lo: &lo,
-            hi: &hi,
-        };
-        let inf = vec![f64::INFINITY; 2];
-        let ninf = vec![f64::NEG_INFINITY; 2];
-        let r = solve(&h, &[0.0, 0.0], &rows, &[0, 1], &ninf, &inf);
-        assert!(r.is_err(), "{r:?}");
-    }
-}
+mod tests;

@@ -437,6 +437,10 @@ fn row_sets(rows: &[Vec<(usize, usize)>]) -> (Vec<Vec<usize>>, Vec<usize>, Vec<V
     (set_cols, row_set, row_slot)
 }
 
+/// The generalized Hessian's pattern, the position in it of each entry of
+/// `hl` and of each column set's clique ([`generalized_pattern`]).
+type GeneralizedPattern = (SpSym, Vec<usize>, Vec<Vec<u32>>);
+
 /// The generalized Hessian's pattern (`H_L`'s, the clique of every column
 /// set, the diagonal), the position in it of each entry of `hl` and of
 /// each set's upper-triangle clique.
@@ -444,7 +448,7 @@ fn generalized_pattern(
     n: usize,
     hl: &SpSym,
     set_cols: &[Vec<usize>],
-) -> Result<(SpSym, Vec<usize>, Vec<Vec<u32>>), SolverError> {
+) -> Result<GeneralizedPattern, SolverError> {
     let mut pat: Vec<(usize, usize)> = (0..n)
         .flat_map(|c| (hl.col_ptr[c]..hl.col_ptr[c + 1]).map(move |p| (p, c)))
         .map(|(p, c)| (hl.row_idx[p], c))

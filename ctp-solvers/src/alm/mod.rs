@@ -145,8 +145,6 @@
 
 // Index loops over several parallel arrays read more clearly here.
 #![allow(clippy::needless_range_loop)]
-// Index loops over several parallel arrays read more clearly here.
-#![allow(clippy::needless_range_loop)]
 
 mod cache;
 mod inner;

@@ -1,0 +1,142 @@
+//! The part of Ipopt 3.11's C interface (`IpStdCInterface.h`,
+//! `IpReturnCodes_inc.h`) ctp uses, glibc's `mallopt` and SCOTCH's
+//! random reset.
+
+#![allow(non_camel_case_types, dead_code)]
+
+use std::ffi::{c_char, c_int, c_void};
+
+pub type Index = c_int;
+pub type Bool = c_int;
+pub type Number = f64;
+pub type UserDataPtr = *mut c_void;
+
+#[repr(C)]
+pub struct IpoptProblemInfo {
+    _private: [u8; 0],
+}
+pub type IpoptProblem = *mut IpoptProblemInfo;
+
+pub type Eval_F_CB =
+    Option<unsafe extern "C" fn(Index, *mut Number, Bool, *mut Number, UserDataPtr) -> Bool>;
+pub type Eval_Grad_F_CB =
+    Option<unsafe extern "C" fn(Index, *mut Number, Bool, *mut Number, UserDataPtr) -> Bool>;
+pub type Eval_G_CB =
+    Option<unsafe extern "C" fn(Index, *mut Number, Bool, Index, *mut Number, UserDataPtr) -> Bool>;
+pub type Eval_Jac_G_CB = Option<
+    unsafe extern "C" fn(
+        Index,
+        *mut Number,
+        Bool,
+        Index,
+        Index,
+        *mut Index,
+        *mut Index,
+        *mut Number,
+        UserDataPtr,
+    ) -> Bool,
+>;
+pub type Eval_H_CB = Option<
+    unsafe extern "C" fn(
+        Index,
+        *mut Number,
+        Bool,
+        Number,
+        Index,
+        *mut Number,
+        Bool,
+        Index,
+        *mut Index,
+        *mut Index,
+        *mut Number,
+        UserDataPtr,
+    ) -> Bool,
+>;
+pub type Intermediate_CB = Option<
+    unsafe extern "C" fn(
+        Index,
+        Index,
+        Number,
+        Number,
+        Number,
+        Number,
+        Number,
+        Number,
+        Number,
+        Number,
+        Index,
+        UserDataPtr,
+    ) -> Bool,
+>;
+
+// enum ApplicationReturnStatus (IpReturnCodes_inc.h)
+pub const SOLVE_SUCCEEDED: c_int = 0;
+pub const SOLVED_TO_ACCEPTABLE_LEVEL: c_int = 1;
+pub const INFEASIBLE_PROBLEM_DETECTED: c_int = 2;
+pub const SEARCH_DIRECTION_BECOMES_TOO_SMALL: c_int = 3;
+pub const DIVERGING_ITERATES: c_int = 4;
+pub const USER_REQUESTED_STOP: c_int = 5;
+pub const FEASIBLE_POINT_FOUND: c_int = 6;
+pub const MAXIMUM_ITERATIONS_EXCEEDED: c_int = -1;
+pub const RESTORATION_FAILED: c_int = -2;
+pub const ERROR_IN_STEP_COMPUTATION: c_int = -3;
+pub const MAXIMUM_CPUTIME_EXCEEDED: c_int = -4;
+pub const NOT_ENOUGH_DEGREES_OF_FREEDOM: c_int = -10;
+pub const INVALID_PROBLEM_DEFINITION: c_int = -11;
+pub const INVALID_OPTION: c_int = -12;
+pub const INVALID_NUMBER_DETECTED: c_int = -13;
+pub const UNRECOVERABLE_EXCEPTION: c_int = -100;
+pub const NONIPOPT_EXCEPTION_THROWN: c_int = -101;
+pub const INSUFFICIENT_MEMORY: c_int = -102;
+pub const INTERNAL_ERROR: c_int = -199;
+
+extern "C" {
+    pub fn CreateIpoptProblem(
+        n: Index,
+        x_L: *mut Number,
+        x_U: *mut Number,
+        m: Index,
+        g_L: *mut Number,
+        g_U: *mut Number,
+        nele_jac: Index,
+        nele_hess: Index,
+        index_style: Index,
+        eval_f: Eval_F_CB,
+        eval_g: Eval_G_CB,
+        eval_grad_f: Eval_Grad_F_CB,
+        eval_jac_g: Eval_Jac_G_CB,
+        eval_h: Eval_H_CB,
+    ) -> IpoptProblem;
+    pub fn FreeIpoptProblem(ipopt_problem: IpoptProblem);
+    pub fn AddIpoptStrOption(p: IpoptProblem, keyword: *mut c_char, val: *mut c_char) -> Bool;
+    pub fn AddIpoptNumOption(p: IpoptProblem, keyword: *mut c_char, val: Number) -> Bool;
+    pub fn AddIpoptIntOption(p: IpoptProblem, keyword: *mut c_char, val: c_int) -> Bool;
+    pub fn SetIntermediateCallback(p: IpoptProblem, cb: Intermediate_CB) -> Bool;
+    // The C return type is `enum ApplicationReturnStatus`, an `int`.
+    pub fn IpoptSolve(
+        p: IpoptProblem,
+        x: *mut Number,
+        g: *mut Number,
+        obj_val: *mut Number,
+        mult_g: *mut Number,
+        mult_x_L: *mut Number,
+        mult_x_U: *mut Number,
+        user_data: UserDataPtr,
+    ) -> c_int;
+}
+
+// glibc's allocator tuning (`mallopt(3)`).
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+extern "C" {
+    pub fn mallopt(param: c_int, value: c_int) -> c_int;
+}
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+pub const M_TRIM_THRESHOLD: c_int = -1;
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+pub const M_MMAP_MAX: c_int = -4;
+
+// SCOTCH (linked by build.rs when found; Debian's MUMPS orders with it).
+#[cfg(ctp_scotch)]
+extern "C" {
+    pub fn SCOTCH_randomReset();
+}
