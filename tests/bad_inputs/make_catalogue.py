@@ -134,7 +134,7 @@ for args, fragment in [
     (["--option", "nonsense=1"], "unknown sqp option `nonsense` (known: qp, screening"),
     (["--option", "tol=abc"], "unknown sqp option `tol`"),
     (["--option", "qpp=dual"], "unknown sqp option `qpp`"),
-    (["--option", "qp=primal"], "expected dual|clarabel, got `primal`"),
+    (["--option", "qp=primal"], "expected auto|active_set|ipm|clarabel|dual, got `primal`"),
     (["--option", "penalty_init=-1"], "expected real > 0"),
     (["--solver", "alm", "--option", "rho_factor=0.5"], "alm option `rho_factor`"),
     (["--solver", "alm", "--option", "qp=dual"], "unknown alm option `qp` (known: rho_init"),
