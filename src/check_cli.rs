@@ -10,11 +10,11 @@
 //! file), said as such; without that record the objective is not compared.
 
 use super::{between_samples, worst, Fail, OBJECTIVE_RTOL};
+use ctp::kkt::Optimality;
 use ctp::output::{
     check_options, figures_table, file_terms, hash_check, load_solution, try_trajectories,
     HashCheck,
 };
-use ctp::kkt::Optimality;
 use ctp::pipeline::{all_terms, SolveOptions};
 use ctp::CtpError;
 use ctp_model::solution::SolutionFile;

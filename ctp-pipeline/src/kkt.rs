@@ -22,10 +22,10 @@
 
 use crate::pipeline::{problem4, Multipliers, SolveOptions};
 use ctp_autodiff::Nlp;
+use ctp_model::declare::TermSet;
 use ctp_model::problems::{PairPoint, Problem4};
 use ctp_model::scenario::Scenario;
 use ctp_model::solution::SolutionFile;
-use ctp_model::declare::TermSet;
 use ctp_model::Trajectory;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;

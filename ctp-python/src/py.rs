@@ -860,7 +860,10 @@ fn check<'py>(
         let traj = trajectories(&mission, &sol);
         let rep = check_trajectories(&mission, &traj, &CheckOptions::for_mission(&mission));
         // first-order optimality with the file's multipliers, as `ctp check`
-        (rep, ctp_pipeline::kkt::optimality(&sc, &sol, &traj, &Default::default()))
+        (
+            rep,
+            ctp_pipeline::kkt::optimality(&sc, &sol, &traj, &Default::default()),
+        )
     });
     let d = check_dict(py, &rep)?;
     d.set_item("optimality", to_py(py, &optimality)?)?;
