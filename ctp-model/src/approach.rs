@@ -43,7 +43,7 @@
 //! the right end of each step, which over-estimates w.
 
 use crate::mission::Mission;
-use crate::statics::Impossible;
+use crate::impossible::Impossible;
 
 /// Margin on obstacles, on the box and on the angles (m, rad).
 const MARGIN_M: f64 = 1.0;
@@ -158,7 +158,7 @@ fn blocked(
     let theta = rel.tol_heading + (r_h / d_h).asin() + rel.tol_gamma + 2.0 * MARGIN_RAD;
     let g = rel.gamma;
     let u = [g.cos() * psi.cos(), g.cos() * psi.sin(), g.sin()];
-    let ip_far = crate::problems::dist3(&v.ip, &p) - r_c;
+    let ip_far = crate::geometry::dist3(&v.ip, &p) - r_c;
     for (&a, &w) in horn.a.iter().zip(&horn.w) {
         if ip_far <= a + w + MARGIN_M {
             return None;
@@ -169,7 +169,7 @@ fn blocked(
             let d = if *flat {
                 (q[0] - c[0]).hypot(q[1] - c[1])
             } else {
-                crate::problems::dist3(&q, c)
+                crate::geometry::dist3(&q, c)
             };
             if d + rho <= radius - MARGIN_M {
                 return Some((k, a));

@@ -69,6 +69,7 @@ pub mod declare;
 pub mod expr;
 pub mod flatness;
 pub mod geometry;
+pub mod impossible;
 pub mod minima;
 pub mod mission;
 pub mod problems;

@@ -16,23 +16,7 @@
 use crate::declare::{Kind, TermSet, VehicleAt};
 use crate::mission::Mission;
 
-/// One impossibility, for people: the term, the vehicle and the bound or
-/// obstacle.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Impossible {
-    /// Term (or condition) name.
-    pub term: String,
-    /// Vehicle name.
-    pub vehicle: String,
-    /// What is wrong.
-    pub message: String,
-}
-
-impl std::fmt::Display for Impossible {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{} of {}: {}", self.term, self.vehicle, self.message)
-    }
-}
+pub use crate::impossible::Impossible;
 
 /// The fixed start of vehicle `j` as a state (duration unknown: NaN; rows
 /// that read it are not judged).
