@@ -192,7 +192,7 @@ TINY = dict(collocation=10, control_points=8, multiresolution=False, refine=Fals
 
 def test_solve_options_reach_the_backend():
     # a bad value or an unknown key is an error listing the known keys
-    with pytest.raises(ctp.SolverError, match=r"expected dual\|clarabel, got `bogus`"):
+    with pytest.raises(ctp.SolverError, match=r"expected auto\|active_set\|ipm\|clarabel\|dual, got `bogus`"):
         ctp.solve(SC1, options={"qp": "bogus"}, max_iter=2, **TINY)
     with pytest.raises(ctp.SolverError, match="unknown sqp option `nonsense`"):
         ctp.solve(SC1, options={"nonsense": "1"}, max_iter=2, **TINY)
