@@ -42,8 +42,8 @@
 //! that can be flown. The extremal is integrated with the curvature bound at
 //! the right end of each step, which over-estimates w.
 
-use crate::mission::Mission;
 use crate::impossible::Impossible;
+use crate::mission::Mission;
 
 /// Margin on obstacles, on the box and on the angles (m, rad).
 const MARGIN_M: f64 = 1.0;
