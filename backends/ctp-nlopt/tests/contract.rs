@@ -212,7 +212,7 @@ fn a_panic_in_an_evaluation_is_an_error() {
 /// within the time limit).
 #[test]
 fn scenario1_through_the_pipeline() {
-    ctp_adapter::testing::scenario1_through_the_pipeline(Box::new(Slsqp), 10.0);
+    ctp_adapter::testing::scenario1_through_the_pipeline(Box::new(Slsqp), 4.0);
 }
 
 /// The evaluation budget stops the backend (the contract's check).

@@ -164,7 +164,7 @@ fn warm_start_multipliers_must_fit() {
 /// within the time limit).
 #[test]
 fn scenario1_through_the_pipeline() {
-    ctp_adapter::testing::scenario1_through_the_pipeline(Box::new(Open), 10.0);
+    ctp_adapter::testing::scenario1_through_the_pipeline(Box::new(Open), 4.0);
 }
 
 /// The evaluation budget stops the backend (the contract's check).
