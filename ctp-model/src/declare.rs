@@ -748,7 +748,29 @@ pub trait DynVehicleTerm: Send + Sync {
     fn hull_bounds(&self, j: usize, hull: &[[f64; 3]; 4]) -> Vec<Option<[f64; 2]>>;
 }
 
-struct Declared<T>(Arc<T>);
+struct Declared<T>(Arc<T>, RowCounts);
+
+/// A term's row counts by vehicle (or pair), found on first use: `values`
+/// runs per sample and per step of the continuous minima, and a term's
+/// `rows` builds every row's name.
+#[derive(Default)]
+struct RowCounts(std::sync::RwLock<std::collections::BTreeMap<(usize, usize), usize>>);
+
+impl RowCounts {
+    fn get(&self, key: (usize, usize), count: impl FnOnce() -> usize) -> usize {
+        let known = match self.0.read() {
+            Ok(m) => m.get(&key).copied(),
+            Err(_) => None,
+        };
+        known.unwrap_or_else(|| {
+            let n = count();
+            if let Ok(mut m) = self.0.write() {
+                m.insert(key, n);
+            }
+            n
+        })
+    }
+}
 
 impl<T: VehicleTerm> DynVehicleTerm for Declared<T> {
     fn name(&self) -> &str {
@@ -808,7 +830,8 @@ impl<T: VehicleTerm> DynVehicleTerm for Declared<T> {
     }
     fn values(&self, j: usize, s: &VehicleAt<f64>, out: &mut Vec<f64>) {
         out.clear();
-        out.resize(self.0.rows(j).len(), f64::NAN);
+        let n = self.1.get((j, 0), || self.0.rows(j).len());
+        out.resize(n, f64::NAN);
         let mut m = *s;
         m.mask(T::Inputs::INPUTS);
         let mut sink = |i: usize, v: f64| out[i] = v;
@@ -843,7 +866,7 @@ impl<T: VehicleTerm> Term<10> for NodeAt<T> {
 
 /// Declare a vehicle term: the handle the model and the pipeline take.
 pub fn vehicle_term<T: VehicleTerm>(t: T) -> Arc<dyn DynVehicleTerm> {
-    Arc::new(Declared(Arc::new(t)))
+    Arc::new(Declared(Arc::new(t), RowCounts::default()))
 }
 
 /// A [`PairTerm`] as the framework holds it.
@@ -913,7 +936,7 @@ pub const SEP_WINDOW: usize = 6;
 /// Nodes of the later vehicle a collocation pairwise row reads.
 pub const NODE_WINDOW: usize = 4;
 
-struct DeclaredPair<T>(Arc<T>);
+struct DeclaredPair<T>(Arc<T>, RowCounts);
 
 fn pair_states<S: Scalar>(
     p_e: [S; 3],
@@ -1345,7 +1368,8 @@ impl<T: PairTerm> DynPairTerm for DeclaredPair<T> {
         out: &mut Vec<f64>,
     ) {
         out.clear();
-        out.resize(self.0.rows(j, k).len(), f64::NAN);
+        let n = self.1.get((j, k), || self.0.rows(j, k).len());
+        out.resize(n, f64::NAN);
         let (ea, eb) = pair_states(a.pos, a.duration, b.pos, b.duration, a.tau, b.tau);
         let mut sink = |i: usize, v: f64| out[i] = v;
         self.0.eval(&ea, &eb, &mut Out::new(&mut sink));
@@ -1354,7 +1378,7 @@ impl<T: PairTerm> DynPairTerm for DeclaredPair<T> {
 
 /// Declare a pairwise term.
 pub fn pair_term<T: PairTerm>(t: T) -> Arc<dyn DynPairTerm> {
-    Arc::new(DeclaredPair(Arc::new(t)))
+    Arc::new(DeclaredPair(Arc::new(t), RowCounts::default()))
 }
 
 /// A [`DurationsTerm`] as the framework holds it.

@@ -222,19 +222,24 @@ pub fn check_terms(
             .collect();
         for term in terms.vehicle.iter().filter(|x| x.applies(j)) {
             let rows = term.rows(j);
-            let mut one = |s: &VehicleAt<f64>, place: Option<&str>, acc: &mut Acc| {
+            let mut one = |s: &VehicleAt<f64>, acc: &mut Acc| {
                 term.values(j, s, &mut vals);
                 for (r, &x) in rows.iter().zip(&vals) {
-                    acc.row(|| row_name(nm, &r.name, place), x, r);
+                    acc.row(|| row_name(nm, &r.name, None), x, r);
                 }
             };
             match term.kind() {
                 Kind::Path => {
-                    for s in &fine_states {
-                        one(s, Some(&place_tag(s.tau, n_c)), &mut acc);
+                    let table = path_values(&**term, j, &fine_states);
+                    for (s, vals) in fine_states.iter().zip(&table) {
+                        for (r, &x) in rows.iter().zip(vals) {
+                            let name = || row_name(nm, &r.name, Some(&place_tag(s.tau, n_c)));
+                            acc.row(name, x, r);
+                        }
                     }
                     // the continuous minima between the samples
-                    for (ri, d) in path_dips(&**term, j, t, &fine_states, g) {
+                    let xs: Vec<f64> = fine_states.iter().map(|s| s.tau).collect();
+                    for (ri, d) in path_dips(&**term, j, t, &xs, &table, g) {
                         if d.margin < 0.0 {
                             let s = state_at(t, d.at, g);
                             term.values(j, &s, &mut vals);
@@ -247,8 +252,8 @@ pub fn check_terms(
                         }
                     }
                 }
-                Kind::Initial => one(&fine_states[0], None, &mut acc),
-                Kind::Terminal => one(&fine_states[fine], None, &mut acc),
+                Kind::Initial => one(&fine_states[0], &mut acc),
+                Kind::Terminal => one(&fine_states[fine], &mut acc),
                 Kind::RunningCost | Kind::TerminalCost | Kind::DurationCost => {
                     let value = if term.kind() == Kind::RunningCost {
                         (0..=n_c)
@@ -322,10 +327,16 @@ pub fn check_terms(
                             acc.row(name, x, r);
                         }
                     };
-                for (time, a, b) in &grid {
-                    record(*time, a, b, &mut acc);
+                let table = pair_values(&**term, j, k, &grid);
+                let xs: Vec<f64> = grid.iter().map(|x| x.0).collect();
+                for (&time, vals) in xs.iter().zip(&table) {
+                    for (r, &x) in rows.iter().zip(vals) {
+                        let name =
+                            || pair_row_name(&pair, term.name(), &r.name, &format!("t={time:.2}s"));
+                        acc.row(name, x, r);
+                    }
                 }
-                for (_, d) in pair_dips(&**term, j, k, traj, &grid, g) {
+                for (_, d) in pair_dips(&**term, (j, k), traj, &xs, &table, g) {
                     if d.margin < 0.0 {
                         let (a, b) = pair_states(traj, j, k, d.at, g);
                         record(d.at, &a, &b, &mut acc);
@@ -396,36 +407,76 @@ fn pair_states(
     (at(&traj[j]), at(&traj[k]))
 }
 
+/// The row values of path term `term` of vehicle `j` at the samples
+/// `states`, one vector per sample.
+fn path_values(term: &dyn DynVehicleTerm, j: usize, states: &[VehicleAt<f64>]) -> Vec<Vec<f64>> {
+    states
+        .iter()
+        .map(|s| {
+            let mut v = Vec::new();
+            term.values(j, s, &mut v);
+            v
+        })
+        .collect()
+}
+
+/// The row values of pairwise term `term` of the pair `(j, k)` on its
+/// common-time grid `grid`, one vector per sample.
+fn pair_values(
+    term: &dyn DynPairTerm,
+    j: usize,
+    k: usize,
+    grid: &[(f64, VehicleAt<f64>, VehicleAt<f64>)],
+) -> Vec<Vec<f64>> {
+    grid.iter()
+        .map(|(_, a, b)| {
+            let mut v = Vec::new();
+            term.values(j, k, a, b, &mut v);
+            v
+        })
+        .collect()
+}
+
+/// The largest violation of `rows` per sample of `table` (row values).
+fn worst_per_sample(rows: &[Row], table: &[Vec<f64>]) -> Vec<f64> {
+    table
+        .iter()
+        .map(|vals| {
+            rows.iter()
+                .zip(vals)
+                .map(|(r, &x)| r.violation(x))
+                .fold(0.0, f64::max)
+        })
+        .collect()
+}
+
+/// The sampled margins of row `ri` of `r` (values `table`).
+fn margins(r: &Row, ri: usize, table: &[Vec<f64>]) -> Vec<f64> {
+    table
+        .iter()
+        .map(|v| margin(r.lo, r.hi, r.scale, v[ri]))
+        .collect()
+}
+
 /// The continuous minima `(row, dip)` of every row of path term `term` of
-/// vehicle `j` that could fall below zero between the samples `states`
-/// (at increasing tau).
+/// vehicle `j` that could fall below zero between the samples at the
+/// increasing `xs` (tau) with row values `table` ([`path_values`]).
 fn path_dips(
     term: &dyn DynVehicleTerm,
     j: usize,
     t: &Trajectory,
-    states: &[VehicleAt<f64>],
+    xs: &[f64],
+    table: &[Vec<f64>],
     g: f64,
 ) -> Vec<(usize, Dip)> {
     let rows = term.rows(j);
     let mut vals = Vec::new();
-    let xs: Vec<f64> = states.iter().map(|s| s.tau).collect();
-    let table: Vec<Vec<f64>> = states
-        .iter()
-        .map(|s| {
-            term.values(j, s, &mut vals);
-            rows.iter()
-                .zip(&vals)
-                .map(|(r, &x)| margin(r.lo, r.hi, r.scale, x))
-                .collect()
-        })
-        .collect();
     let mut out = Vec::new();
     for (ri, r) in rows.iter().enumerate() {
-        let ms: Vec<f64> = table.iter().map(|m| m[ri]).collect();
+        let ms = margins(r, ri, table);
         let f = |tau: f64| {
-            let mut v = Vec::new();
-            term.values(j, &state_at(t, tau, g), &mut v);
-            margin(r.lo, r.hi, r.scale, v[ri])
+            term.values(j, &state_at(t, tau, g), &mut vals);
+            margin(r.lo, r.hi, r.scale, vals[ri])
         };
         out.extend(dips(&xs, &ms, 0.0, f).into_iter().map(|d| (ri, d)));
     }
@@ -434,36 +485,25 @@ fn path_dips(
 
 /// The continuous minima `(row, dip)` of every row of pairwise term
 /// `term` of the pair `(j, k)` that could fall below zero between the
-/// samples `grid` of the common time (`dip.at` is the time, s).
+/// samples of the common time `xs` with row values `table`
+/// ([`pair_values`]; `dip.at` is the time, s).
 fn pair_dips(
     term: &dyn DynPairTerm,
-    j: usize,
-    k: usize,
+    (j, k): (usize, usize),
     traj: &[Trajectory],
-    grid: &[(f64, VehicleAt<f64>, VehicleAt<f64>)],
+    xs: &[f64],
+    table: &[Vec<f64>],
     g: f64,
 ) -> Vec<(usize, Dip)> {
     let rows = term.rows(j, k);
     let mut vals = Vec::new();
-    let xs: Vec<f64> = grid.iter().map(|x| x.0).collect();
-    let table: Vec<Vec<f64>> = grid
-        .iter()
-        .map(|(_, a, b)| {
-            term.values(j, k, a, b, &mut vals);
-            rows.iter()
-                .zip(&vals)
-                .map(|(r, &x)| margin(r.lo, r.hi, r.scale, x))
-                .collect()
-        })
-        .collect();
     let mut out = Vec::new();
     for (ri, r) in rows.iter().enumerate() {
-        let ms: Vec<f64> = table.iter().map(|m| m[ri]).collect();
+        let ms = margins(r, ri, table);
         let f = |time: f64| {
             let (a, b) = pair_states(traj, j, k, time, g);
-            let mut v = Vec::new();
-            term.values(j, k, &a, &b, &mut v);
-            margin(r.lo, r.hi, r.scale, v[ri])
+            term.values(j, k, &a, &b, &mut vals);
+            margin(r.lo, r.hi, r.scale, vals[ri])
         };
         out.extend(dips(&xs, &ms, 0.0, f).into_iter().map(|d| (ri, d)));
     }
@@ -534,13 +574,26 @@ fn closest_approach(
 fn integration_deviation(p1: &Problem1, t: &Trajectory, g: f64, step: f64) -> f64 {
     let s0 = t.state(0.0, g);
     let mut x: State = [s0.pos[0], s0.pos[1], s0.pos[2], s0.v, s0.gamma, s0.psi];
+    // RK4 reads the controls twice at the midpoint of a step (and at its
+    // end, the next step's start, when the times agree to the bit): the
+    // controls of the last two times are kept
+    let seen = std::cell::Cell::new([(f64::NAN, None::<Controls>); 2]);
     let ctrl = |time: f64| {
+        let mut memo = seen.get();
+        if let Some(c) = memo.iter().find(|m| m.0.to_bits() == time.to_bits()) {
+            if let Some(c) = c.1 {
+                return c;
+            }
+        }
         let s = t.state((time / t.duration).min(1.0), g);
-        Controls {
+        let c = Controls {
             a: s.a,
             n_x: s.n_x,
             b: s.b,
-        }
+        };
+        memo = [memo[1], (time, Some(c))];
+        seen.set(memo);
+        c
     };
     let f = |time: f64, x: &State| p1.dynamics(x, &ctrl(time));
     let steps = (t.duration / step).ceil().max(1.0);
@@ -643,7 +696,6 @@ pub fn refinement_points(
     tol: f64,
     dip_tol: f64,
 ) -> Vec<Vec<(f64, usize)>> {
-    let mut vals = Vec::new();
     traj.iter()
         .enumerate()
         .map(|(j, t)| {
@@ -656,18 +708,9 @@ pub fn refinement_points(
                 if term.kind() != Kind::Path || !term.applies(j) {
                     continue;
                 }
-                let rows = term.rows(j);
-                let worst: Vec<f64> = states
-                    .iter()
-                    .map(|s| {
-                        term.values(j, s, &mut vals);
-                        rows.iter()
-                            .zip(&vals)
-                            .map(|(r, &x)| r.violation(x))
-                            .fold(0.0, f64::max)
-                    })
-                    .collect();
-                let d = path_dips(&**term, j, t, &states, mission.g);
+                let table = path_values(&**term, j, &states);
+                let worst = worst_per_sample(&term.rows(j), &table);
+                let d = path_dips(&**term, j, t, &xs, &table, mission.g);
                 out.extend(
                     refinement_places(&xs, &worst, &d, tol, dip_tol)
                         .into_iter()
@@ -695,7 +738,6 @@ pub fn pair_refinement_points(
     dip_tol: f64,
 ) -> Vec<PairPoint> {
     let ranks = mission.timing.ranks(mission.vehicles.len());
-    let mut vals = Vec::new();
     let mut out = Vec::new();
     for (ti, term) in terms.pair.iter().enumerate() {
         for j in 0..traj.len() {
@@ -706,23 +748,15 @@ pub fn pair_refinement_points(
                 let rows = term.rows(j, k);
                 let grid: Vec<(f64, VehicleAt<f64>, VehicleAt<f64>)> =
                     common_times(traj, j, k, fine, mission.g).collect();
-                let worst: Vec<f64> = grid
-                    .iter()
-                    .map(|(_, a, b)| {
-                        term.values(j, k, a, b, &mut vals);
-                        rows.iter()
-                            .zip(&vals)
-                            .map(|(r, &x)| r.violation(x))
-                            .fold(0.0, f64::max)
-                    })
-                    .collect();
+                let table = pair_values(&**term, j, k, &grid);
+                let worst = worst_per_sample(&rows, &table);
                 let t_early = if ranks[k] < ranks[j] {
                     traj[k].duration
                 } else {
                     traj[j].duration
                 };
                 let xs: Vec<f64> = grid.iter().map(|x| x.0).collect();
-                let d = pair_dips(&**term, j, k, traj, &grid, mission.g);
+                let d = pair_dips(&**term, (j, k), traj, &xs, &table, mission.g);
                 for time in refinement_places(&xs, &worst, &d, tol, dip_tol) {
                     out.push(PairPoint {
                         term: ti,
