@@ -231,7 +231,7 @@ pub fn check_terms(
             match term.kind() {
                 Kind::Path => {
                     let table = path_values(&**term, j, &fine_states);
-                    for (s, vals) in fine_states.iter().zip(&table) {
+                    for (s, vals) in fine_states.iter().zip(table.samples()) {
                         for (r, &x) in rows.iter().zip(vals) {
                             let name = || row_name(nm, &r.name, Some(&place_tag(s.tau, n_c)));
                             acc.row(name, x, r);
@@ -316,7 +316,7 @@ pub fn check_terms(
                     &mission.vehicles[j].name,
                     &mission.vehicles[k].name,
                 );
-                let grid: Vec<_> = common_times(traj, j, k, fine, g).collect();
+                let grid: Vec<_> = common_times(traj, j, k, fine).collect();
                 let mut record =
                     |time: f64, a: &VehicleAt<f64>, b: &VehicleAt<f64>, acc: &mut Acc| {
                         term.values(j, k, a, b, &mut vals);
@@ -329,16 +329,16 @@ pub fn check_terms(
                     };
                 let table = pair_values(&**term, j, k, &grid);
                 let xs: Vec<f64> = grid.iter().map(|x| x.0).collect();
-                for (&time, vals) in xs.iter().zip(&table) {
+                for (&time, vals) in xs.iter().zip(table.samples()) {
                     for (r, &x) in rows.iter().zip(vals) {
                         let name =
                             || pair_row_name(&pair, term.name(), &r.name, &format!("t={time:.2}s"));
                         acc.row(name, x, r);
                     }
                 }
-                for (_, d) in pair_dips(&**term, (j, k), traj, &xs, &table, g) {
+                for (_, d) in pair_dips(&**term, (j, k), traj, &xs, &table) {
                     if d.margin < 0.0 {
-                        let (a, b) = pair_states(traj, j, k, d.at, g);
+                        let (a, b) = pair_states(traj, j, k, d.at);
                         record(d.at, &a, &b, &mut acc);
                     }
                 }
@@ -380,67 +380,83 @@ fn common_times(
     j: usize,
     k: usize,
     fine: usize,
-    g: f64,
 ) -> impl Iterator<Item = (f64, VehicleAt<f64>, VehicleAt<f64>)> + '_ {
     let tmin = traj[j].duration.min(traj[k].duration);
     (0..=fine).map(move |i| {
         let time = tmin * i as f64 / fine as f64;
-        let (a, b) = pair_states(traj, j, k, time, g);
+        let (a, b) = pair_states(traj, j, k, time);
         (time, a, b)
     })
 }
 
-/// The states of `j` and `k` at the common true time `time`.
+/// The points of `j` and `k` at the common true time `time`: what a
+/// pairwise term reads ([`DynPairTerm::values`]: the position, the
+/// duration, tau and t); the other fields are NaN.
 fn pair_states(
     traj: &[Trajectory],
     j: usize,
     k: usize,
     time: f64,
-    g: f64,
 ) -> (VehicleAt<f64>, VehicleAt<f64>) {
     let at = |t: &Trajectory| {
         let tau = (time / t.duration).clamp(0.0, 1.0);
-        let mut s = state_at(t, tau, g);
+        let mut s = VehicleAt::nan(tau);
+        s.pos = t.spline.eval(tau).p;
+        s.duration = t.duration;
         s.t = time;
         s
     };
     (at(&traj[j]), at(&traj[k]))
 }
 
+/// A term's row values at the samples of a grid, `n` per sample in one
+/// buffer.
+struct Table {
+    n: usize,
+    v: Vec<f64>,
+}
+
+impl Table {
+    /// Fill from `eval(sample, out)` for each of `len` samples.
+    fn new(len: usize, mut eval: impl FnMut(usize, &mut Vec<f64>)) -> Self {
+        let (mut buf, mut v, mut n) = (Vec::new(), Vec::new(), 0);
+        for i in 0..len {
+            eval(i, &mut buf);
+            n = buf.len();
+            v.extend_from_slice(&buf);
+        }
+        Table { n, v }
+    }
+    /// The row values of every sample.
+    fn samples(&self) -> impl Iterator<Item = &[f64]> {
+        let n = self.n;
+        (0..self.v.len().checked_div(n).unwrap_or(0)).map(move |i| &self.v[i * n..(i + 1) * n])
+    }
+}
+
 /// The row values of path term `term` of vehicle `j` at the samples
-/// `states`, one vector per sample.
-fn path_values(term: &dyn DynVehicleTerm, j: usize, states: &[VehicleAt<f64>]) -> Vec<Vec<f64>> {
-    states
-        .iter()
-        .map(|s| {
-            let mut v = Vec::new();
-            term.values(j, s, &mut v);
-            v
-        })
-        .collect()
+/// `states`.
+fn path_values(term: &dyn DynVehicleTerm, j: usize, states: &[VehicleAt<f64>]) -> Table {
+    Table::new(states.len(), |i, out| term.values(j, &states[i], out))
 }
 
 /// The row values of pairwise term `term` of the pair `(j, k)` on its
-/// common-time grid `grid`, one vector per sample.
+/// common-time grid `grid`.
 fn pair_values(
     term: &dyn DynPairTerm,
     j: usize,
     k: usize,
     grid: &[(f64, VehicleAt<f64>, VehicleAt<f64>)],
-) -> Vec<Vec<f64>> {
-    grid.iter()
-        .map(|(_, a, b)| {
-            let mut v = Vec::new();
-            term.values(j, k, a, b, &mut v);
-            v
-        })
-        .collect()
+) -> Table {
+    Table::new(grid.len(), |i, out| {
+        term.values(j, k, &grid[i].1, &grid[i].2, out)
+    })
 }
 
-/// The largest violation of `rows` per sample of `table` (row values).
-fn worst_per_sample(rows: &[Row], table: &[Vec<f64>]) -> Vec<f64> {
+/// The largest violation of `rows` per sample of `table`.
+fn worst_per_sample(rows: &[Row], table: &Table) -> Vec<f64> {
     table
-        .iter()
+        .samples()
         .map(|vals| {
             rows.iter()
                 .zip(vals)
@@ -450,10 +466,10 @@ fn worst_per_sample(rows: &[Row], table: &[Vec<f64>]) -> Vec<f64> {
         .collect()
 }
 
-/// The sampled margins of row `ri` of `r` (values `table`).
-fn margins(r: &Row, ri: usize, table: &[Vec<f64>]) -> Vec<f64> {
+/// The sampled margins of row `ri` (declared as `r`) in `table`.
+fn margins(r: &Row, ri: usize, table: &Table) -> Vec<f64> {
     table
-        .iter()
+        .samples()
         .map(|v| margin(r.lo, r.hi, r.scale, v[ri]))
         .collect()
 }
@@ -466,7 +482,7 @@ fn path_dips(
     j: usize,
     t: &Trajectory,
     xs: &[f64],
-    table: &[Vec<f64>],
+    table: &Table,
     g: f64,
 ) -> Vec<(usize, Dip)> {
     let rows = term.rows(j);
@@ -492,8 +508,7 @@ fn pair_dips(
     (j, k): (usize, usize),
     traj: &[Trajectory],
     xs: &[f64],
-    table: &[Vec<f64>],
-    g: f64,
+    table: &Table,
 ) -> Vec<(usize, Dip)> {
     let rows = term.rows(j, k);
     let mut vals = Vec::new();
@@ -501,7 +516,7 @@ fn pair_dips(
     for (ri, r) in rows.iter().enumerate() {
         let ms = margins(r, ri, table);
         let f = |time: f64| {
-            let (a, b) = pair_states(traj, j, k, time, g);
+            let (a, b) = pair_states(traj, j, k, time);
             term.values(j, k, &a, &b, &mut vals);
             margin(r.lo, r.hi, r.scale, vals[ri])
         };
@@ -521,7 +536,6 @@ fn closest_approach(
     fine: usize,
 ) -> Option<([String; 2], f64, f64)> {
     let term = terms.pair.iter().find(|t| t.name() == "separation")?;
-    let g = mission.g;
     let pairs: Vec<(usize, usize)> = (0..traj.len())
         .flat_map(|j| (j + 1..traj.len()).map(move |k| (j, k)))
         .filter(|&(j, k)| term.applies(j, k))
@@ -529,7 +543,7 @@ fn closest_approach(
     let series: Vec<(Vec<f64>, Vec<f64>)> = pairs
         .iter()
         .map(|&(j, k)| {
-            common_times(traj, j, k, fine, g)
+            common_times(traj, j, k, fine)
                 .map(|(time, a, b)| (time, dist3(&a.pos, &b.pos)))
                 .unzip()
         })
@@ -541,7 +555,7 @@ fn closest_approach(
     let mut best: Option<([String; 2], f64, f64)> = None;
     for (&(j, k), (xs, ds)) in pairs.iter().zip(&series) {
         let f = |time: f64| {
-            let (a, b) = pair_states(traj, j, k, time, g);
+            let (a, b) = pair_states(traj, j, k, time);
             let d = dist3(&a.pos, &b.pos);
             if d.is_nan() {
                 f64::NEG_INFINITY
@@ -747,7 +761,7 @@ pub fn pair_refinement_points(
                 }
                 let rows = term.rows(j, k);
                 let grid: Vec<(f64, VehicleAt<f64>, VehicleAt<f64>)> =
-                    common_times(traj, j, k, fine, mission.g).collect();
+                    common_times(traj, j, k, fine).collect();
                 let table = pair_values(&**term, j, k, &grid);
                 let worst = worst_per_sample(&rows, &table);
                 let t_early = if ranks[k] < ranks[j] {
@@ -756,7 +770,7 @@ pub fn pair_refinement_points(
                     traj[j].duration
                 };
                 let xs: Vec<f64> = grid.iter().map(|x| x.0).collect();
-                let d = pair_dips(&**term, (j, k), traj, &xs, &table, mission.g);
+                let d = pair_dips(&**term, (j, k), traj, &xs, &table);
                 for time in refinement_places(&xs, &worst, &d, tol, dip_tol) {
                     out.push(PairPoint {
                         term: ti,
