@@ -8,11 +8,9 @@ use crate::py::PyScenario;
 use ctp_pipeline::model::expr::{
     function_names, parse, Ast, BinOp, TermKind, TermSpec, PAIR_SYMBOLS, VEHICLE_SYMBOLS,
 };
-use ctp_pipeline::pipeline::SolveOptions;
 use pyo3::exceptions::{PyAttributeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::pyclass::CompareOp;
-use pyo3::types::PyDict;
 use std::collections::BTreeMap;
 
 /// A symbolic expression over the state of one aircraft (`ctp.state()`) or
@@ -479,52 +477,5 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(min, m)?)?;
     m.add_function(wrap_pyfunction!(max, m)?)?;
     debug_assert_eq!(function_names().len(), 16);
-    Ok(())
-}
-
-/// The `options`, `separation_margin` and `time_limit` arguments of
-/// `ctp.solve` onto the pipeline's options.
-pub(crate) fn solve_extras(
-    opts: &mut SolveOptions,
-    options: Option<&Bound<'_, PyDict>>,
-    separation_margin: Option<f64>,
-    time_limit: Option<f64>,
-) -> PyResult<()> {
-    if let Some(d) = options {
-        for (k, v) in d.iter() {
-            let key: String = k.extract().map_err(|_| {
-                PyTypeError::new_err(format!(
-                    "options: keys must be str, not {}",
-                    k.get_type()
-                        .name()
-                        .map(|n| n.to_string())
-                        .unwrap_or_default()
-                ))
-            })?;
-            let value: String = match v.extract::<String>() {
-                Ok(s) => s,
-                Err(_) => v.str()?.extract()?,
-            };
-            opts.settings = std::mem::take(&mut opts.settings).with_option(key, value);
-        }
-    }
-    if let Some(m) = separation_margin {
-        if m.is_nan() || m < 0.0 {
-            return Err(PyValueError::new_err(format!(
-                "separation_margin must be >= 0 m (or inf), got {m}"
-            )));
-        }
-        opts.separation_margin = m;
-    }
-    if let Some(t) = time_limit {
-        if t.is_nan() || t <= 0.0 {
-            return Err(PyValueError::new_err(format!(
-                "time_limit must be > 0 s, got {t}"
-            )));
-        }
-        // the whole run's limit, as `ctp solve --time-limit`: every stage
-        // gets what is left
-        opts.time_limit_s = t;
-    }
     Ok(())
 }

@@ -16,4 +16,12 @@ mod py;
 #[cfg(feature = "python")]
 mod replan_py;
 #[cfg(feature = "python")]
+mod result_py;
+#[cfg(feature = "python")]
+mod scenario_py;
+#[cfg(feature = "python")]
+mod settings_py;
+#[cfg(feature = "python")]
+mod solve_py;
+#[cfg(feature = "python")]
 mod suite;

@@ -147,8 +147,8 @@ fn parent_arg(plan: &Bound<'_, PyAny>, scenario: Option<&Bound<'_, PyAny>>) -> P
 /// `scenario=`. events: a dict or a list of dicts, as the JSON event files
 /// (`{"kind": "threat", "name": "POP1", "center": [x, y, 0], "radius": r}`;
 /// kinds threat, no_fly_zone, target_moved, aircraft_lost, timing,
-/// measured_state). solver, max_iter, tol, options as in `solve`;
-/// time_limit (s) of the whole re-plan, default 60 as `ctp replan`.
+/// measured_state). solver, max_iter, tol, options, max_evals as in
+/// `solve`; time_limit (s) of the whole re-plan, default 60 as `ctp replan`.
 ///
 /// Returns a `Result` of the derived scenario (`res.scenario`), whose
 /// `replan` is the record and junction, and whose `save` writes the file
@@ -158,7 +158,7 @@ fn parent_arg(plan: &Bound<'_, PyAny>, scenario: Option<&Bound<'_, PyAny>>) -> P
 /// bad input raises UsageError with the CLI's message.
 #[pyfunction]
 #[pyo3(signature = (plan, at, events=None, scenario=None, solver="sqp", time_limit=60.0,
-                    max_iter=300, tol=None, options=None))]
+                    max_iter=300, tol=None, options=None, max_evals=None))]
 #[allow(clippy::too_many_arguments)]
 fn replan(
     py: Python<'_>,
@@ -171,6 +171,7 @@ fn replan(
     max_iter: usize,
     tol: Option<f64>,
     options: Option<&Bound<'_, PyDict>>,
+    max_evals: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<SolveResult> {
     let (sc, sha, traj, mult) = parent_arg(plan, scenario)?;
     let events = events_arg(events)?;
@@ -179,14 +180,15 @@ fn replan(
         registry: crate::py::registry(),
         ..SolveOptions::default()
     };
-    opts.settings = opts
-        .settings
-        .with_max_iterations(max_iter)
-        .with_print_level(0);
-    if let Some(t) = tol {
-        opts.settings = opts.settings.with_feasibility_tol(t).with_optimality_tol(t);
+    crate::settings_py::Common {
+        max_iter,
+        tol,
+        options,
+        separation_margin: None,
+        time_limit: Some(time_limit),
+        max_evals,
     }
-    crate::expr_py::solve_extras(&mut opts, options, None, Some(time_limit))?;
+    .apply(&mut opts)?;
     let rr = py
         .detach(|| {
             let d = derive(&sc, &traj, mult.as_ref(), &sha, at, &events)?;
