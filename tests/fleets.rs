@@ -143,8 +143,8 @@ fn the_block_by_block_qp_gives_the_dense_qps_optimum_on_a_fleet() {
 fn the_cold_qp_by_interior_point_solves_the_same_first_qp() {
     // 17 aircraft: 1037 variables, above the dense path's cold-QP
     // threshold (1000). The first QP of the cold start by the sparse
-    // interior-point method (default) or by the dual active-set method from
-    // the unconstrained minimum is the same QP: the same step length and
+    // interior-point method (default), by clarabel or by the dual
+    // active-set method from the unconstrained minimum is the same QP: the same step length and
     // the same first iterate to the IPM's tolerance. (The paths after it
     // differ: the penalty steering reads the multipliers.)
     let sc = generated(17, "g17-cold");
@@ -165,18 +165,25 @@ fn the_cold_qp_by_interior_point_solves_the_same_first_qp() {
         solve_counted(sc, 10, &extra)
     };
     let (ipm, c_ipm) = solve("ipm");
+    let (clarabel, c_clarabel) = solve("clarabel");
     let (dual, c_dual) = solve("dual");
     assert!(ipm.contains("sqp: n = 1037"), "{ipm}");
     // only the first QP: every stage after the first is warm-started
     assert_eq!(count(&c_ipm, "cold_ipm_qps"), 1, "{ipm}");
+    assert_eq!(count(&c_clarabel, "cold_clarabel_qps"), 1, "{clarabel}");
+    assert_eq!(count(&c_clarabel, "cold_ipm_qps"), 0, "{clarabel}");
     assert_eq!(count(&c_dual, "cold_ipm_qps"), 0, "{dual}");
+    assert_eq!(count(&c_dual, "cold_clarabel_qps"), 0, "{dual}");
     let first = |t: &str| -> (f64, f64) { (first_iterate(t, 1), first_step_norm(t)) };
-    let ((fa, da), (fb, db)) = (first(&ipm), first(&dual));
-    assert!(
-        (fa - fb).abs() <= 1e-5 * fb.abs(),
-        "J after the first step: {fa} vs {fb}"
-    );
-    assert!((da - db).abs() <= 1e-3 * db, "|d|: {da} vs {db}");
+    let (fb, db) = first(&dual);
+    for (name, t) in [("ipm", &ipm), ("clarabel", &clarabel)] {
+        let (fa, da) = first(t);
+        assert!(
+            (fa - fb).abs() <= 1e-5 * fb.abs(),
+            "{name}: J after the first step: {fa} vs {fb}"
+        );
+        assert!((da - db).abs() <= 1e-3 * db, "{name}: |d|: {da} vs {db}");
+    }
 }
 
 #[test]

@@ -186,13 +186,19 @@ pub const SQP: &[Spec] = &[
         "hessian_modification",
         Kind::Choice(&["eigen", "shift"]),
         "eigen",
-        "how the dense path makes an indefinite exact Hessian positive definite: eigen raises the eigenvalues below a floor (1e-8 of the largest diagonal) to their absolute value, per connected block, leaving every other direction exact (near feasibility, l1 violation up to 1e-2, the blocks that rho J_A'J_A makes positive definite take that instead, with convexify); shift adds rho J_A'J_A (option convexify) and delta I; the sparse path always shifts",
+        "how the dense path makes an indefinite exact Hessian positive definite: eigen raises the eigenvalues below a floor (1e-8 of the largest diagonal) to their absolute value, per connected block, leaving every other direction exact (near feasibility, l1 violation up to convexify_max_viol, the blocks that rho J_A'J_A makes positive definite take that instead, with convexify); shift adds rho J_A'J_A (option convexify) and delta I; the sparse path always shifts",
     ),
     spec(
         "convexify",
         Kind::Bool,
         "true",
-        "add rho J_A'J_A over the active rows: with hessian_modification = shift before the diagonal shift; with eigen on the blocks that are not positive definite, at iterates with an l1 violation up to 1e-2 (the eigenvalue modification where that fails)",
+        "add rho J_A'J_A over the active rows: with hessian_modification = shift before the diagonal shift; with eigen on the blocks that are not positive definite, at iterates with an l1 violation up to convexify_max_viol (the eigenvalue modification where that fails)",
+    ),
+    spec(
+        "convexify_max_viol",
+        NONNEG,
+        "1e-2",
+        "hessian_modification = eigen: the largest l1 violation at which convexify applies (its measured effect: docs/solvers.md)",
     ),
     spec(
         "line_search",
@@ -233,9 +239,15 @@ pub const SQP: &[Spec] = &[
     ),
     spec(
         "cold_qp",
-        Kind::Choice(&["ipm", "active_set", "dual"]),
+        Kind::Choice(&["ipm", "clarabel", "active_set", "dual"]),
         "ipm",
-        "qp = auto, dense path, from 1000 variables on: the QP that has no active set to start from (the first of a cold start) by the sparse interior-point method, whose active set starts the dual active-set QPs after it, or by the dual active-set method from the unconstrained minimum (dual is an alias of active_set)",
+        "qp = auto, dense path, from cold_qp_min_vars variables on: the solver of the QP that has no active set to start from (the first of a cold start), whose active set starts the dual active-set QPs after it: the sparse interior-point method, clarabel, or the dual active-set method from the unconstrained minimum (dual is an alias of active_set)",
+    ),
+    spec(
+        "cold_qp_min_vars",
+        COUNT,
+        "1000",
+        "variables from which cold_qp solves the cold QP (below it the dual active-set method does)",
     ),
     spec(
         "elastic_reach_trim",

@@ -7,7 +7,7 @@
 //!    absolute value per connected block ([`crate::dense::modify_eigen`]):
 //!    the directions of positive curvature keep the exact Hessian, so the
 //!    QP step is Newton's on them. Near feasibility
-//!    ([`CONVEXIFY_MAX_VIOL`], option `convexify`), where the active set
+//!    (option `convexify_max_viol`, `convexify`), where the active set
 //!    has settled, the blocks that are not positive definite first get
 //!    `rho J_A'J_A` from their own rows of `A`
 //!    ([`crate::dense::convexify_blocks`]).
@@ -28,7 +28,6 @@
 //! either format, with the positive-definiteness test (dense or sparse
 //! Cholesky) passed in.
 
-use super::options::CONVEXIFY_MAX_VIOL;
 use super::qp::QpSol;
 use super::rows::is_eq;
 use super::SqpRun;
@@ -331,7 +330,7 @@ impl SqpRun<'_> {
     /// else (or where that fails) the eigenvalue modification.
     fn eigen_model(&self, hbuf: &mut [f64], hmax: f64, min_pivot: f64) -> Reg {
         let n = self.n;
-        if self.opts.convexify && self.viol_l1(&self.c) <= CONVEXIFY_MAX_VIOL {
+        if self.opts.convexify && self.viol_l1(&self.c) <= self.opts.convexify_max_viol {
             let (rows, vars) = self.convexify_set();
             let normals: Vec<(Vec<usize>, Vec<f64>)> = rows
                 .iter()

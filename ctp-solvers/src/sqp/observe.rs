@@ -22,6 +22,8 @@ pub enum QpSolver {
     Ipm,
     /// The elastic QP (clarabel).
     Elastic,
+    /// Clarabel on the plain QP (the cold QP of `cold_qp = clarabel`).
+    Clarabel,
 }
 
 impl QpSolver {
@@ -31,6 +33,7 @@ impl QpSolver {
             QpSolver::ActiveSet => "active_set",
             QpSolver::Ipm => "ipm",
             QpSolver::Elastic => "elastic",
+            QpSolver::Clarabel => "clarabel",
         }
     }
 }
@@ -61,9 +64,9 @@ pub enum Event<'a> {
     },
     /// The dual active-set QP went block by block.
     BlockQp,
-    /// The cold QP (no active set to start from) was solved by the
-    /// interior-point method.
-    ColdQp,
+    /// The cold QP (no active set to start from) was solved by this
+    /// interior-point method (counter `cold_<solver>_qps`).
+    ColdQp(QpSolver),
     /// Row generation: rows left out of the QP that its step violates.
     RowsAdded(usize),
     /// Every QP of the iteration failed; retried with a stronger model.
@@ -219,14 +222,18 @@ fn describe(e: &Event<'_>) -> Option<(u8, String)> {
         } if *solver != QpSolver::Elastic => {
             let name = match solver {
                 QpSolver::ActiveSet => "dual QP",
+                QpSolver::Clarabel => "clarabel QP",
                 _ => "sparse IPM QP",
             };
             (2, format!("sqp:   {name}: {why}; elastic QP instead"))
         }
         Event::BlockQp => (2, "sqp:   dual QP solved block by block".into()),
-        Event::ColdQp => (
+        Event::ColdQp(solver) => (
             2,
-            "sqp:   cold QP by the sparse interior-point method".into(),
+            match solver {
+                QpSolver::Ipm => "sqp:   cold QP by the sparse interior-point method".into(),
+                _ => "sqp:   cold QP by clarabel".into(),
+            },
         ),
         Event::RowsAdded(k) => (
             2,
@@ -337,7 +344,7 @@ fn qp_kkt_lines(e: &Event<'_>) -> String {
 
 /// Per-solve counters by name, from the events: `qp_solves`, `<solver>_qps`,
 /// `<solver>_qp_failures` and `<solver>_qp_infeasible` per [`QpSolver`], `block_qps`,
-/// `cold_ipm_qps`, `rows_added`, `qp_retries`, `feasibility_steps`,
+/// `cold_ipm_qps` and `cold_clarabel_qps`, `rows_added`, `qp_retries`, `feasibility_steps`,
 /// `second_order_corrections` (tried) and `second_order_corrections_accepted`,
 /// `hessian_modifications`, `exact_tail` (1 when entered).
 #[derive(Default)]
@@ -374,7 +381,7 @@ impl Observer for Counters {
                 }
             }
             Event::BlockQp => self.add("block_qps", 1),
-            Event::ColdQp => self.add("cold_ipm_qps", 1),
+            Event::ColdQp(solver) => self.add(&format!("cold_{}_qps", solver.name()), 1),
             Event::RowsAdded(k) => self.add("rows_added", *k as u64),
             Event::QpRetry(_) => self.add("qp_retries", 1),
             Event::FeasibilityStep { .. } => self.add("feasibility_steps", 1),

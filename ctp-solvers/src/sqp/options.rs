@@ -10,15 +10,27 @@ pub(super) struct Options {
     pub(super) qp: QpChoice,
     /// The dual QP block by block ([`crate::block_qp`]).
     pub(super) qp_blocks: bool,
-    /// Dense path, from [`COLD_IPM_MIN_VARS`]: a QP without an active set
-    /// to start from by the sparse interior-point method.
-    pub(super) cold_ipm: bool,
+    /// Dense path, `qp = auto`, from `cold_qp_min_vars` variables on: the
+    /// solver of a QP without an active set to start from (option
+    /// `cold_qp`).
+    pub(super) cold_qp: ColdQp,
+    /// Variables from which `cold_qp` takes the cold QP (option
+    /// `cold_qp_min_vars`).
+    pub(super) cold_qp_min_vars: usize,
     pub(super) screening: bool,
     pub(super) soc: bool,
     /// Dense path: eigenvalue modification of an indefinite Hessian (else
     /// the `rho J_A'J_A` convexification and the diagonal shift).
     pub(super) eigen: bool,
     pub(super) convexify: bool,
+    /// Dense path: up to this l1 violation an indefinite exact Hessian is
+    /// first convexified by `rho J_A'J_A` on its failing blocks
+    /// ([`crate::dense::convexify_blocks`], the rows active in the last
+    /// QP); the eigenvalue modification takes the blocks where that fails
+    /// and the iterates farther from feasibility, where the active set is
+    /// still moving (option `convexify_max_viol`; docs/solvers.md,
+    /// "Convexification near feasibility").
+    pub(super) convexify_max_viol: f64,
     pub(super) filter: bool,
     pub(super) penalty_init: f64,
     pub(super) penalty_max: f64,
@@ -57,8 +69,7 @@ pub(super) struct Options {
 pub(super) enum QpChoice {
     /// By size and linear algebra (the table in the crate docs): dense
     /// path the dual active-set method (the cold first QP from
-    /// [`COLD_IPM_MIN_VARS`] by the interior-point method, option
-    /// `cold_qp`), sparse path the interior-point method and the dual
+    /// `cold_qp_min_vars` variables by `cold_qp`), sparse path the interior-point method and the dual
     /// active-set method in its exact tail. `dual` is an alias.
     Auto,
     /// Every plain QP by the dense dual active-set method (block by block
@@ -69,6 +80,19 @@ pub(super) enum QpChoice {
     Ipm,
     /// Clarabel's elastic QP only.
     Clarabel,
+}
+
+/// The solver of the dense path's cold QP (option `cold_qp`): its active
+/// set starts the dual active-set QPs after it (docs/solvers.md, "Cold
+/// QP").
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum ColdQp {
+    /// The sparse interior-point method ([`crate::ipm_qp`]).
+    Ipm,
+    /// Clarabel on the plain QP.
+    Clarabel,
+    /// The dual active-set method from the unconstrained minimum.
+    ActiveSet,
 }
 
 /// Dense (dense Cholesky tests, dual active-set QP) or sparse (sparse
@@ -91,10 +115,6 @@ pub(super) const SPARSE_MAX_RADIUS: f64 = 0.01;
 /// 128 MB): the dense path is faster on every fleet measured
 /// (docs/solvers.md, "Linear algebra `auto`").
 pub(super) const SPARSE_AUTO_N: usize = 4000;
-/// Dense path: from this many variables a QP without an active set to
-/// start from goes to the sparse interior-point method (option `cold_qp`;
-/// docs/solvers.md, "Cold QP by the interior-point method").
-pub(super) const COLD_IPM_MIN_VARS: usize = 1000;
 
 /// The sparse path switches to its exact tail ([`SqpRun::exact_tail`]) at
 /// the first iterate with a violation at most `TAIL_VIOL` and a scaled
@@ -104,13 +124,6 @@ pub(super) const TAIL_STAT: f64 = 1e-2;
 /// Largest violation at which a stationary iterate takes a feasibility
 /// step ([`SqpRun::feasibility_step`]).
 pub(super) const FEASIBILITY_STEP_MAX_VIOL: f64 = 1e-2;
-/// Dense path: up to this l1 violation an indefinite exact Hessian is
-/// first convexified by `rho J_A'J_A` on its failing blocks
-/// ([`crate::dense::convexify_blocks`], the rows active in the last QP);
-/// the eigenvalue modification takes the blocks where that fails and the
-/// iterates farther from feasibility, where the active set is still
-/// moving (docs/solvers.md, "Convexification near feasibility").
-pub(super) const CONVEXIFY_MAX_VIOL: f64 = 1e-2;
 
 /// The defaults: the only copy (the option table's default column is tested
 /// against it).
@@ -119,11 +132,13 @@ impl Default for Options {
         Options {
             qp: QpChoice::Auto,
             qp_blocks: true,
-            cold_ipm: true,
+            cold_qp: ColdQp::Ipm,
+            cold_qp_min_vars: 1000,
             screening: true,
             soc: true,
             eigen: true,
             convexify: true,
+            convexify_max_viol: 1e-2,
             filter: true,
             penalty_init: 1.0,
             penalty_max: 1e10,
@@ -155,9 +170,17 @@ impl Options {
                     }
                 }
                 "qp_blocks" => o.qp_blocks = v.as_bool(),
-                "cold_qp" => o.cold_ipm = v.as_str() == "ipm",
+                "cold_qp" => {
+                    o.cold_qp = match v.as_str() {
+                        "ipm" => ColdQp::Ipm,
+                        "clarabel" => ColdQp::Clarabel,
+                        _ => ColdQp::ActiveSet,
+                    }
+                }
+                "cold_qp_min_vars" => o.cold_qp_min_vars = v.as_f64() as usize,
                 "second_order_correction" => o.soc = v.as_bool(),
                 "convexify" => o.convexify = v.as_bool(),
+                "convexify_max_viol" => o.convexify_max_viol = v.as_f64(),
                 "hessian_modification" => o.eigen = v.as_str() == "eigen",
                 "line_search" => o.filter = v.as_str() == "filter",
                 "penalty_init" => o.penalty_init = v.as_f64(),
@@ -211,9 +234,12 @@ mod tests {
         assert_eq!(qp("clarabel").unwrap(), QpChoice::Clarabel);
         assert!(qp("qpoases").is_err());
         let cold = |v: &str| {
-            Options::parse(&Settings::default().with_option("cold_qp", v)).map(|o| o.cold_ipm)
+            Options::parse(&Settings::default().with_option("cold_qp", v)).map(|o| o.cold_qp)
         };
-        assert!(cold("ipm").unwrap());
-        assert!(!cold("active_set").unwrap() && !cold("dual").unwrap());
+        assert_eq!(cold("ipm").unwrap(), ColdQp::Ipm);
+        assert_eq!(cold("clarabel").unwrap(), ColdQp::Clarabel);
+        assert_eq!(cold("active_set").unwrap(), ColdQp::ActiveSet);
+        assert_eq!(cold("dual").unwrap(), ColdQp::ActiveSet);
+        assert!(cold("qpoases").is_err());
     }
 }

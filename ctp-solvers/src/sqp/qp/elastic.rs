@@ -11,6 +11,7 @@
 //! about a third of its time in it.)
 
 use super::{QpData, QpSol};
+use crate::dual_qp::DualQpError;
 use crate::eval::all_finite;
 use crate::sqp::hessian::Model;
 use crate::sqp::rows::{is_eq, row_viol};
@@ -32,11 +33,57 @@ pub(in crate::sqp) fn solve(
     m: usize,
     accept_inaccurate: bool,
 ) -> Result<QpSol, String> {
+    let mut step = by_clarabel(q, rows, Some(nu), m, accept_inaccurate).map_err(|f| match f {
+        Failure::Status(s) => format!("QP status {s:?}"),
+        Failure::Other(e) => e,
+    })?;
+    step.elastic = true;
+    Ok(step)
+}
+
+/// The plain QP (no elastic slacks) over `rows` by clarabel, its inactive
+/// sides' multipliers zero (a side is active where its multiplier exceeds
+/// its slack, as in [`crate::ipm_qp`]): the cold QP of `cold_qp =
+/// clarabel`. `Infeasible` when clarabel finds no point.
+pub(in crate::sqp) fn solve_plain(
+    q: &QpData<'_>,
+    rows: &[usize],
+    m: usize,
+) -> Result<QpSol, DualQpError> {
+    by_clarabel(q, rows, None, m, false).map_err(|f| match f {
+        Failure::Status(SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible) => {
+            DualQpError::Infeasible
+        }
+        Failure::Status(SolverStatus::MaxIterations | SolverStatus::MaxTime) => {
+            DualQpError::IterationLimit
+        }
+        _ => DualQpError::NonFinite,
+    })
+}
+
+/// Why clarabel gave no step.
+enum Failure {
+    Status(SolverStatus),
+    Other(String),
+}
+
+/// The QP over `rows` by clarabel: elastic with slack weight `nu` on the
+/// rows violated at `d = 0`, plain (no slacks) without.
+fn by_clarabel(
+    q: &QpData<'_>,
+    rows: &[usize],
+    nu: Option<f64>,
+    m: usize,
+    accept_inaccurate: bool,
+) -> Result<QpSol, Failure> {
     let n = q.n;
-    let (slack0, ns) = slack_layout(q, rows);
+    let (slack0, ns) = match nu {
+        Some(_) => slack_layout(q, rows),
+        None => (vec![NONE; rows.len()], 0),
+    };
     let nv = n + ns;
     let p = upper_triangle(q.h, n, nv);
-    let mut qv = vec![nu; nv];
+    let mut qv = vec![nu.unwrap_or(0.0); nv];
     qv[..n].copy_from_slice(q.grad);
     let sys = System::build(q, rows, &slack0, nv);
     let a = CscMatrix::new_from_triplets(sys.b.len(), nv, sys.ai, sys.aj, sys.av);
@@ -57,9 +104,9 @@ pub(in crate::sqp) fn solve(
         .max_threads(1)
         .time_limit(q.time_left)
         .build()
-        .map_err(|e| format!("clarabel settings: {e}"))?;
+        .map_err(|e| Failure::Other(format!("clarabel settings: {e}")))?;
     let mut solver = DefaultSolver::new(&p, &qv, &a, &sys.b, &cones, settings)
-        .map_err(|e| format!("clarabel setup: {e:?}"))?;
+        .map_err(|e| Failure::Other(format!("clarabel setup: {e:?}")))?;
     solver.solve();
     let sol = &solver.solution;
     match sol.status {
@@ -70,15 +117,23 @@ pub(in crate::sqp) fn solve(
         | SolverStatus::MaxIterations
         | SolverStatus::NumericalError
             if accept_inaccurate => {}
-        s => return Err(format!("QP status {s:?}")),
+        s => return Err(Failure::Status(s)),
     }
     if !all_finite(&sol.x) || !all_finite(&sol.z) {
-        return Err("QP returned non-finite values".into());
+        return Err(Failure::Other("QP returned non-finite values".into()));
     }
-    let (lambda, z) = sys.rows.multipliers(&sol.z, rows, m, n);
-    let mut step = q.step(&sol.x[..n], rows.iter().copied(), lambda, z, sol.iterations);
-    step.elastic = true;
-    Ok(step)
+    let zz: Vec<f64> = match nu {
+        Some(_) => sol.z.clone(),
+        // (the equalities of the zero cone are always active)
+        None => (0..sol.z.len())
+            .map(|r| match r < sys.nzero || sol.z[r] > sol.s[r] {
+                true => sol.z[r],
+                false => 0.0,
+            })
+            .collect(),
+    };
+    let (lambda, z) = sys.rows.multipliers(&zz, rows, m, n);
+    Ok(q.step(&sol.x[..n], rows.iter().copied(), lambda, z, sol.iterations))
 }
 
 /// The first slack of each of `rows` (`NONE`: a hard row): the rows

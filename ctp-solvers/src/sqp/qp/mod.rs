@@ -9,9 +9,10 @@
 //!    an iterate whose plain QP was inconsistent (`try_plain`) or
 //!    `qp = clarabel`; with `qp = auto`:
 //!    * dense path, no active set to start from (the first QP of a cold
-//!      start), from [`COLD_IPM_MIN_VARS`] variables on (option
-//!      `cold_qp`): the sparse interior-point method ([`ipm`]) with row
-//!      generation; its active set starts the next QP;
+//!      start), from `cold_qp_min_vars` variables on: the solver of
+//!      option `cold_qp` (the sparse interior-point method, [`ipm`], or
+//!      clarabel, [`elastic::solve_plain`]) with row generation; its
+//!      active set starts the next QP;
 //!    * dense path (or the sparse path's exact tail): the dual active-set
 //!      method ([`active_set`], block by block on fleets);
 //!    * sparse path: the interior-point method with row generation;
@@ -30,7 +31,7 @@ pub mod record;
 
 use super::hessian::Model;
 use super::observe::{Event, QpSolver};
-use super::options::{QpChoice, COLD_IPM_MIN_VARS};
+use super::options::{ColdQp, QpChoice};
 use super::rows::{row_viol, Csr};
 use super::SqpRun;
 use crate::dual_qp::{Con, DualQpError, Rows};
@@ -270,9 +271,13 @@ impl SqpRun<'_> {
         let sparse = matches!(h, Model::Sparse(_));
         let choice = self.opts.qp;
         let mut plain = choice != QpChoice::Clarabel && try_plain;
-        let dense_ipm = choice == QpChoice::Ipm || self.cold_ipm_qp();
-        if plain && !sparse && dense_ipm {
-            match self.ipm_on_dense(&data, rows) {
+        let on_dense = match (choice, self.cold_qp()) {
+            (QpChoice::Ipm, _) | (_, Some(ColdQp::Ipm)) => Some(QpSolver::Ipm),
+            (_, Some(ColdQp::Clarabel)) => Some(QpSolver::Clarabel),
+            _ => None,
+        };
+        if let Some(solver) = on_dense.filter(|_| plain && !sparse) {
+            match self.plain_on_dense(&data, rows, solver) {
                 Ok((sol, active)) => {
                     self.qp.active = active;
                     return Ok(sol);
@@ -300,40 +305,49 @@ impl SqpRun<'_> {
         self.generated_qp(&data, rows, nu, ipm)
     }
 
-    /// Whether this QP goes to the interior-point method on the dense
-    /// path: no active set to start from (the first QP of a cold start),
-    /// from [`COLD_IPM_MIN_VARS`] variables on (docs/solvers.md).
-    fn cold_ipm_qp(&self) -> bool {
-        self.opts.qp == QpChoice::Auto
-            && self.opts.cold_ipm
-            && self.n >= COLD_IPM_MIN_VARS
-            && self.qp.active.is_empty()
+    /// The solver of this QP when it is the dense path's cold QP (no
+    /// active set to start from: the first QP of a cold start) and
+    /// `qp = auto` sends it to an interior-point method: option `cold_qp`
+    /// from `cold_qp_min_vars` variables on (docs/solvers.md, "Cold QP").
+    fn cold_qp(&self) -> Option<ColdQp> {
+        let cold = self.opts.qp == QpChoice::Auto
+            && self.n >= self.opts.cold_qp_min_vars
+            && self.qp.active.is_empty();
+        Some(self.opts.cold_qp).filter(|&s| cold && s != ColdQp::ActiveSet)
     }
 
-    /// The QP by the interior-point method on the sparse pattern of the
-    /// dense model (the cold first QP of `qp = auto`, every QP of
+    /// The plain QP by an interior-point method on the dense model
+    /// (`solver`: the sparse interior-point method on the model's sparse
+    /// pattern, or clarabel; the cold first QP of `qp = auto`, every QP of
     /// `qp = ipm`), over `rows` plus the omitted rows its step violates;
     /// its active set (the sides with nonzero multipliers) starts the next
     /// dual active-set QP. An error when it fails (the caller goes on with
     /// the dual active-set method, or, when the QP is infeasible or
     /// `qp = ipm`, with the elastic QP).
-    fn ipm_on_dense(
+    fn plain_on_dense(
         &self,
         data: &QpData<'_>,
         rows: &mut Vec<usize>,
+        solver: QpSolver,
     ) -> Result<(QpSol, Vec<Con>), DualQpError> {
         let Model::Dense(hd) = data.h else {
             return Err(DualQpError::NotConvex);
         };
-        let model = ipm::sparse_of(hd, self.n);
-        let q = QpData { h: &model, ..*data };
+        let model = (solver == QpSolver::Ipm).then(|| ipm::sparse_of(hd, self.n));
+        let q = QpData {
+            h: model.as_ref().unwrap_or(data.h),
+            ..*data
+        };
         let sol = self.with_row_generation(rows, data.c, |rows, _| {
-            let r = ipm::solve(&q, rows);
-            self.emit(plain_event(QpSolver::Ipm, &r));
+            let r = match solver {
+                QpSolver::Ipm => ipm::solve(&q, rows),
+                _ => elastic::solve_plain(&q, rows, self.m),
+            };
+            self.emit(plain_event(solver, &r));
             r
         })?;
         if self.opts.qp == QpChoice::Auto {
-            self.emit(Event::ColdQp);
+            self.emit(Event::ColdQp(solver));
         }
         let (gl, gu) = self.nlp.con_bounds();
         let (xl, xu) = self.nlp.var_bounds();
