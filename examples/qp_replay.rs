@@ -1,6 +1,8 @@
 //! Times every candidate QP solver on the QPs the SQP recorded
 //! (`CTP_QP_DUMP=DIR`, `ctp_solvers::sqp::record`): `qp_replay [--repeat R]
-//! [--csv FILE] DIR...`, one directory per case (its name labels the rows).
+//! [--csv FILE] [--skip NAME,...] DIR...`, one directory per case (its name
+//! labels the rows; `--skip` leaves candidates out, e.g. `active_set,blocks`
+//! on the sparse path, where they solve an `n x n` dense copy).
 //! Each QP is solved by every candidate in turn, `R` rounds interleaving the
 //! candidates (a candidate slower than 1 s runs once); the median time is
 //! kept. Prints one Markdown table: per case and class of QP (cold: no
@@ -60,10 +62,21 @@ fn median(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
-/// One QP: every candidate's median time and result.
-fn time_qp(q: &RecordedQp, repeat: usize) -> Vec<(usize, f64, Result<Replayed, String>)> {
-    let first = replay(q, Candidate::ActiveSet { warm: !q.cold() }).ok();
-    let cands = candidates(q, first.as_ref());
+/// One QP: every candidate's median time and result (the candidates
+/// numbered in `skip` left out; the weight of clarabel's candidate from
+/// the multipliers of the dual active-set method, or of the interior-point
+/// method when that is skipped).
+fn time_qp(
+    q: &RecordedQp,
+    repeat: usize,
+    skip: &[usize],
+) -> Vec<(usize, f64, Result<Replayed, String>)> {
+    let first = match skip.contains(&0) {
+        false => replay(q, Candidate::ActiveSet { warm: !q.cold() }).ok(),
+        true => replay(q, Candidate::Ipm).ok(),
+    };
+    let mut cands = candidates(q, first.as_ref());
+    cands.retain(|(i, _)| !skip.contains(i));
     let mut times: Vec<Vec<f64>> = vec![Vec::new(); cands.len()];
     let mut results: Vec<Option<Result<Replayed, String>>> = vec![None; cands.len()];
     for round in 0..repeat {
@@ -97,7 +110,7 @@ fn class_of(q: &RecordedQp) -> String {
 
 fn main() -> Result<(), String> {
     let mut args = std::env::args().skip(1);
-    let (mut repeat, mut csv, mut dirs) = (3usize, None, Vec::new());
+    let (mut repeat, mut csv, mut dirs, mut skip) = (3usize, None, Vec::new(), Vec::new());
     while let Some(a) = args.next() {
         match a.as_str() {
             "--repeat" => {
@@ -107,6 +120,12 @@ fn main() -> Result<(), String> {
                     .ok_or("--repeat N")?
             }
             "--csv" => csv = Some(args.next().ok_or("--csv FILE")?),
+            "--skip" => {
+                for name in args.next().ok_or("--skip NAME,...")?.split(',') {
+                    let i = NAMES[..5].iter().position(|&n| n == name);
+                    skip.push(i.ok_or(format!("--skip: no candidate `{name}`"))?);
+                }
+            }
             _ => dirs.push(PathBuf::from(a)),
         }
     }
@@ -127,7 +146,7 @@ fn main() -> Result<(), String> {
         files.sort();
         for f in &files {
             let q = RecordedQp::load(f)?;
-            let res = time_qp(&q, repeat.max(1));
+            let res = time_qp(&q, repeat.max(1), &skip);
             let route: Vec<String> = q.route.iter().map(|(k, v)| format!("{k}:{v}")).collect();
             let class = class_of(&q);
             let e = table.entry((case.clone(), class.clone())).or_default();
@@ -138,9 +157,14 @@ fn main() -> Result<(), String> {
             e.ran[5] += 1;
             let ok: Vec<&(usize, f64, Result<Replayed, String>)> =
                 res.iter().filter(|r| r.2.is_ok()).collect();
-            let reference = res
-                .iter()
-                .find(|r| r.0 == if class.starts_with("elastic") { 4 } else { 0 });
+            let plain_ref = if skip.contains(&0) { 2 } else { 0 };
+            let reference = res.iter().find(|r| {
+                r.0 == if class.starts_with("elastic") {
+                    4
+                } else {
+                    plain_ref
+                }
+            });
             let vref = reference.and_then(|r| r.2.as_ref().ok()).map(|r| r.value);
             let mut sorted: Vec<(usize, f64)> = ok.iter().map(|r| (r.0, r.1)).collect();
             sorted.sort_by(|a, b| a.1.total_cmp(&b.1));

@@ -24,6 +24,11 @@ CASES = {
     "cross6s1": ["--vehicles", "6", "--layout", "crossing", "--seed", "1"],
     "lanes8": ["--vehicles", "8", "--seed", "1"],
     "cross8": ["--vehicles", "8", "--layout", "crossing", "--seed", "1"],
+    "lanes16": ["--vehicles", "16", "--seed", "1"],
+    "cross16": ["--vehicles", "16", "--layout", "crossing", "--seed", "1"],
+    "lanes32": ["--vehicles", "32", "--seed", "1"],
+    "cross32": ["--vehicles", "32", "--layout", "crossing", "--seed", "1"],
+    "lanes66": ["--vehicles", "66", "--seed", "1"],
 }
 # heuristic -> the options that switch it off
 CONFIGS = {
@@ -36,6 +41,10 @@ CONFIGS = {
     "initial radius 1e9": ["initial_screening_radius=1e9"],
     "warm active sets off": ["warm_active_set=false"],
     "cold IPM QP off": ["cold_qp=dual"],
+    "cold QP by clarabel from 600": ["cold_qp=clarabel", "cold_qp_min_vars=600"],
+    "cold QP by ipm from 600": ["cold_qp=ipm", "cold_qp_min_vars=600"],
+    "cold QP by clarabel from 1000": ["cold_qp=clarabel", "cold_qp_min_vars=1000"],
+    "cold QP by ipm from 1000": ["cold_qp=ipm", "cold_qp_min_vars=1000"],
     "sparse linear algebra": ["linear_algebra=sparse"],
     "SOC off": ["second_order_correction=false"],
     "step box off": ["step_box=false"],
@@ -71,6 +80,15 @@ def run(ctp, work, case, opts, limit):
         return {"status": "error: " + err[:60], "wall": wall}
     d = json.load(open(out))
     st = d["stages"]
+    counters = {}
+    for s in st:
+        for k, v in (s.get("counters") or {}).items():
+            if k.startswith("cold_") or k.startswith("elastic"):
+                counters[k] = counters.get(k, 0) + v
+    # every run's raw figures on stderr (J to the last bit, per stage)
+    print(json.dumps({"case": case, "opts": opts, "verdict": d["verdict"], "J": repr(d["objective"]),
+                      "stages": [[s["iterations"], round(s["solve_time_s"], 2)] for s in st],
+                      "counters": counters, "wall": round(wall, 1)}), file=sys.stderr, flush=True)
     return {
         "status": d["verdict"],
         "J": d["objective"],

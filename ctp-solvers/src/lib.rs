@@ -19,19 +19,20 @@
 //!
 //! ## Which QP solver the SQP uses
 //!
-//! One table for every QP of the SQP (`n` variables); the measurement that
-//! decided it, with the command that repeats it, is in docs/solvers.md
+//! One table for every QP of the SQP (`n` variables); the measurements that
+//! decided it, with the commands that repeat them, are in docs/solvers.md
 //! ("The QP solvers": every candidate timed on the QPs the SQP recorded on
-//! the CI suite's cases, both scenarios and fleets of 4-32 aircraft).
+//! the CI suite's cases, both scenarios and fleets of 4-32 aircraft, and 64
+//! on the sparse path; "Cold QP": whole solves).
 //!
-//! | QP | solver | measured (docs/solvers.md, "The QP solvers") |
+//! | QP | solver | measured (docs/solvers.md) |
 //! |---|---|---|
 //! | consistent, an active set to start from (the last QP's, or a warm start's multipliers), `n < 200` | [`dual_qp`] from that active set | 5-20x faster than [`ipm_qp`] and clarabel on every case, and exact |
 //! | the same, `n >= 200` ([`block_qp::MIN_VARS`]) | [`block_qp`] (the dense method where the blocks do not split the QP) | 1.7x faster than [`dual_qp`] at 244 variables, 3.2x at 488, 12.6x at 976, 100x at 1952 (lanes); 1.5x slower on 8 crossing aircraft, whose blocks merge |
-//! | consistent, no active set (the first QP of a cold start), `n < 1000` | [`dual_qp`] from the unconstrained minimum | the fastest up to 488 variables; at 976 clarabel and [`ipm_qp`] are 2.6-3.8x faster |
-//! | the same, `n >= 1000` (option `cold_qp`) | [`ipm_qp`], its active set starting the next QPs | 10x faster than [`dual_qp`] at 1952 variables; clarabel is 1.9x faster still |
-//! | sparse path (`n >= 4000`, option `linear_algebra`) | [`ipm_qp`]; [`dual_qp`] in the exact tail | no `n x n` matrix; no recorded case is this large |
-//! | inconsistent linearization, or the plain QP's method failed | clarabel's elastic QP | the only one that solves it; the plain QP tried first costs a fifth to a third of it |
+//! | consistent, no active set (the first QP of a cold start), `n < 1000` (option `cold_qp_min_vars`) | [`dual_qp`] from the unconstrained minimum | the fastest QP up to 488 variables; at 976 (16 aircraft) the interior-point methods solve the QP 2.6-3.8x faster, but the whole solve from their start took 100 (ipm) and 160 iterations (clarabel, a local optimum 1.6 % worse) against 85 |
+//! | the same, `n >= 1000` (option `cold_qp`) | [`ipm_qp`], its active set starting the next QPs | 10x faster than [`dual_qp`] at 1952 variables; clarabel solves the QP 1.9x faster, and the whole solve of 32 aircraft from its start took 92 iterations against 106 (the same J): one case, not enough to change the default |
+//! | sparse path (`n >= 4000`, option `linear_algebra`) | [`ipm_qp`]; [`dual_qp`] in the exact tail | no `n x n` matrix; on 64 aircraft at m = 21 (4096 variables) clarabel solved the recorded plain QPs 7-18x faster (3 QPs: 2.6 s against 37.7 s, the same values to 2e-6) and the 5 on which [`ipm_qp`] stopped at its iteration limit (the SQP then took the elastic QP) in 10.1 s: clarabel is the candidate for this path, a whole solve to decide |
+//! | inconsistent linearization, or the plain QP's method failed | clarabel's elastic QP | the only one that solves it; the plain QP tried first costs a fifth to a third of it on lanes, about as much as the elastic QP on 16 crossing aircraft (24 s and 32 s: the Hessian is one dense block) |
 
 pub mod api;
 pub mod block_qp;
