@@ -197,6 +197,43 @@ pub fn check_terms(
     traj: &[Trajectory],
     opt: &CheckOptions,
 ) -> CheckReport {
+    // the forward integration (a third of the check's work) needs nothing
+    // of the rest: it runs on a thread of its own beside it
+    let deviations = || {
+        let p1 = Problem1::new(mission.clone());
+        let step = opt.integration_step_s;
+        traj.iter()
+            .map(|t| integration_deviation(&p1, t, mission.g, step))
+            .collect::<Vec<f64>>()
+    };
+    let (mut rep, devs) = std::thread::scope(|scope| {
+        match std::thread::Builder::new().spawn_scoped(scope, deviations) {
+            Ok(h) => {
+                let rep = check_sampled(mission, terms, traj, opt);
+                let devs = h.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+                (rep, devs)
+            }
+            Err(_) => (check_sampled(mission, terms, traj, opt), deviations()),
+        }
+    });
+    for (v, d) in rep.vehicles.iter_mut().zip(devs) {
+        v.integration_deviation_m = d;
+    }
+    rep.max_integration_deviation_m = rep
+        .vehicles
+        .iter()
+        .map(|v| v.integration_deviation_m)
+        .fold(0.0, f64::max);
+    rep
+}
+
+/// [`check_terms`] without the forward integration (deviations 0).
+fn check_sampled(
+    mission: &Mission,
+    terms: &TermSet,
+    traj: &[Trajectory],
+    opt: &CheckOptions,
+) -> CheckReport {
     let g = mission.g;
     let n_c = opt.collocation_intervals.max(1);
     let fine = opt.refinement.max(1) * n_c;
@@ -208,7 +245,6 @@ pub fn check_terms(
     let mut vals = Vec::new();
     let mut vehicles = Vec::new();
     let mut objective_terms = Vec::new();
-    let p1 = Problem1::new(mission.clone());
     let radars = mission.radar_models();
     for (j, (v, t)) in mission.vehicles.iter().zip(traj).enumerate() {
         let nm = &v.name;
@@ -290,7 +326,7 @@ pub fn check_terms(
             gamma_s: v.gamma_s,
             mean_detection: jprd,
             damage,
-            integration_deviation_m: integration_deviation(&p1, t, g, opt.integration_step_s),
+            integration_deviation_m: 0.0,
         });
     }
     // mission-wide duration terms
@@ -350,10 +386,6 @@ pub fn check_terms(
     let objective = objective_terms.iter().map(|c| c.value).sum();
     acc.list
         .sort_by(|a, b| b.scaled.total_cmp(&a.scaled).then(a.name.cmp(&b.name)));
-    let max_dev = vehicles
-        .iter()
-        .map(|v| v.integration_deviation_m)
-        .fold(0.0, f64::max);
     CheckReport {
         refinement: opt.refinement,
         collocation_intervals: n_c,
@@ -363,7 +395,7 @@ pub fn check_terms(
         min_separation_pair: closest.as_ref().map(|c| c.0.clone()),
         min_separation_t_s: closest.map(|c| c.2),
         max_violation: acc.max,
-        max_integration_deviation_m: max_dev,
+        max_integration_deviation_m: 0.0,
         objective_terms,
         terms: terms.names(),
         certificates: certify_terms(terms, traj, &names, opt.tolerance),
@@ -494,7 +526,7 @@ fn path_dips(
             term.values(j, &state_at(t, tau, g), &mut vals);
             margin(r.lo, r.hi, r.scale, vals[ri])
         };
-        out.extend(dips(&xs, &ms, 0.0, f).into_iter().map(|d| (ri, d)));
+        out.extend(dips(xs, &ms, 0.0, f).into_iter().map(|d| (ri, d)));
     }
     out
 }
@@ -520,7 +552,7 @@ fn pair_dips(
             term.values(j, k, &a, &b, &mut vals);
             margin(r.lo, r.hi, r.scale, vals[ri])
         };
-        out.extend(dips(&xs, &ms, 0.0, f).into_iter().map(|d| (ri, d)));
+        out.extend(dips(xs, &ms, 0.0, f).into_iter().map(|d| (ri, d)));
     }
     out
 }
