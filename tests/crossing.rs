@@ -143,6 +143,9 @@ fn generated_crossing_fleets_have_no_continuous_violation() {
             .unwrap();
             let what = format!("{} {b}", sc.name);
             assert!(r.success(), "{what}: {}", r.verdict());
+            // every pairwise row of the last solve read the later vehicle
+            // on its true span
+            assert_eq!(r.window_misses, 0, "{what}");
             // the check's largest violation includes the continuous minima
             // between the samples of every path and pairwise term
             assert!(r.check.max_violation <= r.check.tolerance, "{what}");
@@ -170,4 +173,82 @@ fn generated_crossing_fleets_have_no_continuous_violation() {
             );
         }
     }
+}
+
+/// The pairwise rows read six control points of the later vehicle around
+/// its tau at the build's durations: when the durations move, the later
+/// vehicle's tau leaves that window and the row extrapolates a polynomial
+/// piece. `window_misses` finds those rows with the error they make; a
+/// build around the moved trajectories places every window again.
+#[test]
+fn pairwise_windows_that_the_durations_left_are_found_and_rebuilt() {
+    let sc = Scenario::load(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/scenario2.json"
+    ))
+    .unwrap();
+    let mut p4 = ctp::pipeline::problem4(&sc, &SolveOptions::default()).unwrap();
+    p4.separation_margin = f64::INFINITY;
+    let start = p4.initial_guess();
+    assert!(p4.window_misses(&start, &start).is_empty());
+    // the later vehicles 25 % slower: tau_late = frac T_e / T_l moves by up
+    // to a fifth of [0, 1], several spans of 17
+    let mut moved = start.clone();
+    for t in moved.iter_mut().skip(1) {
+        t.duration *= 1.25;
+    }
+    let misses = p4.window_misses(&start, &moved);
+    assert!(!misses.is_empty());
+    let worst = misses.iter().map(|m| m.spans).max().unwrap();
+    assert!(worst >= 2, "{worst} spans");
+    for m in &misses {
+        assert!(m.position_error_m.is_finite() && m.position_error_m >= 0.0);
+        assert!(m.distance_error_m.abs() <= m.position_error_m + 1e-9);
+    }
+    // a straight line is reproduced by every piece: extrapolating one
+    // errs only where the path bends (the initial guess has no bends)
+    assert!(misses.iter().all(|m| m.position_error_m < 1.0));
+    // a path that is no single cubic is not: the later vehicles' control
+    // points on a wave
+    for t in moved.iter_mut().skip(1) {
+        for (i, c) in t.spline.control_points.iter_mut().enumerate() {
+            c[0] += 2_000.0 * (1.7 * i as f64).sin();
+        }
+    }
+    let bent = p4.window_misses(&start, &moved);
+    assert!(
+        bent.iter().any(|m| m.position_error_m > 10.0),
+        "{:?}",
+        bent.iter().map(|m| m.position_error_m).fold(0.0, f64::max)
+    );
+    assert!(p4.window_misses(&moved, &moved).is_empty());
+}
+
+/// Two refinement points of one term closer than `SAME_POINT` would give
+/// two rows of one name (six decimals of tau) and nearly one row: the
+/// second is not added.
+#[test]
+fn refinement_points_closer_than_a_row_name_are_one_point() {
+    use ctp::model::problems::{PairPoint, SAME_POINT};
+    let sc = Scenario::load(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/scenario2.json"
+    ))
+    .unwrap();
+    let mut p4 = ctp::pipeline::problem4(&sc, &SolveOptions::default()).unwrap();
+    let at = 0.123_456_2;
+    let near = at + 0.4 * SAME_POINT;
+    let far = at + 2.0 * SAME_POINT;
+    assert_eq!(
+        p4.add_points(0, &[(at, 0), (near, 0), (far, 0), (near, 1)]),
+        3
+    );
+    let pair = |frac| PairPoint {
+        term: 0,
+        j: 0,
+        k: 1,
+        frac,
+    };
+    assert_eq!(p4.add_pair_points(&[pair(at), pair(near), pair(far)]), 2);
+    assert_eq!(p4.add_pair_points(&[pair(near)]), 0);
 }

@@ -107,6 +107,11 @@ pub struct PairPoint {
     pub frac: f64,
 }
 
+/// Refinement points of one term closer than this in tau (or `t / T_early`)
+/// are one point: their rows would share a name (`[tau=x]` has six
+/// decimals, [`crate::declare::place_tag`]) and be nearly the same row.
+pub const SAME_POINT: f64 = 1e-6;
+
 /// Problem 4 (eq 36): the NLP on B-spline control points and durations.
 ///
 /// Variables per vehicle j (in this order): the m control points
@@ -281,7 +286,7 @@ impl Problem4 {
         (tau * n_c - (tau * n_c).round()).abs() < 1e-9
             || self.extra_points[j]
                 .iter()
-                .any(|&(t, k)| k == term && (t - tau).abs() < 1e-12)
+                .any(|&(t, k)| k == term && (t - tau).abs() < SAME_POINT)
     }
 
     /// Add refinement points `(tau, path term)`; returns how many were new.
@@ -303,7 +308,7 @@ impl Problem4 {
         for p in points {
             let on_grid = (p.frac * n_c - (p.frac * n_c).round()).abs() < 1e-9;
             let have = self.extra_pair_points.iter().any(|q| {
-                q.term == p.term && q.j == p.j && q.k == p.k && (q.frac - p.frac).abs() < 1e-12
+                q.term == p.term && q.j == p.j && q.k == p.k && (q.frac - p.frac).abs() < SAME_POINT
             });
             if !on_grid && !have {
                 self.extra_pair_points.push(*p);
@@ -550,4 +555,60 @@ impl Problem4 {
 pub fn window_for(knots: &Knots, tau: f64) -> usize {
     let max_first = knots.num_control_points() - SEP_WINDOW;
     knots.span(tau).saturating_sub(1).min(max_first)
+}
+
+/// A pairwise row whose later vehicle, at a trajectory's durations, lies
+/// outside the control-point window its build gave it
+/// ([`window_for`]): the row evaluates the window's nearest polynomial
+/// piece extrapolated, not the later vehicle's true position.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WindowMiss {
+    /// The row's place.
+    pub point: PairPoint,
+    /// Spans between the later vehicle's true span and the window's
+    /// nearest one.
+    pub spans: usize,
+    /// Distance (m) between the extrapolated and the true position.
+    pub position_error_m: f64,
+    /// The row's pair distance (m) minus the true one.
+    pub distance_error_m: f64,
+}
+
+impl Problem4 {
+    /// The pairwise rows of a build around `start` (windows placed at
+    /// `start`'s durations) that `traj` (the same vehicles, other
+    /// durations) evaluates outside their window: see [`WindowMiss`]. Rows
+    /// whose later vehicle's tau passes 1 (the arrival order swapped) are
+    /// not windows' misses and are left out.
+    pub fn window_misses(&self, start: &[Trajectory], traj: &[Trajectory]) -> Vec<WindowMiss> {
+        let mut out = Vec::new();
+        for p in self.pair_rows(start, self.separation_margin) {
+            let (e, l) = self.early_late(p.j, p.k);
+            let first = window_for(&self.knots, p.frac * start[e].duration / start[l].duration);
+            let tau = p.frac * traj[e].duration / traj[l].duration;
+            if tau > 1.0 {
+                // past the later vehicle's end (the order swapped): the
+                // last piece extends the path, inside the window or not
+                continue;
+            }
+            let span = self.knots.span(tau);
+            let used = span.clamp(first, first + SEP_WINDOW - 4);
+            if used == span {
+                continue;
+            }
+            let cps = &traj[l].spline.control_points;
+            let n = self.knots.basis_values(used, tau);
+            let pos: [f64; 3] =
+                std::array::from_fn(|c| (0..4).map(|i| n[i] * cps[used + i][c]).sum());
+            let truth = traj[l].spline.eval(tau).p;
+            let pe = traj[e].spline.eval(p.frac).p;
+            out.push(WindowMiss {
+                point: p,
+                spans: span.abs_diff(used),
+                position_error_m: dist3(&pos, &truth),
+                distance_error_m: dist3(&pe, &pos) - dist3(&pe, &truth),
+            });
+        }
+        out
+    }
 }

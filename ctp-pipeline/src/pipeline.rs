@@ -260,6 +260,12 @@ pub struct SolveReport {
     pub refinement_points: usize,
     /// Refinement stopped at `max_refine_rounds` with points still to add.
     pub refinement_exhausted: bool,
+    /// Pairwise rows of the last solve whose later vehicle, at the final
+    /// durations, lies outside the control-point window the rows were built
+    /// with (`ctp_model::problems::WindowMiss`): each such row read an
+    /// extrapolated piece. A refinement round rebuilds the windows, so this
+    /// is 0 unless a round or time limit stopped the run first.
+    pub window_misses: usize,
     /// The run's time limit cut a stage short or left stages unsolved.
     pub time_limited: bool,
     /// The run's evaluation budget (`settings.budget`, over all stages)
@@ -347,6 +353,12 @@ impl SolveReport {
         }
         if self.refinement_exhausted {
             s += ", refinement stopped at its round limit with fine-grid points still above the refinement tolerance";
+        }
+        if self.window_misses > 0 {
+            s += &format!(
+                ", {} pairwise rows of the last solve read their later vehicle outside its window (the check uses the true positions)",
+                self.window_misses
+            );
         }
         s += if self.check.holds() {
             ", fine-grid check holds"
@@ -923,9 +935,12 @@ impl<'a> FlatRun<'a> {
             let nlp = self.build_finite(&describe, full_check)?;
             if !full_check {
                 (self.on_stage)(&format!(
-                    "{describe}: {} variables, {} constraints",
+                    "{describe}: {} variables, {} constraints ({} pairwise)",
                     nlp.num_vars(),
-                    nlp.num_cons()
+                    nlp.num_cons(),
+                    self.p4
+                        .pair_rows(&self.traj, self.p4.separation_margin)
+                        .len()
                 ));
             }
             let n_c = self.p4.discretization.collocation_intervals;
@@ -972,6 +987,12 @@ impl<'a> FlatRun<'a> {
         self.last_start = self.traj.clone();
         if out.x.iter().all(|v| v.is_finite()) {
             self.traj = self.p4.decode(&out.x);
+            // pairwise rows whose later vehicle left its window as the
+            // durations moved
+            let misses = self.p4.window_misses(&self.last_start, &self.traj);
+            if !misses.is_empty() {
+                (self.on_stage)(&window_note(&misses));
+            }
         }
         self.last = Some((nlp, out, n_c));
         Ok(Some(()))
@@ -1113,13 +1134,17 @@ impl<'a> FlatRun<'a> {
                     .iter()
                     .filter(|r| had_obst.binary_search(r).is_err())
                     .count();
-            pending = new + new_pairs + reach_new > 0;
+            // the pairwise rows whose later vehicle left its window as the
+            // durations moved in the last solve: the rebuild places their
+            // windows at the new durations
+            let moved = self.p4.window_misses(&self.last_start, &self.traj).len();
+            pending = new + new_pairs + reach_new + moved > 0;
             if !pending {
                 break;
             }
             self.added += new + new_pairs;
             let describe = format!(
-                "refine: +{new} path points, +{new_pairs} pairwise points ({} in all), +{reach_new} screened rows in reach",
+                "refine: +{new} path points, +{new_pairs} pairwise points ({} in all), +{reach_new} screened rows in reach, {moved} pairwise windows re-placed",
                 self.added
             );
             if self.stage("refine", describe, true, false)?.is_none()
@@ -1156,6 +1181,7 @@ impl<'a> FlatRun<'a> {
         })?;
         let multipliers = Multipliers::of(&nlp, &out, n_c);
         let time_limited = self.clock.limited;
+        let window_misses = self.p4.window_misses(&self.last_start, &self.traj).len();
         Ok(SolveReport {
             mission,
             solver: self.opts.solver.clone(),
@@ -1166,6 +1192,7 @@ impl<'a> FlatRun<'a> {
             check,
             refinement_points: self.added,
             refinement_exhausted: self.exhausted,
+            window_misses,
             time_limited,
             solve_time_s,
             sizes: [
@@ -1182,6 +1209,21 @@ impl<'a> FlatRun<'a> {
             refinement: crate::kkt::Refinement::of(&self.p4),
         })
     }
+}
+
+/// The pairwise rows a solve evaluated outside their window, for the
+/// stage log: how many, and the worst position and distance errors.
+fn window_note(misses: &[ctp_model::problems::WindowMiss]) -> String {
+    let (mut spans, mut pos, mut dist) = (0, 0.0f64, 0.0f64);
+    for m in misses {
+        spans = spans.max(m.spans);
+        pos = pos.max(m.position_error_m);
+        dist = dist.max(m.distance_error_m.abs());
+    }
+    format!(
+        "window: {} pairwise rows evaluated outside their window (up to {spans} spans, position error up to {pos:.3} m, distance error up to {dist:.3} m)",
+        misses.len()
+    )
 }
 
 /// The terms of `bad` with vehicle and true time, for messages:
@@ -1391,6 +1433,7 @@ fn solve_collocation(
         check,
         refinement_points: 0,
         refinement_exhausted: false,
+        window_misses: 0,
         time_limited: clock.limited,
         solve_time_s,
         sizes: [
