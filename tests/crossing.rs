@@ -208,12 +208,11 @@ fn pairwise_windows_that_the_durations_left_are_found_and_rebuilt() {
     // a straight line is reproduced by every piece: extrapolating one
     // errs only where the path bends (the initial guess has no bends)
     assert!(misses.iter().all(|m| m.position_error_m < 1.0));
-    // an arc is not: the later vehicles' control points on a curve
+    // a path that is no single cubic is not: the later vehicles' control
+    // points on a wave
     for t in moved.iter_mut().skip(1) {
-        let n = t.spline.control_points.len();
         for (i, c) in t.spline.control_points.iter_mut().enumerate() {
-            let s = i as f64 / (n - 1) as f64;
-            c[0] += 20_000.0 * s * s;
+            c[0] += 2_000.0 * (1.7 * i as f64).sin();
         }
     }
     let bent = p4.window_misses(&start, &moved);
