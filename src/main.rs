@@ -116,7 +116,8 @@ enum Cmd {
         scenario: String,
         /// The plan (a solution file of the scenario).
         plan: String,
-        /// Time into the plan, s (before the first release).
+        /// Time into the plan, s (aircraft whose plan ends by then have
+        /// released: the others are re-planned, held against the releases).
         #[arg(long)]
         at: f64,
         /// An event file (one event object or an array), repeatable:

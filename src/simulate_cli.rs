@@ -18,7 +18,8 @@ pub struct SimulateArgs {
     #[arg(long, value_name = "EVENTS.json")]
     events: Option<String>,
     /// Re-plan from the measured states every this many seconds (while
-    /// the first release is more than half a period away).
+    /// the next release is more than half a period away; after a release
+    /// the others are re-planned, held against it).
     #[arg(long = "replan-every", value_name = "SECONDS")]
     replan_every: Option<f64>,
     /// Disturbance: `none`, the compact form

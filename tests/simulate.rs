@@ -117,6 +117,43 @@ fn disturbed_flights_replan_and_are_deterministic_per_seed() {
     assert_ne!(a.flights, c.flights);
 }
 
+/// Control noise on n_x carries an aircraft that cruises on v_max past it
+/// between re-plans (scenario 1, seed 3: 300.6 m/s at 40 s); the re-plan
+/// starts on the limit, its rate turned inward, says so, and is verified.
+#[test]
+fn a_measured_state_beyond_a_limit_starts_the_replan_on_it() {
+    let opts = SimOptions {
+        replan_every_s: Some(40.0),
+        disturbance: Disturbance::parse("noise:nx=0.01,nh=0.02,mu=0.5").unwrap(),
+        seed: 3,
+        margin: ctp::simulate::PlanMargin {
+            distance_m: 30.0,
+            speed_mps: 0.0,
+        },
+        solve: ctp::pipeline::SolveOptions {
+            collocation: Some(25),
+            control_points: Some(10),
+            ..Default::default()
+        },
+        ..SimOptions::default()
+    };
+    let a = run(&opts);
+    let replans: Vec<_> = a.replans().collect();
+    assert_eq!(replans.len(), 2);
+    for l in &replans {
+        assert!(l.verified, "re-plan at {} s: {}", l.t_s, l.message);
+    }
+    let on = replans
+        .iter()
+        .find(|l| l.message.contains("airspeed"))
+        .expect("a start put on v_max");
+    assert!(
+        on.message.contains("put on the limit 300 m/s"),
+        "{}",
+        on.message
+    );
+}
+
 fn fails_with(args: &[&str], needle: &str) {
     let o = ctp(args);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));

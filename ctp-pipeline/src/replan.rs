@@ -17,8 +17,9 @@
 //!   feasibility tolerance);
 //! * all aircraft start the remainder at the same instant, so simultaneous
 //!   arrival and sequence intervals (eq 8) keep their meaning for the
-//!   remaining durations `T_j - at`; a re-plan after an aircraft's release
-//!   is refused (its arrival is in the past);
+//!   remaining durations `T_j - at`; an aircraft that has released by `at`
+//!   leaves the remainder, and the next one of a sequence is held against
+//!   its release ([`crate::replan_release`]);
 //! * the objective is the mission's over the whole flight, the part flown
 //!   fixed ([`crate::replan_cost`]): a re-plan without events has the
 //!   parent's remainder as its optimum;
@@ -32,6 +33,8 @@
 //! scenario from that record and the parent file and checks the junction.
 
 use crate::pipeline::{problem4, solve_with, Init, Multipliers, SolveOptions, SolveReport};
+use crate::replan_release::{anchor_terms, resolve_timing, starts};
+pub use crate::replan_release::{Anchor, Released};
 use crate::CtpError;
 use ctp_model::bspline::Spline;
 use ctp_model::scenario::{
@@ -113,6 +116,14 @@ pub struct ReplanRecord {
     pub at_s: f64,
     /// The events, in the order applied.
     pub events: Vec<Event>,
+    /// The aircraft released by `at` (parent time), which leave the
+    /// remainder ([`crate::replan_release`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub released: Vec<Released>,
+    /// The parent's own anchor to an earlier release (parent time), when
+    /// the parent is the remainder after one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub anchor: Option<Anchor>,
 }
 
 /// An aircraft's state at the junction, in true time.
@@ -145,6 +156,9 @@ pub struct Replan {
     /// the whole flight ([`crate::replan_cost`]): added to the solve's and
     /// the check's terms.
     pub terms: ctp_model::declare::TermSet,
+    /// The remainder's first aircraft held against the last release (its
+    /// time), when aircraft have released ([`crate::replan_release`]).
+    pub anchor: Option<Anchor>,
 }
 
 /// `sha256:<hex>` of a file's bytes (the parent's hash in [`ReplanRecord`]).
@@ -359,7 +373,8 @@ fn row_tau0(row: &str, tau0: &dyn Fn(&str) -> Option<f64>) -> Option<f64> {
 }
 
 /// Derive the re-plan of `plan` (the parent's trajectories and, when known,
-/// its multipliers) at `at` seconds after `events`.
+/// its multipliers) at `at` seconds after `events` ([`derive_after`]
+/// without an anchor).
 pub fn derive(
     scenario: &Scenario,
     plan: &[Trajectory],
@@ -368,41 +383,38 @@ pub fn derive(
     at: f64,
     events: &[Event],
 ) -> Result<Replan, CtpError> {
+    derive_after(scenario, plan, multipliers, parent_sha256, at, events, None)
+}
+
+/// Derive the re-plan of `plan` at `at` after `events`, `carried` (parent
+/// time) holding the parent's first aircraft against an earlier release
+/// when the parent is itself the remainder after one
+/// ([`crate::replan_release`]). An aircraft whose plan ends by `at` has
+/// released at its planned arrival: it leaves the remainder, and the
+/// timing of the others is re-derived from its release.
+pub fn derive_after(
+    scenario: &Scenario,
+    plan: &[Trajectory],
+    multipliers: Option<&Multipliers>,
+    parent_sha256: &str,
+    at: f64,
+    events: &[Event],
+    carried: Option<&Anchor>,
+) -> Result<Replan, CtpError> {
     if !(at.is_finite() && at >= 0.0) {
         return Err(usage(format!(
             "--at {at}: the re-plan time must be a finite number of seconds >= 0"
         )));
     }
-    let g = scenario.gravity;
-    let limits = scenario.limits.clone();
     let mut sc = scenario.clone();
-    let mut junction = Vec::new();
-    let mut trajs = Vec::new();
-    for v in sc.vehicles.iter_mut() {
-        let t = plan
-            .iter()
-            .find(|t| t.name == v.name)
-            .ok_or_else(|| usage(format!("the plan has no trajectory of vehicle {}", v.name)))?;
-        if at >= t.duration {
-            return Err(usage(format!(
-                "{} releases at t = {:.3} s, not after --at {at} s: a re-plan starts before the first release",
-                v.name, t.duration
-            )));
-        }
-        let tau0 = at / t.duration;
-        set_start(v, t, tau0, &limits, g);
-        let (p, vel, acc) = kinematics(t, tau0);
-        junction.push(JunctionState {
-            name: v.name.clone(),
-            position: p,
-            velocity: vel,
-            acceleration: acc,
-        });
-        trajs.push((t, tau0));
-    }
+    let (junction, trajs, released) = starts(&mut sc, plan, at)?;
+    let mut junction = junction;
     for (i, e) in events.iter().enumerate() {
         apply(&mut sc, &mut junction, e).map_err(|m| usage(format!("event {}: {m}", i + 1)))?;
     }
+    let timing_event = events.iter().any(|e| matches!(e, Event::Timing { .. }));
+    let anchor = resolve_timing(&mut sc, &released, carried, timing_event, at)
+        .map_err(|m| usage(format!("the re-plan at t = {at} s: {m}")))?;
     sc.description = Some(format!(
         "re-plan of {} at t = {at} s after {} event(s)",
         scenario.name,
@@ -442,7 +454,8 @@ pub fn derive(
         collocation_intervals: n_new,
         rows: carry_remainder(mu, &tau0, n_new),
     });
-    let terms = crate::replan_cost::flown_terms(scenario, plan, &sc, at);
+    let mut terms = crate::replan_cost::flown_terms(scenario, plan, &sc, at);
+    terms.extend(anchor_terms(&sc, anchor.as_ref()));
     Ok(Replan {
         terms,
         record: ReplanRecord {
@@ -450,6 +463,8 @@ pub fn derive(
             parent_scenario_sha256: scenario.content_hash(),
             at_s: at,
             events: events.to_vec(),
+            released,
+            anchor: carried.cloned(),
         },
         scenario: sc,
         init: Init {
@@ -458,6 +473,7 @@ pub fn derive(
         },
         junction,
         remainder: exact,
+        anchor,
     })
 }
 
@@ -467,7 +483,7 @@ pub fn derive(
 /// outside a limit by at most the check's tolerance ([`START_SLACK`] scaled
 /// units) are put on the limit, so that the derived mission is valid; a
 /// larger excess is left for the scenario's validation to name.
-fn set_start(v: &mut Vehicle, t: &Trajectory, tau0: f64, l: &Limits, g: f64) {
+pub(crate) fn set_start(v: &mut Vehicle, t: &Trajectory, tau0: f64, l: &Limits, g: f64) {
     use ctp_model::scaling::{KM, SPEED};
     let s = t.state(tau0, g);
     let on = |x: f64, [lo, hi]: [f64; 2], unit: f64| {
@@ -761,12 +777,13 @@ pub fn check_replan(
             record.parent_scenario_sha256
         )));
     }
-    derive(
+    derive_after(
         scenario,
         parent_plan,
         None,
         &sha,
         record.at_s,
         &record.events,
+        record.anchor.as_ref(),
     )
 }

@@ -35,6 +35,7 @@ pub mod disturbance;
 pub mod flown;
 mod margin;
 mod run;
+mod start;
 
 pub use disturbance::Disturbance;
 pub use flown::{FlownCheck, RowMargin};
@@ -106,7 +107,8 @@ pub fn parse_events(text: &str, file: &str) -> Result<Vec<TimedEvent>, CtpError>
 /// How to simulate.
 #[derive(Clone, Debug)]
 pub struct SimOptions {
-    /// Re-plan every this many seconds (before the first release).
+    /// Re-plan every this many seconds (while the next release is more
+    /// than half a period away).
     pub replan_every_s: Option<f64>,
     /// Events; each triggers a re-plan at its time.
     pub events: Vec<TimedEvent>,

@@ -6,7 +6,7 @@ use super::disturbance::AircraftDisturbance;
 use super::flown::{miss_distance, Monitor, PopUp};
 use super::{Flight, PlanRecord, ReplanLog, SimOptions, SimReport, TimedEvent, RECORD_EVERY};
 use crate::pipeline::{solve, Multipliers, SolveReport};
-use crate::replan::{derive, replan, Event};
+use crate::replan::{derive_after, replan, Anchor, Event};
 use crate::CtpError;
 use ctp_model::flatness::{dynamics, rk4_step, wrap_angle, Controls, FlatState, State};
 use ctp_model::mission::Limits;
@@ -36,6 +36,13 @@ struct Sim<'a> {
     sc: Scenario,
     plan: Vec<Trajectory>,
     t0: f64,
+    /// The plan in force holds its first aircraft against an earlier
+    /// release (its time, [`crate::replan_release`]).
+    anchor: Option<Anchor>,
+    /// The mission's timing over every aircraft, released ones included
+    /// (the scenario's, or the last applied `timing` event's): the
+    /// arrival-time error is judged on it.
+    timing: Timing,
     multipliers: Option<Multipliers>,
     crafts: Vec<Craft>,
     monitor: Monitor,
@@ -267,6 +274,8 @@ impl<'a> Sim<'a> {
             multipliers: Some(first.multipliers.clone()),
             plan: first.trajectories,
             t0: 0.0,
+            anchor: None,
+            timing: sc.timing.clone(),
             crafts,
             monitor: Monitor::new(&mission, &popups),
             pending: Vec::new(),
@@ -324,6 +333,9 @@ impl<'a> Sim<'a> {
                 .map(|&j| self.release(j))
                 .fold(f64::INFINITY, f64::min);
             let periodic = self.opts.replan_every_s.and_then(|e| {
+                while (k as f64) * e <= t {
+                    k += 1;
+                }
                 let tp = k as f64 * e;
                 (tp < first - 0.5 * e).then_some(tp)
             });
@@ -332,7 +344,14 @@ impl<'a> Sim<'a> {
                 (Some(a), Some(b)) => Some(a.min(b)),
                 (a, b) => a.or(b),
             };
-            let tb = next.map_or(end, |n| n.min(end));
+            // with periodic re-plans, fly to the next release at most: the
+            // periods resume for the aircraft still flying
+            let horizon = if self.opts.replan_every_s.is_some() {
+                first
+            } else {
+                end
+            };
+            let tb = next.map_or(horizon, |n| n.min(end));
             self.integrate(t, tb);
             t = tb;
             let Some(n) = next.filter(|&n| n <= t) else {
@@ -505,14 +524,30 @@ impl Sim<'_> {
         for j in self.flying().collect::<Vec<_>>() {
             let c = &self.crafts[j];
             measured.push((c.flight.name.clone(), [c.x[0], c.x[1], c.x[2]], c.x[3]));
-            events.push(Event::MeasuredState {
-                vehicle: c.flight.name.clone(),
-                position: [c.x[0], c.x[1], c.x[2]],
-                speed: c.x[3],
-                gamma_deg: c.x[4].to_degrees(),
-                heading_deg: wrap_angle(c.x[5]).to_degrees(),
-                controls: None,
-            });
+        }
+        let mut sc = self.sc.clone();
+        super::margin::relax(&mut sc, &self.base, &self.opts.margin, &measured);
+        let mut notes = Vec::new();
+        let mut starts = measured.clone();
+        for j in self.flying().collect::<Vec<_>>() {
+            let c = &self.crafts[j];
+            let Some(traj) = self.trajectory(&c.flight.name) else {
+                continue;
+            };
+            let s = traj.state(((t - self.t0) / traj.duration).clamp(0.0, 1.0), self.g);
+            let planned = ctp_model::scenario::InitialControls {
+                mu_deg: s.b.atan2(s.a).to_degrees(),
+                n_x: s.n_x,
+                n_h: s.a.hypot(s.b),
+            };
+            let (e, n) = super::start::measured_start(&sc, &c.flight.name, &c.x, planned);
+            if let Event::MeasuredState { position, .. } = &e {
+                if let Some(m) = starts.iter_mut().find(|m| m.0 == c.flight.name) {
+                    m.1 = *position;
+                }
+            }
+            events.push(e);
+            notes.extend(n);
         }
         let now_t = t;
         let drift = measured
@@ -528,18 +563,17 @@ impl Sim<'_> {
             .fold(0.0, f64::max);
         let index = self.solves.len();
         let parent = format!("simulate:plan-{}", self.plans.last().map_or(0, |p| p.index));
-        let mut sc = self.sc.clone();
-        super::margin::relax(&mut sc, &self.base, &self.opts.margin, &measured);
-        let res = derive(
+        let res = derive_after(
             &sc,
             &self.plan,
             self.multipliers.as_ref(),
             &parent,
             t - self.t0,
             &events,
+            self.anchor.as_ref(),
         )
         .and_then(|mut rp| {
-            shift_start(&mut rp.init.trajectories, &measured);
+            shift_start(&mut rp.init.trajectories, &starts);
             replan(rp, &self.opts.solve, &mut |_| {})
         });
         let latency = started.elapsed().as_secs_f64();
@@ -572,6 +606,12 @@ impl Sim<'_> {
                     ..solve_log(index, t, trigger, &rr.report)
                 };
                 if ok {
+                    for e in &self.pending {
+                        if let Event::Timing { timing } = e {
+                            self.timing = timing.clone();
+                        }
+                    }
+                    self.anchor = rr.replan.anchor;
                     let mut next = rr.replan.scenario;
                     super::margin::restore(&mut next, &self.sc);
                     self.sc = next;
@@ -583,6 +623,13 @@ impl Sim<'_> {
                 }
             }
             Err(e) => log.message = format!("{e} (the plan in force started at t = {} s)", self.t0),
+        }
+        if !notes.is_empty() {
+            log.message = format!(
+                "{} (measured beyond the mission's limits, the start put on them: {})",
+                log.message,
+                notes.join("; ")
+            );
         }
         if log.kept_previous {
             log.message = format!("the previous plan stays in force: {}", log.message);
@@ -601,7 +648,7 @@ impl Sim<'_> {
                 .find(|f| f.name == name)
                 .and_then(|f| f.release_s)
         };
-        let arrival_spread_s = match &self.sc.timing {
+        let arrival_spread_s = match &self.timing {
             Timing::Simultaneous => {
                 let ts: Vec<f64> = flights.iter().filter_map(|f| f.release_s).collect();
                 let lo = ts.iter().copied().fold(f64::INFINITY, f64::min);
