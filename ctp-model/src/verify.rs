@@ -7,6 +7,11 @@
 //! ([`crate::declare`], the same declarations the transcriptions are
 //! derived from) in plain `f64` on the trajectories alone, on grids of its
 //! own, so it can check files that ctp did not write.
+//!
+//! The pipeline's refinement scans (where rows go) live here too, longer
+//! than the usual file: they read the fine grids through the same helpers
+//! as the check (row values once per sample, the continuous minima), so the
+//! two judge the same samples.
 
 use crate::certify::{certify_terms, Certificate};
 use crate::declare::{
