@@ -77,6 +77,7 @@ pub mod scaling;
 pub mod scenario;
 pub mod solution;
 pub mod statics;
+pub mod sweep;
 pub mod terms;
 pub mod termspec;
 pub mod trajectory;

@@ -113,6 +113,15 @@ pub fn brent_min(
 /// For a smooth margin the dip below the smallest sample is at most a
 /// quarter of the larger neighbour difference; the full difference leaves
 /// room for margins whose curvature jumps at knots.
+///
+/// At an end of the grid there is only one neighbour, and its difference
+/// bounds nothing: a margin that starts falling steeply dips within the
+/// first interval and is back above the end sample at the second sample.
+/// There the difference of the next two samples counts too (the slope
+/// beyond the dip): it bounds the dip of a parabola whose vertex lies in
+/// the end interval (the dip is at most half the next difference) and of a
+/// kink there (`|x - x0|`, the distance of two aircraft that pass through
+/// each other).
 pub fn candidates(ms: &[f64], threshold: f64) -> Vec<usize> {
     let n = ms.len();
     (0..n)
@@ -124,7 +133,12 @@ pub fn candidates(ms: &[f64], threshold: f64) -> Vec<usize> {
             }
             let dl = if i > 0 { ms[i - 1] - ms[i] } else { 0.0 };
             let dr = if i + 1 < n { ms[i + 1] - ms[i] } else { 0.0 };
-            let bulge = dl.max(dr);
+            let next = match i {
+                0 if n >= 3 => (ms[2] - ms[1]).abs(),
+                _ if i + 1 == n && n >= 3 => (ms[n - 3] - ms[n - 2]).abs(),
+                _ => 0.0,
+            };
+            let bulge = dl.max(dr).max(next);
             // NaN or -inf margins are minima to report as they are
             let low = ms[i] - bulge;
             low.is_nan() || low < threshold
@@ -194,6 +208,23 @@ mod tests {
         // a margin that stays far above the threshold gives nothing
         let far: Vec<f64> = xs.iter().map(|&x| 5.0 + x * (1.0 - x)).collect();
         assert!(dips(&xs, &far, 0.0, |x| 5.0 + x * (1.0 - x)).is_empty());
+    }
+
+    #[test]
+    fn a_dip_in_the_first_or_last_interval_is_a_candidate() {
+        // falls steeply from the first sample, is back above it at the
+        // second: (x - 0.4)^2 - 0.1 on samples 0, 1, 2, ... (dip -0.1 at 0.4)
+        let f = |x: f64| (x - 0.4).powi(2) - 0.1;
+        let xs: Vec<f64> = (0..=6).map(f64::from).collect();
+        let ms: Vec<f64> = xs.iter().map(|&x| f(x)).collect();
+        assert!(ms[0] > 0.0 && ms[1] > ms[0], "{ms:?}");
+        let d = dips(&xs, &ms, 0.0, f);
+        assert!(d.iter().any(|d| (d.at - 0.4).abs() < 1e-6), "{d:?}");
+        // the same at the far end
+        let g = |x: f64| f(6.0 - x);
+        let mg: Vec<f64> = xs.iter().map(|&x| g(x)).collect();
+        let d = dips(&xs, &mg, 0.0, g);
+        assert!(d.iter().any(|d| (d.at - 5.6).abs() < 1e-6), "{d:?}");
     }
 
     #[test]

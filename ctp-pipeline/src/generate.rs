@@ -59,7 +59,8 @@ pub const CLUSTER_SPACING_M: f64 = 1_500.0;
 pub const SEQUENCE_INTERVAL_S: f64 = 10.0;
 
 /// Where the aircraft and their targets are.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Layout {
     /// One lane per aircraft, from the south edge to a target north of it.
     #[default]
@@ -83,7 +84,8 @@ impl std::str::FromStr for Layout {
 }
 
 /// The timing of a generated scenario.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Arrival {
     /// Every aircraft at the same time.
     #[default]

@@ -117,14 +117,31 @@ pub struct Record {
     /// A closed-loop simulation's figures (Monte Carlo suites).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub simulation: Option<super::montecarlo::SimSummary>,
+    /// The independent continuous sweep of the solution
+    /// (`settings.sweep`): the worst margin of every path and pairwise
+    /// row, certified or sampled.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep: Option<ctp_model::sweep::SweepReport>,
 }
 
 impl Record {
     /// A record of a run that produced no solution.
     pub fn failed(run: &Run, status: &str, message: impl Into<String>) -> Self {
         let (vehicles, name) = match &run.source {
-            Source::Generated { vehicles, seed } => {
-                (*vehicles, format!("generated-n{vehicles}-s{seed}"))
+            Source::Generated {
+                vehicles,
+                seed,
+                layout,
+                arrival,
+            } => {
+                use crate::generate::{Arrival, Layout};
+                let kind = match (layout, arrival) {
+                    (Layout::Lanes, Arrival::Simultaneous) => "",
+                    (Layout::Lanes, Arrival::Sequence) => "sequence-",
+                    (Layout::Crossing, Arrival::Simultaneous) => "crossing-",
+                    (Layout::Crossing, Arrival::Sequence) => "crossing-sequence-",
+                };
+                (*vehicles, format!("generated-{kind}n{vehicles}-s{seed}"))
             }
             Source::File { path } => (0, path.clone()),
         };
@@ -154,7 +171,14 @@ impl Record {
             mode: run.settings.mode,
             nlp: None,
             simulation: None,
+            sweep: None,
         }
+    }
+    /// The check holds but the independent sweep finds a row violated by
+    /// more than the tolerance: a continuous minimum the check missed (or
+    /// a false certificate).
+    pub fn sweep_missed(&self) -> bool {
+        self.check_holds == Some(true) && self.sweep.as_ref().is_some_and(|s| !s.holds())
     }
     /// The record with its time fields zeroed (for comparing runs).
     pub fn without_times(&self) -> Record {
@@ -283,6 +307,9 @@ fn run_inner(run: &Run, registry: &Registry) -> Result<Record, CtpError> {
                 if !r.success() {
                     rec.message = r.verdict();
                 }
+                if let Some(n) = run.settings.sweep {
+                    rec.sweep = Some(sweep_solution(&sc, &opts, &r, n)?);
+                }
             }
             Mode::SingleNlp => {
                 let r = solve_single(&sc, &opts)?;
@@ -323,6 +350,27 @@ fn run_inner(run: &Run, registry: &Registry) -> Result<Record, CtpError> {
     rec.solve_time_s = median(&times);
     rec.times_s = times;
     Ok(rec)
+}
+
+/// The independent sweep of a pipeline run's solution with `n` samples per
+/// collocation interval (of the final grid).
+fn sweep_solution(
+    sc: &ctp_model::scenario::Scenario,
+    opts: &crate::pipeline::SolveOptions,
+    r: &crate::pipeline::SolveReport,
+    n: usize,
+) -> Result<ctp_model::sweep::SweepReport, CtpError> {
+    let terms = crate::pipeline::all_terms(sc, &r.mission, opts)?;
+    let mut opt = ctp_model::sweep::SweepOptions::for_mission(&r.mission);
+    opt.samples_per_interval = n;
+    opt.collocation_intervals = r.check.collocation_intervals;
+    opt.tolerance = r.check.tolerance;
+    Ok(ctp_model::sweep::sweep(
+        &r.mission,
+        &terms,
+        &r.trajectories,
+        &opt,
+    ))
 }
 
 /// Records of a results file (missing file: none) and the lines that do

@@ -495,6 +495,7 @@ impl Report {
         }
         s += "\nFigures: `profile-time.svg`, `profile-iterations.svg`.\n\n## Per case\n\n";
         s += &self.case_table();
+        s += &self.sweep_table();
         s += &super::montecarlo::markdown(&self.simulations);
         s += &self.messages();
         s
@@ -572,6 +573,58 @@ impl Report {
                 }
                 s += "\n";
             }
+        }
+        s
+    }
+
+    /// The independent continuous sweep of every record that has one
+    /// (`settings.sweep`): per run the worst violation over every path and
+    /// pairwise row, where, and of the certified rows; `MISSED` where the
+    /// check holds and the sweep finds more than the tolerance.
+    fn sweep_table(&self) -> String {
+        let swept: Vec<&Record> = self
+            .case_rows
+            .iter()
+            .flat_map(|r| r.results.iter().flatten())
+            .filter(|r| r.sweep.is_some())
+            .collect();
+        let Some(first) = swept.first().and_then(|r| r.sweep.as_ref()) else {
+            return String::new();
+        };
+        let missed = swept.iter().filter(|r| r.sweep_missed()).count();
+        let mut s = format!(
+            "\n## Continuous sweep (independent)\n\nEvery path and pairwise row of each solution on {} samples per collocation interval, refined by nested grid search at the lowest local minima (`ctp_model::sweep`); tolerance {:.0e} scaled. `MISSED`: the check holds but the sweep finds a row violated by more than the tolerance. {} of {} swept runs missed.\n\n",
+            first.samples_per_interval,
+            first.tolerance,
+            missed,
+            swept.len()
+        );
+        s += "| case | backend | status | check | sweep | worst violation | where | certified violation | certified / sampled rows |\n|---|---|---|---|---|---:|---|---:|---|\n";
+        for r in swept {
+            let w = r.sweep.as_ref().expect("filtered");
+            let verdict = if r.sweep_missed() {
+                "MISSED"
+            } else if w.holds() {
+                "holds"
+            } else {
+                "violated"
+            };
+            s += &format!(
+                "| {} | {} | {} | {} | {verdict} | {:.1e} | {} | {:.1e} | {} / {} |\n",
+                r.case,
+                r.backend,
+                r.status,
+                match r.check_holds {
+                    Some(true) => "holds",
+                    Some(false) => "fails",
+                    None => "-",
+                },
+                w.worst_violation,
+                w.worst.as_deref().unwrap_or("-"),
+                w.certified_violation,
+                w.certified_rows,
+                w.sampled_rows
+            );
         }
         s
     }

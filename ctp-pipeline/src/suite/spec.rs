@@ -3,6 +3,7 @@
 //! `generated[0].vehicles[1]`), then checked and expanded into [`Run`]s.
 //! Every error reads `suite spec FILE: FIELD: what is wrong`.
 
+use crate::generate::{Arrival, Generate, Layout};
 use crate::pipeline::SolveOptions;
 use crate::quality::{Mode, OBJECTIVE_RTOL};
 use crate::CtpError;
@@ -48,6 +49,11 @@ pub struct RunSettings {
     /// stops when a count reaches its limit (`evaluation_limit`).
     #[serde(default, skip_serializing_if = "EvalBudget::is_unlimited")]
     pub budget: EvalBudget,
+    /// The independent continuous sweep of the reported solution
+    /// (`ctp_model::sweep`) with this many samples per collocation
+    /// interval (`None`: no sweep; pipeline mode).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep: Option<usize>,
 }
 
 fn one() -> usize {
@@ -70,6 +76,7 @@ impl Default for RunSettings {
             repeats: 1,
             mode: Mode::Pipeline,
             budget: EvalBudget::default(),
+            sweep: None,
         }
     }
 }
@@ -112,12 +119,19 @@ impl Default for ReportSettings {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Source {
-    /// `generate::generate(vehicles, seed)`.
+    /// `generate::generate_with(vehicles, seed, layout, arrival)`.
     Generated {
         /// Vehicles.
         vehicles: usize,
         /// Seed.
         seed: u64,
+        /// Layout (lanes when absent: the fingerprints of lanes cases do
+        /// not change).
+        #[serde(default, skip_serializing_if = "is_default")]
+        layout: Layout,
+        /// Timing (simultaneous when absent).
+        #[serde(default, skip_serializing_if = "is_default")]
+        arrival: Arrival,
     },
     /// A scenario file (path as resolved against the spec's directory).
     File {
@@ -166,7 +180,7 @@ impl Run {
     /// The scenario of this run.
     pub fn scenario(&self) -> Result<Scenario, CtpError> {
         match &self.source {
-            Source::Generated { vehicles, seed } => crate::generate::generate(*vehicles, *seed),
+            Source::Generated { .. } => generated(&self.source),
             Source::File { path } => Ok(Scenario::load(path)?),
         }
     }
@@ -197,6 +211,28 @@ impl Run {
             o.settings = o.settings.with_option(k.clone(), v.clone());
         }
         o
+    }
+}
+
+fn is_default<T: Default + PartialEq>(x: &T) -> bool {
+    *x == T::default()
+}
+
+/// The scenario of a generated source.
+fn generated(source: &Source) -> Result<Scenario, CtpError> {
+    match source {
+        Source::Generated {
+            vehicles,
+            seed,
+            layout,
+            arrival,
+        } => crate::generate::generate_with(&Generate {
+            vehicles: *vehicles,
+            seed: *seed,
+            layout: *layout,
+            arrival: *arrival,
+        }),
+        Source::File { path } => Ok(Scenario::load(path)?),
     }
 }
 
@@ -420,6 +456,7 @@ struct RawSettings {
     repeats: Option<Count>,
     mode: Option<Mode>,
     budget: Option<RawBudget>,
+    sweep: Option<Count>,
 }
 
 #[derive(Deserialize)]
@@ -461,6 +498,8 @@ struct RawFamily {
     seeds: Option<Ints<0>>,
     collocation: Option<Ints<1>>,
     control_points: Option<Ints<4>>,
+    layout: Option<Layout>,
+    arrival: Option<Arrival>,
 }
 
 #[derive(Deserialize)]
@@ -581,6 +620,8 @@ fn families(file: &str, fams: Vec<RawFamily>, cases: &mut Vec<Case>) -> Result<(
                             Source::Generated {
                                 vehicles: nv as usize,
                                 seed,
+                                layout: f.layout.unwrap_or_default(),
+                                arrival: f.arrival.unwrap_or_default(),
                             },
                             Some(nc as usize),
                             Some(m as usize),
@@ -674,6 +715,7 @@ fn run_settings(
         st.repeats = s.repeats.map_or(1, |r| r.0);
         st.mode = s.mode.unwrap_or_default();
         st.budget = s.budget.map(RawBudget::budget).unwrap_or_default();
+        st.sweep = s.sweep.map(|c| c.0);
         for (b, kv) in s.options.unwrap_or_default() {
             options.insert(b, kv.into_iter().map(|(k, v)| (k, v.0)).collect());
         }
@@ -782,6 +824,8 @@ impl Spec {
                 source: Source::Generated {
                     vehicles: 1,
                     seed: 0,
+                    layout: Layout::Lanes,
+                    arrival: Arrival::Simultaneous,
                 },
                 collocation: None,
                 control_points: None,
@@ -808,9 +852,7 @@ impl Spec {
                 Some(h) => h.clone(),
                 None => {
                     let sc = match &source {
-                        Source::Generated { vehicles, seed } => {
-                            crate::generate::generate(*vehicles, *seed)?
-                        }
+                        Source::Generated { .. } => generated(&source)?,
                         Source::File { path } => Scenario::load(path)?,
                     };
                     let h = scenario_hash(&sc)?;

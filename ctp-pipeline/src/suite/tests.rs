@@ -227,6 +227,8 @@ fn rec(case: &str, backend: &str, solved: bool, t: f64, it: usize) -> Record {
         source: Source::Generated {
             vehicles: 2,
             seed: 1,
+            layout: Default::default(),
+            arrival: Default::default(),
         },
         collocation: Some(10),
         control_points: Some(8),
@@ -443,4 +445,50 @@ fn new_settings_keep_old_fingerprints_and_have_spec_errors() {
         let e = parse(&text).unwrap_err();
         assert!(e.contains(want), "{e}\n want {want}");
     }
+}
+
+/// `layout`, `arrival` and `settings.sweep` reach the runs; without them a
+/// run's fingerprint is the one of a spec that never had the fields.
+#[test]
+fn spec_layout_and_sweep() {
+    let fam = |extra: &str| {
+        format!(
+            r#"{{"name": "t", "backends": ["sqp"]{extra},
+                "generated": [{{"name": "g", "vehicles": 3, "seeds": 1, "collocation": 10,
+                                "control_points": 8, "layout": "crossing", "arrival": "sequence"}},
+                              {{"name": "l", "vehicles": 3, "seeds": 1, "collocation": 10,
+                                "control_points": 8}}]}}"#
+        )
+    };
+    let s = parse(&fam("")).unwrap();
+    let sc = s.runs[0].scenario().unwrap();
+    assert_eq!(sc.name, "generated-crossing-sequence-n3-s1");
+    assert_eq!(s.runs[1].scenario().unwrap().name, "generated-n3-s1");
+    let lanes = serde_json::to_string(&s.runs[1]).unwrap();
+    assert!(
+        !lanes.contains("layout") && !lanes.contains("arrival") && !lanes.contains("sweep"),
+        "{lanes}"
+    );
+    let w = parse(&fam(r#", "settings": {"sweep": 200}"#)).unwrap();
+    assert_eq!(w.runs[0].settings.sweep, Some(200));
+    assert_ne!(w.runs[1].fingerprint(), s.runs[1].fingerprint());
+    for (extra, want) in [
+        (
+            r#", "settings": {"sweep": 0}"#,
+            "settings.sweep: expected a positive integer",
+        ),
+        (
+            r#", "settings": {"sweep": true}"#,
+            "settings.sweep: expected a positive integer",
+        ),
+    ] {
+        let e = parse(&fam(extra)).unwrap_err();
+        assert!(e.contains(want), "{e}\n want {want}");
+    }
+    let bad = fam("").replace(r#""layout": "crossing""#, r#""layout": "ring""#);
+    let e = parse(&bad).unwrap_err();
+    assert!(
+        e.contains("generated[0].layout: unknown variant `ring`"),
+        "{e}"
+    );
 }
