@@ -14,6 +14,13 @@
 //! 30 %, 45 % and 60 % of the remainder, reaching 300 m above it, skipped
 //! where it would cover an aircraft's position at 30 s or an AAR centre.
 //!
+//! `--phases` (anywhere) adds, per warm re-plan, where its CPU time went;
+//! `--refine-tolerance=X` sets the refinement tolerance of every solve
+//! (`SolveOptions::refine_tolerance`; by default the plan's and the cold
+//! solve's is the backend's feasibility tolerance, a re-plan's the check's);
+//! `--no-clear` starts each re-plan from the parent's remainder as it is,
+//! not moved out of the threat (`ctp::replan_start`).
+//!
 //! It prints one table: per case and backend, the re-plans verified, the
 //! warm re-plan's median and 95th percentile (wall time, and the thread's
 //! CPU time, which a loaded machine inflates less), the cold solve's
@@ -21,8 +28,9 @@
 
 use ctp::generate::{generate_with, Arrival, Generate, Layout};
 use ctp::model::scenario::Scenario;
-use ctp::pipeline::{solve, SolveOptions};
-use ctp::replan::{derive, replan, Event};
+use ctp::model::verify::CheckOptions;
+use ctp::pipeline::{solve, SolveOptions, SolveReport};
+use ctp::replan::{derive, remainder, replan, Event};
 use std::time::Instant;
 
 /// The re-plan time into the plan, s.
@@ -55,8 +63,19 @@ struct Row {
     iterations: Vec<f64>,
 }
 
-fn measure(sc: &Scenario, opts: &SolveOptions) -> Result<Row, String> {
-    let plan = solve(sc, opts).map_err(|e| e.to_string())?;
+fn measure(
+    sc: &Scenario,
+    opts: &SolveOptions,
+    phases: bool,
+    clear_start: bool,
+) -> Result<Row, String> {
+    // the plan under the default time limit (a loaded machine can take
+    // minutes over a fleet), the re-plans and cold solves under `opts`'
+    let plan_opts = SolveOptions {
+        time_limit_s: SolveOptions::default().time_limit_s,
+        ..opts.clone()
+    };
+    let plan = solve(sc, &plan_opts).map_err(|e| e.to_string())?;
     if !plan.success() {
         return Err(format!("plan not solved: {}", plan.verdict()));
     }
@@ -94,7 +113,7 @@ fn measure(sc: &Scenario, opts: &SolveOptions) -> Result<Row, String> {
                 center,
                 radius,
             };
-            let d = derive(
+            let mut d = derive(
                 sc,
                 &plan.trajectories,
                 Some(&plan.multipliers),
@@ -103,12 +122,43 @@ fn measure(sc: &Scenario, opts: &SolveOptions) -> Result<Row, String> {
                 &[ev],
             )
             .map_err(|e| e.to_string())?;
+            if !clear_start {
+                // the parent's remainder as it is, not moved out of the threat
+                for s in d.init.trajectories.iter_mut() {
+                    let t = plan
+                        .trajectories
+                        .iter()
+                        .find(|t| t.name == s.name)
+                        .expect("planned");
+                    let m = s.spline.control_points.len();
+                    *s = remainder(t, AT / t.duration, AT, m);
+                }
+            }
             row.tried += 1;
             let derived = d.scenario.clone();
             let (t0, c0) = (Instant::now(), thread_cpu_s());
-            let r = replan(d, opts, &mut |_| {}).map_err(|e| e.to_string())?;
+            let mut marks = Vec::new();
+            let r = replan(d, opts, &mut |line| {
+                marks.push((thread_cpu_s() - c0, line.to_string()))
+            })
+            .map_err(|e| e.to_string())?;
             row.warm.push(t0.elapsed().as_secs_f64());
             row.warm_cpu.push(thread_cpu_s() - c0);
+            if phases {
+                print_phases(&marks, &r.report, thread_cpu_s() - c0);
+                let c1 = thread_cpu_s();
+                let mut copt = CheckOptions::for_mission(&r.report.mission);
+                copt.collocation_intervals = r
+                    .report
+                    .stages
+                    .last()
+                    .map_or(1, |s| s.collocation_intervals);
+                let _ = ctp::model::verify::check(&r.report.mission, &r.report.trajectories, &copt);
+                eprintln!(
+                    "  (one check alone: {:.0} ms CPU)",
+                    1e3 * (thread_cpu_s() - c1)
+                );
+            }
             row.iterations.push(r.report.iterations() as f64);
             row.ok += usize::from(r.report.success());
             eprintln!(
@@ -127,6 +177,44 @@ fn measure(sc: &Scenario, opts: &SolveOptions) -> Result<Row, String> {
         }
     }
     Ok(row)
+}
+
+/// With `--phases`: where one warm re-plan's thread CPU time went, from
+/// the pipeline's progress lines (`marks`: CPU time since the start, line):
+/// the check of the parent's remainder, the set-up of the first stage (the
+/// NLP built, the carried and predicted refinement points), then per stage
+/// the CPU time to the next stage's line (its solve, then the refinement
+/// scan and the next NLP built; after the last one, the last scan and the
+/// final check) beside the backend's iterations and wall time.
+fn print_phases(marks: &[(f64, String)], r: &SolveReport, total: f64) {
+    let mut parts = Vec::new();
+    let mut last = 0.0;
+    let mut stages = r.stages.iter();
+    let mut open: Option<String> = None;
+    for (t, line) in marks {
+        if line.starts_with("the parent's remainder") {
+            parts.push(format!("parent check {:.0}", 1e3 * (t - last)));
+        } else if line.contains("variables") {
+            match open.take() {
+                Some(st) => parts.push(format!("{st} {:.0}", 1e3 * (t - last))),
+                None => parts.push(format!("set-up {:.0}", 1e3 * (t - last))),
+            }
+            let Some(st) = stages.next() else { break };
+            open = Some(format!(
+                "{} [{} it, {:.0} wall]",
+                st.kind,
+                st.iterations,
+                1e3 * st.solve_time_s
+            ));
+        } else {
+            continue;
+        }
+        last = *t;
+    }
+    if let Some(st) = open {
+        parts.push(format!("{st} + final check {:.0}", 1e3 * (total - last)));
+    }
+    eprintln!("  ms CPU: {}", parts.join(", "));
 }
 
 fn case(name: &str) -> Scenario {
@@ -151,7 +239,13 @@ fn case(name: &str) -> Scenario {
 }
 
 fn main() {
-    let mut args = std::env::args().skip(1);
+    let phases = std::env::args().any(|a| a == "--phases");
+    let clear = !std::env::args().any(|a| a == "--no-clear");
+    let refine_tolerance = std::env::args().find_map(|a| {
+        a.strip_prefix("--refine-tolerance=")
+            .map(|x| x.parse::<f64>().expect("--refine-tolerance=NUMBER"))
+    });
+    let mut args = std::env::args().skip(1).filter(|a| !a.starts_with("--"));
     let solvers: Vec<String> = args
         .next()
         .map(|s| s.split(',').map(String::from).collect())
@@ -179,9 +273,10 @@ fn main() {
             let opts = SolveOptions {
                 solver: solver.clone(),
                 time_limit_s: 60.0,
+                refine_tolerance,
                 ..SolveOptions::default()
             };
-            let mut r = match measure(&sc, &opts) {
+            let mut r = match measure(&sc, &opts, phases, clear) {
                 Ok(r) if !r.warm.is_empty() => r,
                 Ok(_) => {
                     println!("| {name} | {solver} | 0 | | | | | | | |");

@@ -13,7 +13,7 @@
 
 pub use ctp_pipeline::{
     autodiff, compare, error, generate, kkt, model, output, pipeline, quality, replan, replan_cost,
-    simulate, single, solvers, suite,
+    replan_start, simulate, single, solvers, suite,
 };
 
 pub mod bench;

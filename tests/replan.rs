@@ -85,6 +85,33 @@ fn a_pop_up_threat_is_avoided_from_a_continuous_junction() {
     )
     .unwrap();
     assert_eq!(d.scenario.threats.last().unwrap().name, "POP1");
+    // the warm start is the remainder moved out of the threat: its free
+    // control points outside the grown hemisphere, the three at either end
+    // (junction and terminal state) those of the remainder
+    let Event::Threat { center, radius, .. } = pop_up() else {
+        unreachable!()
+    };
+    let grown = radius * (1.0 + ctp::replan_start::CLEARANCE);
+    let mut moved = 0;
+    for (s, t) in d.init.trajectories.iter().zip(&p.trajectories) {
+        let cps = &s.spline.control_points;
+        let m = cps.len();
+        let plain = remainder(t, 30.0 / t.duration, 30.0, m);
+        for (i, (a, b)) in cps.iter().zip(&plain.spline.control_points).enumerate() {
+            if i < 3 || i >= m - 3 {
+                assert_eq!(a, b, "{} control point {i}", s.name);
+                continue;
+            }
+            let d = (0..3).map(|c| (a[c] - center[c]).powi(2)).sum::<f64>();
+            assert!(
+                d.sqrt() >= grown * (1.0 - 1e-12),
+                "{} point {i} inside",
+                s.name
+            );
+            moved += usize::from(a != b);
+        }
+    }
+    assert!(moved > 0, "the remainder crosses POP1: the start must move");
     let r = replan(d, &SolveOptions::default(), &mut |_| {}).unwrap();
     // the old remainder flies through the new threat; the re-plan does not
     assert!(!r.parent_remainder.holds());

@@ -85,6 +85,7 @@ pub mod pipeline;
 pub mod quality;
 pub mod replan;
 pub mod replan_cost;
+pub mod replan_start;
 pub mod simulate;
 pub mod single;
 pub mod suite;

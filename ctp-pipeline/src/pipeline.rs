@@ -72,6 +72,14 @@ pub struct SolveOptions {
     pub refine: bool,
     /// Limit of refinement rounds.
     pub max_refine_rounds: usize,
+    /// Tolerance of the refinement's fine-grid samples, scaled units: a
+    /// sample above it gets a row. `None` (the default): the backend's
+    /// feasibility tolerance, at least 1e-6. The continuous minima between
+    /// the samples are refined at the check's tolerance either way, and
+    /// any value up to the check's tolerance still ends in a plan the
+    /// check accepts; a re-plan ([`crate::replan::replan`]) uses the
+    /// check's tolerance (docs/replanning.md).
+    pub refine_tolerance: Option<f64>,
     /// A coarse grid's solve only makes the next grid's start: it stops at
     /// this many iterations, or when its violation is within
     /// `coarse_feasibility_tol` and its scaled stationarity within
@@ -184,6 +192,7 @@ impl Default for SolveOptions {
             multiresolution: true,
             refine: true,
             max_refine_rounds: 8,
+            refine_tolerance: None,
             coarse_max_iterations: 100,
             coarse_optimality_tol: 1e-4,
             coarse_feasibility_tol: 1e-2,
@@ -1071,11 +1080,19 @@ impl<'a> FlatRun<'a> {
         (new, self.p4.add_pair_points(&pairs))
     }
 
+    /// The tolerance of the refinement's samples
+    /// ([`SolveOptions::refine_tolerance`]).
+    fn refine_tol(&self) -> f64 {
+        self.opts
+            .refine_tolerance
+            .unwrap_or(self.opts.settings.feasibility_tol.max(1e-6))
+    }
+
     /// Add the refinement points of the current trajectories on the fine
     /// grids of the current collocation grid; returns (path, pairwise).
     fn add_refinement_points(&mut self) -> (usize, usize) {
         let fine = 20 * self.p4.discretization.collocation_intervals;
-        let tol = self.opts.settings.feasibility_tol.max(1e-6);
+        let tol = self.refine_tol();
         let ms = &self.p4.mission;
         let dip_tol = dip_tolerance(ms, tol);
         let points = refinement_points(ms, &self.p4.terms, &self.traj, fine, tol, dip_tol);
@@ -1095,7 +1112,7 @@ impl<'a> FlatRun<'a> {
     /// the multipliers carried, until nothing is added.
     fn refine(&mut self) -> Result<(), CtpError> {
         let fine = 20 * self.p4.discretization.collocation_intervals;
-        let tol = self.opts.settings.feasibility_tol.max(1e-6);
+        let tol = self.refine_tol();
         let mut pending = false;
         for _ in 0..self.opts.max_refine_rounds {
             let (new, new_pairs) = if self.opts.refine {

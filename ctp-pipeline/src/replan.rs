@@ -24,7 +24,8 @@
 //!   parent's remainder as its optimum;
 //! * the solve is warm-started from the old plan's remainder, its splines
 //!   re-fitted to the new virtual time tau' = (tau - tau_at) / (1 - tau_at)
-//!   by least squares on the uniform knots, and its path-row multipliers
+//!   by least squares on the uniform knots and moved out of the pop-up
+//!   obstacles ([`crate::replan_start`]), and its path-row multipliers
 //!   carried onto the new grid by row name.
 //!
 //! The written plan records what it re-plans ([`ReplanRecord`]: the parent
@@ -417,13 +418,16 @@ pub fn derive(
     let n_new = sc.discretization.collocation_intervals;
     let mut init = Vec::new();
     let mut exact = Vec::new();
+    let pop_ups = pop_ups(events);
     for v in &sc.vehicles {
         let (t, tau0) = trajs
             .iter()
             .find(|(t, _)| t.name == v.name)
             .copied()
             .expect("remaining vehicles come from the plan");
-        init.push(remainder(t, tau0, at, m));
+        let mut start = remainder(t, tau0, at, m);
+        crate::replan_start::clear_of(&mut start, &pop_ups);
+        init.push(start);
         exact.push(exact_remainder(t, tau0, at).map_err(|e| {
             usage(format!(
                 "{}: the plan's remainder at t = {at} s: {e}",
@@ -459,6 +463,28 @@ pub fn derive(
         junction,
         remainder: exact,
     })
+}
+
+/// The threats and no-fly zones among `events`: the warm start is moved
+/// out of them ([`crate::replan_start`]).
+fn pop_ups(events: &[Event]) -> Vec<crate::replan_start::PopUp> {
+    use crate::replan_start::PopUp;
+    events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Threat { center, radius, .. } => Some(PopUp {
+                center: *center,
+                radius: *radius,
+                cylinder: false,
+            }),
+            Event::NoFlyZone { center, radius, .. } => Some(PopUp {
+                center: [center[0], center[1], 0.0],
+                radius: *radius,
+                cylinder: true,
+            }),
+            _ => None,
+        })
+        .collect()
 }
 
 /// Set `v`'s initial conditions to its planned state at `tau0`. A plan
@@ -711,7 +737,8 @@ impl ReplanReport {
 /// Re-plan: derive the remainder's problem, check the parent's remainder
 /// against it, and solve it warm-started through the whole pipeline
 /// (`opts.init` is replaced by the remainder; multiresolution is skipped:
-/// the remainder is already a good start).
+/// the remainder is already a good start; the refinement tolerance is the
+/// check's unless `opts` sets one).
 pub fn replan(
     replan: Replan,
     opts: &SolveOptions,
@@ -727,6 +754,18 @@ pub fn replan(
     let mut copt = CheckOptions::for_mission(&p4.mission);
     copt.collocation_intervals = p4.discretization.collocation_intervals;
     let parent_remainder = check_terms(&p4.mission, &p4.terms, &replan.remainder, &copt);
+    // the refinement adds rows where the check would fail, no more (the
+    // default, the backend's feasibility tolerance, spends rounds on dips
+    // between collocation points along a bound that the check accepts)
+    o.refine_tolerance = o.refine_tolerance.or(Some(copt.tolerance));
+    on_stage(&if parent_remainder.holds() {
+        "the parent's remainder meets the new mission".to_string()
+    } else {
+        format!(
+            "the parent's remainder violates {} row(s) of the new mission",
+            parent_remainder.violations.len()
+        )
+    });
     let report = solve_with(&replan.scenario, &o, on_stage)?;
     let junction = junction(&replan.junction, &report.trajectories);
     Ok(ReplanReport {
