@@ -86,6 +86,7 @@ pub mod quality;
 pub mod replan;
 pub mod replan_cost;
 pub mod replan_release;
+pub mod replan_start;
 pub mod simulate;
 pub mod single;
 pub mod suite;
