@@ -223,32 +223,3 @@ fn pairwise_windows_that_the_durations_left_are_found_and_rebuilt() {
     );
     assert!(p4.window_misses(&moved, &moved).is_empty());
 }
-
-/// Two refinement points of one term closer than `SAME_POINT` would give
-/// two rows of one name (six decimals of tau) and nearly one row: the
-/// second is not added.
-#[test]
-fn refinement_points_closer_than_a_row_name_are_one_point() {
-    use ctp::model::problems::{PairPoint, SAME_POINT};
-    let sc = Scenario::load(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/scenarios/scenario2.json"
-    ))
-    .unwrap();
-    let mut p4 = ctp::pipeline::problem4(&sc, &SolveOptions::default()).unwrap();
-    let at = 0.123_456_2;
-    let near = at + 0.4 * SAME_POINT;
-    let far = at + 2.0 * SAME_POINT;
-    assert_eq!(
-        p4.add_points(0, &[(at, 0), (near, 0), (far, 0), (near, 1)]),
-        3
-    );
-    let pair = |frac| PairPoint {
-        term: 0,
-        j: 0,
-        k: 1,
-        frac,
-    };
-    assert_eq!(p4.add_pair_points(&[pair(at), pair(near), pair(far)]), 2);
-    assert_eq!(p4.add_pair_points(&[pair(near)]), 0);
-}

@@ -107,11 +107,6 @@ pub struct PairPoint {
     pub frac: f64,
 }
 
-/// Refinement points of one term closer than this in tau (or `t / T_early`)
-/// are one point: their rows would share a name (`[tau=x]` has six
-/// decimals, [`crate::declare::place_tag`]) and be nearly the same row.
-pub const SAME_POINT: f64 = 1e-6;
-
 /// Problem 4 (eq 36): the NLP on B-spline control points and durations.
 ///
 /// Variables per vehicle j (in this order): the m control points
@@ -286,7 +281,7 @@ impl Problem4 {
         (tau * n_c - (tau * n_c).round()).abs() < 1e-9
             || self.extra_points[j]
                 .iter()
-                .any(|&(t, k)| k == term && (t - tau).abs() < SAME_POINT)
+                .any(|&(t, k)| k == term && (t - tau).abs() < 1e-12)
     }
 
     /// Add refinement points `(tau, path term)`; returns how many were new.
@@ -308,7 +303,7 @@ impl Problem4 {
         for p in points {
             let on_grid = (p.frac * n_c - (p.frac * n_c).round()).abs() < 1e-9;
             let have = self.extra_pair_points.iter().any(|q| {
-                q.term == p.term && q.j == p.j && q.k == p.k && (q.frac - p.frac).abs() < SAME_POINT
+                q.term == p.term && q.j == p.j && q.k == p.k && (q.frac - p.frac).abs() < 1e-12
             });
             if !on_grid && !have {
                 self.extra_pair_points.push(*p);
@@ -572,6 +567,8 @@ pub struct WindowMiss {
     pub position_error_m: f64,
     /// The row's pair distance (m) minus the true one.
     pub distance_error_m: f64,
+    /// The true pair distance (m).
+    pub distance_m: f64,
 }
 
 impl Problem4 {
@@ -607,6 +604,7 @@ impl Problem4 {
                 spans: span.abs_diff(used),
                 position_error_m: dist3(&pos, &truth),
                 distance_error_m: dist3(&pe, &pos) - dist3(&pe, &truth),
+                distance_m: dist3(&pe, &truth),
             });
         }
         out

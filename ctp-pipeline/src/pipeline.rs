@@ -1068,8 +1068,29 @@ impl<'a> FlatRun<'a> {
             }
             // every grid after the first starts from the last one's
             // multipliers, carried onto the new grid
-            if self.stage("grid", describe, i > 0, i < last)?.is_none() {
+            if self
+                .stage("grid", describe.clone(), i > 0, i < last)?
+                .is_none()
+            {
                 break;
+            }
+            // a coarse grid whose pairwise rows read the later aircraft
+            // outside their windows (the durations moved far from the
+            // start's) where the pair is within reach is solved again with
+            // the windows at its solution's durations, so that the next
+            // grid starts from the right separations (the final grid's
+            // windows are the refinement's)
+            let mut again = 0;
+            while i < last
+                && again < WINDOW_RESOLVES
+                && stopped_infeasible(&self.stages).is_none()
+                && self.windows_left_within_reach()
+            {
+                again += 1;
+                let d = format!("{describe} (pairwise windows re-placed)");
+                if self.stage("grid", d, true, true)?.is_none() {
+                    return Ok(());
+                }
             }
             if stopped_infeasible(&self.stages).is_some() {
                 (self.on_stage)("stopping: the stage is locally infeasible");
@@ -1077,6 +1098,20 @@ impl<'a> FlatRun<'a> {
             }
         }
         Ok(())
+    }
+
+    /// Whether the last solve read a pair within reach (the term's reach
+    /// plus half the screening margin, as for rows coming within reach)
+    /// outside its window.
+    fn windows_left_within_reach(&self) -> bool {
+        let half = self.p4.separation_margin / 2.0;
+        self.p4
+            .window_misses(&self.last_start, &self.traj)
+            .iter()
+            .any(|m| {
+                let term = &*self.p4.terms.pair[m.point.term];
+                m.distance_m < ctp_model::declare::DynPairTerm::reach(term) + half
+            })
     }
 
     /// Add the refinement points that the rows of `m` name (`[tau=x]`, of
@@ -1210,6 +1245,9 @@ impl<'a> FlatRun<'a> {
         })
     }
 }
+
+/// Re-solves of a coarse grid whose pairwise windows its solution left.
+const WINDOW_RESOLVES: usize = 2;
 
 /// The pairwise rows a solve evaluated outside their window, for the
 /// stage log: how many, and the worst position and distance errors.
