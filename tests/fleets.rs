@@ -33,6 +33,16 @@ fn solve_grid(sc: &str, n_c: usize, extra: &[&str]) -> String {
 /// [`solve_grid`] with the solution written: the output and the SQP's
 /// per-solve counters summed over the stages.
 fn solve_counted(sc: &str, n_c: usize, extra: &[&str]) -> (String, BTreeMap<String, u64>) {
+    solve_counted_stages(sc, n_c, extra, usize::MAX)
+}
+
+/// [`solve_counted`] over the first `stages` stages only.
+fn solve_counted_stages(
+    sc: &str,
+    n_c: usize,
+    extra: &[&str],
+    stages: usize,
+) -> (String, BTreeMap<String, u64>) {
     let out = std::path::Path::new(sc).with_extension(format!(
         "solution-{}.json",
         extra.join("_").replace(['=', '-', ' '], "")
@@ -46,7 +56,12 @@ fn solve_counted(sc: &str, n_c: usize, extra: &[&str]) -> (String, BTreeMap<Stri
     )
     .unwrap();
     let mut counters = BTreeMap::new();
-    for stage in sol["stages"].as_array().expect("stages") {
+    for stage in sol["stages"]
+        .as_array()
+        .expect("stages")
+        .iter()
+        .take(stages)
+    {
         for (k, v) in stage["counters"].as_object().expect("counters") {
             *counters.entry(k.clone()).or_insert(0) += v.as_u64().unwrap();
         }
@@ -312,7 +327,9 @@ fn an_inconsistent_first_qp_is_not_solved_again_by_each_steering_qp() {
     // and the steering QPs (other penalties) go to the elastic QP directly:
     // the plain QP does not depend on the penalty.
     let sc = generated(17, "g17-inconsistent");
-    let (t, c) = solve_counted(&sc, 25, &FIRST_ITERATE_EVERY_ROW);
+    // (the first stage: the straight line's durations are not the first
+    // iterate's, so a second stage re-places the pairwise windows)
+    let (t, c) = solve_counted_stages(&sc, 25, &FIRST_ITERATE_EVERY_ROW, 1);
     assert!(t.contains("sqp: n = 1037"), "{t}");
     // (the interior-point method with row generation: its second QP,
     // with the rows the first one's step violated, is the infeasible one)
