@@ -141,7 +141,7 @@ mod tests {
             radius: 3000.0,
             cylinder: false,
         };
-        let moved = clear_of(&mut t, &[ob.clone()]);
+        let moved = clear_of(&mut t, std::slice::from_ref(&ob));
         assert!(moved > 0);
         let cps = &t.spline.control_points;
         for i in (0..3).chain(m - 3..m) {
