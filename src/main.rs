@@ -478,50 +478,50 @@ fn worst(list: &[ctp_model::verify::Violation], n: usize) -> String {
 }
 
 /// A progress line every `period` seconds on stderr while a solve runs,
-/// also with `--quiet`: the stage and the time since the run started.
+/// also with `--quiet`: the stage and the time since the run started. The
+/// thread waits on a channel, so it ends as soon as the solve does.
 struct Heartbeat {
-    state: std::sync::Arc<std::sync::Mutex<(String, bool)>>,
+    tx: Option<std::sync::mpsc::Sender<String>>,
     handle: Option<std::thread::JoinHandle<()>>,
 }
 
 impl Heartbeat {
     fn start(period: f64) -> Self {
-        let state = std::sync::Arc::new(std::sync::Mutex::new((String::new(), false)));
-        let s = state.clone();
+        use std::sync::mpsc::RecvTimeoutError;
+        let (tx, rx) = std::sync::mpsc::channel::<String>();
         let t0 = std::time::Instant::now();
         let handle = std::thread::spawn(move || {
-            let step = std::time::Duration::from_millis(100);
+            let mut stage = String::new();
             let mut next = period;
             loop {
-                std::thread::sleep(step);
-                let (stage, done) = s.lock().map(|g| g.clone()).unwrap_or_default();
-                if done {
-                    return;
-                }
-                let t = t0.elapsed().as_secs_f64();
-                if t >= next {
-                    eprintln!("-- still solving after {t:.0} s: {stage}");
-                    next += period;
+                let wait = (next - t0.elapsed().as_secs_f64()).max(0.0);
+                match rx.recv_timeout(std::time::Duration::from_secs_f64(wait)) {
+                    Ok(line) => stage = line,
+                    Err(RecvTimeoutError::Disconnected) => return,
+                    Err(RecvTimeoutError::Timeout) => {
+                        let t = t0.elapsed().as_secs_f64();
+                        eprintln!("-- still solving after {t:.0} s: {stage}");
+                        next += period;
+                    }
                 }
             }
         });
         Self {
-            state,
+            tx: Some(tx),
             handle: Some(handle),
         }
     }
     fn stage(&self, line: &str) {
-        if let Ok(mut g) = self.state.lock() {
-            g.0 = line.to_string();
+        if let Some(tx) = &self.tx {
+            let _ = tx.send(line.to_string());
         }
     }
 }
 
 impl Drop for Heartbeat {
     fn drop(&mut self) {
-        if let Ok(mut g) = self.state.lock() {
-            g.1 = true;
-        }
+        // the sender gone, the thread's wait ends at once
+        self.tx.take();
         if let Some(h) = self.handle.take() {
             let _ = h.join();
         }
