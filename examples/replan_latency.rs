@@ -14,7 +14,9 @@
 //! 30 %, 45 % and 60 % of the remainder, reaching 300 m above it, skipped
 //! where it would cover an aircraft's position at 30 s or an AAR centre.
 //!
-//! `--phases` (anywhere) adds, per warm re-plan, where its CPU time went;
+//! `--phases` (anywhere) adds, per warm re-plan, its stage lines and where
+//! its CPU time went; `--time-limit=S` sets the wall-time limit of each
+//! re-plan and cold solve (default 60 s; the plan has the pipeline's);
 //! `--refine-tolerance=X` sets the refinement tolerance of every solve
 //! (`SolveOptions::refine_tolerance`; by default the plan's and the cold
 //! solve's is the backend's feasibility tolerance, a re-plan's the check's);
@@ -22,7 +24,7 @@
 //! not moved out of the threat (`ctp::replan_start`).
 //!
 //! It prints one table: per case and backend, the re-plans verified, the
-//! warm re-plan's median and 95th percentile (wall time, and the thread's
+//! warm re-plan's median and 95th percentile (wall time, and the process's
 //! CPU time, which a loaded machine inflates less), the cold solve's
 //! median, their ratio, and the warm re-plans' median iterations.
 
@@ -45,13 +47,17 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
     v[i]
 }
 
-/// CPU time of the calling thread, s (Linux's scheduler statistics,
-/// exact to a scheduler tick; 0 elsewhere).
-fn thread_cpu_s() -> f64 {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
-        .map_or(0.0, |ns| ns * 1e-9)
+/// CPU time of the process, s (all its threads: a re-plan checks the
+/// parent's remainder on a second thread beside its solve; 0 where
+/// `getrusage` fails).
+fn cpu_s() -> f64 {
+    // SAFETY: `getrusage` writes the `rusage` it is given and reads nothing
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
+        return 0.0;
+    }
+    let s = |t: libc::timeval| t.tv_sec as f64 + 1e-6 * t.tv_usec as f64;
+    s(u.ru_utime) + s(u.ru_stime)
 }
 
 struct Row {
@@ -136,17 +142,20 @@ fn measure(
             }
             row.tried += 1;
             let derived = d.scenario.clone();
-            let (t0, c0) = (Instant::now(), thread_cpu_s());
+            let (t0, c0) = (Instant::now(), cpu_s());
             let mut marks = Vec::new();
             let r = replan(d, opts, &mut |line| {
-                marks.push((thread_cpu_s() - c0, line.to_string()))
+                if phases {
+                    eprintln!("    {line}");
+                }
+                marks.push((cpu_s() - c0, line.to_string()))
             })
             .map_err(|e| e.to_string())?;
             row.warm.push(t0.elapsed().as_secs_f64());
-            row.warm_cpu.push(thread_cpu_s() - c0);
+            row.warm_cpu.push(cpu_s() - c0);
             if phases {
-                print_phases(&marks, &r.report, thread_cpu_s() - c0);
-                let c1 = thread_cpu_s();
+                print_phases(&marks, &r.report, cpu_s() - c0);
+                let c1 = cpu_s();
                 let mut copt = CheckOptions::for_mission(&r.report.mission);
                 copt.collocation_intervals = r
                     .report
@@ -156,7 +165,7 @@ fn measure(
                 let _ = ctp::model::verify::check(&r.report.mission, &r.report.trajectories, &copt);
                 eprintln!(
                     "  (one check alone: {:.0} ms CPU)",
-                    1e3 * (thread_cpu_s() - c1)
+                    1e3 * (cpu_s() - c1)
                 );
             }
             row.iterations.push(r.report.iterations() as f64);
@@ -179,13 +188,15 @@ fn measure(
     Ok(row)
 }
 
-/// With `--phases`: where one warm re-plan's thread CPU time went, from
-/// the pipeline's progress lines (`marks`: CPU time since the start, line):
-/// the check of the parent's remainder, the set-up of the first stage (the
+/// With `--phases`: where one warm re-plan's CPU time went, from the
+/// pipeline's progress lines (`marks`: the process's CPU time since the
+/// start, line): the set-up of the first stage (the derived problem, the
 /// NLP built, the carried and predicted refinement points), then per stage
 /// the CPU time to the next stage's line (its solve, then the refinement
 /// scan and the next NLP built; after the last one, the last scan and the
-/// final check) beside the backend's iterations and wall time.
+/// final check) beside the backend's iterations and wall time. The check
+/// of the parent's remainder runs on its own thread beside the set-up and
+/// the first solve, and its CPU time is counted with them.
 fn print_phases(marks: &[(f64, String)], r: &SolveReport, total: f64) {
     let mut parts = Vec::new();
     let mut last = 0.0;
@@ -193,7 +204,10 @@ fn print_phases(marks: &[(f64, String)], r: &SolveReport, total: f64) {
     let mut open: Option<String> = None;
     for (t, line) in marks {
         if line.starts_with("the parent's remainder") {
-            parts.push(format!("parent check {:.0}", 1e3 * (t - last)));
+            // after the solve and its final check
+            if let Some(st) = open.take() {
+                parts.push(format!("{st} + final check {:.0}", 1e3 * (t - last)));
+            }
         } else if line.contains("variables") {
             match open.take() {
                 Some(st) => parts.push(format!("{st} {:.0}", 1e3 * (t - last))),
@@ -245,6 +259,12 @@ fn main() {
         a.strip_prefix("--refine-tolerance=")
             .map(|x| x.parse::<f64>().expect("--refine-tolerance=NUMBER"))
     });
+    let time_limit_s = std::env::args()
+        .find_map(|a| {
+            a.strip_prefix("--time-limit=")
+                .map(|x| x.parse::<f64>().expect("--time-limit=SECONDS"))
+        })
+        .unwrap_or(60.0);
     let mut args = std::env::args().skip(1).filter(|a| !a.starts_with("--"));
     let solvers: Vec<String> = args
         .next()
@@ -272,7 +292,7 @@ fn main() {
         for solver in solvers.iter().take(if fleet { 1 } else { usize::MAX }) {
             let opts = SolveOptions {
                 solver: solver.clone(),
-                time_limit_s: 60.0,
+                time_limit_s,
                 refine_tolerance,
                 ..SolveOptions::default()
             };

@@ -754,7 +754,9 @@ impl ReplanReport {
 /// against it, and solve it warm-started through the whole pipeline
 /// (`opts.init` is replaced by the remainder; multiresolution is skipped:
 /// the remainder is already a good start; the refinement tolerance is the
-/// check's unless `opts` sets one).
+/// check's unless `opts` sets one). The check of the parent's remainder
+/// runs on a second thread beside the solve (it reads neither the solve
+/// nor its result); its line comes after the solve's.
 pub fn replan(
     replan: Replan,
     opts: &SolveOptions,
@@ -769,11 +771,19 @@ pub fn replan(
     let p4 = problem4(&replan.scenario, &o)?;
     let mut copt = CheckOptions::for_mission(&p4.mission);
     copt.collocation_intervals = p4.discretization.collocation_intervals;
-    let parent_remainder = check_terms(&p4.mission, &p4.terms, &replan.remainder, &copt);
     // the refinement adds rows where the check would fail, no more (the
     // default, the backend's feasibility tolerance, spends rounds on dips
     // between collocation points along a bound that the check accepts)
     o.refine_tolerance = o.refine_tolerance.or(Some(copt.tolerance));
+    let (parent_remainder, report) = std::thread::scope(|s| {
+        let parent = s.spawn(|| check_terms(&p4.mission, &p4.terms, &replan.remainder, &copt));
+        let report = solve_with(&replan.scenario, &o, on_stage);
+        // a panic of the check is the caller's, as on one thread
+        let parent = parent
+            .join()
+            .unwrap_or_else(|e| std::panic::resume_unwind(e));
+        (parent, report)
+    });
     on_stage(&if parent_remainder.holds() {
         "the parent's remainder meets the new mission".to_string()
     } else {
@@ -782,7 +792,7 @@ pub fn replan(
             parent_remainder.violations.len()
         )
     });
-    let report = solve_with(&replan.scenario, &o, on_stage)?;
+    let report = report?;
     let junction = junction(&replan.junction, &report.trajectories);
     Ok(ReplanReport {
         replan,
