@@ -163,10 +163,7 @@ fn measure(
                     .last()
                     .map_or(1, |s| s.collocation_intervals);
                 let _ = ctp::model::verify::check(&r.report.mission, &r.report.trajectories, &copt);
-                eprintln!(
-                    "  (one check alone: {:.0} ms CPU)",
-                    1e3 * (cpu_s() - c1)
-                );
+                eprintln!("  (one check alone: {:.0} ms CPU)", 1e3 * (cpu_s() - c1));
             }
             row.iterations.push(r.report.iterations() as f64);
             row.ok += usize::from(r.report.success());
@@ -194,7 +191,8 @@ fn measure(
 /// NLP built, the carried and predicted refinement points), then per stage
 /// the CPU time to the next stage's line (its solve, then the refinement
 /// scan and the next NLP built; after the last one, the last scan and the
-/// final check) beside the backend's iterations and wall time. The check
+/// final check) beside the backend's iterations, wall time and counters
+/// (`Outcome::counters`: QP solves, elastic QPs, ...). The check
 /// of the parent's remainder runs on its own thread beside the set-up and
 /// the first solve, and its CPU time is counted with them.
 fn print_phases(marks: &[(f64, String)], r: &SolveReport, total: f64) {
@@ -214,11 +212,17 @@ fn print_phases(marks: &[(f64, String)], r: &SolveReport, total: f64) {
                 None => parts.push(format!("set-up {:.0}", 1e3 * (t - last))),
             }
             let Some(st) = stages.next() else { break };
+            let counters: Vec<String> = st
+                .counters
+                .iter()
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect();
             open = Some(format!(
-                "{} [{} it, {:.0} wall]",
+                "{} [{} it, {:.0} wall; {}]",
                 st.kind,
                 st.iterations,
-                1e3 * st.solve_time_s
+                1e3 * st.solve_time_s,
+                counters.join(", ")
             ));
         } else {
             continue;
