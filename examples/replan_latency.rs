@@ -26,7 +26,8 @@
 //! It prints one table: per case and backend, the re-plans verified, the
 //! warm re-plan's median and 95th percentile (wall time, and the process's
 //! CPU time, which a loaded machine inflates less), the cold solve's
-//! median, their ratio, and the warm re-plans' median iterations.
+//! medians (wall and CPU), the ratios of the medians (wall, CPU), and the
+//! warm re-plans' median iterations.
 
 use ctp::generate::{generate_with, Arrival, Generate, Layout};
 use ctp::model::scenario::Scenario;
@@ -66,6 +67,7 @@ struct Row {
     warm: Vec<f64>,
     warm_cpu: Vec<f64>,
     cold: Vec<f64>,
+    cold_cpu: Vec<f64>,
     iterations: Vec<f64>,
 }
 
@@ -91,6 +93,7 @@ fn measure(
         warm: Vec::new(),
         warm_cpu: Vec::new(),
         cold: Vec::new(),
+        cold_cpu: Vec::new(),
         iterations: Vec::new(),
     };
     // on a fleet, the threats of every fourth aircraft
@@ -177,9 +180,10 @@ fn measure(
                 r.report.iterations(),
                 r.report.stages.len()
             );
-            let t0 = Instant::now();
+            let (t0, c0) = (Instant::now(), cpu_s());
             let _ = solve(&derived, opts);
             row.cold.push(t0.elapsed().as_secs_f64());
+            row.cold_cpu.push(cpu_s() - c0);
         }
     }
     Ok(row)
@@ -288,8 +292,8 @@ fn main() {
                 .map(String::from)
                 .to_vec()
         });
-    println!("| case | backend | re-plans verified | warm median (s) | warm p95 (s) | warm CPU median (s) | warm CPU p95 (s) | cold median (s) | cold / warm | warm iterations (median) |");
-    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!("| case | backend | re-plans verified | warm median (s) | warm p95 (s) | warm CPU median (s) | warm CPU p95 (s) | cold median (s) | cold CPU median (s) | cold / warm | cold / warm, CPU | warm iterations (median) |");
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for name in &cases {
         let sc = case(name);
         let fleet = name.ends_with('8');
@@ -303,11 +307,11 @@ fn main() {
             let mut r = match measure(&sc, &opts, phases, clear) {
                 Ok(r) if !r.warm.is_empty() => r,
                 Ok(_) => {
-                    println!("| {name} | {solver} | 0 | | | | | | | |");
+                    println!("| {name} | {solver} | 0 | | | | | | | | | |");
                     continue;
                 }
                 Err(e) => {
-                    println!("| {name} | {solver} | {e} | | | | | | | |");
+                    println!("| {name} | {solver} | {e} | | | | | | | | | |");
                     continue;
                 }
             };
@@ -316,12 +320,14 @@ fn main() {
             let cm = quantile(&mut r.warm_cpu, 0.5);
             let cp = quantile(&mut r.warm_cpu, 0.95);
             let cold = quantile(&mut r.cold, 0.5);
+            let cold_cpu = quantile(&mut r.cold_cpu, 0.5);
             let it = quantile(&mut r.iterations, 0.5);
             println!(
-                "| {name} | {solver} | {}/{} | {wm:.3} | {wp:.3} | {cm:.2} | {cp:.2} | {cold:.3} | {:.1}x | {it} |",
+                "| {name} | {solver} | {}/{} | {wm:.3} | {wp:.3} | {cm:.2} | {cp:.2} | {cold:.3} | {cold_cpu:.2} | {:.1}x | {:.1}x | {it} |",
                 r.ok,
                 r.tried,
-                cold / wm
+                cold / wm,
+                cold_cpu / cm
             );
         }
     }
