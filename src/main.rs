@@ -653,6 +653,9 @@ fn run(cli: Cli) -> Result<(), Fail> {
             let events = replan_cli::load_events(&event)?;
             let derived =
                 ctp::replan::derive(&sc, &parent, multipliers.as_ref(), &sha, at, &events)?;
+            for n in &derived.notes {
+                println!("measured state beyond the mission's limits, the start put on them: {n}");
+            }
             let mut opts = SolveOptions {
                 solver,
                 time_limit_s: time_limit,

@@ -173,6 +173,48 @@ fn a_measured_state_off_the_plan_is_where_the_replan_starts() {
     assert!(r.junction.max() < 1e-6, "{:?}", r.junction);
 }
 
+/// A measured state beyond the limits (the altitude over h_max climbing,
+/// the airspeed over v_max, n_x over its limit) is put on them, its rates
+/// turned inward, each value moved named; the mission derived is valid.
+#[test]
+fn a_measured_state_beyond_the_limits_is_put_on_them_naming_each_value() {
+    let sc = scenario(1);
+    let p = plan(&sc);
+    let tau0 = 30.0 / p.trajectories[0].duration;
+    let s = p.trajectories[0].state(tau0, sc.gravity);
+    let (hmax, vmax) = (sc.limits.h[1], sc.limits.v[1]);
+    let off = Event::MeasuredState {
+        vehicle: "UCAV1".into(),
+        position: [s.pos[0], s.pos[1], hmax + 12.5],
+        speed: vmax + 4.0,
+        gamma_deg: 2.0,
+        heading_deg: s.psi.to_degrees(),
+        controls: Some(ctp::model::scenario::InitialControls {
+            mu_deg: 5.0,
+            n_x: sc.limits.n_x[1] + 0.1,
+            n_h: 1.0,
+        }),
+    };
+    let d = derive(&sc, &p.trajectories, None, "sha256:x", 30.0, &[off]).unwrap();
+    let v = &d.scenario.vehicles[0];
+    assert_eq!(v.initial_position[2], hmax);
+    assert_eq!(v.initial_speed, vmax);
+    assert_eq!(v.initial_gamma_deg, 0.0);
+    // v' = g (n_x - sin gamma) <= 0, h'' <= 0 at gamma = 0
+    assert!(v.initial_controls.n_x <= 0.0, "{:?}", v.initial_controls);
+    assert!(v.initial_controls.n_h * v.initial_controls.mu_rad().cos() <= 1.0 + 1e-12);
+    let all = d.notes.join("; ");
+    for want in [
+        "UCAV1 altitude",
+        "UCAV1 airspeed",
+        "UCAV1 gamma 2.000 -> 0 deg",
+        "UCAV1 n_x",
+    ] {
+        assert!(all.contains(want), "`{want}` in {all}");
+    }
+    assert_eq!(d.junction[0], measured_kinematics(v, sc.gravity));
+}
+
 #[test]
 fn impossible_replans_are_refused_naming_the_cause() {
     let sc = scenario(1);

@@ -160,6 +160,9 @@ pub struct Replan {
     /// The remainder's first aircraft held against the last release (its
     /// time), when aircraft have released ([`crate::replan_release`]).
     pub anchor: Option<Anchor>,
+    /// The measured values put on a limit they lay beyond, one note each
+    /// ([`crate::replan_start::onto_limits`]).
+    pub notes: Vec<String>,
 }
 
 /// `sha256:<hex>` of a file's bytes (the parent's hash in [`ReplanRecord`]).
@@ -410,8 +413,10 @@ pub fn derive_after(
     let mut sc = scenario.clone();
     let (junction, trajs, released) = starts(&mut sc, plan, at)?;
     let mut junction = junction;
+    let mut notes = Vec::new();
     for (i, e) in events.iter().enumerate() {
-        apply(&mut sc, &mut junction, e).map_err(|m| usage(format!("event {}: {m}", i + 1)))?;
+        apply(&mut sc, &mut junction, e, &mut notes)
+            .map_err(|m| usage(format!("event {}: {m}", i + 1)))?;
     }
     let timing_event = events.iter().any(|e| matches!(e, Event::Timing { .. }));
     let anchor = resolve_timing(&mut sc, &released, carried, timing_event, at)
@@ -478,6 +483,7 @@ pub fn derive_after(
         junction,
         remainder: exact,
         anchor,
+        notes,
     })
 }
 
@@ -539,7 +545,12 @@ pub(crate) fn set_start(v: &mut Vehicle, t: &Trajectory, tau0: f64, l: &Limits, 
 /// check's tolerance, within which the plan was verified.
 pub const START_SLACK: f64 = 1e-5;
 
-fn apply(sc: &mut Scenario, junction: &mut Vec<JunctionState>, e: &Event) -> Result<(), String> {
+fn apply(
+    sc: &mut Scenario,
+    junction: &mut Vec<JunctionState>,
+    e: &Event,
+    notes: &mut Vec<String>,
+) -> Result<(), String> {
     let vehicle = |sc: &Scenario, name: &str| {
         sc.vehicle_index(name)
             .ok_or_else(|| format!("no vehicle {name:?} in the plan (left: {})", names(sc)))
@@ -607,14 +618,21 @@ fn apply(sc: &mut Scenario, junction: &mut Vec<JunctionState>, e: &Event) -> Res
             controls,
         } => {
             let j = vehicle(sc, name)?;
+            let mut s = crate::replan_start::Start {
+                position: *position,
+                speed: *speed,
+                gamma_deg: *gamma_deg,
+                controls: controls
+                    .clone()
+                    .unwrap_or_else(|| sc.vehicles[j].initial_controls.clone()),
+            };
+            notes.extend(crate::replan_start::onto_limits(sc, name, &mut s));
             let v = &mut sc.vehicles[j];
-            v.initial_position = *position;
-            v.initial_speed = *speed;
-            v.initial_gamma_deg = *gamma_deg;
+            v.initial_position = s.position;
+            v.initial_speed = s.speed;
+            v.initial_gamma_deg = s.gamma_deg;
             v.initial_heading_deg = *heading_deg;
-            if let Some(c) = controls {
-                v.initial_controls = c.clone();
-            }
+            v.initial_controls = s.controls;
             let st = measured_kinematics(v, sc.gravity);
             if let Some(s) = junction.iter_mut().find(|s| &s.name == name) {
                 *s = st;

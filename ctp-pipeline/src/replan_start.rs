@@ -1,4 +1,15 @@
-//! A re-plan's warm start moved out of the pop-up obstacles.
+//! A re-plan's start: a measured state put on the limits it lies beyond
+//! ([`onto_limits`]), and the warm start moved out of the pop-up
+//! obstacles ([`clear_of`]).
+//!
+//! A measured state (a `measured_state` event, the closed loop's
+//! measurements) outside a limit of Table 1 or the area lies outside the
+//! feasible set of every re-plan: the initial conditions Phi_0 (eq 24) fix
+//! it and the path rows forbid it at t = at. It is put **on** the limit,
+//! its rate turned so that it does not point out of it (at v_max, `n_x <=
+//! sin gamma`: v' <= 0 by eq 14; at h_max, gamma <= 0 and `n_h cos mu <=
+//! cos gamma`: h'' <= 0 at gamma = 0; the same at the lower bounds), and
+//! every value moved is named.
 //!
 //! The parent's remainder ([`crate::replan::remainder`]) flies through a
 //! threat or no-fly zone that popped up in its path. Started there, the
@@ -20,7 +31,90 @@
 //! the solve, the refinement and the check are those of any re-plan (the
 //! measured effect: docs/replanning.md).
 
+use ctp_model::scenario::{InitialControls, Scenario};
 use ctp_model::Trajectory;
+
+/// The start of an aircraft in a re-plan: position (m), airspeed (m/s),
+/// flight-path angle (degrees) and controls.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Start {
+    /// `[x, y, h]`, m.
+    pub position: [f64; 3],
+    /// m/s.
+    pub speed: f64,
+    /// Degrees.
+    pub gamma_deg: f64,
+    /// mu (degrees), n_x, n_h.
+    pub controls: InitialControls,
+}
+
+/// Put the start `s` of aircraft `name` on the area and the limits of `sc`
+/// that it lies beyond (see the module); returns one note per value moved,
+/// e.g. `UCAV2 airspeed 300.597 m/s put on the limit 300 m/s` and `UCAV2
+/// n_x 0.1500 -> 0.1244`. A non-finite value is left for the scenario's
+/// validation to name.
+pub fn onto_limits(sc: &Scenario, name: &str, s: &mut Start) -> Vec<String> {
+    let l = &sc.limits;
+    let mut notes = Vec::new();
+    let put = |notes: &mut Vec<String>, what: &str, x: &mut f64, [lo, hi]: [f64; 2], unit: &str| {
+        let to = if *x < lo { lo } else { hi };
+        if *x < lo || *x > hi {
+            notes.push(format!(
+                "{name} {what} {:.3} {unit} put on the limit {to} {unit}",
+                *x
+            ));
+            *x = to;
+        }
+    };
+    put(&mut notes, "x", &mut s.position[0], sc.area.x, "m");
+    put(&mut notes, "y", &mut s.position[1], sc.area.y, "m");
+    put(&mut notes, "gamma", &mut s.gamma_deg, l.gamma_deg, "deg");
+    let planned = s.controls.clone();
+    let c = &mut s.controls;
+    put(&mut notes, "mu", &mut c.mu_deg, l.mu_deg, "deg");
+    let h = s.position[2];
+    put(&mut notes, "altitude", &mut s.position[2], l.h, "m");
+    let ga = s.gamma_deg.to_radians();
+    let cos_mu = c.mu_rad().cos();
+    // at a bound of h: the climb (dive) stopped, and h'' = g (n_h cos mu
+    // cos gamma - 1) + ... turned inwards at gamma = 0
+    let ga = if h > l.h[1] || h < l.h[0] {
+        let up = h > l.h[1];
+        if (up && ga > 0.0) || (!up && ga < 0.0) {
+            notes.push(format!("{name} gamma {:.3} -> 0 deg", s.gamma_deg));
+            s.gamma_deg = 0.0;
+        }
+        let ga = s.gamma_deg.to_radians();
+        if cos_mu > 0.0 {
+            let level = ga.cos() / cos_mu;
+            c.n_h = if up {
+                c.n_h.min(level).max(l.n_h[0])
+            } else {
+                c.n_h.max(level).min(l.n_h[1])
+            };
+        }
+        ga
+    } else {
+        ga
+    };
+    let v = s.speed;
+    put(&mut notes, "airspeed", &mut s.speed, l.v, "m/s");
+    if v > l.v[1] {
+        c.n_x = c.n_x.min(ga.sin()).max(l.n_x[0]);
+    } else if v < l.v[0] {
+        c.n_x = c.n_x.max(ga.sin()).min(l.n_x[1]);
+    }
+    let (nx, nh) = (c.n_x, c.n_h);
+    put(&mut notes, "n_x", &mut c.n_x, l.n_x, "g");
+    put(&mut notes, "n_h", &mut c.n_h, l.n_h, "g");
+    if nx == c.n_x && c.n_x != planned.n_x {
+        notes.push(format!("{name} n_x {:.4} -> {:.4}", planned.n_x, c.n_x));
+    }
+    if nh == c.n_h && c.n_h != planned.n_h {
+        notes.push(format!("{name} n_h {:.4} -> {:.4}", planned.n_h, c.n_h));
+    }
+    notes
+}
 
 /// A pop-up obstacle of a re-plan: a hemisphere of a threat (eq 4,
 /// `cylinder: false`) or a vertical cylinder of a no-fly zone (eq 5).

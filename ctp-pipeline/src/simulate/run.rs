@@ -4,6 +4,7 @@
 
 use super::disturbance::AircraftDisturbance;
 use super::flown::{miss_distance, Monitor, PopUp};
+use super::margin::Measured;
 use super::{Flight, PlanRecord, ReplanLog, SimOptions, SimReport, TimedEvent, RECORD_EVERY};
 use crate::pipeline::{solve, Multipliers, SolveReport};
 use crate::replan::{derive_after, replan, Anchor, Event};
@@ -154,9 +155,13 @@ fn applied(s: &FlatState<f64>, noise: [f64; 3], lim: &Limits) -> Controls {
 /// control points (the start's velocity and acceleration unchanged), and
 /// fades out by a raised cosine to none on the last three (the planned
 /// release unchanged).
-fn shift_start(init: &mut [Trajectory], measured: &[super::margin::Measured]) {
+fn shift_start(init: &mut [Trajectory], measured: &[Measured]) {
     for t in init {
-        let Some((_, p, _)) = measured.iter().find(|m| m.0 == t.name) else {
+        let Some(p) = measured
+            .iter()
+            .find(|m| m.name == t.name)
+            .map(|m| m.position)
+        else {
             continue;
         };
         let cps = &mut t.spline.control_points;
@@ -520,15 +525,8 @@ impl Sim<'_> {
         }
         self.pending.extend(now);
         let mut events = self.pending.clone();
+        let m = self.sc.discretization.control_points;
         let mut measured = Vec::new();
-        for j in self.flying().collect::<Vec<_>>() {
-            let c = &self.crafts[j];
-            measured.push((c.flight.name.clone(), [c.x[0], c.x[1], c.x[2]], c.x[3]));
-        }
-        let mut sc = self.sc.clone();
-        super::margin::relax(&mut sc, &self.base, &self.opts.margin, &measured);
-        let mut notes = Vec::new();
-        let mut starts = measured.clone();
         for j in self.flying().collect::<Vec<_>>() {
             let c = &self.crafts[j];
             let Some(traj) = self.trajectory(&c.flight.name) else {
@@ -540,19 +538,39 @@ impl Sim<'_> {
                 n_x: s.n_x,
                 n_h: s.a.hypot(s.b),
             };
+            let span = (self.t0 + traj.duration - t).max(0.0) / (m.max(4) - 3) as f64;
+            let ms = Measured::new(
+                &c.flight.name,
+                &c.x,
+                &planned,
+                span,
+                self.g,
+                &self.sc.limits,
+            );
+            measured.push((j, ms, planned));
+        }
+        let mut sc = self.sc.clone();
+        let ms: Vec<Measured> = measured.iter().map(|m| m.1.clone()).collect();
+        let relaxed = super::margin::relax(&mut sc, &self.base, &self.opts.margin, &ms);
+        let mut notes = Vec::new();
+        let mut starts = ms.clone();
+        for (j, _, planned) in measured {
+            let c = &self.crafts[j];
             let (e, n) = super::start::measured_start(&sc, &c.flight.name, &c.x, planned);
             if let Event::MeasuredState { position, .. } = &e {
-                if let Some(m) = starts.iter_mut().find(|m| m.0 == c.flight.name) {
-                    m.1 = *position;
+                if let Some(m) = starts.iter_mut().find(|m| m.name == c.flight.name) {
+                    m.position = *position;
                 }
             }
             events.push(e);
             notes.extend(n);
         }
+        let measured = ms;
         let now_t = t;
         let drift = measured
             .iter()
-            .filter_map(|(n, p, _)| {
+            .filter_map(|ms| {
+                let (n, p) = (&ms.name, ms.position);
                 let t = self.trajectory(n)?;
                 let q = t
                     .spline
@@ -623,6 +641,9 @@ impl Sim<'_> {
                 }
             }
             Err(e) => log.message = format!("{e} (the plan in force started at t = {} s)", self.t0),
+        }
+        if !relaxed.is_empty() {
+            log.message = format!("{} ({})", log.message, relaxed.join("; "));
         }
         if !notes.is_empty() {
             log.message = format!(

@@ -1,22 +1,19 @@
-//! The start of a re-plan from a measured state that lies outside the
-//! re-plan's mission.
+//! The start of a re-plan from a measured state: the `measured_state`
+//! event of an aircraft in flight.
 //!
 //! Between re-plans the aircraft fly the plan's controls open loop, so the
 //! disturbance carries the states off the plan: control noise on n_x
 //! integrates into the airspeed, a gust into the altitude, and a plan that
 //! flies on a limit (scenario 1 cruises at v_max, scenario 2 climbs to
-//! h_max) is carried past it. Such a measured state is outside the
-//! feasible set of every re-plan: the initial conditions Phi_0 (eq 24)
-//! fix it, and the path rows (Table 1) forbid it at t = at. The margins
-//! ([`super::margin`]) give room when they are large enough; when the
-//! measured value is beyond the mission's own bound even so, the start is
-//! put **on** the bound, the state's rate turned so that it does not point
-//! out of it (at v_max, `n_x <= sin gamma`: v' <= 0 by eq 14; at h_max,
-//! gamma <= 0, and at gamma = 0 `n_h cos mu <= 1`: h'' <= 0), and the
-//! re-plan's log says which values it moved and by how much. The aircraft
-//! itself is where it is: the flight check still judges the flown state.
+//! h_max) is carried past it. The margins ([`super::margin`]) give room
+//! when they are large enough; when the measured value is beyond the
+//! mission's own bound even so, the start is put on the bound, its rate
+//! turned inwards ([`crate::replan_start::onto_limits`]), and the re-plan's
+//! log says which values it moved and by how much. The aircraft itself is
+//! where it is: the flight check still judges the flown state.
 
 use crate::replan::Event;
+use crate::replan_start::{onto_limits, Start};
 use ctp_model::flatness::State;
 use ctp_model::scenario::{InitialControls, Scenario};
 
@@ -30,79 +27,20 @@ pub(super) fn measured_start(
     x: &State,
     planned: InitialControls,
 ) -> (Event, Vec<String>) {
-    let l = &sc.limits;
-    let mut notes = Vec::new();
-    let mut pos = [x[0], x[1], x[2]];
-    let (mut v, mut ga) = (x[3], x[4]);
-    let mut c = planned.clone();
-    let put = |notes: &mut Vec<String>, what: &str, value: f64, bound: f64, unit: &str| {
-        notes.push(format!(
-            "{name} {what} {value:.3} {unit} put on the limit {bound} {unit}"
-        ));
-        bound
+    let mut s = Start {
+        position: [x[0], x[1], x[2]],
+        speed: x[3],
+        gamma_deg: x[4].to_degrees(),
+        controls: planned.clone(),
     };
-    for (k, b, what) in [(0, sc.area.x, "x"), (1, sc.area.y, "y")] {
-        if pos[k] < b[0] {
-            pos[k] = put(&mut notes, what, pos[k], b[0], "m");
-        } else if pos[k] > b[1] {
-            pos[k] = put(&mut notes, what, pos[k], b[1], "m");
-        }
-    }
-    let [glo, ghi] = l.gamma_deg.map(f64::to_radians);
-    if ga < glo || ga > ghi {
-        ga = put(
-            &mut notes,
-            "gamma",
-            ga.to_degrees(),
-            ga.clamp(glo, ghi).to_degrees(),
-            "deg",
-        )
-        .to_radians();
-    }
-    let cos_mu = c.mu_rad().cos();
-    if pos[2] > l.h[1] {
-        pos[2] = put(&mut notes, "altitude", pos[2], l.h[1], "m");
-        if ga > 0.0 {
-            notes.push(format!("{name} gamma {:.3} -> 0 deg", ga.to_degrees()));
-            ga = 0.0;
-        }
-        if cos_mu > 0.0 {
-            c.n_h = c.n_h.min(ga.cos() / cos_mu).max(l.n_h[0]);
-        }
-    } else if pos[2] < l.h[0] {
-        pos[2] = put(&mut notes, "altitude", pos[2], l.h[0], "m");
-        if ga < 0.0 {
-            notes.push(format!("{name} gamma {:.3} -> 0 deg", ga.to_degrees()));
-            ga = 0.0;
-        }
-        if cos_mu > 0.0 {
-            c.n_h = c.n_h.max(ga.cos() / cos_mu).min(l.n_h[1]);
-        }
-    }
-    // after the altitude's rule, which may turn gamma
-    if v > l.v[1] {
-        v = put(&mut notes, "airspeed", v, l.v[1], "m/s");
-        c.n_x = c.n_x.min(ga.sin()).max(l.n_x[0]);
-    } else if v < l.v[0] {
-        v = put(&mut notes, "airspeed", v, l.v[0], "m/s");
-        c.n_x = c.n_x.max(ga.sin()).min(l.n_x[1]);
-    }
-    let controls = (c != planned).then(|| {
-        if c.n_x != planned.n_x {
-            notes.push(format!("{name} n_x {:.4} -> {:.4}", planned.n_x, c.n_x));
-        }
-        if c.n_h != planned.n_h {
-            notes.push(format!("{name} n_h {:.4} -> {:.4}", planned.n_h, c.n_h));
-        }
-        c
-    });
+    let notes = onto_limits(sc, name, &mut s);
     let event = Event::MeasuredState {
         vehicle: name.to_string(),
-        position: pos,
-        speed: v,
-        gamma_deg: ga.to_degrees(),
+        position: s.position,
+        speed: s.speed,
+        gamma_deg: s.gamma_deg,
         heading_deg: ctp_model::flatness::wrap_angle(x[5]).to_degrees(),
-        controls,
+        controls: (s.controls != planned).then_some(s.controls),
     };
     (event, notes)
 }
