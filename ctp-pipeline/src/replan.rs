@@ -87,7 +87,8 @@ pub enum Event {
         timing: Timing,
     },
     /// An aircraft's measured state, off its plan: the re-plan starts it
-    /// there instead of at its planned state.
+    /// there instead of at its planned state (a value beyond a limit put
+    /// on it, [`crate::replan_start::onto_limits`]).
     MeasuredState {
         /// A vehicle of the scenario.
         vehicle: String,
