@@ -91,10 +91,14 @@ fn objective(t: &str) -> f64 {
 
 #[test]
 fn the_sparse_path_converges_on_a_generated_fleet_like_the_dense_one() {
+    // 4 aircraft, the sparse linear algebra forced: its plain QPs by
+    // clarabel (default `sparse_qp`) and by the interior-point method
+    // reach the dense path's optimum.
     let sc = generated(4, "g4");
     let sc = sc.as_str();
-    let solve = |la: &str| {
+    let solve = |la: &str, sparse_qp: &str| {
         let la = format!("linear_algebra={la}");
+        let sparse_qp = format!("sparse_qp={sparse_qp}");
         let extra = [
             "--no-refine",
             "--control-points",
@@ -102,12 +106,22 @@ fn the_sparse_path_converges_on_a_generated_fleet_like_the_dense_one() {
             "--quiet",
             "--option",
             &la,
+            "--option",
+            &sparse_qp,
         ];
-        solve_grid(sc, 100, &extra)
+        solve_counted(sc, 100, &extra)
     };
-    let sparse = solve("sparse");
-    let dense = solve("dense");
-    for t in [&sparse, &dense] {
+    let (sparse, c_sparse) = solve("sparse", "clarabel");
+    let (ipm, c_ipm) = solve("sparse", "ipm");
+    let (dense, c_dense) = solve("dense", "clarabel");
+    assert!(count(&c_sparse, "clarabel_qps") > 0, "{c_sparse:?}");
+    assert_eq!(count(&c_sparse, "ipm_qps"), 0, "{c_sparse:?}");
+    assert!(count(&c_ipm, "ipm_qps") > 0, "{c_ipm:?}");
+    assert_eq!(count(&c_ipm, "clarabel_qps"), 0, "{c_ipm:?}");
+    // (`sparse_qp` is read on the sparse path only)
+    assert_eq!(count(&c_dense, "clarabel_qps"), 0, "{c_dense:?}");
+    let b = objective(&dense);
+    for t in [&sparse, &ipm, &dense] {
         let stages = line(t, "stages");
         assert!(
             stages.starts_with("stages") && stages.contains("grid N_c=100: converged"),
@@ -118,11 +132,13 @@ fn the_sparse_path_converges_on_a_generated_fleet_like_the_dense_one() {
             "{t}"
         );
     }
-    let (a, b) = (objective(&sparse), objective(&dense));
-    assert!(
-        (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
-        "sparse J {a} vs dense J {b}"
-    );
+    for (name, t) in [("clarabel", &sparse), ("ipm", &ipm)] {
+        let a = objective(t);
+        assert!(
+            (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
+            "sparse ({name}) J {a} vs dense J {b}"
+        );
+    }
 }
 
 #[test]

@@ -8,7 +8,8 @@
 //!   clarabel's elastic QP for inconsistent
 //!   linearizations, filter line search with an exact-penalty fallback;
 //!   for large problems sparse linear algebra ([`sparse`]: faer's sparse
-//!   Cholesky) and a sparse interior-point QP ([`ipm_qp`]).
+//!   Cholesky) and clarabel on the plain QP; a sparse interior-point QP
+//!   ([`ipm_qp`]) for the dense path's cold first QP.
 //! * `ipopt` — Ipopt 3.11 through FFI (cargo feature `ipopt`).
 //! * [`alm`] — augmented Lagrangian outer loop over a bound-constrained
 //!   inner solver.
@@ -31,7 +32,7 @@
 //! | the same, `n >= 200` ([`block_qp::MIN_VARS`]) | [`block_qp`] (the dense method where the blocks do not split the QP) | 1.7x faster than [`dual_qp`] at 244 variables, 3.2x at 488, 12.6x at 976, 100x at 1952 (lanes); 1.5x slower on 8 crossing aircraft, whose blocks merge |
 //! | consistent, no active set (the first QP of a cold start), `n < 1000` (option `cold_qp_min_vars`) | [`dual_qp`] from the unconstrained minimum | the fastest QP up to 488 variables; at 976 (16 aircraft) the interior-point methods solve the QP 2.6-3.8x faster, but the whole solve from their start took 100 (ipm) and 160 iterations (clarabel, a local optimum 1.6 % worse) against 85 |
 //! | the same, `n >= 1000` (option `cold_qp`) | [`ipm_qp`], its active set starting the next QPs | 10x faster than [`dual_qp`] at 1952 variables; clarabel solves the QP 1.9x faster, and the whole solve of 32 aircraft from its start took 92 iterations against 106 (the same J): one case, not enough to change the default |
-//! | sparse path (`n >= 4000`, option `linear_algebra`) | [`ipm_qp`]; [`dual_qp`] in the exact tail | no `n x n` matrix; on 64 aircraft at m = 21 (4096 variables) clarabel solved the recorded plain QPs 7-18x faster (3 QPs: 2.6 s against 37.7 s, the same values to 2e-6) and the 5 on which [`ipm_qp`] stopped at its iteration limit (the SQP then took the elastic QP) in 10.1 s: clarabel is the candidate for this path, a whole solve to decide |
+//! | sparse path (`n >= 4000`, option `linear_algebra`) | clarabel on the plain QP, on the sparse model and Jacobian (option `sparse_qp`; `ipm`: [`ipm_qp`]); [`dual_qp`] in the exact tail | no `n x n` matrix; on 64 aircraft at m = 21 (4096 variables) the whole solve's first grid made its 100 iterations in 111 s against 598 s by [`ipm_qp`] (the same load, 19 of 166 plain QPs failed against 47 of 143, 27 elastic QPs against 91), and 387 iterations in 856 s against 157 in 906 s over the whole run |
 //! | inconsistent linearization, or the plain QP's method failed | clarabel's elastic QP | the only one that solves it; the plain QP tried first costs a fifth to a third of it on lanes, about as much as the elastic QP on 16 crossing aircraft (24 s and 32 s: the Hessian is one dense block) |
 
 pub mod api;

@@ -168,7 +168,7 @@ pub const SQP: &[Spec] = &[
         "qp",
         Kind::Choice(&["auto", "active_set", "ipm", "clarabel", "dual"]),
         "auto",
-        "the plain QP's method: auto by size and linear algebra (the selection table in docs/solvers.md: the dense dual active-set method, the first QP of a cold start from 1000 variables by the interior-point method (cold_qp), on the sparse path the sparse interior-point QP and the dual active-set method in its exact tail); active_set the dense dual active-set method for every QP (block by block with qp_blocks; on the sparse path on a dense copy of the model); ipm the sparse interior-point QP for every QP; clarabel clarabel's elastic QP only. Every method but clarabel hands an inconsistent linearization or a failure to clarabel's elastic QP; dual is an alias of auto",
+        "the plain QP's method: auto by size and linear algebra (the selection table in docs/solvers.md: the dense dual active-set method, the first QP of a cold start from 1000 variables by the interior-point method (cold_qp), on the sparse path clarabel (sparse_qp) and the dual active-set method in its exact tail); active_set the dense dual active-set method for every QP (block by block with qp_blocks; on the sparse path on a dense copy of the model); ipm the sparse interior-point QP for every QP; clarabel clarabel's elastic QP only. Every method but clarabel hands an inconsistent linearization or a failure to clarabel's elastic QP; dual is an alias of auto",
     ),
     spec(
         "screening",
@@ -229,7 +229,7 @@ pub const SQP: &[Spec] = &[
         "linear_algebra",
         Kind::Choice(&["dense", "sparse", "auto"]),
         "auto",
-        "dense (dense Cholesky tests, dual active-set QP) or sparse (sparse Cholesky tests, sparse interior-point QP, the dual active-set QP in the tail) linear algebra; auto: sparse from 4000 variables on",
+        "dense (dense Cholesky tests, dual active-set QP) or sparse (sparse Cholesky tests, the plain QP by sparse_qp, the dual active-set QP in the tail) linear algebra; auto: sparse from 4000 variables on",
     ),
     spec(
         "qp_blocks",
@@ -242,6 +242,12 @@ pub const SQP: &[Spec] = &[
         Kind::Choice(&["ipm", "clarabel", "active_set", "dual"]),
         "ipm",
         "qp = auto, dense path, from cold_qp_min_vars variables on: the solver of the QP that has no active set to start from (the first of a cold start), whose active set starts the dual active-set QPs after it: the sparse interior-point method, clarabel, or the dual active-set method from the unconstrained minimum (dual is an alias of active_set)",
+    ),
+    spec(
+        "sparse_qp",
+        Kind::Choice(&["clarabel", "ipm"]),
+        "clarabel",
+        "qp = auto, sparse path (linear_algebra): the solver of the plain QP outside the exact tail: clarabel or the sparse interior-point method (their measured times: docs/solvers.md)",
     ),
     spec(
         "cold_qp_min_vars",

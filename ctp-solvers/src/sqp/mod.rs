@@ -86,11 +86,13 @@
 //!   whose separation rows carry a multiplier), the positive-definiteness
 //!   tests of the convexification and of the `delta I` schedule are sparse
 //!   Cholesky factorizations ([`crate::sparse`], faer, one symbolic analysis
-//!   per iteration), and the QP is solved by the sparse primal-dual
-//!   interior-point method of [`crate::ipm_qp`] over screened rows (radius
-//!   at most 0.01) with the same row generation as the clarabel QP, so that
-//!   its step is the full QP's; it falls back on the elastic QP like the
-//!   dual active-set method. Nothing of size `n x n` is formed.
+//!   per iteration), and the plain QP is solved by clarabel on the sparse
+//!   model and Jacobian (option `sparse_qp`; or by the sparse primal-dual
+//!   interior-point method of [`crate::ipm_qp`]) over screened rows
+//!   (radius at most 0.01) with the same row generation as the elastic QP,
+//!   so that its step is the full QP's; it falls back on the elastic QP
+//!   like the dual active-set method. Nothing of size `n x n` is formed
+//!   before the exact tail.
 //!
 //! Backend-specific options (`Settings::options`): `qp` (the plain QP's
 //! method, [`qp`]), `linear_algebra`, `screening` (of the clarabel QP's

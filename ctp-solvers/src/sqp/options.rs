@@ -14,6 +14,9 @@ pub(super) struct Options {
     /// solver of a QP without an active set to start from (option
     /// `cold_qp`).
     pub(super) cold_qp: ColdQp,
+    /// Sparse path, `qp = auto`: the solver of the plain QP outside the
+    /// exact tail (option `sparse_qp`).
+    pub(super) sparse_qp: SparseQp,
     /// Variables from which `cold_qp` takes the cold QP (option
     /// `cold_qp_min_vars`).
     pub(super) cold_qp_min_vars: usize,
@@ -69,7 +72,8 @@ pub(super) struct Options {
 pub(super) enum QpChoice {
     /// By size and linear algebra (the table in the crate docs): dense
     /// path the dual active-set method (the cold first QP from
-    /// `cold_qp_min_vars` variables by `cold_qp`), sparse path the interior-point method and the dual
+    /// `cold_qp_min_vars` variables by `cold_qp`), sparse path the solver of
+    /// `sparse_qp` (clarabel) and the dual
     /// active-set method in its exact tail. `dual` is an alias.
     Auto,
     /// Every plain QP by the dense dual active-set method (block by block
@@ -93,6 +97,16 @@ pub(super) enum ColdQp {
     Clarabel,
     /// The dual active-set method from the unconstrained minimum.
     ActiveSet,
+}
+
+/// The solver of the sparse path's plain QP (option `sparse_qp`; the
+/// exact tail takes the dual active-set method).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum SparseQp {
+    /// Clarabel on the plain QP.
+    Clarabel,
+    /// The sparse interior-point method ([`crate::ipm_qp`]).
+    Ipm,
 }
 
 /// Dense (dense Cholesky tests, dual active-set QP) or sparse (sparse
@@ -134,6 +148,7 @@ impl Default for Options {
             qp_blocks: true,
             cold_qp: ColdQp::Ipm,
             cold_qp_min_vars: 1000,
+            sparse_qp: SparseQp::Clarabel,
             screening: true,
             soc: true,
             eigen: true,
@@ -175,6 +190,12 @@ impl Options {
                         "ipm" => ColdQp::Ipm,
                         "clarabel" => ColdQp::Clarabel,
                         _ => ColdQp::ActiveSet,
+                    }
+                }
+                "sparse_qp" => {
+                    o.sparse_qp = match v.as_str() {
+                        "ipm" => SparseQp::Ipm,
+                        _ => SparseQp::Clarabel,
                     }
                 }
                 "cold_qp_min_vars" => o.cold_qp_min_vars = v.as_f64() as usize,
@@ -241,5 +262,11 @@ mod tests {
         assert_eq!(cold("active_set").unwrap(), ColdQp::ActiveSet);
         assert_eq!(cold("dual").unwrap(), ColdQp::ActiveSet);
         assert!(cold("qpoases").is_err());
+        let sparse = |v: &str| {
+            Options::parse(&Settings::default().with_option("sparse_qp", v)).map(|o| o.sparse_qp)
+        };
+        assert_eq!(sparse("clarabel").unwrap(), SparseQp::Clarabel);
+        assert_eq!(sparse("ipm").unwrap(), SparseQp::Ipm);
+        assert!(sparse("dual").is_err());
     }
 }

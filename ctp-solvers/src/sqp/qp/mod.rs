@@ -15,7 +15,9 @@
 //!      active set starts the next QP;
 //!    * dense path (or the sparse path's exact tail): the dual active-set
 //!      method ([`active_set`], block by block on fleets);
-//!    * sparse path: the interior-point method with row generation;
+//!    * sparse path: the solver of option `sparse_qp` (clarabel,
+//!      [`elastic::solve_plain`], or the interior-point method, [`ipm`])
+//!      with row generation, on the sparse model and Jacobian as they are;
 //!
 //!    `qp = active_set` takes the dual active-set method for every plain
 //!    QP (on the sparse path on the dense copy of the model: the exact
@@ -31,7 +33,7 @@ pub mod record;
 
 use super::hessian::Model;
 use super::observe::{Event, QpSolver};
-use super::options::{ColdQp, QpChoice};
+use super::options::{ColdQp, QpChoice, SparseQp};
 use super::rows::{row_viol, Csr};
 use super::SqpRun;
 use crate::dual_qp::{Con, DualQpError, Rows};
@@ -301,8 +303,12 @@ impl SqpRun<'_> {
                 return Ok(sol);
             }
         }
-        let ipm = plain && sparse && choice != QpChoice::ActiveSet;
-        self.generated_qp(&data, rows, nu, ipm)
+        let on_sparse = match (choice, self.opts.sparse_qp) {
+            (QpChoice::Ipm, _) | (QpChoice::Auto, SparseQp::Ipm) => Some(QpSolver::Ipm),
+            (QpChoice::Auto, SparseQp::Clarabel) => Some(QpSolver::Clarabel),
+            _ => None,
+        };
+        self.generated_qp(&data, rows, nu, on_sparse.filter(|_| plain && sparse))
     }
 
     /// The solver of this QP when it is the dense path's cold QP (no
@@ -378,25 +384,28 @@ impl SqpRun<'_> {
         solved.result.ok()
     }
 
-    /// The QP with row generation: by the interior-point method first
-    /// (`ipm`), by the elastic QP (clarabel) when that fails or is not
-    /// asked for, within the elastic step bound and over the rows within
-    /// its reach.
+    /// The QP with row generation: the plain QP by `plain` first (the
+    /// sparse path's solver: the interior-point method or clarabel), by
+    /// the elastic QP (clarabel) when that fails or is not asked for,
+    /// within the elastic step bound and over the rows within its reach.
     fn generated_qp(
         &self,
         data: &QpData<'_>,
         rows: &mut Vec<usize>,
         nu: f64,
-        mut ipm: bool,
+        mut plain: Option<QpSolver>,
     ) -> Result<QpSol, String> {
         let mut trimmed = false;
         self.with_row_generation(rows, data.c, |rows, in_qp| {
-            if ipm {
-                let r = ipm::solve(data, rows);
-                self.emit(plain_event(QpSolver::Ipm, &r));
+            if let Some(solver) = plain {
+                let r = match solver {
+                    QpSolver::Ipm => ipm::solve(data, rows),
+                    _ => elastic::solve_plain(data, rows, self.m),
+                };
+                self.emit(plain_event(solver, &r));
                 match r {
                     Ok(s) => return Ok(s),
-                    Err(_) => ipm = false,
+                    Err(_) => plain = None,
                 }
             }
             // (the elastic QP's step within its own bound: see
