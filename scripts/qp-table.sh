@@ -2,15 +2,18 @@
 # The QP-solver table of docs/solvers.md ("The QP solvers"): records the
 # QPs the SQP meets on each case (CTP_QP_DUMP, default pipeline) and times
 # every candidate QP solver on them (examples/qp_replay.rs).
-#   scripts/qp-table.sh [WORKDIR]     (default /tmp/ctp-qp-table)
+#   scripts/qp-table.sh [WORKDIR [CASE...]]   (default /tmp/ctp-qp-table,
+#   every case; with CASEs only those are recorded and replayed)
 # Cases: generated 2 and 3 aircraft (the CI suite's generator), both
 # scenarios, lanes of 4, 8, 16 and 32 aircraft, 8 crossing aircraft. Fleets of
 # 16 and more keep every 5th / 10th QP (and every cold or elastic one).
 # The sparse path: 64 aircraft at m = 21 (4096 variables), its first grid
-# for 480 s, every 10th QP, replayed without the dense candidates.
+# for 120 s, every 10th QP, replayed without the dense candidates.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 W=${1:-/tmp/ctp-qp-table}
+shift || true
+CASES=${*:-gen2 gen3 scenario1 scenario2 lanes4 lanes8 cross8 lanes16 lanes32 lanes64}
 mkdir -p "$W/cases" "$W/rec"
 cargo build --release --features ipopt --bin ctp --example qp_replay
 CTP=target/release/ctp
@@ -26,6 +29,7 @@ gen lanes64 --vehicles 64 --seed 1
 cp scenarios/scenario1.json "$W/cases/scenario1.json"
 cp scenarios/scenario2.json "$W/cases/scenario2.json"
 record() { # case every [time limit] [solve options...]
+  [[ " $CASES " == *" $1 "* ]] || return 0
   rm -rf "$W/rec/$1"
   CTP_QP_DUMP="$W/rec/$1" CTP_QP_DUMP_EVERY=$2 $CTP solve "$W/cases/$1.json" --quiet \
     --time-limit "${3:-300}" "${@:4}" --out "$W/rec/$1.solution.json" |
@@ -37,7 +41,12 @@ record lanes8 2
 record cross8 2
 record lanes16 5
 record lanes32 10
-record lanes64 10 480 --control-points 21
-target/release/examples/qp_replay --repeat 3 --csv "$W/qps.csv" \
-  "$W"/rec/{gen2,gen3,scenario1,scenario2,lanes4,lanes8,cross8,lanes16,lanes32}
-target/release/examples/qp_replay --repeat 1 --skip active_set,blocks --csv "$W/qps-sparse.csv" "$W"/rec/lanes64
+record lanes64 10 120 --control-points 21
+dense=()
+for c in $CASES; do [ "$c" = lanes64 ] || dense+=("$W/rec/$c"); done
+if [ ${#dense[@]} -gt 0 ]; then
+  target/release/examples/qp_replay --repeat 3 --csv "$W/qps.csv" "${dense[@]}"
+fi
+if [[ " $CASES " == *" lanes64 "* ]]; then
+  target/release/examples/qp_replay --repeat 1 --skip active_set,blocks --csv "$W/qps-sparse.csv" "$W"/rec/lanes64
+fi
