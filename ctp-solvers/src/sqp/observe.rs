@@ -22,7 +22,8 @@ pub enum QpSolver {
     Ipm,
     /// The elastic QP (clarabel).
     Elastic,
-    /// Clarabel on the plain QP (the cold QP of `cold_qp = clarabel`).
+    /// Clarabel on the plain QP (the sparse path's, `sparse_qp =
+    /// clarabel`; the cold QP of `cold_qp = clarabel`).
     Clarabel,
 }
 

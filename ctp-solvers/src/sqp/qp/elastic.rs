@@ -43,8 +43,9 @@ pub(in crate::sqp) fn solve(
 
 /// The plain QP (no elastic slacks) over `rows` by clarabel, its inactive
 /// sides' multipliers zero (a side is active where its multiplier exceeds
-/// its slack, as in [`crate::ipm_qp`]): the cold QP of `cold_qp =
-/// clarabel`. `Infeasible` when clarabel finds no point.
+/// its slack, as in [`crate::ipm_qp`]): the sparse path's plain QP
+/// (`sparse_qp = clarabel`) and the cold QP of `cold_qp = clarabel`.
+/// `Infeasible` when clarabel finds no point.
 pub(in crate::sqp) fn solve_plain(
     q: &QpData<'_>,
     rows: &[usize],

@@ -1,7 +1,8 @@
 //! The plain QP by the sparse primal-dual interior-point method of
 //! [`crate::ipm_qp`] over screened rows (the caller's row generation adds
-//! the omitted rows its step violates): the sparse path's QP, and on the
-//! dense path the cold QP (no active set to start from).
+//! the omitted rows its step violates): the dense path's cold QP (no
+//! active set to start from), the sparse path's plain QP with
+//! `sparse_qp = ipm`, and every plain QP of `qp = ipm`.
 
 use super::{rows_of, step_bounds, true_bound_multipliers, QpData, QpSol};
 use crate::dual_qp::DualQpError;
