@@ -173,8 +173,30 @@ impl Validator {
         }
     }
 
+    /// Every rule, in the order the errors are reported: the scalars and
+    /// `[min, max]` pairs first (later checks compare against the usable
+    /// ones), then each list, then the cross-checks of an otherwise valid
+    /// scenario.
     fn run(&mut self, s: &Scenario) {
-        // Scalars and pairs.
+        let ok = self.ranges(s);
+        self.weights_and_sizes(s, &ok);
+        self.obstacles(s);
+        self.weapon(s, &ok);
+        self.targets(s);
+        self.discretization(s);
+        self.vehicles(s, &ok);
+        self.timing(s);
+        // Geometry and timing that only make sense on an otherwise valid
+        // scenario (they use the AAR centres and Gamma).
+        if self.errors.is_empty() {
+            self.consistency(s);
+        }
+        self.paper(s);
+    }
+
+    /// The name, gravity, the area and the limits; which of their pairs
+    /// later checks may compare against.
+    fn ranges(&mut self, s: &Scenario) -> Usable {
         if s.name.trim().is_empty() {
             self.invalid("name", format!("{:?} is empty", s.name));
         }
@@ -248,6 +270,20 @@ impl Validator {
                 }
             }
         }
+        Usable {
+            area_x,
+            area_y,
+            h: lh,
+            v: lv,
+            gamma: lg,
+            mu: lmu,
+            n_x: lnx,
+            n_h: lnh,
+        }
+    }
+
+    /// The objective weights, the safety radius and the list sizes.
+    fn weights_and_sizes(&mut self, s: &Scenario, ok: &Usable) {
         for (k, w) in [
             ("time", s.weights.time),
             ("radar", s.weights.radar),
@@ -258,7 +294,7 @@ impl Validator {
             self.within_limit(&path, w, "the allowed weights", [0.0, limits::MAX_WEIGHT]);
         }
         self.positive("safety_radius", s.safety_radius);
-        if area_x && area_y && s.safety_radius.is_finite() {
+        if ok.area_x && ok.area_y && s.safety_radius.is_finite() {
             let diag = (s.area.x[1] - s.area.x[0]).hypot(s.area.y[1] - s.area.y[0]);
             if s.safety_radius >= diag {
                 self.invalid(
@@ -290,8 +326,10 @@ impl Validator {
             limits::MAX_WEAPON_SAMPLES,
             "samples",
         );
+    }
 
-        // Obstacles and radars.
+    /// Threats, no-fly zones and radars.
+    fn obstacles(&mut self, s: &Scenario) {
         self.names("threats", s.threats.iter().map(|t| t.name.as_str()));
         for (i, t) in s.threats.iter().enumerate() {
             self.coords(&format!("threats[{i}].center"), &t.center);
@@ -320,18 +358,27 @@ impl Validator {
             self.positive(&format!("radars[{i}].c2"), r.c2);
             self.positive(&format!("radars[{i}].rcs"), r.rcs);
         }
+    }
 
-        // Weapon.
+    /// The weapon: release state within the limits, spreads, samples.
+    fn weapon(&mut self, s: &Scenario, ok: &Usable) {
+        let l = &s.limits;
         let w = &s.weapon;
         self.positive("weapon.release_speed", w.release_speed);
-        self.within("weapon.release_speed", w.release_speed, "limits.v", l.v, lv);
+        self.within(
+            "weapon.release_speed",
+            w.release_speed,
+            "limits.v",
+            l.v,
+            ok.v,
+        );
         if self.finite("weapon.release_gamma_deg", w.release_gamma_deg) {
             self.within(
                 "weapon.release_gamma_deg",
                 w.release_gamma_deg,
                 "limits.gamma_deg",
                 l.gamma_deg,
-                lg,
+                ok.gamma,
             );
         }
         if self.finite("weapon.release_altitude", w.release_altitude) {
@@ -340,7 +387,7 @@ impl Validator {
                 w.release_altitude,
                 "limits.h",
                 l.h,
-                lh,
+                ok.h,
             );
         }
         for (i, &x) in w.aar_half_widths.iter().enumerate() {
@@ -407,8 +454,11 @@ impl Validator {
             self.coords(&format!("weapon.{k}"), &[x]);
         }
         self.coords("weapon.aar_half_widths", &w.aar_half_widths);
+    }
 
-        // Targets.
+    /// Target names and heights.
+    fn targets(&mut self, s: &Scenario) {
+        let w = &s.weapon;
         self.names("targets", s.targets.iter().map(|t| t.name.as_str()));
         for (i, t) in s.targets.iter().enumerate() {
             let path = format!("targets[{i}].position");
@@ -435,8 +485,10 @@ impl Validator {
                 );
             }
         }
+    }
 
-        // Discretisation.
+    /// Degree, control points, intervals and the multiresolution ladder.
+    fn discretization(&mut self, s: &Scenario) {
         let d = &s.discretization;
         if d.degree != SUPPORTED_DEGREE {
             self.invalid(
@@ -503,8 +555,12 @@ impl Validator {
                 );
             }
         }
+    }
 
-        // Vehicles.
+    /// Each vehicle's initial state within the limits and outside the
+    /// obstacles, and its target known.
+    fn vehicles(&mut self, s: &Scenario, ok: &Usable) {
+        let l = &s.limits;
         if s.vehicles.is_empty() {
             self.invalid("vehicles", "no vehicles");
         }
@@ -516,9 +572,21 @@ impl Validator {
             let pos_ok = self.coords(&pos_path, &v.initial_position);
             if pos_ok {
                 let ip = v.initial_position;
-                self.within(&format!("{pos_path}[0]"), ip[0], "area.x", s.area.x, area_x);
-                self.within(&format!("{pos_path}[1]"), ip[1], "area.y", s.area.y, area_y);
-                self.within(&format!("{pos_path}[2]"), ip[2], "limits.h", l.h, lh);
+                self.within(
+                    &format!("{pos_path}[0]"),
+                    ip[0],
+                    "area.x",
+                    s.area.x,
+                    ok.area_x,
+                );
+                self.within(
+                    &format!("{pos_path}[1]"),
+                    ip[1],
+                    "area.y",
+                    s.area.y,
+                    ok.area_y,
+                );
+                self.within(&format!("{pos_path}[2]"), ip[2], "limits.h", l.h, ok.h);
                 for t in &s.threats {
                     let dist = ((ip[0] - t.center[0]).powi(2)
                         + (ip[1] - t.center[1]).powi(2)
@@ -550,7 +618,7 @@ impl Validator {
             }
             let sp = format!("{p}.initial_speed");
             self.positive(&sp, v.initial_speed);
-            self.within(&sp, v.initial_speed, "limits.v", l.v, lv);
+            self.within(&sp, v.initial_speed, "limits.v", l.v, ok.v);
             let gp = format!("{p}.initial_gamma_deg");
             if self.finite(&gp, v.initial_gamma_deg) {
                 self.within(
@@ -558,22 +626,22 @@ impl Validator {
                     v.initial_gamma_deg,
                     "limits.gamma_deg",
                     l.gamma_deg,
-                    lg,
+                    ok.gamma,
                 );
             }
             self.finite(&format!("{p}.initial_heading_deg"), v.initial_heading_deg);
             let c = &v.initial_controls;
             let mp = format!("{p}.initial_controls.mu_deg");
             if self.finite(&mp, c.mu_deg) {
-                self.within(&mp, c.mu_deg, "limits.mu_deg", l.mu_deg, lmu);
+                self.within(&mp, c.mu_deg, "limits.mu_deg", l.mu_deg, ok.mu);
             }
             let xp = format!("{p}.initial_controls.n_x");
             if self.finite(&xp, c.n_x) {
-                self.within(&xp, c.n_x, "limits.n_x", l.n_x, lnx);
+                self.within(&xp, c.n_x, "limits.n_x", l.n_x, ok.n_x);
             }
             let hp = format!("{p}.initial_controls.n_h");
             if self.finite(&hp, c.n_h) {
-                self.within(&hp, c.n_h, "limits.n_h", l.n_h, lnh);
+                self.within(&hp, c.n_h, "limits.n_h", l.n_h, ok.n_h);
             }
             if !target_names.contains(&v.target.as_str()) {
                 self.push(ScenarioError::UnknownName {
@@ -585,8 +653,10 @@ impl Validator {
             }
             self.finite(&format!("{p}.attack_heading_deg"), v.attack_heading_deg);
         }
+    }
 
-        // Timing.
+    /// A `sequence` order naming every vehicle exactly once.
+    fn timing(&mut self, s: &Scenario) {
         if let Timing::Sequence {
             order, interval_s, ..
         } = &s.timing
@@ -629,14 +699,10 @@ impl Validator {
                 );
             }
         }
+    }
 
-        // Geometry and timing that only make sense on an otherwise valid
-        // scenario (they use the AAR centres and Gamma).
-        if self.errors.is_empty() {
-            self.consistency(s);
-        }
-
-        // Paper figures (optional, informative): numbers must be finite.
+    /// Paper figures (optional, informative): numbers must be finite.
+    fn paper(&mut self, s: &Scenario) {
         if let Some(paper) = &s.paper {
             for (k, list) in [
                 ("gamma_s", &paper.gamma_s),
@@ -649,4 +715,18 @@ impl Validator {
             }
         }
     }
+}
+
+/// Which `[min, max]` pairs passed their own checks and may bound later
+/// values (a value is not compared against a broken range).
+#[derive(Clone, Copy)]
+struct Usable {
+    area_x: bool,
+    area_y: bool,
+    h: bool,
+    v: bool,
+    gamma: bool,
+    mu: bool,
+    n_x: bool,
+    n_h: bool,
 }
