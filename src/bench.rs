@@ -153,25 +153,7 @@ pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchRepo
     }
     let t0 = Instant::now();
     let mut rep = BenchReport {
-        meta: Meta {
-            quick: o.quick,
-            started_unix_s: std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(0, |d| d.as_secs()),
-            load_start: load_average(),
-            cpus: std::thread::available_parallelism().map_or(0, |n| n.get()),
-            time_limit_s: o.time_limit_s,
-            solve_grid: o.solve_grid(),
-            solve_repeats: o.solve_repeats(),
-            version: env!("CARGO_PKG_VERSION").to_string(),
-            machine: machine(),
-            commit: git_commit(),
-            command: std::iter::once("ctp".to_string())
-                .chain(std::env::args().skip(1))
-                .collect::<Vec<_>>()
-                .join(" "),
-            ..Meta::default()
-        },
+        meta: start_meta(o),
         ..BenchReport::default()
     };
     progress("(e) expression terms against Rust");
@@ -181,15 +163,7 @@ pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchRepo
     let dir = std::env::temp_dir().join(format!("ctp-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)
         .map_err(|e| CtpError::Usage(format!("{}: {e}", dir.display())))?;
-    // Scenario files, then the generated fleets (written next to the copy
-    // of the binary; fleets get the single regime only).
-    let mut paths: Vec<(String, bool)> = o.scenarios.iter().map(|p| (p.clone(), false)).collect();
-    for &n_v in &o.fleets {
-        let path = dir.join(format!("fleet-{n_v}.json"));
-        std::fs::write(&path, crate::generate::generate_json(n_v, SCALING_SEED)?)
-            .map_err(|e| CtpError::Usage(format!("{}: {e}", path.display())))?;
-        paths.push((path.to_string_lossy().into_owned(), true));
-    }
+    let paths = scenario_paths(o, &dir)?;
     let scs = paths
         .iter()
         .map(|(p, _)| Scenario::load(p))
@@ -198,6 +172,69 @@ pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchRepo
         progress(&format!("(a) {}: build and evaluations", sc.name));
         rep.evals.push(eval_row(sc, o.repetitions())?);
     }
+    let exe = private_copy(o, &dir);
+    rep.solves = solve_section(o, &exe, &scs, &paths, progress)?;
+    if casadi_available(&o.python) {
+        peer_section(o, &scs, &paths, &mut rep, progress);
+    } else {
+        rep.peer.note = "skipped: casadi not installed".into();
+    }
+    let scaling_solver = o
+        .scaling_solver
+        .clone()
+        .unwrap_or_else(|| fastest_converged(o, &rep.solves));
+    rep.scaling.solver = scaling_solver.clone();
+    scaling_section(o, &exe, &scaling_solver, &mut rep.scaling, progress);
+    let _ = std::fs::remove_dir_all(&dir);
+    rep.scaling.set_fits();
+    rep.meta.load_end = load_average();
+    rep.meta.total_s = t0.elapsed().as_secs_f64();
+    Ok(rep)
+}
+
+/// The conditions at the start of a run.
+fn start_meta(o: &BenchOptions) -> Meta {
+    Meta {
+        quick: o.quick,
+        started_unix_s: std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs()),
+        load_start: load_average(),
+        cpus: std::thread::available_parallelism().map_or(0, |n| n.get()),
+        time_limit_s: o.time_limit_s,
+        solve_grid: o.solve_grid(),
+        solve_repeats: o.solve_repeats(),
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        machine: machine(),
+        commit: git_commit(),
+        command: std::iter::once("ctp".to_string())
+            .chain(std::env::args().skip(1))
+            .collect::<Vec<_>>()
+            .join(" "),
+        ..Meta::default()
+    }
+}
+
+/// Scenario files, then the generated fleets (written into `dir`, next to
+/// the copy of the binary), each with whether it is a fleet (fleets get
+/// the single regime only).
+fn scenario_paths(
+    o: &BenchOptions,
+    dir: &std::path::Path,
+) -> Result<Vec<(String, bool)>, CtpError> {
+    let mut paths: Vec<(String, bool)> = o.scenarios.iter().map(|p| (p.clone(), false)).collect();
+    for &n_v in &o.fleets {
+        let path = dir.join(format!("fleet-{n_v}.json"));
+        std::fs::write(&path, crate::generate::generate_json(n_v, SCALING_SEED)?)
+            .map_err(|e| CtpError::Usage(format!("{}: {e}", path.display())))?;
+        paths.push((path.to_string_lossy().into_owned(), true));
+    }
+    Ok(paths)
+}
+
+/// The binary the children run: a copy in `dir` (the configured one where
+/// the copy fails).
+fn private_copy(o: &BenchOptions, dir: &std::path::Path) -> PathBuf {
     let copy = dir.join("ctp");
     // /proc/self/exe is the running binary even if its path was replaced
     let src = if std::env::current_exe().ok().as_ref() == Some(&o.exe)
@@ -207,16 +244,28 @@ pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchRepo
     } else {
         o.exe.clone()
     };
-    let exe = match std::fs::copy(&src, &copy) {
+    match std::fs::copy(&src, &copy) {
         Ok(_) => copy.clone(),
         Err(_) => o.exe.clone(),
-    };
+    }
+}
+
+/// Section (b): every scenario x backend x regime, the fastest of the
+/// repeated single-regime runs (which must agree in all but time).
+fn solve_section(
+    o: &BenchOptions,
+    exe: &std::path::Path,
+    scs: &[Scenario],
+    paths: &[(String, bool)],
+    progress: &mut dyn FnMut(&str),
+) -> Result<Vec<SolveRow>, CtpError> {
     let regimes: &[(&str, bool)] = if o.quick {
         &[("single", true)]
     } else {
         &[("single", true), ("pipeline", false)]
     };
-    for (sc, (path, fleet)) in scs.iter().zip(&paths) {
+    let mut solves = Vec::new();
+    for (sc, (path, fleet)) in scs.iter().zip(paths) {
         for solver in &o.solvers {
             for &(name, single) in regimes {
                 if *fleet && !single {
@@ -226,92 +275,115 @@ pub fn run(o: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<BenchRepo
                 let runs = if single { o.solve_repeats() } else { 1 };
                 let mut best: Option<SolveRow> = None;
                 for _ in 0..runs {
-                    let row = run_child_solve(o, &exe, path, solver, name)?;
+                    let row = run_child_solve(o, exe, path, solver, name)?;
                     if let Some(b) = &best {
-                        // (a run the time limit cut stops wherever the
-                        // clock says: only complete runs must agree)
-                        let cut = |r: &SolveRow| r.status == Status::TimeLimit;
-                        if !cut(b)
-                            && !cut(&row)
-                            && (b.objective.to_bits() != row.objective.to_bits()
-                                || b.iterations != row.iterations)
-                        {
-                            return Err(CtpError::Usage(format!(
-                                "{} / {solver}: repeated solves differ (J {} vs {}, {} vs {} iterations): not deterministic",
-                                sc.name, b.objective, row.objective, b.iterations, row.iterations
-                            )));
-                        }
+                        same_but_time(&sc.name, solver, b, &row)?;
                     }
                     if best.as_ref().is_none_or(|b| row.backend_s < b.backend_s) {
                         best = Some(row);
                     }
                 }
-                rep.solves.extend(best);
+                solves.extend(best);
             }
         }
     }
-    if casadi_available(&o.python) {
-        for (sc, (path, _)) in scs.iter().zip(&paths) {
-            progress(&format!("(c) {}: CasADi peer", sc.name));
-            let mut best: Option<PeerRow> = None;
-            for _ in 0..o.solve_repeats() {
-                match run_peer(o, path, o.solve_grid()) {
-                    Ok(p) => {
-                        if best.as_ref().is_none_or(|b| p.solve_s < b.solve_s) {
-                            best = Some(p);
-                        }
-                    }
-                    Err(e) => {
-                        rep.peer.note += &format!("{e}; ");
-                        break;
+    Ok(solves)
+}
+
+/// Two runs of one solve agree in objective and iterations (a run the time
+/// limit cut stops wherever the clock says: only complete runs must agree).
+fn same_but_time(
+    scenario: &str,
+    solver: &str,
+    b: &SolveRow,
+    row: &SolveRow,
+) -> Result<(), CtpError> {
+    let cut = |r: &SolveRow| r.status == Status::TimeLimit;
+    if !cut(b)
+        && !cut(row)
+        && (b.objective.to_bits() != row.objective.to_bits() || b.iterations != row.iterations)
+    {
+        return Err(CtpError::Usage(format!(
+            "{scenario} / {solver}: repeated solves differ (J {} vs {}, {} vs {} iterations): not deterministic",
+            b.objective, row.objective, b.iterations, row.iterations
+        )));
+    }
+    Ok(())
+}
+
+/// Section (c): the CasADi peer on every scenario, the fastest of its
+/// repeats, and the ratios against (b).
+fn peer_section(
+    o: &BenchOptions,
+    scs: &[Scenario],
+    paths: &[(String, bool)],
+    rep: &mut BenchReport,
+    progress: &mut dyn FnMut(&str),
+) {
+    for (sc, (path, _)) in scs.iter().zip(paths) {
+        progress(&format!("(c) {}: CasADi peer", sc.name));
+        let mut best: Option<PeerRow> = None;
+        for _ in 0..o.solve_repeats() {
+            match run_peer(o, path, o.solve_grid()) {
+                Ok(p) => {
+                    if best.as_ref().is_none_or(|b| p.solve_s < b.solve_s) {
+                        best = Some(p);
                     }
                 }
+                Err(e) => {
+                    rep.peer.note += &format!("{e}; ");
+                    break;
+                }
             }
-            rep.peer.rows.extend(best);
         }
-        rep.peer.ratios = peer_ratios(&rep.solves, &rep.peer.rows, &rep.evals);
-    } else {
-        rep.peer.note = "skipped: casadi not installed".into();
+        rep.peer.rows.extend(best);
     }
-    let scaling_solver = o.scaling_solver.clone().unwrap_or_else(|| {
-        // the fastest converged backend of (b), summed over the scenarios
-        let mut best: Option<(f64, &str)> = None;
-        for s in &o.solvers {
-            let rows: Vec<&SolveRow> = rep
-                .solves
-                .iter()
-                .filter(|r| r.regime == "single" && &r.solver == s)
-                .collect();
-            if rows.is_empty() || !rows.iter().all(|r| r.status.is_success()) {
-                continue;
-            }
-            let t: f64 = rows.iter().map(|r| r.backend_s).sum();
-            if best.is_none_or(|(b, _)| t < b) {
-                best = Some((t, s));
-            }
+    rep.peer.ratios = peer_ratios(&rep.solves, &rep.peer.rows, &rep.evals);
+}
+
+/// The backend of the scaling runs when none is named: the fastest
+/// converged backend of (b), summed over the scenarios (else the first).
+fn fastest_converged(o: &BenchOptions, solves: &[SolveRow]) -> String {
+    let mut best: Option<(f64, &str)> = None;
+    for s in &o.solvers {
+        let rows: Vec<&SolveRow> = solves
+            .iter()
+            .filter(|r| r.regime == "single" && &r.solver == s)
+            .collect();
+        if rows.is_empty() || !rows.iter().all(|r| r.status.is_success()) {
+            continue;
         }
-        best.map_or_else(|| o.solvers[0].clone(), |(_, s)| s.to_string())
-    });
-    rep.scaling.solver = scaling_solver.clone();
+        let t: f64 = rows.iter().map(|r| r.backend_s).sum();
+        if best.is_none_or(|(b, _)| t < b) {
+            best = Some((t, s));
+        }
+    }
+    best.map_or_else(|| o.solvers[0].clone(), |(_, s)| s.to_string())
+}
+
+/// Section (d): both separation regimes x fleet sizes x grids, each case
+/// in a child process; a failed case is recorded, not fatal.
+fn scaling_section(
+    o: &BenchOptions,
+    exe: &std::path::Path,
+    solver: &str,
+    scaling: &mut ScalingSection,
+    progress: &mut dyn FnMut(&str),
+) {
     for within_reach in [false, true] {
         for &n_v in &o.scaling_vehicles() {
             for &n_c in &o.scaling_grids() {
                 progress(&format!(
-                    "(d) {scaling_solver}: N_v = {n_v}, N_c = {n_c}, {}",
+                    "(d) {solver}: N_v = {n_v}, N_c = {n_c}, {}",
                     separation_label(within_reach)
                 ));
-                match run_child_case(o, &exe, &scaling_solver, n_v, n_c, within_reach) {
-                    Ok(c) => rep.scaling.cases.push(c),
-                    Err(e) => rep.scaling.errors.push(e),
+                match run_child_case(o, exe, solver, n_v, n_c, within_reach) {
+                    Ok(c) => scaling.cases.push(c),
+                    Err(e) => scaling.errors.push(e),
                 }
             }
         }
     }
-    let _ = std::fs::remove_dir_all(&dir);
-    rep.scaling.set_fits();
-    rep.meta.load_end = load_average();
-    rep.meta.total_s = t0.elapsed().as_secs_f64();
-    Ok(rep)
 }
 
 #[cfg(test)]

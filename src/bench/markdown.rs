@@ -72,6 +72,17 @@ impl BenchReport {
             provenance,
             m.solve_repeats.max(1),
         );
+        s += &self.evals_markdown();
+        s += &self.solves_markdown();
+        s += &self.peer_markdown();
+        s += &self.exprs_markdown();
+        s += &self.scaling_markdown();
+        s
+    }
+
+    /// Section (a): sizes, build and evaluation times, Hessian profiles.
+    fn evals_markdown(&self) -> String {
+        let mut s = String::new();
         s += &format!("## (a) Model build and one evaluation (N_c = {NC_FULL}, m = {CONTROL_POINTS}, median)\n\n");
         s += "| scenario | variables | rows | Jacobian nnz | Hessian nnz | reps | build ms | f ms | grad ms | g ms | J ms | H ms |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
         for e in &self.evals {
@@ -109,6 +120,13 @@ impl BenchReport {
                 );
             }
         }
+        s
+    }
+
+    /// Section (b): one row per solve.
+    fn solves_markdown(&self) -> String {
+        let m = &self.meta;
+        let mut s = String::new();
         s += &format!(
             "\n## (b) Solves (m = {CONTROL_POINTS}; single = one solve on N_c = {} from the straight-line start, no multiresolution, no refinement; pipeline = multiresolution + refinement)\n\n",
             m.solve_grid
@@ -132,6 +150,13 @@ impl BenchReport {
                 r.objective
             );
         }
+        s
+    }
+
+    /// Section (c): the CasADi peer and the ratios against it.
+    fn peer_markdown(&self) -> String {
+        let m = &self.meta;
+        let mut s = String::new();
         s += &format!(
             "\n## (c) CasADi + Ipopt peer (N_c = {}, m = {CONTROL_POINTS}, single solve)\n\n",
             m.solve_grid
@@ -180,6 +205,12 @@ impl BenchReport {
                 );
             }
         }
+        s
+    }
+
+    /// Section (e): expression terms against Rust.
+    fn exprs_markdown(&self) -> String {
+        let mut s = String::new();
         if !self.exprs.is_empty() {
             s += "\n## (e) Expression terms against the same terms in Rust (flat kernel, Jacobian + Hessian, best of 5)\n\n| term | expression | expression ns | Rust ns | expression / Rust |\n|---|---|---:|---:|---:|\n";
             for r in &self.exprs {
@@ -193,6 +224,12 @@ impl BenchReport {
                 );
             }
         }
+        s
+    }
+
+    /// Section (d): the scaling cases and their power-law fits.
+    fn scaling_markdown(&self) -> String {
+        let mut s = String::new();
         let sc = &self.scaling;
         s += &format!(
             "\n## (d) Scaling on generated scenarios (`ctp generate --seed {SCALING_SEED}`, {} single solve, m = {CONTROL_POINTS}, each case in a child process)\n\nTwo regimes: every separation row (the peer's NLP of (b) and (c)), and the rows of the pairs within reach (the default separation margin of 3000 m at the straight-line start, with the rows of pairs that come within reach later added by a re-screening stage, as `ctp solve` builds the problem).\n\n",
