@@ -9,7 +9,7 @@
 //! the producing program's own record (`check.objective_terms` of the
 //! file), said as such; without that record the objective is not compared.
 
-use super::{between_samples, worst, Fail, OBJECTIVE_RTOL};
+use super::{worst, Fail};
 use ctp::kkt::Optimality;
 use ctp::output::{
     check_options, figures_table, file_terms, hash_check, load_solution, try_trajectories,
@@ -20,6 +20,10 @@ use ctp::CtpError;
 use ctp_model::solution::SolutionFile;
 use ctp_model::verify::{check_terms, CheckReport, CostPart};
 use ctp_model::Mission;
+
+/// Largest relative difference between a file's objective and the one
+/// recomputed from its trajectories that `ctp check` accepts.
+const OBJECTIVE_RTOL: f64 = 1e-6;
 
 /// The arguments of `ctp check`.
 pub struct Args<'a> {
@@ -293,4 +297,57 @@ fn print_text(
         println!("{}", unchecked_line(t));
     }
     println!("optimality                       {}", optimality.line());
+}
+
+/// The options of `ctp check`.
+#[derive(clap::Args)]
+pub struct CheckArgs {
+    /// Scenario JSON file.
+    scenario: String,
+    /// Solution JSON file (interchange format).
+    solution: String,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
+    /// Collocation grid of the objective's trapezoid and of the 20x
+    /// check (default: the file's `collocation_intervals`, else the
+    /// scenario's).
+    #[arg(long)]
+    collocation: Option<usize>,
+    /// The parent plan of a re-planned file: the re-plan's scenario is
+    /// re-derived from it and the file's `replan` record, and the
+    /// junction is checked.
+    #[arg(long)]
+    parent: Option<String>,
+}
+
+/// How each path and pairwise row was judged between the samples:
+/// certified (convex hull) or sampled, one line per row, for `ctp check`.
+fn between_samples(rep: &ctp_model::verify::CheckReport) -> String {
+    let certified = rep.certificates.iter().filter(|c| c.certified).count();
+    let mut s = format!(
+        "between samples                  {certified} of {} path and pairwise rows certified, the rest sampled (fine grid and continuous minima)",
+        rep.certificates.len()
+    );
+    for c in &rep.certificates {
+        let how = if c.certified { "certified" } else { "sampled" };
+        let name = if c.row.starts_with(&c.term) {
+            c.row.clone()
+        } else {
+            format!("{}.{}", c.term, c.row)
+        };
+        s += &format!("\n  {name}: {how} ({})", c.detail);
+    }
+    s
+}
+
+/// `ctp check` from its command line.
+pub fn run_args(a: CheckArgs) -> Result<(), Fail> {
+    run(Args {
+        scenario: &a.scenario,
+        solution: &a.solution,
+        json: a.json,
+        collocation: a.collocation,
+        parent: a.parent.as_deref(),
+    })
 }

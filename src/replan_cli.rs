@@ -1,6 +1,8 @@
 //! `ctp replan`, `ctp solve --init` and the re-plan part of `ctp check`.
 
-use ctp::output::{load_solution, try_trajectories};
+use super::{create_parent, load_scenario, parse_options, worst, write_figures, Fail};
+use ctp::output::{figures_table, load_solution, summary, try_trajectories};
+use ctp::pipeline::SolveOptions;
 use ctp::pipeline::{Init, Multipliers};
 use ctp::replan::{check_replan, file_sha256, junction, Event, JunctionReport, ReplanRecord};
 use ctp::CtpError;
@@ -123,4 +125,132 @@ pub fn scenario_for_check(
     let ntraj = try_trajectories(&Mission::from_scenario(&derived.scenario), &new)?;
     let j = junction(&derived.junction, &ntraj);
     Ok((derived.scenario, Some(j), derived.terms))
+}
+
+/// The options of `ctp replan`.
+#[derive(clap::Args)]
+pub struct ReplanArgs {
+    /// The scenario the plan was solved for.
+    scenario: String,
+    /// The plan (a solution file of the scenario).
+    plan: String,
+    /// Time into the plan, s (aircraft whose plan ends by then have
+    /// released: the others are re-planned, held against the releases).
+    #[arg(long)]
+    at: f64,
+    /// An event file (one event object or an array), repeatable:
+    /// threat, no_fly_zone, target_moved, aircraft_lost, timing,
+    /// measured_state.
+    #[arg(long = "event", value_name = "EVENT.json")]
+    event: Vec<String>,
+    /// Backend.
+    #[arg(long, default_value = "sqp")]
+    solver: String,
+    /// Time limit of the re-plan, s.
+    #[arg(long = "time-limit", default_value_t = 60.0)]
+    time_limit: f64,
+    /// Backend option KEY=VALUE, repeatable.
+    #[arg(long = "option", value_name = "KEY=VALUE")]
+    option: Vec<String>,
+    /// Write the new plan (with its `replan` record).
+    #[arg(long)]
+    out: Option<String>,
+    /// Write the re-plan's derived scenario (what `ctp check` re-derives
+    /// from the parent).
+    #[arg(long = "scenario-out")]
+    scenario_out: Option<String>,
+    /// Write SVG figures of the new plan to this directory.
+    #[arg(long)]
+    plots: Option<String>,
+    /// No stage lines.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// `ctp replan`.
+pub fn run(a: ReplanArgs) -> Result<(), Fail> {
+    let ReplanArgs {
+        scenario,
+        plan,
+        at,
+        event,
+        solver,
+        time_limit,
+        option,
+        out,
+        scenario_out,
+        plots,
+        quiet,
+    } = a;
+    let t0 = std::time::Instant::now();
+    let sc = load_scenario(&scenario)?;
+    let (sha, parent, multipliers) = load_parent(&sc, &plan)?;
+    let events = load_events(&event)?;
+    let derived = ctp::replan::derive(&sc, &parent, multipliers.as_ref(), &sha, at, &events)?;
+    let mut opts = SolveOptions {
+        solver,
+        time_limit_s: time_limit,
+        registry: ctp::registry(),
+        ..SolveOptions::default()
+    };
+    for (k, v) in parse_options(&option)? {
+        opts.settings = opts.settings.with_option(k, v);
+    }
+    if let Some(p) = &scenario_out {
+        create_parent(p)?;
+        let text = derived.scenario.to_json_string().map_err(CtpError::from)?;
+        std::fs::write(p, text).map_err(|source| CtpError::Io {
+            path: p.clone(),
+            source,
+        })?;
+    }
+    let rr = ctp::replan::replan(derived, &opts, &mut |line| {
+        if !quiet {
+            eprintln!("== {line}");
+        }
+    })?;
+    let report = &rr.report;
+    let parent_holds = rr.parent_remainder.holds();
+    println!(
+        "{} re-planned at t = {at} s after {} event(s) with {}: {} stage(s), {} iterations, {:.3} s of solves, {:.3} s in all",
+        sc.name,
+        events.len(),
+        report.solver,
+        report.stages.len(),
+        report.iterations(),
+        report.solve_time_s,
+        t0.elapsed().as_secs_f64()
+    );
+    if parent_holds {
+        println!("the parent's remainder meets the new mission (the re-plan improves on it)");
+    } else {
+        println!(
+            "the parent's remainder no longer meets the new mission ({} violated condition(s)), worst:\n{}",
+            rr.parent_remainder.violations.len(),
+            worst(&rr.parent_remainder.violations, 3)
+        );
+    }
+    println!("{}", figures_table(&report.check));
+    print!("{}", summary(report));
+    println!(
+        "junction with the parent (rel.)  position {:.1e}, velocity {:.1e}, acceleration {:.1e}",
+        rr.junction.position, rr.junction.velocity, rr.junction.acceleration
+    );
+    if let Some(path) = out {
+        create_parent(&path)?;
+        rr.solution_file().save(&path).map_err(CtpError::from)?;
+        println!("re-plan written to {path}");
+    }
+    opts.terms.extend(rr.replan.terms.clone());
+    write_figures(&rr.replan.scenario, report, &opts, plots.as_deref(), None)?;
+    if report.success() {
+        Ok(())
+    } else {
+        Err(Fail::NotSolved(format!(
+            "re-plan not solved: {}; the parent plan is unchanged on disk and its remainder {}; worst violations on the fine grid:\n{}",
+            report.verdict(),
+            if parent_holds { "still meets the new mission" } else { "does NOT meet the new mission" },
+            worst(&report.check.violations, 5)
+        )))
+    }
 }
