@@ -497,6 +497,102 @@ fn report_settings(raw: Option<RawReport>) -> ReportSettings {
     r
 }
 
+/// Case ids are unique.
+fn unique_cases(file: &str, cases: &[Case]) -> Result<(), CtpError> {
+    let mut seen = HashSet::new();
+    for c in cases {
+        if !seen.insert(c.0.clone()) {
+            return Err(spec_err(
+                file,
+                "",
+                format!(
+                    "case `{}` appears twice (give scenarios distinct `name`s)",
+                    c.0
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Settings a backend rejects are spec errors, not failed runs: each
+/// backend checks its settings on a probe run.
+fn check_backend_settings(
+    file: &str,
+    registry: &Registry,
+    backends: &[String],
+    options: &BTreeMap<String, Vec<(String, String)>>,
+    settings_of: &dyn Fn(&str) -> RunSettings,
+) -> Result<(), CtpError> {
+    for b in backends {
+        let probe = Run {
+            case: String::new(),
+            backend: b.clone(),
+            source: Source::Generated {
+                vehicles: 1,
+                seed: 0,
+                layout: Layout::Lanes,
+                arrival: Arrival::Simultaneous,
+            },
+            collocation: None,
+            control_points: None,
+            settings: settings_of(b),
+            scenario_hash: String::new(),
+            simulate: None,
+        };
+        let o = probe.options(registry);
+        let checked = registry.get(b).and_then(|s| s.check_settings(&o.settings));
+        if let Err(e) = checked {
+            let field = if options.contains_key(b) {
+                format!("settings.options.{b}")
+            } else {
+                "settings".to_string()
+            };
+            return Err(spec_err(file, &field, e));
+        }
+    }
+    Ok(())
+}
+
+/// The runs of the cases: each case x the backends, with the content hash
+/// of its scenario (computed once per source).
+fn runs_of(
+    cases: Vec<Case>,
+    backends: &[String],
+    settings_of: &dyn Fn(&str) -> RunSettings,
+) -> Result<Vec<Run>, CtpError> {
+    let mut runs = Vec::new();
+    let mut hashes: BTreeMap<String, String> = BTreeMap::new();
+    for (id, source, nc, m) in cases {
+        let key = serde_json::to_string(&source).expect("serializes");
+        let hash = match hashes.get(&key) {
+            Some(h) => h.clone(),
+            None => {
+                let sc = match &source {
+                    Source::Generated { .. } => generated(&source)?,
+                    Source::File { path } => Scenario::load(path)?,
+                };
+                let h = scenario_hash(&sc)?;
+                hashes.insert(key, h.clone());
+                h
+            }
+        };
+        for b in backends {
+            runs.push(Run {
+                case: id.clone(),
+                backend: b.clone(),
+                source: source.clone(),
+                collocation: nc,
+                control_points: m,
+                settings: settings_of(b),
+                scenario_hash: hash.clone(),
+                simulate: None,
+            });
+        }
+    }
+    Ok(runs)
+}
+
 impl Spec {
     /// Read and expand a suite spec file (JSON). Scenario paths are relative
     /// to the spec's directory; backends are looked up in `registry`. Every
@@ -554,80 +650,13 @@ impl Spec {
                 "no cases: give `generated` families, `scenarios` and/or `simulate`",
             ));
         }
-        let mut seen = HashSet::new();
-        for c in &cases {
-            if !seen.insert(c.0.clone()) {
-                return Err(spec_err(
-                    file,
-                    "",
-                    format!(
-                        "case `{}` appears twice (give scenarios distinct `name`s)",
-                        c.0
-                    ),
-                ));
-            }
-        }
+        unique_cases(file, &cases)?;
         let settings_of = |b: &str| RunSettings {
             options: options.get(b).cloned().unwrap_or_default(),
             ..settings.clone()
         };
-        // settings a backend rejects are spec errors, not failed runs
-        for b in &backends {
-            let probe = Run {
-                case: String::new(),
-                backend: b.clone(),
-                source: Source::Generated {
-                    vehicles: 1,
-                    seed: 0,
-                    layout: Layout::Lanes,
-                    arrival: Arrival::Simultaneous,
-                },
-                collocation: None,
-                control_points: None,
-                settings: settings_of(b),
-                scenario_hash: String::new(),
-                simulate: None,
-            };
-            let o = probe.options(registry);
-            let checked = registry.get(b).and_then(|s| s.check_settings(&o.settings));
-            if let Err(e) = checked {
-                let field = if options.contains_key(b) {
-                    format!("settings.options.{b}")
-                } else {
-                    "settings".to_string()
-                };
-                return Err(spec_err(file, &field, e));
-            }
-        }
-        let mut runs = Vec::new();
-        let mut hashes: BTreeMap<String, String> = BTreeMap::new();
-        for (id, source, nc, m) in cases {
-            let key = serde_json::to_string(&source).expect("serializes");
-            let hash = match hashes.get(&key) {
-                Some(h) => h.clone(),
-                None => {
-                    let sc = match &source {
-                        Source::Generated { .. } => generated(&source)?,
-                        Source::File { path } => Scenario::load(path)?,
-                    };
-                    let h = scenario_hash(&sc)?;
-                    hashes.insert(key, h.clone());
-                    h
-                }
-            };
-            for b in &backends {
-                runs.push(Run {
-                    case: id.clone(),
-                    backend: b.clone(),
-                    source: source.clone(),
-                    collocation: nc,
-                    control_points: m,
-                    settings: settings_of(b),
-                    scenario_hash: hash.clone(),
-                    simulate: None,
-                });
-            }
-        }
+        check_backend_settings(file, registry, &backends, &options, &settings_of)?;
+        let mut runs = runs_of(cases, &backends, &settings_of)?;
         if let Some(sim) = raw.simulate {
             let ids: Vec<&str> = runs.iter().map(|r: &Run| r.case.as_str()).collect();
             if let Some(id) = ids.iter().find(|c| c.starts_with("sim/")) {
