@@ -229,6 +229,132 @@ fn case_verdicts(row: &[Option<Record>], st: &ReportSettings) -> (Vec<Verdict>, 
     (v, best)
 }
 
+/// The records of a spec's runs as a case x backend grid.
+type Grid = Vec<Vec<Option<Record>>>;
+/// Per case: the verdict of each backend and the best objective.
+type Judged = Vec<(Vec<Verdict>, Option<f64>)>;
+
+/// The selected records in the grid of the spec's cases x backends.
+fn grid_of(spec: &Spec, cases: &[String], selected: &[Option<Record>]) -> Grid {
+    let mut grid: Grid = vec![vec![None; spec.backends.len()]; cases.len()];
+    for (run, rec) in spec.runs.iter().zip(selected) {
+        let p = cases.iter().position(|c| *c == run.case).expect("case");
+        let s = spec
+            .backends
+            .iter()
+            .position(|b| *b == run.backend)
+            .expect("backend");
+        grid[p][s] = rec.clone();
+    }
+    grid
+}
+
+/// The row of backend `s`: solved counts, failures by verdict, the
+/// shifted geometric means of time (an unsolved run counts at its time
+/// limit) and the means over the cases every backend solved (`common`).
+fn backend_row(
+    spec: &Spec,
+    grid: &Grid,
+    judged: &Judged,
+    common: &[usize],
+    s: usize,
+    limit: f64,
+) -> BackendRow {
+    let st = &spec.report;
+    let solved = |p: usize| judged[p].0[s].is_solved();
+    let mut failures = BTreeMap::new();
+    let mut times = Vec::new();
+    let mut worse = 0;
+    for (p, row) in grid.iter().enumerate() {
+        match (&judged[p].0[s], &row[s]) {
+            (Verdict::Solved, Some(r)) => times.push(r.solve_time_s),
+            (v, r) => {
+                if *v == Verdict::WorseOptimum {
+                    worse += 1;
+                } else {
+                    *failures.entry(v.label().to_string()).or_insert(0) += 1;
+                }
+                times.push(r.as_ref().map_or(limit, |r| r.time_limit_s));
+            }
+        }
+    }
+    let rec = |p: usize| grid[p][s].as_ref().expect("solved");
+    let ct: Vec<f64> = common.iter().map(|&p| rec(p).solve_time_s).collect();
+    let it: f64 = common.iter().map(|&p| rec(p).iterations as f64).sum();
+    let nsolved = (0..grid.len()).filter(|&p| solved(p)).count();
+    BackendRow {
+        backend: spec.backends[s].clone(),
+        runs: grid.iter().filter(|row| row[s].is_some()).count(),
+        solved: nsolved,
+        solved_pct: 100.0 * nsolved as f64 / grid.len().max(1) as f64,
+        worse_optima: worse,
+        sgm_time_s: shifted_geometric_mean(&times, st.sgm_shift_s),
+        sgm_time_common_s: shifted_geometric_mean(&ct, st.sgm_shift_s),
+        mean_iterations_common: if common.is_empty() {
+            f64::NAN
+        } else {
+            it / common.len() as f64
+        },
+        failures,
+    }
+}
+
+/// The time and iteration performance profiles of the solved runs; the
+/// converged curves also count worse optima.
+fn profiles(spec: &Spec, grid: &Grid, judged: &Judged) -> (Profile, Profile) {
+    let st = &spec.report;
+    let metric = |f: &dyn Fn(&Record) -> f64, worse_too: bool| -> Vec<Vec<Option<f64>>> {
+        grid.iter()
+            .enumerate()
+            .map(|(p, row)| {
+                row.iter()
+                    .enumerate()
+                    .map(|(s, r)| {
+                        let v = &judged[p].0[s];
+                        let counts = v.is_solved() || (worse_too && *v == Verdict::WorseOptimum);
+                        r.as_ref().filter(|_| counts).map(f)
+                    })
+                    .collect()
+            })
+            .collect()
+    };
+    let shift = st.profile_shift_s;
+    let time = move |r: &Record| (r.solve_time_s + shift).max(1e-9);
+    let iters = |r: &Record| r.iterations.max(1) as f64;
+    let profile = |name: &str, f: &dyn Fn(&Record) -> f64| {
+        let mut p = performance_profile(name, &spec.backends, &metric(f, false));
+        let q = performance_profile(name, &spec.backends, &metric(f, true));
+        p.max_ratio = p.max_ratio.max(q.max_ratio);
+        p.converged_curves = q.curves;
+        p
+    };
+    let profile_time = profile("time", &time);
+    let profile_iterations = profile("iterations", &iters);
+    (profile_time, profile_iterations)
+}
+
+/// One row per case: its records, verdicts and objective gaps to the best.
+fn case_rows(cases: Vec<String>, grid: Grid, judged: Judged) -> Vec<CaseRow> {
+    cases
+        .into_iter()
+        .zip(grid)
+        .zip(judged)
+        .map(|((case, results), (verdicts, best))| CaseRow {
+            objective_gap: results
+                .iter()
+                .map(|r| {
+                    let j = r.as_ref()?.compared_objective()?;
+                    best.map(|b| relative_gap(j, b))
+                })
+                .collect(),
+            case,
+            results,
+            best_objective: best,
+            verdicts: verdicts.iter().map(|v| v.label().to_string()).collect(),
+        })
+        .collect()
+}
+
 impl Report {
     /// The report of the spec's runs (`selected` as
     /// [`super::select`] gives them).
@@ -236,112 +362,21 @@ impl Report {
         let st = &spec.report;
         let nb = spec.backends.len();
         let cases = spec.cases();
-        let mut grid: Vec<Vec<Option<Record>>> = vec![vec![None; nb]; cases.len()];
         let limit = spec
             .runs
             .iter()
             .map(|r| r.settings.time_limit_s)
             .fold(0.0, f64::max);
-        for (run, rec) in spec.runs.iter().zip(selected) {
-            let p = cases.iter().position(|c| *c == run.case).expect("case");
-            let s = spec
-                .backends
-                .iter()
-                .position(|b| *b == run.backend)
-                .expect("backend");
-            grid[p][s] = rec.clone();
-        }
-        let judged: Vec<(Vec<Verdict>, Option<f64>)> =
-            grid.iter().map(|row| case_verdicts(row, st)).collect();
-        let solved = |p: usize, s: usize| judged[p].0[s].is_solved();
+        let grid = grid_of(spec, &cases, selected);
+        let judged: Judged = grid.iter().map(|row| case_verdicts(row, st)).collect();
         let common: Vec<usize> = (0..cases.len())
-            .filter(|&p| (0..nb).all(|s| solved(p, s)))
+            .filter(|&p| (0..nb).all(|s| judged[p].0[s].is_solved()))
             .collect();
         let backend_rows = (0..nb)
-            .map(|s| {
-                let mut failures = BTreeMap::new();
-                let mut times = Vec::new();
-                let mut worse = 0;
-                for (p, row) in grid.iter().enumerate() {
-                    match (&judged[p].0[s], &row[s]) {
-                        (Verdict::Solved, Some(r)) => times.push(r.solve_time_s),
-                        (v, r) => {
-                            if *v == Verdict::WorseOptimum {
-                                worse += 1;
-                            } else {
-                                *failures.entry(v.label().to_string()).or_insert(0) += 1;
-                            }
-                            times.push(r.as_ref().map_or(limit, |r| r.time_limit_s));
-                        }
-                    }
-                }
-                let rec = |p: usize| grid[p][s].as_ref().expect("solved");
-                let ct: Vec<f64> = common.iter().map(|&p| rec(p).solve_time_s).collect();
-                let it: f64 = common.iter().map(|&p| rec(p).iterations as f64).sum();
-                let nsolved = (0..cases.len()).filter(|&p| solved(p, s)).count();
-                BackendRow {
-                    backend: spec.backends[s].clone(),
-                    runs: grid.iter().filter(|row| row[s].is_some()).count(),
-                    solved: nsolved,
-                    solved_pct: 100.0 * nsolved as f64 / cases.len().max(1) as f64,
-                    worse_optima: worse,
-                    sgm_time_s: shifted_geometric_mean(&times, st.sgm_shift_s),
-                    sgm_time_common_s: shifted_geometric_mean(&ct, st.sgm_shift_s),
-                    mean_iterations_common: if common.is_empty() {
-                        f64::NAN
-                    } else {
-                        it / common.len() as f64
-                    },
-                    failures,
-                }
-            })
+            .map(|s| backend_row(spec, &grid, &judged, &common, s, limit))
             .collect();
-        let metric = |f: &dyn Fn(&Record) -> f64, worse_too: bool| -> Vec<Vec<Option<f64>>> {
-            grid.iter()
-                .enumerate()
-                .map(|(p, row)| {
-                    row.iter()
-                        .enumerate()
-                        .map(|(s, r)| {
-                            let v = &judged[p].0[s];
-                            let counts =
-                                v.is_solved() || (worse_too && *v == Verdict::WorseOptimum);
-                            r.as_ref().filter(|_| counts).map(f)
-                        })
-                        .collect()
-                })
-                .collect()
-        };
-        let shift = st.profile_shift_s;
-        let time = move |r: &Record| (r.solve_time_s + shift).max(1e-9);
-        let iters = |r: &Record| r.iterations.max(1) as f64;
-        let profile = |name: &str, f: &dyn Fn(&Record) -> f64| {
-            let mut p = performance_profile(name, &spec.backends, &metric(f, false));
-            let q = performance_profile(name, &spec.backends, &metric(f, true));
-            p.max_ratio = p.max_ratio.max(q.max_ratio);
-            p.converged_curves = q.curves;
-            p
-        };
-        let profile_time = profile("time", &time);
-        let profile_iterations = profile("iterations", &iters);
-        let case_rows = cases
-            .into_iter()
-            .zip(grid)
-            .zip(judged)
-            .map(|((case, results), (verdicts, best))| CaseRow {
-                objective_gap: results
-                    .iter()
-                    .map(|r| {
-                        let j = r.as_ref()?.compared_objective()?;
-                        best.map(|b| relative_gap(j, b))
-                    })
-                    .collect(),
-                case,
-                results,
-                best_objective: best,
-                verdicts: verdicts.iter().map(|v| v.label().to_string()).collect(),
-            })
-            .collect();
+        let (profile_time, profile_iterations) = profiles(spec, &grid, &judged);
+        let case_rows = case_rows(cases, grid, judged);
         Report {
             suite: spec.name.clone(),
             backends: spec.backends.clone(),
