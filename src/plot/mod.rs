@@ -12,6 +12,7 @@ use crate::CtpError;
 use ctp_model::declare::{TermSet, VehicleAt};
 use ctp_model::{Mission, Trajectory};
 use ctp_solvers::IterRecord;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
@@ -80,6 +81,12 @@ pub fn write_plots(input: &PlotInput, dir: &Path) -> Result<Vec<PathBuf>, CtpErr
     if input.histories.iter().any(|(_, h)| !h.is_empty()) {
         figures.push(("convergence.svg", convergence(input)));
     }
+    write_svgs(dir, figures)
+}
+
+/// Write each drawn figure into `dir` under its name; the first figure
+/// that failed to draw or to write is the error.
+fn write_svgs(dir: &Path, figures: Vec<(&str, Res<String>)>) -> Result<Vec<PathBuf>, CtpError> {
     let mut written = Vec::new();
     for (name, svg) in figures {
         let path = dir.join(name);
@@ -105,6 +112,44 @@ impl<E: std::error::Error> From<E> for PlotErr {
 
 type Res<T> = Result<T, PlotErr>;
 type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+/// A chart with f64 axes drawn on an [`Area`].
+type Chart<'b, 'a> = ChartContext<'b, SVGBackend<'a>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The grid, ticks and axis names of a chart in the figures' one style
+/// (`desc_size`: the font size of the axis names).
+fn mesh(chart: &mut Chart, x_desc: &str, y_desc: &str, desc_size: f64) -> Res<()> {
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
+        .axis_desc_style(font(desc_size))
+        .label_style(font(14.0))
+        .bold_line_style(GRID)
+        .light_line_style(WHITE)
+        .draw()?;
+    Ok(())
+}
+
+/// The axes of a quantity over time: `x` (time) by `y`, in the layout of
+/// every time-history panel.
+fn time_chart<'b, 'a>(
+    body: &'b Area<'a>,
+    x: (f64, f64),
+    y: (f64, f64),
+    x_desc: &str,
+    y_desc: &str,
+) -> Res<Chart<'b, 'a>> {
+    let mut chart = ChartBuilder::on(body)
+        .margin(8)
+        .margin_right(28)
+        .x_label_area_size(44)
+        .y_label_area_size(78)
+        .build_cartesian_2d(x.0..x.1, y.0..y.1)?;
+    mesh(&mut chart, x_desc, y_desc, 17.0)?;
+    Ok(chart)
+}
 
 const FONT: &str = "sans-serif";
 const DEG: f64 = 180.0 / std::f64::consts::PI;

@@ -23,18 +23,7 @@ pub fn write(
     if report.replans().next().is_some() {
         figures.push(("latency.svg", latency(report)));
     }
-    let mut out = Vec::new();
-    for (name, svg) in figures {
-        let path = dir.join(name);
-        let io = |source| CtpError::Io {
-            path: path.display().to_string(),
-            source,
-        };
-        let svg = svg.map_err(|e| io(std::io::Error::other(e.0)))?;
-        std::fs::write(&path, svg).map_err(io)?;
-        out.push(path);
-    }
-    Ok(out)
+    write_svgs(dir, figures)
 }
 
 /// The planned paths (x, y in km) of every plan, by vehicle index, from
@@ -134,17 +123,7 @@ fn top(report: &SimReport, m: &Mission, events: &[TimedEvent]) -> Res<String> {
             .x_label_area_size(46)
             .y_label_area_size(60)
             .build_cartesian_2d(cx - hx..cx + hx, cy - hy..cy + hy)?;
-        chart
-            .configure_mesh()
-            .x_desc("x (km, east)")
-            .y_desc("y (km, north)")
-            .x_label_formatter(&tick)
-            .y_label_formatter(&tick)
-            .axis_desc_style(font(17.0))
-            .label_style(font(14.0))
-            .bold_line_style(GRID)
-            .light_line_style(WHITE)
-            .draw()?;
+        mesh(&mut chart, "x (km, east)", "y (km, north)", 17.0)?;
         let pa = chart.plotting_area();
         let (dw, _) = pa.dim_in_pixel();
         let px_per_km = dw as f64 / (2.0 * hx);
@@ -273,7 +252,7 @@ fn separation(report: &SimReport, m: &Mission) -> Res<String> {
         let root = SVGBackend::with_string(&mut buf, (1000, 560)).into_drawing_area();
         let title = format!("{}: flown separation ({})", m.name, report.disturbance);
         let body = frame(&root, &title, &items)?;
-        let mut chart = time_chart(&body, t_max, hi, "time t (s)", "distance (km)")?;
+        let mut chart = time_chart(&body, (0.0, t_max), (0.0, hi), "time t (s)", "distance (km)")?;
         chart.draw_series(DashedLineSeries::new(
             vec![(0.0, ds), (t_max, ds)],
             8,
@@ -285,40 +264,6 @@ fn separation(report: &SimReport, m: &Mission) -> Res<String> {
         }
     }
     Ok(buf)
-}
-
-/// The axes of a quantity over time from 0: `[0, t_max] x [0, y_max]`.
-fn time_chart<'a, 'b>(
-    body: &'b Area<'a>,
-    t_max: f64,
-    y_max: f64,
-    x_desc: &str,
-    y_desc: &str,
-) -> Res<
-    ChartContext<
-        'b,
-        SVGBackend<'a>,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
-> {
-    let mut chart = ChartBuilder::on(body)
-        .margin(8)
-        .margin_right(28)
-        .x_label_area_size(44)
-        .y_label_area_size(78)
-        .build_cartesian_2d(0.0..t_max, 0.0..y_max)?;
-    chart
-        .configure_mesh()
-        .x_desc(x_desc)
-        .y_desc(y_desc)
-        .x_label_formatter(&tick)
-        .y_label_formatter(&tick)
-        .axis_desc_style(font(17.0))
-        .label_style(font(14.0))
-        .bold_line_style(GRID)
-        .light_line_style(WHITE)
-        .draw()?;
-    Ok(chart)
 }
 
 fn latency(report: &SimReport) -> Res<String> {
@@ -340,7 +285,7 @@ fn latency(report: &SimReport) -> Res<String> {
         let root = SVGBackend::with_string(&mut buf, (1000, 520)).into_drawing_area();
         let title = format!("{}: re-plan latency (wall time)", report.scenario);
         let body = frame(&root, &title, &items)?;
-        let mut chart = time_chart(&body, t_max, hi, "re-plan time t (s)", "latency (ms)")?;
+        let mut chart = time_chart(&body, (0.0, t_max), (0.0, hi), "re-plan time t (s)", "latency (ms)")?;
         chart.draw_series(DashedLineSeries::new(
             vec![(0.0, med), (t_max, med)],
             8,

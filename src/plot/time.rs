@@ -76,23 +76,7 @@ pub(super) fn draw_panels(
     let areas = body.split_evenly((panels.len(), 1));
     for (area, p) in areas.iter().zip(panels) {
         let ((lo, hi), off) = panel_range(p);
-        let mut chart = ChartBuilder::on(area)
-            .margin(8)
-            .margin_right(28)
-            .x_label_area_size(44)
-            .y_label_area_size(78)
-            .build_cartesian_2d(x_range.0..x_range.1, lo..hi)?;
-        chart
-            .configure_mesh()
-            .x_desc(xlabel)
-            .y_desc(p.ylabel.as_str())
-            .x_label_formatter(&tick)
-            .y_label_formatter(&tick)
-            .axis_desc_style(font(17.0))
-            .label_style(font(14.0))
-            .bold_line_style(GRID)
-            .light_line_style(WHITE)
-            .draw()?;
+        let mut chart = time_chart(area, x_range, (lo, hi), xlabel, p.ylabel.as_str())?;
         for &(t0, t1) in &p.gaps {
             chart.draw_series(std::iter::once(Rectangle::new(
                 [(t0, lo), (t1, hi)],
@@ -688,23 +672,7 @@ pub(super) fn separation(input: &PlotInput, series: &[Series]) -> Res<String> {
     {
         let root = SVGBackend::with_string(&mut buf, (1000, 560)).into_drawing_area();
         let body = frame(&root, &format!("{}: pairwise separation", m.name), &items)?;
-        let mut chart = ChartBuilder::on(&body)
-            .margin(8)
-            .margin_right(28)
-            .x_label_area_size(44)
-            .y_label_area_size(78)
-            .build_cartesian_2d(x_range.0..x_range.1, 0.0..hi)?;
-        chart
-            .configure_mesh()
-            .x_desc("common time t (s)")
-            .y_desc("distance (km)")
-            .x_label_formatter(&tick)
-            .y_label_formatter(&tick)
-            .axis_desc_style(font(17.0))
-            .label_style(font(14.0))
-            .bold_line_style(GRID)
-            .light_line_style(WHITE)
-            .draw()?;
+        let mut chart = time_chart(&body, x_range, (0.0, hi), "common time t (s)", "distance (km)")?;
         let ds = m.safety_radius * 1e-3;
         chart.draw_series(DashedLineSeries::new(
             vec![(x_range.0, ds), (x_range.1, ds)],

@@ -64,17 +64,7 @@ pub(super) fn top_view(input: &PlotInput, series: &[Series]) -> Res<String> {
         (x0, x1) = (cx - 0.5 * wx, cx + 0.5 * wx);
         (y0, y1) = (cy - 0.5 * wy, cy + 0.5 * wy);
         let mut chart = builder(x0..x1, y0..y1)?;
-        chart
-            .configure_mesh()
-            .x_desc("x (km, east)")
-            .y_desc("y (km, north)")
-            .x_label_formatter(&tick)
-            .y_label_formatter(&tick)
-            .axis_desc_style(font(18.0))
-            .label_style(font(14.0))
-            .bold_line_style(GRID)
-            .light_line_style(WHITE)
-            .draw()?;
+        mesh(&mut chart, "x (km, east)", "y (km, north)", 18.0)?;
         let pa = chart.plotting_area();
         let rpx = |r: f64| (r * km * px_per_km).round().max(1.0) as i32;
 
