@@ -252,7 +252,13 @@ fn separation(report: &SimReport, m: &Mission) -> Res<String> {
         let root = SVGBackend::with_string(&mut buf, (1000, 560)).into_drawing_area();
         let title = format!("{}: flown separation ({})", m.name, report.disturbance);
         let body = frame(&root, &title, &items)?;
-        let mut chart = time_chart(&body, (0.0, t_max), (0.0, hi), "time t (s)", "distance (km)")?;
+        let mut chart = time_chart(
+            &body,
+            (0.0, t_max),
+            (0.0, hi),
+            "time t (s)",
+            "distance (km)",
+        )?;
         chart.draw_series(DashedLineSeries::new(
             vec![(0.0, ds), (t_max, ds)],
             8,
@@ -285,7 +291,13 @@ fn latency(report: &SimReport) -> Res<String> {
         let root = SVGBackend::with_string(&mut buf, (1000, 520)).into_drawing_area();
         let title = format!("{}: re-plan latency (wall time)", report.scenario);
         let body = frame(&root, &title, &items)?;
-        let mut chart = time_chart(&body, (0.0, t_max), (0.0, hi), "re-plan time t (s)", "latency (ms)")?;
+        let mut chart = time_chart(
+            &body,
+            (0.0, t_max),
+            (0.0, hi),
+            "re-plan time t (s)",
+            "latency (ms)",
+        )?;
         chart.draw_series(DashedLineSeries::new(
             vec![(0.0, med), (t_max, med)],
             8,

@@ -672,7 +672,13 @@ pub(super) fn separation(input: &PlotInput, series: &[Series]) -> Res<String> {
     {
         let root = SVGBackend::with_string(&mut buf, (1000, 560)).into_drawing_area();
         let body = frame(&root, &format!("{}: pairwise separation", m.name), &items)?;
-        let mut chart = time_chart(&body, x_range, (0.0, hi), "common time t (s)", "distance (km)")?;
+        let mut chart = time_chart(
+            &body,
+            x_range,
+            (0.0, hi),
+            "common time t (s)",
+            "distance (km)",
+        )?;
         let ds = m.safety_radius * 1e-3;
         chart.draw_series(DashedLineSeries::new(
             vec![(x_range.0, ds), (x_range.1, ds)],
