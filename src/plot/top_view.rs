@@ -266,7 +266,7 @@ fn legend(right: &Area, m: &Mission, series: &[Series]) -> Res<()> {
         font_at(18.0, HPos::Left, VPos::Center),
     ))?;
     for it in &items {
-        draw_glyph(&right, it.glyph, x, y)?;
+        draw_glyph(right, it.glyph, x, y)?;
         right.draw(&Text::new(
             it.label.clone(),
             (x + GLYPH_W + 8, y),
