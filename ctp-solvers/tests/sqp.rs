@@ -1,4 +1,6 @@
 //! Tests of the built-in SQP backend on small problems with exact derivatives.
+//!
+//! Longer than 800 lines: one test binary for the SQP's small problems and their terms (each binary costs CI a link).
 #![allow(clippy::needless_range_loop)]
 
 use ctp_autodiff::{Nlp, Out, Problem, ProblemBuilder, RowSpec, Scalar, Term, VarSpec};
@@ -1029,9 +1031,9 @@ fn trajectory_like_problem() {
     assert_eq!(c.status, Status::Converged, "{}", c.message);
 }
 
-#[test]
-fn all_variables_fixed() {
-    // Nothing to optimize: the fixed point is optimal if it is feasible...
+/// x = 2 and y = -1 fixed by their bounds, `(x - 0)^2 + (y - 0)^2` and
+/// the row `x + y` with bounds `sum`.
+fn fixed_point(sum: RowSpec) -> Problem {
     let mut b = ProblemBuilder::new();
     let x = b.add_var(var("x", 2.0, 2.0, 0.0));
     let y = b.add_var(var("y", -1.0, -1.0, 5.0));
@@ -1043,8 +1045,14 @@ fn all_variables_fixed() {
         },
         [x, y],
     );
-    b.add_constraint("sum", Lin2(1.0, 1.0), [x, y], vec![RowSpec::le("sum", 3.0)]);
-    let p = b.build().unwrap();
+    b.add_constraint("sum", Lin2(1.0, 1.0), [x, y], vec![sum]);
+    b.build().unwrap()
+}
+
+#[test]
+fn all_variables_fixed() {
+    // Nothing to optimize: the fixed point is optimal if it is feasible...
+    let p = fixed_point(RowSpec::le("sum", 3.0));
     let out = solve(&p, &Settings::default());
     assert_eq!(out.status, Status::Converged, "{}", out.message);
     assert_eq!(out.x, vec![2.0, -1.0]);
@@ -1055,19 +1063,7 @@ fn all_variables_fixed() {
         out.z
     );
     // ... and locally infeasible if it is not.
-    let mut b = ProblemBuilder::new();
-    let x = b.add_var(var("x", 2.0, 2.0, 0.0));
-    let y = b.add_var(var("y", -1.0, -1.0, 5.0));
-    b.add_objective(
-        "q",
-        Quad2 {
-            t: [0.0, 0.0],
-            w: [1.0, 1.0],
-        },
-        [x, y],
-    );
-    b.add_constraint("sum", Lin2(1.0, 1.0), [x, y], vec![RowSpec::ge("sum", 3.0)]);
-    let p = b.build().unwrap();
+    let p = fixed_point(RowSpec::ge("sum", 3.0));
     let out = solve(&p, &Settings::default());
     assert_eq!(out.status, Status::LocallyInfeasible, "{}", out.message);
     assert!((out.max_violation - 2.0).abs() < 1e-12);
