@@ -244,12 +244,9 @@ fn compare_is_identical_apart_from_times() {
     assert_eq!(a["rows"][0]["status"], "converged");
 }
 
-#[test]
-fn check_uses_the_grid_the_solution_was_solved_on() {
-    let d = tmp("grid");
-    // --out creates missing directories
-    let sol = d.join("not").join("yet").join("sol.json");
-    let o = ctp(&[
+/// `ctp solve` of scenario 1 on 25 intervals, the solution written to `sol`.
+fn solve_scenario1_nc25(sol: &std::path::Path) -> std::process::Output {
+    ctp(&[
         "solve",
         "scenarios/scenario1.json",
         "--collocation",
@@ -257,7 +254,15 @@ fn check_uses_the_grid_the_solution_was_solved_on() {
         "--quiet",
         "--out",
         sol.to_str().unwrap(),
-    ]);
+    ])
+}
+
+#[test]
+fn check_uses_the_grid_the_solution_was_solved_on() {
+    let d = tmp("grid");
+    // --out creates missing directories
+    let sol = d.join("not").join("yet").join("sol.json");
+    let o = solve_scenario1_nc25(&sol);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let solved = String::from_utf8_lossy(&o.stdout).into_owned();
     let o = ctp(&["check", "scenarios/scenario1.json", sol.to_str().unwrap()]);
@@ -357,15 +362,7 @@ fn compare_single_nlp_gives_every_backend_the_same_nlp() {
 fn check_reports_the_kkt_residual_with_the_files_multipliers() {
     let d = tmp("kkt");
     let sol = d.join("sol.json");
-    let o = ctp(&[
-        "solve",
-        "scenarios/scenario1.json",
-        "--collocation",
-        "25",
-        "--quiet",
-        "--out",
-        sol.to_str().unwrap(),
-    ]);
+    let o = solve_scenario1_nc25(&sol);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let line = |o: &std::process::Output| {
         String::from_utf8_lossy(&o.stdout)

@@ -42,6 +42,21 @@ fn deviation_from_first_plan(r: &SimReport) -> f64 {
 /// disturbance and without re-plans the flight (RK4, 0.02 s) stays within
 /// 0.1 m of the plan, meets every row, and both aircraft release at the
 /// planned (common) time.
+/// The planning margin of the simulations: 30 m on every distance.
+const MARGIN: ctp::simulate::PlanMargin = ctp::simulate::PlanMargin {
+    distance_m: 30.0,
+    speed_mps: 0.0,
+};
+
+/// A coarse grid keeps the simulations cheap.
+fn coarse() -> ctp::pipeline::SolveOptions {
+    ctp::pipeline::SolveOptions {
+        collocation: Some(25),
+        control_points: Some(10),
+        ..Default::default()
+    }
+}
+
 #[test]
 fn without_disturbance_the_flight_is_the_plan() {
     let r = run(&SimOptions::default());
@@ -67,10 +82,7 @@ fn disturbed_flights_replan_and_are_deterministic_per_seed() {
         replan_every_s: Some(40.0),
         disturbance: d,
         seed: 11,
-        margin: ctp::simulate::PlanMargin {
-            distance_m: 30.0,
-            speed_mps: 0.0,
-        },
+        margin: MARGIN,
         events: vec![TimedEvent {
             at_s: 45.0,
             event: Event::NoFlyZone {
@@ -79,12 +91,7 @@ fn disturbed_flights_replan_and_are_deterministic_per_seed() {
                 radius: 1000.0,
             },
         }],
-        // a coarse grid keeps the three simulations cheap
-        solve: ctp::pipeline::SolveOptions {
-            collocation: Some(25),
-            control_points: Some(10),
-            ..Default::default()
-        },
+        solve: coarse(),
         ..SimOptions::default()
     };
     let a = run(&opts);
@@ -126,15 +133,8 @@ fn a_measured_state_beyond_a_limit_starts_the_replan_on_it() {
         replan_every_s: Some(40.0),
         disturbance: Disturbance::parse("noise:nx=0.01,nh=0.02,mu=0.5").unwrap(),
         seed: 3,
-        margin: ctp::simulate::PlanMargin {
-            distance_m: 30.0,
-            speed_mps: 0.0,
-        },
-        solve: ctp::pipeline::SolveOptions {
-            collocation: Some(25),
-            control_points: Some(10),
-            ..Default::default()
-        },
+        margin: MARGIN,
+        solve: coarse(),
         ..SimOptions::default()
     };
     let a = run(&opts);
