@@ -1,6 +1,8 @@
 //! Expression terms (`ctp_model::expr`): parsing, errors, exact derivatives
 //! against central differences, bit-for-bit equality with the same terms
 //! written in Rust, scenario files with `terms`, no allocation.
+//!
+//! Longer than 800 lines: the parser, the derivative checks and the Rust twins of the terms share this binary's set-up (each binary costs CI a link).
 
 use ctp_autodiff::check::check_term;
 use ctp_autodiff::{Kernel, Out, Scalar};

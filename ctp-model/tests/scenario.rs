@@ -1,4 +1,6 @@
 //! Scenario and solution file tests: schema, validation rules, MODEL.md figures.
+//!
+//! Longer than 800 lines: one short test per schema rule and file case, in one test binary (each binary costs CI a link).
 
 use ctp_model::scenario::{deg2rad, Scenario, ScenarioError, Threat, Timing};
 use ctp_model::solution::{SolutionError, SolutionFile, VehicleSolution};
