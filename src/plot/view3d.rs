@@ -73,26 +73,11 @@ fn ceiling_km(m: &Mission, series: &[Series]) -> f64 {
 
 pub(super) fn view_3d(input: &PlotInput, series: &[Series]) -> Res<String> {
     let m = input.mission;
-    let km = 1e-3;
     let (w, h) = (1200u32, 1000u32);
     let ((x0, x1), (y0, y1)) = ground_box(m, series);
     let top = ceiling_km(m, series);
-    let mut items = vehicle_items(series, false);
-    items.push(item("threat (hemisphere)", Glyph::Threat));
-    items.push(item("no-fly zone (cylinder)", Glyph::Zone));
-    items.push(item("radar", Glyph::Radar));
-    items.push(item("target", Glyph::Target));
-    items.push(item("AAR box", Glyph::Aar(LIMIT)));
-    items.push(item("release point", Glyph::Ip(BLACK)));
     let step = nice_step(time_range(series).1, 6.0);
-    items.push(item(
-        format!(
-            "time marks every {} s (labelled every {} s)",
-            tick(&step),
-            tick(&(2.0 * step))
-        ),
-        Glyph::Dot,
-    ));
+    let items = legend(series, step);
     let mut buf = String::new();
     {
         let root = SVGBackend::with_string(&mut buf, (w, h)).into_drawing_area();
@@ -156,32 +141,59 @@ pub(super) fn view_3d(input: &PlotInput, series: &[Series]) -> Res<String> {
         for s in series {
             draw_trajectory(&mut chart, s, step)?;
         }
-        for (name, r) in &m.radars {
-            let p = (r.position[0] * km, r.position[2] * km, r.position[1] * km);
-            chart.draw_series(std::iter::once(TriangleMarker::new(p, 8, BLACK.filled())))?;
-            chart.draw_series(std::iter::once(Text::new(
-                name.clone(),
-                p,
-                font_at(14.0, HPos::Left, VPos::Top),
-            )))?;
-        }
-        let mut seen: Vec<&str> = Vec::new();
-        for v in &m.vehicles {
-            if seen.contains(&v.target_name.as_str()) {
-                continue;
-            }
-            seen.push(&v.target_name);
-            let p = (v.target[0] * km, v.target[2] * km, v.target[1] * km);
-            chart.draw_series(std::iter::once(Cross::new(p, 7, TARGET.stroke_width(3))))?;
-            chart.draw_series(std::iter::once(Text::new(
-                v.target_name.clone(),
-                p,
-                font_at(14.0, HPos::Left, VPos::Top).color(&TARGET),
-            )))?;
-        }
+        draw_marks(&mut chart, m)?;
         root.present()?;
     }
     Ok(buf)
+}
+
+/// The legend of the 3-D view; time marks every `step` seconds.
+fn legend(series: &[Series], step: f64) -> Vec<Item> {
+    let mut items = vehicle_items(series, false);
+    items.push(item("threat (hemisphere)", Glyph::Threat));
+    items.push(item("no-fly zone (cylinder)", Glyph::Zone));
+    items.push(item("radar", Glyph::Radar));
+    items.push(item("target", Glyph::Target));
+    items.push(item("AAR box", Glyph::Aar(LIMIT)));
+    items.push(item("release point", Glyph::Ip(BLACK)));
+    items.push(item(
+        format!(
+            "time marks every {} s (labelled every {} s)",
+            tick(&step),
+            tick(&(2.0 * step))
+        ),
+        Glyph::Dot,
+    ));
+    items
+}
+
+/// Radars and targets, each with its name.
+fn draw_marks(chart: &mut Chart3, m: &Mission) -> Res<()> {
+    let km = 1e-3;
+    for (name, r) in &m.radars {
+        let p = (r.position[0] * km, r.position[2] * km, r.position[1] * km);
+        chart.draw_series(std::iter::once(TriangleMarker::new(p, 8, BLACK.filled())))?;
+        chart.draw_series(std::iter::once(Text::new(
+            name.clone(),
+            p,
+            font_at(14.0, HPos::Left, VPos::Top),
+        )))?;
+    }
+    let mut seen: Vec<&str> = Vec::new();
+    for v in &m.vehicles {
+        if seen.contains(&v.target_name.as_str()) {
+            continue;
+        }
+        seen.push(&v.target_name);
+        let p = (v.target[0] * km, v.target[2] * km, v.target[1] * km);
+        chart.draw_series(std::iter::once(Cross::new(p, 7, TARGET.stroke_width(3))))?;
+        chart.draw_series(std::iter::once(Text::new(
+            v.target_name.clone(),
+            p,
+            font_at(14.0, HPos::Left, VPos::Top).color(&TARGET),
+        )))?;
+    }
+    Ok(())
 }
 
 type Chart3<'a, 'b> = ChartContext<
