@@ -9,11 +9,14 @@ use crate::quality::{Mode, OBJECTIVE_RTOL};
 use crate::CtpError;
 use ctp_model::scenario::Scenario;
 use ctp_solvers::Registry;
-use serde::de::{self, Deserializer, IgnoredAny, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::collections::{BTreeMap, HashSet};
 use std::path::{Path, PathBuf};
+
+mod raw;
+
+use raw::{kind, RawBudget, RawFamily, RawReport, RawScenario, RawSettings, RawSpec};
 
 /// Default shift of the shifted geometric mean of solve times, s.
 pub const SGM_SHIFT_S: f64 = 1.0;
@@ -263,254 +266,6 @@ pub(super) fn spec_err(file: &str, field: &str, msg: impl std::fmt::Display) -> 
     }
 }
 
-fn kind(v: &Value) -> &'static str {
-    match v {
-        Value::Null => "null",
-        Value::Bool(_) => "a boolean",
-        Value::Number(_) => "a number",
-        Value::String(_) => "a string",
-        Value::Array(_) => "a list",
-        Value::Object(_) => "an object",
-    }
-}
-
-// ---------------------------------------------------------------------------
-// Leaf types: each reads a JSON value and says in the spec's words what is
-// wrong (the field path comes from serde_path_to_error).
-
-fn leaf<'de, D: Deserializer<'de>, T>(
-    d: D,
-    f: impl FnOnce(&Value) -> Result<T, String>,
-) -> Result<T, D::Error> {
-    let v = Value::deserialize(d)?;
-    f(&v).map_err(de::Error::custom)
-}
-
-/// A non-empty string.
-struct Text(String);
-impl<'de> Deserialize<'de> for Text {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        leaf(d, |v| match v {
-            Value::String(s) if !s.trim().is_empty() => Ok(Text(s.clone())),
-            Value::String(_) => Err("must not be empty".into()),
-            v => Err(format!("expected a string, got {}", kind(v))),
-        })
-    }
-}
-
-/// A positive finite number.
-struct Positive(f64);
-impl<'de> Deserialize<'de> for Positive {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        leaf(d, |v| match v {
-            Value::Number(n) => match n.as_f64() {
-                Some(x) if x.is_finite() && x > 0.0 => Ok(Positive(x)),
-                _ => Err(format!("must be a positive number, got {n}")),
-            },
-            v => Err(format!("expected a number, got {}", kind(v))),
-        })
-    }
-}
-
-/// A finite number >= 0.
-struct NonNegative(f64);
-impl<'de> Deserialize<'de> for NonNegative {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        leaf(d, |v| match v {
-            Value::Number(n) => match n.as_f64() {
-                Some(x) if x.is_finite() && x >= 0.0 => Ok(NonNegative(x)),
-                _ => Err(format!("must be a non-negative number, got {n}")),
-            },
-            v => Err(format!("expected a number, got {}", kind(v))),
-        })
-    }
-}
-
-/// An integer >= 1.
-struct Count(usize);
-impl<'de> Deserialize<'de> for Count {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        leaf(d, |v| match v.as_u64() {
-            Some(n) if n >= 1 => Ok(Count(n as usize)),
-            _ => Err(format!("expected a positive integer, got {v}")),
-        })
-    }
-}
-
-/// `true` or `false`.
-struct Flag(bool);
-impl<'de> Deserialize<'de> for Flag {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        leaf(d, |v| match v {
-            Value::Bool(b) => Ok(Flag(*b)),
-            v => Err(format!("expected true or false, got {}", kind(v))),
-        })
-    }
-}
-
-/// A backend option's value: a string, number or boolean, kept as text.
-struct OptValue(String);
-impl<'de> Deserialize<'de> for OptValue {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        leaf(d, |v| match v {
-            Value::String(s) => Ok(OptValue(s.clone())),
-            Value::Number(n) => Ok(OptValue(n.to_string())),
-            Value::Bool(b) => Ok(OptValue(b.to_string())),
-            v => Err(format!("expected a string or number, got {}", kind(v))),
-        })
-    }
-}
-
-/// One integer >= `MIN` of a list.
-struct IntAtLeast<const MIN: u64>(u64);
-impl<'de, const MIN: u64> Deserialize<'de> for IntAtLeast<MIN> {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        leaf(d, |v| match v.as_u64() {
-            Some(n) if n >= MIN => Ok(IntAtLeast(n)),
-            _ => Err(format!("expected an integer >= {MIN}, got {v}")),
-        })
-    }
-}
-
-/// A non-empty list of integers >= `MIN`, or a single one (a list of one).
-struct Ints<const MIN: u64>(Vec<u64>);
-impl<'de, const MIN: u64> Deserialize<'de> for Ints<MIN> {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        struct V<const M: u64>;
-        impl<'de, const M: u64> Visitor<'de> for V<M> {
-            type Value = Ints<M>;
-            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                write!(f, "an integer >= {M} or a list of them")
-            }
-            fn visit_u64<E: de::Error>(self, n: u64) -> Result<Ints<M>, E> {
-                if n >= M {
-                    Ok(Ints(vec![n]))
-                } else {
-                    Err(E::custom(format!("expected an integer >= {M}, got {n}")))
-                }
-            }
-            fn visit_i64<E: de::Error>(self, n: i64) -> Result<Ints<M>, E> {
-                match u64::try_from(n) {
-                    Ok(n) => self.visit_u64(n),
-                    Err(_) => Err(E::custom(format!("expected an integer >= {M}, got {n}"))),
-                }
-            }
-            fn visit_f64<E: de::Error>(self, x: f64) -> Result<Ints<M>, E> {
-                Err(E::custom(format!("expected an integer >= {M}, got {x}")))
-            }
-            fn visit_str<E: de::Error>(self, s: &str) -> Result<Ints<M>, E> {
-                Err(E::custom(format!(
-                    "expected an integer >= {M}, got {}",
-                    Value::String(s.into())
-                )))
-            }
-            fn visit_bool<E: de::Error>(self, b: bool) -> Result<Ints<M>, E> {
-                Err(E::custom(format!("expected an integer >= {M}, got {b}")))
-            }
-            fn visit_map<A: de::MapAccess<'de>>(self, _: A) -> Result<Ints<M>, A::Error> {
-                Err(de::Error::custom(format!(
-                    "expected an integer >= {M}, got an object"
-                )))
-            }
-            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Ints<M>, A::Error> {
-                let mut out = Vec::new();
-                while let Some(IntAtLeast(n)) = seq.next_element::<IntAtLeast<M>>()? {
-                    out.push(n);
-                }
-                if out.is_empty() {
-                    return Err(de::Error::custom("must not be an empty list"));
-                }
-                Ok(Ints(out))
-            }
-        }
-        d.deserialize_any(V::<MIN>)
-    }
-}
-
-// ---------------------------------------------------------------------------
-// The raw spec, as written.
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawSpec {
-    name: Option<Text>,
-    #[allow(dead_code)]
-    description: Option<IgnoredAny>,
-    backends: Option<Value>,
-    settings: Option<RawSettings>,
-    report: Option<RawReport>,
-    generated: Option<Vec<RawFamily>>,
-    scenarios: Option<Vec<RawScenario>>,
-    simulate: Option<super::montecarlo::RawSim>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawSettings {
-    time_limit_s: Option<Positive>,
-    max_iter: Option<Count>,
-    multiresolution: Option<Flag>,
-    refine: Option<Flag>,
-    tol: Option<Positive>,
-    options: Option<BTreeMap<String, BTreeMap<String, OptValue>>>,
-    repeats: Option<Count>,
-    mode: Option<Mode>,
-    budget: Option<RawBudget>,
-    sweep: Option<Count>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawReport {
-    objective_rtol: Option<NonNegative>,
-    sgm_shift_s: Option<NonNegative>,
-    profile_shift_s: Option<NonNegative>,
-    max_evaluations: Option<RawBudget>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawBudget {
-    objective: Option<Count>,
-    gradient: Option<Count>,
-    constraints: Option<Count>,
-    jacobian: Option<Count>,
-    hessian: Option<Count>,
-}
-
-impl RawBudget {
-    fn budget(self) -> EvalBudget {
-        EvalBudget {
-            objective: self.objective.map(|c| c.0),
-            gradient: self.gradient.map(|c| c.0),
-            constraints: self.constraints.map(|c| c.0),
-            jacobian: self.jacobian.map(|c| c.0),
-            hessian: self.hessian.map(|c| c.0),
-        }
-    }
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawFamily {
-    name: Option<Text>,
-    vehicles: Option<Ints<1>>,
-    seeds: Option<Ints<0>>,
-    collocation: Option<Ints<1>>,
-    control_points: Option<Ints<4>>,
-    layout: Option<Layout>,
-    arrival: Option<Arrival>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawScenario {
-    path: Option<Text>,
-    name: Option<Text>,
-    collocation: Option<Ints<1>>,
-    control_points: Option<Ints<4>>,
-}
-
 /// A case before the backends: id, source, N_c and m overrides.
 type Case = (String, Source, Option<usize>, Option<usize>);
 
@@ -742,6 +497,102 @@ fn report_settings(raw: Option<RawReport>) -> ReportSettings {
     r
 }
 
+/// Case ids are unique.
+fn unique_cases(file: &str, cases: &[Case]) -> Result<(), CtpError> {
+    let mut seen = HashSet::new();
+    for c in cases {
+        if !seen.insert(c.0.clone()) {
+            return Err(spec_err(
+                file,
+                "",
+                format!(
+                    "case `{}` appears twice (give scenarios distinct `name`s)",
+                    c.0
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Settings a backend rejects are spec errors, not failed runs: each
+/// backend checks its settings on a probe run.
+fn check_backend_settings(
+    file: &str,
+    registry: &Registry,
+    backends: &[String],
+    options: &BTreeMap<String, Vec<(String, String)>>,
+    settings_of: &dyn Fn(&str) -> RunSettings,
+) -> Result<(), CtpError> {
+    for b in backends {
+        let probe = Run {
+            case: String::new(),
+            backend: b.clone(),
+            source: Source::Generated {
+                vehicles: 1,
+                seed: 0,
+                layout: Layout::Lanes,
+                arrival: Arrival::Simultaneous,
+            },
+            collocation: None,
+            control_points: None,
+            settings: settings_of(b),
+            scenario_hash: String::new(),
+            simulate: None,
+        };
+        let o = probe.options(registry);
+        let checked = registry.get(b).and_then(|s| s.check_settings(&o.settings));
+        if let Err(e) = checked {
+            let field = if options.contains_key(b) {
+                format!("settings.options.{b}")
+            } else {
+                "settings".to_string()
+            };
+            return Err(spec_err(file, &field, e));
+        }
+    }
+    Ok(())
+}
+
+/// The runs of the cases: each case x the backends, with the content hash
+/// of its scenario (computed once per source).
+fn runs_of(
+    cases: Vec<Case>,
+    backends: &[String],
+    settings_of: &dyn Fn(&str) -> RunSettings,
+) -> Result<Vec<Run>, CtpError> {
+    let mut runs = Vec::new();
+    let mut hashes: BTreeMap<String, String> = BTreeMap::new();
+    for (id, source, nc, m) in cases {
+        let key = serde_json::to_string(&source).expect("serializes");
+        let hash = match hashes.get(&key) {
+            Some(h) => h.clone(),
+            None => {
+                let sc = match &source {
+                    Source::Generated { .. } => generated(&source)?,
+                    Source::File { path } => Scenario::load(path)?,
+                };
+                let h = scenario_hash(&sc)?;
+                hashes.insert(key, h.clone());
+                h
+            }
+        };
+        for b in backends {
+            runs.push(Run {
+                case: id.clone(),
+                backend: b.clone(),
+                source: source.clone(),
+                collocation: nc,
+                control_points: m,
+                settings: settings_of(b),
+                scenario_hash: hash.clone(),
+                simulate: None,
+            });
+        }
+    }
+    Ok(runs)
+}
+
 impl Spec {
     /// Read and expand a suite spec file (JSON). Scenario paths are relative
     /// to the spec's directory; backends are looked up in `registry`. Every
@@ -799,80 +650,13 @@ impl Spec {
                 "no cases: give `generated` families, `scenarios` and/or `simulate`",
             ));
         }
-        let mut seen = HashSet::new();
-        for c in &cases {
-            if !seen.insert(c.0.clone()) {
-                return Err(spec_err(
-                    file,
-                    "",
-                    format!(
-                        "case `{}` appears twice (give scenarios distinct `name`s)",
-                        c.0
-                    ),
-                ));
-            }
-        }
+        unique_cases(file, &cases)?;
         let settings_of = |b: &str| RunSettings {
             options: options.get(b).cloned().unwrap_or_default(),
             ..settings.clone()
         };
-        // settings a backend rejects are spec errors, not failed runs
-        for b in &backends {
-            let probe = Run {
-                case: String::new(),
-                backend: b.clone(),
-                source: Source::Generated {
-                    vehicles: 1,
-                    seed: 0,
-                    layout: Layout::Lanes,
-                    arrival: Arrival::Simultaneous,
-                },
-                collocation: None,
-                control_points: None,
-                settings: settings_of(b),
-                scenario_hash: String::new(),
-                simulate: None,
-            };
-            let o = probe.options(registry);
-            let checked = registry.get(b).and_then(|s| s.check_settings(&o.settings));
-            if let Err(e) = checked {
-                let field = if options.contains_key(b) {
-                    format!("settings.options.{b}")
-                } else {
-                    "settings".to_string()
-                };
-                return Err(spec_err(file, &field, e));
-            }
-        }
-        let mut runs = Vec::new();
-        let mut hashes: BTreeMap<String, String> = BTreeMap::new();
-        for (id, source, nc, m) in cases {
-            let key = serde_json::to_string(&source).expect("serializes");
-            let hash = match hashes.get(&key) {
-                Some(h) => h.clone(),
-                None => {
-                    let sc = match &source {
-                        Source::Generated { .. } => generated(&source)?,
-                        Source::File { path } => Scenario::load(path)?,
-                    };
-                    let h = scenario_hash(&sc)?;
-                    hashes.insert(key, h.clone());
-                    h
-                }
-            };
-            for b in &backends {
-                runs.push(Run {
-                    case: id.clone(),
-                    backend: b.clone(),
-                    source: source.clone(),
-                    collocation: nc,
-                    control_points: m,
-                    settings: settings_of(b),
-                    scenario_hash: hash.clone(),
-                    simulate: None,
-                });
-            }
-        }
+        check_backend_settings(file, registry, &backends, &options, &settings_of)?;
+        let mut runs = runs_of(cases, &backends, &settings_of)?;
         if let Some(sim) = raw.simulate {
             let ids: Vec<&str> = runs.iter().map(|r: &Run| r.case.as_str()).collect();
             if let Some(id) = ids.iter().find(|c| c.starts_with("sim/")) {
