@@ -33,12 +33,14 @@ pub mod nl_read;
 mod nlp;
 mod problem;
 mod record;
+mod select;
 mod term;
 pub mod trace;
 
 pub use nlp::{Nlp, Sparsity};
 pub use problem::{BuildError, Problem, ProblemBuilder, RowSpec, VarSpec};
 pub use record::{RecordError, Recorded};
+pub use select::Select;
 pub use term::{
     dual_hessian, dual_hessian_u, second_order, Composed, Kernel, LinearBlock, LinearTerm, Out,
     Scalar, SecondOrder, Term, TermBlock,

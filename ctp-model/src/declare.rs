@@ -1087,10 +1087,7 @@ struct FlatPair<T> {
 
 impl<T> FlatPair<T> {
     fn late_span(&self, tau: f64) -> usize {
-        let p = &self.place;
-        p.late_knots
-            .span(tau)
-            .clamp(p.late_first, p.late_first + SEP_WINDOW - 4)
+        crate::problems::window_span(&self.place.late_knots, self.place.late_first, tau)
     }
     fn map_for_span(&self, span: usize) -> [[f64; 32]; 17] {
         let pe: [[f64; 12]; 3] = spline_inputs(&self.place.early.n);

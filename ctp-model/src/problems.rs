@@ -22,7 +22,7 @@ pub use crate::geometry::dist3;
 use crate::mission::{Discretization, Mission};
 use crate::scaling::{KM, TIME};
 pub use crate::trajectory::{duration_bounds, ModelError, Trajectory};
-use ctp_autodiff::{Problem, ProblemBuilder, VarSpec};
+use ctp_autodiff::{Problem, ProblemBuilder, Select, VarSpec};
 
 /// Problem 1 (CTP-OCP, eqs 13-18): states x = (x, y, h, v, gamma, psi),
 /// controls u = (mu, n_x, n_h) in true time t in [0, T_j], free T_j.
@@ -107,6 +107,15 @@ pub struct PairPoint {
     pub frac: f64,
 }
 
+/// A path refinement row: `(tau, index of a path term in terms.vehicle,
+/// index of the row in the term's rows)`.
+pub type RefinementRow = (f64, usize, usize);
+
+/// A path point of a build: `tau`, and `None` on the collocation grid
+/// (every row of every path term) or `Some((term, rows))` at a refinement
+/// point (those rows of that term, increasing).
+pub type PathPoint = (f64, Option<(usize, Vec<usize>)>);
+
 /// Problem 4 (eq 36): the NLP on B-spline control points and durations.
 ///
 /// Variables per vehicle j (in this order): the m control points
@@ -121,9 +130,9 @@ pub struct Problem4 {
     knots: Knots,
     /// Every term of the NLP.
     pub terms: TermSet,
-    /// Refinement points per vehicle: `(tau, index of a path term in
-    /// terms.vehicle)`.
-    pub extra_points: Vec<Vec<(f64, usize)>>,
+    /// Refinement rows per vehicle: `(tau, index of a path term in
+    /// terms.vehicle, index of the row in the term's rows)`.
+    pub extra_points: Vec<Vec<RefinementRow>>,
     /// Refinement points of pairwise terms.
     pub extra_pair_points: Vec<PairPoint>,
     /// Screening margin (m), default 3000 m: pairwise rows are kept where
@@ -265,31 +274,39 @@ impl Problem4 {
     }
 
     /// Path points of vehicle j, sorted by tau: the collocation grid (every
-    /// path term, `None`) and the refinement points (one term each).
-    pub fn path_points(&self, j: usize) -> Vec<(f64, Option<usize>)> {
+    /// row of every path term, `None`) and the refinement points, each of
+    /// some rows of one term: `Some((term, rows))`, the rows increasing.
+    pub fn path_points(&self, j: usize) -> Vec<PathPoint> {
         let n_c = self.discretization.collocation_intervals;
-        let mut t: Vec<(f64, Option<usize>)> =
-            (0..=n_c).map(|n| (n as f64 / n_c as f64, None)).collect();
-        t.extend(self.extra_points[j].iter().map(|&(tau, k)| (tau, Some(k))));
+        let mut rows: Vec<(f64, usize, usize)> = self.extra_points[j].clone();
+        rows.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+        let mut t: Vec<PathPoint> = (0..=n_c).map(|n| (n as f64 / n_c as f64, None)).collect();
+        for (tau, k, r) in rows {
+            match t.last_mut() {
+                Some((t0, Some((k0, rs)))) if *t0 == tau && *k0 == k => rs.push(r),
+                _ => t.push((tau, Some((k, vec![r])))),
+            }
+        }
         t.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         t
     }
 
-    /// Whether vehicle j already has a row of path term `term` at `tau`.
-    fn has_point(&self, j: usize, tau: f64, term: usize) -> bool {
+    /// Whether vehicle j already has row `row` of path term `term` at `tau`.
+    fn has_point(&self, j: usize, tau: f64, term: usize, row: usize) -> bool {
         let n_c = self.discretization.collocation_intervals as f64;
         (tau * n_c - (tau * n_c).round()).abs() < 1e-9
             || self.extra_points[j]
                 .iter()
-                .any(|&(t, k)| k == term && (t - tau).abs() < 1e-12)
+                .any(|&(t, k, r)| k == term && r == row && (t - tau).abs() < 1e-12)
     }
 
-    /// Add refinement points `(tau, path term)`; returns how many were new.
-    pub fn add_points(&mut self, j: usize, points: &[(f64, usize)]) -> usize {
+    /// Add refinement rows `(tau, path term, row)`; returns how many were
+    /// new.
+    pub fn add_points(&mut self, j: usize, points: &[(f64, usize, usize)]) -> usize {
         let mut new = 0;
-        for &(tau, k) in points {
-            if !self.has_point(j, tau, k) {
-                self.extra_points[j].push((tau, k));
+        for &(tau, k, r) in points {
+            if !self.has_point(j, tau, k, r) {
+                self.extra_points[j].push((tau, k, r));
                 new += 1;
             }
         }
@@ -394,7 +411,7 @@ impl Problem4 {
                     continue;
                 }
                 for ((tau, which), st) in points.iter().zip(&states) {
-                    if which.is_some_and(|k| k != ti) {
+                    if which.as_ref().is_some_and(|(k, _)| *k != ti) {
                         continue;
                     }
                     let d = term.screen_distance(j, st);
@@ -405,12 +422,24 @@ impl Problem4 {
             }
         }
         out.sort_unstable();
+        out.dedup();
         out
     }
 
     /// Build the sparse NLP around `start` (which also sets the windows of
     /// the pairwise rows and the starting point).
     pub fn build(&self, start: &[Trajectory]) -> Result<Problem, ModelError> {
+        self.build_with_pairs(start, &self.pair_rows(start, self.separation_margin))
+    }
+
+    /// [`Problem4::build`] with its pairwise rows given: `pairs` are
+    /// `self.pair_rows(start, self.separation_margin)` (screened once by a
+    /// caller that also keeps them, for [`Problem4::window_misses_of`]).
+    pub fn build_with_pairs(
+        &self,
+        start: &[Trajectory],
+        pairs: &[PairPoint],
+    ) -> Result<Problem, ModelError> {
         let ms = &self.mission;
         let m = self.knots.num_control_points();
         let n_c = self.discretization.collocation_intervals;
@@ -468,8 +497,9 @@ impl Problem4 {
                 let label = |place: Option<&str>| row_name(name, term.name(), place);
                 match term.kind() {
                     Kind::Path => {
-                        for (&(tau, which), state) in points.iter().zip(&states) {
-                            if which.is_some_and(|k| k != ti) {
+                        for ((tau, which), state) in points.iter().zip(&states) {
+                            let tau = *tau;
+                            if which.as_ref().is_some_and(|(k, _)| *k != ti) {
                                 continue;
                             }
                             let d = term.screen_distance(j, state);
@@ -479,7 +509,26 @@ impl Problem4 {
                             let tag = place_tag(tau, n_c);
                             let (basis, vars) = point_vars(j, tau);
                             let kernel = term.flat_kernel(j, basis, tau, ms.g, 1.0, vars);
-                            b.add_kernel_constraint(label(Some(&tag)), kernel, specs(Some(&tag)));
+                            let mut specs = specs(Some(&tag));
+                            // a refinement point: the rows it was added for
+                            let kernel = match which {
+                                Some((_, sel)) if sel.iter().all(|&r| r < rows.len()) => {
+                                    specs = sel.iter().map(|&r| specs[r].clone()).collect();
+                                    Select::boxed(kernel, sel.clone())
+                                        .expect("the rows of a point are increasing and distinct")
+                                }
+                                Some((_, sel)) => {
+                                    return Err(ModelError::Term {
+                                        name: term.name().to_string(),
+                                        reason: format!(
+                                            "refinement rows {sel:?}, the term has {} rows",
+                                            rows.len()
+                                        ),
+                                    })
+                                }
+                                None => kernel,
+                            };
+                            b.add_kernel_constraint(label(Some(&tag)), kernel, specs);
                         }
                     }
                     Kind::Initial | Kind::Terminal => {
@@ -512,7 +561,7 @@ impl Problem4 {
         // mission-wide duration terms (timing, eq 8)
         add_duration_terms(&mut b, &self.terms, t_var);
         // pairwise terms at common true times (eq 7), within reach
-        for p in self.pair_rows(start, self.separation_margin) {
+        for p in pairs.iter().copied() {
             let term = &self.terms.pair[p.term];
             let (e, l) = self.early_late(p.j, p.k);
             let ratio = start[e].duration / start[l].duration;
@@ -552,6 +601,13 @@ pub fn window_for(knots: &Knots, tau: f64) -> usize {
     knots.span(tau).saturating_sub(1).min(max_first)
 }
 
+/// The knot span whose cubic a pairwise row evaluates for a later vehicle
+/// at `tau`, with its window starting at control point `first`
+/// ([`window_for`]): the true span, clamped to the window's three.
+pub fn window_span(knots: &Knots, first: usize, tau: f64) -> usize {
+    knots.span(tau).clamp(first, first + SEP_WINDOW - 4)
+}
+
 /// A pairwise row whose later vehicle, at a trajectory's durations, lies
 /// outside the control-point window its build gave it
 /// ([`window_for`]): the row evaluates the window's nearest polynomial
@@ -578,8 +634,19 @@ impl Problem4 {
     /// whose later vehicle's tau passes 1 (the arrival order swapped) are
     /// not windows' misses and are left out.
     pub fn window_misses(&self, start: &[Trajectory], traj: &[Trajectory]) -> Vec<WindowMiss> {
+        self.window_misses_of(&self.pair_rows(start, self.separation_margin), start, traj)
+    }
+
+    /// [`Problem4::window_misses`] of the pairwise rows `rows` of a build
+    /// around `start` (its `pair_rows(start, separation_margin)`).
+    pub fn window_misses_of(
+        &self,
+        rows: &[PairPoint],
+        start: &[Trajectory],
+        traj: &[Trajectory],
+    ) -> Vec<WindowMiss> {
         let mut out = Vec::new();
-        for p in self.pair_rows(start, self.separation_margin) {
+        for &p in rows {
             let (e, l) = self.early_late(p.j, p.k);
             let first = window_for(&self.knots, p.frac * start[e].duration / start[l].duration);
             let tau = p.frac * traj[e].duration / traj[l].duration;
@@ -589,7 +656,7 @@ impl Problem4 {
                 continue;
             }
             let span = self.knots.span(tau);
-            let used = span.clamp(first, first + SEP_WINDOW - 4);
+            let used = window_span(&self.knots, first, tau);
             if used == span {
                 continue;
             }

@@ -732,13 +732,15 @@ fn refinement_places(
     out
 }
 
-/// For refinement: per vehicle, the points `(tau, path term index)` to
-/// add: for each path term, the argmins of its continuous minima violated
-/// by more than `dip_tol` (scaled units) between the samples `i / fine`,
-/// and the worst and quarter points of every run of samples violated by
-/// more than `tol` ([`refinement_places`]). With `dip_tol` the check's
-/// tolerance, a dip the check accepts adds no row (a row there moves the
-/// next dips and costs rounds).
+/// For refinement: per vehicle, the rows `(tau, path term index, row
+/// index)` to add: for each row of each path term, the argmins of its
+/// continuous minima violated by more than `dip_tol` (scaled units)
+/// between the samples `i / fine`, and the worst and quarter points of
+/// every run of samples where it is violated by more than `tol`
+/// ([`refinement_places`]). Only the violated row goes in at a place (a
+/// speed bound, not the whole flight envelope): the term's other rows hold
+/// there. With `dip_tol` the check's tolerance, a dip the check accepts
+/// adds no row (a row there moves the next dips and costs rounds).
 pub fn refinement_points(
     mission: &Mission,
     terms: &TermSet,
@@ -746,7 +748,7 @@ pub fn refinement_points(
     fine: usize,
     tol: f64,
     dip_tol: f64,
-) -> Vec<Vec<(f64, usize)>> {
+) -> Vec<Vec<(f64, usize, usize)>> {
     traj.iter()
         .enumerate()
         .map(|(j, t)| {
@@ -760,15 +762,19 @@ pub fn refinement_points(
                     continue;
                 }
                 let table = path_values(&**term, j, &states);
-                let worst = worst_per_sample(&term.rows(j), &table);
+                let rows = term.rows(j);
                 let d = path_dips(&**term, j, t, &xs, &table, mission.g);
-                out.extend(
-                    refinement_places(&xs, &worst, &d, tol, dip_tol)
-                        .into_iter()
-                        .map(|tau| (tau, ti)),
-                );
+                for (ri, r) in rows.iter().enumerate() {
+                    let worst: Vec<f64> = table.samples().map(|v| r.violation(v[ri])).collect();
+                    let dr: Vec<(usize, Dip)> = d.iter().filter(|x| x.0 == ri).cloned().collect();
+                    out.extend(
+                        refinement_places(&xs, &worst, &dr, tol, dip_tol)
+                            .into_iter()
+                            .map(|tau| (tau, ti, ri)),
+                    );
+                }
             }
-            out.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            out.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
             out
         })
         .collect()

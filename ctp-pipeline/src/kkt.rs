@@ -34,10 +34,21 @@ use std::collections::HashMap;
 /// (`refinement`).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Refinement {
-    /// `(vehicle, tau, path term index)`.
-    pub path: Vec<(usize, f64, usize)>,
+    /// The path rows.
+    pub path: Vec<PathRow>,
     /// `(pair term index, first vehicle, second vehicle, t / T_early)`.
     pub pair: Vec<(usize, usize, usize, f64)>,
+}
+
+/// A path refinement row as a solution file records it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum PathRow {
+    /// `[vehicle, tau, path term index, row index]`: one row of the term.
+    Row(usize, f64, usize, usize),
+    /// `[vehicle, tau, path term index]`: every row of the term (a file
+    /// whose refinement points carry whole terms).
+    Term(usize, f64, usize),
 }
 
 impl Refinement {
@@ -48,7 +59,10 @@ impl Refinement {
                 .extra_points
                 .iter()
                 .enumerate()
-                .flat_map(|(j, pts)| pts.iter().map(move |&(tau, k)| (j, tau, k)))
+                .flat_map(|(j, pts)| {
+                    pts.iter()
+                        .map(move |&(tau, k, r)| PathRow::Row(j, tau, k, r))
+                })
                 .collect(),
             pair: p4
                 .extra_pair_points
@@ -65,11 +79,24 @@ impl Refinement {
             p4.terms.vehicle.len(),
             p4.terms.pair.len(),
         );
-        for &(j, tau, k) in &self.path {
-            if j >= nv || k >= np {
+        for p in &self.path {
+            let (j, tau, k, row) = match *p {
+                PathRow::Row(j, tau, k, r) => (j, tau, k, Some(r)),
+                PathRow::Term(j, tau, k) => (j, tau, k, None),
+            };
+            if j >= nv || k >= np || !p4.terms.vehicle[k].applies(j) {
                 return Err(format!("a refinement point names vehicle {j}, term {k}"));
             }
-            p4.add_points(j, &[(tau, k)]);
+            let n_rows = p4.terms.vehicle[k].rows(j).len();
+            match row {
+                Some(r) if r >= n_rows => {
+                    return Err(format!(
+                        "a refinement point names row {r} of term {k}, which has {n_rows} rows"
+                    ))
+                }
+                Some(r) => p4.add_points(j, &[(tau, k, r)]),
+                None => p4.add_points(j, &(0..n_rows).map(|r| (tau, k, r)).collect::<Vec<_>>()),
+            };
         }
         for &(term, j, k, frac) in &self.pair {
             if term >= npair || j >= nv || k >= nv {
@@ -285,5 +312,74 @@ fn side(mult: f64, v: f64, lo: f64, hi: f64) -> f64 {
         m * (bound - v).abs()
     } else {
         m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenario1() -> (Scenario, Problem4) {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/scenario1.json");
+        let sc = Scenario::load(path).unwrap();
+        let p4 = problem4(&sc, &SolveOptions::default()).unwrap();
+        (sc, p4)
+    }
+
+    /// The envelope's term index and its rows for vehicle 0.
+    fn envelope(p4: &Problem4) -> (usize, usize) {
+        let k = p4
+            .terms
+            .vehicle
+            .iter()
+            .position(|t| t.name() == "envelope")
+            .unwrap();
+        (k, p4.terms.vehicle[k].rows(0).len())
+    }
+
+    #[test]
+    fn a_refinement_row_adds_that_row_and_the_record_rebuilds_it() {
+        let (_, mut p4) = scenario1();
+        let start = p4.initial_guess();
+        let n0 = p4.build(&start).unwrap().num_cons();
+        let (k, n_rows) = envelope(&p4);
+        assert!(n_rows > 1);
+        // one row of the envelope at one place: one constraint, that row
+        let rec = Refinement {
+            path: vec![PathRow::Row(0, 0.123_4, k, 1)],
+            pair: vec![],
+        };
+        rec.apply(&mut p4).unwrap();
+        let nlp = p4.build(&start).unwrap();
+        assert_eq!(nlp.num_cons(), n0 + 1);
+        let row = p4.terms.vehicle[k].rows(0)[1].name.clone();
+        let name = format!("{}.{row}[tau=0.123400]", p4.mission.vehicles[0].name);
+        assert!(nlp.row_specs().iter().any(|r| r.name == name), "{name}");
+        // the record of the problem says the same, through JSON
+        let again = Refinement::of(&p4);
+        let json = serde_json::to_value(&again).unwrap();
+        assert_eq!(serde_json::from_value::<Refinement>(json).unwrap(), rec);
+        // a second row at the same place joins the first
+        p4.add_points(0, &[(0.123_4, k, 0), (0.123_4, k, 1)]);
+        assert_eq!(p4.build(&start).unwrap().num_cons(), n0 + 2);
+    }
+
+    #[test]
+    fn a_whole_term_record_adds_every_row_and_bad_rows_are_refused() {
+        let (_, mut p4) = scenario1();
+        let start = p4.initial_guess();
+        let n0 = p4.build(&start).unwrap().num_cons();
+        let (k, n_rows) = envelope(&p4);
+        let old: Refinement =
+            serde_json::from_str(&format!(r#"{{"path": [[0, 0.2512, {k}]], "pair": []}}"#))
+                .unwrap();
+        old.apply(&mut p4).unwrap();
+        assert_eq!(p4.build(&start).unwrap().num_cons(), n0 + n_rows);
+        let bad = Refinement {
+            path: vec![PathRow::Row(0, 0.5, k, n_rows)],
+            pair: vec![],
+        };
+        let err = bad.apply(&mut p4).unwrap_err();
+        assert!(err.contains("row"), "{err}");
     }
 }

@@ -661,19 +661,22 @@ fn carry_named<'a>(
 }
 
 /// The refinement points of `p4`'s terms that rows of `m` name: a row
-/// `{vehicle}.{row}[tau=x]` of a path term is the point `(x, term)` of that
-/// vehicle, a row `{term}[{a},{b}][tau=x]` (or `{term}[{a},{b}].{row}[..]`)
+/// `{vehicle}.{row}[tau=x]` of a path term is the row `(x, term, row)` of
+/// that vehicle, a row `{term}[{a},{b}][tau=x]` (or `{term}[{a},{b}].{row}[..]`)
 /// of a pairwise term the pair point at `frac = x`. Rows of terms or
 /// vehicles the problem does not have are left out.
-pub fn named_points(p4: &Problem4, m: &Multipliers) -> (Vec<Vec<(f64, usize)>>, Vec<PairPoint>) {
+pub fn named_points(
+    p4: &Problem4,
+    m: &Multipliers,
+) -> (Vec<Vec<ctp_model::problems::RefinementRow>>, Vec<PairPoint>) {
     use ctp_model::declare::{pair_label, pair_row_name, row_name, Kind};
     let ms = &p4.mission;
-    let mut path: HashMap<String, (usize, usize)> = HashMap::new();
+    let mut path: HashMap<String, (usize, usize, usize)> = HashMap::new();
     for (j, v) in ms.vehicles.iter().enumerate() {
         for (ti, term) in p4.terms.vehicle.iter().enumerate() {
             if term.kind() == Kind::Path && term.applies(j) {
-                for r in term.rows(j) {
-                    path.insert(row_name(&v.name, &r.name, None), (j, ti));
+                for (ri, r) in term.rows(j).iter().enumerate() {
+                    path.insert(row_name(&v.name, &r.name, None), (j, ti, ri));
                 }
             }
         }
@@ -706,9 +709,9 @@ pub fn named_points(p4: &Problem4, m: &Multipliers) -> (Vec<Vec<(f64, usize)>>, 
         if !(tau > 0.0 && tau < 1.0) {
             continue;
         }
-        if let Some(&(j, ti)) = path.get(base) {
-            if !points[j].contains(&(tau, ti)) {
-                points[j].push((tau, ti));
+        if let Some(&(j, ti, ri)) = path.get(base) {
+            if !points[j].contains(&(tau, ti, ri)) {
+                points[j].push((tau, ti, ri));
             }
         } else if let Some(&(term, j, k)) = pair.get(base) {
             pairs.push(PairPoint {
@@ -881,6 +884,9 @@ struct FlatRun<'a> {
     stages: Vec<StageReport>,
     /// The last solve's NLP and outcome, and its collocation intervals.
     last: Option<(Problem, Outcome, usize)>,
+    /// The last solve's pairwise rows that its solution evaluates outside
+    /// their window (the durations moved from `last_start`'s).
+    misses: Vec<ctp_model::problems::WindowMiss>,
     added: usize,
     exhausted: bool,
     scenario_hash: String,
@@ -906,6 +912,7 @@ impl<'a> FlatRun<'a> {
             p4,
             stages: Vec::new(),
             last: None,
+            misses: Vec::new(),
             added: 0,
             exhausted: false,
             scenario_hash: scenario.content_hash(),
@@ -940,16 +947,14 @@ impl<'a> FlatRun<'a> {
         // stage is built again from the full check (bent if needed) and
         // solved again.
         let mut full_check = false;
-        let (nlp, n_c, mut out) = loop {
-            let nlp = self.build_finite(&describe, full_check)?;
+        let (nlp, n_c, mut out, pairs) = loop {
+            let (nlp, pairs) = self.build_finite(&describe, full_check)?;
             if !full_check {
                 (self.on_stage)(&format!(
                     "{describe}: {} variables, {} constraints ({} pairwise)",
                     nlp.num_vars(),
                     nlp.num_cons(),
-                    self.p4
-                        .pair_rows(&self.traj, self.p4.separation_margin)
-                        .len()
+                    pairs.len()
                 ));
             }
             let n_c = self.p4.discretization.collocation_intervals;
@@ -982,7 +987,7 @@ impl<'a> FlatRun<'a> {
                 full_check = true;
                 continue;
             }
-            break (nlp, n_c, out);
+            break (nlp, n_c, out, pairs);
         };
         self.clock.record(&out);
         if out.status == Status::EvaluationError && out.x.len() == nlp.num_vars() {
@@ -994,13 +999,16 @@ impl<'a> FlatRun<'a> {
         report.warm_start_only = coarse;
         self.stages.push(report);
         self.last_start = self.traj.clone();
+        self.misses.clear();
         if out.x.iter().all(|v| v.is_finite()) {
             self.traj = self.p4.decode(&out.x);
             // pairwise rows whose later vehicle left its window as the
             // durations moved
-            let misses = self.p4.window_misses(&self.last_start, &self.traj);
-            if !misses.is_empty() {
-                (self.on_stage)(&window_note(&misses));
+            self.misses = self
+                .p4
+                .window_misses_of(&pairs, &self.last_start, &self.traj);
+            if !self.misses.is_empty() {
+                (self.on_stage)(&window_note(&self.misses));
             }
         }
         self.last = Some((nlp, out, n_c));
@@ -1011,19 +1019,25 @@ impl<'a> FlatRun<'a> {
     /// every term is finite with finite first derivatives (and second ones,
     /// with `second`) at the start: if not, the start is bent
     /// deterministically (up to three times, further each time) and the
-    /// offending terms are named if that does not help.
-    fn build_finite(&mut self, describe: &str, second: bool) -> Result<Problem, CtpError> {
+    /// offending terms are named if that does not help. Returns the NLP
+    /// and its pairwise rows.
+    fn build_finite(
+        &mut self,
+        describe: &str,
+        second: bool,
+    ) -> Result<(Problem, Vec<PairPoint>), CtpError> {
         let mut reverted = false;
         loop {
             for attempt in 0..=3 {
-                let nlp = self.p4.build(&self.traj)?;
+                let pairs = self.p4.pair_rows(&self.traj, self.p4.separation_margin);
+                let nlp = self.p4.build_with_pairs(&self.traj, &pairs)?;
                 let bad = if second {
                     nlp.non_finite_terms(nlp.initial_point())
                 } else {
                     nlp.non_finite_first_order(nlp.initial_point())
                 };
                 if bad.is_empty() {
-                    return Ok(nlp);
+                    return Ok((nlp, pairs));
                 }
                 let what = describe_non_finite(&bad, &self.p4, &self.traj);
                 if attempt == 3 {
@@ -1114,13 +1128,10 @@ impl<'a> FlatRun<'a> {
     /// outside its window.
     fn windows_left_within_reach(&self) -> bool {
         let half = self.p4.separation_margin / 2.0;
-        self.p4
-            .window_misses(&self.last_start, &self.traj)
-            .iter()
-            .any(|m| {
-                let term = &*self.p4.terms.pair[m.point.term];
-                m.distance_m < ctp_model::declare::DynPairTerm::reach(term) + half
-            })
+        self.misses.iter().any(|m| {
+            let term = &*self.p4.terms.pair[m.point.term];
+            m.distance_m < ctp_model::declare::DynPairTerm::reach(term) + half
+        })
     }
 
     /// Add the refinement points that the rows of `m` name (`[tau=x]`, of
@@ -1189,7 +1200,7 @@ impl<'a> FlatRun<'a> {
             // the pairwise rows whose later vehicle left its window as the
             // durations moved in the last solve: the rebuild places their
             // windows at the new durations
-            let moved = self.p4.window_misses(&self.last_start, &self.traj).len();
+            let moved = self.misses.len();
             pending = new + new_pairs + reach_new + moved > 0;
             if !pending {
                 break;
@@ -1233,7 +1244,7 @@ impl<'a> FlatRun<'a> {
         })?;
         let multipliers = Multipliers::of(&nlp, &out, n_c);
         let time_limited = self.clock.limited;
-        let window_misses = self.p4.window_misses(&self.last_start, &self.traj).len();
+        let window_misses = self.misses.len();
         Ok(SolveReport {
             mission,
             solver: self.opts.solver.clone(),
@@ -1526,7 +1537,7 @@ pub fn final_grid_nlp(
     let traj = p4.initial_guess();
     let mut run = FlatRun::new(opts, solver, p4, traj, on_stage, scenario);
     let n_c = run.p4.discretization.collocation_intervals;
-    let nlp = run.build_finite(&format!("grid N_c = {n_c}"), false)?;
+    let (nlp, _) = run.build_finite(&format!("grid N_c = {n_c}"), false)?;
     Ok((run.p4, nlp))
 }
 
