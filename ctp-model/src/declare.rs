@@ -933,6 +933,14 @@ pub struct NodePairPlace {
 
 /// Number of control points of the later vehicle a flat pairwise row reads.
 pub const SEP_WINDOW: usize = 6;
+
+/// The knot span whose cubic a pairwise row evaluates for a later vehicle
+/// at `tau`, with its window starting at control point `first`
+/// ([`crate::problems::window_for`]): the true span, clamped to the
+/// window's three. The row kernel and the window-miss count both use it.
+pub fn window_span(knots: &Knots, first: usize, tau: f64) -> usize {
+    knots.span(tau).clamp(first, first + SEP_WINDOW - 4)
+}
 /// Nodes of the later vehicle a collocation pairwise row reads.
 pub const NODE_WINDOW: usize = 4;
 
@@ -1087,7 +1095,7 @@ struct FlatPair<T> {
 
 impl<T> FlatPair<T> {
     fn late_span(&self, tau: f64) -> usize {
-        crate::problems::window_span(&self.place.late_knots, self.place.late_first, tau)
+        window_span(&self.place.late_knots, self.place.late_first, tau)
     }
     fn map_for_span(&self, span: usize) -> [[f64; 32]; 17] {
         let pe: [[f64; 12]; 3] = spline_inputs(&self.place.early.n);

@@ -14,8 +14,8 @@
 
 use crate::bspline::{Knots, Spline, SplinePoint};
 use crate::declare::{
-    add_duration_terms, pair_label, pair_row_specs, place_tag, row_name, vehicle_row_specs, Kind,
-    PairPlace, TermSet, SEP_WINDOW,
+    add_duration_terms, pair_label, pair_row_specs, place_tag, row_name, vehicle_row_specs,
+    window_span, Kind, PairPlace, TermSet, SEP_WINDOW,
 };
 use crate::flatness::{dynamics, flat_state, Controls, FlatState, State};
 pub use crate::geometry::dist3;
@@ -599,13 +599,6 @@ impl Problem4 {
 pub fn window_for(knots: &Knots, tau: f64) -> usize {
     let max_first = knots.num_control_points() - SEP_WINDOW;
     knots.span(tau).saturating_sub(1).min(max_first)
-}
-
-/// The knot span whose cubic a pairwise row evaluates for a later vehicle
-/// at `tau`, with its window starting at control point `first`
-/// ([`window_for`]): the true span, clamped to the window's three.
-pub fn window_span(knots: &Knots, first: usize, tau: f64) -> usize {
-    knots.span(tau).clamp(first, first + SEP_WINDOW - 4)
 }
 
 /// A pairwise row whose later vehicle, at a trajectory's durations, lies
