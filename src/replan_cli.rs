@@ -187,6 +187,9 @@ pub fn run(a: ReplanArgs) -> Result<(), Fail> {
     let (sha, parent, multipliers) = load_parent(&sc, &plan)?;
     let events = load_events(&event)?;
     let derived = ctp::replan::derive(&sc, &parent, multipliers.as_ref(), &sha, at, &events)?;
+    for n in &derived.notes {
+        println!("measured state beyond the mission's limits, the start put on them: {n}");
+    }
     let mut opts = SolveOptions {
         solver,
         time_limit_s: time_limit,
