@@ -582,11 +582,7 @@ impl Report {
                     "| {c} | {nv} | {nc} | {m} | {} | {verdict} | {} | {} | {} | {}, {}, {}, {}, {} | {} | {} | {gap} | {} |",
                     r.backend,
                     r.status,
-                    match r.check_holds {
-                        Some(true) => "holds",
-                        Some(false) => "fails",
-                        None => "-",
-                    },
+                    check_word(r.check_holds),
                     r.iterations,
                     e[0],
                     e[1],
@@ -649,11 +645,7 @@ impl Report {
                 r.case,
                 r.backend,
                 r.status,
-                match r.check_holds {
-                    Some(true) => "holds",
-                    Some(false) => "fails",
-                    None => "-",
-                },
+                check_word(r.check_holds),
                 w.worst_violation,
                 w.worst.as_deref().unwrap_or("-"),
                 w.certified_violation,
@@ -701,5 +693,14 @@ fn fmt_num(x: f64, digits: usize) -> String {
         format!("{x:.digits$}")
     } else {
         "-".into()
+    }
+}
+
+/// The check's verdict of a run as the report tables write it.
+fn check_word(holds: Option<bool>) -> &'static str {
+    match holds {
+        Some(true) => "holds",
+        Some(false) => "fails",
+        None => "-",
     }
 }
