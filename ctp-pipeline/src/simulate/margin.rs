@@ -232,7 +232,8 @@ pub(super) fn relax(
     ramp_terms(sc, base, dm, tight_h, m, &needs)
 }
 
-/// The name of aircraft `j`'s altitude ramp term: `h_margin_{j}`.
+/// The prefix of the altitude ramp terms: `simulate_h_ramp_hi{j}` and
+/// `simulate_h_ramp_lo{j}` for aircraft `j`.
 pub(super) const RAMP: &str = "simulate_h_ramp_";
 
 /// With the altitude bounds of `sc` relaxed from `tight` for the measured
