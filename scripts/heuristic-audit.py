@@ -24,6 +24,7 @@ CASES = {
     "cross6s1": ["--vehicles", "6", "--layout", "crossing", "--seed", "1"],
     "lanes8": ["--vehicles", "8", "--seed", "1"],
     "cross8": ["--vehicles", "8", "--layout", "crossing", "--seed", "1"],
+    "cross8s2": ["--vehicles", "8", "--layout", "crossing", "--seed", "2"],
     "lanes16": ["--vehicles", "16", "--seed", "1"],
     "cross16": ["--vehicles", "16", "--layout", "crossing", "--seed", "1"],
     "lanes32": ["--vehicles", "32", "--seed", "1"],
@@ -34,6 +35,7 @@ CASES = {
 CONFIGS = {
     "default": [],
     "eigen off (shift)": ["hessian_modification=shift"],
+    "reduced Hessian model": ["hessian_modification=reduced"],
     "convexify off": ["convexify=false"],
     "feasibility steps off": ["feasibility_steps=false"],
     "elastic step unbounded": ["elastic_step_bound=1e9"],

@@ -5,6 +5,9 @@ use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
 use faer::{Mat, MatRef, Par, Side};
 
+mod reduced;
+pub use reduced::{modify_reduced, ReducedPart};
+
 /// A reusable `L L'` factorization of a dense symmetric `n x n` matrix.
 pub struct Cholesky {
     /// `L` in the lower triangle (column-major; the upper part is stale).

@@ -184,9 +184,9 @@ pub const SQP: &[Spec] = &[
     ),
     spec(
         "hessian_modification",
-        Kind::Choice(&["eigen", "shift"]),
+        Kind::Choice(&["eigen", "reduced", "shift"]),
         "eigen",
-        "how the dense path makes an indefinite exact Hessian positive definite: eigen raises the eigenvalues below a floor (1e-8 of the largest diagonal) to their absolute value, per connected block, leaving every other direction exact (near feasibility, l1 violation up to convexify_max_viol, the blocks that rho J_A'J_A makes positive definite take that instead, with convexify); shift adds rho J_A'J_A (option convexify) and delta I; the sparse path always shifts",
+        "how the dense path makes an indefinite exact Hessian positive definite: eigen raises the eigenvalues below a floor (1e-8 of the largest diagonal) to their absolute value, per connected block, leaving every other direction exact (near feasibility, l1 violation up to convexify_max_viol, the blocks that rho J_A'J_A makes positive definite take that instead, with convexify); reduced is eigen with, near feasibility (with convexify), the smallest positive semidefinite term in the range of the active rows' gradients in place of rho J_A'J_A, so that the reduced Hessian on their null space stays exact (docs/solvers.md); shift adds rho J_A'J_A (option convexify) and delta I; the sparse path always shifts",
     ),
     spec(
         "convexify",

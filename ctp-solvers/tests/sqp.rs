@@ -1134,3 +1134,86 @@ fn unbounded_problem_does_not_converge() {
         out.status, out.iterations, out.x
     );
 }
+
+/// `-x^2 + 3 x y + 2 y^2 - y`: indefinite (eigenvalues of its Hessian
+/// `[[-2, 3], [3, 4]]` are `1 -+ sqrt 18`), positive curvature 8 along
+/// `x - y = 1`.
+struct Saddle;
+impl Term<2> for Saddle {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 2], out: &mut Out<'_, S>) {
+        out.set(
+            0,
+            -x[0] * x[0] + x[0] * x[1] * 3.0 + x[1] * x[1] * 2.0 - x[1],
+        );
+    }
+}
+
+/// `x - y`.
+struct Diff;
+impl Term<2> for Diff {
+    fn outputs(&self) -> usize {
+        1
+    }
+    fn eval<S: Scalar>(&self, x: &[S; 2], out: &mut Out<'_, S>) {
+        out.set(0, x[0] - x[1]);
+    }
+}
+
+/// `hessian_modification = reduced`: the indefinite Hessian is made
+/// positive definite by a term along the active row's normal only, so on
+/// the row the QP is the exact one (one Newton step once feasible), and
+/// the multiplier is corrected for the term: on `x - y = 1` the minimum
+/// is `(1, 0)` with `f = -1` and `lambda = 2`.
+#[test]
+fn the_reduced_model_keeps_the_exact_curvature_along_the_active_rows() {
+    let mut b = ProblemBuilder::new();
+    let x = b.add_var(var("x", -INF, INF, 0.5));
+    let y = b.add_var(var("y", -INF, INF, -0.5));
+    b.add_objective("f", Saddle, [x, y]);
+    b.add_constraint("c", Diff, [x, y], vec![RowSpec::eq("c", 1.0)]);
+    let p = b.build().unwrap();
+    let out = solve(
+        &p,
+        &Settings::default().with_option("hessian_modification", "reduced"),
+    );
+    assert_eq!(out.status, Status::Converged, "{}", out.message);
+    assert!(
+        (out.x[0] - 1.0).abs() < 1e-8 && out.x[1].abs() < 1e-8,
+        "{:?}",
+        out.x
+    );
+    assert!((out.objective + 1.0).abs() < 1e-12);
+    assert!((out.lambda[0] - 2.0).abs() < 1e-8, "{:?}", out.lambda);
+    assert_eq!(out.counters.get("reduced_hessian_models"), Some(&1));
+    assert_eq!(out.counters.get("reduced_hessian_null_modified"), None);
+    // feasible start, quadratic objective: the first QP is the exact one
+    assert_eq!(out.iterations, 1, "{:?}", out.history);
+    // the plain eigenvalue modification changes the curvature along the
+    // row (convexification off: rho J'J would fix this small case)
+    let eig = solve(&p, &Settings::default().with_option("convexify", "false"));
+    assert_eq!(eig.status, Status::Converged, "{}", eig.message);
+    assert!(eig.iterations > 1, "{:?}", eig.history);
+    assert_eq!(eig.counters.get("reduced_hessian_models"), None);
+}
+
+/// The suite's problems with `hessian_modification = reduced`.
+#[test]
+fn suite_reduced_hessian_model() {
+    let mut failures = Vec::new();
+    for sp in ctp_solvers::suite::problems() {
+        let settings = Settings::default().with_option("hessian_modification", "reduced");
+        let out = Sqp.solve(&sp.problem, &settings, None).expect("an outcome");
+        check_outcome_shape(&sp.problem, &out);
+        if let Err(e) = ctp_solvers::suite::check(&out, &sp.expected) {
+            failures.push(format!("{}: {e}", sp.name));
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "suite failures:\n{}",
+        failures.join("\n")
+    );
+}

@@ -10,7 +10,14 @@
 //!    (option `convexify_max_viol`, `convexify`), where the active set
 //!    has settled, the blocks that are not positive definite first get
 //!    `rho J_A'J_A` from their own rows of `A`
-//!    ([`crate::dense::convexify_blocks`]).
+//!    ([`crate::dense::convexify_blocks`]). With
+//!    `hessian_modification = reduced` the blocks near feasibility get
+//!    instead the smallest positive semidefinite term in the range of
+//!    their active rows' gradients that makes them positive definite
+//!    ([`crate::dense::modify_reduced`]): the reduced Hessian on the
+//!    rows' null space stays exact where it is positive definite, with no
+//!    `rho` to find (none works where the active rows of neighbouring
+//!    samples are nearly dependent).
 //! 3. Otherwise (`hessian_modification = shift`, and always on the sparse
 //!    path; option `convexify`) `H + rho J_A'J_A` for increasing `rho`,
 //!    with `A` the equality rows, the rows and bounds with a nonzero
@@ -109,6 +116,15 @@ pub(super) enum Reg {
     /// Eigenvalues raised, by at most `added`
     /// ([`crate::dense::modify_eigen`]).
     Eigen { added: f64 },
+    /// The exact reduced Hessian kept on the null space of the rows
+    /// `rows` (the normals of `parts`) and the unit variables of `parts`,
+    /// eigenvalues raised by at most `added`
+    /// ([`crate::dense::modify_reduced`]).
+    Reduced {
+        parts: Vec<crate::dense::ReducedPart>,
+        rows: Vec<usize>,
+        added: f64,
+    },
     /// `H + rho (J_A'J_A + sum_{j in V} e_j e_j') + delta I`.
     Convex {
         rho: f64,
@@ -126,6 +142,7 @@ impl Reg {
             Reg::None => "-".to_string(),
             Reg::Delta(d) => format!("{:.1}", d.log10()),
             Reg::Eigen { added, .. } => format!("e{:.1}", added.log10()),
+            Reg::Reduced { added, .. } => format!("r{:.1}", added.log10()),
             Reg::Convex { rho, delta, .. } => {
                 if *delta > 0.0 {
                     format!("{:.1}c", delta.log10())
@@ -330,6 +347,9 @@ impl SqpRun<'_> {
     /// else (or where that fails) the eigenvalue modification.
     fn eigen_model(&self, hbuf: &mut [f64], hmax: f64, min_pivot: f64) -> Reg {
         let n = self.n;
+        // (a floor of 1e-6 or more of the largest diagonal raised true
+        // small curvatures too; see docs/solvers.md)
+        let floor = 1e-8 * hmax.max(1.0);
         if self.opts.convexify && self.viol_l1(&self.c) <= self.opts.convexify_max_viol {
             let (rows, vars) = self.convexify_set();
             let normals: Vec<(Vec<usize>, Vec<f64>)> = rows
@@ -342,7 +362,13 @@ impl SqpRun<'_> {
                     )
                 })
                 .collect();
-            if let Some((rho, used, uvars)) =
+            if self.opts.reduced {
+                if let Some(reg) =
+                    self.reduced_model(hbuf, (floor, min_pivot), &normals, rows, &vars)
+                {
+                    return reg;
+                }
+            } else if let Some((rho, used, uvars)) =
                 crate::dense::convexify_blocks(hbuf, n, min_pivot, &normals, &vars)
             {
                 return Reg::Convex {
@@ -353,11 +379,33 @@ impl SqpRun<'_> {
                 };
             }
         }
-        // (a floor of 1e-6 or more of the largest diagonal raised true
-        // small curvatures too; see docs/solvers.md)
-        let floor = 1e-8 * hmax.max(1.0);
         let (_, added) = crate::dense::modify_eigen(hbuf, n, floor);
         Reg::Eigen { added }
+    }
+
+    /// `hessian_modification = reduced` on `hbuf`: the modification of
+    /// [`crate::dense::modify_reduced`] over the active `normals` (of the
+    /// rows `rows`) and bound variables `vars`, checked by a Cholesky;
+    /// `None` (with `hbuf` unchanged) where it fails.
+    fn reduced_model(
+        &self,
+        hbuf: &mut [f64],
+        (floor, min_pivot): (f64, f64),
+        normals: &[(Vec<usize>, Vec<f64>)],
+        rows: Vec<usize>,
+        vars: &[usize],
+    ) -> Option<Reg> {
+        let n = self.n;
+        let mut h = hbuf.to_vec();
+        let (parts, added) =
+            crate::dense::modify_reduced(&mut h, n, floor, min_pivot, normals, vars)?;
+        if !Cholesky::new(n).factor(&h, 0.0, min_pivot) {
+            return None;
+        }
+        hbuf.copy_from_slice(&h);
+        let null_modified = parts.iter().any(|p| p.null_modified);
+        self.emit(super::observe::Event::ReducedHessian { null_modified });
+        Some(Reg::Reduced { parts, rows, added })
     }
 
     /// The [`Reg`] of a [`regularize`] result, remembering its shift for
@@ -502,6 +550,10 @@ impl SqpRun<'_> {
     /// bounds active at the QP solution only (on the active face the added
     /// term is constant).
     pub(super) fn unshift_multipliers(&self, reg: &Reg, sol: &mut QpSol) {
+        if let Reg::Reduced { parts, rows, .. } = reg {
+            self.unshift_reduced(parts, rows, sol);
+            return;
+        }
         let Reg::Convex {
             rho,
             rows: crow,
@@ -525,6 +577,46 @@ impl SqpRun<'_> {
             let v = self.x[j] + sol.d[j];
             if near(v, xl[j]) || near(v, xu[j]) {
                 sol.z[j] += rho * sol.d[j];
+            }
+        }
+    }
+}
+
+impl SqpRun<'_> {
+    /// [`SqpRun::unshift_multipliers`] for [`Reg::Reduced`]: the
+    /// least-squares multipliers of the added term
+    /// ([`crate::dense::ReducedPart::correction`]) added to the rows and
+    /// bounds active at the QP solution.
+    fn unshift_reduced(
+        &self,
+        parts: &[crate::dense::ReducedPart],
+        rows: &[usize],
+        sol: &mut QpSol,
+    ) {
+        let (gl, gu) = self.nlp.con_bounds();
+        let (xl, xu) = self.nlp.var_bounds();
+        let near = |v: f64, b: f64| b.is_finite() && (v - b).abs() <= 1e-8 * (1.0 + b.abs());
+        for part in parts {
+            let gd = part.correction(&sol.d);
+            let at = |j: usize| part.local(j).map_or(0.0, |l| gd[l]);
+            for &r in &part.normals {
+                let i = rows[r];
+                let (mut dot, mut s2) = (0.0, 0.0);
+                for p in self.csr.ptr[i]..self.csr.ptr[i + 1] {
+                    let v = self.jac[self.csr.src[p]];
+                    dot += v * at(self.csr.col[p]);
+                    s2 += v * v;
+                }
+                let ci = self.c[i] + self.csr.row_dot(i, &self.jac, &sol.d);
+                if s2 > 0.0 && (near(ci, gl[i]) || near(ci, gu[i])) {
+                    sol.lambda[i] += dot / s2;
+                }
+            }
+            for &j in &part.unit {
+                let v = self.x[j] + sol.d[j];
+                if near(v, xl[j]) || near(v, xu[j]) {
+                    sol.z[j] += at(j);
+                }
             }
         }
     }

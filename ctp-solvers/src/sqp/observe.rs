@@ -56,6 +56,10 @@ pub enum Event<'a> {
     /// The Hessian model needed a modification (eigenvalues, shift or
     /// convexification) to be positive definite.
     HessianModified,
+    /// The model kept the exact reduced Hessian on the active rows' null
+    /// space (`hessian_modification = reduced`); `null_modified`: the
+    /// reduced Hessian itself was indefinite and was modified too.
+    ReducedHessian { null_modified: bool },
     /// One QP solved, or failed (`failure`: why; `infeasible`: its
     /// constraints admit no point).
     Qp {
@@ -289,7 +293,7 @@ fn describe(e: &Event<'_>) -> Option<(u8, String)> {
                 "sqp: {status} after {iterations} iterations ({qp_solves} QP solves, {seconds:.3} s): {message}"
             ),
         ),
-        Event::HessianModified | Event::Qp { .. } => return None,
+        Event::HessianModified | Event::ReducedHessian { .. } | Event::Qp { .. } => return None,
     })
 }
 
@@ -389,6 +393,12 @@ impl Observer for Counters {
             Event::Soc { .. } => self.add("second_order_corrections", 1),
             Event::SocAccepted => self.add("second_order_corrections_accepted", 1),
             Event::HessianModified => self.add("hessian_modifications", 1),
+            Event::ReducedHessian { null_modified } => {
+                self.add("reduced_hessian_models", 1);
+                if *null_modified {
+                    self.add("reduced_hessian_null_modified", 1);
+                }
+            }
             Event::ExactTail => self.add("exact_tail", 1),
             _ => {}
         }

@@ -25,6 +25,11 @@ pub(super) struct Options {
     /// Dense path: eigenvalue modification of an indefinite Hessian (else
     /// the `rho J_A'J_A` convexification and the diagonal shift).
     pub(super) eigen: bool,
+    /// Dense path, near feasibility (`convexify_max_viol`): the
+    /// eigenvalue modification that keeps the exact reduced Hessian on
+    /// the active rows' null space ([`crate::dense::modify_reduced`],
+    /// `hessian_modification = reduced`) in place of `rho J_A'J_A`.
+    pub(super) reduced: bool,
     pub(super) convexify: bool,
     /// Dense path: up to this l1 violation an indefinite exact Hessian is
     /// first convexified by `rho J_A'J_A` on its failing blocks
@@ -152,6 +157,7 @@ impl Default for Options {
             screening: true,
             soc: true,
             eigen: true,
+            reduced: false,
             convexify: true,
             convexify_max_viol: 1e-2,
             filter: true,
@@ -202,7 +208,10 @@ impl Options {
                 "second_order_correction" => o.soc = v.as_bool(),
                 "convexify" => o.convexify = v.as_bool(),
                 "convexify_max_viol" => o.convexify_max_viol = v.as_f64(),
-                "hessian_modification" => o.eigen = v.as_str() == "eigen",
+                "hessian_modification" => {
+                    o.eigen = v.as_str() != "shift";
+                    o.reduced = v.as_str() == "reduced";
+                }
                 "line_search" => o.filter = v.as_str() == "filter",
                 "penalty_init" => o.penalty_init = v.as_f64(),
                 "penalty_max" => o.penalty_max = v.as_f64(),
