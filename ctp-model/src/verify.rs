@@ -20,10 +20,10 @@ use crate::declare::{
 };
 use crate::flatness::{rk4_step, Controls, State};
 use crate::minima::{dips, margin, Dip};
-use crate::mission::Mission;
+use crate::mission::{Mission, Vehicle};
 use crate::problems::{dist3, PairPoint, Problem1, Trajectory};
 use crate::scaling::TIME;
-use crate::terms::{damage_probability, prd};
+use crate::terms::{damage_probability, prd, Radar};
 use serde::{Deserialize, Serialize};
 
 /// One checked condition that failed (or the worst of its kind).
@@ -239,7 +239,6 @@ fn check_sampled(
     traj: &[Trajectory],
     opt: &CheckOptions,
 ) -> CheckReport {
-    let g = mission.g;
     let n_c = opt.collocation_intervals.max(1);
     let fine = opt.refinement.max(1) * n_c;
     let mut acc = Acc {
@@ -248,92 +247,22 @@ fn check_sampled(
         list: Vec::new(),
     };
     let mut vals = Vec::new();
-    let mut vehicles = Vec::new();
     let mut objective_terms = Vec::new();
     let radars = mission.radar_models();
-    for (j, (v, t)) in mission.vehicles.iter().zip(traj).enumerate() {
-        let nm = &v.name;
-        if !(t.duration.is_finite() && t.duration > 0.0) {
-            let r = Row::at_least("T", 1e-9).scale(TIME).unit("s");
-            acc.row(|| format!("{nm}.T"), t.duration, &r);
-        }
-        // path terms on the fine grid, then the one-place terms and costs
-        let fine_states: Vec<VehicleAt<f64>> = (0..=fine)
-            .map(|i| state_at(t, i as f64 / fine as f64, g))
-            .collect();
-        for term in terms.vehicle.iter().filter(|x| x.applies(j)) {
-            let rows = term.rows(j);
-            let mut one = |s: &VehicleAt<f64>, acc: &mut Acc| {
-                term.values(j, s, &mut vals);
-                for (r, &x) in rows.iter().zip(&vals) {
-                    acc.row(|| row_name(nm, &r.name, None), x, r);
-                }
-            };
-            match term.kind() {
-                Kind::Path => {
-                    let table = path_values(&**term, j, &fine_states);
-                    for (s, vals) in fine_states.iter().zip(table.samples()) {
-                        for (r, &x) in rows.iter().zip(vals) {
-                            let name = || row_name(nm, &r.name, Some(&place_tag(s.tau, n_c)));
-                            acc.row(name, x, r);
-                        }
-                    }
-                    // the continuous minima between the samples
-                    let xs: Vec<f64> = fine_states.iter().map(|s| s.tau).collect();
-                    for (ri, d) in path_dips(&**term, j, t, &xs, &table, g) {
-                        if d.margin < 0.0 {
-                            let s = state_at(t, d.at, g);
-                            term.values(j, &s, &mut vals);
-                            let r = &rows[ri];
-                            acc.row(
-                                || row_name(nm, &r.name, Some(&place_tag(d.at, n_c))),
-                                vals[ri],
-                                r,
-                            );
-                        }
-                    }
-                }
-                Kind::Initial => one(&fine_states[0], &mut acc),
-                Kind::Terminal => one(&fine_states[fine], &mut acc),
-                Kind::RunningCost | Kind::TerminalCost | Kind::DurationCost => {
-                    let value = if term.kind() == Kind::RunningCost {
-                        (0..=n_c)
-                            .map(|n| {
-                                let w = if n == 0 || n == n_c { 0.5 } else { 1.0 } / n_c as f64;
-                                term.values(j, &fine_states[n * opt.refinement.max(1)], &mut vals);
-                                w * vals[0]
-                            })
-                            .sum()
-                    } else {
-                        term.values(j, &fine_states[fine], &mut vals);
-                        vals[0]
-                    };
-                    objective_terms.push(CostPart {
-                        term: term.name().to_string(),
-                        vehicle: nm.clone(),
-                        value,
-                    });
-                }
-            }
-        }
-        // figures of MODEL.md
-        let mut jprd = 0.0;
-        for n in 0..=n_c {
-            let w = if n == 0 || n == n_c { 0.5 } else { 1.0 } / n_c as f64;
-            jprd += w * prd(&t.spline.eval(n as f64 / n_c as f64).p, &radars);
-        }
-        let s1 = &fine_states[fine];
-        let rel = [s1.pos[0], s1.pos[1], s1.pos[2], s1.v, s1.gamma, s1.psi];
-        let damage = damage_probability(rel, &mission.weapon_for(j), g);
-        vehicles.push(VehicleFigures {
-            name: nm.clone(),
-            arrival_s: t.duration,
-            gamma_s: v.gamma_s,
-            mean_detection: jprd,
-            damage,
-            integration_deviation_m: 0.0,
-        });
-    }
+    let vehicles: Vec<VehicleFigures> = (mission.vehicles.iter().zip(traj).enumerate())
+        .map(|(j, (v, t))| {
+            let vehicle = (j, v, t);
+            check_vehicle(
+                mission,
+                terms,
+                vehicle,
+                opt,
+                &radars,
+                &mut acc,
+                &mut objective_terms,
+            )
+        })
+        .collect();
     // mission-wide duration terms
     for term in &terms.durations {
         for (bi, (vs, rows)) in term.blocks().iter().enumerate() {
@@ -343,8 +272,140 @@ fn check_sampled(
             }
         }
     }
-    // pairwise terms on the fine common-time grid and their continuous
-    // minima between its samples
+    check_pairs(mission, terms, traj, fine, &mut acc);
+    let closest = closest_approach(mission, terms, traj, fine);
+    let names: Vec<String> = mission.vehicles.iter().map(|v| v.name.clone()).collect();
+    let objective = objective_terms.iter().map(|c| c.value).sum();
+    acc.list
+        .sort_by(|a, b| b.scaled.total_cmp(&a.scaled).then(a.name.cmp(&b.name)));
+    CheckReport {
+        refinement: opt.refinement,
+        collocation_intervals: n_c,
+        objective,
+        vehicles,
+        min_separation_m: closest.as_ref().map_or(f64::INFINITY, |c| c.1),
+        min_separation_pair: closest.as_ref().map(|c| c.0.clone()),
+        min_separation_t_s: closest.map(|c| c.2),
+        max_violation: acc.max,
+        max_integration_deviation_m: 0.0,
+        objective_terms,
+        terms: terms.names(),
+        certificates: certify_terms(terms, traj, &names, opt.tolerance),
+        violations: acc.list,
+        tolerance: opt.tolerance,
+        integration_tolerance_m: opt.integration_tolerance_m,
+    }
+}
+
+/// Vehicle `j`'s rows on the fine grid (with the continuous minima of its
+/// path rows between the samples), its one-place rows, its cost terms
+/// (into `objective_terms`) and its figures of MODEL.md.
+fn check_vehicle(
+    mission: &Mission,
+    terms: &TermSet,
+    (j, v, t): (usize, &Vehicle, &Trajectory),
+    opt: &CheckOptions,
+    radars: &[Radar],
+    acc: &mut Acc,
+    objective_terms: &mut Vec<CostPart>,
+) -> VehicleFigures {
+    let g = mission.g;
+    let n_c = opt.collocation_intervals.max(1);
+    let fine = opt.refinement.max(1) * n_c;
+    let mut vals = Vec::new();
+    let nm = &v.name;
+    if !(t.duration.is_finite() && t.duration > 0.0) {
+        let r = Row::at_least("T", 1e-9).scale(TIME).unit("s");
+        acc.row(|| format!("{nm}.T"), t.duration, &r);
+    }
+    // path terms on the fine grid, then the one-place terms and costs
+    let fine_states: Vec<VehicleAt<f64>> = (0..=fine)
+        .map(|i| state_at(t, i as f64 / fine as f64, g))
+        .collect();
+    for term in terms.vehicle.iter().filter(|x| x.applies(j)) {
+        let rows = term.rows(j);
+        let mut one = |s: &VehicleAt<f64>, acc: &mut Acc| {
+            term.values(j, s, &mut vals);
+            for (r, &x) in rows.iter().zip(&vals) {
+                acc.row(|| row_name(nm, &r.name, None), x, r);
+            }
+        };
+        match term.kind() {
+            Kind::Path => {
+                let table = path_values(&**term, j, &fine_states);
+                for (s, vals) in fine_states.iter().zip(table.samples()) {
+                    for (r, &x) in rows.iter().zip(vals) {
+                        let name = || row_name(nm, &r.name, Some(&place_tag(s.tau, n_c)));
+                        acc.row(name, x, r);
+                    }
+                }
+                // the continuous minima between the samples
+                let xs: Vec<f64> = fine_states.iter().map(|s| s.tau).collect();
+                for (ri, d) in path_dips(&**term, j, t, &xs, &table, g) {
+                    if d.margin < 0.0 {
+                        let s = state_at(t, d.at, g);
+                        term.values(j, &s, &mut vals);
+                        let r = &rows[ri];
+                        acc.row(
+                            || row_name(nm, &r.name, Some(&place_tag(d.at, n_c))),
+                            vals[ri],
+                            r,
+                        );
+                    }
+                }
+            }
+            Kind::Initial => one(&fine_states[0], acc),
+            Kind::Terminal => one(&fine_states[fine], acc),
+            Kind::RunningCost | Kind::TerminalCost | Kind::DurationCost => {
+                let value = if term.kind() == Kind::RunningCost {
+                    (0..=n_c)
+                        .map(|n| {
+                            let w = if n == 0 || n == n_c { 0.5 } else { 1.0 } / n_c as f64;
+                            term.values(j, &fine_states[n * opt.refinement.max(1)], &mut vals);
+                            w * vals[0]
+                        })
+                        .sum()
+                } else {
+                    term.values(j, &fine_states[fine], &mut vals);
+                    vals[0]
+                };
+                objective_terms.push(CostPart {
+                    term: term.name().to_string(),
+                    vehicle: nm.clone(),
+                    value,
+                });
+            }
+        }
+    }
+    // figures of MODEL.md
+    let mut jprd = 0.0;
+    for n in 0..=n_c {
+        let w = if n == 0 || n == n_c { 0.5 } else { 1.0 } / n_c as f64;
+        jprd += w * prd(&t.spline.eval(n as f64 / n_c as f64).p, radars);
+    }
+    let s1 = &fine_states[fine];
+    let rel = [s1.pos[0], s1.pos[1], s1.pos[2], s1.v, s1.gamma, s1.psi];
+    let damage = damage_probability(rel, &mission.weapon_for(j), g);
+    VehicleFigures {
+        name: nm.clone(),
+        arrival_s: t.duration,
+        gamma_s: v.gamma_s,
+        mean_detection: jprd,
+        damage,
+        integration_deviation_m: 0.0,
+    }
+}
+
+/// The pairwise terms on each pair's fine common-time grid and their
+/// continuous minima between its samples.
+fn check_pairs(
+    mission: &Mission,
+    terms: &TermSet,
+    traj: &[Trajectory],
+    fine: usize,
+    acc: &mut Acc,
+) {
+    let mut vals = Vec::new();
     for term in &terms.pair {
         for j in 0..traj.len() {
             for k in j + 1..traj.len() {
@@ -380,33 +441,11 @@ fn check_sampled(
                 for (_, d) in pair_dips(&**term, (j, k), traj, &xs, &table) {
                     if d.margin < 0.0 {
                         let (a, b) = pair_states(traj, j, k, d.at);
-                        record(d.at, &a, &b, &mut acc);
+                        record(d.at, &a, &b, acc);
                     }
                 }
             }
         }
-    }
-    let closest = closest_approach(mission, terms, traj, fine);
-    let names: Vec<String> = mission.vehicles.iter().map(|v| v.name.clone()).collect();
-    let objective = objective_terms.iter().map(|c| c.value).sum();
-    acc.list
-        .sort_by(|a, b| b.scaled.total_cmp(&a.scaled).then(a.name.cmp(&b.name)));
-    CheckReport {
-        refinement: opt.refinement,
-        collocation_intervals: n_c,
-        objective,
-        vehicles,
-        min_separation_m: closest.as_ref().map_or(f64::INFINITY, |c| c.1),
-        min_separation_pair: closest.as_ref().map(|c| c.0.clone()),
-        min_separation_t_s: closest.map(|c| c.2),
-        max_violation: acc.max,
-        max_integration_deviation_m: 0.0,
-        objective_terms,
-        terms: terms.names(),
-        certificates: certify_terms(terms, traj, &names, opt.tolerance),
-        violations: acc.list,
-        tolerance: opt.tolerance,
-        integration_tolerance_m: opt.integration_tolerance_m,
     }
 }
 

@@ -882,32 +882,53 @@ impl Term<1> for Duration {
     }
 }
 
+/// The circles `(center, radius)` the trajectory avoids.
+const OBSTACLES: [([f64; 2], f64); 15] = [
+    ([10.0, 1.0], 2.5),
+    ([20.0, 2.5], 3.0),
+    ([30.0, 3.0], 2.0),
+    ([15.0, -8.0], 3.0),
+    ([25.0, 10.0], 4.0),
+    ([35.0, -6.0], 2.5),
+    ([5.0, 12.0], 3.0),
+    ([45.0, 15.0], 3.0),
+    ([12.0, 20.0], 2.0),
+    ([28.0, -18.0], 3.0),
+    ([50.0, -10.0], 2.0),
+    ([-5.0, -5.0], 2.0),
+    ([38.0, 20.0], 3.0),
+    ([22.0, -25.0], 2.0),
+    ([8.0, -15.0], 2.5),
+];
+
+/// `m` control-point coordinates named `P[i].<axis>` within `bounds`,
+/// starting on the straight line from `ends.0` to `ends.1`.
+fn control_points(
+    b: &mut ProblemBuilder,
+    m: usize,
+    axis: &str,
+    bounds: (f64, f64),
+    ends: (f64, f64),
+) -> Vec<usize> {
+    (0..m)
+        .map(|i| {
+            let s = i as f64 / (m - 1) as f64;
+            b.add_var(var(
+                &format!("P[{i}].{axis}"),
+                bounds.0,
+                bounds.1,
+                ends.0 + s * (ends.1 - ends.0),
+            ))
+        })
+        .collect()
+}
+
 fn trajectory_problem(m_ctrl: usize, n_coll: usize) -> Problem {
     let mut b = ProblemBuilder::new();
     let start = [0.0, 0.0];
     let goal = [40.0, 4.0];
-    let xs: Vec<usize> = (0..m_ctrl)
-        .map(|i| {
-            let s = i as f64 / (m_ctrl - 1) as f64;
-            b.add_var(var(
-                &format!("P[{i}].x"),
-                -10.0,
-                60.0,
-                start[0] + s * (goal[0] - start[0]),
-            ))
-        })
-        .collect();
-    let ys: Vec<usize> = (0..m_ctrl)
-        .map(|i| {
-            let s = i as f64 / (m_ctrl - 1) as f64;
-            b.add_var(var(
-                &format!("P[{i}].y"),
-                -30.0,
-                30.0,
-                start[1] + s * (goal[1] - start[1]),
-            ))
-        })
-        .collect();
+    let xs = control_points(&mut b, m_ctrl, "x", (-10.0, 60.0), (start[0], goal[0]));
+    let ys = control_points(&mut b, m_ctrl, "y", (-30.0, 30.0), (start[1], goal[1]));
     let t = b.add_var(var("T", 0.1, 50.0, 3.0));
     b.add_objective("duration", Duration, [t]);
     for i in 1..m_ctrl - 1 {
@@ -933,23 +954,6 @@ fn trajectory_problem(m_ctrl: usize, n_coll: usize) -> Problem {
             vec![RowSpec::eq("y", p[1])],
         );
     }
-    let obstacles = [
-        ([10.0, 1.0], 2.5),
-        ([20.0, 2.5], 3.0),
-        ([30.0, 3.0], 2.0),
-        ([15.0, -8.0], 3.0),
-        ([25.0, 10.0], 4.0),
-        ([35.0, -6.0], 2.5),
-        ([5.0, 12.0], 3.0),
-        ([45.0, 15.0], 3.0),
-        ([12.0, 20.0], 2.0),
-        ([28.0, -18.0], 3.0),
-        ([50.0, -10.0], 2.0),
-        ([-5.0, -5.0], 2.0),
-        ([38.0, 20.0], 3.0),
-        ([22.0, -25.0], 2.0),
-        ([8.0, -15.0], 2.5),
-    ];
     let segs = (m_ctrl - 3) as f64;
     for n in 0..=n_coll {
         let u = n as f64 / n_coll as f64 * segs;
@@ -967,7 +971,7 @@ fn trajectory_problem(m_ctrl: usize, n_coll: usize) -> Problem {
             ys[j + 2],
             ys[j + 3],
         ];
-        for (o, &(c, r)) in obstacles.iter().enumerate() {
+        for (o, &(c, r)) in OBSTACLES.iter().enumerate() {
             b.add_constraint(
                 format!("obs{o}[{n}]"),
                 ObstacleRow { w, c },

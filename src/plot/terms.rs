@@ -14,7 +14,7 @@
 //! P_d,r)`.
 
 use super::{Series, DEG};
-use ctp_model::declare::{Kind, Row, TermSet, VehicleAt};
+use ctp_model::declare::{DynVehicleTerm, Kind, Row, TermSet, VehicleAt};
 use ctp_model::terms::prd;
 use ctp_model::{Mission, Trajectory};
 
@@ -261,90 +261,19 @@ pub(super) fn trace(
             }
             let rows = term.rows(j);
             // the quantity each row reads, from the probe states
-            let mut probe = vec![Vec::with_capacity(probes.len()); rows.len()];
-            for st in &probes {
-                term.values(j, st, &mut vals);
-                for (r, v) in probe.iter_mut().zip(&vals) {
-                    r.push(*v);
-                }
-            }
+            let probe = row_values(&**term, j, rows.len(), &probes, &mut vals);
             // values of every row at every sample
-            let mut table = vec![Vec::with_capacity(s.at.len()); rows.len()];
-            for st in &s.at {
-                term.values(j, st, &mut vals);
-                for (r, v) in table.iter_mut().zip(&vals) {
-                    r.push(*v);
-                }
-            }
+            let table = row_values(&**term, j, rows.len(), &s.at, &mut vals);
             if obstacle {
-                let row = &table[0];
-                let c = out.clearance.get_mut(j);
-                if let Some((cur, _)) = c {
-                    let before = cur.iter().copied().fold(f64::INFINITY, f64::min);
-                    for (a, &b) in cur.iter_mut().zip(row) {
-                        *a = a.min(b);
-                    }
-                    let after = cur.iter().copied().fold(f64::INFINITY, f64::min);
-                    if after < before {
-                        out.clearance[j].1 = term.name().to_string();
-                    }
+                if let Some(slot) = out.clearance.get_mut(j) {
+                    fold_clearance(slot, &table[0], term.name());
                 }
                 continue;
             }
             for ((row, v), pv) in rows.iter().zip(&table).zip(&probe) {
                 let q = quantity_of(pv, &probes);
                 let label = row_label(term.name(), row);
-                match (kind, q) {
-                    (Kind::Path, Some(q)) => {
-                        if !out
-                            .bounds
-                            .iter()
-                            .any(|b| b.label == label && b.quantity == q)
-                        {
-                            out.bounds.push(QuantityBound {
-                                quantity: q,
-                                label,
-                                lo: q.axis(row.lo),
-                                hi: q.axis(row.hi),
-                            });
-                        }
-                    }
-                    (Kind::Path, None) => {
-                        let (unit, f) = readable(row);
-                        let pts = s.t.iter().zip(v).map(|(&t, &x)| (t, x * f)).collect();
-                        match panels.iter_mut().find(|p| p.label == label) {
-                            Some(p) => p.curves.push((s.name.clone(), j, pts)),
-                            None => panels.push(RowPanel {
-                                label,
-                                unit,
-                                lo: row.lo * f,
-                                hi: row.hi * f,
-                                curves: vec![(s.name.clone(), j, pts)],
-                            }),
-                        }
-                    }
-                    (_, Some(q)) => out.arrivals.push(Arrival {
-                        label,
-                        quantity: q,
-                        vehicle: j,
-                        t: s.duration,
-                        value: q.axis(*v.last().unwrap_or(&f64::NAN)),
-                        lo: q.axis(row.lo),
-                        hi: q.axis(row.hi),
-                    }),
-                    (_, None) => {
-                        let (unit, f) = readable(row);
-                        out.terminal.push(TerminalLine {
-                            vehicle: j,
-                            row: label,
-                            value: v.last().copied().unwrap_or(f64::NAN) * f,
-                            lo: row.lo * f,
-                            hi: row.hi * f,
-                            unit,
-                            scale: row.scale * f,
-                        });
-                    }
-                }
+                record_row(&mut out, &mut panels, kind, (label, row, q), (s, j), v);
             }
         }
         out.path.extend(panels);
@@ -357,6 +286,104 @@ pub(super) fn trace(
     out.pair = pair_panels(mission, terms, traj, series);
     out.exposure = exposure(mission, series);
     out
+}
+
+/// Where row `row` (`label`, the quantity `q` it reads) of vehicle `j`'s
+/// term of kind `kind` goes, with its values `v` at the samples of `s`: a
+/// path row's bound on its quantity's figure or its own panel, a terminal
+/// row's arrival mark or line.
+fn record_row(
+    out: &mut TermTraces,
+    panels: &mut Vec<RowPanel>,
+    kind: Kind,
+    (label, row, q): (String, &Row, Option<Quantity>),
+    (s, j): (&Series, usize),
+    v: &[f64],
+) {
+    match (kind, q) {
+        (Kind::Path, Some(q)) => {
+            if !out
+                .bounds
+                .iter()
+                .any(|b| b.label == label && b.quantity == q)
+            {
+                out.bounds.push(QuantityBound {
+                    quantity: q,
+                    label,
+                    lo: q.axis(row.lo),
+                    hi: q.axis(row.hi),
+                });
+            }
+        }
+        (Kind::Path, None) => {
+            let (unit, f) = readable(row);
+            let pts = s.t.iter().zip(v).map(|(&t, &x)| (t, x * f)).collect();
+            match panels.iter_mut().find(|p| p.label == label) {
+                Some(p) => p.curves.push((s.name.clone(), j, pts)),
+                None => panels.push(RowPanel {
+                    label,
+                    unit,
+                    lo: row.lo * f,
+                    hi: row.hi * f,
+                    curves: vec![(s.name.clone(), j, pts)],
+                }),
+            }
+        }
+        (_, Some(q)) => out.arrivals.push(Arrival {
+            label,
+            quantity: q,
+            vehicle: j,
+            t: s.duration,
+            value: q.axis(*v.last().unwrap_or(&f64::NAN)),
+            lo: q.axis(row.lo),
+            hi: q.axis(row.hi),
+        }),
+        (_, None) => {
+            let (unit, f) = readable(row);
+            out.terminal.push(TerminalLine {
+                vehicle: j,
+                row: label,
+                value: v.last().copied().unwrap_or(f64::NAN) * f,
+                lo: row.lo * f,
+                hi: row.hi * f,
+                unit,
+                scale: row.scale * f,
+            });
+        }
+    }
+}
+
+/// The values of each of the `rows` rows of vehicle `j`'s `term` at
+/// every state of `at`, row by row.
+fn row_values(
+    term: &dyn DynVehicleTerm,
+    j: usize,
+    rows: usize,
+    at: &[VehicleAt<f64>],
+    vals: &mut Vec<f64>,
+) -> Vec<Vec<f64>> {
+    let mut table = vec![Vec::with_capacity(at.len()); rows];
+    for st in at {
+        term.values(j, st, vals);
+        for (r, v) in table.iter_mut().zip(vals.iter()) {
+            r.push(*v);
+        }
+    }
+    table
+}
+
+/// Fold an obstacle term's clearance `row` into a vehicle's clearance
+/// slot (the pointwise minimum), naming the term when it lowers the
+/// slot's minimum.
+fn fold_clearance(slot: &mut (Vec<f64>, String), row: &[f64], name: &str) {
+    let before = slot.0.iter().copied().fold(f64::INFINITY, f64::min);
+    for (a, &b) in slot.0.iter_mut().zip(row) {
+        *a = a.min(b);
+    }
+    let after = slot.0.iter().copied().fold(f64::INFINITY, f64::min);
+    if after < before {
+        slot.1 = name.to_string();
+    }
 }
 
 /// One empty clearance slot per mission vehicle (infinite: no obstacle).

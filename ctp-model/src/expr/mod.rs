@@ -316,6 +316,49 @@ pub fn singular_warnings(specs: &[TermSpec], vehicles: &[&str], g: f64) -> Vec<S
 pub fn compile_spec(spec: &TermSpec, vehicles: &[&str], g: f64) -> Result<Compiled, ExprError> {
     let name = spec.name.as_str();
     let bad = |m: String| ExprError::spec(name, ExprErrorKind::Spec(m));
+    check_names(spec)?;
+    let cx = Context {
+        pair: spec.kind == TermKind::Pairwise,
+        constants: &spec.constants,
+        g,
+    };
+    let expr = Expr::new(&spec.expr, &cx).map_err(|e| e.named(name))?;
+    if let (Some(c), true) = (expr.constant(), expr.fields().is_empty()) {
+        return Err(bad(format!(
+            "the expression reads no state symbol (it is the constant {c})"
+        )));
+    }
+    if spec.kind == TermKind::DurationCost
+        && expr
+            .fields()
+            .iter()
+            .any(|&(_, f)| f != Field::Duration && f != Field::Time)
+    {
+        return Err(bad(
+            "a duration_cost reads the duration T only (t = T there)".into(),
+        ));
+    }
+    let row = spec_row(spec)?;
+    let weight = match spec.weight {
+        Some(w) if !w.is_finite() => return Err(bad(format!("weight: {w} is not finite"))),
+        Some(w) => w,
+        None => 1.0,
+    };
+    let applies = applies_to(spec, vehicles)?;
+    Ok(Compiled {
+        name: name.to_string(),
+        kind: spec.kind,
+        expr,
+        row,
+        weight,
+        vehicles: applies,
+    })
+}
+
+/// The term's name and its constants' names and values.
+fn check_names(spec: &TermSpec) -> Result<(), ExprError> {
+    let name = spec.name.as_str();
+    let bad = |m: String| ExprError::spec(name, ExprErrorKind::Spec(m));
     if !valid_name(name) {
         return Err(bad(format!(
             "name {name:?} must be non-empty letters, digits, '_' or '-'"
@@ -348,28 +391,15 @@ pub fn compile_spec(spec: &TermSpec, vehicles: &[&str], g: f64) -> Result<Compil
             return Err(bad(format!("constants.{c}: {v} is not finite")));
         }
     }
-    let cx = Context {
-        pair: spec.kind == TermKind::Pairwise,
-        constants: &spec.constants,
-        g,
-    };
-    let expr = Expr::new(&spec.expr, &cx).map_err(|e| e.named(name))?;
-    if let (Some(c), true) = (expr.constant(), expr.fields().is_empty()) {
-        return Err(bad(format!(
-            "the expression reads no state symbol (it is the constant {c})"
-        )));
-    }
-    if spec.kind == TermKind::DurationCost
-        && expr
-            .fields()
-            .iter()
-            .any(|&(_, f)| f != Field::Duration && f != Field::Time)
-    {
-        return Err(bad(
-            "a duration_cost reads the duration T only (t = T there)".into(),
-        ));
-    }
-    let row = if spec.kind.is_cost() {
+    Ok(())
+}
+
+/// The declared row of a term: a cost's (no bounds, no units) or a
+/// constraint's bounds in its units.
+fn spec_row(spec: &TermSpec) -> Result<Row, ExprError> {
+    let name = spec.name.as_str();
+    let bad = |m: String| ExprError::spec(name, ExprErrorKind::Spec(m));
+    if spec.kind.is_cost() {
         if spec.lower.is_some() || spec.upper.is_some() {
             return Err(bad(format!(
                 "a {} has no lower or upper bound (it is minimized)",
@@ -382,7 +412,7 @@ pub fn compile_spec(spec: &TermSpec, vehicles: &[&str], g: f64) -> Result<Compil
                 spec.kind.name()
             )));
         }
-        Row::cost(name)
+        Ok(Row::cost(name))
     } else {
         if spec.weight.is_some() {
             return Err(bad(format!(
@@ -411,15 +441,16 @@ pub fn compile_spec(spec: &TermSpec, vehicles: &[&str], g: f64) -> Result<Compil
         if lo > hi {
             return Err(bad(format!("lower {lo} > upper {hi}")));
         }
-        Row::between(name, lo, hi).scale(scale).unit(unit)
-    };
-    let weight = match spec.weight {
-        Some(w) if !w.is_finite() => return Err(bad(format!("weight: {w} is not finite"))),
-        Some(w) => w,
-        None => 1.0,
-    };
-    let applies = match &spec.vehicles {
-        None => None,
+        Ok(Row::between(name, lo, hi).scale(scale).unit(unit))
+    }
+}
+
+/// The vehicles a term applies to (`None`: all), by the scenario's names.
+fn applies_to(spec: &TermSpec, vehicles: &[&str]) -> Result<Option<Vec<bool>>, ExprError> {
+    let name = spec.name.as_str();
+    let bad = |m: String| ExprError::spec(name, ExprErrorKind::Spec(m));
+    match &spec.vehicles {
+        None => Ok(None),
         Some(list) => {
             let mut on = vec![false; vehicles.len()];
             for v in list {
@@ -439,17 +470,9 @@ pub fn compile_spec(spec: &TermSpec, vehicles: &[&str], g: f64) -> Result<Compil
             if list.is_empty() {
                 return Err(bad("vehicles: the list is empty".into()));
             }
-            Some(on)
+            Ok(Some(on))
         }
-    };
-    Ok(Compiled {
-        name: name.to_string(),
-        kind: spec.kind,
-        expr,
-        row,
-        weight,
-        vehicles: applies,
-    })
+    }
 }
 
 /// Check every term of a scenario: each compiles, and names are unique.
