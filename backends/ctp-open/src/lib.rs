@@ -19,10 +19,10 @@
 //!
 //! ## How a ctp [`Nlp`] maps to OpEn
 //!
-//! * `U` is the variable box `[x_l, x_u]` (a [`Rectangle`]; infinite ends
+//! * `U` is the variable box `[x_l, x_u]` (a [`Rectangle`](optimization_engine::constraints::Rectangle); infinite ends
 //!   allowed): PANOC's iterates always satisfy the bounds.
 //! * `F1 = g` over the rows with a finite bound and `C = [g_l, g_u]` (a
-//!   [`Rectangle`]): two-sided rows, one-sided rows (an infinite end) and,
+//!   [`Rectangle`](optimization_engine::constraints::Rectangle)): two-sided rows, one-sided rows (an infinite end) and,
 //!   with the default option `equalities=alm`, equality rows (`g_l = g_u`)
 //!   all get augmented-Lagrangian multipliers. With `equalities=penalty`
 //!   the equality rows are `F2 = g - g_l` instead (OpEn's penalty method:
