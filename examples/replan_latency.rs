@@ -21,19 +21,26 @@
 //! (`SolveOptions::refine_tolerance`; by default the plan's and the cold
 //! solve's is the backend's feasibility tolerance, a re-plan's the check's);
 //! `--no-clear` starts each re-plan from the parent's remainder as it is,
-//! not moved out of the threat (`ctp::replan_start`).
+//! not moved out of the threat (`ctp::replan_start`); `--starts=LIST`
+//! (comma-separated, default `exact`) the warm starts to compare on the
+//! same plan and threats: `exact`, the re-plan's own (the parent's
+//! remainder on its exact knots, `ctp::replan::exact_start`), and
+//! `uniform`, the remainder re-fitted onto the uniform knots
+//! (`ctp::replan::remainder`).
 //!
-//! It prints one table: per case and backend, the re-plans verified, the
-//! warm re-plan's median and 95th percentile (wall time, and the process's
-//! CPU time, which a loaded machine inflates less), the cold solve's
-//! medians (wall and CPU), the ratios of the medians (wall, CPU), and the
-//! warm re-plans' median iterations.
+//! It prints one table: per case, backend and start, the re-plans
+//! verified, the warm re-plan's median and 95th percentile (wall time, and
+//! the process's CPU time, which a loaded machine inflates less), the cold
+//! solve's medians (wall and CPU), the ratios of the medians (wall, CPU),
+//! the warm re-plans' median iterations, and the CPU time and iterations of
+//! a re-plan at the same time without any event.
 
 use ctp::generate::{generate_with, Arrival, Generate, Layout};
 use ctp::model::scenario::Scenario;
 use ctp::model::verify::CheckOptions;
 use ctp::pipeline::{solve, SolveOptions, SolveReport};
-use ctp::replan::{derive, remainder, replan, Event};
+use ctp::replan::{carry_remainder, derive, remainder, replan, Event, Replan};
+use ctp::replan_start::{clear_of, PopUp};
 use std::time::Instant;
 
 /// The re-plan time into the plan, s.
@@ -61,6 +68,16 @@ fn cpu_s() -> f64 {
     s(u.ru_utime) + s(u.ru_stime)
 }
 
+/// The warm start of a re-plan to measure.
+#[derive(Clone, Copy, PartialEq)]
+enum Start {
+    /// The re-plan's own: the exact remainder's knots where it can.
+    Exact,
+    /// The remainder re-fitted onto the uniform knots.
+    Uniform,
+}
+
+#[derive(Default)]
 struct Row {
     ok: usize,
     tried: usize,
@@ -69,33 +86,84 @@ struct Row {
     cold: Vec<f64>,
     cold_cpu: Vec<f64>,
     iterations: Vec<f64>,
+    /// CPU time (s) and iterations of the re-plan without events.
+    quiet: (f64, usize),
 }
 
-fn measure(
-    sc: &Scenario,
-    opts: &SolveOptions,
-    phases: bool,
-    clear_start: bool,
-) -> Result<Row, String> {
-    // the plan under the default time limit (a loaded machine can take
-    // minutes over a fleet), the re-plans and cold solves under `opts`'
-    let plan_opts = SolveOptions {
-        time_limit_s: SolveOptions::default().time_limit_s,
-        ..opts.clone()
-    };
-    let plan = solve(sc, &plan_opts).map_err(|e| e.to_string())?;
-    if !plan.success() {
-        return Err(format!("plan not solved: {}", plan.verdict()));
+/// Replace the warm start of `d` by the parent's remainder re-fitted onto
+/// the uniform knots (`uniform`) and/or not moved out of the threat
+/// (`!clear`); the re-plan's own start otherwise.
+fn restart(d: &mut Replan, plan: &SolveReport, start: Start, clear: bool, threat: Option<&Event>) {
+    if start == Start::Uniform {
+        // the multipliers as a re-fitted start takes them
+        let junction = |name: &str| {
+            let t = plan.trajectories.iter().find(|t| t.name == name)?;
+            d.scenario.vehicle_index(name)?;
+            Some((AT / t.duration, false))
+        };
+        let n_new = d.scenario.discretization.collocation_intervals;
+        d.init.multipliers = Some(carry_remainder(&plan.multipliers, &junction, n_new));
     }
-    let mut row = Row {
-        ok: 0,
-        tried: 0,
-        warm: Vec::new(),
-        warm_cpu: Vec::new(),
-        cold: Vec::new(),
-        cold_cpu: Vec::new(),
-        iterations: Vec::new(),
-    };
+    if start == Start::Exact && clear {
+        return;
+    }
+    for s in d.init.trajectories.iter_mut() {
+        let t = plan
+            .trajectories
+            .iter()
+            .find(|t| t.name == s.name)
+            .expect("planned");
+        let m = s.spline.control_points.len();
+        *s = match start {
+            Start::Uniform => remainder(t, AT / t.duration, AT, m),
+            Start::Exact => {
+                let tau0 = AT / t.duration;
+                let rest = ctp::replan::exact_remainder(t, tau0, AT).expect("remainder");
+                ctp::replan::exact_start(t, tau0, &rest, m)
+                    .unwrap_or_else(|| remainder(t, tau0, AT, m))
+            }
+        };
+        if let (true, Some(Event::Threat { center, radius, .. })) = (clear, threat) {
+            let ob = PopUp {
+                center: *center,
+                radius: *radius,
+                cylinder: false,
+            };
+            clear_of(s, &[ob]);
+        }
+    }
+}
+
+/// One warm re-plan of `d`: (wall s, CPU s, report).
+fn warm(d: Replan, opts: &SolveOptions, phases: bool) -> Result<(f64, f64, SolveReport), String> {
+    let (t0, c0) = (Instant::now(), cpu_s());
+    let mut marks = Vec::new();
+    let r = replan(d, opts, &mut |line| {
+        if phases {
+            eprintln!("    {line}");
+        }
+        marks.push((cpu_s() - c0, line.to_string()))
+    })
+    .map_err(|e| e.to_string())?;
+    let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_s() - c0);
+    if phases {
+        print_phases(&marks, &r.report, cpu);
+        let c1 = cpu_s();
+        let mut copt = CheckOptions::for_mission(&r.report.mission);
+        copt.collocation_intervals = r
+            .report
+            .stages
+            .last()
+            .map_or(1, |s| s.collocation_intervals);
+        let _ = ctp::model::verify::check(&r.report.mission, &r.report.trajectories, &copt);
+        eprintln!("  (one check alone: {:.0} ms CPU)", 1e3 * (cpu_s() - c1));
+    }
+    Ok((wall, cpu, r.report))
+}
+
+/// The threats of the module docs: (aircraft, along, event).
+fn threats(plan: &SolveReport) -> Vec<(String, f64, Event)> {
+    let mut out = Vec::new();
     // on a fleet, the threats of every fourth aircraft
     let step = if plan.trajectories.len() > 4 { 4 } else { 1 };
     for t in plan.trajectories.iter().step_by(step) {
@@ -114,79 +182,95 @@ fn measure(
                 clear(t.spline.eval(AT / t.duration).p, 1000.0)
                     && clear(t.spline.eval(1.0).p, 2000.0)
             });
-            if !starts_clear {
-                continue;
+            if starts_clear {
+                let ev = Event::Threat {
+                    name: "POP".into(),
+                    center,
+                    radius,
+                };
+                out.push((t.name.clone(), along, ev));
             }
-            let ev = Event::Threat {
-                name: "POP".into(),
-                center,
-                radius,
-            };
-            let mut d = derive(
-                sc,
-                &plan.trajectories,
-                Some(&plan.multipliers),
-                "",
-                AT,
-                &[ev],
-            )
-            .map_err(|e| e.to_string())?;
-            if !clear_start {
-                // the parent's remainder as it is, not moved out of the threat
-                for s in d.init.trajectories.iter_mut() {
-                    let t = plan
-                        .trajectories
-                        .iter()
-                        .find(|t| t.name == s.name)
-                        .expect("planned");
-                    let m = s.spline.control_points.len();
-                    *s = remainder(t, AT / t.duration, AT, m);
-                }
-            }
-            row.tried += 1;
-            let derived = d.scenario.clone();
-            let (t0, c0) = (Instant::now(), cpu_s());
-            let mut marks = Vec::new();
-            let r = replan(d, opts, &mut |line| {
-                if phases {
-                    eprintln!("    {line}");
-                }
-                marks.push((cpu_s() - c0, line.to_string()))
-            })
-            .map_err(|e| e.to_string())?;
-            row.warm.push(t0.elapsed().as_secs_f64());
-            row.warm_cpu.push(cpu_s() - c0);
-            if phases {
-                print_phases(&marks, &r.report, cpu_s() - c0);
-                let c1 = cpu_s();
-                let mut copt = CheckOptions::for_mission(&r.report.mission);
-                copt.collocation_intervals = r
-                    .report
-                    .stages
-                    .last()
-                    .map_or(1, |s| s.collocation_intervals);
-                let _ = ctp::model::verify::check(&r.report.mission, &r.report.trajectories, &copt);
-                eprintln!("  (one check alone: {:.0} ms CPU)", 1e3 * (cpu_s() - c1));
-            }
-            row.iterations.push(r.report.iterations() as f64);
-            row.ok += usize::from(r.report.success());
-            eprintln!(
-                "{} {} threat on {} at {along}: {} in {:.3} s, {} it, {} stage(s)",
-                sc.name,
-                opts.solver,
-                t.name,
-                r.report.verdict(),
-                row.warm.last().unwrap(),
-                r.report.iterations(),
-                r.report.stages.len()
-            );
-            let (t0, c0) = (Instant::now(), cpu_s());
-            let _ = solve(&derived, opts);
-            row.cold.push(t0.elapsed().as_secs_f64());
-            row.cold_cpu.push(cpu_s() - c0);
         }
     }
-    Ok(row)
+    out
+}
+
+fn measure(
+    sc: &Scenario,
+    opts: &SolveOptions,
+    phases: bool,
+    clear_start: bool,
+    starts: &[Start],
+) -> Result<Vec<Row>, String> {
+    // the plan under the default time limit (a loaded machine can take
+    // minutes over a fleet), the re-plans and cold solves under `opts`'
+    let plan_opts = SolveOptions {
+        time_limit_s: SolveOptions::default().time_limit_s,
+        ..opts.clone()
+    };
+    let plan = solve(sc, &plan_opts).map_err(|e| e.to_string())?;
+    if !plan.success() {
+        return Err(format!("plan not solved: {}", plan.verdict()));
+    }
+    let mut rows: Vec<Row> = starts.iter().map(|_| Row::default()).collect();
+    let derive_at = |events: &[Event]| {
+        derive(
+            sc,
+            &plan.trajectories,
+            Some(&plan.multipliers),
+            "",
+            AT,
+            events,
+        )
+        .map_err(|e| e.to_string())
+    };
+    for (row, &start) in rows.iter_mut().zip(starts) {
+        let mut d = derive_at(&[])?;
+        restart(&mut d, &plan, start, true, None);
+        let (_, cpu, r) = warm(d, opts, phases)?;
+        eprintln!(
+            "{} {} no event: {}, {} it, {} stage(s), {:.0} ms CPU",
+            sc.name,
+            opts.solver,
+            r.verdict(),
+            r.iterations(),
+            r.stages.len(),
+            1e3 * cpu
+        );
+        row.quiet = (cpu, r.iterations());
+    }
+    for (name, along, ev) in threats(&plan) {
+        let mut derived = None;
+        for (row, &start) in rows.iter_mut().zip(starts) {
+            let mut d = derive_at(std::slice::from_ref(&ev))?;
+            restart(&mut d, &plan, start, clear_start, Some(&ev));
+            derived = Some(d.scenario.clone());
+            row.tried += 1;
+            let (wall, cpu, r) = warm(d, opts, phases)?;
+            row.warm.push(wall);
+            row.warm_cpu.push(cpu);
+            row.iterations.push(r.iterations() as f64);
+            row.ok += usize::from(r.success());
+            eprintln!(
+                "{} {} threat on {name} at {along}: {} in {wall:.3} s ({:.0} ms CPU), {} it, {} stage(s)",
+                sc.name,
+                opts.solver,
+                r.verdict(),
+                1e3 * cpu,
+                r.iterations(),
+                r.stages.len()
+            );
+        }
+        let derived = derived.expect("at least one start");
+        let (t0, c0) = (Instant::now(), cpu_s());
+        let _ = solve(&derived, opts);
+        let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_s() - c0);
+        for row in rows.iter_mut() {
+            row.cold.push(wall);
+            row.cold_cpu.push(cpu);
+        }
+    }
+    Ok(rows)
 }
 
 /// With `--phases`: where one warm re-plan's CPU time went, from the
@@ -273,6 +357,17 @@ fn main() {
                 .map(|x| x.parse::<f64>().expect("--time-limit=SECONDS"))
         })
         .unwrap_or(60.0);
+    let start_names: Vec<(String, Start)> = std::env::args()
+        .find_map(|a| a.strip_prefix("--starts=").map(String::from))
+        .unwrap_or_else(|| "exact".into())
+        .split(',')
+        .map(|n| match n {
+            "exact" => (n.to_string(), Start::Exact),
+            "uniform" => (n.to_string(), Start::Uniform),
+            _ => panic!("--starts: exact or uniform, not {n:?}"),
+        })
+        .collect();
+    let starts: Vec<Start> = start_names.iter().map(|(_, s)| *s).collect();
     let mut args = std::env::args().skip(1).filter(|a| !a.starts_with("--"));
     let solvers: Vec<String> = args
         .next()
@@ -292,8 +387,8 @@ fn main() {
                 .map(String::from)
                 .to_vec()
         });
-    println!("| case | backend | re-plans verified | warm median (s) | warm p95 (s) | warm CPU median (s) | warm CPU p95 (s) | cold median (s) | cold CPU median (s) | cold / warm | cold / warm, CPU | warm iterations (median) |");
-    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!("| case | backend | start | re-plans verified | warm median (s) | warm p95 (s) | warm CPU median (s) | warm CPU p95 (s) | cold median (s) | cold CPU median (s) | cold / warm | cold / warm, CPU | warm iterations (median) | no event: CPU (s) | no event: iterations |");
+    println!("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for name in &cases {
         let sc = case(name);
         let fleet = name.ends_with('8');
@@ -304,31 +399,38 @@ fn main() {
                 refine_tolerance,
                 ..SolveOptions::default()
             };
-            let mut r = match measure(&sc, &opts, phases, clear) {
-                Ok(r) if !r.warm.is_empty() => r,
-                Ok(_) => {
-                    println!("| {name} | {solver} | 0 | | | | | | | | | |");
-                    continue;
-                }
+            let rows = match measure(&sc, &opts, phases, clear, &starts) {
+                Ok(r) => r,
                 Err(e) => {
-                    println!("| {name} | {solver} | {e} | | | | | | | | | |");
+                    println!("| {name} | {solver} | | {e} | | | | | | | | | | | |");
                     continue;
                 }
             };
-            let wm = quantile(&mut r.warm, 0.5);
-            let wp = quantile(&mut r.warm, 0.95);
-            let cm = quantile(&mut r.warm_cpu, 0.5);
-            let cp = quantile(&mut r.warm_cpu, 0.95);
-            let cold = quantile(&mut r.cold, 0.5);
-            let cold_cpu = quantile(&mut r.cold_cpu, 0.5);
-            let it = quantile(&mut r.iterations, 0.5);
-            println!(
-                "| {name} | {solver} | {}/{} | {wm:.3} | {wp:.3} | {cm:.2} | {cp:.2} | {cold:.3} | {cold_cpu:.2} | {:.1}x | {:.1}x | {it} |",
-                r.ok,
-                r.tried,
-                cold / wm,
-                cold_cpu / cm
-            );
+            for (mut r, (start, _)) in rows.into_iter().zip(&start_names) {
+                if r.warm.is_empty() {
+                    println!(
+                        "| {name} | {solver} | {start} | 0 | | | | | | | | | | {:.3} | {} |",
+                        r.quiet.0, r.quiet.1
+                    );
+                    continue;
+                }
+                let wm = quantile(&mut r.warm, 0.5);
+                let wp = quantile(&mut r.warm, 0.95);
+                let cm = quantile(&mut r.warm_cpu, 0.5);
+                let cp = quantile(&mut r.warm_cpu, 0.95);
+                let cold = quantile(&mut r.cold, 0.5);
+                let cold_cpu = quantile(&mut r.cold_cpu, 0.5);
+                let it = quantile(&mut r.iterations, 0.5);
+                println!(
+                    "| {name} | {solver} | {start} | {}/{} | {wm:.3} | {wp:.3} | {cm:.3} | {cp:.3} | {cold:.3} | {cold_cpu:.3} | {:.1}x | {:.1}x | {it} | {:.3} | {} |",
+                    r.ok,
+                    r.tried,
+                    cold / wm,
+                    cold_cpu / cm,
+                    r.quiet.0,
+                    r.quiet.1
+                );
+            }
         }
     }
 }

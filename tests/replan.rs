@@ -5,7 +5,7 @@
 use ctp::model::scenario::{Scenario, Timing};
 use ctp::pipeline::{solve, SolveOptions, SolveReport};
 use ctp::replan::{
-    derive, exact_remainder, kinematics, measured_kinematics, remainder, replan, Event,
+    derive, exact_remainder, exact_start, kinematics, measured_kinematics, remainder, replan, Event,
 };
 
 mod common;
@@ -71,6 +71,74 @@ fn the_remainder_is_the_parent_exactly_and_its_fit_keeps_both_ends() {
     }
 }
 
+/// The warm start of a re-plan is the parent's remainder on its exact
+/// knots (the junction knot of multiplicity 3, insertions back to the
+/// scenario's control points): the same curve and timing at every tau.
+#[test]
+fn the_warm_start_is_the_parents_remainder_on_its_exact_knots() {
+    for n in [1, 2] {
+        let sc = scenario(n);
+        let p = plan(&sc);
+        let at = 30.0;
+        let d = derive(&sc, &p.trajectories, Some(&p.multipliers), "", at, &[]).unwrap();
+        let m = sc.discretization.control_points;
+        let mut near = 0;
+        for (t, s) in p.trajectories.iter().zip(&d.init.trajectories) {
+            assert_eq!(s.spline.control_points.len(), m);
+            assert!(!s.spline.knots.is_uniform());
+            assert_eq!(s.duration, t.duration - at);
+            let tau0 = at / t.duration;
+            let rest = exact_remainder(t, tau0, at).unwrap();
+            let first = rest.spline.knots.as_slice()[4] * (m - 3) as f64;
+            if first < ctp::replan::MIN_FIRST_SPAN {
+                // scenario 2's UCAV2 at 30 s: the junction 1.4 % of a span
+                // before a knot of the parent, which the start leaves out;
+                // its fit keeps the junction and the end exact
+                near += 1;
+                for x in [0.0, 1.0] {
+                    let (a, b) = (kinematics(t, tau0 + x * (1.0 - tau0)), kinematics(s, x));
+                    for c in 0..3 {
+                        assert!((a.0[c] - b.0[c]).abs() < 1e-9 * a.0[c].abs().max(1.0));
+                        assert!((a.1[c] - b.1[c]).abs() < 1e-9 * a.1[c].abs().max(1.0));
+                        assert!((a.2[c] - b.2[c]).abs() < 1e-9 * a.2[c].abs().max(1.0));
+                    }
+                }
+                for i in 0..=400 {
+                    let x = i as f64 / 400.0;
+                    let (a, b) = (kinematics(t, tau0 + x * (1.0 - tau0)), kinematics(s, x));
+                    let d = (0..3).map(|c| (a.0[c] - b.0[c]).powi(2)).sum::<f64>();
+                    assert!(d.sqrt() < 1.0, "{} {} m off at {x}", t.name, d.sqrt());
+                }
+                continue;
+            }
+            let rel = |a: [f64; 3], b: [f64; 3]| {
+                let d = (0..3).map(|c| (a[c] - b[c]).powi(2)).sum::<f64>().sqrt();
+                d / b.iter().map(|x| x * x).sum::<f64>().sqrt().max(1.0)
+            };
+            for i in 0..=400 {
+                let x = i as f64 / 400.0;
+                let old = kinematics(t, tau0 + x * (1.0 - tau0));
+                let new = kinematics(s, x);
+                assert!(rel(new.0, old.0) < 1e-12, "{} position at {x}", t.name);
+                assert!(rel(new.1, old.1) < 1e-12, "{} velocity at {x}", t.name);
+                // the second derivative's rounding grows with the inverse
+                // square of the spans
+                assert!(
+                    rel(new.2, old.2) < 1e-10,
+                    "{} acceleration at {x}: {:?} vs {:?}",
+                    t.name,
+                    new.2,
+                    old.2
+                );
+            }
+        }
+        assert_eq!(near, n as usize - 1, "scenario {n}");
+        // the carried rows: none of the junction's, which are new
+        let mu = d.init.multipliers.as_ref().unwrap();
+        assert!(mu.rows.iter().all(|(r, _)| !r.contains(".initial.")));
+    }
+}
+
 #[test]
 fn a_pop_up_threat_is_avoided_from_a_continuous_junction() {
     let sc = scenario(1);
@@ -96,7 +164,11 @@ fn a_pop_up_threat_is_avoided_from_a_continuous_junction() {
     for (s, t) in d.init.trajectories.iter().zip(&p.trajectories) {
         let cps = &s.spline.control_points;
         let m = cps.len();
-        let plain = remainder(t, 30.0 / t.duration, 30.0, m);
+        // the start before it is moved: on the exact remainder's knots
+        let tau0 = 30.0 / t.duration;
+        let rest = exact_remainder(t, tau0, 30.0).unwrap();
+        let plain = exact_start(t, tau0, &rest, m).unwrap();
+        assert_eq!(s.spline.knots, plain.spline.knots);
         for (i, (a, b)) in cps.iter().zip(&plain.spline.control_points).enumerate() {
             if i < 3 || i >= m - 3 {
                 assert_eq!(a, b, "{} control point {i}", s.name);
@@ -389,7 +461,8 @@ fn the_flown_part_terms_match_finite_differences() {
         terms: d.terms.clone(),
         ..SolveOptions::default()
     };
-    let p4 = ctp::pipeline::problem4(&sc0, &opts).unwrap();
+    let mut p4 = ctp::pipeline::problem4(&sc0, &opts).unwrap();
+    p4.set_knots_of(&d.init.trajectories).unwrap();
     let nlp = p4.build(&d.init.trajectories).unwrap();
     let x = nlp.initial_point().to_vec();
     assert!(nlp.objective(&x) != 0.0);
@@ -408,6 +481,17 @@ fn a_replan_without_events_keeps_the_parents_remainder_and_objective() {
         let r = replan(d, &SolveOptions::default(), &mut |_| {}).unwrap();
         assert!(r.parent_remainder.holds());
         assert!(r.report.success(), "{}", r.report.verdict());
+        // the start on the exact remainder's knots meets the rows of the
+        // first NLP (the re-fit onto uniform knots starts 5.6e-2 out on
+        // scenario 1, 0.107 on scenario 2); scenario 2's UCAV2 starts on
+        // the fit that leaves out the knot just after its junction
+        let first = &r.report.stages[0].history[0];
+        assert!(
+            first.primal_infeasibility < [1e-5, 1e-2][n as usize - 1],
+            "scenario {n}: the start is {} out",
+            first.primal_infeasibility
+        );
+        assert!(r.junction.max() < 1e-9, "{:?}", r.junction);
         // the same J up to the discretization (the remainder's grid and
         // control points are finer in true time), and no worse; the
         // remainder's own objective would be several percent lower

@@ -350,11 +350,47 @@ impl Spline {
         combine(&cps, &b.n)
     }
 
+    /// The same curve on `m` control points by exact knot insertions
+    /// ([`Spline::insert_knot`]): the `i`-th of `n` at the middle of the
+    /// longest span, of equally long ones (within 1e-12) the one whose
+    /// middle is nearest to `(i + 1/2) / n`, so that the new knots spread
+    /// over `[0, 1]`; `m` below the spline's count is an error.
+    pub fn with_control_points(&self, m: usize) -> Result<Self, String> {
+        let have = self.control_points.len();
+        if m < have {
+            return Err(format!(
+                "{have} control points cannot become {m} by knot insertion"
+            ));
+        }
+        let n = m - have;
+        let mut s = self.clone();
+        for i in 0..n {
+            let target = (i as f64 + 0.5) / n as f64;
+            let u = s.knots.as_slice();
+            let spans = DEGREE..u.len() - DEGREE - 1;
+            let longest = spans.clone().map(|k| u[k + 1] - u[k]).fold(0.0, f64::max);
+            let k = spans
+                .filter(|&k| u[k + 1] - u[k] >= longest - 1e-12)
+                .min_by(|&a, &b| {
+                    let d = |k: usize| (0.5 * (u[k] + u[k + 1]) - target).abs();
+                    d(a).total_cmp(&d(b))
+                })
+                .expect("a clamped spline has a non-empty span");
+            s = s.insert_knot(0.5 * (u[k] + u[k + 1]))?;
+        }
+        Ok(s)
+    }
+
     /// Control points of the cubic that interpolates the straight line from
     /// `a` to `b` with uniform speed in tau: Greville abscissae make a
     /// B-spline reproduce linear functions exactly.
     pub fn straight_line(a: [f64; 3], b: [f64; 3], m: usize) -> Self {
-        let knots = Knots::new(m);
+        Self::straight_line_on(Knots::new(m), a, b)
+    }
+
+    /// [`Spline::straight_line`] on the knots `knots`.
+    pub fn straight_line_on(knots: Knots, a: [f64; 3], b: [f64; 3]) -> Self {
+        let m = knots.num_control_points();
         let u = knots.as_slice();
         let cps = (0..m)
             .map(|i| {
@@ -371,7 +407,12 @@ impl Spline {
     /// Least-squares fit of `m` control points to positions sampled at
     /// `taus` (used to write collocation results in the interchange format).
     pub fn fit(taus: &[f64], points: &[[f64; 3]], m: usize) -> Self {
-        let knots = Knots::new(m);
+        Self::fit_on(Knots::new(m), taus, points)
+    }
+
+    /// [`Spline::fit`] on the knots `knots`.
+    pub fn fit_on(knots: Knots, taus: &[f64], points: &[[f64; 3]]) -> Self {
+        let m = knots.num_control_points();
         let mut a = nalgebra::DMatrix::<f64>::zeros(taus.len(), m);
         for (r, &t) in taus.iter().enumerate() {
             let b = knots.basis_at(t);
@@ -510,6 +551,43 @@ mod tests {
             assert!(Knots::from_vec(bad.clone()).is_err(), "{bad:?}");
         }
         assert!(Spline::with_knots(k.as_slice().to_vec(), cps).is_err());
+    }
+
+    #[test]
+    fn knot_insertions_to_a_count_keep_the_curve_and_spread_the_knots() {
+        let cps: Vec<[f64; 3]> = (0..8)
+            .map(|i| {
+                [
+                    i as f64 * 1000.0,
+                    (i * i) as f64 * 30.0,
+                    (i as f64).cos() * 50.0,
+                ]
+            })
+            .collect();
+        let s = Spline::new(cps);
+        let r = s.with_control_points(13).unwrap();
+        assert_eq!(r.control_points.len(), 13);
+        // relative to each vector's size
+        let rel = |a: [f64; 3], b: [f64; 3]| {
+            let n = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            n(std::array::from_fn(|c| a[c] - b[c])) / n(a).max(1.0)
+        };
+        for i in 0..=500 {
+            let t = i as f64 / 500.0;
+            let (a, b) = (s.eval(t), r.eval(t));
+            assert!(rel(a.p, b.p) < 1e-13, "p at {t}");
+            assert!(rel(a.d1, b.d1) < 1e-12, "d1 at {t}");
+            assert!(rel(a.d2, b.d2) < 1e-11, "d2 at {t}");
+        }
+        // five equal spans, five insertions: one in each
+        let u = r.knots.as_slice();
+        let interior: Vec<f64> = u[4..u.len() - 4].to_vec();
+        let want = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9];
+        for (a, b) in interior.iter().zip(want) {
+            assert!((a - b).abs() < 1e-15, "{interior:?}");
+        }
+        assert_eq!(s.with_control_points(8).unwrap(), s);
+        assert!(s.with_control_points(7).is_err());
     }
 
     #[test]

@@ -127,7 +127,10 @@ pub struct Problem4 {
     pub mission: Mission,
     /// Discretization (its `collocation_intervals` is the grid in use).
     pub discretization: Discretization,
-    knots: Knots,
+    /// Each vehicle's knot vector on its `m` control points: the uniform
+    /// one of MODEL.md unless set ([`Problem4::set_knots`]; a re-plan
+    /// solves on the parent's exact remainder's knots).
+    knots: Vec<Knots>,
     /// Every term of the NLP.
     pub terms: TermSet,
     /// Refinement rows per vehicle: `(tau, index of a path term in
@@ -165,7 +168,7 @@ impl Problem4 {
         let terms = crate::builtin::mission_terms(&mission);
         Ok(Self {
             mission,
-            knots: Knots::new(m),
+            knots: vec![Knots::new(m); nv],
             discretization: d,
             terms,
             extra_points: vec![Vec::new(); nv],
@@ -196,29 +199,64 @@ impl Problem4 {
         self.discretization.collocation_intervals = n_c;
     }
 
-    /// Knot layout.
-    pub fn knots(&self) -> &Knots {
-        &self.knots
+    /// Vehicle `j`'s knot layout.
+    pub fn knots(&self, j: usize) -> &Knots {
+        &self.knots[j]
+    }
+
+    /// Whether every vehicle is on the uniform knots of MODEL.md.
+    pub fn uniform_knots(&self) -> bool {
+        self.knots.iter().all(Knots::is_uniform)
+    }
+
+    /// Solve vehicle `j` on the knot vector `knots` (any clamped cubic
+    /// vector on the problem's number of control points): its rows and
+    /// windows evaluate its spline on these knots.
+    pub fn set_knots(&mut self, j: usize, knots: Knots) -> Result<(), ModelError> {
+        let m = self.num_control_points();
+        if knots.num_control_points() != m {
+            return Err(ModelError::Discretization(format!(
+                "{}: a knot vector of {} control points, the model has {m}",
+                self.mission.vehicles[j].name,
+                knots.num_control_points()
+            )));
+        }
+        self.knots[j] = knots;
+        Ok(())
+    }
+
+    /// Put each vehicle on the knots of its trajectory in `traj` (the
+    /// mission's order), as [`Problem4::set_knots`].
+    pub fn set_knots_of(&mut self, traj: &[Trajectory]) -> Result<(), ModelError> {
+        for (j, t) in traj.iter().enumerate().take(self.knots.len()) {
+            self.set_knots(j, t.spline.knots.clone())?;
+        }
+        Ok(())
+    }
+
+    /// Control points per vehicle (`m`).
+    pub fn num_control_points(&self) -> usize {
+        self.discretization.control_points
     }
 
     /// Number of variables per vehicle.
     pub fn vars_per_vehicle(&self) -> usize {
-        3 * self.knots.num_control_points() + 1
+        3 * self.num_control_points() + 1
     }
 
     /// The first guess of MODEL.md: the B-spline of the straight line from
     /// the IP to the AAR centre, T = length / initial speed.
     pub fn initial_guess(&self) -> Vec<Trajectory> {
-        let m = self.knots.num_control_points();
         self.mission
             .vehicles
             .iter()
-            .map(|v| {
+            .zip(&self.knots)
+            .map(|(v, k)| {
                 let len = dist3(&v.ip, &v.aar_center);
                 Trajectory {
                     name: v.name.clone(),
                     duration: len / v.speed,
-                    spline: Spline::straight_line(v.ip, v.aar_center, m),
+                    spline: Spline::straight_line_on(k.clone(), v.ip, v.aar_center),
                 }
             })
             .collect()
@@ -226,7 +264,7 @@ impl Problem4 {
 
     /// Scaled NLP point of trajectories.
     pub fn encode(&self, traj: &[Trajectory]) -> Result<Vec<f64>, ModelError> {
-        let m = self.knots.num_control_points();
+        let m = self.num_control_points();
         if traj.len() != self.mission.vehicles.len() {
             return Err(ModelError::Start(format!(
                 "{} trajectories for {} vehicles",
@@ -235,12 +273,18 @@ impl Problem4 {
             )));
         }
         let mut x = Vec::with_capacity(traj.len() * self.vars_per_vehicle());
-        for t in traj {
+        for (t, k) in traj.iter().zip(&self.knots) {
             if t.spline.control_points.len() != m {
                 return Err(ModelError::Start(format!(
                     "{} has {} control points, the model {m}",
                     t.name,
                     t.spline.control_points.len()
+                )));
+            }
+            if t.spline.knots != *k {
+                return Err(ModelError::Start(format!(
+                    "{} is on other knots than the model's (Problem4::set_knots)",
+                    t.name
                 )));
             }
             for p in &t.spline.control_points {
@@ -253,7 +297,7 @@ impl Problem4 {
 
     /// Trajectories of a scaled NLP point.
     pub fn decode(&self, x: &[f64]) -> Vec<Trajectory> {
-        let m = self.knots.num_control_points();
+        let m = self.num_control_points();
         let nv = self.vars_per_vehicle();
         self.mission
             .vehicles
@@ -267,7 +311,10 @@ impl Problem4 {
                 Trajectory {
                     name: v.name.clone(),
                     duration: x[b + 3 * m] * TIME,
-                    spline: Spline::new(cps),
+                    spline: Spline {
+                        knots: self.knots[j].clone(),
+                        control_points: cps,
+                    },
                 }
             })
             .collect()
@@ -441,7 +488,7 @@ impl Problem4 {
         pairs: &[PairPoint],
     ) -> Result<Problem, ModelError> {
         let ms = &self.mission;
-        let m = self.knots.num_control_points();
+        let m = self.num_control_points();
         let n_c = self.discretization.collocation_intervals;
         let nvv = self.vars_per_vehicle();
         let x0 = self.encode(start)?;
@@ -469,7 +516,7 @@ impl Problem4 {
             });
         }
         let point_vars = |j: usize, tau: f64| {
-            let basis = self.knots.basis_at(tau);
+            let basis = self.knots[j].basis_at(tau);
             let vars: [usize; 13] = std::array::from_fn(|k| {
                 if k < 12 {
                     cp_var(j, basis.first + k / 3, k % 3)
@@ -566,7 +613,7 @@ impl Problem4 {
             let (e, l) = self.early_late(p.j, p.k);
             let ratio = start[e].duration / start[l].duration;
             let (early, ve) = point_vars(e, p.frac);
-            let first = window_for(&self.knots, p.frac * ratio);
+            let first = window_for(&self.knots[l], p.frac * ratio);
             let mut vars = [0usize; 32];
             vars[..13].copy_from_slice(&ve);
             for q in 0..18 {
@@ -578,7 +625,7 @@ impl Problem4 {
                 j_early: e == p.j,
                 early,
                 frac: p.frac,
-                late_knots: self.knots.clone(),
+                late_knots: self.knots[l].clone(),
                 late_first: first,
             };
             let tag = place_tag(p.frac, n_c);
@@ -641,20 +688,21 @@ impl Problem4 {
         let mut out = Vec::new();
         for &p in rows {
             let (e, l) = self.early_late(p.j, p.k);
-            let first = window_for(&self.knots, p.frac * start[e].duration / start[l].duration);
+            let knots = &self.knots[l];
+            let first = window_for(knots, p.frac * start[e].duration / start[l].duration);
             let tau = p.frac * traj[e].duration / traj[l].duration;
             if tau > 1.0 {
                 // past the later vehicle's end (the order swapped): the
                 // last piece extends the path, inside the window or not
                 continue;
             }
-            let span = self.knots.span(tau);
-            let used = window_span(&self.knots, first, tau);
+            let span = knots.span(tau);
+            let used = window_span(knots, first, tau);
             if used == span {
                 continue;
             }
             let cps = &traj[l].spline.control_points;
-            let n = self.knots.basis_values(used, tau);
+            let n = knots.basis_values(used, tau);
             let pos: [f64; 3] =
                 std::array::from_fn(|c| (0..4).map(|i| n[i] * cps[used + i][c]).sum());
             let truth = traj[l].spline.eval(tau).p;

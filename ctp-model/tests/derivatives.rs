@@ -53,7 +53,10 @@ fn perturbed(start: &[Trajectory], rng: &mut Noise, amp: f64) -> Vec<Trajectory>
             Trajectory {
                 name: t.name.clone(),
                 duration: t.duration * (1.0 + 0.07 * j as f64) + 5.0 * rng.next(),
-                spline: Spline::new(cps),
+                spline: Spline {
+                    knots: t.spline.knots.clone(),
+                    control_points: cps,
+                },
             }
         })
         .collect()
@@ -86,6 +89,62 @@ fn every_term_of_both_scenarios_matches_finite_differences() {
             let x = nlp.initial_point().to_vec();
             check_problem(&nlp, &x, &mut rng, &format!("{name} round {round}"));
         }
+    }
+}
+
+/// Each vehicle on its own non-uniform knots (a re-plan solves on the
+/// exact remainder's: a knot of multiplicity up to 3 mapped to 0, the
+/// parent's knots, insertions): every row, pairwise ones with the later
+/// vehicle's knots included, matches finite differences.
+#[test]
+fn every_term_on_per_vehicle_non_uniform_knots_matches_finite_differences() {
+    let mut rng = Noise::new(11);
+    for name in ["scenario1", "scenario2"] {
+        let mission = scenario(name);
+        let mut d = mission.discretization.clone();
+        d.collocation_intervals = 8;
+        let m = d.control_points;
+        let mut p4 = Problem1::new(mission)
+            .to_virtual_time()
+            .to_flat_outputs()
+            .discretize(d)
+            .unwrap();
+        let nv = p4.mission.vehicles.len();
+        for j in 0..nv {
+            // fewer uniform spans, brought back to m control points by
+            // insertions, one knot repeated: different per vehicle
+            let base = Spline::new(vec![[0.0; 3]; m - 3 - j]);
+            let twice = 0.3 + 0.05 * j as f64;
+            let knots = base
+                .insert_knot(twice)
+                .and_then(|s| s.insert_knot(twice))
+                .unwrap()
+                .with_control_points(m)
+                .unwrap()
+                .knots;
+            assert!(!knots.is_uniform());
+            p4.set_knots(j, knots).unwrap();
+        }
+        assert!(!p4.uniform_knots());
+        for round in 0..2 {
+            let start = perturbed(&p4.initial_guess(), &mut rng, 400.0);
+            let nlp = p4.build(&start).unwrap();
+            let x = nlp.initial_point().to_vec();
+            // the point decodes onto the same knots
+            for (a, b) in p4.decode(&x).iter().zip(&start) {
+                assert_eq!(a.spline.knots, b.spline.knots);
+            }
+            check_problem(&nlp, &x, &mut rng, &format!("{name} round {round}"));
+        }
+        // a start on other knots, or knots of another count, are refused
+        let uniform = Problem1::new(scenario(name))
+            .to_virtual_time()
+            .to_flat_outputs()
+            .discretize(p4.discretization.clone())
+            .unwrap()
+            .initial_guess();
+        assert!(p4.build(&uniform).is_err());
+        assert!(p4.set_knots(0, Knots::new(m + 1)).is_err());
     }
 }
 

@@ -4,7 +4,8 @@
 //!
 //! The final NLP is rebuilt as the pipeline built it: Problem 4 of the
 //! scenario and its terms on the file's last collocation grid
-//! (`multipliers.collocation_intervals`), with the refinement points the
+//! (`multipliers.collocation_intervals`), each vehicle on the file's knot
+//! vector, with the refinement points the
 //! file records (`refinement`) and every pairwise and obstacle row (no
 //! screening: a row the solve left out carries no multiplier, so the
 //! superset has the same Lagrangian). At the file's point x it evaluates
@@ -214,6 +215,11 @@ fn residual(
     let mut p4 = problem4(sc, &opts).map_err(|e| e.to_string())?;
     p4.set_collocation(mult.collocation_intervals);
     refinement.apply(&mut p4)?;
+    // each vehicle on the file's knots (a re-plan's are the exact
+    // remainder's), as the solve was
+    p4.set_knots_of(traj).map_err(|e| {
+        format!("the file's splines are not on the scenario's control points ({e})")
+    })?;
     let x = p4
         .encode(traj)
         .map_err(|e| format!("the file's splines are not on the scenario's knots ({e})"))?;

@@ -1361,13 +1361,14 @@ pub fn bend(p4: &Problem4, traj: &[Trajectory], amount: f64) -> Vec<Trajectory> 
         .collect()
 }
 
-/// The start of a warm run: `init` in the mission's vehicle order, each on
-/// the problem's uniform knots with its control points (a spline on other
-/// knots or with another count is re-fitted by least squares to 8 m
-/// samples of its positions).
+/// The start of a warm run: `init` in the mission's vehicle order, each
+/// with the problem's number of control points on its own knots (the
+/// solve is then on those knots, [`Problem4::set_knots_of`]: a re-plan's
+/// exact remainder, [`crate::replan`]); a spline with another count is
+/// re-fitted onto the uniform knots by least squares to 8 m samples of its
+/// positions.
 fn start_of(p4: &Problem4, init: &[Trajectory]) -> Result<Vec<Trajectory>, CtpError> {
-    let m = p4.knots().num_control_points();
-    let uniform = ctp_model::bspline::Knots::new(m);
+    let m = p4.num_control_points();
     p4.mission
         .vehicles
         .iter()
@@ -1384,7 +1385,7 @@ fn start_of(p4: &Problem4, init: &[Trajectory]) -> Result<Vec<Trajectory>, CtpEr
                     v.name, t.duration
                 )));
             }
-            if t.spline.knots == uniform {
+            if t.spline.control_points.len() == m {
                 return Ok(t.clone());
             }
             let n = 8 * m;
@@ -1416,10 +1417,14 @@ pub fn solve_with(
         }
         return solve_collocation(scenario, opts, solver, on_stage);
     }
-    let p4 = problem4(scenario, opts)?;
+    let mut p4 = problem4(scenario, opts)?;
     static_checks(&p4.mission, &p4.terms)?;
     let traj = match &opts.init {
-        Some(init) => start_of(&p4, &init.trajectories)?,
+        Some(init) => {
+            let traj = start_of(&p4, &init.trajectories)?;
+            p4.set_knots_of(&traj)?;
+            traj
+        }
         None => p4.initial_guess(),
     };
     let mut run = FlatRun::new(opts, solver, p4, traj, on_stage, scenario);

@@ -37,7 +37,8 @@ use crate::pipeline::{problem4, solve_with, Init, Multipliers, SolveOptions, Sol
 use crate::replan_release::{anchor_terms, resolve_timing, starts};
 pub use crate::replan_release::{Anchor, Released};
 use crate::CtpError;
-use ctp_model::bspline::Spline;
+use ctp_model::bspline::{Knots, Spline};
+use ctp_model::declare::place_tag;
 use ctp_model::scenario::{
     rad2deg, InitialControls, Limits, NoFlyZone, Scenario, Threat, Timing, Vehicle,
 };
@@ -126,6 +127,10 @@ pub struct ReplanRecord {
     /// the parent is the remainder after one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub anchor: Option<Anchor>,
+    /// The measured values put on a limit they lay beyond, one line each
+    /// ([`Replan::notes`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
 }
 
 /// An aircraft's state at the junction, in true time.
@@ -189,7 +194,16 @@ pub fn kinematics(t: &Trajectory, tau: f64) -> ([f64; 3], [f64; 3], [f64; 3]) {
 /// the end the parent's terminal state), the others are a least-squares fit
 /// to 8 m samples of its positions.
 pub fn remainder(t: &Trajectory, tau0: f64, at: f64, m: usize) -> Trajectory {
-    let n = 8 * m;
+    Trajectory {
+        name: t.name.clone(),
+        duration: t.duration - at,
+        spline: fit_remainder(t, tau0, Knots::new(m)),
+    }
+}
+
+/// The spline of [`remainder`] on the knots `knots`.
+fn fit_remainder(t: &Trajectory, tau0: f64, knots: Knots) -> Spline {
+    let n = 8 * knots.num_control_points();
     let s: Vec<f64> = (0..n).map(|i| i as f64 / (n - 1) as f64).collect();
     let pts: Vec<[f64; 3]> = s
         .iter()
@@ -198,11 +212,7 @@ pub fn remainder(t: &Trajectory, tau0: f64, at: f64, m: usize) -> Trajectory {
     let c = 1.0 - tau0;
     let ends = [t.spline.eval(tau0), t.spline.eval(1.0)]
         .map(|e| [e.p, e.d1.map(|v| v * c), e.d2.map(|v| v * c * c)]);
-    Trajectory {
-        name: t.name.clone(),
-        duration: t.duration - at,
-        spline: fit_with_ends(&s, &pts, m, ends),
-    }
+    fit_with_ends(&s, &pts, knots, ends)
 }
 
 /// The parent's remainder from `tau0` on, exactly: the knot `tau0`
@@ -232,16 +242,64 @@ pub fn exact_remainder(t: &Trajectory, tau0: f64, at: f64) -> Result<Trajectory,
     })
 }
 
-/// Least-squares fit of `m` uniform control points to `points` at `taus`,
+/// The warm start on the exact remainder's knots: the parent's remainder
+/// ([`exact_remainder`]) brought to `m` control points by exact knot
+/// insertions in its longest spans ([`Spline::with_control_points`]), so
+/// that the re-plan starts on the parent's curve and timing exactly and
+/// meets every row the parent met. When its first span, from the junction
+/// to the parent's next knot, is shorter than [`MIN_FIRST_SPAN`] of a
+/// uniform span (the junction's rows at `tau = 0` would weigh the first
+/// control points by the inverse square of that span), that knot is left
+/// out, the others brought to `m` the same way, and the remainder fitted
+/// onto them with both ends exact (as [`remainder`]): the same curve
+/// but near the junction. `None` (the caller re-fits onto the uniform
+/// knots) when the remainder has more than `m` control points (a parent
+/// on more control points than the re-plan's) or a single span.
+///
+/// `t` is the parent's trajectory, `tau0` the junction in its virtual
+/// time, `rest` its exact remainder.
+pub fn exact_start(t: &Trajectory, tau0: f64, rest: &Trajectory, m: usize) -> Option<Trajectory> {
+    use ctp_model::bspline::DEGREE;
+    let u = rest.spline.knots.as_slice();
+    if u[DEGREE + 1] * ((m - DEGREE) as f64) >= MIN_FIRST_SPAN {
+        let spline = rest.spline.with_control_points(m).ok()?;
+        return Some(Trajectory {
+            spline,
+            ..rest.clone()
+        });
+    }
+    let mut k = u.to_vec();
+    k.remove(DEGREE + 1);
+    let n = k.len() - DEGREE - 1;
+    let knots = Spline::with_knots(k, vec![[0.0; 3]; n])
+        .and_then(|s| s.with_control_points(m))
+        .ok()?
+        .knots;
+    Some(Trajectory {
+        spline: fit_remainder(t, tau0, knots),
+        ..rest.clone()
+    })
+}
+
+/// The shortest first span of a warm start on the exact remainder's knots
+/// ([`exact_start`]), as a fraction of a uniform span `1 / (m - 3)`.
+pub const MIN_FIRST_SPAN: f64 = 0.125;
+
+/// Least-squares fit of the control points on `knots` to `points` at `taus`,
 /// with the first and last three control points fixed by the position and
 /// first two derivatives at `tau = 0` (`ends[0]`) and `tau = 1`
 /// (`ends[1]`); fewer than 7 control points leave no free one, and the
 /// plain fit is used.
-fn fit_with_ends(taus: &[f64], points: &[[f64; 3]], m: usize, ends: [[[f64; 3]; 3]; 2]) -> Spline {
+fn fit_with_ends(
+    taus: &[f64],
+    points: &[[f64; 3]],
+    knots: Knots,
+    ends: [[[f64; 3]; 3]; 2],
+) -> Spline {
+    let m = knots.num_control_points();
     if m < 7 {
-        return Spline::fit(taus, points, m);
+        return Spline::fit_on(knots, taus, points);
     }
-    let knots = ctp_model::bspline::Knots::new(m);
     let mut cps = vec![[0.0; 3]; m];
     // tau = 0: n[d][i] for control points 0..3 (lower triangular in d, i)
     let b0 = knots.basis_at(0.0);
@@ -292,54 +350,64 @@ fn fit_with_ends(taus: &[f64], points: &[[f64; 3]], m: usize, ends: [[[f64; 3]; 
                 control_points: cps,
             }
         }
-        None => Spline::fit(taus, points, m),
+        None => Spline::fit_on(knots, taus, points),
     }
 }
 
+/// A vehicle's junction in its old virtual time, and whether its warm
+/// start is the exact remainder ([`exact_start`]); `None`: not in the
+/// remainder.
+pub type JunctionOf<'a> = &'a dyn Fn(&str) -> Option<(f64, bool)>;
+
 /// The parent's multipliers `m` carried onto the remainder's NLP rows by
-/// name. `tau0(v)` is vehicle `v`'s junction in its old virtual time
-/// (`None`: not in the remainder); `n_new` the remainder's collocation
-/// intervals.
+/// name. `tau0(v)` is vehicle `v`'s junction in its old virtual time and
+/// whether its start is exact ([`JunctionOf`]); `n_new` the remainder's
+/// collocation intervals. A point at old virtual time `x` is at `x' = (x -
+/// tau0) / (1 - tau0)` on the remainder.
 ///
-/// * Grid rows `base[k]` of a vehicle: new point `k'` lies at old virtual
-///   time `tau0 + k' (1 - tau0) / n_new`; a grid's multipliers sample a
-///   measure along tau, so each new point carries the old density
-///   (interpolated) times its own width.
+/// * Grid rows `base[k]` of a vehicle, at `x = k / n_old`: on an exact
+///   start, the same row at `x'` as a point row `base[tau=x']` with the
+///   same multiplier, so that the re-plan's NLP has the parent's active
+///   rows where the parent had them, on the same curve; on a re-fitted
+///   start the grid's multipliers, which sample a measure along tau, are
+///   spread onto the new grid (each new point carries the old density,
+///   interpolated, times its own width).
 /// * Refinement rows `base[tau=x]` after the junction: the same row at
-///   `x' = (x - tau0) / (1 - tau0)` with the same multiplier (a point row
-///   is a point mass); the pipeline adds those points before the first
-///   solve ([`crate::pipeline::named_points`]), so a remainder that keeps
-///   the parent's shape has the parent's active rows from the start.
+///   `x'` with the same multiplier (a point row is a point mass); the
+///   pipeline adds those points before the first solve
+///   ([`crate::pipeline::named_points`]), so a remainder that keeps the
+///   parent's shape has the parent's active rows from the start.
 /// * Pairwise rows `term[a,b]...[k]` / `[tau=x]`, placed at common time
 ///   `t = frac T_early`: the same maps with the earlier arrival's `tau0`
-///   (`t - at = frac' (T_early - at)`).
+///   (`t - at = frac' (T_early - at)`), exact when both starts are.
 /// * One-place rows (terminal, timing) keep their multiplier; the initial
 ///   rows (`{v}.initial.*`) are new conditions and start at 0.
-fn carry_remainder(
-    m: &Multipliers,
-    tau0: &dyn Fn(&str) -> Option<f64>,
-    n_new: usize,
-) -> Vec<(String, f64)> {
+pub fn carry_remainder(m: &Multipliers, tau0: JunctionOf, n_new: usize) -> Multipliers {
     let n_old = m.collocation_intervals;
     let mut out = Vec::new();
     let mut grids: Vec<(&str, f64)> = Vec::new();
+    let point = |out: &mut Vec<(String, f64)>, base: &str, x: f64, t0: f64, l: f64| {
+        let x = (x - t0) / (1.0 - t0);
+        if x > 0.0 && x < 1.0 {
+            out.push((format!("{base}[{}]", place_tag(x, n_new)), l));
+        }
+    };
     for (row, l) in &m.rows {
-        let Some(t0) = row_tau0(row, tau0) else {
+        let Some((t0, exact)) = row_tau0(row, tau0) else {
             continue;
         };
         match row.strip_suffix(']').and_then(|h| h.rsplit_once('[')) {
             Some((base, tag)) if tag.parse::<usize>().is_ok() => {
-                if !grids.iter().any(|(b, _)| *b == base) {
+                let k: usize = tag.parse().unwrap_or_default();
+                if exact {
+                    point(&mut out, base, k as f64 / n_old as f64, t0, *l);
+                } else if !grids.iter().any(|(b, _)| *b == base) {
                     grids.push((base, t0));
                 }
             }
             Some((base, tag)) if tag.starts_with("tau=") => {
-                let Ok(x) = tag["tau=".len()..].parse::<f64>() else {
-                    continue;
-                };
-                let x = (x - t0) / (1.0 - t0);
-                if x > 0.0 && x < 1.0 {
-                    out.push((format!("{base}[tau={x:.6}]"), *l));
+                if let Ok(x) = tag["tau=".len()..].parse::<f64>() {
+                    point(&mut out, base, x, t0, *l);
                 }
             }
             _ if row.contains(".initial.") => {}
@@ -357,15 +425,19 @@ fn carry_remainder(
             }
         }
     }
-    out
+    Multipliers {
+        collocation_intervals: n_new,
+        rows: out,
+    }
 }
 
 /// The junction (old virtual time) a row of the parent's NLP is carried
-/// with: its vehicle's for `{v}.*`, the earlier arrival's for a row of a
-/// pair `name[a,b]...` (the smaller `tau0`: the same true time `at` is a
-/// larger fraction of the shorter flight), `None` when a vehicle it reads
-/// is not in the remainder or the row names none.
-fn row_tau0(row: &str, tau0: &dyn Fn(&str) -> Option<f64>) -> Option<f64> {
+/// with, and whether it is exact: its vehicle's for `{v}.*`, the earlier
+/// arrival's for a row of a pair `name[a,b]...` (the smaller `tau0`: the
+/// same true time `at` is a larger fraction of the shorter flight; exact
+/// when both are), `None` when a vehicle it reads is not in the remainder
+/// or the row names none.
+fn row_tau0(row: &str, tau0: JunctionOf) -> Option<(f64, bool)> {
     if let Some((v, _)) = row.split_once('.') {
         if !v.contains('[') {
             return tau0(v);
@@ -374,7 +446,8 @@ fn row_tau0(row: &str, tau0: &dyn Fn(&str) -> Option<f64>) -> Option<f64> {
     let (_, rest) = row.split_once('[')?;
     let (pair, _) = rest.split_once(']')?;
     let (a, b) = pair.split_once(',')?;
-    Some(tau0(a)?.min(tau0(b)?))
+    let ((ta, ea), (tb, eb)) = (tau0(a)?, tau0(b)?);
+    Some((ta.min(tb), ea && eb))
 }
 
 /// Derive the re-plan of `plan` (the parent's trajectories and, when known,
@@ -436,6 +509,7 @@ pub fn derive_after(
     let n_new = sc.discretization.collocation_intervals;
     let mut init = Vec::new();
     let mut exact = Vec::new();
+    let mut exact_of = Vec::new();
     let pop_ups = pop_ups(events);
     for v in &sc.vehicles {
         let (t, tau0) = trajs
@@ -443,27 +517,27 @@ pub fn derive_after(
             .find(|(t, _)| t.name == v.name)
             .copied()
             .expect("remaining vehicles come from the plan");
-        let mut start = remainder(t, tau0, at, m);
-        crate::replan_start::clear_of(&mut start, &pop_ups);
-        init.push(start);
-        exact.push(exact_remainder(t, tau0, at).map_err(|e| {
+        let rest = exact_remainder(t, tau0, at).map_err(|e| {
             usage(format!(
                 "{}: the plan's remainder at t = {at} s: {e}",
                 v.name
             ))
-        })?);
+        })?;
+        let start = exact_start(t, tau0, &rest, m);
+        exact_of.push(start.is_some());
+        let mut start = start.unwrap_or_else(|| remainder(t, tau0, at, m));
+        crate::replan_start::clear_of(&mut start, &pop_ups);
+        init.push(start);
+        exact.push(rest);
     }
     let tau0 = |name: &str| {
-        sc.vehicle_index(name)?;
+        let j = sc.vehicle_index(name)?;
         trajs
             .iter()
             .find(|(t, _)| t.name == name)
-            .map(|(_, t0)| *t0)
+            .map(|(_, t0)| (*t0, exact_of[j]))
     };
-    let multipliers = multipliers.map(|mu| Multipliers {
-        collocation_intervals: n_new,
-        rows: carry_remainder(mu, &tau0, n_new),
-    });
+    let multipliers = multipliers.map(|mu| carry_remainder(mu, &tau0, n_new));
     let mut terms = crate::replan_cost::flown_terms(scenario, plan, &sc, at);
     terms.extend(anchor_terms(&sc, anchor.as_ref()));
     Ok(Replan {
@@ -475,6 +549,7 @@ pub fn derive_after(
             events: events.to_vec(),
             released,
             anchor: carried.cloned(),
+            notes: notes.clone(),
         },
         scenario: sc,
         init: Init {
