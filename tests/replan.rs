@@ -285,6 +285,10 @@ fn a_measured_state_beyond_the_limits_is_put_on_them_naming_each_value() {
         assert!(all.contains(want), "`{want}` in {all}");
     }
     assert_eq!(d.junction[0], measured_kinematics(v, sc.gravity));
+    // the notes go into the written plan's record
+    assert_eq!(d.record.notes, d.notes);
+    let rec = serde_json::to_value(&d.record).unwrap();
+    assert_eq!(rec["notes"].as_array().map(Vec::len), Some(d.notes.len()));
 }
 
 #[test]
@@ -349,6 +353,15 @@ fn replan_then_check_with_its_parent_from_the_command_line() {
         String::from_utf8_lossy(&o.stderr)
     );
     assert!(out.contains("junction with the parent") && out.contains("check holds"));
+    // the re-plan is written on the knots it was solved on (the exact
+    // remainder's), and the KKT residual is that of its NLP on them
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&new).unwrap()).unwrap();
+    let knots: Vec<f64> = serde_json::from_value(file["vehicles"][0]["knots"].clone()).unwrap();
+    let m = knots.len() - 4;
+    assert_ne!(knots, ctp::model::bspline::Knots::new(m).as_slice());
+    let kkt = out.lines().find(|l| l.contains("KKT residual")).unwrap_or("");
+    assert!(kkt.ends_with(": holds"), "{out}");
     // without its parent, a re-plan cannot be checked: exit 2, saying why
     let o = ctp(&["check", s, nw]);
     assert_eq!(o.status.code(), Some(2));

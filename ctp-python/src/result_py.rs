@@ -316,9 +316,11 @@ impl SolveResult {
     }
 
     /// For a `ctp.replan` result: a dict with `record` (the parent's
-    /// SHA-256, its scenario hash, `at_s`, the events), `junction` (relative
-    /// mismatch of position, velocity, acceleration at the junction) and
-    /// `parent_remainder_holds`; None for a solve.
+    /// SHA-256, its scenario hash, `at_s`, the events, the notes), `junction`
+    /// (relative mismatch of position, velocity, acceleration at the
+    /// junction), `parent_remainder_holds` and `notes` (the measured values
+    /// put on a limit they lay beyond, one line each, as `ctp replan`
+    /// prints them; the record's); None for a solve.
     #[getter]
     fn replan<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
         if self.extra.is_empty() {
@@ -334,6 +336,13 @@ impl SolveResult {
                 d.set_item(k, to_py(py, v)?)?;
             }
         }
+        let none = serde_json::Value::Array(Vec::new());
+        let notes = self
+            .extra
+            .get("replan")
+            .and_then(|r| r.get("notes"))
+            .unwrap_or(&none);
+        d.set_item("notes", to_py(py, notes)?)?;
         Ok(Some(d.into_any()))
     }
 

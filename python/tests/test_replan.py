@@ -100,6 +100,25 @@ def test_replan_without_events_starts_from_the_remainder(plan):
     assert new.replan["record"]["events"] == []
 
 
+def test_a_measured_state_put_on_the_limits_is_noted(plan, tmp_path):
+    # UCAV1 measured 4 m/s above v_max at 30 s: the start is put on the
+    # limit, and the note is in the result and in the saved file's record
+    s = plan.to_dict()["vehicles"][0]["samples"]
+    i = min(range(len(s["t"])), key=lambda k: abs(s["t"][k] - 30.0))
+    vmax = plan.scenario.to_dict()["limits"]["v"][1]
+    ev = {"kind": "measured_state", "vehicle": "UCAV1",
+          "position": [s["x"][i], s["y"][i], s["h"][i]], "speed": vmax + 4.0,
+          "gamma_deg": 0.0, "heading_deg": s["psi"][i] * 180.0 / 3.141592653589793}
+    new = ctp.replan(plan, at=30.0, events=[ev])
+    notes = new.replan["notes"]
+    assert any("UCAV1 airspeed" in n and "put on the limit" in n for n in notes), notes
+    assert new.replan["record"]["notes"] == notes
+    n = tmp_path / "new.json"
+    new.save(n)
+    assert json.loads(n.read_text())["replan"]["notes"] == notes
+    assert ctp.replan(plan, at=30.0).replan["notes"] == []
+
+
 def test_bad_replans_raise_the_cli_messages(plan):
     with pytest.raises(ctp.UsageError, match="event 1.*kinds: threat"):
         ctp.replan(plan, at=30.0, events=[{"kind": "meteor"}])
