@@ -360,7 +360,10 @@ fn replan_then_check_with_its_parent_from_the_command_line() {
     let knots: Vec<f64> = serde_json::from_value(file["vehicles"][0]["knots"].clone()).unwrap();
     let m = knots.len() - 4;
     assert_ne!(knots, ctp::model::bspline::Knots::new(m).as_slice());
-    let kkt = out.lines().find(|l| l.contains("KKT residual")).unwrap_or("");
+    let kkt = out
+        .lines()
+        .find(|l| l.contains("KKT residual"))
+        .unwrap_or("");
     assert!(kkt.ends_with(": holds"), "{out}");
     // without its parent, a re-plan cannot be checked: exit 2, saying why
     let o = ctp(&["check", s, nw]);

@@ -1,9 +1,12 @@
 //! Clamped cubic B-splines (the flat outputs, eq 19 and MODEL.md).
 //!
 //! The problems use uniform knots `[0,0,0,0, 1/(m-3), ..., (m-4)/(m-3),
-//! 1,1,1,1]` for `m` control points ([`Knots::new`]); solution files may
-//! carry any clamped cubic knot vector ([`Knots::from_vec`], e.g. after an
-//! exact knot insertion), which evaluates the same way. Everything is generic over the scalar so that the spline can be
+//! 1,1,1,1]` for `m` control points ([`Knots::new`]) unless a vehicle is
+//! given its own (a re-plan solves on its parent's exact remainder's);
+//! solution files may carry any clamped cubic knot vector
+//! ([`Knots::from_vec`], e.g. after an exact knot insertion,
+//! [`Spline::insert_knot`] and [`Spline::with_control_points`], Boehm
+//! 1980), which evaluates the same way. Everything is generic over the scalar so that the spline can be
 //! evaluated — and differentiated — at a virtual time `tau` that is itself a
 //! dual number (collision terms at common true times).
 

@@ -23,11 +23,14 @@
 //! * the objective is the mission's over the whole flight, the part flown
 //!   fixed ([`crate::replan_cost`]): a re-plan without events has the
 //!   parent's remainder as its optimum;
-//! * the solve is warm-started from the old plan's remainder, its splines
-//!   re-fitted to the new virtual time tau' = (tau - tau_at) / (1 - tau_at)
-//!   by least squares on the uniform knots and moved out of the pop-up
-//!   obstacles ([`crate::replan_start`]), and its path-row multipliers
-//!   carried onto the new grid by row name.
+//! * the solve is warm-started from the old plan's remainder in the new
+//!   virtual time tau' = (tau - tau_at) / (1 - tau_at), exactly: on the
+//!   remainder's own knots (Boehm insertion of tau_at to multiplicity 3,
+//!   then insertions back to the scenario's control points,
+//!   [`exact_start`]; each vehicle of Problem 4 has its knot vector), moved
+//!   out of the pop-up obstacles ([`crate::replan_start`]), with the
+//!   parent's multipliers carried to the same rows by name
+//!   ([`carry_remainder`]).
 //!
 //! The written plan records what it re-plans ([`ReplanRecord`]: the parent
 //! file's SHA-256, `at`, the events); [`check_replan`] re-derives the
