@@ -26,7 +26,8 @@
 //! same plan and threats: `exact`, the re-plan's own (the parent's
 //! remainder on its exact knots, `ctp::replan::exact_start`), and
 //! `uniform`, the remainder re-fitted onto the uniform knots
-//! (`ctp::replan::remainder`).
+//! (`ctp::replan::remainder`), both with the multipliers the re-plan
+//! carries.
 //!
 //! It prints one table: per case, backend and start, the re-plans
 //! verified, the warm re-plan's median and 95th percentile (wall time, and
@@ -39,7 +40,7 @@ use ctp::generate::{generate_with, Arrival, Generate, Layout};
 use ctp::model::scenario::Scenario;
 use ctp::model::verify::CheckOptions;
 use ctp::pipeline::{solve, SolveOptions, SolveReport};
-use ctp::replan::{carry_remainder, derive, remainder, replan, Event, Replan};
+use ctp::replan::{derive, remainder, replan, Event, Replan};
 use ctp::replan_start::{clear_of, PopUp};
 use std::time::Instant;
 
@@ -94,16 +95,6 @@ struct Row {
 /// the uniform knots (`uniform`) and/or not moved out of the threat
 /// (`!clear`); the re-plan's own start otherwise.
 fn restart(d: &mut Replan, plan: &SolveReport, start: Start, clear: bool, threat: Option<&Event>) {
-    if start == Start::Uniform {
-        // the multipliers as a re-fitted start takes them
-        let junction = |name: &str| {
-            let t = plan.trajectories.iter().find(|t| t.name == name)?;
-            d.scenario.vehicle_index(name)?;
-            Some((AT / t.duration, false))
-        };
-        let n_new = d.scenario.discretization.collocation_intervals;
-        d.init.multipliers = Some(carry_remainder(&plan.multipliers, &junction, n_new));
-    }
     if start == Start::Exact && clear {
         return;
     }

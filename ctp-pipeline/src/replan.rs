@@ -29,7 +29,7 @@
 //!   then insertions back to the scenario's control points,
 //!   [`exact_start`]; each vehicle of Problem 4 has its knot vector), moved
 //!   out of the pop-up obstacles ([`crate::replan_start`]), with the
-//!   parent's multipliers carried to the same rows by name
+//!   parent's multipliers carried onto the new rows by name
 //!   ([`carry_remainder`]).
 //!
 //! The written plan records what it re-plans ([`ReplanRecord`]: the parent
@@ -357,24 +357,18 @@ fn fit_with_ends(
     }
 }
 
-/// A vehicle's junction in its old virtual time, and whether its warm
-/// start is the exact remainder ([`exact_start`]); `None`: not in the
-/// remainder.
-pub type JunctionOf<'a> = &'a dyn Fn(&str) -> Option<(f64, bool)>;
-
 /// The parent's multipliers `m` carried onto the remainder's NLP rows by
-/// name. `tau0(v)` is vehicle `v`'s junction in its old virtual time and
-/// whether its start is exact ([`JunctionOf`]); `n_new` the remainder's
-/// collocation intervals. A point at old virtual time `x` is at `x' = (x -
-/// tau0) / (1 - tau0)` on the remainder.
+/// name. `tau0(v)` is vehicle `v`'s junction in its old virtual time
+/// (`None`: not in the remainder); `n_new` the remainder's collocation
+/// intervals. A point at old virtual time `x` is at `x' = (x - tau0) / (1 -
+/// tau0)` on the remainder.
 ///
-/// * Grid rows `base[k]` of a vehicle, at `x = k / n_old`: on an exact
-///   start, the same row at `x'` as a point row `base[tau=x']` with the
-///   same multiplier, so that the re-plan's NLP has the parent's active
-///   rows where the parent had them, on the same curve; on a re-fitted
-///   start the grid's multipliers, which sample a measure along tau, are
-///   spread onto the new grid (each new point carries the old density,
-///   interpolated, times its own width).
+/// * Grid rows `base[k]` of a vehicle: new point `k'` lies at old virtual
+///   time `tau0 + k' (1 - tau0) / n_new`; a grid's multipliers sample a
+///   measure along tau, so each new point carries the old density
+///   (interpolated) times its own width. (Carried instead as point rows at
+///   `x'`, on the exact remainder's knots, they leave the SQP's re-plans
+///   as they are and slow Ipopt's: docs/replanning.md.)
 /// * Refinement rows `base[tau=x]` after the junction: the same row at
 ///   `x'` with the same multiplier (a point row is a point mass); the
 ///   pipeline adds those points before the first solve
@@ -382,35 +376,34 @@ pub type JunctionOf<'a> = &'a dyn Fn(&str) -> Option<(f64, bool)>;
 ///   parent's shape has the parent's active rows from the start.
 /// * Pairwise rows `term[a,b]...[k]` / `[tau=x]`, placed at common time
 ///   `t = frac T_early`: the same maps with the earlier arrival's `tau0`
-///   (`t - at = frac' (T_early - at)`), exact when both starts are.
+///   (`t - at = frac' (T_early - at)`).
 /// * One-place rows (terminal, timing) keep their multiplier; the initial
 ///   rows (`{v}.initial.*`) are new conditions and start at 0.
-pub fn carry_remainder(m: &Multipliers, tau0: JunctionOf, n_new: usize) -> Multipliers {
+pub fn carry_remainder(
+    m: &Multipliers,
+    tau0: &dyn Fn(&str) -> Option<f64>,
+    n_new: usize,
+) -> Multipliers {
     let n_old = m.collocation_intervals;
     let mut out = Vec::new();
     let mut grids: Vec<(&str, f64)> = Vec::new();
-    let point = |out: &mut Vec<(String, f64)>, base: &str, x: f64, t0: f64, l: f64| {
-        let x = (x - t0) / (1.0 - t0);
-        if x > 0.0 && x < 1.0 {
-            out.push((format!("{base}[{}]", place_tag(x, n_new)), l));
-        }
-    };
     for (row, l) in &m.rows {
-        let Some((t0, exact)) = row_tau0(row, tau0) else {
+        let Some(t0) = row_tau0(row, tau0) else {
             continue;
         };
         match row.strip_suffix(']').and_then(|h| h.rsplit_once('[')) {
             Some((base, tag)) if tag.parse::<usize>().is_ok() => {
-                let k: usize = tag.parse().unwrap_or_default();
-                if exact {
-                    point(&mut out, base, k as f64 / n_old as f64, t0, *l);
-                } else if !grids.iter().any(|(b, _)| *b == base) {
+                if !grids.iter().any(|(b, _)| *b == base) {
                     grids.push((base, t0));
                 }
             }
             Some((base, tag)) if tag.starts_with("tau=") => {
-                if let Ok(x) = tag["tau=".len()..].parse::<f64>() {
-                    point(&mut out, base, x, t0, *l);
+                let Ok(x) = tag["tau=".len()..].parse::<f64>() else {
+                    continue;
+                };
+                let x = (x - t0) / (1.0 - t0);
+                if x > 0.0 && x < 1.0 {
+                    out.push((format!("{base}[{}]", place_tag(x, n_new)), *l));
                 }
             }
             _ if row.contains(".initial.") => {}
@@ -435,12 +428,11 @@ pub fn carry_remainder(m: &Multipliers, tau0: JunctionOf, n_new: usize) -> Multi
 }
 
 /// The junction (old virtual time) a row of the parent's NLP is carried
-/// with, and whether it is exact: its vehicle's for `{v}.*`, the earlier
-/// arrival's for a row of a pair `name[a,b]...` (the smaller `tau0`: the
-/// same true time `at` is a larger fraction of the shorter flight; exact
-/// when both are), `None` when a vehicle it reads is not in the remainder
-/// or the row names none.
-fn row_tau0(row: &str, tau0: JunctionOf) -> Option<(f64, bool)> {
+/// with: its vehicle's for `{v}.*`, the earlier arrival's for a row of a
+/// pair `name[a,b]...` (the smaller `tau0`: the same true time `at` is a
+/// larger fraction of the shorter flight), `None` when a vehicle it reads
+/// is not in the remainder or the row names none.
+fn row_tau0(row: &str, tau0: &dyn Fn(&str) -> Option<f64>) -> Option<f64> {
     if let Some((v, _)) = row.split_once('.') {
         if !v.contains('[') {
             return tau0(v);
@@ -449,8 +441,7 @@ fn row_tau0(row: &str, tau0: JunctionOf) -> Option<(f64, bool)> {
     let (_, rest) = row.split_once('[')?;
     let (pair, _) = rest.split_once(']')?;
     let (a, b) = pair.split_once(',')?;
-    let ((ta, ea), (tb, eb)) = (tau0(a)?, tau0(b)?);
-    Some((ta.min(tb), ea && eb))
+    Some(tau0(a)?.min(tau0(b)?))
 }
 
 /// Derive the re-plan of `plan` (the parent's trajectories and, when known,
@@ -512,7 +503,6 @@ pub fn derive_after(
     let n_new = sc.discretization.collocation_intervals;
     let mut init = Vec::new();
     let mut exact = Vec::new();
-    let mut exact_of = Vec::new();
     let pop_ups = pop_ups(events);
     for v in &sc.vehicles {
         let (t, tau0) = trajs
@@ -526,19 +516,17 @@ pub fn derive_after(
                 v.name
             ))
         })?;
-        let start = exact_start(t, tau0, &rest, m);
-        exact_of.push(start.is_some());
-        let mut start = start.unwrap_or_else(|| remainder(t, tau0, at, m));
+        let mut start = exact_start(t, tau0, &rest, m).unwrap_or_else(|| remainder(t, tau0, at, m));
         crate::replan_start::clear_of(&mut start, &pop_ups);
         init.push(start);
         exact.push(rest);
     }
     let tau0 = |name: &str| {
-        let j = sc.vehicle_index(name)?;
+        sc.vehicle_index(name)?;
         trajs
             .iter()
             .find(|(t, _)| t.name == name)
-            .map(|(_, t0)| (*t0, exact_of[j]))
+            .map(|(_, t0)| *t0)
     };
     let multipliers = multipliers.map(|mu| carry_remainder(mu, &tau0, n_new));
     let mut terms = crate::replan_cost::flown_terms(scenario, plan, &sc, at);
