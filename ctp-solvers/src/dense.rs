@@ -3,8 +3,7 @@
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
-use faer::linalg::matmul::matmul;
-use faer::{Accum, Mat, MatMut, MatRef, Par, Side};
+use faer::{Mat, MatRef, Par, Side};
 
 mod reduced;
 pub use reduced::{modify_reduced, ReducedPart};
@@ -263,29 +262,21 @@ fn modify_block(a: &mut [f64], k: usize, floor: f64) -> (usize, f64) {
         return (k, shift);
     };
     let (u, lam) = (e.U(), e.S());
-    // The raised eigenvalues' update `sum_q add_q u_q u_q'` as one product
-    // `V V'` with `V = U_low diag(sqrt(add))` (the eigenvalues ascend).
-    let mut v = Vec::new();
     for q in 0..k {
         let l = lam[q];
         if l >= floor {
-            break;
+            break; // ascending
         }
         let add = l.abs().max(floor) - l;
         count += 1;
         added = added.max(add);
-        let w = add.sqrt();
-        v.extend((0..k).map(|i| w * u[(i, q)]));
+        for i in 0..k {
+            let ui = add * u[(i, q)];
+            for j in 0..k {
+                a[i * k + j] += ui * u[(j, q)];
+            }
+        }
     }
-    let v = MatRef::from_column_major_slice(&v, k, count);
-    matmul(
-        MatMut::from_row_major_slice_mut(a, k, k),
-        Accum::Add,
-        v,
-        v.transpose(),
-        1.0,
-        Par::Seq,
-    );
     // exact symmetry (the rank-one terms are symmetric up to roundoff)
     for r in 0..k {
         for c in r + 1..k {
