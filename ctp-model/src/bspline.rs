@@ -350,6 +350,21 @@ impl Spline {
         combine(&cps, &b.n)
     }
 
+    /// The position alone at `tau in [0, 1]` (clamped): `eval(tau).p` bit
+    /// for bit (the same basis values, summed in the same order), without
+    /// the derivatives.
+    pub fn position(&self, tau: f64) -> [f64; 3] {
+        let k = self.knots.span(tau);
+        let n = self.knots.basis_values(k, tau.clamp(0.0, 1.0));
+        let mut p = [0.0; 3];
+        for (i, &w) in n.iter().enumerate() {
+            for (pc, &v) in p.iter_mut().zip(&self.control_points[k + i]) {
+                *pc += v * w;
+            }
+        }
+        p
+    }
+
     /// Control points of the cubic that interpolates the straight line from
     /// `a` to `b` with uniform speed in tau: Greville abscissae make a
     /// B-spline reproduce linear functions exactly.
@@ -440,6 +455,33 @@ mod tests {
             let b = k.basis(span, t)[0];
             for q in 0..4 {
                 assert!((a[q] - b[q]).abs() < 1e-14);
+            }
+        }
+    }
+
+    #[test]
+    fn the_position_alone_is_the_evaluated_position_bit_for_bit() {
+        let line = Spline::straight_line([100.0, -30.0, 1000.0], [3000.0, 4000.0, 2000.0], 12);
+        let cps = line
+            .control_points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                [
+                    p[0] + 37.0 * (i as f64).sin(),
+                    p[1] * 1.1,
+                    p[2] - 13.0 * i as f64,
+                ]
+            })
+            .collect();
+        let wavy = Spline::with_knots(line.knots.as_slice().to_vec(), cps).unwrap();
+        // non-uniform knots too
+        let refined = wavy.insert_knot(0.4137).unwrap();
+        for s in [&line, &wavy, &refined] {
+            for i in -3..=1003 {
+                let t = i as f64 / 1000.0 + 1e-7 * (i % 3) as f64;
+                let (a, b) = (s.position(t), s.eval(t).p);
+                assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "tau {t}");
             }
         }
     }

@@ -46,6 +46,18 @@ const S_FLOOR2: f64 = 1e-10;
 /// The corrected flatness map. `pt` holds rho and its tau-derivatives in
 /// metres, `t` is the duration T in seconds, `g` gravity.
 pub fn flat_state<S: Scalar>(pt: &SplinePoint<S>, t: S, g: f64) -> FlatState<S> {
+    flat_map::<S, true>(pt, t, g)
+}
+
+/// [`flat_state`] without the heading (`psi` is NaN): the speed, the
+/// flight-path angle and the controls, bit for bit as there, for what
+/// reads only those (the forward integration's controls).
+pub fn flat_controls<S: Scalar>(pt: &SplinePoint<S>, t: S, g: f64) -> FlatState<S> {
+    flat_map::<S, false>(pt, t, g)
+}
+
+/// The flatness map, with the heading when `HEADING`.
+fn flat_map<S: Scalar, const HEADING: bool>(pt: &SplinePoint<S>, t: S, g: f64) -> FlatState<S> {
     let [xd, yd, hd] = pt.d1;
     let [xdd, ydd, hdd] = pt.d2;
     // s = |(x', y')| with a floor of 1e-5 V: vertical flight (s = 0), where
@@ -58,7 +70,11 @@ pub fn flat_state<S: Scalar>(pt: &SplinePoint<S>, t: S, g: f64) -> FlatState<S> 
     let vv = (xd * xd + yd * yd + h2).sqrt(); // V = |rho'|
     let v = vv / t;
     let gamma = smooth_atan2(hd, s);
-    let psi = smooth_atan2(yd, xd);
+    let psi = if HEADING {
+        smooth_atan2(yd, xd)
+    } else {
+        S::from(f64::NAN)
+    };
     let vd = (xd * xdd + yd * ydd + hd * hdd) / vv; // V'
     let sd = (xd * xdd + yd * ydd) / s; // s'
     let gammad = (hdd * s - hd * sd) / (s2 + h2);
@@ -135,4 +151,30 @@ pub fn wrap_angle(a: f64) -> f64 {
         w -= 2.0 * std::f64::consts::PI;
     }
     w
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_controls_alone_are_the_flat_state_without_the_heading() {
+        for (i, d1) in [[120.0, 80.0, 5.0], [0.0, 0.0, 30.0], [-50.0, 3.0, -9.0]]
+            .into_iter()
+            .enumerate()
+        {
+            let pt = SplinePoint {
+                p: [1.0, 2.0, 3.0],
+                d1: d1.map(|v| v * 100.0),
+                d2: [7.0 * i as f64, -40.0, 11.0].map(|v| v * 100.0),
+            };
+            let (a, b) = (
+                flat_state(&pt, 110.0, 9.81),
+                flat_controls(&pt, 110.0, 9.81),
+            );
+            let bits = |s: &FlatState<f64>| [s.v, s.gamma, s.n_x, s.a, s.b].map(f64::to_bits);
+            assert_eq!(bits(&a), bits(&b));
+            assert!(b.psi.is_nan() && a.psi.is_finite());
+        }
+    }
 }

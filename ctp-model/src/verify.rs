@@ -202,24 +202,34 @@ pub fn check_terms(
     traj: &[Trajectory],
     opt: &CheckOptions,
 ) -> CheckReport {
-    // the forward integration (a third of the check's work) needs nothing
-    // of the rest: it runs on a thread of its own beside it
-    let deviations = || {
-        let p1 = Problem1::new(mission.clone());
-        let step = opt.integration_step_s;
-        traj.iter()
-            .map(|t| integration_deviation(&p1, t, mission.g, step))
-            .collect::<Vec<f64>>()
+    // the forward integration (a third of the check's work, or more) needs
+    // nothing of the rest: a second thread integrates the vehicles one after
+    // the other beside it, and this one takes the vehicles left once its
+    // own part is done
+    let p1 = Problem1::new(mission.clone());
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let integrate = || {
+        let mut out = Vec::new();
+        loop {
+            let j = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            let Some(t) = traj.get(j) else {
+                return out;
+            };
+            out.push((
+                j,
+                integration_deviation(&p1, t, mission.g, opt.integration_step_s),
+            ));
+        }
     };
     let (mut rep, devs) = std::thread::scope(|scope| {
-        match std::thread::Builder::new().spawn_scoped(scope, deviations) {
-            Ok(h) => {
-                let rep = check_sampled(mission, terms, traj, opt);
-                let devs = h.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
-                (rep, devs)
-            }
-            Err(_) => (check_sampled(mission, terms, traj, opt), deviations()),
+        let worker = std::thread::Builder::new().spawn_scoped(scope, integrate);
+        let rep = check_sampled(mission, terms, traj, opt);
+        let mut devs = integrate();
+        if let Ok(h) = worker {
+            devs.extend(h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
         }
+        devs.sort_by_key(|d| d.0);
+        (rep, devs.into_iter().map(|d| d.1))
     });
     for (v, d) in rep.vehicles.iter_mut().zip(devs) {
         v.integration_deviation_m = d;
@@ -320,7 +330,7 @@ fn check_sampled(
         let mut jprd = 0.0;
         for n in 0..=n_c {
             let w = if n == 0 || n == n_c { 0.5 } else { 1.0 } / n_c as f64;
-            jprd += w * prd(&t.spline.eval(n as f64 / n_c as f64).p, &radars);
+            jprd += w * prd(&t.spline.position(n as f64 / n_c as f64), &radars);
         }
         let s1 = &fine_states[fine];
         let rel = [s1.pos[0], s1.pos[1], s1.pos[2], s1.v, s1.gamma, s1.psi];
@@ -438,7 +448,7 @@ fn pair_states(
     let at = |t: &Trajectory| {
         let tau = (time / t.duration).clamp(0.0, 1.0);
         let mut s = VehicleAt::nan(tau);
-        s.pos = t.spline.eval(tau).p;
+        s.pos = t.spline.position(tau);
         s.duration = t.duration;
         s.t = time;
         s
@@ -636,7 +646,8 @@ fn integration_deviation(p1: &Problem1, t: &Trajectory, g: f64, step: f64) -> f6
                 return c;
             }
         }
-        let s = t.state((time / t.duration).min(1.0), g);
+        let tau = (time / t.duration).min(1.0);
+        let s = crate::flatness::flat_controls(&t.spline.eval(tau), t.duration, g);
         let c = Controls {
             a: s.a,
             n_x: s.n_x,
@@ -656,7 +667,7 @@ fn integration_deviation(p1: &Problem1, t: &Trajectory, g: f64, step: f64) -> f6
     let mut dev: f64 = 0.0;
     for k in 0..steps {
         x = rk4_step(&x, k as f64 * dt, dt, &f);
-        let p = t.spline.eval((k + 1) as f64 / steps as f64).p;
+        let p = t.spline.position((k + 1) as f64 / steps as f64);
         let d = dist3(&[x[0], x[1], x[2]], &p);
         dev = if d.is_nan() {
             f64::INFINITY
