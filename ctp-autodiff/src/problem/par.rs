@@ -15,14 +15,12 @@
 //! as the sequential sum does, gives every one of its entries exactly the
 //! sequential value; which thread evaluates which group does not matter.
 //!
-//! The groups are those of the longest prefix of the block order in which
-//! no block joins two large groups (in ctp's transcription: every vehicle's
-//! own terms, each vehicle one group, until the first pairwise row couples
-//! two vehicles; a vehicle's duration cost joins its control points'
-//! group while small). The blocks from the first joining one on (the
-//! *tail*) are evaluated afterwards on the calling thread, in order, on top
-//! of the groups' sums: every entry then sees the same additions in the same
-//! order as in one pass, wherever the prefix ends.
+//! The groups are taken from the longest prefix of the block order in which
+//! no block joins two groups (in ctp's transcription: every vehicle's own
+//! terms, then the first pairwise row couples two vehicles). The blocks from
+//! the first joining one on (the *tail*) are evaluated afterwards on the
+//! calling thread, in order, on top of the groups' sums: every entry then
+//! sees the same additions in the same order as in one pass.
 //!
 //! The second thread is a helper that each [`Problem`] starts the first
 //! time an evaluation is large enough, and that waits for work between
@@ -47,9 +45,6 @@ const MIN_JACOBIAN: usize = 10_000;
 const MIN_ROW_BLOCKS: usize = 500;
 /// Runs of row blocks the rows and the Jacobian are handed out in.
 const RUNS: usize = 16;
-/// Hessian entries from which a group is large: a block joining two large
-/// groups ends the prefix (the tests' small problems: 20).
-const LARGE_GROUP: usize = if cfg!(test) { 20 } else { 1_000 };
 
 /// What the evaluations read, shared with the helper thread.
 pub(super) struct Shared {
@@ -79,7 +74,7 @@ impl Shared {
             .map(|b| (b.kernel.vars(), b.hess_map.len()))
             .chain(cons.iter().map(|b| (b.kernel.vars(), b.hess_map.len())))
             .collect();
-        let plan = HessPlan::new(n, &blocks, LARGE_GROUP);
+        let plan = HessPlan::new(n, &blocks);
         drop(blocks);
         let runs = if cons.len() >= 2 * RUNS {
             (0..RUNS).map(|r| r * cons.len() / RUNS).collect()
@@ -281,9 +276,8 @@ pub(crate) struct HessPlan {
 impl HessPlan {
     /// The plan for blocks `(variables, Hessian entries)` in evaluation
     /// order over `n` variables (a block without entries is skipped by the
-    /// evaluation and belongs to no group); a group is large from `large`
-    /// entries.
-    pub(crate) fn new(n: usize, blocks: &[(&[usize], usize)], large: usize) -> Self {
+    /// evaluation and belongs to no group).
+    pub(crate) fn new(n: usize, blocks: &[(&[usize], usize)]) -> Self {
         fn root(parent: &mut [usize], mut v: usize) -> usize {
             while parent[v] != v {
                 parent[v] = parent[parent[v]];
@@ -292,8 +286,8 @@ impl HessPlan {
             v
         }
         let mut parent: Vec<usize> = (0..n).collect();
-        // the Hessian entries of each component's blocks so far
-        let mut size = vec![0usize; n];
+        // a component that holds a block already
+        let mut used = vec![false; n];
         let mut prefix = Vec::new();
         let mut tail = blocks.len();
         let mut entries = 0;
@@ -304,17 +298,15 @@ impl HessPlan {
             let mut roots: Vec<usize> = vars.iter().map(|&v| root(&mut parent, v)).collect();
             roots.sort_unstable();
             roots.dedup();
-            if roots.iter().filter(|&&r| size[r] >= large).count() > 1 {
+            if roots.iter().filter(|&&r| used[r]).count() > 1 {
                 tail = b;
                 break;
             }
             let r0 = roots[0];
-            let mut joined = len;
-            for &r in &roots {
-                joined += size[r];
+            for &r in &roots[1..] {
                 parent[r] = r0;
             }
-            size[r0] = joined;
+            used[r0] = true;
             prefix.push(b);
             entries += len;
         }
