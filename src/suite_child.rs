@@ -46,9 +46,8 @@ pub fn child_exe() -> PathBuf {
     }
 }
 
-/// Run one run in a child process of `exe`: single-threaded (the BLAS,
-/// OpenMP and ctp's evaluation thread counts are set to 1), killed after
-/// [`allowance`]. A child
+/// Run one run in a child process of `exe`: single-threaded (the BLAS and
+/// OpenMP thread counts are set to 1), killed after [`allowance`]. A child
 /// that dies or prints no record gives a `crashed` record, one that is
 /// killed a `killed` record.
 pub fn run_in_child(exe: &Path, run: &Run) -> Record {
@@ -58,7 +57,6 @@ pub fn run_in_child(exe: &Path, run: &Run) -> Record {
         .env("OMP_NUM_THREADS", "1")
         .env("OPENBLAS_NUM_THREADS", "1")
         .env("RAYON_NUM_THREADS", "1")
-        .env("CTP_THREADS", "1")
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

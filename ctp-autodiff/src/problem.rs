@@ -5,8 +5,6 @@ use crate::term::{Kernel, LinearBlock, LinearTerm, Term, TermBlock};
 use std::collections::HashMap;
 use thiserror::Error;
 
-mod par;
-
 /// Problems found while building.
 #[derive(Debug, Error, PartialEq)]
 pub enum BuildError {
@@ -446,8 +444,6 @@ impl ProblemBuilder {
         let x0 = self.vars.iter().map(|v| v.start).collect();
         let g_l = self.rows.iter().map(|r| r.lo).collect();
         let g_u = self.rows.iter().map(|r| r.hi).collect();
-        let sizes = [self.rows.len(), jac.nnz(), hess.nnz()];
-        let sh = par::Shared::new(obj, cons, n, [max_vars, max_out], sizes);
         Ok(Problem {
             n,
             vars: self.vars,
@@ -457,10 +453,12 @@ impl ProblemBuilder {
             x0,
             g_l,
             g_u,
+            obj,
+            cons,
             jac,
             hess,
-            sh: std::sync::Arc::new(sh),
-            helper: std::sync::OnceLock::new(),
+            max_vars,
+            max_out,
         })
     }
 }
@@ -480,12 +478,12 @@ pub struct Problem {
     x0: Vec<f64>,
     g_l: Vec<f64>,
     g_u: Vec<f64>,
+    obj: Vec<ObjBlock>,
+    cons: Vec<ConBlock>,
     jac: Sparsity,
     hess: Sparsity,
-    /// The blocks, shared with the helper thread ([`par`]).
-    sh: std::sync::Arc<par::Shared>,
-    /// The helper thread, started by the first evaluation large enough.
-    helper: std::sync::OnceLock<Option<par::Helper>>,
+    max_vars: usize,
+    max_out: usize,
 }
 
 /// Per-call scratch on the stack when small, else on the heap once.
@@ -518,13 +516,11 @@ impl Problem {
     /// (kernel, label, first row), in order: what a recording walks.
     pub(crate) fn blocks(&self) -> (Vec<ObjRef<'_>>, Vec<ConRef<'_>>) {
         let obj = self
-            .sh
             .obj
             .iter()
             .map(|b| (&*b.kernel, b.label.as_str()))
             .collect();
         let cons = self
-            .sh
             .cons
             .iter()
             .map(|b| (&*b.kernel, b.label.as_str(), b.row0))
@@ -533,20 +529,18 @@ impl Problem {
     }
     /// Number of objective terms and constraint terms.
     pub fn num_terms(&self) -> (usize, usize) {
-        (self.sh.obj.len(), self.sh.cons.len())
+        (self.obj.len(), self.cons.len())
     }
     /// Labels of the terms (objective first).
     pub fn term_labels(&self) -> impl Iterator<Item = &str> {
-        self.sh
-            .obj
+        self.obj
             .iter()
             .map(|b| b.label.as_str())
-            .chain(self.sh.cons.iter().map(|b| b.label.as_str()))
+            .chain(self.cons.iter().map(|b| b.label.as_str()))
     }
     /// Value of each objective term at `x`, by label.
     pub fn objective_terms(&self, x: &[f64]) -> Vec<(String, f64)> {
-        self.sh
-            .obj
+        self.obj
             .iter()
             .map(|b| {
                 let mut v = [0.0];
@@ -570,34 +564,20 @@ impl Problem {
     /// Jacobian, and far more than the Hessian a solver evaluates (rows
     /// without a multiplier are skipped there).
     pub fn non_finite_first_order(&self, x: &[f64]) -> Vec<(String, &'static str)> {
-        // the common case, everything finite, from the evaluations a solver
-        // makes (on two threads for a large problem); the terms are named
-        // one by one only when something is not
-        let mut grad = vec![0.0; self.n];
-        self.gradient(x, &mut grad);
-        let mut g = vec![0.0; self.rows.len()];
-        self.constraints(x, &mut g);
-        let mut jac = vec![0.0; self.jac.nnz()];
-        self.jacobian_values(x, &mut jac);
-        let finite = |v: &[f64]| v.iter().all(|e| e.is_finite());
-        if self.objective(x).is_finite() && finite(&grad) && finite(&g) && finite(&jac) {
-            return Vec::new();
-        }
         self.non_finite(x, false)
     }
 
     fn non_finite(&self, x: &[f64], second: bool) -> Vec<(String, &'static str)> {
         let mut bad = Vec::new();
-        let mut val = vec![0.0; self.sh.max_out.max(1)];
-        let mut jac = vec![0.0; self.sh.max_out.max(1) * self.sh.max_vars.max(1)];
-        let mut h = vec![0.0; self.sh.max_vars * (self.sh.max_vars + 1) / 2];
-        let ones = vec![1.0; self.sh.max_out.max(1)];
+        let mut val = vec![0.0; self.max_out.max(1)];
+        let mut jac = vec![0.0; self.max_out.max(1) * self.max_vars.max(1)];
+        let mut h = vec![0.0; self.max_vars * (self.max_vars + 1) / 2];
+        let ones = vec![1.0; self.max_out.max(1)];
         let blocks = self
-            .sh
             .obj
             .iter()
             .map(|b| (&b.kernel, &b.label))
-            .chain(self.sh.cons.iter().map(|b| (&b.kernel, &b.label)));
+            .chain(self.cons.iter().map(|b| (&b.kernel, &b.label)));
         for (k, label) in blocks {
             let (m, n) = (k.outputs(), k.vars().len());
             k.jacobian(x, &mut val[..m], &mut jac[..m * n]);
@@ -627,14 +607,13 @@ impl Problem {
     /// `NAME.` kept, e.g. `UCAV1.envelope`. For profiling and `ctp bench`.
     pub fn profile_hessian(&self, x: &[f64]) -> Vec<(String, f64, usize)> {
         let mut acc: Vec<(String, f64, usize)> = Vec::new();
-        let mut h = vec![0.0; self.sh.max_vars * (self.sh.max_vars + 1) / 2];
-        let ones = vec![1.0; self.sh.max_out];
+        let mut h = vec![0.0; self.max_vars * (self.max_vars + 1) / 2];
+        let ones = vec![1.0; self.max_out];
         let blocks = self
-            .sh
             .obj
             .iter()
             .map(|b| (&b.kernel, &b.label))
-            .chain(self.sh.cons.iter().map(|b| (&b.kernel, &b.label)));
+            .chain(self.cons.iter().map(|b| (&b.kernel, &b.label)));
         for (k, label) in blocks {
             let kind = label.split('[').next().unwrap_or(label).to_string();
             let t = std::time::Instant::now();
@@ -670,7 +649,7 @@ impl Nlp for Problem {
     }
     fn objective(&self, x: &[f64]) -> f64 {
         let mut f = 0.0;
-        for b in self.sh.obj.iter() {
+        for b in &self.obj {
             let mut v = [0.0];
             b.kernel.value(x, &mut v);
             f += v[0];
@@ -679,8 +658,8 @@ impl Nlp for Problem {
     }
     fn gradient(&self, x: &[f64], grad: &mut [f64]) {
         grad.fill(0.0);
-        with_scratch(self.sh.max_vars, |jac| {
-            for b in self.sh.obj.iter() {
+        with_scratch(self.max_vars, |jac| {
+            for b in &self.obj {
                 let nv = b.kernel.vars().len();
                 let mut v = [0.0];
                 b.kernel.jacobian(x, &mut v, &mut jac[..nv]);
@@ -691,20 +670,54 @@ impl Nlp for Problem {
         })
     }
     fn constraints(&self, x: &[f64], g: &mut [f64]) {
-        self.rows_into(x, g, false, self.rows_split().0);
+        for b in &self.cons {
+            let m = b.kernel.outputs();
+            b.kernel.value(x, &mut g[b.row0..b.row0 + m]);
+        }
     }
     fn jacobian_structure(&self) -> &Sparsity {
         &self.jac
     }
     fn jacobian_values(&self, x: &[f64], vals: &mut [f64]) {
-        self.rows_into(x, vals, true, self.rows_split().1);
+        with_scratch(self.max_out, |out| {
+            for b in &self.cons {
+                let m = b.kernel.outputs();
+                let len = m * b.kernel.vars().len();
+                b.kernel
+                    .jacobian(x, &mut out[..m], &mut vals[b.jac0..b.jac0 + len]);
+            }
+        })
     }
     fn hessian_structure(&self) -> &Sparsity {
         &self.hess
     }
     fn hessian_values(&self, x: &[f64], sigma: f64, lambda: &[f64], vals: &mut [f64]) {
         vals.fill(0.0);
-        self.hessian_into(x, sigma, lambda, vals, self.hessian_split());
+        let tri = self.max_vars * (self.max_vars + 1) / 2;
+        with_scratch(tri, |h| {
+            if sigma != 0.0 {
+                for b in self.obj.iter().filter(|b| !b.hess_map.is_empty()) {
+                    let len = b.hess_map.len();
+                    h[..len].fill(0.0);
+                    b.kernel.hessian_add(x, &[sigma], &mut h[..len]);
+                    for (k, &p) in b.hess_map.iter().enumerate() {
+                        vals[p] += h[k];
+                    }
+                }
+            }
+            for b in self.cons.iter().filter(|b| !b.hess_map.is_empty()) {
+                let w = &lambda[b.row0..b.row0 + b.kernel.outputs()];
+                if w.iter().all(|&l| l == 0.0) {
+                    continue;
+                }
+                let len = b.hess_map.len();
+                h[..len].fill(0.0);
+                b.kernel.hessian_add(x, w, &mut h[..len]);
+                for (k, &p) in b.hess_map.iter().enumerate() {
+                    vals[p] += h[k];
+                }
+            }
+        })
     }
     fn var_name(&self, i: usize) -> String {
         self.vars[i].name.clone()
