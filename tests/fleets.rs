@@ -221,9 +221,7 @@ fn the_cold_qp_by_interior_point_solves_the_same_first_qp() {
 fn the_elastic_step_stays_within_its_bound() {
     // The same inconsistent start: the elastic QP's step is bounded by
     // `elastic_step_bound` (default 1 in the scaled variables). Unbounded
-    // (a bound given, 1e6) it is 9.4 and the violation after it 751 (60
-    // with the bound). (Each solve costs seconds: two, the default and a
-    // given bound, show the bound held and the option read.)
+    // it is 9.4 and the violation after it 751 (60 with the bound).
     let sc = generated(17, "g17-elastic-bound");
     let first = |bound: Option<&str>| -> (f64, f64) {
         let opt = bound.map(|b| format!("elastic_step_bound={b}"));
@@ -237,8 +235,10 @@ fn the_elastic_step_stays_within_its_bound() {
         (first_step_norm(&t), first_iterate(&t, 2))
     };
     let (d_default, v_default) = first(None);
+    let (d_half, _) = first(Some("0.5"));
     let (d_free, v_free) = first(Some("1e6"));
     assert!(d_default <= 1.0 + 1e-9, "|d| = {d_default}");
+    assert!(d_half <= 0.5 + 1e-9, "|d| = {d_half}");
     assert!(
         d_free > 2.0,
         "unbounded, the step is longer: |d| = {d_free}"
